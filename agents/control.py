@@ -1,0 +1,83 @@
+"""Robot i's control law: formation (5)-(7), tracking (17)-(18), combined (19)-(22).
+
+This is the one function both the agent process and the single-process simulator call, so a
+lockstep run and ``swarm sim`` compute the same commands. Scalar trigonometry uses ``math``
+(libm), independent of array length or SIMD paths.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm.config import Config
+from swarm.kinematics import unicycle_to_wheels
+from swarm.potential import gradient
+
+__all__ = ["Command", "Reference", "robot_command", "wheel_command", "wrap"]
+
+
+class Reference(NamedTuple):
+    """A virtual leader's state at this tick: pose and (u_rlv, ω_rlv)."""
+
+    x: float
+    y: float
+    theta: float
+    u: float
+    omega: float
+
+
+class Command(NamedTuple):
+    u: float
+    omega: float
+    theta_d: float
+    """θ_id of eq. (7) in its consistent form (θ_i itself where ∇V_i = 0)."""
+    neighbours: NDArray[np.bool_]
+    """Mask over the peers given: which were within R_s."""
+    collision: bool
+
+
+def wrap(a: float) -> float:
+    """Angle wrapped to (-π, π]."""
+    w = math.remainder(a, math.tau)
+    return math.pi if w == -math.pi else w
+
+
+def robot_command(
+    pose: tuple[float, float, float],
+    peers_xy: NDArray[np.float64],
+    ref: Reference | None,
+    cfg: Config,
+) -> Command:
+    """(u_i, ω_i) for robot i from its pose, its peers' positions (k, 2) and its leader.
+
+    Formation, eqs. (5)-(7): u_f = -k_g ∇V_i·R_i with R_i = [-sin θ, cos θ] (the expansion
+    of eq. (5)); ω_f = -k_a wrap(θ_i - θ_id) with θ_id = atan2(∂V/∂x, -∂V/∂y), the heading
+    whose R(θ_id) points along -∇V_i. Eq. (7) as printed, atan2(-∂V/∂y, -∂V/∂x), is the
+    standard angle of -∇V, which under eq. (1)'s heading convention is perpendicular to it.
+    Tracking, eqs. (17)-(18), with E_p of eq. (16) and R_ni = [cos θ, sin θ].
+    Eqs. (19)-(22): a follower adds the tracking terms; the others use formation alone.
+    """
+    x, y, th = pose
+    g = gradient(x, y, peers_xy, cfg.potential)
+    s, c = math.sin(th), math.cos(th)
+    u = -cfg.formation.k_g * (-g.gx * s + g.gy * c)
+    theta_d = th if g.gx == 0.0 and g.gy == 0.0 else math.atan2(g.gx, -g.gy)
+    omega = -cfg.formation.k_a * wrap(th - theta_d)
+    if ref is not None:
+        tr = cfg.tracking
+        ex, ey = ref.x - x, ref.y - y
+        along = -ex * s + ey * c  # E_p^T R_i
+        cross = ex * c + ey * s  # E_p^T R_ni
+        u += tr.k1 * along + ref.u * math.cos(ref.theta - th)
+        omega += -tr.k2 * ref.u * cross + tr.k3 * math.sin(ref.theta - th) + ref.omega
+    return Command(u, omega, theta_d, g.neighbours, g.collision)
+
+
+def wheel_command(u: float, omega: float, cfg: Config) -> tuple[float, float]:
+    """Wheel speeds (ω_e, ω_d) for (u, ω), the inverse of eq. (2); the world saturates them."""
+    wl, wr = unicycle_to_wheels(u, omega, cfg.robot.wheel_radius, cfg.robot.axle_length)
+    return float(wl), float(wr)

@@ -1,0 +1,125 @@
+"""The ``swarm`` command line. Subcommands are plain functions returning an exit code."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .config import Config, ConfigError, load_config
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+def _config_or_report(path: str) -> Config | None:
+    try:
+        return load_config(path)
+    except ConfigError as err:
+        for line in err.problems:
+            print(f"error: {line}", file=sys.stderr)
+        return None
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    cfg = _config_or_report(args.config)
+    if cfg is None:
+        return 1
+    print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
+          f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value})")
+    return 0
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    import time
+
+    from .metrics import format_summary, summarize
+    from .sim import simulate
+
+    cfg = _config_or_report(args.config)
+    if cfg is None:
+        return 1
+    out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "ab"):
+            pass
+    except OSError as err:
+        print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
+        return 1
+    t0 = time.perf_counter()
+    traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress)
+    wall = time.perf_counter() - t0
+    tmp = out.with_name(out.name + ".tmp.npz")
+    traj.save(tmp)
+    tmp.replace(out)
+    print(format_summary(summarize(traj)))
+    rate = cfg.steps * len(cfg.robots) / wall
+    print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s)")
+    print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
+    return 0
+
+
+def cmd_gen(args: argparse.Namespace) -> int:
+    from .generate import generate_config
+
+    text = generate_config(
+        args.n, seed=args.seed, spacing=args.spacing, groups=args.groups, gap=args.gap,
+        duration=args.duration, leader=args.leader, argv=shlex.join(sys.argv[2:]),
+    )
+    Path(args.output).write_text(text, encoding="utf-8")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def add(name: str, fn: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help, description=help)
+        sp.set_defaults(fn=fn)
+        return sp
+
+    sp = add("check", cmd_check, "validate a config; one line per problem")
+    sp.add_argument("config")
+
+    sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
+    sp.add_argument("config")
+    sp.add_argument("-o", "--output", help="trajectory file (.npz); default <config>.sim.npz")
+    sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="show a progress bar (default: when stderr is a terminal)")
+
+    sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
+    sp.add_argument("n", type=int)
+    sp.add_argument("-o", "--output", required=True)
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--spacing", type=float, default=200.0, help="cm of square side per robot")
+    sp.add_argument("--groups", type=int, default=1)
+    sp.add_argument("--gap", type=float, default=2000.0, help="cm between groups")
+    sp.add_argument("--duration", type=float, default=60.0)
+    sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
+
+    for extra in _EXTRA_SUBCOMMANDS:
+        extra(add)
+    return p
+
+
+# Subcommand groups contributed by the runtime and log modules (registered below).
+_EXTRA_SUBCOMMANDS: list[Callable[..., None]] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.fn(args))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

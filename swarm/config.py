@@ -1,0 +1,253 @@
+"""Run configuration: TOML validated by pydantic models that reject unknown keys.
+
+Units are whatever the config file uses consistently; the paper configs use centimetres and
+seconds (k_g multiplies a gradient in 1/cm). Every problem is reported with the dotted path of
+the field it concerns, one line each, by :func:`load_config` raising :class:`ConfigError`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "Mode",
+    "load_config",
+    "parse_config",
+]
+
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Pose = tuple[Finite, Finite, Finite]
+
+# Two leaders' offset must equal r_d (§6.2); a relative tolerance absorbs decimal rounding.
+_OFFSET_RTOL = 1e-6
+
+
+class ConfigError(Exception):
+    """A config that cannot be run; ``problems`` holds one line per problem."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("\n".join(problems))
+        self.problems = problems
+
+
+class Mode(StrEnum):
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RunConfig(_Model):
+    duration: Positive
+    """Simulated time to run, in the config's time unit (s)."""
+    dt: Positive
+    """Control and integration period (s)."""
+    mode: Mode = Mode.LOCKSTEP
+    seed: int = 0
+
+
+class PotentialConfig(_Model):
+    """Eqs. (28)-(29): barrier at c, minimum at r_d, flat from R_s on."""
+
+    r_d: Positive
+    R_s: Positive
+    c: Positive
+    band: Positive | None = None
+    """Half-width of the residual band around r_d used by the summary; default r_d / 4."""
+
+    @property
+    def band_halfwidth(self) -> float:
+        return self.band if self.band is not None else self.r_d / 4
+
+
+class FormationGains(_Model):
+    """Eqs. (5)-(6)."""
+
+    k_g: Positive
+    k_a: Positive
+
+
+class TrackingGains(_Model):
+    """Eqs. (17)-(18)."""
+
+    k1: Positive
+    k2: Positive
+    k3: Positive
+
+
+class RobotModel(_Model):
+    """Eq. (2) and the actuators' limit."""
+
+    wheel_radius: Positive
+    axle_length: Positive
+    max_wheel_speed: Positive
+    """Largest wheel angular speed magnitude (rad/s); each wheel is saturated to it."""
+
+    @property
+    def max_speed(self) -> float:
+        """Largest linear speed the wheel limit allows (length unit / s)."""
+        return self.wheel_radius * self.max_wheel_speed
+
+
+class RobotConfig(_Model):
+    id: Annotated[int, Field(ge=0)]
+    start: Pose
+    """Initial (x, y, θ); θ = 0 points along +y (eq. (1))."""
+
+
+class LeaderConfig(_Model):
+    id: Annotated[int, Field(ge=0)]
+    start: Pose
+    u: Finite
+    """u_rlv, linear velocity of the virtual leader."""
+    omega: Finite
+    """ω_rlv, angular velocity of the virtual leader (rad/s)."""
+    follower: int
+    """Id of the robot that tracks this virtual leader."""
+
+
+class LockstepConfig(_Model):
+    deadline: Positive = 2.0
+    """Wall seconds a participant waits for one tick's messages before counting a miss."""
+
+
+class RealtimeConfig(_Model):
+    time_scale: Positive = 1.0
+    """Simulated seconds per wall second (> 1 runs faster than the wall clock)."""
+    control_rate: Positive = 50.0
+    """Agent control loop rate (Hz, in simulated time)."""
+    peer_timeout: Positive = 0.5
+    """A peer pose older than this (simulated s) is dropped."""
+    cmd_timeout: Positive = 0.25
+    """The world stops a robot whose latest command is older than this (simulated s)."""
+
+
+class Config(_Model):
+    run: RunConfig
+    potential: PotentialConfig
+    formation: FormationGains
+    tracking: TrackingGains
+    robot: RobotModel
+    robots: Annotated[list[RobotConfig], Field(min_length=1)]
+    leaders: list[LeaderConfig] = []
+    lockstep: LockstepConfig = LockstepConfig()
+    realtime: RealtimeConfig = RealtimeConfig()
+    zenoh: dict[str, Any] = {}
+    """Passed unchanged to Zenoh (json5 keys), for runs across several hosts."""
+
+    @property
+    def robot_ids(self) -> list[int]:
+        return sorted(r.id for r in self.robots)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.run.duration / self.run.dt))
+
+    def leader_of(self, robot_id: int) -> LeaderConfig | None:
+        return next((lv for lv in self.leaders if lv.follower == robot_id), None)
+
+
+def _physics_problems(cfg: Config) -> list[str]:
+    """Checks no single field can make: the relations §6 and Definition 1 require."""
+    problems: list[str] = []
+    pot = cfg.potential
+    if not pot.c < pot.r_d:
+        problems.append(f"potential.c: must be < r_d (c = {pot.c}, r_d = {pot.r_d})")
+    if not pot.r_d < pot.R_s:
+        problems.append(f"potential.r_d: must be < R_s (r_d = {pot.r_d}, R_s = {pot.R_s})")
+
+    ids = [r.id for r in cfg.robots]
+    for rid in sorted({i for i in ids if ids.count(i) > 1}):
+        problems.append(f"robots: id {rid} is used {ids.count(rid)} times")
+    lids = [lv.id for lv in cfg.leaders]
+    for lid in sorted({i for i in lids if lids.count(i) > 1}):
+        problems.append(f"leaders: id {lid} is used {lids.count(lid)} times")
+
+    followers: dict[int, int] = {}
+    for k, lv in enumerate(cfg.leaders):
+        if lv.follower not in ids:
+            problems.append(f"leaders[{k}].follower: robot {lv.follower} does not exist")
+        elif lv.follower in followers:
+            problems.append(
+                f"leaders[{k}].follower: robot {lv.follower} already follows leader "
+                f"{followers[lv.follower]}"
+            )
+        else:
+            followers[lv.follower] = lv.id
+
+    if not pot.c < pot.r_d:
+        return problems  # the distance checks below need a valid barrier
+    xy = np.array([r.start[:2] for r in cfg.robots])
+    d = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1))
+    for a, b in zip(*np.nonzero(np.triu(d <= pot.c, k=1)), strict=True):
+        problems.append(
+            f"robots[{a}].start, robots[{b}].start: robots {ids[a]} and {ids[b]} start "
+            f"{d[a, b]:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
+        )
+
+    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
+        if (la.u, la.omega) != (lb.u, lb.omega):
+            problems.append(
+                f"leaders[{kb}]: (u, omega) = ({lb.u:g}, {lb.omega:g}) differs from "
+                f"leaders[{ka}] ({la.u:g}, {la.omega:g}); §6.2 needs equal velocities"
+            )
+        off = math.dist(la.start[:2], lb.start[:2])
+        if not math.isclose(off, pot.r_d, rel_tol=_OFFSET_RTOL):
+            problems.append(
+                f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
+                f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
+            )
+    return problems
+
+
+def _describe(err: ValidationError) -> list[str]:
+    lines = []
+    for e in err.errors():
+        loc = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in e["loc"]).lstrip(".")
+        if e["type"] == "extra_forbidden":
+            lines.append(f"{loc}: unknown key")
+        else:
+            lines.append(f"{loc or '(top level)'}: {e['msg']}")
+    return lines
+
+
+def parse_config(data: dict[str, Any]) -> Config:
+    """Validate a parsed TOML document; raise ConfigError listing every problem."""
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_describe(err)) from None
+    problems = _physics_problems(cfg)
+    if problems:
+        raise ConfigError(problems)
+    return cfg
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML config file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
+    try:
+        return parse_config(data)
+    except ConfigError as err:
+        raise ConfigError([f"{p}: {line}" for line in err.problems]) from None

@@ -1,0 +1,149 @@
+"""Every message on the wire, as pydantic models; JSON encoded.
+
+The only definition of each message: every role imports these, and the recorder writes
+their JSON schemas into the MCAP file (``jsonschema`` encoding), so a log is
+self-describing. Lengths in the config's unit, angles in rad, time in sim seconds.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import TypeVar
+
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+__all__ = [
+    "AgentStatus",
+    "Event",
+    "EventKind",
+    "LeaderRef",
+    "Message",
+    "MessageError",
+    "Pose",
+    "RobotState",
+    "WheelCommand",
+    "WorldClock",
+    "decode",
+]
+
+
+class MessageError(Exception):
+    """A payload that is not the message its key promises."""
+
+
+class Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    def encode(self) -> bytes:
+        return self.model_dump_json().encode()
+
+
+class RobotState(Message):
+    """world → agent i: its own pose at tick k (its motion-capture reading)."""
+
+    id: int
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+
+
+class Pose(Message):
+    """agent i → peers, under its spatial cell: its pose at tick k."""
+
+    id: int
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+
+
+class WheelCommand(Message):
+    """agent i → world: wheel speeds for tick k (inverse of eq. (2)), and their origin."""
+
+    id: int
+    tick: int
+    t: float
+    w_left: float
+    w_right: float
+    u: float
+    omega: float
+    theta_d: float
+    neighbours: list[int]
+    """N_i at tick k: the peers within R_s the command was computed from, in id order."""
+    collision: bool = False
+
+
+class LeaderRef(Message):
+    """leader → the follower of virtual leader l: its pose and velocities at tick k."""
+
+    id: int
+    follower: int
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+    u: float
+    omega: float
+
+
+class WorldClock(Message):
+    """world → everyone: tick k has started (lockstep), or the world's time (realtime)."""
+
+    tick: int
+    t: float
+    live: list[int]
+    """Robots the world is integrating and waiting for."""
+
+
+class AgentStatus(Message):
+    """agent i → observers: what it subscribes to and what it has heard, for inspection."""
+
+    id: int
+    tick: int
+    t: float
+    cells: list[tuple[int, int]]
+    """The spatial cells whose pose keys it has declared subscribers on."""
+    received: dict[int, int]
+    """Pose messages received so far, per peer id."""
+    neighbours: list[int]
+    malformed: int
+    missed_deadlines: int
+
+
+class EventKind(StrEnum):
+    PEER_JOIN = "peer_join"
+    PEER_LEAVE = "peer_leave"
+    MISSED_DEADLINE = "missed_deadline"
+    MALFORMED = "malformed"
+    STALE_COMMAND = "stale_command"
+    ROBOT_LOST = "robot_lost"
+    COLLISION = "collision"
+
+
+class Event(Message):
+    """Something an observer should see: topology switches, misses, bad input, failures."""
+
+    role: str
+    id: int
+    tick: int
+    t: float
+    kind: EventKind
+    peer: int | None = None
+    detail: str = ""
+
+
+M = TypeVar("M", bound=Message)
+
+
+def decode(model: type[M], payload: bytes, key: str) -> M:
+    """Parse ``payload`` as ``model``; MessageError names the key and the problem."""
+    try:
+        return model.model_validate_json(payload)
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "payload"
+        raise MessageError(f"{key}: not a {model.__name__} ({where}: {first['msg']})") from None

@@ -1,0 +1,147 @@
+"""The run summary every front end prints: ``swarm sim``, ``swarm up``, ``swarm log info``.
+
+Computed from a :class:`~swarm.trajectory.Trajectory` alone, so a log gives the same figures
+as the run that wrote it.
+
+Which distances count: the *bonded* pairs, those whose final distance is below 1.5 r_d.
+In the paper's three-robot triangle that is every pair; in a larger swarm it is the first
+shell of neighbours (a planar lattice's second shell sits at √3 r_d ≈ 1.73 r_d), since pairs
+further apart inside R_s settle wherever the whole formation's minimum puts them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+__all__ = ["Summary", "format_summary", "summarize"]
+
+BOND_FACTOR = 1.5
+_LISTED_PAIRS = 10  # beyond this many bonded pairs only their spread is printed
+
+
+@dataclass(frozen=True)
+class Summary:
+    r_d: float
+    c: float
+    band: float
+    pairs: list[tuple[int, int, float]]
+    """Bonded pairs (id_a, id_b, final distance)."""
+    settle_time: float | None
+    """Time after which every bonded pair stays in r_d ± band (None: never)."""
+    min_distance: float
+    min_pair: tuple[int, int]
+    min_time: float
+    tracking: list[tuple[int, int, float, float]]
+    """Per leader: (leader id, follower id, final |E_p|, max |E_p| over the last quarter)."""
+    orientation_error: tuple[float, float] | None
+    """Two or more leaders: (final, max over the last quarter) of the angle between the
+    first two followers' baseline and their leaders' baseline (rad)."""
+    duration: float
+    robots: int
+
+
+def _pair_distances(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    diff = poses[:, a, :2] - poses[:, b, :2]
+    return np.sqrt((diff**2).sum(axis=-1))
+
+
+def _min_distance(poses: np.ndarray) -> tuple[float, int, int, int]:
+    """Smallest distance between any two robots over the run: (d, tick, a, b), by chunks."""
+    n = poses.shape[1]
+    best = (math.inf, 0, 0, 1)
+    if n < 2:
+        return best
+    iu = np.triu_indices(n, k=1)
+    chunk = max(1, 2_000_000 // max(1, len(iu[0])))
+    for start in range(0, len(poses), chunk):
+        d = _pair_distances(poses[start : start + chunk], *iu)
+        k, p = np.unravel_index(np.argmin(d), d.shape)
+        if d[k, p] < best[0]:
+            best = (float(d[k, p]), start + int(k), int(iu[0][p]), int(iu[1][p]))
+    return best
+
+
+def _settle_time(t: np.ndarray, d: np.ndarray, r_d: float, band: float) -> float | None:
+    inside = (np.abs(d - r_d) <= band).all(axis=1)
+    if not inside[-1]:
+        return None
+    outside = np.nonzero(~inside)[0]
+    return float(t[0] if len(outside) == 0 else t[outside[-1] + 1])
+
+
+def _angle(v: np.ndarray) -> np.ndarray:
+    return np.arctan2(v[..., 1], v[..., 0])
+
+
+def summarize(traj: Trajectory) -> Summary:
+    cfg = traj.config
+    pot = cfg.potential
+    ids = traj.robot_ids.tolist()
+    poses, t = traj.poses, traj.t
+    n = len(ids)
+    tail = slice(len(t) - max(1, len(t) // 4), None)
+
+    iu = np.triu_indices(n, k=1)
+    final = _pair_distances(poses[-1:], *iu)[0]
+    bonded = final < BOND_FACTOR * pot.r_d
+    a, b = iu[0][bonded], iu[1][bonded]
+    pairs = [(ids[i], ids[j], float(final[p])) for p, (i, j) in enumerate(zip(*iu, strict=True))
+             if bonded[p]]
+    settle = _settle_time(t, _pair_distances(poses, a, b), pot.r_d, pot.band_halfwidth) \
+        if len(a) else None
+
+    dmin, kmin, amin, bmin = _min_distance(poses)
+
+    tracking = []
+    rows = [ids.index(f) for f in traj.followers.tolist()]
+    for m, (lid, fid) in enumerate(zip(traj.leader_ids.tolist(), traj.followers.tolist(),
+                                       strict=True)):
+        e = np.sqrt(((traj.leaders[:, m, :2] - poses[:, rows[m], :2]) ** 2).sum(axis=-1))
+        tracking.append((lid, fid, float(e[-1]), float(e[tail].max())))
+
+    orientation = None
+    if len(rows) >= 2:
+        err = _angle(poses[:, rows[1], :2] - poses[:, rows[0], :2]) - _angle(
+            traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2])
+        err = np.abs(np.angle(np.exp(1j * err)))
+        orientation = (float(err[-1]), float(err[tail].max()))
+
+    return Summary(
+        r_d=pot.r_d, c=pot.c, band=pot.band_halfwidth, pairs=pairs, settle_time=settle,
+        min_distance=dmin, min_pair=(ids[amin], ids[bmin]) if n > 1 else (ids[0], ids[0]),
+        min_time=float(t[kmin]), tracking=tracking, orientation_error=orientation,
+        duration=float(t[-1]), robots=n,
+    )
+
+
+def format_summary(s: Summary) -> str:
+    lines = [f"{s.robots} robots, {s.duration:g} s simulated; r_d = {s.r_d:g}, "
+             f"band r_d ± {s.band:g}, c = {s.c:g}"]
+    if s.pairs:
+        dist = np.array([p[2] for p in s.pairs])
+        if len(s.pairs) <= _LISTED_PAIRS:
+            listed = ", ".join(f"{a}-{b} {d:.2f}" for a, b, d in s.pairs)
+            lines.append(f"final distances (bonded pairs): {listed}")
+        lines.append(f"final bonded distance - r_d: min {dist.min() - s.r_d:+.2f}, "
+                     f"max {dist.max() - s.r_d:+.2f} over {len(s.pairs)} pairs")
+    else:
+        lines.append("final distances: no pair within 1.5 r_d")
+    lines.append("settled into the band at t = "
+                 + (f"{s.settle_time:.2f} s" if s.settle_time is not None else "never (not inside "
+                    "the band at the end)"))
+    verdict = "COLLISION" if s.min_distance <= s.c else "ok"
+    lines.append(f"minimum distance {s.min_distance:.2f} (robots {s.min_pair[0]}-{s.min_pair[1]} "
+                 f"at t = {s.min_time:.2f} s) vs c = {s.c:g}: {verdict}")
+    for lid, fid, final, worst in s.tracking:
+        lines.append(f"leader {lid} -> robot {fid}: |E_p| final {final:.2f}, "
+                     f"max over last quarter {worst:.2f}")
+    if s.orientation_error is not None:
+        fin, worst = s.orientation_error
+        lines.append(f"formation orientation error: final {math.degrees(fin):.2f} deg, "
+                     f"max over last quarter {math.degrees(worst):.2f} deg")
+    return "\n".join(lines)

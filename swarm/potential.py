@@ -1,0 +1,109 @@
+"""The saturated potential of §6, eqs. (28)-(29), and its gradient (the field of §3).
+
+Distances are in the config's length unit (cm for the paper configs); J' is in 1/length.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .config import PotentialConfig
+
+__all__ = ["Gradient", "J", "J_prime", "V", "gradient", "lyapunov_W1", "total_potential"]
+
+# How far above the barrier a distance d <= c is evaluated: a huge but finite repulsion,
+# never NaN or infinity (the wheel-speed limit bounds what it does). Relative to r_d - c.
+_COLLISION_MARGIN = 1e-3
+
+
+def _coefficients(p: PotentialConfig) -> tuple[float, float]:
+    """a_1 and a_2 of eq. (29)."""
+    den = p.r_d - 2 * p.c + p.R_s
+    return 1.0 / den, (p.R_s - p.c) * (p.r_d - p.c) / den
+
+
+def J(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
+    """Eq. (29), for c < d; +inf at or below the barrier c."""
+    a1, a2 = _coefficients(p)
+    d = np.asarray(d, dtype=float)
+    s = d - p.c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.log(s) + a2 / s - a1 * s
+    return np.where(s > 0, out, np.inf)
+
+
+def V(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
+    """Eq. (28): J(d) below R_s, the constant J(R_s) from R_s on."""
+    d = np.asarray(d, dtype=float)
+    return np.where(d < p.R_s, J(np.minimum(d, p.R_s), p), J(p.R_s, p))
+
+
+def J_prime(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
+    """dV/dd from eqs. (28)-(29): 1/(d-c) - a2/(d-c)^2 - a1 below R_s, 0 from R_s on.
+
+    Zero at d = r_d (the minimum) and at d = R_s (so the saturation is C^1 and a peer
+    entering range adds no force). At or below c it is evaluated just above the barrier.
+    """
+    a1, a2 = _coefficients(p)
+    d = np.asarray(d, dtype=float)
+    s = np.maximum(d - p.c, _COLLISION_MARGIN * (p.r_d - p.c))
+    return np.where(d < p.R_s, 1.0 / s - a2 / (s * s) - a1, 0.0)
+
+
+class Gradient(NamedTuple):
+    gx: float
+    gy: float
+    """∇_{r_i} V_i, eq. (4) differentiated: Σ_j J'(d_ij) (r_i - r_j) / d_ij."""
+    neighbours: NDArray[np.bool_]
+    """Which of the given peers are in N_i (d_ij < R_s)."""
+    collision: bool
+    """Some peer is at or inside the barrier c."""
+
+
+def gradient(xi: float, yi: float, peers_xy: NDArray[np.float64], p: PotentialConfig) -> Gradient:
+    """∇_{r_i} V_i for robot i at (xi, yi) and peers at ``peers_xy`` (k, 2).
+
+    The sum is correctly rounded (math.fsum), so it does not depend on the order in which
+    peers are given: an agent process and the single-process simulator agree exactly.
+    """
+    dx = xi - peers_xy[:, 0]
+    dy = yi - peers_xy[:, 1]
+    d = np.sqrt(dx * dx + dy * dy)
+    near = d < p.R_s
+    if not near.any():
+        return Gradient(0.0, 0.0, near, False)
+    dn, dxn, dyn = d[near], dx[near], dy[near]
+    # A coincident peer (d = 0) has no direction: it contributes nothing but is flagged.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(dn > 0, J_prime(dn, p) / dn, 0.0)
+    return Gradient(
+        math.fsum((w * dxn).tolist()),
+        math.fsum((w * dyn).tolist()),
+        near,
+        bool((dn <= p.c).any()),
+    )
+
+
+def total_potential(xy: NDArray[np.float64], p: PotentialConfig) -> float:
+    """V of eq. (3): Σ_i V_i = Σ_i Σ_{j in N_i} V_ij, each unordered pair counted twice."""
+    diff = xy[:, None, :] - xy[None, :, :]
+    d = np.sqrt((diff**2).sum(axis=-1))
+    iu = np.triu_indices(len(xy), k=1)
+    dij = d[iu]
+    return 2.0 * float(V(dij[dij < p.R_s], p).sum())
+
+
+def lyapunov_W1(
+    xy: NDArray[np.float64],
+    theta: NDArray[np.float64],
+    theta_d: NDArray[np.float64],
+    alpha: float,
+    p: PotentialConfig,
+) -> float:
+    """W_1 of eq. (8): ½ Σ_i [V_i + α (θ_i - θ_id)²], angle errors wrapped."""
+    e = np.angle(np.exp(1j * (theta - theta_d)))
+    return 0.5 * (total_potential(xy, p) + alpha * float((e**2).sum()))

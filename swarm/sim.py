@@ -1,0 +1,76 @@
+"""``swarm sim``: the closed loop of every robot in one process, synchronous.
+
+It calls the same functions as the distributed roles — :func:`agents.control.robot_command`
+per robot, :func:`simworld.physics.step_robots` for all robots at once, and
+:func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
+processes must reproduce it to round-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from agents.control import Reference, robot_command, wheel_command
+from simworld.physics import step_robots
+
+from .config import Config
+from .kinematics import integrate
+from .trajectory import Trajectory
+
+__all__ = ["initial_leaders", "initial_poses", "simulate"]
+
+
+def initial_poses(cfg: Config) -> np.ndarray:
+    """(N, 3) start poses in robot-id order."""
+    by_id = {r.id: r.start for r in cfg.robots}
+    return np.array([by_id[i] for i in cfg.robot_ids], dtype=float)
+
+
+def initial_leaders(cfg: Config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Start poses (M, 3), u_rlv (M,) and ω_rlv (M,) of the virtual leaders in id order."""
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    poses = np.array([lv.start for lv in lvs], dtype=float).reshape(len(lvs), 3)
+    return poses, np.array([lv.u for lv in lvs]), np.array([lv.omega for lv in lvs])
+
+
+def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
+    ids = cfg.robot_ids
+    n, steps, dt = len(ids), cfg.steps, cfg.run.dt
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    follower_row = {ids.index(lv.follower): k for k, lv in enumerate(lvs)}
+
+    poses = np.empty((steps + 1, n, 3))
+    poses[0] = initial_poses(cfg)
+    leaders = np.empty((steps + 1, len(lvs), 3))
+    leaders[0], lu, lw = initial_leaders(cfg)
+    u_applied = np.empty((steps, n))
+    w_applied = np.empty((steps, n))
+    wl, wr = np.empty(n), np.empty(n)
+    # Candidate peers for the exact d < R_s test inside robot_command: a superset, cheap.
+    reach2 = (cfg.potential.R_s * 1.01) ** 2
+
+    for k in tqdm(range(steps), desc="sim", unit="tick", disable=not progress, leave=False):
+        q = poses[k]
+        xy = q[:, :2]
+        d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
+        np.fill_diagonal(d2, np.inf)
+        for i in range(n):
+            row = follower_row.get(i)
+            ref = None if row is None else Reference(*leaders[k, row], lu[row], lw[row])
+            cmd = robot_command(tuple(q[i]), xy[d2[i] < reach2], ref, cfg)
+            wl[i], wr[i] = wheel_command(cmd.u, cmd.omega, cfg)
+        poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
+        leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
+
+    return Trajectory(
+        t=np.arange(steps + 1) * dt,
+        robot_ids=np.array(ids),
+        poses=poses,
+        u=u_applied,
+        omega=w_applied,
+        leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
+        followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
+        leaders=leaders,
+        config=cfg,
+    )
