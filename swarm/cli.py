@@ -103,13 +103,12 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float, default=60.0)
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
-    for extra in _EXTRA_SUBCOMMANDS:
-        extra(add)
+    from recorder.cli import register_log_commands
+    from swarm.runtime_cli import register_runtime_commands
+
+    register_runtime_commands(add)
+    register_log_commands(add)
     return p
-
-
-# Subcommand groups contributed by the runtime and log modules (registered below).
-_EXTRA_SUBCOMMANDS: list[Callable[..., None]] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,58 @@
+"""Opening Zenoh sessions the way every role and test does.
+
+Single host (the default): the launcher opens a *router* session listening on a loopback
+port; every role is a *client* of it, with multicast scouting off, so two runs or two tests
+never hear each other and every message is routed — in order — by that one router. Several
+hosts: the config's ``[zenoh]`` table (json5 keys, e.g. ``"connect/endpoints"``) or a Zenoh
+config file is applied on top, unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+__all__ = ["SessionError", "free_port", "open_session", "zenoh_config"]
+
+
+class SessionError(Exception):
+    """Zenoh could not be configured or reached."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 nobody listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def zenoh_config(
+    *,
+    mode: str,
+    endpoint: str,
+    overrides: dict[str, Any] | None = None,
+    config_file: str | Path | None = None,
+) -> zenoh.Config:
+    """A router listening on ``endpoint``, or a client connecting to it."""
+    try:
+        conf = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
+        conf.insert_json5("mode", json.dumps(mode))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        side = "listen" if mode == "router" else "connect"
+        conf.insert_json5(f"{side}/endpoints", json.dumps([endpoint]))
+        for key, value in (overrides or {}).items():
+            conf.insert_json5(key, json.dumps(value))
+    except (zenoh.ZError, ValueError, OSError) as err:
+        raise SessionError(f"zenoh config: {err}") from None
+    return conf
+
+
+def open_session(conf: zenoh.Config) -> zenoh.Session:
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as err:
+        raise SessionError(f"cannot open a Zenoh session: {err}") from None
