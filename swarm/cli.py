@@ -8,24 +8,15 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .config import Config, ConfigError, load_config
+from .cli_common import config_or_report
 
 __all__ = ["main"]
 
 EXIT_USAGE = 2
 
 
-def _config_or_report(path: str) -> Config | None:
-    try:
-        return load_config(path)
-    except ConfigError as err:
-        for line in err.problems:
-            print(f"error: {line}", file=sys.stderr)
-        return None
-
-
 def cmd_check(args: argparse.Namespace) -> int:
-    cfg = _config_or_report(args.config)
+    cfg = config_or_report(args.config)
     if cfg is None:
         return 1
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
@@ -39,7 +30,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from .metrics import format_summary, summarize
     from .sim import simulate
 
-    cfg = _config_or_report(args.config)
+    cfg = config_or_report(args.config)
     if cfg is None:
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)

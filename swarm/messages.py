@@ -97,6 +97,8 @@ class WorldClock(Message):
     t: float
     live: list[int]
     """Robots the world is integrating and waiting for."""
+    final: bool = False
+    """The last tick of the run: the world publishes nothing after it."""
 
 
 class AgentStatus(Message):

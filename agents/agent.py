@@ -1,0 +1,279 @@
+"""The agent process of robot i: pose out under its cell, peers in from its 3×3 block only.
+
+Zenoh callbacks only decode and store into :class:`_Inbox`; the control loop waits on it,
+computes with :func:`agents.control.robot_command` and publishes. A pose callback wakes the
+loop only when the last awaited peer has arrived, so a tick costs one thread hand-over, not
+one per message.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from swarm.config import Mode
+from swarm.keys import Keys, cell_size
+from swarm.messages import (
+    AgentStatus,
+    EventKind,
+    LeaderRef,
+    MessageError,
+    Pose,
+    RobotState,
+    WheelCommand,
+    decode,
+)
+from swarm.role import Role
+
+from .cells import CellTracker, must_wait
+from .control import Reference, robot_command, wheel_command
+
+__all__ = ["run_agent"]
+
+_STATUS_EVERY = 1.0  # sim seconds between AgentStatus messages
+
+
+class _Inbox:
+    """What the callbacks store, under one lock; the loop waits on its condition."""
+
+    def __init__(self, me: int, ids: set[int], leader: int | None) -> None:
+        self.me, self.ids, self.leader = me, ids, leader
+        self.cond = threading.Condition()
+        self.state: RobotState | None = None
+        self.peers: dict[int, Pose] = {}
+        self.ref: LeaderRef | None = None
+        self.received: Counter[int] = Counter()
+        self.malformed: list[str] = []
+        self.lost: set[int] = set()
+        self.await_tick = -1
+        self.awaiting: set[int] = set()
+
+    def _complete(self) -> bool:
+        ref_ok = self.leader is None or (self.ref is not None and self.ref.tick >= self.await_tick)
+        return not self.awaiting and ref_ok
+
+    def _bad(self, why: str) -> None:
+        with self.cond:
+            self.malformed.append(why)
+
+    def on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = decode(RobotState, sample.payload.to_bytes(), str(sample.key_expr))
+        except MessageError as err:
+            return self._bad(str(err))
+        if msg.id != self.me:
+            return self._bad(f"{sample.key_expr}: state of robot {msg.id}")
+        with self.cond:
+            self.state = msg
+            self.cond.notify()
+
+    def on_pose(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = decode(Pose, sample.payload.to_bytes(), key)
+        except MessageError as err:
+            return self._bad(str(err))
+        if msg.id not in self.ids or key.rsplit("/", 1)[1] != str(msg.id):
+            return self._bad(f"{key}: pose of unknown or mismatched robot {msg.id}")
+        if msg.id == self.me:
+            return
+        with self.cond:
+            self.peers[msg.id] = msg
+            self.received[msg.id] += 1
+            if msg.tick >= self.await_tick and msg.id in self.awaiting:
+                self.awaiting.discard(msg.id)
+                if self._complete():
+                    self.cond.notify()
+
+    def on_ref(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = decode(LeaderRef, sample.payload.to_bytes(), str(sample.key_expr))
+        except MessageError as err:
+            return self._bad(str(err))
+        with self.cond:
+            self.ref = msg
+            if self._complete():
+                self.cond.notify()
+
+    def on_alive(self, sample: zenoh.Sample) -> None:
+        peer = Keys.last_chunk_int(str(sample.key_expr))
+        with self.cond:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                self.lost.add(peer)
+                self.awaiting.discard(peer)
+                if self._complete():
+                    self.cond.notify()
+            else:
+                self.lost.discard(peer)
+
+
+class _Agent:
+    def __init__(self, role: Role) -> None:
+        self.role = role
+        cfg, keys, me = role.cfg, role.keys, role.id
+        self.cfg, self.keys, self.me = cfg, keys, me
+        lv = cfg.leader_of(me)
+        self.inbox = _Inbox(me, set(cfg.robot_ids), None if lv is None else lv.id)
+        self.v_max = cfg.robot.max_speed
+        start = next(r.start for r in cfg.robots if r.id == me)
+        self.cells = CellTracker(cell_size(cfg.potential.R_s, self.v_max, cfg.run.dt), *start[:2])
+        self.starts = {r.id: (r.start[0], r.start[1]) for r in cfg.robots if r.id != me}
+        s = role.session
+        self.subs: dict[tuple[int, int], Any] = {}
+        self._resubscribe(self.cells.wanted())
+        self._keep = [
+            s.declare_subscriber(keys.state(me), self.inbox.on_state),
+            s.liveliness().declare_subscriber(keys.alive_all("agent"), self.inbox.on_alive),
+        ]
+        if lv is not None:
+            self._keep.append(s.declare_subscriber(keys.ref(lv.id), self.inbox.on_ref))
+        self.cmd_pub = s.declare_publisher(keys.cmd(me))
+        self.status_pub = s.declare_publisher(keys.status(me))
+        self.pose_pubs: dict[tuple[int, int], zenoh.Publisher] = {}
+        self.neighbours: list[int] = []
+        self.missed = 0
+        self.malformed = 0
+        self.next_status = 0.0
+
+    def _resubscribe(self, wanted: set[tuple[int, int]]) -> None:
+        """Declare the new cells first, then drop the old: coverage never has a hole."""
+        for cell in sorted(wanted - self.subs.keys()):
+            self.subs[cell] = self.role.session.declare_subscriber(
+                self.keys.pose_cell(cell), self.inbox.on_pose)
+        for cell in sorted(self.subs.keys() - wanted):
+            self.subs.pop(cell).undeclare()
+
+    def _publish_pose(self, st: RobotState) -> None:
+        cell = self.cells.cell
+        pub = self.pose_pubs.get(cell)
+        if pub is None:
+            for old in self.pose_pubs.values():
+                old.undeclare()
+            self.pose_pubs = {cell: self.role.session.declare_publisher(self.keys.pose(cell, self.me))}
+            pub = self.pose_pubs[cell]
+        pub.put(Pose(id=self.me, tick=st.tick, t=st.t, x=st.x, y=st.y, theta=st.theta).encode())
+
+    def _next_state(self, after: int) -> RobotState | None:
+        ib = self.inbox
+        with ib.cond:
+            while not self.role.stopping.is_set():
+                if ib.state is not None and ib.state.tick > after:
+                    return ib.state
+                ib.cond.wait(0.2)
+        return None
+
+    def _await_inputs(self, st: RobotState) -> bool:
+        """Lockstep: wait for pose(k) of every peer that could be within R_s (agents.cells)."""
+        ib, k = self.inbox, st.tick
+        with ib.cond:
+            if k == 0:
+                known = dict(self.starts)
+            else:
+                known = {j: (p.x, p.y) for j, p in ib.peers.items() if p.tick >= k - 1}
+            need = must_wait(st.x, st.y, known, self.cfg.potential.R_s, self.v_max, self.cfg.run.dt)
+            ib.await_tick = k
+            ib.awaiting = {j for j in need - ib.lost if j not in ib.peers or ib.peers[j].tick < k}
+            deadline = time.monotonic() + self.cfg.lockstep.deadline
+            while not ib._complete() and not self.role.stopping.is_set():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                ib.cond.wait(min(left, 0.2))
+        return True
+
+    def _inputs(self, st: RobotState, fresh: Any) -> tuple[list[int], np.ndarray, Reference | None]:
+        ib = self.inbox
+        with ib.cond:
+            peers = sorted((j, p) for j, p in ib.peers.items() if fresh(p) and j not in ib.lost)
+            ref = ib.ref
+            bad, ib.malformed = ib.malformed, []
+        for why in bad:
+            self.malformed += 1
+            self.role.event(EventKind.MALFORMED, st.tick, st.t, detail=why)
+        ids = [j for j, _ in peers]
+        xy = np.array([(p.x, p.y) for _, p in peers], dtype=float).reshape(len(peers), 2)
+        r = None if ref is None else Reference(ref.x, ref.y, ref.theta, ref.u, ref.omega)
+        return ids, xy, r
+
+    def _control(self, st: RobotState, fresh: Any) -> None:
+        ids, xy, ref = self._inputs(st, fresh)
+        cmd = robot_command((st.x, st.y, st.theta), xy, ref, self.cfg)
+        wl, wr = wheel_command(cmd.u, cmd.omega, self.cfg)
+        nbrs = [j for j, near in zip(ids, cmd.neighbours.tolist(), strict=True) if near]
+        self.cmd_pub.put(WheelCommand(
+            id=self.me, tick=st.tick, t=st.t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
+            theta_d=cmd.theta_d, neighbours=nbrs, collision=cmd.collision).encode())
+        self._topology_events(st, nbrs, cmd.collision)
+
+    def _topology_events(self, st: RobotState, nbrs: list[int], collision: bool) -> None:
+        old, new = set(self.neighbours), set(nbrs)
+        for j in sorted(new - old):
+            self.role.event(EventKind.PEER_JOIN, st.tick, st.t, peer=j)
+        for j in sorted(old - new):
+            self.role.event(EventKind.PEER_LEAVE, st.tick, st.t, peer=j)
+        if collision:
+            self.role.event(EventKind.COLLISION, st.tick, st.t)
+        self.neighbours = nbrs
+        if st.t >= self.next_status:
+            self.next_status = st.t + _STATUS_EVERY
+            self.publish_status(st)
+
+    def publish_status(self, st: RobotState) -> None:
+        with self.inbox.cond:
+            received = dict(self.inbox.received)
+        self.status_pub.put(AgentStatus(
+            id=self.me, tick=st.tick, t=st.t, cells=sorted(self.subs), received=received,
+            neighbours=self.neighbours, malformed=self.malformed,
+            missed_deadlines=self.missed).encode())
+
+    def _move(self, st: RobotState) -> None:
+        self._resubscribe(self.cells.move(st.x, st.y))
+
+    def run_lockstep(self) -> None:
+        tick = -1
+        while (st := self._next_state(tick)) is not None:
+            tick = st.tick
+            self._move(st)
+            self._publish_pose(st)
+            if not self._await_inputs(st):
+                if self.role.stopping.is_set():
+                    break
+                self.missed += 1
+                with self.inbox.cond:
+                    late = sorted(self.inbox.awaiting)
+                self.role.event(EventKind.MISSED_DEADLINE, st.tick, st.t,
+                                detail=f"no pose from {late}" if late else "no leader reference")
+            self._control(st, lambda p, k=st.tick: p.tick == k)
+        if tick >= 0 and self.inbox.state is not None:
+            self.publish_status(self.inbox.state)
+
+    def run_realtime(self) -> None:
+        rt = self.cfg.realtime
+        period = 1.0 / rt.control_rate
+        last_t = -float("inf")
+        tick = -1
+        while (st := self._next_state(tick)) is not None:
+            tick = st.tick
+            if st.t - last_t < period - self.cfg.run.dt / 2:
+                continue
+            last_t = st.t
+            self._move(st)
+            self._publish_pose(st)
+            self._control(st, lambda p, now=st.t: now - p.t <= rt.peer_timeout)
+        if self.inbox.state is not None:
+            self.publish_status(self.inbox.state)
+
+
+def run_agent(role: Role) -> int:
+    agent = _Agent(role)
+    role.announce()
+    if role.cfg.run.mode is Mode.LOCKSTEP:
+        agent.run_lockstep()
+    else:
+        agent.run_realtime()
+    return 0

@@ -1,0 +1,271 @@
+"""Channels the recorder derives from the wire messages of each tick.
+
+Pure: messages in, records out, no I/O and no clock. Per world tick k, once its states are
+complete (a state of tick k + 2 or later has arrived, or the recording ends):
+
+- ``/tf`` (foxglove.FrameTransforms): a frame per robot (``robot_<i>``) and virtual leader
+  (``leader_<l>``) under ``world``; ``/robots/<i>/pose``, ``/leaders/<l>/pose``
+  (foxglove.PoseInFrame), for the 3D panel's pose arrows;
+- ``/scene/links`` (foxglove.SceneUpdate): a line per robot pair closer than R_s, and a line
+  from each follower to its leader (E_p);
+- ``/plot/distances``: ``d_<a>_<b>`` for every pair closer than R_s, with r_d and the
+  residual band r_d ± band; ``/plot/tracking``: ``e_<l>`` = |E_p| of leader l (eq. (16)) and,
+  for two leaders, the formation orientation error; ``/plot/potential``: V of eq. (3).
+
+At once, per WheelCommand: ``/topology/neighbours`` (N_i at tick k) and, where N_i differs
+from the previous tick's, ``/topology/changes`` (peer_join / peer_leave Events). Every Event a
+role publishes is also copied to ``/events/<kind>``.
+
+Which leader reference goes with tick k: in lockstep the LeaderRef of tick k; in realtime,
+where the leader keeps its own ticks, the latest one received.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel
+
+from swarm.config import Config, Mode
+from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
+from swarm.potential import total_potential
+
+from . import foxglove as fg
+from .topics import NeighbourSet, model_schema, schema_bytes, schema_name
+
+__all__ = ["Deriver", "Record", "plot_schema"]
+
+_LAG = 2
+"""Tick k is complete once a state of tick k + _LAG arrives: the lockstep world cannot be two
+ticks ahead of any message of tick k (it waits for every cmd(k), and cmd(k) needs ref(k))."""
+
+_LINK_COLOR = (0.2, 0.6, 1.0, 0.8)
+_TRACK_COLOR = (1.0, 0.5, 0.1, 0.9)
+
+
+@dataclass(frozen=True)
+class Record:
+    """One message to write: topic, schema (name, bytes), log time (ns), JSON payload."""
+
+    topic: str
+    schema_name: str
+    schema: bytes
+    log_time: int
+    data: bytes
+
+
+def plot_schema(title: str, fixed: dict[str, str], pattern: str | None) -> dict[str, Any]:
+    """A JSON schema for a Plot-panel channel: fixed numeric fields, plus patterned ones."""
+    schema: dict[str, Any] = {
+        "title": title,
+        "type": "object",
+        "properties": {name: {"type": "number", "description": desc}
+                       for name, desc in fixed.items()},
+        "required": list(fixed),
+    }
+    if pattern is not None:
+        schema["patternProperties"] = {pattern: {"type": "number"}}
+        schema["additionalProperties"] = False
+    return schema
+
+
+_PLOT_SCHEMAS: dict[str, dict[str, Any]] = {
+    "swarm.plot.Distances": plot_schema(
+        "swarm.plot.Distances",
+        {"t": "sim time (s)", "r_d": "desired distance", "band_low": "r_d - band",
+         "band_high": "r_d + band", "c": "barrier distance"},
+        r"^d_-?\d+_-?\d+$",
+    ),
+    "swarm.plot.Tracking": plot_schema(
+        "swarm.plot.Tracking", {"t": "sim time (s)"},
+        r"^(e_-?\d+|orientation_error_deg)$",
+    ),
+    "swarm.plot.Potential": plot_schema(
+        "swarm.plot.Potential", {"t": "sim time (s)", "V": "formation potential, eq. (3)"},
+        None,
+    ),
+}
+
+
+def _dumps(obj: Any) -> bytes:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+@dataclass
+class _Tick:
+    t: float
+    wall: int
+    states: dict[int, RobotState] = field(default_factory=dict)
+    refs: dict[int, LeaderRef] = field(default_factory=dict)
+
+
+class Deriver:
+    """Derives Foxglove, plot and topology records from the wire messages, tick by tick."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.lockstep = cfg.run.mode == Mode.LOCKSTEP
+        self._schemas: dict[str, bytes] = {n: schema_bytes(s) for n, s in fg.SCHEMAS.items()}
+        self._schemas.update({n: schema_bytes(s) for n, s in _PLOT_SCHEMAS.items()})
+        self._pending: dict[int, _Tick] = {}
+        self._done = -1
+        self._latest_ref: dict[int, LeaderRef] = {}
+        self._neighbours: dict[int, tuple[int, ...]] = {}
+        self.late = 0
+        """Messages of a tick already derived (still written raw, not derived again)."""
+
+    # -- input ------------------------------------------------------------------------------
+
+    def feed(self, msg: Message, log_time: int, wall: int) -> list[Record]:
+        """Records derived because ``msg`` arrived (log time as the raw message's)."""
+        out: list[Record] = []
+        if isinstance(msg, RobotState):
+            out += self._complete(msg.tick - _LAG)
+            tick = self._tick(msg.tick, msg.t, wall)
+            if tick is not None:
+                tick.states[msg.id] = msg
+                tick.wall = max(tick.wall, wall)
+        elif isinstance(msg, LeaderRef):
+            self._latest_ref[msg.id] = msg
+            if self.lockstep:
+                tick = self._tick(msg.tick, msg.t, wall)
+                if tick is not None:
+                    tick.refs[msg.id] = msg
+        elif isinstance(msg, WheelCommand):
+            out += self._topology(msg, log_time)
+        elif isinstance(msg, Event):
+            out.append(self._record(f"/events/{msg.kind.value}", Event, log_time,
+                                    msg.model_dump_json().encode()))
+        return out
+
+    def finish(self) -> list[Record]:
+        """Derive every tick still pending (the recording is ending)."""
+        return self._complete(max(self._pending, default=-1))
+
+    # -- ticks ------------------------------------------------------------------------------
+
+    def _tick(self, k: int, t: float, wall: int) -> _Tick | None:
+        if k <= self._done:
+            self.late += 1
+            return None
+        tick = self._pending.get(k)
+        if tick is None:
+            tick = self._pending[k] = _Tick(t, wall)
+        return tick
+
+    def _complete(self, upto: int) -> list[Record]:
+        out: list[Record] = []
+        for k in sorted(k for k in self._pending if k <= upto):
+            tick = self._pending.pop(k)
+            if tick.states:
+                out += self._derive(tick)
+            self._done = max(self._done, k)
+        return out
+
+    def _log_time(self, tick: _Tick) -> int:
+        return round(tick.t * 1e9) if self.lockstep else tick.wall
+
+    def _derive(self, tick: _Tick) -> list[Record]:
+        ns = self._log_time(tick)
+        ids = sorted(tick.states)
+        states = [tick.states[i] for i in ids]
+        refs = tick.refs if self.lockstep else dict(self._latest_ref)
+        lids = sorted(refs)
+        out: list[Record] = []
+
+        frames = [(fg.robot_frame(s.id), s.x, s.y, s.theta) for s in states]
+        frames += [(fg.leader_frame(r.id), r.x, r.y, r.theta) for r in (refs[l] for l in lids)]
+        out.append(self._json("/tf", fg.FRAME_TRANSFORMS, ns, fg.frame_transforms(ns, frames)))
+        for s in states:
+            out.append(self._json(f"/robots/{s.id}/pose", fg.POSE_IN_FRAME, ns,
+                                  fg.pose_in_frame(ns, s.x, s.y, s.theta)))
+        for lid in lids:
+            r = refs[lid]
+            out.append(self._json(f"/leaders/{lid}/pose", fg.POSE_IN_FRAME, ns,
+                                  fg.pose_in_frame(ns, r.x, r.y, r.theta)))
+
+        pot = self.cfg.potential
+        xy = np.array([[s.x, s.y] for s in states], dtype=float)
+        links: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        dist: dict[str, float] = {"t": tick.t, "r_d": pot.r_d,
+                                  "band_low": pot.r_d - pot.band_halfwidth,
+                                  "band_high": pot.r_d + pot.band_halfwidth, "c": pot.c}
+        for a in range(len(states)):
+            for b in range(a + 1, len(states)):
+                d = math.dist(xy[a], xy[b])
+                if d < pot.R_s:
+                    links.append(((states[a].x, states[a].y), (states[b].x, states[b].y)))
+                    dist[f"d_{ids[a]}_{ids[b]}"] = d
+        track: dict[str, float] = {"t": tick.t}
+        tracks: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        for lid in lids:
+            f = tick.states.get(refs[lid].follower)
+            if f is not None:
+                r = refs[lid]
+                track[f"e_{lid}"] = math.hypot(r.x - f.x, r.y - f.y)
+                tracks.append(((f.x, f.y), (r.x, r.y)))
+        orientation = self._orientation_error(tick, refs, lids)
+        if orientation is not None:
+            track["orientation_error_deg"] = math.degrees(orientation)
+
+        out.append(self._json("/scene/links", fg.SCENE_UPDATE, ns, fg.scene_update([
+            fg.line_entity(ns, "neighbour_links", links, _LINK_COLOR, 2.0,
+                           {"R_s": f"{pot.R_s:g}"}),
+            fg.line_entity(ns, "tracking_errors", tracks, _TRACK_COLOR, 1.0),
+        ])))
+        out.append(self._json("/plot/distances", "swarm.plot.Distances", ns, dist))
+        if len(track) > 1:
+            out.append(self._json("/plot/tracking", "swarm.plot.Tracking", ns, track))
+        v = total_potential(xy, pot) if len(states) > 1 else 0.0
+        if math.isfinite(v):
+            out.append(self._json("/plot/potential", "swarm.plot.Potential", ns,
+                                  {"t": tick.t, "V": v}))
+        return out
+
+    def _orientation_error(self, tick: _Tick, refs: dict[int, LeaderRef],
+                           lids: list[int]) -> float | None:
+        """Angle between the first two followers' baseline and their leaders' (rad, |.|)."""
+        if len(lids) < 2:
+            return None
+        r0, r1 = refs[lids[0]], refs[lids[1]]
+        f0, f1 = tick.states.get(r0.follower), tick.states.get(r1.follower)
+        if f0 is None or f1 is None:
+            return None
+        err = (math.atan2(f1.y - f0.y, f1.x - f0.x) - math.atan2(r1.y - r0.y, r1.x - r0.x))
+        return abs(math.remainder(err, math.tau))
+
+    # -- topology ---------------------------------------------------------------------------
+
+    def _topology(self, cmd: WheelCommand, log_time: int) -> list[Record]:
+        now = tuple(sorted(cmd.neighbours))
+        before = self._neighbours.get(cmd.id)
+        self._neighbours[cmd.id] = now
+        out = [self._record("/topology/neighbours", NeighbourSet, log_time, NeighbourSet(
+            id=cmd.id, tick=cmd.tick, t=cmd.t, neighbours=list(now), count=len(now),
+        ).model_dump_json().encode())]
+        if before is None:
+            return out
+        changes = [(EventKind.PEER_JOIN, p) for p in sorted(set(now) - set(before))]
+        changes += [(EventKind.PEER_LEAVE, p) for p in sorted(set(before) - set(now))]
+        for kind, peer in changes:
+            ev = Event(role="agent", id=cmd.id, tick=cmd.tick, t=cmd.t, kind=kind, peer=peer,
+                       detail="derived by the recorder from consecutive WheelCommand.neighbours")
+            out.append(self._record("/topology/changes", Event, log_time,
+                                    ev.model_dump_json().encode()))
+        return out
+
+    # -- records ----------------------------------------------------------------------------
+
+    def _json(self, topic: str, name: str, ns: int, obj: Any) -> Record:
+        return Record(topic, name, self._schemas[name], ns, _dumps(obj))
+
+    def _record(self, topic: str, model: type[BaseModel], ns: int, data: bytes) -> Record:
+        name = schema_name(model)
+        sch = self._schemas.get(name)
+        if sch is None:
+            sch = self._schemas[name] = schema_bytes(model_schema(model))
+        return Record(topic, name, sch, ns, data)

@@ -1,0 +1,254 @@
+"""Writing and reading the MCAP file, with the ``mcap`` library.
+
+Writing: one :class:`LogWriter` registers a schema per name and a channel per topic on first
+use; :meth:`LogWriter.flush` closes the chunk in progress, so a writer killed with SIGKILL
+leaves a file readable up to its last flush.
+
+Reading: :func:`read_log` streams the records with the library's non-seeking
+:class:`~mcap.stream_reader.StreamReader`, which does not need the summary or the footer, and
+stops quietly at a truncated tail: everything before it is returned, with ``finished`` false
+and the reason in ``truncated``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import zstandard
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, DataEnd, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+
+import swarm
+
+__all__ = ["LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
+
+LIBRARY = f"swarm-recorder/{swarm.__version__}"
+
+
+class LogError(Exception):
+    """A log that cannot be written or read; the message is one line for the user."""
+
+
+def _why(err: OSError) -> str:
+    return err.strerror or str(err)
+
+
+class LogWriter:
+    """An MCAP file being written: JSON channels with JSON schemas, zstd chunks."""
+
+    def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20) -> None:
+        self.path = Path(path)
+        try:
+            if self.path.parent != Path(""):
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as err:
+            raise LogError(f"{self.path}: cannot write ({_why(err)})") from None
+        self._mcap = Writer(self._stream, chunk_size=chunk_size,
+                            compression=CompressionType.ZSTD)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self.messages = 0
+        self.finished = False
+        self._guard(lambda: self._mcap.start(profile="", library=LIBRARY))
+
+    def _guard(self, op: Callable[[], object]) -> None:
+        try:
+            op()
+        except OSError as err:
+            raise LogError(f"{self.path}: cannot write ({_why(err)})") from None
+
+    def channel(self, topic: str, schema_name: str, schema: bytes | None) -> int:
+        """The channel id of ``topic``, registering it (and its schema) on first use."""
+        cid = self._channels.get(topic)
+        if cid is not None:
+            return cid
+        sid = 0
+        if schema is not None:
+            sid = self._schemas.get(schema_name, 0)
+            if not sid:
+                sid = self._mcap.register_schema(schema_name, SchemaEncoding.JSONSchema, schema)
+                self._schemas[schema_name] = sid
+        cid = self._mcap.register_channel(topic, MessageEncoding.JSON, sid)
+        self._channels[topic] = cid
+        return cid
+
+    def write(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
+        self.messages += 1
+        seq = self.messages & 0xFFFFFFFF
+        self._guard(lambda: self._mcap.add_message(channel_id, log_time, data, publish_time, seq))
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self._guard(lambda: self._mcap.add_metadata(name, data))
+
+    def attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
+        self._guard(lambda: self._mcap.add_attachment(log_time, log_time, name, media_type, data))
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand everything to the OS."""
+
+        def op() -> None:
+            self._mcap.flush()
+            self._stream.flush()
+
+        self._guard(op)
+
+    def finish(self) -> None:
+        """Write the summary and the footer, and close the file."""
+
+        def op() -> None:
+            self._mcap.finish()
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
+
+        try:
+            self._guard(op)
+            self.finished = True
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Close without finishing (after a write error)."""
+        try:
+            self._stream.close()
+        except OSError:
+            pass  # the error that got us here has been reported already
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    topic: str
+    schema_name: str
+    log_time: int
+    publish_time: int
+    sequence: int
+    data: bytes
+
+    def json(self) -> Any:
+        return json.loads(self.data)
+
+
+@dataclass
+class LogReadout:
+    """What a (possibly unfinished) log holds, read from its start."""
+
+    path: Path
+    size: int
+    library: str = ""
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: list[Attachment] = field(default_factory=list)
+    counts: Counter[str] = field(default_factory=Counter)
+    messages: list[LogMessage] = field(default_factory=list)
+    """The messages of the topics asked for, in file order."""
+    first_time: int | None = None
+    last_time: int | None = None
+    data_end: bool = False
+    finished: bool = False
+    """The summary section and the footer were read: the writer finished the file."""
+    truncated: str | None = None
+    """Why reading stopped before a footer (a writer killed mid-run), else None."""
+    readable_bytes: int = 0
+    """Bytes up to the end of the last complete record."""
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def topic_schema(self) -> dict[str, str]:
+        out = {}
+        for ch in self.channels.values():
+            sch = self.schemas.get(ch.schema_id)
+            out[ch.topic] = sch.name if sch is not None else ""
+        return out
+
+    def attachment(self, name: str) -> bytes | None:
+        return next((a.data for a in self.attachments if a.name == name), None)
+
+
+# What a truncated tail can raise while the streaming reader decodes its last record.
+_TAIL_ERRORS = (McapError, struct.error, EOFError, ValueError, zstandard.ZstdError)
+
+
+def read_log(
+    path: str | Path, *, keep: Callable[[str], bool] | Iterable[str] | None = None
+) -> LogReadout:
+    """Read every record of a log from its start; keep the messages whose topic ``keep`` wants.
+
+    ``keep`` is a predicate on topic names, a collection of topics, or None for every message.
+    A file whose tail is truncated is read up to its last complete record.
+    """
+    p = Path(path)
+    if callable(keep):
+        wanted: Callable[[str], bool] = keep
+    elif keep is None:
+        def wanted(topic: str) -> bool:
+            return True
+    else:
+        topics = frozenset(keep)
+
+        def wanted(topic: str) -> bool:
+            return topic in topics
+    try:
+        stream = open(p, "rb")  # noqa: SIM115
+    except OSError as err:
+        raise LogError(f"{p}: cannot read ({_why(err)})") from None
+    with stream:
+        out = LogReadout(path=p, size=os.fstat(stream.fileno()).st_size)
+        reader = StreamReader(stream, record_size_limit=out.size + 1)
+        records = reader.records
+        topic_of: dict[int, str] = {}
+        schema_of: dict[int, str] = {}
+        try:
+            for rec in records:
+                out.readable_bytes = stream.tell()
+                if isinstance(rec, Message):
+                    topic = topic_of.get(rec.channel_id)
+                    if topic is None:
+                        raise LogError(f"{p}: message on unknown channel {rec.channel_id}")
+                    out.counts[topic] += 1
+                    if out.first_time is None or rec.log_time < out.first_time:
+                        out.first_time = rec.log_time
+                    if out.last_time is None or rec.log_time > out.last_time:
+                        out.last_time = rec.log_time
+                    if wanted(topic):
+                        out.messages.append(LogMessage(topic, schema_of[rec.channel_id],
+                                                       rec.log_time, rec.publish_time,
+                                                       rec.sequence, rec.data))
+                elif isinstance(rec, Schema):
+                    out.schemas.setdefault(rec.id, rec)
+                elif isinstance(rec, Channel):
+                    if rec.id not in out.channels:
+                        out.channels[rec.id] = rec
+                        topic_of[rec.id] = rec.topic
+                        sch = out.schemas.get(rec.schema_id)
+                        schema_of[rec.id] = sch.name if sch is not None else ""
+                elif isinstance(rec, Metadata):
+                    out.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Attachment):
+                    out.attachments.append(rec)
+                elif isinstance(rec, Header):
+                    out.library = rec.library
+                elif isinstance(rec, DataEnd):
+                    out.data_end = True
+                elif isinstance(rec, Footer):
+                    out.finished = True
+        except _TAIL_ERRORS as err:
+            if out.readable_bytes == 0 and not out.library:
+                raise LogError(f"{p}: not an MCAP file ({err})") from None
+            out.truncated = (f"{type(err).__name__}: {err}" if str(err)
+                             else type(err).__name__)
+        if not out.finished and out.truncated is None:
+            out.truncated = "no footer"
+    return out

@@ -1,0 +1,213 @@
+"""The world process: ground truth for every robot, eq. (1) integrated with the latest wheels.
+
+It publishes to each robot only that robot's own pose (its motion-capture reading) and takes
+wheel speeds back, so real hardware can stand in for it on the same keys. A robot whose
+agent is gone (liveliness token lost) or whose command is stale is stopped (zero wheels).
+
+- lockstep: the world is the clock. Tick k: WorldClock(k), RobotState(k) to every live
+  robot, then wait for every live robot's cmd(k) (a miss after ``lockstep.deadline`` wall
+  seconds is counted, published as an Event, and that robot stands still for the tick).
+- realtime: ticks paced by the wall clock (``realtime.time_scale`` sim s per wall s), each
+  integrating the latest command; a command older than ``realtime.cmd_timeout`` stops it.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from swarm.config import Mode
+from swarm.keys import Keys
+from swarm.messages import EventKind, MessageError, RobotState, WheelCommand, WorldClock, decode
+from swarm.role import Role
+from swarm.sim import initial_poses
+
+from .physics import step_robots
+
+__all__ = ["run_world"]
+
+
+@dataclass(frozen=True)
+class _Lost:
+    robot: int
+
+
+@dataclass(frozen=True)
+class _Bad:
+    why: str
+
+
+_Item = WheelCommand | _Lost | _Bad
+
+
+class _World:
+    def __init__(self, role: Role, await_roles: list[str]) -> None:
+        self.role, self.cfg, self.keys = role, role.cfg, role.keys
+        self.ids = role.cfg.robot_ids
+        self.row = {rid: k for k, rid in enumerate(self.ids)}
+        self.poses = initial_poses(self.cfg)
+        self.wheels = np.zeros((len(self.ids), 2))
+        self.live: set[int] = set()
+        self.inbox: queue.SimpleQueue[_Item] = queue.SimpleQueue()
+        self.await_roles = await_roles
+        s = role.session
+        self.state_pubs = {i: s.declare_publisher(self.keys.state(i)) for i in self.ids}
+        self.clock_pub = s.declare_publisher(self.keys.clock)
+        # Tokens lost while starting up are queued too, and handled at tick 0.
+        self._keep = [
+            s.declare_subscriber(self.keys.cmd("*"), self._on_cmd),
+            s.liveliness().declare_subscriber(self.keys.alive_all("agent"), self._on_alive),
+        ]
+        self.malformed = 0
+        self.missed = 0
+
+    # Callbacks: decode and enqueue, nothing else.
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = decode(WheelCommand, sample.payload.to_bytes(), key)
+        except MessageError as err:
+            self.inbox.put(_Bad(str(err)))
+            return
+        if msg.id not in self.row or Keys.id_after(key, "robot") != msg.id:
+            self.inbox.put(_Bad(f"{key}: command for unknown or mismatched robot {msg.id}"))
+        else:
+            self.inbox.put(msg)
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self.inbox.put(_Lost(Keys.last_chunk_int(str(sample.key_expr))))
+
+    def wait_for_members(self, timeout: float) -> bool:
+        """Start only when every agent and every awaited role is live (liveliness tokens)."""
+        want = {self.keys.alive("agent", i) for i in self.ids}
+        want |= {self.keys.alive(r, 0) for r in self.await_roles}
+        seen: set[str] = set()
+        ready = threading.Event()
+
+        def on_token(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                seen.add(str(sample.key_expr))
+                if want <= seen:
+                    ready.set()
+
+        sub = self.role.session.liveliness().declare_subscriber(
+            f"{self.keys.root}/alive/**", on_token, history=True)
+        deadline = time.monotonic() + timeout
+        while not ready.wait(0.2):
+            if self.role.stopping.is_set() or time.monotonic() > deadline:
+                sub.undeclare()
+                return False
+        sub.undeclare()
+        self.live = set(self.ids)
+        return True
+
+    def _publish(self, tick: int, final: bool = False) -> None:
+        t = tick * self.cfg.run.dt
+        live = sorted(self.live)
+        self.clock_pub.put(WorldClock(tick=tick, t=t, live=live).encode())
+        for i in live:
+            x, y, th = self.poses[self.row[i]].tolist()
+            self.state_pubs[i].put(RobotState(id=i, tick=tick, t=t, x=x, y=y, theta=th).encode())
+        if final:
+            self.clock_pub.put(WorldClock(tick=tick, t=t, live=live, final=True).encode())
+
+    def _handle(self, item: _Item, tick: int) -> WheelCommand | None:
+        t = tick * self.cfg.run.dt
+        if isinstance(item, _Bad):
+            self.malformed += 1
+            self.role.event(EventKind.MALFORMED, tick, t, detail=item.why)
+        elif isinstance(item, _Lost):
+            if item.robot in self.live:
+                self.live.discard(item.robot)
+                self.wheels[self.row[item.robot]] = 0.0
+                self.role.event(EventKind.ROBOT_LOST, tick, t, peer=item.robot,
+                                detail="agent liveliness token lost; robot stopped")
+        else:
+            return item
+        return None
+
+    def _step(self) -> None:
+        self.poses, _, _ = step_robots(self.poses, self.wheels[:, 0], self.wheels[:, 1], self.cfg)
+
+    def run_lockstep(self) -> None:
+        deadline = self.cfg.lockstep.deadline
+        for k in range(self.cfg.steps):
+            if self.role.stopping.is_set():
+                return
+            self._publish(k)
+            pending = set(self.live)
+            got: set[int] = set()
+            until = time.monotonic() + deadline
+            while pending - got and not self.role.stopping.is_set():
+                try:
+                    item = self.inbox.get(timeout=max(0.0, min(until - time.monotonic(), 0.2)))
+                except queue.Empty:
+                    if time.monotonic() >= until:
+                        break
+                    continue
+                cmd = self._handle(item, k)
+                if cmd is not None and cmd.tick == k and cmd.id in self.live:
+                    self.wheels[self.row[cmd.id]] = (cmd.w_left, cmd.w_right)
+                    got.add(cmd.id)
+                pending &= self.live
+            for i in sorted(pending - got):
+                self.missed += 1
+                self.wheels[self.row[i]] = 0.0
+                self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
+                                detail=f"no command within {deadline:g} s; robot stopped")
+            self._step()
+        self._publish(self.cfg.steps, final=True)
+
+    def run_realtime(self) -> None:
+        rt, dt = self.cfg.realtime, self.cfg.run.dt
+        wall_dt = dt / rt.time_scale
+        stamp = {i: 0.0 for i in self.ids}  # sim time each robot's command arrived
+        stale: set[int] = set()
+        start = time.monotonic()
+        for k in range(self.cfg.steps):
+            if self.role.stopping.is_set():
+                return
+            t = k * dt
+            self._publish(k)
+            while True:
+                try:
+                    item = self.inbox.get_nowait()
+                except queue.Empty:
+                    break
+                cmd = self._handle(item, k)
+                if cmd is not None and cmd.id in self.live:
+                    self.wheels[self.row[cmd.id]] = (cmd.w_left, cmd.w_right)
+                    stamp[cmd.id] = t
+                    stale.discard(cmd.id)
+            for i in sorted(self.live - stale):
+                if t - stamp[i] > rt.cmd_timeout:
+                    stale.add(i)
+                    self.wheels[self.row[i]] = 0.0
+                    self.role.event(EventKind.STALE_COMMAND, k, t, peer=i,
+                                    detail=f"no command for {rt.cmd_timeout:g} s; robot stopped")
+            self._step()
+            wait = start + (k + 1) * wall_dt - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)  # pacing to the wall clock is the point of realtime mode
+        self._publish(self.cfg.steps, final=True)
+
+
+def run_world(role: Role, await_roles: list[str], startup_timeout: float) -> int:
+    world = _World(role, await_roles)
+    role.announce()
+    if not world.wait_for_members(startup_timeout):
+        if role.stopping.is_set():
+            return 0
+        print(f"error: world: not every role was live within {startup_timeout:g} s")
+        return 1
+    if role.cfg.run.mode is Mode.LOCKSTEP:
+        world.run_lockstep()
+    else:
+        world.run_realtime()
+    return 0

@@ -1,0 +1,346 @@
+"""``swarm up``: one OS process per role, watched, stopped cleanly, summarised.
+
+The launcher opens the run's Zenoh router (loopback, a free port, multicast scouting off),
+starts the recorder, the leader, one agent per robot and the world — each in its own process
+group — and waits until every one has declared its liveliness token. The world then runs the
+configured duration. Stopping escalates SIGINT → SIGTERM → SIGKILL per process group with
+timeouts, also when the launcher is interrupted; when it is killed outright, every role
+gets SIGTERM from the kernel (``swarm.role.die_with_parent``).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO
+
+import numpy as np
+import zenoh
+from tqdm import tqdm
+
+from .config import Config, Mode
+from .keys import Keys, new_run_id
+from .kinematics import saturate_wheels, wheels_to_unicycle
+from .messages import Event, EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
+from .metrics import format_summary, summarize
+from .session import free_port, open_session, zenoh_config
+from .sim import initial_leaders, initial_poses
+from .trajectory import Trajectory
+
+__all__ = ["UpOptions", "up"]
+
+_STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
+
+
+@dataclass(frozen=True)
+class UpOptions:
+    config_path: Path
+    out_dir: Path | None = None
+    run_id: str | None = None
+    zenoh_config_file: str | None = None
+    progress: bool | None = None
+    startup_timeout: float = 60.0
+    record: bool = True
+
+
+@dataclass
+class _Child:
+    name: str
+    proc: subprocess.Popen[bytes]
+    log: IO[bytes]
+    reported: bool = False
+
+    @property
+    def label(self) -> str:
+        return f"{self.name} (pid {self.proc.pid})"
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        return f"was killed by {signal.Signals(-code).name}"
+    return f"exited with code {code}"
+
+
+class _Observer:
+    """The launcher's own subscriptions: the trajectory, progress, events, membership."""
+
+    def __init__(self, cfg: Config, session: zenoh.Session, keys: Keys) -> None:
+        self.cfg = cfg
+        ids = cfg.robot_ids
+        self.row = {rid: k for k, rid in enumerate(ids)}
+        lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+        self.lrow = {lv.id: k for k, lv in enumerate(lvs)}
+        k = cfg.steps + 1
+        self.poses = np.full((k, len(ids), 3), np.nan)
+        self.poses[0] = initial_poses(cfg)
+        self.wheels = np.zeros((k, len(ids), 2))
+        self.leaders = np.full((k, len(lvs), 3), np.nan)
+        if lvs:
+            self.leaders[0] = initial_leaders(cfg)[0]
+        self.tick = -1
+        self.final = threading.Event()
+        self.events: list[Event] = []
+        self.alive: set[str] = set()
+        self.lock = threading.Lock()
+        s = session
+        self._subs = [
+            s.declare_subscriber(keys.state("*"), self._on_state),
+            s.declare_subscriber(keys.cmd("*"), self._on_cmd),
+            s.declare_subscriber(keys.ref("*"), self._on_ref),
+            s.declare_subscriber(keys.clock, self._on_clock),
+            s.declare_subscriber(f"{keys.root}/event/**", self._on_event),
+            s.liveliness().declare_subscriber(f"{keys.root}/alive/**", self._on_alive,
+                                              history=True),
+        ]
+
+    # Callbacks decode and store; malformed traffic is the roles' to count and report.
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            m = RobotState.model_validate_json(sample.payload.to_bytes())
+            self.poses[m.tick, self.row[m.id]] = (m.x, m.y, m.theta)
+        except (ValueError, KeyError, IndexError):
+            pass
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        try:
+            m = WheelCommand.model_validate_json(sample.payload.to_bytes())
+            self.wheels[m.tick, self.row[m.id]] = (m.w_left, m.w_right)
+        except (ValueError, KeyError, IndexError):
+            pass
+
+    def _on_ref(self, sample: zenoh.Sample) -> None:
+        try:
+            m = LeaderRef.model_validate_json(sample.payload.to_bytes())
+            self.leaders[m.tick, self.lrow[m.id]] = (m.x, m.y, m.theta)
+        except (ValueError, KeyError, IndexError):
+            pass
+
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        try:
+            m = WorldClock.model_validate_json(sample.payload.to_bytes())
+        except ValueError:
+            return
+        self.tick = max(self.tick, m.tick)
+        if m.final:
+            self.final.set()
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        try:
+            e = Event.model_validate_json(sample.payload.to_bytes())
+        except ValueError:
+            return
+        with self.lock:
+            self.events.append(e)
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        with self.lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(key)
+            else:
+                self.alive.discard(key)
+
+    def trajectory(self, last_tick: int) -> tuple[Trajectory, int]:
+        """The run as a Trajectory up to ``last_tick``; the number of missing state samples.
+
+        A robot whose agent died is held still by the world, which stops publishing its
+        state: those samples are filled forward, which is where the world keeps it.
+        """
+        poses, leaders = self.poses[: last_tick + 1].copy(), self.leaders[: last_tick + 1]
+        missing = int(np.isnan(poses[..., 0]).sum())
+        for k in range(1, len(poses)):
+            gap = np.isnan(poses[k, :, 0])
+            poses[k, gap] = poses[k - 1, gap]
+        m = self.cfg.robot
+        wl, wr = saturate_wheels(self.wheels[:last_tick, :, 0], self.wheels[:last_tick, :, 1],
+                                 m.max_wheel_speed)
+        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+        lvs = sorted(self.cfg.leaders, key=lambda lv: lv.id)
+        traj = Trajectory(
+            t=np.arange(last_tick + 1) * self.cfg.run.dt, robot_ids=np.array(self.cfg.robot_ids),
+            poses=poses, u=u, omega=omega,
+            leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
+            followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
+            leaders=leaders, config=self.cfg)
+        return traj, missing
+
+
+class _Launch:
+    def __init__(self, cfg: Config, opts: UpOptions) -> None:
+        self.cfg, self.opts = cfg, opts
+        self.run_id = opts.run_id or new_run_id()
+        self.keys = Keys(self.run_id)
+        self.out = opts.out_dir or Path("runs") / f"{opts.config_path.stem}-{self.run_id}"
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.children: list[_Child] = []
+        self.failures: list[str] = []
+
+    def _spawn(self, name: str, role_args: list[str]) -> None:
+        logs = self.out / "roles"
+        log = open(logs / f"{name.replace(' ', '-')}.log", "wb")  # noqa: SIM115 (closed in stop)
+        cmd = [sys.executable, "-m", "swarm.cli", *role_args, str(self.opts.config_path),
+               "--connect", self.endpoint, "--run-id", self.run_id,
+               "--parent-pid", str(os.getpid())]
+        if self.opts.zenoh_config_file:
+            cmd += ["--zenoh-config", self.opts.zenoh_config_file]
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        self.children.append(_Child(name, proc, log))
+
+    def start(self) -> None:
+        (self.out / "roles").mkdir(parents=True, exist_ok=True)
+        awaited = []
+        if self.opts.record:
+            self._spawn("recorder", ["recorder", "--output", str(self.log_path)])
+            awaited.append("recorder")
+        if self.cfg.leaders:
+            self._spawn("leader", ["leader"])
+            awaited.append("leader")
+        for i in self.cfg.robot_ids:
+            self._spawn(f"agent {i}", ["agent", "--id", str(i)])
+        self._spawn("world", ["world", "--await", ",".join(awaited),
+                              "--startup-timeout", str(self.opts.startup_timeout)])
+
+    @property
+    def log_path(self) -> Path:
+        return self.out / "log.mcap"
+
+    def expected_tokens(self) -> set[str]:
+        keys = {self.keys.alive("agent", i) for i in self.cfg.robot_ids}
+        keys.add(self.keys.alive("world", 0))
+        if self.cfg.leaders:
+            keys.add(self.keys.alive("leader", 0))
+        if self.opts.record:
+            keys.add(self.keys.alive("recorder", 0))
+        return keys
+
+    def check_children(self) -> None:
+        """Report every role that has ended, once (the world ending is the normal end)."""
+        for c in self.children:
+            code = c.proc.poll()
+            if code is not None and not c.reported:
+                c.reported = True
+                if code != 0 or c.name not in ("world", "recorder"):
+                    msg = f"{c.label} {_describe_exit(code)}"
+                    self.failures.append(msg)
+                    tqdm.write(f"error: {msg} (its output: {self.out / 'roles'})",
+                               file=sys.stderr)
+
+    def child(self, name: str) -> _Child | None:
+        return next((c for c in self.children if c.name == name), None)
+
+    def stop(self, children: list[_Child] | None = None) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL, to each process group, with timeouts."""
+        todo = [c for c in (children or self.children) if c.proc.poll() is None]
+        for sig, timeout in _STOP_STEPS:
+            for c in todo:
+                try:
+                    os.killpg(c.proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+            until = time.monotonic() + timeout
+            for c in todo:
+                try:
+                    c.proc.wait(timeout=max(0.0, until - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+            todo = [c for c in todo if c.proc.poll() is None]
+            if not todo:
+                break
+        for c in children or self.children:
+            c.reported = c.reported or c.proc.poll() is not None
+            c.log.close()
+
+
+def _wait_live(launch: _Launch, obs: _Observer, timeout: float) -> bool:
+    want = launch.expected_tokens()
+    until = time.monotonic() + timeout
+    while time.monotonic() < until:
+        with obs.lock:
+            if want <= obs.alive:
+                return True
+        launch.check_children()
+        if launch.failures:
+            return False
+        obs.final.wait(0.05)  # wakes early only if the run is already over
+    with obs.lock:
+        missing = sorted(k.rsplit("/", 2)[-2] + " " + k.rsplit("/", 1)[-1]
+                         for k in want - obs.alive)
+    launch.failures.append(f"not live within {timeout:g} s: {', '.join(missing)}")
+    return False
+
+
+def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
+    world = launch.child("world")
+    steps = launch.cfg.steps
+    with tqdm(total=steps, desc="swarm up", unit="tick", disable=not progress,
+              leave=False) as bar:
+        while world is not None and world.proc.poll() is None:
+            obs.final.wait(0.2)
+            bar.update(max(0, min(obs.tick, steps) - bar.n))
+            launch.check_children()
+    launch.check_children()
+
+
+def up(cfg: Config, opts: UpOptions) -> int:
+    """Run the distributed system for the config; returns the exit code."""
+    launch = _Launch(cfg, opts)
+    router = open_session(zenoh_config(mode="router", endpoint=launch.endpoint,
+                                       overrides=cfg.zenoh,
+                                       config_file=opts.zenoh_config_file))
+    obs = _Observer(cfg, router, launch.keys)
+    progress = sys.stderr.isatty() if opts.progress is None else opts.progress
+
+    def on_term(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    interrupted = False
+    try:
+        launch.start()
+        print(f"run {launch.run_id}: {len(launch.children)} processes on {launch.endpoint} "
+              f"({cfg.run.mode.value}); output in {launch.out}", flush=True)
+        if _wait_live(launch, obs, opts.startup_timeout):
+            print(f"all {len(launch.expected_tokens())} roles live", flush=True)
+            _run(launch, obs, progress)
+        recorder = launch.child("recorder")
+        if recorder is not None:
+            recorder.proc.poll()
+    except KeyboardInterrupt:
+        interrupted = True
+        print("interrupted: stopping every role", file=sys.stderr)
+    finally:
+        launch.stop()
+        signal.signal(signal.SIGTERM, previous)
+    launch.check_children()
+    last = max(0, min(obs.tick, cfg.steps))
+    traj, missing = obs.trajectory(last)
+    router.close()
+    traj_path = launch.out / "trajectory.npz"
+    traj.save(traj_path)
+    if last > 0:
+        print(format_summary(summarize(traj)))
+    counts: dict[EventKind, int] = {}
+    for e in obs.events:
+        counts[e.kind] = counts.get(e.kind, 0) + 1
+    if counts:
+        print("events: " + ", ".join(f"{k.value} {n}" for k, n in sorted(counts.items())))
+    if missing:
+        print(f"warning: {missing} robot-state samples were not heard by the launcher")
+    if cfg.run.mode is Mode.LOCKSTEP and last < cfg.steps:
+        print(f"run ended at tick {last} of {cfg.steps}")
+    if opts.record:
+        print(f"log: {launch.log_path}")
+    print(f"trajectories: {traj_path}")
+    if interrupted:
+        return 130
+    for f in launch.failures:
+        print(f"error: {f}", file=sys.stderr)
+    return 1 if launch.failures or last < cfg.steps else 0
