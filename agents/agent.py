@@ -134,6 +134,7 @@ class _Agent:
             self._keep.append(s.declare_subscriber(keys.ref(lv.id), self.inbox.on_ref))
         self.cmd_pub = s.declare_publisher(keys.cmd(me))
         self.status_pub = s.declare_publisher(keys.status(me))
+        self.zid = str(s.info.zid())
         self.pose_pubs: dict[tuple[int, int], zenoh.Publisher] = {}
         self.neighbours: list[int] = []
         self.missed = 0
@@ -227,7 +228,8 @@ class _Agent:
         with self.inbox.cond:
             received = dict(self.inbox.received)
         self.status_pub.put(AgentStatus(
-            id=self.me, tick=st.tick, t=st.t, cells=sorted(self.subs), received=received,
+            id=self.me, zid=self.zid, tick=st.tick, t=st.t, cells=sorted(self.subs),
+            received=received,
             neighbours=self.neighbours, malformed=self.malformed,
             missed_deadlines=self.missed).encode())
 

@@ -36,6 +36,8 @@ from .trajectory import Trajectory
 
 __all__ = ["UpOptions", "up"]
 
+# The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
+_ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
 _STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 
 
@@ -293,7 +295,7 @@ def up(cfg: Config, opts: UpOptions) -> int:
     """Run the distributed system for the config; returns the exit code."""
     launch = _Launch(cfg, opts)
     router = open_session(zenoh_config(mode="router", endpoint=launch.endpoint,
-                                       overrides=cfg.zenoh,
+                                       overrides=_ROUTER_ADMIN | cfg.zenoh,
                                        config_file=opts.zenoh_config_file))
     obs = _Observer(cfg, router, launch.keys)
     progress = sys.stderr.isatty() if opts.progress is None else opts.progress

@@ -105,6 +105,8 @@ class AgentStatus(Message):
     """agent i → observers: what it subscribes to and what it has heard, for inspection."""
 
     id: int
+    zid: str
+    """The agent's Zenoh session id, to match it with the router's view of subscribers."""
     tick: int
     t: float
     cells: list[tuple[int, int]]
