@@ -12,6 +12,7 @@ and the reason in ``truncated``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import struct
@@ -98,7 +99,7 @@ class LogWriter:
         """Close the chunk in progress and hand everything to the OS."""
 
         def op() -> None:
-            self._mcap.flush()
+            self._mcap.flush()  # type: ignore[no-untyped-call]
             self._stream.flush()
 
         self._guard(op)
@@ -107,7 +108,7 @@ class LogWriter:
         """Write the summary and the footer, and close the file."""
 
         def op() -> None:
-            self._mcap.finish()
+            self._mcap.finish()  # type: ignore[no-untyped-call]
             self._stream.flush()
             os.fsync(self._stream.fileno())
 
@@ -119,10 +120,9 @@ class LogWriter:
 
     def close(self) -> None:
         """Close without finishing (after a write error)."""
-        try:
+        # An error closing is the error that got us here, reported already.
+        with contextlib.suppress(OSError):
             self._stream.close()
-        except OSError:
-            pass  # the error that got us here has been reported already
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,148 @@
+"""A log back into the project's own types: its Config, a Trajectory, per-tick inputs.
+
+The Trajectory is rebuilt from the wire messages alone (``robot/<i>/state``,
+``robot/<i>/cmd``, ``leader/<l>/ref``), so ``swarm log info`` prints the same summary as the
+run that wrote the log. The applied (u, ω) are recomputed from the logged wheel speeds the way
+the world applies them (saturation, then eq. (2)).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm.config import Config, ConfigError, parse_config
+from swarm.kinematics import saturate_wheels, wheels_to_unicycle
+from swarm.messages import LeaderRef, Message, Pose, RobotState, WheelCommand
+from swarm.trajectory import Trajectory
+
+from .logfile import LogError, LogMessage, LogReadout
+from .topics import is_derived, model_for
+
+__all__ = ["TickInputs", "config_of", "is_wire", "trajectory_of", "wire_messages"]
+
+
+def is_wire(topic: str) -> bool:
+    """A wire message's channel (as opposed to a derived or diagnostics one)."""
+    return not is_derived(topic)
+
+
+def config_of(log: LogReadout) -> Config:
+    """The run's config, from the verbatim TOML attachment."""
+    text = log.attachment("config.toml")
+    if text is None:
+        raise LogError(f"{log.path}: no config.toml attachment (not written by swarm recorder?)")
+    try:
+        return parse_config(tomllib.loads(text.decode("utf-8")))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise LogError(f"{log.path}: config.toml attachment: {err}") from None
+    except ConfigError as err:
+        raise LogError(f"{log.path}: config.toml attachment: {err.problems[0]}") from None
+
+
+def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:
+    """The kept wire messages that decode as their key's model, in file order."""
+    for m in log.messages:
+        model = model_for(m.topic)
+        if model is None:
+            continue
+        yield m, model.model_validate_json(m.data)
+
+
+@dataclass
+class TickInputs:
+    """Everything logged for one tick k."""
+
+    states: dict[int, RobotState] = field(default_factory=dict)
+    poses: dict[int, Pose] = field(default_factory=dict)
+    refs: dict[int, LeaderRef] = field(default_factory=dict)
+    """By leader id."""
+    cmds: dict[int, WheelCommand] = field(default_factory=dict)
+
+
+def by_tick(log: LogReadout) -> tuple[dict[int, TickInputs], list[WheelCommand]]:
+    """The logged messages grouped by tick, and every WheelCommand in file order."""
+    ticks: dict[int, TickInputs] = defaultdict(TickInputs)
+    cmds: list[WheelCommand] = []
+    for _, msg in wire_messages(log):
+        if isinstance(msg, RobotState):
+            ticks[msg.tick].states[msg.id] = msg
+        elif isinstance(msg, Pose):
+            ticks[msg.tick].poses[msg.id] = msg
+        elif isinstance(msg, LeaderRef):
+            ticks[msg.tick].refs[msg.id] = msg
+        elif isinstance(msg, WheelCommand):
+            ticks[msg.tick].cmds[msg.id] = msg
+            cmds.append(msg)
+    return dict(ticks), cmds
+
+
+def _ffill(a: np.ndarray) -> np.ndarray:
+    """Fill NaN rows (axis 0) with the last valid row before them, then the first after."""
+    out = a.copy()
+    for j in range(out.shape[1]):
+        col = out[:, j]
+        ok = ~np.isnan(col).any(axis=-1)
+        if not ok.any():
+            continue
+        idx = np.where(ok, np.arange(len(col)), 0)
+        np.maximum.accumulate(idx, out=idx)
+        first = int(np.argmax(ok))
+        idx[: first] = first
+        out[:, j] = col[idx]
+    return out
+
+
+def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
+    """The Trajectory the log's states, commands and leader references describe.
+
+    Samples are the ticks with a state of every robot seen (a truncated last tick is
+    dropped); a robot or leader missing at some tick keeps its last pose.
+    """
+    ticks, _ = by_tick(log)
+    robot_ids = sorted({i for tk in ticks.values() for i in tk.states})
+    if not robot_ids:
+        raise LogError(f"{log.path}: no robot/<i>/state messages")
+    complete = sorted(k for k, tk in ticks.items() if len(tk.states) == len(robot_ids))
+    last = complete[-1] if complete else max(k for k, tk in ticks.items() if tk.states)
+    ks = sorted(k for k, tk in ticks.items() if tk.states and k <= last)
+    lvs = sorted((lv for lv in cfg.leaders
+                  if any(lv.id in ticks[k].refs for k in ks)), key=lambda lv: lv.id)
+    n, m, kk = len(robot_ids), len(lvs), len(ks)
+    poses = np.full((kk, n, 3), np.nan)
+    leaders = np.full((kk, m, 3), np.nan)
+    wl = np.full((max(kk - 1, 0), n), np.nan)
+    wr = np.full_like(wl, np.nan)
+    t = np.empty(kk)
+    for row, k in enumerate(ks):
+        tk = ticks[k]
+        t[row] = next(iter(tk.states.values())).t
+        for col, i in enumerate(robot_ids):
+            s = tk.states.get(i)
+            if s is not None:
+                poses[row, col] = (s.x, s.y, s.theta)
+            c = tk.cmds.get(i)
+            if c is not None and row < kk - 1:
+                wl[row, col], wr[row, col] = c.w_left, c.w_right
+        for col, lv in enumerate(lvs):
+            r = tk.refs.get(lv.id)
+            if r is not None:
+                leaders[row, col] = (r.x, r.y, r.theta)
+    rm = cfg.robot
+    sl, sr = saturate_wheels(wl, wr, rm.max_wheel_speed)
+    u, omega = wheels_to_unicycle(sl, sr, rm.wheel_radius, rm.axle_length)
+    return Trajectory(
+        t=t,
+        robot_ids=np.array(robot_ids, dtype=np.int64),
+        poses=_ffill(poses),
+        u=u,
+        omega=omega,
+        leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
+        followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
+        leaders=_ffill(leaders) if m else leaders.reshape(kk, 0, 3),
+        config=cfg,
+    )

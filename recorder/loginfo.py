@@ -1,0 +1,107 @@
+"""``swarm log info`` and ``swarm log recover``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from swarm.metrics import format_summary, summarize
+
+from .analysis import config_of, is_wire, trajectory_of
+from .logfile import LogError, LogReadout, LogWriter, read_log
+
+__all__ = ["describe", "recover", "trajectory_topic"]
+
+
+def trajectory_topic(topic: str) -> bool:
+    return is_wire(topic) and (topic.endswith(("/state", "/cmd")) or topic.startswith("leader/"))
+
+
+def _seconds(ns: int, wall: bool) -> str:
+    return f"{ns / 1e9:.3f} s" + (" (wall clock)" if wall else "")
+
+
+def describe(path: str | Path, *, show_config: bool = False) -> str:
+    """The text ``swarm log info`` prints."""
+    log = read_log(path, keep=trajectory_topic)
+    rec = log.metadata.get("swarm.recording", {})
+    end = log.metadata.get("swarm.recording.end")
+    wall = rec.get("log_time") == "wall_time_ns"
+    lines = [f"file: {log.path} ({log.size:,} bytes, written by {log.library or 'unknown'})"]
+    if log.finished:
+        lines.append("finished: yes (summary and footer present)"
+                     + ("" if end else "; no end-of-recording metadata (recovered copy?)"))
+    else:
+        lines.append(f"finished: NO ({log.truncated}); readable: {log.readable_bytes:,} of "
+                     f"{log.size:,} bytes, {log.message_count:,} messages "
+                     f"(finish it with `swarm log recover`)")
+    if rec:
+        lines.append(f"run id: {rec.get('run_id', '?')}, mode: {rec.get('mode', '?')}, "
+                     f"log time: {rec.get('log_time_description', rec.get('log_time', '?'))}, "
+                     f"software: swarm {rec.get('software_version', '?')}")
+    if log.first_time is not None and log.last_time is not None:
+        lines.append(f"time: {_seconds(log.first_time, wall)} to "
+                     f"{_seconds(log.last_time, wall)}; duration "
+                     f"{(log.last_time - log.first_time) / 1e9:.3f} s")
+    if end:
+        lines.append(f"recorder counts: {end.get('samples', '?')} wire messages, "
+                     f"{end.get('malformed', '?')} malformed, {end.get('unknown_key', '?')} on "
+                     f"unknown keys, {end.get('late', '?')} late; stopped by "
+                     f"{end.get('stopped_by', '?')}")
+    schemas = log.topic_schema()
+    lines.append(f"channels: {len(schemas)}, messages: {log.message_count:,}")
+    width = max((len(t) for t in schemas), default=0)
+    for topic in sorted(schemas, key=lambda t: (not is_wire(t), t)):
+        lines.append(f"  {topic:<{width}}  {log.counts.get(topic, 0):>8,}  "
+                     f"{schemas[topic] or '(no schema)'}")
+    try:
+        cfg = config_of(log)
+    except LogError as err:
+        lines.append(f"config: {err}")
+        return "\n".join(lines)
+    lines.append(f"config: {len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
+                 f"dt = {cfg.run.dt:g} s, duration {cfg.run.duration:g} s, "
+                 f"{cfg.run.mode.value}; r_d = {cfg.potential.r_d:g}, R_s = "
+                 f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
+                 + ("" if show_config else " (--config prints the TOML)"))
+    if show_config:
+        text = log.attachment("config.toml") or b""
+        lines += ["  " + ln for ln in text.decode("utf-8", "replace").splitlines()]
+    try:
+        traj = trajectory_of(log, cfg)
+    except LogError as err:
+        lines.append(f"summary: {err}")
+        return "\n".join(lines)
+    lines.append("summary:")
+    lines += ["  " + ln for ln in format_summary(summarize(traj)).splitlines()]
+    return "\n".join(lines)
+
+
+def recover(src: str | Path, dst: str | Path) -> LogReadout:
+    """Copy everything readable of ``src`` (an unfinished log) into a finished ``dst``."""
+    if Path(src).resolve() == Path(dst).resolve():
+        raise LogError(f"{dst}: the output must not be the input")
+    log = read_log(src)
+    writer = LogWriter(dst)
+    try:
+        for name, data in log.metadata.items():
+            writer.metadata(name, data)
+        for att in log.attachments:
+            writer.attachment(att.name, att.media_type, att.data, att.log_time)
+        writer.metadata("swarm.recovery", {
+            "source": str(log.path),
+            "source_bytes": str(log.size),
+            "readable_bytes": str(log.readable_bytes),
+            "source_finished": str(log.finished).lower(),
+            "stopped_reading": log.truncated or "",
+            "messages": str(len(log.messages)),
+        })
+        schema_data = {s.name: s.data for s in log.schemas.values()}
+        for m in log.messages:
+            cid = writer.channel(m.topic, m.schema_name,
+                                 schema_data.get(m.schema_name) if m.schema_name else None)
+            writer.write(cid, m.log_time, m.data, m.publish_time)
+        writer.finish()
+    except LogError:
+        writer.close()
+        raise
+    return log

@@ -1,0 +1,227 @@
+"""One recording: samples in (decoded by the caller), one MCAP file out. No Zenoh, no threads.
+
+The recorder process feeds it from its writer loop; tests and ``swarm log`` tools can feed it
+directly. Log time (``log_time`` of every MCAP message):
+
+- lockstep: the message's sim time ``t``, in ns (so Foxglove plays the run in sim time); a
+  sample without one (malformed, liveliness) gets the latest sim time seen;
+- realtime: the wall clock at receipt, in ns since the Unix epoch.
+
+``publish_time`` is always the wall clock at receipt. The file's ``swarm.recording``
+metadata says which is which.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import swarm
+from swarm.config import Config, Mode
+from swarm.messages import Message, MessageError, decode
+
+from .derive import Deriver, Record
+from .logfile import LogWriter
+from .topics import Malformed, Membership, model_for, model_schema, schema_bytes, schema_name
+
+__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
+
+FLUSH_INTERVAL = 0.5
+"""Wall seconds between chunk flushes at most (the promise is: at least every second)."""
+
+_PAYLOAD_HEAD = 256
+_MAX_NS = (1 << 64) - 1
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A data sample as a Zenoh callback hands it over: decoded, or why not."""
+
+    topic: str
+    """Key relative to the run root."""
+    payload: bytes
+    wall: int
+    message: Message | None
+    error: str | None
+    """Why the payload is not the message the key promises (None when it is, or when the
+    key's shape is unknown)."""
+
+
+@dataclass(frozen=True)
+class Liveliness:
+    topic: str
+    alive: bool
+    wall: int
+
+
+def _zenoh_version() -> str:
+    try:
+        return importlib.metadata.version("eclipse-zenoh")
+    except importlib.metadata.PackageNotFoundError:
+        return ""
+
+
+def decode_sample(topic: str, payload: bytes, wall: int) -> Sample:
+    """What a Zenoh callback does with a sample: decode it by the shape of its key."""
+    model = model_for(topic)
+    if model is None:
+        return Sample(topic, payload, wall, None, None)
+    try:
+        return Sample(topic, payload, wall, decode(model, payload, topic), None)
+    except MessageError as err:
+        return Sample(topic, payload, wall, None, str(err))
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
+    if isinstance(value, dict) and value:
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out[prefix] = value if isinstance(value, str) else json.dumps(value)
+
+
+def config_metadata(cfg: Config) -> dict[str, str]:
+    """The parsed config as dotted keys -> JSON values (lists stay whole)."""
+    out: dict[str, str] = {}
+    _flatten("", cfg.model_dump(mode="json"), out)
+    return out
+
+
+class Recording:
+    def __init__(
+        self,
+        writer: LogWriter,
+        cfg: Config,
+        *,
+        run_id: str,
+        config_text: bytes,
+        config_path: str = "",
+        endpoint: str = "",
+    ) -> None:
+        self.writer = writer
+        self.cfg = cfg
+        self.run_id = run_id
+        self.lockstep = cfg.run.mode == Mode.LOCKSTEP
+        self.deriver = Deriver(cfg)
+        self._sim_ns = 0
+        self._last_flush = time.monotonic()
+        self._schemas: dict[str, bytes] = {}
+        self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
+        started = time.time_ns()
+        writer.metadata("swarm.recording", {
+            "run_id": run_id,
+            "key_prefix": f"swarm/{run_id}/",
+            "mode": cfg.run.mode.value,
+            "log_time": "sim_time_ns" if self.lockstep else "wall_time_ns",
+            "log_time_description": (
+                "message sim time t in ns (lockstep)" if self.lockstep
+                else "wall clock at receipt, ns since the Unix epoch (realtime)"),
+            "publish_time": "wall clock at receipt, ns since the Unix epoch",
+            "software_version": swarm.__version__,
+            "zenoh_version": _zenoh_version(),
+            "config_file": config_path,
+            "endpoint": endpoint,
+            "started_wall_ns": str(started),
+        })
+        writer.metadata("swarm.config", config_metadata(cfg))
+        writer.attachment("config.toml", "application/toml", config_text, started)
+        writer.flush()
+
+    # -- input ------------------------------------------------------------------------------
+
+    def add(self, item: Sample | Liveliness) -> None:
+        if isinstance(item, Liveliness):
+            self._liveliness(item)
+        elif item.message is not None:
+            self._message(item, item.message)
+        elif item.error is not None:
+            self._malformed(item, item.error)
+        else:
+            self._unknown(item)
+
+    def _log_time(self, t: float | None, wall: int) -> int:
+        if not self.lockstep:
+            return wall
+        if t is not None and math.isfinite(t) and 0 <= t * 1e9 <= _MAX_NS:
+            ns = round(t * 1e9)
+            self._sim_ns = max(self._sim_ns, ns)
+            return ns
+        return self._sim_ns
+
+    def _message(self, s: Sample, msg: Message) -> None:
+        self.counts["samples"] += 1
+        model = type(msg)
+        ns = self._log_time(getattr(msg, "t", None), s.wall)
+        self._write(s.topic, schema_name(model), self._schema(model), ns, s.payload, s.wall)
+        for rec in self.deriver.feed(msg, ns, s.wall):
+            self._write_record(rec, s.wall)
+
+    def _malformed(self, s: Sample, error: str) -> None:
+        self.counts["malformed"] += 1
+        ns = self._log_time(None, s.wall)
+        rec = Malformed(key=s.topic, t=ns / 1e9, error=error, size=len(s.payload),
+                        payload=s.payload[:_PAYLOAD_HEAD].decode("utf-8", "replace"),
+                        count=self.counts["malformed"])
+        self._write("/diagnostics/malformed", schema_name(Malformed), self._schema(Malformed),
+                    ns, rec.model_dump_json().encode(), s.wall)
+
+    def _unknown(self, s: Sample) -> None:
+        """A key of no known shape: kept on its own schemaless channel if it is JSON."""
+        try:
+            json.loads(s.payload)
+        except ValueError:
+            self._malformed(s, f"{s.topic}: unknown key, and the payload is not JSON")
+            return
+        self.counts["unknown_key"] += 1
+        self._write(s.topic, "", None, self._log_time(None, s.wall), s.payload, s.wall)
+
+    def _liveliness(self, item: Liveliness) -> None:
+        self.counts["liveliness"] += 1
+        parts = item.topic.split("/")
+        role, rid = (parts[1], parts[2]) if len(parts) >= 3 else (item.topic, "")
+        ns = self._log_time(None, item.wall)
+        rec = Membership(key=item.topic, role=role, id=rid, alive=item.alive, t=ns / 1e9)
+        self._write("/diagnostics/liveliness", schema_name(Membership),
+                    self._schema(Membership), ns, rec.model_dump_json().encode(), item.wall)
+
+    # -- output -----------------------------------------------------------------------------
+
+    def _schema(self, model: type[Any]) -> bytes:
+        name = schema_name(model)
+        sch = self._schemas.get(name)
+        if sch is None:
+            sch = self._schemas[name] = schema_bytes(model_schema(model))
+        return sch
+
+    def _write(self, topic: str, name: str, schema: bytes | None, ns: int, data: bytes,
+               wall: int) -> None:
+        cid = self.writer.channel(topic, name, schema)
+        self.writer.write(cid, ns, data, wall)
+
+    def _write_record(self, rec: Record, wall: int) -> None:
+        self._write(rec.topic, rec.schema_name, rec.schema, rec.log_time, rec.data, wall)
+
+    def maybe_flush(self) -> None:
+        """Flush the chunk in progress if the last flush is FLUSH_INTERVAL old."""
+        now = time.monotonic()
+        if now - self._last_flush >= FLUSH_INTERVAL:
+            self.writer.flush()
+            self._last_flush = now
+
+    def finish(self, reason: str) -> None:
+        """Derive what is pending, write the closing metadata, the summary and the footer."""
+        wall = time.time_ns()
+        for rec in self.deriver.finish():
+            self._write_record(rec, wall)
+        self.writer.metadata("swarm.recording.end", {
+            **{k: str(v) for k, v in self.counts.items()},
+            "late": str(self.deriver.late),
+            "messages_written": str(self.writer.messages),
+            "stopped_by": reason,
+            "finished_wall_ns": str(wall),
+        })
+        self.writer.finish()

@@ -1,0 +1,104 @@
+"""``swarm replay``: a log's wire messages republished on Zenoh, in file order.
+
+With ``speed`` > 0 the gaps between log times are kept (divided by ``speed``): sim time in a
+lockstep log, wall time in a realtime one; with ``speed`` 0 as fast as the link takes them.
+Every put uses CongestionControl.BLOCK, so nothing is dropped and one session's messages
+arrive in the order they were put. Derived channels (``/...``) are not republished: a
+recorder listening to the replay derives them again.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from pathlib import Path
+
+import zenoh
+
+from swarm.keys import Keys, new_run_id
+from swarm.session import SessionError, free_port, open_session, zenoh_config
+
+from .analysis import is_wire
+from .logfile import LogError, read_log
+
+__all__ = ["replay"]
+
+
+def _wait_for_recorders(session: zenoh.Session, keys: Keys, count: int, timeout: float) -> bool:
+    """Block until ``count`` recorders of this run id hold their liveliness token."""
+    seen: set[str] = set()
+    done = threading.Event()
+    lock = threading.Lock()
+
+    def on_token(sample: zenoh.Sample) -> None:
+        with lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                seen.add(str(sample.key_expr))
+            else:
+                seen.discard(str(sample.key_expr))
+            if len(seen) >= count:
+                done.set()
+
+    sub = session.liveliness().declare_subscriber(keys.alive_all("recorder"), on_token,
+                                                  history=True)
+    try:
+        return done.wait(timeout)
+    finally:
+        sub.undeclare()  # type: ignore[no-untyped-call]
+
+
+def replay(
+    path: str | Path,
+    *,
+    speed: float = 1.0,
+    run_id: str | None = None,
+    endpoint: str | None = None,
+    wait_for: int = 0,
+    wait_timeout: float = 60.0,
+    overrides: dict[str, object] | None = None,
+) -> int:
+    try:
+        log = read_log(path, keep=is_wire)
+    except LogError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    rid = run_id or log.metadata.get("swarm.recording", {}).get("run_id") or new_run_id()
+    keys = Keys(rid)
+    if endpoint is None:
+        endpoint, mode = f"tcp/127.0.0.1:{free_port()}", "router"
+    else:
+        mode = "client"
+    try:
+        session = open_session(zenoh_config(mode=mode, endpoint=endpoint, overrides=overrides))
+    except SessionError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    try:
+        where = "listening on" if mode == "router" else "connected to"
+        print(f"replay: {where} {endpoint}, run id {rid}, {len(log.messages)} messages",
+              flush=True)
+        if wait_for > 0 and not _wait_for_recorders(session, keys, wait_for, wait_timeout):
+            print(f"error: no {wait_for} recorder(s) of run {rid} within {wait_timeout:g} s",
+                  file=sys.stderr)
+            return 1
+        publishers: dict[str, zenoh.Publisher] = {}
+        t0_log = log.messages[0].log_time if log.messages else 0
+        t0 = time.monotonic()
+        for m in log.messages:
+            if speed > 0:
+                lag = t0 + (m.log_time - t0_log) / 1e9 / speed - time.monotonic()
+                if lag > 0:
+                    time.sleep(lag)  # pacing to the recorded timing, not synchronisation
+            pub = publishers.get(m.topic)
+            if pub is None:
+                pub = publishers[m.topic] = session.declare_publisher(
+                    f"{keys.root}/{m.topic}", congestion_control=zenoh.CongestionControl.BLOCK)
+            pub.put(m.data)
+        print(f"replay: published {len(log.messages)} messages on {keys.everything} "
+              f"in {time.monotonic() - t0:.2f} s", flush=True)
+        for pub in publishers.values():
+            pub.undeclare()  # type: ignore[no-untyped-call]
+    finally:
+        session.close()  # type: ignore[no-untyped-call]
+    return 0
