@@ -34,8 +34,12 @@ def cmd_recorder(args: argparse.Namespace) -> int:
     cfg = _load(args.config)
     if cfg is None:
         return 1
+    if args.parent_pid is not None:
+        from swarm.role import die_with_parent
+
+        die_with_parent(args.parent_pid)  # SIGTERM when the launcher dies: the file is finished
     return record(cfg, args.config, endpoint=args.connect, run_id=args.run_id,
-                  output=args.output, role_id=args.id)
+                  output=args.output, role_id=args.id, zenoh_config_file=args.zenoh_config)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -128,6 +132,8 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--run-id", required=True)
     sp.add_argument("-o", "--output", required=True, metavar="PATH.mcap")
     sp.add_argument("--id", type=int, default=0, help="recorder id (liveliness token)")
+    sp.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    sp.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
 
     sp = add("log", None, "inspect, recover and plot MCAP logs written by `swarm recorder`")
     sub = sp.add_subparsers(dest="log_command", required=True)

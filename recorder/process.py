@@ -31,11 +31,25 @@ from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sam
 __all__ = ["record"]
 
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_QUIET = 0.2
+_GRACE = 2.0
 
 
 def _error(line: str) -> int:
     print(f"error: {line}", file=sys.stderr, flush=True)
     return 1
+
+
+def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
+    """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
+    (at most _GRACE): the roles are being stopped at the same moment, and what they sent
+    last is still on its way."""
+    until = time.monotonic() + _GRACE
+    while time.monotonic() < until:
+        try:
+            rec.add(inbox.get(timeout=_QUIET))
+        except queue.Empty:
+            return
 
 
 def record(
@@ -46,6 +60,7 @@ def record(
     run_id: str,
     output: str | Path,
     role_id: int = 0,
+    zenoh_config_file: str | Path | None = None,
 ) -> int:
     """Record until SIGINT/SIGTERM; 0 once the file is finished, 1 on any error."""
     keys = Keys(run_id)
@@ -87,7 +102,8 @@ def record(
         inbox.put(Liveliness(topic, sample.kind == zenoh.SampleKind.PUT, wall))
 
     try:
-        conf = zenoh_config(mode="client", endpoint=endpoint, overrides=cfg.zenoh)
+        conf = zenoh_config(mode="client", endpoint=endpoint, overrides=cfg.zenoh,
+                            config_file=zenoh_config_file)
         session = open_session(conf)
     except SessionError as err:
         writer.close()
@@ -111,6 +127,7 @@ def record(
                     continue
                 rec.add(item)
                 rec.maybe_flush()
+            _drain(inbox, rec)
             data_sub.undeclare()  # type: ignore[no-untyped-call]
             live_sub.undeclare()  # type: ignore[no-untyped-call]
             while True:

@@ -1,0 +1,330 @@
+"""The recording pipeline without Zenoh: messages -> Recording -> MCAP -> read back."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from recorder import foxglove as fg
+from recorder.analysis import config_of, trajectory_of
+from recorder.derive import Deriver
+from recorder.logfile import LogError, LogWriter, read_log
+from recorder.loginfo import describe, recover, trajectory_topic
+from recorder.recording import Recording, decode_sample
+from recorder.topics import model_for
+from recorder.verify import verify_log
+from swarm.messages import Message, WheelCommand
+from swarm.metrics import summarize
+from swarm.potential import total_potential
+
+from .conftest import ROOT, Scenario
+
+SWARM = [sys.executable, "-m", "swarm.cli"]
+
+
+def write_log(path: Path, sc: Scenario, messages: list[tuple[str, Message]] | None = None,
+              extra: list[tuple[str, bytes]] = ()) -> Path:  # type: ignore[assignment]
+    writer = LogWriter(path)
+    rec = Recording(writer, sc.cfg, run_id="offline", config_text=sc.config_path.read_bytes(),
+                    config_path=str(sc.config_path))
+    for n, (topic, msg) in enumerate(messages if messages is not None else sc.messages):
+        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
+        if n % 300 == 299:
+            writer.flush()  # as the recorder process does every FLUSH_INTERVAL
+    for topic, payload in extra:
+        rec.add(decode_sample(topic, payload, time.time_ns()))
+    rec.finish("test")
+    return path
+
+
+@pytest.fixture(scope="module")
+def good_log(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_log(tmp_path_factory.mktemp("log") / "good.mcap", scenario)
+
+
+# -- a minimal JSON-schema check (types, required, properties, items, enum, patterns) -------
+
+def _check(value: Any, schema: dict[str, Any], where: str = "$") -> None:
+    kind = schema.get("type")
+    types = {"object": dict, "array": list, "string": str, "boolean": bool}
+    if kind in types:
+        assert isinstance(value, types[kind]), f"{where}: {value!r} is not {kind}"
+    elif kind == "number":
+        assert isinstance(value, int | float) and not isinstance(value, bool), where
+    elif kind == "integer":
+        assert isinstance(value, int) and not isinstance(value, bool), where
+        if "minimum" in schema:
+            assert value >= schema["minimum"], where
+    if "enum" in schema:
+        assert value in schema["enum"], where
+    if kind == "object":
+        for name in schema.get("required", []):
+            assert name in value, f"{where}: required field {name!r} missing"
+        props = schema.get("properties", {})
+        for name, v in value.items():
+            if name in props:
+                _check(v, props[name], f"{where}.{name}")
+            elif schema.get("additionalProperties") is False:
+                pats = schema.get("patternProperties", {})
+                import re
+
+                assert any(re.match(p, name) for p in pats), f"{where}: unexpected {name!r}"
+    if kind == "array":
+        for k, item in enumerate(value):
+            _check(item, schema.get("items", {}), f"{where}[{k}]")
+
+
+# -- round trip --------------------------------------------------------------------------
+
+def test_round_trip_keeps_every_wire_message_in_order(good_log: Path, scenario: Scenario):
+    log = read_log(good_log)
+    assert log.finished and log.truncated is None
+    wire = [(m.topic, m.data) for m in log.messages if not m.topic.startswith("/")]
+    assert wire == [(t, m.encode()) for t, m in scenario.messages]
+    # Lockstep: log time is the message's sim time.
+    for m in log.messages[:200]:
+        model = model_for(m.topic)
+        if model is not None:
+            assert m.log_time == round(model.model_validate_json(m.data).t * 1e9)
+    sch = {s.name: s for s in log.schemas.values()}
+    assert sch["swarm.RobotState"].encoding == "jsonschema"
+    assert json.loads(sch["swarm.WheelCommand"].data)["properties"].keys() >= {
+        "w_left", "w_right", "neighbours"}
+    assert all(ch.message_encoding == "json" for ch in log.channels.values())
+
+
+def test_file_carries_config_version_run_id_and_mode(good_log: Path, scenario: Scenario):
+    log = read_log(good_log)
+    assert log.attachment("config.toml") == scenario.config_path.read_bytes()
+    rec = log.metadata["swarm.recording"]
+    assert rec["run_id"] == "offline" and rec["mode"] == "lockstep"
+    assert rec["log_time"] == "sim_time_ns" and rec["software_version"]
+    assert log.metadata["swarm.config"]["potential.r_d"] == "80.0"
+    assert log.metadata["swarm.recording.end"]["stopped_by"] == "test"
+    assert config_of(log) == scenario.cfg
+
+
+def test_trajectory_rebuilt_from_log_equals_the_simulation(good_log: Path, scenario: Scenario):
+    log = read_log(good_log, keep=trajectory_topic)
+    traj = trajectory_of(log, config_of(log))
+    ref = scenario.traj
+    for name in ("t", "poses", "u", "omega", "leaders", "robot_ids", "leader_ids", "followers"):
+        np.testing.assert_array_equal(getattr(traj, name), getattr(ref, name), err_msg=name)
+    assert summarize(traj) == summarize(ref)
+
+
+# -- derived channels ----------------------------------------------------------------------
+
+def test_foxglove_channels_have_foxglove_names_and_every_field(good_log: Path):
+    log = read_log(good_log)
+    names = log.topic_schema()
+    assert names["/tf"] == "foxglove.FrameTransforms"
+    assert names["/robots/1/pose"] == names["/leaders/2/pose"] == "foxglove.PoseInFrame"
+    assert names["/scene/links"] == "foxglove.SceneUpdate"
+    stored = {s.name: json.loads(s.data) for s in log.schemas.values()}
+    for name in fg.SCHEMAS:
+        assert stored[name]["title"] == name
+    # The fields of Foxglove's schemas, as documented, are all present and required.
+    tf_item = stored["foxglove.FrameTransforms"]["properties"]["transforms"]["items"]
+    assert tf_item["title"] == "foxglove.FrameTransform"
+    assert set(tf_item["required"]) == {"timestamp", "parent_frame_id", "child_frame_id",
+                                        "translation", "rotation"}
+    assert set(stored["foxglove.PoseInFrame"]["required"]) == {"timestamp", "frame_id", "pose"}
+    entity = stored["foxglove.SceneUpdate"]["properties"]["entities"]["items"]
+    assert set(entity["required"]) == {"timestamp", "frame_id", "id", "lifetime",
+                                       "frame_locked", "metadata", "arrows", "cubes", "spheres",
+                                       "cylinders", "lines", "triangles", "texts", "models"}
+    line = entity["properties"]["lines"]["items"]
+    assert line["title"] == "foxglove.LinePrimitive"
+    assert set(line["required"]) == {"type", "pose", "thickness", "scale_invariant", "points",
+                                     "color", "colors", "indices"}
+    checked = 0
+    for m in log.messages:
+        if names[m.topic] in stored and m.topic.startswith("/"):
+            _check(m.json(), stored[names[m.topic]], m.topic)
+            checked += 1
+    assert checked > 500
+    frames = {t["child_frame_id"] for t in next(m for m in log.messages
+                                                  if m.topic == "/tf").json()["transforms"]}
+    assert frames == {"robot_1", "robot_2", "robot_3", "leader_1", "leader_2"}
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.3, math.pi / 2, -2.0, 3.0])
+def test_pose_arrow_points_along_the_heading_of_eq_1(theta: float):
+    q = fg.quaternion_from_theta(theta)
+    # Rotate +x (Foxglove's arrow) by q about z: (cos 2φ, sin 2φ) with φ = atan2(z, w).
+    yaw = 2 * math.atan2(q["z"], q["w"])
+    np.testing.assert_allclose([math.cos(yaw), math.sin(yaw)],
+                               [-math.sin(theta), math.cos(theta)], atol=1e-12)
+    assert math.isclose(q["x"] ** 2 + q["y"] ** 2 + q["z"] ** 2 + q["w"] ** 2, 1.0)
+
+
+def test_plot_channels_carry_distances_tracking_errors_and_potential(good_log: Path,
+                                                                     scenario: Scenario):
+    log = read_log(good_log)
+    pot = scenario.cfg.potential
+    traj = scenario.traj
+    dist = [m.json() for m in log.messages if m.topic == "/plot/distances"]
+    track = [m.json() for m in log.messages if m.topic == "/plot/tracking"]
+    pv = [m.json() for m in log.messages if m.topic == "/plot/potential"]
+    assert len(dist) == len(track) == len(pv) == len(traj.t)
+    for k in (0, 37, len(traj.t) - 1):
+        p = traj.poses[k]
+        assert dist[k]["r_d"] == pot.r_d
+        assert dist[k]["band_high"] - dist[k]["band_low"] == 2 * pot.band_halfwidth
+        assert dist[k]["d_1_2"] == math.dist(p[0, :2], p[1, :2])
+        assert dist[k]["d_2_3"] == math.dist(p[1, :2], p[2, :2])
+        assert track[k]["e_1"] == pytest.approx(np.hypot(*(traj.leaders[k, 0, :2] - p[0, :2])))
+        assert track[k]["e_2"] == pytest.approx(np.hypot(*(traj.leaders[k, 1, :2] - p[1, :2])))
+        assert "orientation_error_deg" in track[k]
+        assert pv[k]["V"] == total_potential(p[:, :2], pot)
+    links = [m.json() for m in log.messages if m.topic == "/scene/links"][0]
+    seg = links["entities"][0]["lines"][0]
+    assert seg["type"] == fg.LINE_LIST and len(seg["points"]) == 2 * 3  # 3 pairs within R_s
+
+
+def test_topology_join_and_leave_from_consecutive_neighbour_sets(scenario: Scenario):
+    d = Deriver(scenario.cfg)
+
+    def cmd(tick: int, nb: list[int]) -> WheelCommand:
+        return WheelCommand(id=1, tick=tick, t=tick * 0.01, w_left=0, w_right=0, u=0, omega=0,
+                            theta_d=0, neighbours=nb)
+
+    out = []
+    for k, nb in enumerate([[2], [2], [2, 3], [3], []]):
+        out += d.feed(cmd(k, nb), k * 10_000_000, 0)
+    sets = [json.loads(r.data) for r in out if r.topic == "/topology/neighbours"]
+    assert [s["neighbours"] for s in sets] == [[2], [2], [2, 3], [3], []]
+    changes = [json.loads(r.data) for r in out if r.topic == "/topology/changes"]
+    assert [(c["tick"], c["kind"], c["peer"]) for c in changes] == [
+        (2, "peer_join", 3), (3, "peer_leave", 2), (4, "peer_leave", 3)]
+
+
+def test_malformed_and_unknown_payloads_are_counted_never_fatal(tmp_path: Path,
+                                                                scenario: Scenario):
+    path = write_log(tmp_path / "bad.mcap", scenario, scenario.messages[:50], extra=[
+        ("robot/1/state", b"\xff\x00 not json"),
+        ("robot/2/cmd", b'{"id": 2}'),
+        ("leader/1/ref", b""),
+        ("something/else", b'{"a": 1}'),
+        ("something/binary", b"\x00\x01"),
+    ])
+    log = read_log(path)
+    bad = [m.json() for m in log.messages if m.topic == "/diagnostics/malformed"]
+    assert [b["key"] for b in bad] == ["robot/1/state", "robot/2/cmd", "leader/1/ref",
+                                       "something/binary"]
+    assert [b["count"] for b in bad] == [1, 2, 3, 4]
+    assert "not a WheelCommand" in bad[1]["error"]
+    assert log.counts["something/else"] == 1 and log.topic_schema()["something/else"] == ""
+    end = log.metadata["swarm.recording.end"]
+    assert end["malformed"] == "4" and end["unknown_key"] == "1"
+
+
+# -- unfinished files --------------------------------------------------------------------
+
+def test_truncated_log_reads_up_to_its_last_chunk_and_recovers(tmp_path: Path,
+                                                               good_log: Path):
+    data = good_log.read_bytes()
+    full = read_log(good_log)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    part = read_log(cut)
+    assert not part.finished and part.truncated
+    assert 0 < part.message_count < full.message_count
+    assert [m.data for m in part.messages] == [m.data for m in full.messages[: len(part.messages)]]
+    info = describe(cut)
+    assert "finished: NO" in info and "swarm log recover" in info
+
+    fixed = tmp_path / "fixed.mcap"
+    recover(cut, fixed)
+    again = read_log(fixed)
+    assert again.finished
+    assert [(m.topic, m.data, m.log_time) for m in again.messages] == [
+        (m.topic, m.data, m.log_time) for m in part.messages]
+    assert again.attachment("config.toml") == full.attachment("config.toml")
+    assert again.metadata["swarm.recovery"]["source_finished"] == "false"
+    assert "finished: yes" in describe(fixed)
+
+
+def test_reading_garbage_is_one_clear_error(tmp_path: Path):
+    bad = tmp_path / "not.mcap"
+    bad.write_bytes(b"hello, world" * 10)
+    with pytest.raises(LogError, match="not an MCAP file"):
+        read_log(bad)
+    with pytest.raises(LogError, match="cannot read"):
+        read_log(tmp_path / "missing.mcap")
+
+
+# -- verify ------------------------------------------------------------------------------
+
+def test_verify_passes_on_a_good_log(good_log: Path, scenario: Scenario):
+    res = verify_log(read_log(good_log), scenario.cfg)
+    assert res.first is None and res.checked == 3 * (len(scenario.traj.t) - 1)
+    out = subprocess.run([*SWARM, "replay", str(good_log), "--verify"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert f"all {res.checked} commands match" in out.stdout
+
+
+def test_verify_finds_the_one_altered_command(tmp_path: Path, scenario: Scenario):
+    msgs = list(scenario.messages)
+    where = [n for n, (t, m) in enumerate(msgs) if t == "robot/2/cmd"][57]
+    topic, cmd = msgs[where]
+    assert isinstance(cmd, WheelCommand)
+    altered = cmd.model_copy(update={"w_right": float(np.nextafter(cmd.w_right, np.inf))})
+    msgs[where] = (topic, altered)
+    path = write_log(tmp_path / "altered.mcap", scenario, msgs)
+    res = verify_log(read_log(path), scenario.cfg)
+    assert res.first is not None and res.divergences == 1
+    assert (res.first.robot, res.first.tick) == (2, cmd.tick)
+    assert res.first.expected == (cmd.w_left, cmd.w_right)
+    assert res.first.logged == (altered.w_left, altered.w_right)
+    out = subprocess.run([*SWARM, "replay", str(path), "--verify"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 1
+    assert f"robot 2, tick {cmd.tick}: expected (w_left={cmd.w_left!r}, " in out.stdout
+    assert repr(altered.w_right) in out.stdout
+
+
+# -- CLI errors --------------------------------------------------------------------------
+
+def test_log_info_cli_prints_channels_counts_and_summary(good_log: Path):
+    out = subprocess.run([*SWARM, "log", "info", str(good_log)], capture_output=True,
+                         text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "finished: yes" in text and "mode: lockstep" in text
+    assert "robot/1/state" in text and "foxglove.FrameTransforms" in text
+    assert "duration 1.500 s" in text and "settled into the band" in text
+
+
+def test_cli_errors_are_one_line_without_traceback(tmp_path: Path):
+    out = subprocess.run([*SWARM, "log", "info", str(tmp_path / "nope.mcap")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 1
+    assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr
+    assert out.stderr.startswith("error: ") and "cannot read" in out.stderr
+
+
+def test_struct_of_chunk_records_is_what_a_flush_promises(tmp_path: Path, scenario: Scenario):
+    """After LogWriter.flush every message so far is in a complete chunk on disk."""
+    writer = LogWriter(tmp_path / "live.mcap")
+    rec = Recording(writer, scenario.cfg, run_id="live",
+                    config_text=scenario.config_path.read_bytes())
+    for topic, msg in scenario.messages[:300]:
+        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
+    writer.flush()
+    part = read_log(tmp_path / "live.mcap")
+    assert not part.finished
+    assert sum(n for t, n in part.counts.items() if not t.startswith("/")) == 300
+    rec.finish("test")
+    assert struct.unpack("<8B", (tmp_path / "live.mcap").read_bytes()[-8:])[1:4] == (77, 67, 65)

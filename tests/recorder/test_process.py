@@ -1,0 +1,145 @@
+"""`swarm recorder` and `swarm replay` as real processes on a real Zenoh router."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zenoh
+
+from recorder.logfile import LogReadout, read_log
+from swarm.keys import Keys, new_run_id
+
+from .conftest import ROOT, Scenario, publish, wire_count
+from .test_offline import write_log
+
+SWARM = [sys.executable, "-m", "swarm.cli"]
+
+
+def _all_wire(n: int) -> Any:
+    return lambda log: wire_count(log) >= n
+
+
+def _comparable(log: LogReadout) -> list[tuple[str, int, bytes]]:
+    """Every message but the liveliness diagnostics (which name the recorders themselves)."""
+    return [(m.topic, m.log_time, m.data) for m in log.messages
+            if m.topic != "/diagnostics/liveliness"]
+
+
+def test_record_read_compare(tmp_path: Path, scenario: Scenario, router: Any,
+                             start_recorder: Any):
+    from .conftest import wait_for_log
+
+    session, _ = router
+    out = tmp_path / "run.mcap"
+    rec = start_recorder(scenario.config_path, out)
+    assert re.search(r"recording swarm/\w+/\*\* to .*run\.mcap \(lockstep", rec.text)
+    publish(session, rec.run_id, scenario.messages)
+    wait_for_log(out, _all_wire(len(scenario.messages)))
+    assert rec.stop(signal.SIGINT) == 0, rec.text
+    log = read_log(out)
+    assert log.finished
+    assert [(m.topic, m.data) for m in log.messages if not m.topic.startswith("/")] == [
+        (t, m.encode()) for t, m in scenario.messages]
+    assert log.metadata["swarm.recording"]["run_id"] == rec.run_id
+    assert log.metadata["swarm.recording.end"]["stopped_by"] == "SIGINT"
+    members = [m.json() for m in log.messages if m.topic == "/diagnostics/liveliness"]
+    assert {"role": "recorder", "id": "0", "alive": True} in [
+        {k: v for k, v in m.items() if k in ("role", "id", "alive")} for m in members]
+    # The derived channels are the same as those of the offline recording of the same input.
+    ref = read_log(write_log(tmp_path / "ref.mcap", scenario))
+    assert _comparable(log) == _comparable(ref)
+
+
+def test_replay_into_a_second_recorder_gives_the_same_messages_in_order(
+        tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
+    from .conftest import wait_for_log
+
+    _, endpoint = router
+    src = write_log(tmp_path / "src.mcap", scenario)
+    rid = new_run_id()
+    out = tmp_path / "again.mcap"
+    rec = start_recorder(scenario.config_path, out, run_id=rid)
+    done = subprocess.run(
+        [*SWARM, "replay", str(src), "--speed", "2", "--connect", endpoint, "--run-id", rid,
+         "--wait-for", "1"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    took = float(re.search(r"in ([\d.]+) s", done.stdout).group(1))  # type: ignore[union-attr]
+    assert took >= 0.7  # 1.5 s of sim time at speed 2
+    wait_for_log(out, _all_wire(len(scenario.messages)))
+    assert rec.stop(signal.SIGTERM) == 0, rec.text
+    again = read_log(out)
+    assert again.finished
+    assert again.metadata["swarm.recording.end"]["stopped_by"] == "SIGTERM"
+    assert _comparable(again) == _comparable(read_log(src))
+
+
+def test_sigkilled_recorder_leaves_a_readable_file_that_recover_finishes(
+        tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
+    from .conftest import wait_for_log
+
+    session, _ = router
+    out = tmp_path / "killed.mcap"
+    rec = start_recorder(scenario.config_path, out)
+    publish(session, rec.run_id, scenario.messages)
+    # Everything published is on disk within a flush interval, without any signal.
+    wait_for_log(out, _all_wire(len(scenario.messages)))
+    assert rec.stop(signal.SIGKILL) == -signal.SIGKILL
+    info = subprocess.run([*SWARM, "log", "info", str(out)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert info.returncode == 0, info.stderr
+    assert "finished: NO" in info.stdout and "swarm log recover" in info.stdout
+    assert "robot/1/state" in info.stdout and "summary:" in info.stdout
+    fixed = tmp_path / "fixed.mcap"
+    rc = subprocess.run([*SWARM, "log", "recover", str(out), str(fixed)], capture_output=True,
+                        text=True, cwd=ROOT, timeout=120)
+    assert rc.returncode == 0, rc.stderr
+    log = read_log(fixed)
+    assert log.finished and wire_count(log) == len(scenario.messages)
+    info = subprocess.run([*SWARM, "log", "info", str(fixed)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert "finished: yes" in info.stdout
+
+
+def test_garbage_on_a_key_is_counted_and_recording_goes_on(
+        tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
+    from .conftest import wait_for_log
+
+    session, _ = router
+    out = tmp_path / "garbage.mcap"
+    rec = start_recorder(scenario.config_path, out)
+    root = Keys(rec.run_id).root
+    block = zenoh.CongestionControl.BLOCK
+    session.put(f"{root}/robot/1/state", b"\x89PNG\x00garbage", congestion_control=block)
+    session.put(f"{root}/robot/2/cmd", b'{"id": "two"}', congestion_control=block)
+    publish(session, rec.run_id, scenario.messages[:100])
+    wait_for_log(out, lambda log: wire_count(log) >= 100
+                 and log.counts["/diagnostics/malformed"] == 2)
+    assert rec.proc.poll() is None
+    assert rec.stop() == 0
+    log = read_log(out)
+    bad = [m.json() for m in log.messages if m.topic == "/diagnostics/malformed"]
+    assert [b["key"] for b in bad] == ["robot/1/state", "robot/2/cmd"]
+    assert log.metadata["swarm.recording.end"]["malformed"] == "2"
+    assert "2 malformed" in rec.text
+
+
+@pytest.mark.parametrize("output, why", [
+    ("/proc/no-such-dir/x.mcap", "cannot write"),
+    ("/dev/full", "No space left on device"),
+])
+def test_unwritable_output_is_one_line_and_nonzero_before_the_run(
+        scenario: Scenario, output: str, why: str):
+    out = subprocess.run(
+        [*SWARM, "recorder", str(scenario.config_path), "--connect", "tcp/127.0.0.1:9",
+         "--run-id", new_run_id(), "--output", output],
+        capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 1
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and why in lines[0], out.stderr
+    assert "Traceback" not in out.stderr and out.stdout == ""
