@@ -13,7 +13,6 @@ agent is gone (liveliness token lost) or whose command is stale is stopped (zero
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -32,17 +31,46 @@ from .physics import step_robots
 __all__ = ["run_world"]
 
 
-@dataclass(frozen=True)
-class _Lost:
-    robot: int
+class _Inbox:
+    """What the callbacks store, under one lock. In lockstep the loop is woken once per
+    tick, when the last awaited command (or the loss of its robot) arrives."""
 
+    def __init__(self, ids: list[int]) -> None:
+        self.ids = set(ids)
+        self.cond = threading.Condition()
+        self.cmds: dict[int, WheelCommand] = {}
+        self.bad: list[str] = []
+        self.lost: list[int] = []
+        self.await_tick = -1
+        self.awaiting: set[int] = set()
 
-@dataclass(frozen=True)
-class _Bad:
-    why: str
+    def on_cmd(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = decode(WheelCommand, sample.payload.to_bytes(), key)
+        except MessageError as err:
+            with self.cond:
+                self.bad.append(str(err))
+            return
+        with self.cond:
+            if msg.id not in self.ids or Keys.id_after(key, "robot") != msg.id:
+                self.bad.append(f"{key}: command for unknown or mismatched robot {msg.id}")
+                return
+            self.cmds[msg.id] = msg
+            if msg.tick >= self.await_tick and msg.id in self.awaiting:
+                self.awaiting.discard(msg.id)
+                if not self.awaiting:
+                    self.cond.notify()
 
-
-_Item = WheelCommand | _Lost | _Bad
+    def on_alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind != zenoh.SampleKind.DELETE:
+            return
+        with self.cond:
+            robot = Keys.last_chunk_int(str(sample.key_expr))
+            self.lost.append(robot)
+            self.awaiting.discard(robot)
+            if not self.awaiting:
+                self.cond.notify()
 
 
 class _World:
@@ -53,35 +81,16 @@ class _World:
         self.poses = initial_poses(self.cfg)
         self.wheels = np.zeros((len(self.ids), 2))
         self.live: set[int] = set()
-        self.inbox: queue.SimpleQueue[_Item] = queue.SimpleQueue()
+        self.inbox = _Inbox(self.ids)
         self.await_roles = await_roles
         s = role.session
         self.state_pubs = {i: s.declare_publisher(self.keys.state(i)) for i in self.ids}
         self.clock_pub = s.declare_publisher(self.keys.clock)
-        # Tokens lost while starting up are queued too, and handled at tick 0.
+        # Tokens lost while starting up are stored too, and handled at tick 0.
         self._keep = [
-            s.declare_subscriber(self.keys.cmd("*"), self._on_cmd),
-            s.liveliness().declare_subscriber(self.keys.alive_all("agent"), self._on_alive),
+            s.declare_subscriber(self.keys.cmd("*"), self.inbox.on_cmd),
+            s.liveliness().declare_subscriber(self.keys.alive_all("agent"), self.inbox.on_alive),
         ]
-        self.malformed = 0
-        self.missed = 0
-
-    # Callbacks: decode and enqueue, nothing else.
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        try:
-            msg = decode(WheelCommand, sample.payload.to_bytes(), key)
-        except MessageError as err:
-            self.inbox.put(_Bad(str(err)))
-            return
-        if msg.id not in self.row or Keys.id_after(key, "robot") != msg.id:
-            self.inbox.put(_Bad(f"{key}: command for unknown or mismatched robot {msg.id}"))
-        else:
-            self.inbox.put(msg)
-
-    def _on_alive(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self.inbox.put(_Lost(Keys.last_chunk_int(str(sample.key_expr))))
 
     def wait_for_members(self, timeout: float) -> bool:
         """Start only when every agent and every awaited role is live (liveliness tokens)."""
@@ -117,57 +126,59 @@ class _World:
         if final:
             self.clock_pub.put(WorldClock(tick=tick, t=t, live=live, final=True).encode())
 
-    def _handle(self, item: _Item, tick: int) -> WheelCommand | None:
+    def _take(self, tick: int) -> dict[int, WheelCommand]:
+        """Report what the callbacks stored since last time; the latest command per robot."""
         t = tick * self.cfg.run.dt
-        if isinstance(item, _Bad):
-            self.malformed += 1
-            self.role.event(EventKind.MALFORMED, tick, t, detail=item.why)
-        elif isinstance(item, _Lost):
-            if item.robot in self.live:
-                self.live.discard(item.robot)
-                self.wheels[self.row[item.robot]] = 0.0
-                self.role.event(EventKind.ROBOT_LOST, tick, t, peer=item.robot,
+        ib = self.inbox
+        with ib.cond:
+            bad, ib.bad = ib.bad, []
+            lost, ib.lost = ib.lost, []
+            cmds = dict(ib.cmds)
+        for why in bad:
+            self.role.event(EventKind.MALFORMED, tick, t, detail=why)
+        for robot in lost:
+            if robot in self.live:
+                self.live.discard(robot)
+                self.wheels[self.row[robot]] = 0.0
+                self.role.event(EventKind.ROBOT_LOST, tick, t, peer=robot,
                                 detail="agent liveliness token lost; robot stopped")
-        else:
-            return item
-        return None
+        return {i: c for i, c in cmds.items() if i in self.live}
 
     def _step(self) -> None:
         self.poses, _, _ = step_robots(self.poses, self.wheels[:, 0], self.wheels[:, 1], self.cfg)
 
     def run_lockstep(self) -> None:
-        deadline = self.cfg.lockstep.deadline
+        deadline, ib = self.cfg.lockstep.deadline, self.inbox
         for k in range(self.cfg.steps):
             if self.role.stopping.is_set():
                 return
+            with ib.cond:
+                ib.await_tick = k
+                ib.awaiting = set(self.live) - set(ib.lost)
             self._publish(k)
-            pending = set(self.live)
-            got: set[int] = set()
             until = time.monotonic() + deadline
-            while pending - got and not self.role.stopping.is_set():
-                try:
-                    item = self.inbox.get(timeout=max(0.0, min(until - time.monotonic(), 0.2)))
-                except queue.Empty:
-                    if time.monotonic() >= until:
+            with ib.cond:
+                while ib.awaiting and not self.role.stopping.is_set():
+                    left = until - time.monotonic()
+                    if left <= 0:
                         break
-                    continue
-                cmd = self._handle(item, k)
-                if cmd is not None and cmd.tick == k and cmd.id in self.live:
-                    self.wheels[self.row[cmd.id]] = (cmd.w_left, cmd.w_right)
-                    got.add(cmd.id)
-                pending &= self.live
-            for i in sorted(pending - got):
-                self.missed += 1
-                self.wheels[self.row[i]] = 0.0
-                self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
-                                detail=f"no command within {deadline:g} s; robot stopped")
+                    ib.cond.wait(min(left, 0.2))
+            cmds = self._take(k)
+            for i in sorted(self.live):
+                cmd = cmds.get(i)
+                if cmd is not None and cmd.tick == k:
+                    self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
+                else:
+                    self.wheels[self.row[i]] = 0.0
+                    self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
+                                    detail=f"no command within {deadline:g} s; robot stopped")
             self._step()
         self._publish(self.cfg.steps, final=True)
 
     def run_realtime(self) -> None:
+        """A command is stale when the state it was computed from is older than cmd_timeout."""
         rt, dt = self.cfg.realtime, self.cfg.run.dt
         wall_dt = dt / rt.time_scale
-        stamp = {i: 0.0 for i in self.ids}  # sim time each robot's command arrived
         stale: set[int] = set()
         start = time.monotonic()
         for k in range(self.cfg.steps):
@@ -175,18 +186,13 @@ class _World:
                 return
             t = k * dt
             self._publish(k)
-            while True:
-                try:
-                    item = self.inbox.get_nowait()
-                except queue.Empty:
-                    break
-                cmd = self._handle(item, k)
-                if cmd is not None and cmd.id in self.live:
-                    self.wheels[self.row[cmd.id]] = (cmd.w_left, cmd.w_right)
-                    stamp[cmd.id] = t
-                    stale.discard(cmd.id)
-            for i in sorted(self.live - stale):
-                if t - stamp[i] > rt.cmd_timeout:
+            cmds = self._take(k)
+            for i in sorted(self.live):
+                cmd = cmds.get(i)
+                if cmd is not None and t - cmd.t <= rt.cmd_timeout:
+                    self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
+                    stale.discard(i)
+                elif t > rt.cmd_timeout and i not in stale:
                     stale.add(i)
                     self.wheels[self.row[i]] = 0.0
                     self.role.event(EventKind.STALE_COMMAND, k, t, peer=i,
