@@ -242,13 +242,11 @@ class Deriver:
 
     def _topology(self, cmd: WheelCommand, log_time: int) -> list[Record]:
         now = tuple(sorted(cmd.neighbours))
-        before = self._neighbours.get(cmd.id)
+        before = self._neighbours.get(cmd.id, ())  # the first set: every neighbour joins
         self._neighbours[cmd.id] = now
         out = [self._record("/topology/neighbours", NeighbourSet, log_time, NeighbourSet(
             id=cmd.id, tick=cmd.tick, t=cmd.t, neighbours=list(now), count=len(now),
         ).model_dump_json().encode())]
-        if before is None:
-            return out
         changes = [(EventKind.PEER_JOIN, p) for p in sorted(set(now) - set(before))]
         changes += [(EventKind.PEER_LEAVE, p) for p in sorted(set(before) - set(now))]
         for kind, peer in changes:

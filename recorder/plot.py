@@ -31,6 +31,7 @@ __all__ = ["plot_trajectory"]
 _ALL_PAIRS_UP_TO = 6
 """Robots up to which every pair's distance is drawn; beyond, only the bonded pairs."""
 _DPI = 120
+_LEADER_STYLES = ("--", ":", "-.")
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -46,7 +47,7 @@ def _heading(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _trajectories(traj: Trajectory, out: Path, unit: str) -> Path:
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(9, 6))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     span = float(np.ptp(traj.poses[:, :, :2])) if traj.poses.size else 1.0
     arrow = 0.04 * max(span, 1e-9)
@@ -61,7 +62,7 @@ def _trajectories(traj: Trajectory, out: Path, unit: str) -> Path:
                  width=arrow * 0.08, length_includes_head=True)
     for m, lid in enumerate(traj.leader_ids.tolist()):
         q = traj.leaders[:, m]
-        ax.plot(q[:, 0], q[:, 1], "--", color="0.3", lw=1.0,
+        ax.plot(q[:, 0], q[:, 1], _LEADER_STYLES[m % len(_LEADER_STYLES)], color="0.25", lw=1.0,
                 label=f"virtual leader {lid} (→ robot {int(traj.followers[m])})")
         ax.plot(q[0, 0], q[0, 1], "o", color="0.3", mfc="white", ms=6)
         ax.plot(q[-1, 0], q[-1, 1], "s", color="0.3", ms=5)
@@ -71,7 +72,7 @@ def _trajectories(traj: Trajectory, out: Path, unit: str) -> Path:
     ax.set_ylabel(f"y ({unit})")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0)
     n_l = len(traj.leader_ids)
     ax.set_title(f"Trajectories, {len(traj.robot_ids)} robots, {n_l} virtual "
                  f"leader{'s' if n_l != 1 else ''}")

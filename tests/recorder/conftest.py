@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +23,8 @@ from typing import Any
 import pytest
 import zenoh
 
-from recorder.logfile import LogError, LogReadout, read_log
+from recorder.logfile import LogError, LogReadout, LogWriter, read_log
+from recorder.recording import Recording, decode_sample
 from recorder.synthetic import runtime_messages
 from swarm.config import Config, parse_config
 from swarm.keys import Keys, new_run_id
@@ -63,6 +64,28 @@ def scenario(tmp_path_factory: pytest.TempPathFactory) -> Scenario:
     return Scenario(path, cfg, traj, list(runtime_messages(traj)))
 
 
+def write_log(path: Path, sc: Scenario, messages: list[tuple[str, Message]] | None = None,
+              extra: Sequence[tuple[str, bytes]] = ()) -> Path:
+    """Record ``messages`` (default: the scenario's) into ``path`` without Zenoh."""
+    writer = LogWriter(path)
+    rec = Recording(writer, sc.cfg, run_id="offline", config_text=sc.config_path.read_bytes(),
+                    config_path=str(sc.config_path))
+    for n, (topic, msg) in enumerate(messages if messages is not None else sc.messages):
+        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
+        if n % 300 == 299:
+            writer.flush()  # as the recorder process does every FLUSH_INTERVAL
+    for topic, payload in extra:
+        rec.add(decode_sample(topic, payload, time.time_ns()))
+    rec.finish("test")
+    return path
+
+
+@pytest.fixture(scope="session")
+def good_log(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The scenario recorded offline (no Zenoh), as the recorder process would write it."""
+    return write_log(tmp_path_factory.mktemp("log") / "good.mcap", scenario)
+
+
 @pytest.fixture
 def router() -> Iterator[tuple[zenoh.Session, str]]:
     """A router session of the test's own on a free loopback port, and its endpoint."""
@@ -83,13 +106,28 @@ class RecorderProc:
              "--run-id", run_id, "--output", str(output)],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
         self.lines: list[str] = []
+        self._new_line = threading.Condition()
         self._pump = threading.Thread(target=self._read, daemon=True)
         self._pump.start()
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
+            with self._new_line:
+                self.lines.append(line.rstrip("\n"))
+                self._new_line.notify_all()
+
+    def wait_line(self, pattern: str, timeout: float = 30.0) -> str:
+        """The first output line matching ``pattern`` (waits for it to be printed)."""
+        found: list[str] = []
+
+        def match() -> bool:
+            found[:] = [ln for ln in self.lines if re.search(pattern, ln)][:1]
+            return bool(found)
+
+        with self._new_line:
+            assert self._new_line.wait_for(match, timeout), f"no {pattern!r} in:\n{self.text}"
+        return found[0]
 
     @property
     def text(self) -> str:

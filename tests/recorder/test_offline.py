@@ -22,33 +22,13 @@ from recorder.loginfo import describe, recover, trajectory_topic
 from recorder.recording import Recording, decode_sample
 from recorder.topics import model_for
 from recorder.verify import verify_log
-from swarm.messages import Message, WheelCommand
+from swarm.messages import WheelCommand
 from swarm.metrics import summarize
 from swarm.potential import total_potential
 
-from .conftest import ROOT, Scenario
+from .conftest import ROOT, Scenario, write_log
 
 SWARM = [sys.executable, "-m", "swarm.cli"]
-
-
-def write_log(path: Path, sc: Scenario, messages: list[tuple[str, Message]] | None = None,
-              extra: list[tuple[str, bytes]] = ()) -> Path:  # type: ignore[assignment]
-    writer = LogWriter(path)
-    rec = Recording(writer, sc.cfg, run_id="offline", config_text=sc.config_path.read_bytes(),
-                    config_path=str(sc.config_path))
-    for n, (topic, msg) in enumerate(messages if messages is not None else sc.messages):
-        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
-        if n % 300 == 299:
-            writer.flush()  # as the recorder process does every FLUSH_INTERVAL
-    for topic, payload in extra:
-        rec.add(decode_sample(topic, payload, time.time_ns()))
-    rec.finish("test")
-    return path
-
-
-@pytest.fixture(scope="module")
-def good_log(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return write_log(tmp_path_factory.mktemp("log") / "good.mcap", scenario)
 
 
 # -- a minimal JSON-schema check (types, required, properties, items, enum, patterns) -------
@@ -187,7 +167,7 @@ def test_plot_channels_carry_distances_tracking_errors_and_potential(good_log: P
         assert track[k]["e_2"] == pytest.approx(np.hypot(*(traj.leaders[k, 1, :2] - p[1, :2])))
         assert "orientation_error_deg" in track[k]
         assert pv[k]["V"] == total_potential(p[:, :2], pot)
-    links = [m.json() for m in log.messages if m.topic == "/scene/links"][0]
+    links = next(m.json() for m in log.messages if m.topic == "/scene/links")
     seg = links["entities"][0]["lines"][0]
     assert seg["type"] == fg.LINE_LIST and len(seg["points"]) == 2 * 3  # 3 pairs within R_s
 
@@ -206,7 +186,7 @@ def test_topology_join_and_leave_from_consecutive_neighbour_sets(scenario: Scena
     assert [s["neighbours"] for s in sets] == [[2], [2], [2, 3], [3], []]
     changes = [json.loads(r.data) for r in out if r.topic == "/topology/changes"]
     assert [(c["tick"], c["kind"], c["peer"]) for c in changes] == [
-        (2, "peer_join", 3), (3, "peer_leave", 2), (4, "peer_leave", 3)]
+        (0, "peer_join", 2), (2, "peer_join", 3), (3, "peer_leave", 2), (4, "peer_leave", 3)]
 
 
 def test_malformed_and_unknown_payloads_are_counted_never_fatal(tmp_path: Path,

@@ -15,8 +15,7 @@ import zenoh
 from recorder.logfile import LogReadout, read_log
 from swarm.keys import Keys, new_run_id
 
-from .conftest import ROOT, Scenario, publish, wire_count
-from .test_offline import write_log
+from .conftest import ROOT, Scenario, publish, wait_for_log, wire_count, write_log
 
 SWARM = [sys.executable, "-m", "swarm.cli"]
 
@@ -33,12 +32,10 @@ def _comparable(log: LogReadout) -> list[tuple[str, int, bytes]]:
 
 def test_record_read_compare(tmp_path: Path, scenario: Scenario, router: Any,
                              start_recorder: Any):
-    from .conftest import wait_for_log
-
     session, _ = router
     out = tmp_path / "run.mcap"
     rec = start_recorder(scenario.config_path, out)
-    assert re.search(r"recording swarm/\w+/\*\* to .*run\.mcap \(lockstep", rec.text)
+    rec.wait_line(r"recording swarm/\w+/\*\* to .*run\.mcap \(lockstep")
     publish(session, rec.run_id, scenario.messages)
     wait_for_log(out, _all_wire(len(scenario.messages)))
     assert rec.stop(signal.SIGINT) == 0, rec.text
@@ -58,8 +55,6 @@ def test_record_read_compare(tmp_path: Path, scenario: Scenario, router: Any,
 
 def test_replay_into_a_second_recorder_gives_the_same_messages_in_order(
         tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
-    from .conftest import wait_for_log
-
     _, endpoint = router
     src = write_log(tmp_path / "src.mcap", scenario)
     rid = new_run_id()
@@ -81,8 +76,6 @@ def test_replay_into_a_second_recorder_gives_the_same_messages_in_order(
 
 def test_sigkilled_recorder_leaves_a_readable_file_that_recover_finishes(
         tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
-    from .conftest import wait_for_log
-
     session, _ = router
     out = tmp_path / "killed.mcap"
     rec = start_recorder(scenario.config_path, out)
@@ -108,8 +101,6 @@ def test_sigkilled_recorder_leaves_a_readable_file_that_recover_finishes(
 
 def test_garbage_on_a_key_is_counted_and_recording_goes_on(
         tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
-    from .conftest import wait_for_log
-
     session, _ = router
     out = tmp_path / "garbage.mcap"
     rec = start_recorder(scenario.config_path, out)
@@ -126,7 +117,7 @@ def test_garbage_on_a_key_is_counted_and_recording_goes_on(
     bad = [m.json() for m in log.messages if m.topic == "/diagnostics/malformed"]
     assert [b["key"] for b in bad] == ["robot/1/state", "robot/2/cmd"]
     assert log.metadata["swarm.recording.end"]["malformed"] == "2"
-    assert "2 malformed" in rec.text
+    rec.wait_line(r"wrote \d+ messages .*\(2 malformed\)")
 
 
 @pytest.mark.parametrize("output, why", [
