@@ -7,9 +7,11 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import math
 import tomllib
+import typing
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -25,9 +27,12 @@ __all__ = [
     "parse_config",
 ]
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+# Strict: a TOML string ("0.01") or boolean (true) where a number belongs is an error, not
+# silently converted; integers are still accepted for floats.
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
+Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 Pose = tuple[Finite, Finite, Finite]
+Id = Annotated[int, Field(ge=0, strict=True)]
 
 # Two leaders' offset must equal r_d (§6.2); a relative tolerance absorbs decimal rounding.
 _OFFSET_RTOL = 1e-6
@@ -56,7 +61,7 @@ class RunConfig(_Model):
     dt: Positive
     """Control and integration period (s)."""
     mode: Mode = Mode.LOCKSTEP
-    seed: int = 0
+    seed: Annotated[int, Field(strict=True)] = 0
 
 
 class PotentialConfig(_Model):
@@ -103,19 +108,19 @@ class RobotModel(_Model):
 
 
 class RobotConfig(_Model):
-    id: Annotated[int, Field(ge=0)]
+    id: Id
     start: Pose
     """Initial (x, y, θ); θ = 0 points along +y (eq. (1))."""
 
 
 class LeaderConfig(_Model):
-    id: Annotated[int, Field(ge=0)]
+    id: Id
     start: Pose
     u: Finite
     """u_rlv, linear velocity of the virtual leader."""
     omega: Finite
     """ω_rlv, angular velocity of the virtual leader (rad/s)."""
-    follower: int
+    follower: Annotated[int, Field(strict=True)]
     """Id of the robot that tracks this virtual leader."""
 
 
@@ -213,12 +218,52 @@ def _physics_problems(cfg: Config) -> list[str]:
     return problems
 
 
+def _model_in(tp: Any) -> type[BaseModel] | None:
+    """The model a field holds, looking inside list[...] and the like."""
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return tp
+    for arg in typing.get_args(tp):
+        if (m := _model_in(arg)) is not None:
+            return m
+    return None
+
+
+def _keys_at(loc: tuple[int | str, ...]) -> list[str]:
+    """The keys the table at ``loc`` accepts (empty if ``loc`` is not a table)."""
+    model: type[BaseModel] | None = Config
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part) if model is not None else None
+        model = _model_in(field.annotation) if field is not None else None
+    return list(model.model_fields) if model is not None else []
+
+
 def _describe(err: ValidationError) -> list[str]:
+    """One line per problem. A misspelt key is one problem, not an unknown key plus a missing
+    one: it is reported once, with the key it most likely means."""
+    errors = err.errors()
+    missing = {tuple(e["loc"]) for e in errors if e["type"] == "missing"}
+    meant: dict[int, str] = {}
+    for k, e in enumerate(errors):
+        if e["type"] != "extra_forbidden" or not isinstance(e["loc"][-1], str):
+            continue
+        parent, key = tuple(e["loc"][:-1]), e["loc"][-1]
+        gone = [name for name in _keys_at(parent) if (*parent, name) in missing]
+        close = (difflib.get_close_matches(key, gone, n=1, cutoff=0.6)
+                 or difflib.get_close_matches(key, _keys_at(parent), n=1, cutoff=0.6))
+        if close:
+            meant[k] = close[0]
+            missing.discard((*parent, close[0]))
+
     lines = []
-    for e in err.errors():
+    for k, e in enumerate(errors):
         loc = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in e["loc"]).lstrip(".")
         if e["type"] == "extra_forbidden":
-            lines.append(f"{loc}: unknown key")
+            hint = f" (did you mean {meant[k]}?)" if k in meant else ""
+            lines.append(f"{loc}: unknown key{hint}")
+        elif e["type"] == "missing" and tuple(e["loc"]) not in missing:
+            continue  # reported as the misspelling above
         else:
             lines.append(f"{loc or '(top level)'}: {e['msg']}")
     return lines

@@ -89,12 +89,17 @@ def gradient(xi: float, yi: float, peers_xy: NDArray[np.float64], p: PotentialCo
 
 
 def total_potential(xy: NDArray[np.float64], p: PotentialConfig) -> float:
-    """V of eq. (3): Σ_i V_i = Σ_i Σ_{j in N_i} V_ij, each unordered pair counted twice."""
+    """V of eq. (3): Σ_i V_i, each unordered pair counted twice, every pair saturated.
+
+    Pairs beyond R_s count V_ij = J(R_s) (eq. (28)) rather than being left out of N_i: the
+    two readings differ by a constant except where a pair crosses R_s, and only this one
+    is continuous there, so V stays a Lyapunov function while the topology switches
+    (leaving them out made V jump up by 2 J(R_s) each time two robots came into range).
+    """
     diff = xy[:, None, :] - xy[None, :, :]
     d = np.sqrt((diff**2).sum(axis=-1))
     iu = np.triu_indices(len(xy), k=1)
-    dij = d[iu]
-    return 2.0 * float(V(dij[dij < p.R_s], p).sum())
+    return 2.0 * float(V(d[iu], p).sum())
 
 
 def lyapunov_W1(

@@ -1,0 +1,54 @@
+"""Fixtures shared by the unit tests: the paper's config files and a config builder."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from swarm.config import Config, parse_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+Pose = Sequence[float]
+ConfigFactory = Callable[..., Config]
+
+
+@pytest.fixture(scope="session")
+def configs_dir() -> Path:
+    return CONFIGS
+
+
+@pytest.fixture(scope="session")
+def paper_dict() -> dict[str, Any]:
+    """The parsed TOML of the §6.1 config (cm, s): the base every built config starts from."""
+    with open(CONFIGS / "one_leader.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+@pytest.fixture(scope="session")
+def make_config(paper_dict: dict[str, Any]) -> ConfigFactory:
+    """Build a validated Config from the §6.1 file with other robots, leaders and sections.
+
+    ``make_config(robots, leaders=(), run=..., robot=..., formation=...)``: robots are start
+    poses (ids 1, 2, ... in order), leaders are dicts of LeaderConfig fields, and each
+    keyword updates that table of the file (the rest of the table is kept).
+    """
+
+    def build(
+        robots: Sequence[Pose], leaders: Sequence[dict[str, Any]] = (), **tables: dict[str, Any]
+    ) -> Config:
+        data = copy.deepcopy(paper_dict)
+        data["robots"] = [
+            {"id": k + 1, "start": [float(v) for v in pose]} for k, pose in enumerate(robots)
+        ]
+        data["leaders"] = [dict(lv) for lv in leaders]
+        for name, update in tables.items():
+            data[name] = {**data[name], **update}
+        return parse_config(data)
+
+    return build
