@@ -155,8 +155,8 @@ class _Agent:
         if pub is None:
             for old in self.pose_pubs.values():
                 old.undeclare()
-            self.pose_pubs = {cell: self.role.session.declare_publisher(self.keys.pose(cell, self.me))}
-            pub = self.pose_pubs[cell]
+            pub = self.role.session.declare_publisher(self.keys.pose(cell, self.me))
+            self.pose_pubs = {cell: pub}
         pub.put(Pose(id=self.me, tick=st.tick, t=st.t, x=st.x, y=st.y, theta=st.theta).encode())
 
     def _next_state(self, after: int) -> RobotState | None:

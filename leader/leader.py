@@ -11,8 +11,8 @@ import queue
 
 import zenoh
 
-from swarm.messages import EventKind, LeaderRef, MessageError, WorldClock, decode
 from swarm.kinematics import integrate
+from swarm.messages import EventKind, LeaderRef, MessageError, WorldClock, decode
 from swarm.role import Role
 from swarm.sim import initial_leaders
 

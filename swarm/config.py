@@ -159,7 +159,7 @@ class Config(_Model):
 
     @property
     def steps(self) -> int:
-        return int(round(self.run.duration / self.run.dt))
+        return round(self.run.duration / self.run.dt)
 
     def leader_of(self, robot_id: int) -> LeaderConfig | None:
         return next((lv for lv in self.leaders if lv.follower == robot_id), None)

@@ -10,13 +10,14 @@ gets SIGTERM from the kernel (``swarm.role.die_with_parent``).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import IO
@@ -166,7 +167,8 @@ class _Observer:
         u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
         lvs = sorted(self.cfg.leaders, key=lambda lv: lv.id)
         traj = Trajectory(
-            t=np.arange(last_tick + 1) * self.cfg.run.dt, robot_ids=np.array(self.cfg.robot_ids),
+            t=np.arange(last_tick + 1, dtype=np.float64) * self.cfg.run.dt,
+            robot_ids=np.array(self.cfg.robot_ids),
             poses=poses, u=u, omega=omega,
             leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
             followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
@@ -243,16 +245,12 @@ class _Launch:
         todo = [c for c in (children or self.children) if c.proc.poll() is None]
         for sig, timeout in _STOP_STEPS:
             for c in todo:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(c.proc.pid, sig)
-                except ProcessLookupError:
-                    pass
             until = time.monotonic() + timeout
             for c in todo:
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     c.proc.wait(timeout=max(0.0, until - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
             todo = [c for c in todo if c.proc.poll() is None]
             if not todo:
                 break

@@ -67,7 +67,7 @@ def _min_distance(poses: np.ndarray) -> tuple[float, int, int, int]:
 
 
 def _settle_time(t: np.ndarray, d: np.ndarray, r_d: float, band: float) -> float | None:
-    inside = (np.abs(d - r_d) <= band).all(axis=1)
+    inside = np.asarray(np.abs(d - r_d) <= band).all(axis=1).reshape(-1)
     if not inside[-1]:
         return None
     outside = np.nonzero(~inside)[0]

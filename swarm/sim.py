@@ -57,14 +57,17 @@ def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
         np.fill_diagonal(d2, np.inf)
         for i in range(n):
             row = follower_row.get(i)
-            ref = None if row is None else Reference(*leaders[k, row], lu[row], lw[row])
+            ref = None
+            if row is not None:
+                x, y, th = leaders[k, row].tolist()
+                ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
             cmd = robot_command(tuple(q[i]), xy[d2[i] < reach2], ref, cfg)
             wl[i], wr[i] = wheel_command(cmd.u, cmd.omega, cfg)
         poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 
     return Trajectory(
-        t=np.arange(steps + 1) * dt,
+        t=np.arange(steps + 1, dtype=np.float64) * dt,
         robot_ids=np.array(ids),
         poses=poses,
         u=u_applied,
