@@ -107,6 +107,8 @@ def record(
         session = open_session(conf)
     except SessionError as err:
         writer.close()
+        if writer.path.is_file():  # never a device such as /dev/null
+            writer.path.unlink()  # nothing was recorded: leave no empty log behind
         return _error(str(err))
 
     code = 0

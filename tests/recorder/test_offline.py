@@ -308,3 +308,37 @@ def test_struct_of_chunk_records_is_what_a_flush_promises(tmp_path: Path, scenar
     assert sum(n for t, n in part.counts.items() if not t.startswith("/")) == 300
     rec.finish("test")
     assert struct.unpack("<8B", (tmp_path / "live.mcap").read_bytes()[-8:])[1:4] == (77, 67, 65)
+
+
+def test_realtime_log_time_is_the_wall_clock_at_receipt(tmp_path: Path, scenario: Scenario):
+    from .conftest import short_config
+
+    path = short_config(tmp_path / "rt.toml", mode="realtime")
+    cfg = config_of_text(path)
+    writer = LogWriter(tmp_path / "rt.mcap")
+    rec = Recording(writer, cfg, run_id="rt", config_text=path.read_bytes())
+    walls = []
+    for n, (topic, msg) in enumerate(scenario.messages[:400]):
+        wall = 1_700_000_000_000_000_000 + 1_000_000 * n
+        walls.append(wall)
+        # The leader keeps its own ticks in realtime: shift them, the latest ref must be used.
+        if topic.startswith("leader/"):
+            msg = msg.model_copy(update={"tick": msg.tick + 1000})  # type: ignore[attr-defined]
+        rec.add(decode_sample(topic, msg.encode(), wall))
+    rec.finish("test")
+    log = read_log(tmp_path / "rt.mcap")
+    assert log.metadata["swarm.recording"]["log_time"] == "wall_time_ns"
+    wire = [m for m in log.messages if not m.topic.startswith("/")]
+    assert [m.log_time for m in wire] == walls
+    assert all(m.publish_time == m.log_time for m in wire)
+    track = [m.json() for m in log.messages if m.topic == "/plot/tracking"]
+    assert track and all("e_1" in t and "e_2" in t for t in track)
+    assert "realtime" in describe(tmp_path / "rt.mcap")
+
+
+def config_of_text(path: Path) -> Any:
+    import tomllib
+
+    from swarm.config import parse_config
+
+    return parse_config(tomllib.loads(path.read_text()))

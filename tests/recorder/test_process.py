@@ -15,7 +15,15 @@ import zenoh
 from recorder.logfile import LogReadout, read_log
 from swarm.keys import Keys, new_run_id
 
-from .conftest import ROOT, Scenario, publish, wait_for_log, wire_count, write_log
+from .conftest import (
+    ROOT,
+    RecorderProc,
+    Scenario,
+    publish,
+    wait_for_log,
+    wire_count,
+    write_log,
+)
 
 SWARM = [sys.executable, "-m", "swarm.cli"]
 
@@ -134,3 +142,29 @@ def test_unwritable_output_is_one_line_and_nonzero_before_the_run(
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and why in lines[0], out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def test_replay_opens_its_own_router_and_waits_for_the_recorder(
+        tmp_path: Path, scenario: Scenario, good_log: Path, recorders: list[RecorderProc]):
+    replay = subprocess.Popen(
+        [*SWARM, "replay", str(good_log), "--speed", "0", "--wait-for", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    try:
+        assert replay.stdout is not None
+        first = replay.stdout.readline()
+        m = re.match(r"replay: listening on (tcp/\S+), run id (\w+), (\d+) messages", first)
+        assert m, first
+        endpoint, rid = m.group(1), m.group(2)
+        assert rid == "offline"  # the log's own run id by default
+        out = tmp_path / "own.mcap"
+        rec = RecorderProc(scenario.config_path, endpoint, rid, out)
+        recorders.append(rec)
+        rest, _ = replay.communicate(timeout=120)
+        assert replay.returncode == 0, first + rest
+        wait_for_log(out, lambda log: wire_count(log) >= len(scenario.messages))
+        assert rec.stop() == 0, rec.text
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+            replay.wait()
+    assert _comparable(read_log(out)) == _comparable(read_log(good_log))
