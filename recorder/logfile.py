@@ -99,7 +99,7 @@ class LogWriter:
         """Close the chunk in progress and hand everything to the OS."""
 
         def op() -> None:
-            self._mcap.flush()  # type: ignore[no-untyped-call]
+            self._mcap.flush()
             self._stream.flush()
 
         self._guard(op)
@@ -108,7 +108,7 @@ class LogWriter:
         """Write the summary and the footer, and close the file."""
 
         def op() -> None:
-            self._mcap.finish()  # type: ignore[no-untyped-call]
+            self._mcap.finish()
             self._stream.flush()
             os.fsync(self._stream.fileno())
 

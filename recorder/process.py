@@ -130,8 +130,8 @@ def record(
                 rec.add(item)
                 rec.maybe_flush()
             _drain(inbox, rec)
-            data_sub.undeclare()  # type: ignore[no-untyped-call]
-            live_sub.undeclare()  # type: ignore[no-untyped-call]
+            data_sub.undeclare()
+            live_sub.undeclare()
             while True:
                 try:
                     rec.add(inbox.get_nowait())
@@ -143,9 +143,9 @@ def record(
         except LogError as err:
             writer.close()
             code = _error(str(err))
-        token.undeclare()  # type: ignore[no-untyped-call]
+        token.undeclare()
     finally:
-        session.close()  # type: ignore[no-untyped-call]
+        session.close()
         for s, h in previous.items():
             signal.signal(s, h)
     return code

@@ -45,7 +45,7 @@ def _wait_for_recorders(session: zenoh.Session, keys: Keys, count: int, timeout:
     try:
         return done.wait(timeout)
     finally:
-        sub.undeclare()  # type: ignore[no-untyped-call]
+        sub.undeclare()
 
 
 def replay(
@@ -98,7 +98,7 @@ def replay(
         print(f"replay: published {len(log.messages)} messages on {keys.everything} "
               f"in {time.monotonic() - t0:.2f} s", flush=True)
         for pub in publishers.values():
-            pub.undeclare()  # type: ignore[no-untyped-call]
+            pub.undeclare()
     finally:
-        session.close()  # type: ignore[no-untyped-call]
+        session.close()
     return 0
