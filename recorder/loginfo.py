@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from swarm.metrics import format_summary, summarize
@@ -14,6 +15,11 @@ __all__ = ["describe", "recover", "trajectory_topic"]
 
 def trajectory_topic(topic: str) -> bool:
     return is_wire(topic) and (topic.endswith(("/state", "/cmd")) or topic.startswith("leader/"))
+
+
+def _natural(topic: str) -> list[int | str]:
+    """Sort key putting robot/2 before robot/10 (strings and ints alternate: comparable)."""
+    return [int(p) if k % 2 else p for k, p in enumerate(re.split(r"(-?\d+)", topic))]
 
 
 def _seconds(ns: int, wall: bool) -> str:
@@ -50,7 +56,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     schemas = log.topic_schema()
     lines.append(f"channels: {len(schemas)}, messages: {log.message_count:,}")
     width = max((len(t) for t in schemas), default=0)
-    for topic in sorted(schemas, key=lambda t: (not is_wire(t), t)):
+    for topic in sorted(schemas, key=lambda t: (not is_wire(t), _natural(t))):
         lines.append(f"  {topic:<{width}}  {log.counts.get(topic, 0):>8,}  "
                      f"{schemas[topic] or '(no schema)'}")
     try:
