@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from datetime import UTC, datetime
 from pathlib import Path
 
 from swarm.metrics import format_summary, summarize
@@ -23,7 +24,9 @@ def _natural(topic: str) -> list[int | str]:
 
 
 def _seconds(ns: int, wall: bool) -> str:
-    return f"{ns / 1e9:.3f} s" + (" (wall clock)" if wall else "")
+    if wall:
+        return datetime.fromtimestamp(ns / 1e9, tz=UTC).isoformat(timespec="milliseconds")
+    return f"{ns / 1e9:.3f} s"
 
 
 def describe(path: str | Path, *, show_config: bool = False) -> str:
