@@ -132,7 +132,7 @@ class _Agent:
         ]
         if lv is not None:
             self._keep.append(s.declare_subscriber(keys.ref(lv.id), self.inbox.on_ref))
-        self.cmd_pub = s.declare_publisher(keys.cmd(me))
+        self.cmd_pub = role.publisher(keys.cmd(me))
         self.status_pub = s.declare_publisher(keys.status(me))
         self.zid = str(s.info.zid())
         self.pose_pubs: dict[tuple[int, int], zenoh.Publisher] = {}
@@ -155,7 +155,7 @@ class _Agent:
         if pub is None:
             for old in self.pose_pubs.values():
                 old.undeclare()
-            pub = self.role.session.declare_publisher(self.keys.pose(cell, self.me))
+            pub = self.role.publisher(self.keys.pose(cell, self.me))
             self.pose_pubs = {cell: pub}
         pub.put(Pose(id=self.me, tick=st.tick, t=st.t, x=st.x, y=st.y, theta=st.theta).encode())
 

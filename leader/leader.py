@@ -23,7 +23,7 @@ def run_leader(role: Role) -> int:
     cfg, keys = role.cfg, role.keys
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     poses, lu, lw = initial_leaders(cfg)
-    pubs = [role.session.declare_publisher(keys.ref(lv.id)) for lv in lvs]
+    pubs = [role.publisher(keys.ref(lv.id)) for lv in lvs]
     clock: queue.SimpleQueue[WorldClock | str] = queue.SimpleQueue()
 
     def on_clock(sample: zenoh.Sample) -> None:

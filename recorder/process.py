@@ -23,6 +23,7 @@ import zenoh
 
 from swarm.config import Config
 from swarm.keys import Keys
+from swarm.messages import WorldClock
 from swarm.session import SessionError, open_session, zenoh_config
 
 from .logfile import LogError, LogWriter
@@ -38,6 +39,12 @@ _GRACE = 2.0
 def _error(line: str) -> int:
     print(f"error: {line}", file=sys.stderr, flush=True)
     return 1
+
+
+def _is_end_of_run(item: Sample | Liveliness) -> bool:
+    """The world's final clock: it publishes nothing after it, so the log is complete."""
+    return (isinstance(item, Sample) and isinstance(item.message, WorldClock)
+            and item.message.final)
 
 
 def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
@@ -129,7 +136,11 @@ def record(
                     continue
                 rec.add(item)
                 rec.maybe_flush()
-            _drain(inbox, rec)
+                if _is_end_of_run(item):
+                    stopped_by.append("end of run")
+                    break
+            else:
+                _drain(inbox, rec)
             data_sub.undeclare()
             live_sub.undeclare()
             while True:

@@ -83,8 +83,8 @@ class _World:
         self.inbox = _Inbox(self.ids)
         self.await_roles = await_roles
         s = role.session
-        self.state_pubs = {i: s.declare_publisher(self.keys.state(i)) for i in self.ids}
-        self.clock_pub = s.declare_publisher(self.keys.clock)
+        self.state_pubs = {i: role.publisher(self.keys.state(i)) for i in self.ids}
+        self.clock_pub = role.publisher(self.keys.clock)
         # Tokens lost while starting up are stored too, and handled at tick 0.
         self._keep = [
             s.declare_subscriber(self.keys.cmd("*"), self.inbox.on_cmd),
@@ -115,15 +115,18 @@ class _World:
         self.live = set(self.ids)
         return True
 
-    def _publish(self, tick: int, final: bool = False) -> None:
+    def _publish(self, tick: int) -> None:
         t = tick * self.cfg.run.dt
-        live = sorted(self.live)
-        self.clock_pub.put(WorldClock(tick=tick, t=t, live=live).encode())
-        for i in live:
+        self.clock_pub.put(WorldClock(tick=tick, t=t, live=sorted(self.live)).encode())
+        for i in sorted(self.live):
             x, y, th = self.poses[self.row[i]].tolist()
             self.state_pubs[i].put(RobotState(id=i, tick=tick, t=t, x=x, y=y, theta=th).encode())
-        if final:
-            self.clock_pub.put(WorldClock(tick=tick, t=t, live=live, final=True).encode())
+
+    def _publish_final(self) -> None:
+        """The end marker: a recorder that sees it knows it has heard the whole run."""
+        k = self.cfg.steps
+        self.clock_pub.put(WorldClock(tick=k, t=k * self.cfg.run.dt, live=sorted(self.live),
+                                      final=True).encode())
 
     def _take(self, tick: int) -> dict[int, WheelCommand]:
         """Report what the callbacks stored since last time; the latest command per robot."""
@@ -147,8 +150,11 @@ class _World:
         self.poses, _, _ = step_robots(self.poses, self.wheels[:, 0], self.wheels[:, 1], self.cfg)
 
     def run_lockstep(self) -> None:
+        """Ticks 0..steps-1 integrate; at tick ``steps`` the world still waits for every
+        command, so everything computed from the last states (the leaders' last references
+        too) is on the wire before the final clock."""
         deadline, ib = self.cfg.lockstep.deadline, self.inbox
-        for k in range(self.cfg.steps):
+        for k in range(self.cfg.steps + 1):
             if self.role.stopping.is_set():
                 return
             with ib.cond:
@@ -171,8 +177,9 @@ class _World:
                     self.wheels[self.row[i]] = 0.0
                     self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
                                     detail=f"no command within {deadline:g} s; robot stopped")
-            self._step()
-        self._publish(self.cfg.steps, final=True)
+            if k < self.cfg.steps:
+                self._step()
+        self._publish_final()
 
     def run_realtime(self) -> None:
         """A command is stale when the state it was computed from is older than cmd_timeout."""
@@ -200,7 +207,8 @@ class _World:
             wait = start + (k + 1) * wall_dt - time.monotonic()
             if wait > 0:
                 time.sleep(wait)  # pacing to the wall clock is the point of realtime mode
-        self._publish(self.cfg.steps, final=True)
+        self._publish(self.cfg.steps)
+        self._publish_final()
 
 
 def run_world(role: Role, await_roles: list[str], startup_timeout: float) -> int:

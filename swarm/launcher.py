@@ -39,6 +39,7 @@ __all__ = ["UpOptions", "up"]
 
 # The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
 _ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
+_RECORDER_FINISH_TIMEOUT = 30.0
 _STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 
 
@@ -311,8 +312,10 @@ def up(cfg: Config, opts: UpOptions) -> int:
             print(f"all {len(launch.expected_tokens())} roles live", flush=True)
             _run(launch, obs, progress)
         recorder = launch.child("recorder")
-        if recorder is not None:
-            recorder.proc.poll()
+        if recorder is not None and obs.final.is_set():
+            # It finishes its file by itself once it has recorded the world's final clock.
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                recorder.proc.wait(timeout=_RECORDER_FINISH_TIMEOUT)
     except KeyboardInterrupt:
         interrupted = True
         print("interrupted: stopping every role", file=sys.stderr)

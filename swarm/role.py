@@ -17,7 +17,7 @@ from types import FrameType
 
 import zenoh
 
-from .config import Config
+from .config import Config, Mode
 from .keys import Keys
 from .messages import Event, EventKind
 from .session import open_session, zenoh_config
@@ -77,6 +77,13 @@ class Role:
     def announce(self) -> None:
         """Declare the liveliness token: call once everything this role listens to is declared."""
         self._token = self.session.liveliness().declare_token(self.keys.alive(self.name, self.id))
+
+    def publisher(self, key: str) -> zenoh.Publisher:
+        """A publisher on the tick path: lockstep blocks rather than drop a sample (a drop
+        would be a missed deadline); realtime drops, since only the latest value matters."""
+        cc = (zenoh.CongestionControl.BLOCK if self.cfg.run.mode is Mode.LOCKSTEP
+              else zenoh.CongestionControl.DROP)
+        return self.session.declare_publisher(key, congestion_control=cc)
 
     def event(self, kind: EventKind, tick: int, t: float, peer: int | None = None,
               detail: str = "") -> None:
