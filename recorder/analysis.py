@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarm.config import Config, ConfigError, parse_config
-from swarm.kinematics import saturate_wheels, wheels_to_unicycle
 from swarm.messages import LeaderRef, Message, Pose, RobotState, WheelCommand
 from swarm.trajectory import Trajectory
 
@@ -81,22 +80,6 @@ def by_tick(log: LogReadout) -> tuple[dict[int, TickInputs], list[WheelCommand]]
     return dict(ticks), cmds
 
 
-def _ffill(a: np.ndarray) -> np.ndarray:
-    """Fill NaN rows (axis 0) with the last valid row before them, then the first after."""
-    out = a.copy()
-    for j in range(out.shape[1]):
-        col = out[:, j]
-        ok = ~np.isnan(col).any(axis=-1)
-        if not ok.any():
-            continue
-        idx = np.where(ok, np.arange(len(col)), 0)
-        np.maximum.accumulate(idx, out=idx)
-        first = int(np.argmax(ok))
-        idx[: first] = first
-        out[:, j] = col[idx]
-    return out
-
-
 def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
     """The Trajectory the log's states, commands and leader references describe.
 
@@ -132,17 +115,5 @@ def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
             r = tk.refs.get(lv.id)
             if r is not None:
                 leaders[row, col] = (r.x, r.y, r.theta)
-    rm = cfg.robot
-    sl, sr = saturate_wheels(wl, wr, rm.max_wheel_speed)
-    u, omega = wheels_to_unicycle(sl, sr, rm.wheel_radius, rm.axle_length)
-    return Trajectory(
-        t=t,
-        robot_ids=np.array(robot_ids, dtype=np.int64),
-        poses=_ffill(poses),
-        u=u,
-        omega=omega,
-        leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
-        followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
-        leaders=_ffill(leaders) if m else leaders.reshape(kk, 0, 3),
-        config=cfg,
-    )
+    return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr, [lv.id for lv in lvs],
+                                   leaders.reshape(kk, m, 3))

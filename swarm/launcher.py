@@ -26,13 +26,13 @@ import numpy as np
 import zenoh
 from tqdm import tqdm
 
+from recorder.logfile import LogError
+
 from .config import Config, Mode
 from .keys import Keys, new_run_id
-from .kinematics import saturate_wheels, wheels_to_unicycle
 from .messages import Event, EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
 from .metrics import format_summary, summarize
 from .session import free_port, open_session, zenoh_config
-from .sim import initial_leaders, initial_poses
 from .trajectory import Trajectory
 
 __all__ = ["UpOptions", "up"]
@@ -73,21 +73,19 @@ def _describe_exit(code: int) -> str:
 
 
 class _Observer:
-    """The launcher's own subscriptions: the trajectory, progress, events, membership."""
+    """The launcher's own subscriptions: progress, events, membership and — when no
+    recorder runs — the trajectory (with a recorder, it is read back from the log)."""
 
-    def __init__(self, cfg: Config, session: zenoh.Session, keys: Keys) -> None:
+    def __init__(self, cfg: Config, session: zenoh.Session, keys: Keys, collect: bool) -> None:
         self.cfg = cfg
         ids = cfg.robot_ids
         self.row = {rid: k for k, rid in enumerate(ids)}
-        lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
-        self.lrow = {lv.id: k for k, lv in enumerate(lvs)}
+        self.lvs = sorted(lv.id for lv in cfg.leaders)
+        self.lrow = {lid: k for k, lid in enumerate(self.lvs)}
         k = cfg.steps + 1
         self.poses = np.full((k, len(ids), 3), np.nan)
-        self.poses[0] = initial_poses(cfg)
-        self.wheels = np.zeros((k, len(ids), 2))
-        self.leaders = np.full((k, len(lvs), 3), np.nan)
-        if lvs:
-            self.leaders[0] = initial_leaders(cfg)[0]
+        self.wheels = np.full((k, len(ids), 2), np.nan)
+        self.leaders = np.full((k, len(self.lvs), 3), np.nan)
         self.tick = -1
         self.final = threading.Event()
         self.events: list[Event] = []
@@ -95,14 +93,17 @@ class _Observer:
         self.lock = threading.Lock()
         s = session
         self._subs = [
-            s.declare_subscriber(keys.state("*"), self._on_state),
-            s.declare_subscriber(keys.cmd("*"), self._on_cmd),
-            s.declare_subscriber(keys.ref("*"), self._on_ref),
             s.declare_subscriber(keys.clock, self._on_clock),
             s.declare_subscriber(f"{keys.root}/event/**", self._on_event),
             s.liveliness().declare_subscriber(f"{keys.root}/alive/**", self._on_alive,
                                               history=True),
         ]
+        if collect:
+            self._subs += [
+                s.declare_subscriber(keys.state("*"), self._on_state),
+                s.declare_subscriber(keys.cmd("*"), self._on_cmd),
+                s.declare_subscriber(keys.ref("*"), self._on_ref),
+            ]
 
     # Callbacks decode and store; malformed traffic is the roles' to count and report.
     def _on_state(self, sample: zenoh.Sample) -> None:
@@ -152,29 +153,13 @@ class _Observer:
                 self.alive.discard(key)
 
     def trajectory(self, last_tick: int) -> tuple[Trajectory, int]:
-        """The run as a Trajectory up to ``last_tick``; the number of missing state samples.
-
-        A robot whose agent died is held still by the world, which stops publishing its
-        state: those samples are filled forward, which is where the world keeps it.
-        """
-        poses, leaders = self.poses[: last_tick + 1].copy(), self.leaders[: last_tick + 1]
-        missing = int(np.isnan(poses[..., 0]).sum())
-        for k in range(1, len(poses)):
-            gap = np.isnan(poses[k, :, 0])
-            poses[k, gap] = poses[k - 1, gap]
-        m = self.cfg.robot
-        wl, wr = saturate_wheels(self.wheels[:last_tick, :, 0], self.wheels[:last_tick, :, 1],
-                                 m.max_wheel_speed)
-        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
-        lvs = sorted(self.cfg.leaders, key=lambda lv: lv.id)
-        traj = Trajectory(
-            t=np.arange(last_tick + 1, dtype=np.float64) * self.cfg.run.dt,
-            robot_ids=np.array(self.cfg.robot_ids),
-            poses=poses, u=u, omega=omega,
-            leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
-            followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
-            leaders=leaders, config=self.cfg)
-        return traj, missing
+        """The run up to ``last_tick`` as heard; and how many robot states were not heard."""
+        n = last_tick + 1
+        poses = self.poses[:n]
+        return Trajectory.from_samples(
+            self.cfg, np.arange(n, dtype=np.float64) * self.cfg.run.dt, self.cfg.robot_ids,
+            poses, self.wheels[: n - 1, :, 0], self.wheels[: n - 1, :, 1], self.lvs,
+            self.leaders[:n]), int(np.isnan(poses[..., 0]).sum())
 
 
 class _Launch:
@@ -290,13 +275,27 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
     launch.check_children()
 
 
+def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory, int, str]:
+    """The run read back from its log when there is one (as `swarm log info` does), else as
+    the launcher heard it; with the number of robot-state samples missing, and the source."""
+    if not launch.opts.record:
+        traj, missing = obs.trajectory(last)
+        return traj, missing, "what the launcher heard"
+    from recorder.analysis import trajectory_of
+    from recorder.logfile import read_log
+    from recorder.loginfo import trajectory_topic
+
+    traj = trajectory_of(read_log(launch.log_path, keep=trajectory_topic), launch.cfg)
+    return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), "the log"
+
+
 def up(cfg: Config, opts: UpOptions) -> int:
     """Run the distributed system for the config; returns the exit code."""
     launch = _Launch(cfg, opts)
     router = open_session(zenoh_config(mode="router", endpoint=launch.endpoint,
                                        overrides=_ROUTER_ADMIN | cfg.zenoh,
                                        config_file=opts.zenoh_config_file))
-    obs = _Observer(cfg, router, launch.keys)
+    obs = _Observer(cfg, router, launch.keys, collect=not opts.record)
     progress = sys.stderr.isatty() if opts.progress is None else opts.progress
 
     def on_term(signum: int, frame: FrameType | None) -> None:
@@ -324,24 +323,29 @@ def up(cfg: Config, opts: UpOptions) -> int:
         signal.signal(signal.SIGTERM, previous)
     launch.check_children()
     last = max(0, min(obs.tick, cfg.steps))
-    traj, missing = obs.trajectory(last)
     router.close()
     traj_path = launch.out / "trajectory.npz"
-    traj.save(traj_path)
-    if last > 0:
-        print(format_summary(summarize(traj)))
+    try:
+        traj, missing, source = _trajectory(launch, obs, last)
+    except LogError as err:
+        launch.failures.append(f"cannot read the run back: {err}")
+    else:
+        traj.save(traj_path)
+        if len(traj.t) > 1:
+            print(format_summary(summarize(traj)))
+        if missing:
+            print(f"warning: {missing} robot-state samples are missing from {source}")
     counts: dict[EventKind, int] = {}
     for e in obs.events:
         counts[e.kind] = counts.get(e.kind, 0) + 1
     if counts:
         print("events: " + ", ".join(f"{k.value} {n}" for k, n in sorted(counts.items())))
-    if missing:
-        print(f"warning: {missing} robot-state samples were not heard by the launcher")
     if cfg.run.mode is Mode.LOCKSTEP and last < cfg.steps:
         print(f"run ended at tick {last} of {cfg.steps}")
     if opts.record:
         print(f"log: {launch.log_path}")
-    print(f"trajectories: {traj_path}")
+    if traj_path.exists():
+        print(f"trajectories: {traj_path}")
     if interrupted:
         return 130
     for f in launch.failures:

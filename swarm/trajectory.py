@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .config import Config
+from .kinematics import saturate_wheels, wheels_to_unicycle
 
 __all__ = ["Trajectory"]
 
@@ -57,6 +58,28 @@ class Trajectory:
         )
 
     @classmethod
+    def from_samples(
+        cls, cfg: Config, t: F64, robot_ids: list[int], poses: F64, w_left: F64, w_right: F64,
+        leader_ids: list[int], leaders: F64,
+    ) -> Trajectory:
+        """A Trajectory from what was heard on the wire (NaN where a sample was not).
+
+        A missing pose keeps the last one before it (the first after it at the start): the
+        world holds a robot whose agent is gone where it stopped and stops publishing it.
+        (u, ω) are the wheel speeds as the world applies them: saturated, then eq. (2).
+        """
+        m = cfg.robot
+        wl, wr = saturate_wheels(w_left, w_right, m.max_wheel_speed)
+        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+        follower = {lv.id: lv.follower for lv in cfg.leaders}
+        return cls(
+            t=t, robot_ids=np.array(robot_ids, dtype=np.int64), poses=_ffill(poses), u=u,
+            omega=omega, leader_ids=np.array(leader_ids, dtype=np.int64),
+            followers=np.array([follower[i] for i in leader_ids], dtype=np.int64),
+            leaders=_ffill(leaders), config=cfg,
+        )
+
+    @classmethod
     def load(cls, path: str | Path) -> Trajectory:
         with np.load(path) as z:
             return cls(
@@ -70,3 +93,18 @@ class Trajectory:
                 leaders=z["leaders"],
                 config=Config.model_validate_json(str(z["config_json"])),
             )
+
+
+def _ffill(a: F64) -> F64:
+    """Fill NaN rows (axis 0) with the last valid row before them, then the first after."""
+    out = a.copy()
+    for j in range(out.shape[1]):
+        col = out[:, j]
+        ok = ~np.isnan(col).any(axis=-1)
+        if not ok.any():
+            continue
+        idx = np.where(ok, np.arange(len(col)), 0)
+        np.maximum.accumulate(idx, out=idx)
+        idx[: int(np.argmax(ok))] = int(np.argmax(ok))
+        out[:, j] = col[idx]
+    return out
