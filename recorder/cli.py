@@ -7,7 +7,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from swarm.config import Config, ConfigError, load_config
+from swarm.cli_common import config_or_report
 
 from .logfile import LogError
 
@@ -19,19 +19,10 @@ def _error(line: str) -> int:
     return 1
 
 
-def _load(path: str) -> Config | None:
-    try:
-        return load_config(path)
-    except ConfigError as err:
-        for line in err.problems:
-            print(f"error: {line}", file=sys.stderr)
-        return None
-
-
 def cmd_recorder(args: argparse.Namespace) -> int:
     from .process import record
 
-    cfg = _load(args.config)
+    cfg = config_or_report(args.config)
     if cfg is None:
         return 1
     if args.parent_pid is not None:

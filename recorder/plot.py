@@ -20,9 +20,10 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from swarm.metrics import BOND_FACTOR
+from swarm.metrics import BOND_FACTOR, orientation_error, tracking_errors
 from swarm.potential import total_potential
 from swarm.trajectory import Trajectory
 
@@ -89,6 +90,20 @@ def _pairs(traj: Trajectory) -> list[tuple[int, int]]:
     return list(zip(iu[0][keep].tolist(), iu[1][keep].tolist(), strict=True))
 
 
+def _time_axes(ax: Axes, traj: Trajectory, ylabel: str, title: str, *,
+               from_zero: bool = False, legend: bool = False) -> None:
+    """The common frame of every time plot: t in s over the whole run, a grid."""
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_xlim(float(traj.t[0]), float(traj.t[-1]))
+    if from_zero:
+        ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+
+
 def _distances(traj: Trajectory, out: Path, unit: str) -> Path:
     pot = traj.config.potential
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -105,49 +120,28 @@ def _distances(traj: Trajectory, out: Path, unit: str) -> Path:
     ax.axhline(pot.r_d + band, color="k", ls="--", lw=0.8)
     ax.axhspan(pot.r_d - band, pot.r_d + band, color="0.85", alpha=0.4)
     ax.axhline(pot.c, color="tab:red", ls=":", lw=0.8, label=f"c = {pot.c:g} (barrier)")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"distance ({unit})")
-    ax.set_xlim(float(traj.t[0]), float(traj.t[-1]))
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title("Distances between robots")
+    _time_axes(ax, traj, f"distance ({unit})", "Distances between robots", from_zero=True,
+               legend=True)
     return _save(fig, out / "distances.png")
 
 
 def _tracking(traj: Trajectory, out: Path, unit: str) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
-    ids = traj.robot_ids.tolist()
-    for m, lid in enumerate(traj.leader_ids.tolist()):
-        f = int(traj.followers[m])
-        e = np.linalg.norm(traj.leaders[:, m, :2] - traj.poses[:, ids.index(f), :2], axis=-1)
-        ax.plot(traj.t, e, lw=1.2, label=f"leader {lid} → robot {f}")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"tracking error |E_p| ({unit})")
-    ax.set_xlim(float(traj.t[0]), float(traj.t[-1]))
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title("Tracking errors, eq. (16)")
+    for lid, fid, e in tracking_errors(traj):
+        ax.plot(traj.t, e, lw=1.2, label=f"leader {lid} → robot {fid}")
+    _time_axes(ax, traj, f"tracking error |E_p| ({unit})", "Tracking errors, eq. (16)",
+               from_zero=True, legend=True)
     return _save(fig, out / "tracking.png")
 
 
-def _orientation(traj: Trajectory, out: Path) -> Path:
-    ids = traj.robot_ids.tolist()
-    r0, r1 = (ids.index(int(f)) for f in traj.followers[:2])
-    fb = traj.poses[:, r1, :2] - traj.poses[:, r0, :2]
-    lb = traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2]
-    err = np.arctan2(fb[:, 1], fb[:, 0]) - np.arctan2(lb[:, 1], lb[:, 0])
-    err = np.degrees(np.angle(np.exp(1j * err)))
+def _orientation(traj: Trajectory, err: np.ndarray, out: Path) -> Path:
+    f0, f1 = (int(f) for f in traj.followers[:2])
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(traj.t, err, lw=1.2, color="tab:purple")
+    ax.plot(traj.t, np.degrees(err), lw=1.2, color="tab:purple")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("orientation error (deg)")
-    ax.set_xlim(float(traj.t[0]), float(traj.t[-1]))
-    ax.grid(True, alpha=0.3)
-    ax.set_title(f"Formation orientation: baseline robots {ids[r0]}→{ids[r1]} vs leaders "
-                 f"{int(traj.leader_ids[0])}→{int(traj.leader_ids[1])}")
+    _time_axes(ax, traj, "orientation error (deg)",
+               f"Formation orientation: baseline robots {f0}→{f1} vs leaders "
+               f"{int(traj.leader_ids[0])}→{int(traj.leader_ids[1])}")
     return _save(fig, out / "orientation.png")
 
 
@@ -158,11 +152,7 @@ def _potential(traj: Trajectory, out: Path) -> Path:
     v = np.array([total_potential(p[:, :2], pot) for p in traj.poses[::stride]])
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, v, lw=1.2, color="tab:green")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("V, eq. (3)")
-    ax.set_xlim(float(traj.t[0]), float(traj.t[-1]))
-    ax.grid(True, alpha=0.3)
-    ax.set_title("Formation potential")
+    _time_axes(ax, traj, "V, eq. (3)", "Formation potential")
     return _save(fig, out / "potential.png")
 
 
@@ -176,6 +166,7 @@ def plot_trajectory(traj: Trajectory, out_dir: str | Path, *, unit: str = "cm") 
         files.append(_potential(traj, out))
     if len(traj.leader_ids):
         files.append(_tracking(traj, out, unit))
-    if len(traj.leader_ids) >= 2:
-        files.append(_orientation(traj, out))
+    err = orientation_error(traj)
+    if err is not None:
+        files.append(_orientation(traj, err, out))
     return files

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -100,32 +101,26 @@ class _Observer:
         ]
         if collect:
             self._subs += [
-                s.declare_subscriber(keys.state("*"), self._on_state),
-                s.declare_subscriber(keys.cmd("*"), self._on_cmd),
-                s.declare_subscriber(keys.ref("*"), self._on_ref),
+                s.declare_subscriber(keys.state("*"), self._storer(
+                    RobotState, self.poses, self.row, ("x", "y", "theta"))),
+                s.declare_subscriber(keys.cmd("*"), self._storer(
+                    WheelCommand, self.wheels, self.row, ("w_left", "w_right"))),
+                s.declare_subscriber(keys.ref("*"), self._storer(
+                    LeaderRef, self.leaders, self.lrow, ("x", "y", "theta"))),
             ]
 
-    # Callbacks decode and store; malformed traffic is the roles' to count and report.
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        try:
-            m = RobotState.model_validate_json(sample.payload.to_bytes())
-            self.poses[m.tick, self.row[m.id]] = (m.x, m.y, m.theta)
-        except (ValueError, KeyError, IndexError):
-            pass
-
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
-        try:
-            m = WheelCommand.model_validate_json(sample.payload.to_bytes())
-            self.wheels[m.tick, self.row[m.id]] = (m.w_left, m.w_right)
-        except (ValueError, KeyError, IndexError):
-            pass
-
-    def _on_ref(self, sample: zenoh.Sample) -> None:
-        try:
-            m = LeaderRef.model_validate_json(sample.payload.to_bytes())
-            self.leaders[m.tick, self.lrow[m.id]] = (m.x, m.y, m.theta)
-        except (ValueError, KeyError, IndexError):
-            pass
+    @staticmethod
+    def _storer(model: type[RobotState | WheelCommand | LeaderRef], into: np.ndarray,
+                row: dict[int, int], fields: tuple[str, ...]) -> Callable[[zenoh.Sample], None]:
+        """A callback that decodes ``model`` and stores ``fields`` at [tick, row[id]].
+        Malformed traffic is the roles' to count and report; the launcher skips it."""
+        def store(sample: zenoh.Sample) -> None:
+            try:
+                m = model.model_validate_json(sample.payload.to_bytes())
+                into[m.tick, row[m.id]] = [getattr(m, f) for f in fields]
+            except (ValueError, KeyError, IndexError):
+                pass
+        return store
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:

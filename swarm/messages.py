@@ -38,26 +38,21 @@ class Message(BaseModel):
         return self.model_dump_json().encode()
 
 
-class RobotState(Message):
+class _PoseSample(Message):
+    id: int
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+
+
+class RobotState(_PoseSample):
     """world → agent i: its own pose at tick k (its motion-capture reading)."""
 
-    id: int
-    tick: int
-    t: float
-    x: float
-    y: float
-    theta: float
 
-
-class Pose(Message):
+class Pose(_PoseSample):
     """agent i → peers, under its spatial cell: its pose at tick k."""
-
-    id: int
-    tick: int
-    t: float
-    x: float
-    y: float
-    theta: float
 
 
 class WheelCommand(Message):

@@ -18,7 +18,7 @@ import numpy as np
 
 from .trajectory import Trajectory
 
-__all__ = ["Summary", "format_summary", "summarize"]
+__all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
 
 BOND_FACTOR = 1.5
 _LISTED_PAIRS = 10  # beyond this many bonded pairs only their spread is printed
@@ -78,6 +78,27 @@ def _angle(v: np.ndarray) -> np.ndarray:
     return np.arctan2(v[..., 1], v[..., 0])
 
 
+def tracking_errors(traj: Trajectory) -> list[tuple[int, int, np.ndarray]]:
+    """Per virtual leader: (leader id, follower id, |E_p| of eq. (16) at every sample)."""
+    ids = traj.robot_ids.tolist()
+    return [(lid, fid, np.sqrt(((traj.leaders[:, m, :2] - traj.poses[:, ids.index(fid), :2])
+                                ** 2).sum(axis=-1)))
+            for m, (lid, fid) in enumerate(zip(traj.leader_ids.tolist(),
+                                               traj.followers.tolist(), strict=True))]
+
+
+def orientation_error(traj: Trajectory) -> np.ndarray | None:
+    """With two or more leaders: the signed angle (rad, wrapped) at every sample from the
+    first two leaders' baseline to their followers' baseline; None with fewer leaders."""
+    if len(traj.leader_ids) < 2:
+        return None
+    ids = traj.robot_ids.tolist()
+    r0, r1 = (ids.index(int(f)) for f in traj.followers[:2])
+    err = _angle(traj.poses[:, r1, :2] - traj.poses[:, r0, :2]) - _angle(
+        traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2])
+    return np.angle(np.exp(1j * err))
+
+
 def summarize(traj: Trajectory) -> Summary:
     cfg = traj.config
     pot = cfg.potential
@@ -97,19 +118,10 @@ def summarize(traj: Trajectory) -> Summary:
 
     dmin, kmin, amin, bmin = _min_distance(poses)
 
-    tracking = []
-    rows = [ids.index(f) for f in traj.followers.tolist()]
-    for m, (lid, fid) in enumerate(zip(traj.leader_ids.tolist(), traj.followers.tolist(),
-                                       strict=True)):
-        e = np.sqrt(((traj.leaders[:, m, :2] - poses[:, rows[m], :2]) ** 2).sum(axis=-1))
-        tracking.append((lid, fid, float(e[-1]), float(e[tail].max())))
-
-    orientation = None
-    if len(rows) >= 2:
-        err = _angle(poses[:, rows[1], :2] - poses[:, rows[0], :2]) - _angle(
-            traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2])
-        err = np.abs(np.angle(np.exp(1j * err)))
-        orientation = (float(err[-1]), float(err[tail].max()))
+    tracking = [(lid, fid, float(e[-1]), float(e[tail].max()))
+                for lid, fid, e in tracking_errors(traj)]
+    err = orientation_error(traj)
+    orientation = None if err is None else (float(abs(err[-1])), float(np.abs(err[tail]).max()))
 
     return Summary(
         r_d=pot.r_d, c=pot.c, band=pot.band_halfwidth, pairs=pairs, settle_time=settle,

@@ -6,7 +6,7 @@ Distances are in the config's length unit (cm for the paper configs); J' is in 1
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +42,11 @@ def V(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     return np.where(d < p.R_s, J(np.minimum(d, p.R_s), p), J(p.R_s, p))
 
 
+def _dJ(s: Any, a1: float, a2: float) -> Any:
+    """J'(d) of eq. (29) at s = d - c, for a float or an array alike."""
+    return 1.0 / s - a2 / (s * s) - a1
+
+
 def J_prime(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     """dV/dd from eqs. (28)-(29): 1/(d-c) - a2/(d-c)^2 - a1 below R_s, 0 from R_s on.
 
@@ -51,7 +56,7 @@ def J_prime(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     a1, a2 = _coefficients(p)
     d = np.asarray(d, dtype=float)
     s = np.maximum(d - p.c, _COLLISION_MARGIN * (p.r_d - p.c))
-    return np.where(d < p.R_s, 1.0 / s - a2 / (s * s) - a1, 0.0)
+    return np.where(d < p.R_s, _dJ(s, a1, a2), 0.0)
 
 
 class Gradient(NamedTuple):
@@ -69,23 +74,28 @@ def gradient(xi: float, yi: float, peers_xy: NDArray[np.float64], p: PotentialCo
 
     The sum is correctly rounded (math.fsum), so it does not depend on the order in which
     peers are given: an agent process and the single-process simulator agree exactly.
+    Plain float arithmetic: an agent has a handful of peers, where numpy's per-call cost
+    dominates; +, -, *, / and sqrt round the same either way.
     """
-    dx = xi - peers_xy[:, 0]
-    dy = yi - peers_xy[:, 1]
-    d = np.sqrt(dx * dx + dy * dy)
-    near = d < p.R_s
-    if not near.any():
-        return Gradient(0.0, 0.0, near, False)
-    dn, dxn, dyn = d[near], dx[near], dy[near]
-    # A coincident peer (d = 0) has no direction: it contributes nothing but is flagged.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.where(dn > 0, J_prime(dn, p) / dn, 0.0)
-    return Gradient(
-        math.fsum((w * dxn).tolist()),
-        math.fsum((w * dyn).tolist()),
-        near,
-        bool((dn <= p.c).any()),
-    )
+    a1, a2 = _coefficients(p)
+    floor = _COLLISION_MARGIN * (p.r_d - p.c)
+    near: list[bool] = []
+    fx: list[float] = []
+    fy: list[float] = []
+    collision = False
+    for px, py in peers_xy.tolist():
+        dx, dy = xi - px, yi - py
+        d = math.sqrt(dx * dx + dy * dy)
+        inside = d < p.R_s
+        near.append(inside)
+        if not inside:
+            continue
+        collision = collision or d <= p.c
+        if d > 0:  # a coincident peer has no direction: it contributes nothing (but collides)
+            w = _dJ(max(d - p.c, floor), a1, a2) / d
+            fx.append(w * dx)
+            fy.append(w * dy)
+    return Gradient(math.fsum(fx), math.fsum(fy), np.array(near, dtype=bool), collision)
 
 
 def total_potential(xy: NDArray[np.float64], p: PotentialConfig) -> float:

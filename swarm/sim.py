@@ -61,7 +61,8 @@ def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
             if row is not None:
                 x, y, th = leaders[k, row].tolist()
                 ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
-            cmd = robot_command(tuple(q[i]), xy[d2[i] < reach2], ref, cfg)
+            x, y, th = q[i].tolist()
+            cmd = robot_command((x, y, th), xy[d2[i] < reach2], ref, cfg)
             wl[i], wr[i] = wheel_command(cmd.u, cmd.omega, cfg)
         poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
