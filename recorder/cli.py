@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -28,7 +29,8 @@ def cmd_recorder(args: argparse.Namespace) -> int:
     if args.parent_pid is not None:
         from swarm.role import die_with_parent
 
-        die_with_parent(args.parent_pid)  # SIGTERM when the launcher dies: the file is finished
+        # SIGTERM when the launcher dies: the recorder still finishes its file.
+        die_with_parent(args.parent_pid, signal.SIGTERM)
     return record(cfg, args.config, endpoint=args.connect, run_id=args.run_id,
                   output=args.output, role_id=args.id, zenoh_config_file=args.zenoh_config)
 

@@ -36,7 +36,7 @@ from .metrics import format_summary, summarize
 from .session import free_port, open_session, zenoh_config
 from .trajectory import Trajectory
 
-__all__ = ["UpOptions", "up"]
+__all__ = ["LaunchError", "UpOptions", "up"]
 
 # The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
 _ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
@@ -180,7 +180,6 @@ class _Launch:
         self.children.append(_Child(name, proc, log))
 
     def start(self) -> None:
-        (self.out / "roles").mkdir(parents=True, exist_ok=True)
         awaited = []
         if self.opts.record:
             self._spawn("recorder", ["recorder", "--output", str(self.log_path)])
@@ -284,12 +283,30 @@ def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory,
     return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), "the log"
 
 
+class LaunchError(Exception):
+    """The run cannot start (its output directory, say); the message says why."""
+
+
 def up(cfg: Config, opts: UpOptions) -> int:
     """Run the distributed system for the config; returns the exit code."""
     launch = _Launch(cfg, opts)
+    try:
+        (launch.out / "roles").mkdir(parents=True, exist_ok=True)
+        (launch.out / "roles" / ".writable").touch()
+        (launch.out / "roles" / ".writable").unlink()
+    except OSError as err:
+        raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
     router = open_session(zenoh_config(mode="router", endpoint=launch.endpoint,
                                        overrides=_ROUTER_ADMIN | cfg.zenoh,
                                        config_file=opts.zenoh_config_file))
+    try:
+        return _up(launch, router)
+    finally:
+        router.close()
+
+
+def _up(launch: _Launch, router: zenoh.Session) -> int:
+    cfg, opts = launch.cfg, launch.opts
     obs = _Observer(cfg, router, launch.keys, collect=not opts.record)
     progress = sys.stderr.isatty() if opts.progress is None else opts.progress
 
@@ -318,7 +335,6 @@ def up(cfg: Config, opts: UpOptions) -> int:
         signal.signal(signal.SIGTERM, previous)
     launch.check_children()
     last = max(0, min(obs.tick, cfg.steps))
-    router.close()
     traj_path = launch.out / "trajectory.npz"
     try:
         traj, missing, source = _trajectory(launch, obs, last)

@@ -1,7 +1,7 @@
 """What every role process shares: its config, keys, Zenoh session, stop signal, token.
 
 A role stops cleanly on SIGINT or SIGTERM (``Role.stopping`` is set; loops check it), and
-on Linux also when the process that started it dies (``PR_SET_PDEATHSIG``), so no role
+on Linux is killed when the process that started it dies (``PR_SET_PDEATHSIG``), so no role
 outlives a killed launcher.
 """
 
@@ -27,13 +27,18 @@ __all__ = ["Role", "RoleArgs", "die_with_parent"]
 _PR_SET_PDEATHSIG = 1
 
 
-def die_with_parent(parent_pid: int) -> None:
-    """Ask the kernel for SIGTERM when the parent dies; if it already has, stop now."""
+def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:
+    """Ask the kernel for ``sig`` when the parent dies; if it already has, send it now.
+
+    SIGKILL for the tick-path roles: once the router (in the launcher) is gone, a lockstep
+    put may block inside Zenoh for good, where no Python signal handler can run. The
+    recorder, which only receives, asks for SIGTERM so that it still finishes its file.
+    """
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        libc.prctl(_PR_SET_PDEATHSIG, sig)
     if os.getppid() != parent_pid:
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), sig)
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ def cmd_leader(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from .launcher import UpOptions, up
+    from .launcher import LaunchError, UpOptions, up
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -81,7 +81,7 @@ def cmd_up(args: argparse.Namespace) -> int:
                      startup_timeout=args.startup_timeout, record=not args.no_record)
     try:
         return up(cfg, opts)
-    except SessionError as err:
+    except (SessionError, LaunchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
 
