@@ -52,6 +52,8 @@ class _Inbox:
         self.lost: set[int] = set()
         self.await_tick = -1
         self.awaiting: set[int] = set()
+        self.wake_from = 0
+        """The first tick whose state wakes the loop (realtime skips the ticks between)."""
 
     def _complete(self) -> bool:
         ref_ok = self.leader is None or (self.ref is not None and self.ref.tick >= self.await_tick)
@@ -70,7 +72,8 @@ class _Inbox:
             return self._bad(f"{sample.key_expr}: state of robot {msg.id}")
         with self.cond:
             self.state = msg
-            self.cond.notify()
+            if msg.tick >= self.wake_from:
+                self.cond.notify()
 
     def on_pose(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -255,15 +258,20 @@ class _Agent:
             self.publish_status(self.inbox.state)
 
     def run_realtime(self) -> None:
-        rt = self.cfg.realtime
-        period = 1.0 / rt.control_rate
-        last_t = -float("inf")
+        """Control at ``realtime.control_rate`` on the latest data. The agents' ticks are
+        staggered (robot i's phase is its index modulo the world ticks per control period),
+        so they do not all wake on the same world tick and queue behind each other."""
+        rt, dt = self.cfg.realtime, self.cfg.run.dt
+        every = max(1, round(1.0 / (rt.control_rate * dt)))
+        phase = self.cfg.robot_ids.index(self.me) % every
+        self.inbox.wake_from = (-phase) % every
         tick = -1
         while (st := self._next_state(tick)) is not None:
             tick = st.tick
-            if st.t - last_t < period - self.cfg.run.dt / 2:
+            if tick < self.inbox.wake_from:
                 continue
-            last_t = st.t
+            with self.inbox.cond:
+                self.inbox.wake_from = tick + every - (tick + phase) % every
             self._move(st)
             self._publish_pose(st)
             self._control(st, lambda p, now=st.t: now - p.t <= rt.peer_timeout)

@@ -168,6 +168,9 @@ class Config(_Model):
 def _physics_problems(cfg: Config) -> list[str]:
     """Checks no single field can make: the relations §6 and Definition 1 require."""
     problems: list[str] = []
+    if cfg.run.dt > cfg.run.duration:
+        problems.append(f"run.dt: {cfg.run.dt:g} is longer than run.duration "
+                        f"({cfg.run.duration:g}): the run would have no tick")
     pot = cfg.potential
     if not pot.c < pot.r_d:
         problems.append(f"potential.c: must be < r_d (c = {pot.c}, r_d = {pot.r_d})")

@@ -99,28 +99,36 @@ class _Observer:
             s.liveliness().declare_subscriber(f"{keys.root}/alive/**", self._on_alive,
                                               history=True),
         ]
+        # Without a recorder, the launcher keeps the tick traffic itself: the callbacks only
+        # keep the bytes (it is the router's process, on the hot path); decoded after the run.
+        self.raw: list[tuple[str, bytes]] = []
+        self.keys = keys
         if collect:
-            self._subs += [
-                s.declare_subscriber(keys.state("*"), self._storer(
-                    RobotState, self.poses, self.row, ("x", "y", "theta"))),
-                s.declare_subscriber(keys.cmd("*"), self._storer(
-                    WheelCommand, self.wheels, self.row, ("w_left", "w_right"))),
-                s.declare_subscriber(keys.ref("*"), self._storer(
-                    LeaderRef, self.leaders, self.lrow, ("x", "y", "theta"))),
-            ]
+            self._subs += [s.declare_subscriber(k, self._keeper(k)) for k in
+                           (keys.state("*"), keys.cmd("*"), keys.ref("*"))]
 
-    @staticmethod
-    def _storer(model: type[RobotState | WheelCommand | LeaderRef], into: np.ndarray,
-                row: dict[int, int], fields: tuple[str, ...]) -> Callable[[zenoh.Sample], None]:
-        """A callback that decodes ``model`` and stores ``fields`` at [tick, row[id]].
-        Malformed traffic is the roles' to count and report; the launcher skips it."""
-        def store(sample: zenoh.Sample) -> None:
+    def _keeper(self, kind: str) -> Callable[[zenoh.Sample], None]:
+        def keep(sample: zenoh.Sample) -> None:
+            self.raw.append((kind, sample.payload.to_bytes()))
+        return keep
+
+    def _decode_raw(self) -> None:
+        """Store what was kept at [tick, row]; malformed traffic was the roles' to report."""
+        Tick = RobotState | WheelCommand | LeaderRef
+        k = self.keys
+        into: dict[str, tuple[type[Tick], np.ndarray, dict[int, int], tuple[str, ...]]] = {
+            k.state("*"): (RobotState, self.poses, self.row, ("x", "y", "theta")),
+            k.cmd("*"): (WheelCommand, self.wheels, self.row, ("w_left", "w_right")),
+            k.ref("*"): (LeaderRef, self.leaders, self.lrow, ("x", "y", "theta")),
+        }
+        for kind, payload in self.raw:
+            model, array, row, fields = into[kind]
             try:
-                m = model.model_validate_json(sample.payload.to_bytes())
-                into[m.tick, row[m.id]] = [getattr(m, f) for f in fields]
+                m = model.model_validate_json(payload)
+                array[m.tick, row[m.id]] = [getattr(m, f) for f in fields]
             except (ValueError, KeyError, IndexError):
-                pass
-        return store
+                continue
+        self.raw.clear()
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:
@@ -149,6 +157,7 @@ class _Observer:
 
     def trajectory(self, last_tick: int) -> tuple[Trajectory, int]:
         """The run up to ``last_tick`` as heard; and how many robot states were not heard."""
+        self._decode_raw()
         n = last_tick + 1
         poses = self.poses[:n]
         return Trajectory.from_samples(

@@ -60,6 +60,8 @@ CASES: dict[str, Case] = {
                                  (("leaders", "id 1", "2 times"),)),
     "robot_followed_twice": Case(TWO, (("follower = 2", "follower = 1"),),
                                  (("leaders[1].follower", "robot 1", "already follows"),)),
+    "dt_longer_than_duration": Case(ONE, (("duration = 120.0", "duration = 0.001"),),
+                                    (("run.dt", "run.duration", "no tick"),)),
     "several_field_problems": Case(TWO, (("k_a = 0.75", "k_aa = 0.75"),
                                          ("k_g = 6000.0", 'k_g = "fast"'),
                                          ("dt = 0.01", "dt = -0.01")),
