@@ -58,8 +58,9 @@ import zenoh
 _ROOT = Path(__file__).resolve().parent.parent
 
 
-def _load_without_package_init() -> tuple[types.ModuleType, types.ModuleType]:
-    """``swarm.keys`` and ``agents.cells`` without executing their packages' ``__init__``."""
+def _load_without_package_init() -> tuple[types.ModuleType, types.ModuleType, types.ModuleType]:
+    """``swarm.keys``, ``agents.cells`` and ``swarm.session`` without executing their
+    packages' ``__init__`` (which would bring pydantic and numpy into the baseline)."""
     for pkg in ("swarm", "agents"):
         if pkg not in sys.modules:
             stub = types.ModuleType(pkg)
@@ -67,11 +68,12 @@ def _load_without_package_init() -> tuple[types.ModuleType, types.ModuleType]:
             sys.modules[pkg] = stub
     import agents.cells as cells
     import swarm.keys as keys
+    import swarm.session as session
 
-    return keys, cells
+    return keys, cells, session
 
 
-KEYS, CELLS = _load_without_package_init()
+KEYS, CELLS, SESSION = _load_without_package_init()
 
 
 class _Cfg:
@@ -195,23 +197,11 @@ def run_world(cfg: _Cfg, session: zenoh.Session, keys: object, replay: str | Non
     cmd_sub = session.declare_subscriber(keys.cmd("*"), _handler(on_cmd))
 
     # Start when every agent's liveliness token is there (as the runtime world does).
-    want = {keys.alive("agent", i) for i in ids}
-    seen: set[str] = set()
-    ready = threading.Event()
-
-    def on_token(sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            seen.add(str(sample.key_expr))
-            if want <= seen:
-                ready.set()
-
-    tok_sub = session.liveliness().declare_subscriber(keys.alive_all("agent"), on_token,
-                                                       history=True)
     token = session.liveliness().declare_token(keys.alive("world", 0))
-    while not ready.wait(0.2):
-        if stop.is_set():
-            return {"ticks": 0}
-    tok_sub.undeclare()
+    agents = {keys.alive("agent", i) for i in ids}
+    if not SESSION.await_tokens(session, keys.alive_all("agent"), agents, float("inf"),
+                                stop.is_set):
+        return {"ticks": 0}
 
     live = list(ids)
     dt, missed = cfg.dt, 0

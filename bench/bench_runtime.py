@@ -81,6 +81,7 @@ BARE = str(HERE / "bare_pattern.py")
 sys.path.insert(0, str(ROOT))
 from swarm.generate import generate_config  # noqa: E402
 from swarm.keys import Keys, cell_size  # noqa: E402
+from swarm.session import zenoh_config  # noqa: E402
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -94,17 +95,6 @@ def free_port() -> int:
 LOWLATENCY = {"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False}
 """Zenoh's low-latency unicast transport: a pure config change (a config's ``[zenoh]`` table
 reaches the launcher's router and every role), measured as a variant."""
-
-
-def zconf(mode: str, endpoint: str, extra: dict[str, Any] | None = None) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", json.dumps(mode))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    side = "listen" if mode == "router" else "connect"
-    conf.insert_json5(f"{side}/endpoints", json.dumps([endpoint]))
-    for k, v in (extra or {}).items():
-        conf.insert_json5(k, json.dumps(v))
-    return conf
 
 
 _NS_BASE = int(time.time()) * 10**9  # Zenoh's NTP64 counts from the UNIX epoch
@@ -181,7 +171,7 @@ class Observer:
 
     def __init__(self, endpoint: str, keys: Keys, topics: set[str],
                  extra: dict[str, Any] | None = None) -> None:
-        self.session = zenoh.open(zconf("client", endpoint, extra))
+        self.session = zenoh.open(zenoh_config(mode="client", endpoint=endpoint, overrides=extra))
         # (arrival perf_counter s, key, payload, router HLC timestamp in ns, or None)
         self.buf: dict[str, list[tuple[float, str, bytes, int | None]]] = {t: [] for t in topics}
         self.last_tick = -1
@@ -530,7 +520,7 @@ def run_bare(cfg: Path, n: int, steps: int, replay: Path | None, topics: set[str
             if not _wait_port(endpoint):
                 raise RuntimeError("bare world router did not listen")
         else:
-            router = zenoh.open(zconf("router", endpoint, zx))
+            router = zenoh.open(zenoh_config(mode="router", endpoint=endpoint, overrides=zx))
             # The launcher's router session also subscribes to the clock; so does this one.
             router_clock = router.declare_subscriber(keys.clock, lambda s: None)
         obs = Observer(endpoint, keys, topics | {"clock"}, zx)
@@ -834,7 +824,7 @@ def micro() -> dict[str, Any]:
     # A Zenoh put with no subscriber; then a round trip router (here) -> echo client (its own
     # process) -> router, for each way a received message can reach the code that answers.
     ep = f"tcp/127.0.0.1:{free_port()}"
-    router = zenoh.open(zconf("router", ep))
+    router = zenoh.open(zenoh_config(mode="router", endpoint=ep))
     try:
         pub = router.declare_publisher("bench/micro/x")
         out["zenoh put, 100 B, no subscriber"] = us(lambda: pub.put(sb), 3000)

@@ -23,6 +23,7 @@ from swarm.config import Mode
 from swarm.keys import Keys
 from swarm.messages import EventKind, MessageError, RobotState, WheelCommand, WorldClock, decode
 from swarm.role import Role
+from swarm.session import await_tokens
 from swarm.sim import initial_poses
 
 from .physics import step_robots
@@ -95,23 +96,9 @@ class _World:
         """Start only when every agent and every awaited role is live (liveliness tokens)."""
         want = {self.keys.alive("agent", i) for i in self.ids}
         want |= {self.keys.alive(r, 0) for r in self.await_roles}
-        seen: set[str] = set()
-        ready = threading.Event()
-
-        def on_token(sample: zenoh.Sample) -> None:
-            if sample.kind == zenoh.SampleKind.PUT:
-                seen.add(str(sample.key_expr))
-                if want <= seen:
-                    ready.set()
-
-        sub = self.role.session.liveliness().declare_subscriber(
-            f"{self.keys.root}/alive/**", on_token, history=True)
-        deadline = time.monotonic() + timeout
-        while not ready.wait(0.2):
-            if self.role.stopping.is_set() or time.monotonic() > deadline:
-                sub.undeclare()
-                return False
-        sub.undeclare()
+        if not await_tokens(self.role.session, f"{self.keys.root}/alive/**", want, timeout,
+                            self.role.stopping.is_set):
+            return False
         self.live = set(self.ids)
         return True
 
