@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -34,19 +35,20 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if cfg is None:
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
-    try:
+    try:  # fail before the run, not after it: is the directory writable?
         out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "ab"):
-            pass
+        tempfile.TemporaryFile(dir=out.parent).close()
     except OSError as err:
         print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
     traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress)
     wall = time.perf_counter() - t0
-    tmp = out.with_name(out.name + ".tmp.npz")
-    traj.save(tmp)
-    tmp.replace(out)
+    try:
+        traj.save(out)
+    except OSError as err:
+        print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
+        return 1
     print(format_summary(summarize(traj)))
     rate = cfg.steps * len(cfg.robots) / wall
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s)")

@@ -15,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -267,7 +268,9 @@ def _wait_live(launch: _Launch, obs: _Observer, timeout: float) -> bool:
 
 
 def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
-    world = launch.child("world")
+    """Until the world ends. A recorder that fails (disk full, say) ends the run: a run
+    whose log is lost is not worth going on with."""
+    world, recorder = launch.child("world"), launch.child("recorder")
     steps = launch.cfg.steps
     with tqdm(total=steps, desc="swarm up", unit="tick", disable=not progress,
               leave=False) as bar:
@@ -275,6 +278,10 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
             obs.final.wait(0.2)
             bar.update(max(0, min(obs.tick, steps) - bar.n))
             launch.check_children()
+            if recorder is not None and recorder.proc.poll() not in (None, 0):
+                launch.failures.append("the recorder failed: run stopped, the log is "
+                                       "readable up to its last flushed chunk")
+                break
     launch.check_children()
 
 
@@ -301,8 +308,7 @@ def up(cfg: Config, opts: UpOptions) -> int:
     launch = _Launch(cfg, opts)
     try:
         (launch.out / "roles").mkdir(parents=True, exist_ok=True)
-        (launch.out / "roles" / ".writable").touch()
-        (launch.out / "roles" / ".writable").unlink()
+        tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
         raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
     router = open_session(zenoh_config(mode="router", endpoint=launch.endpoint,
@@ -350,7 +356,10 @@ def _up(launch: _Launch, router: zenoh.Session) -> int:
     except LogError as err:
         launch.failures.append(f"cannot read the run back: {err}")
     else:
-        traj.save(traj_path)
+        try:
+            traj.save(traj_path)
+        except OSError as err:
+            launch.failures.append(f"{traj_path}: cannot write ({err.strerror})")
         if len(traj.t) > 1:
             print(format_summary(summarize(traj)))
         if missing:

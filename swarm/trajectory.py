@@ -44,6 +44,20 @@ class Trajectory:
     config: Config
 
     def save(self, path: str | Path) -> None:
+        """Write the file whole or not at all: into a temporary file, then renamed.
+
+        Raises OSError (disk full, unwritable) with no partial file left behind.
+        """
+        out = Path(path)
+        tmp = out.with_name(out.name + ".partial.npz")
+        try:
+            self._write(tmp)
+            tmp.replace(out)
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def _write(self, path: Path) -> None:
         np.savez_compressed(
             path,
             t=self.t,

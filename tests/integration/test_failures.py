@@ -5,9 +5,13 @@ from __future__ import annotations
 import os
 import re
 import signal
+import subprocess
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from swarm.config import load_config
 from swarm.sim import simulate
@@ -66,3 +70,30 @@ def test_killed_agent_is_stopped_and_garbage_is_ignored(tmp_path: Path, up_runs:
     stopped_from = int(np.nonzero(moving[:, 2])[0][-1]) + 1
     assert 600 <= stopped_from < traj.poses.shape[0] - 100
     assert moving[stopped_from:, :2].all()  # robots 1 and 2 keep tracking their leaders
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 3 MB tmpfs: a disk that fills up mid-run (needs root, as CI and dev machines are)."""
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3M", "tmpfs", str(mnt)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], check=True)
+
+
+def test_disk_full_stops_the_run_cleanly(small_disk: Path, up_runs: list[UpRun]):
+    run = UpRun(CONFIGS / "two_leaders.toml", small_disk / "run")
+    up_runs.append(run)
+    code = run.finish()
+    assert code == 1
+    assert "the recorder failed: run stopped" in run.output
+    assert "No space left on device" in (small_disk / "run" / "roles" / "recorder.log").read_text()
+    assert "Traceback" not in run.output
+    assert not (small_disk / "run" / "trajectory.npz").exists()  # nothing half-written
+    info = subprocess.run([sys.executable, "-m", "swarm.cli", "log", "info",
+                           str(small_disk / "run" / "log.mcap")], capture_output=True, text=True)
+    assert info.returncode == 0 and "finished: NO" in info.stdout, info.stdout + info.stderr
