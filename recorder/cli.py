@@ -144,7 +144,7 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     p = sub.add_parser("plot", help="PNG figures like the paper's Figs. 6-9")
     p.add_argument("log")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
-    p.add_argument("--unit", default="cm", help="length unit of the config (axis labels)")
+    p.add_argument("--unit", help="axis length unit (default: the config's run.length_unit)")
     p.set_defaults(fn=cmd_plot)
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")

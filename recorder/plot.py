@@ -156,10 +156,13 @@ def _potential(traj: Trajectory, out: Path) -> Path:
     return _save(fig, out / "potential.png")
 
 
-def plot_trajectory(traj: Trajectory, out_dir: str | Path, *, unit: str = "cm") -> list[Path]:
+def plot_trajectory(
+    traj: Trajectory, out_dir: str | Path, *, unit: str | None = None
+) -> list[Path]:
     """Write the figures into ``out_dir``; return their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    unit = unit or traj.config.run.length_unit
     files = [_trajectories(traj, out, unit)]
     if len(traj.robot_ids) > 1:
         files.append(_distances(traj, out, unit))

@@ -62,6 +62,8 @@ class RunConfig(_Model):
     """Control and integration period (s)."""
     mode: Mode = Mode.LOCKSTEP
     seed: Annotated[int, Field(strict=True)] = 0
+    length_unit: str = "cm"
+    """The unit every length in the config is in (axis labels; the maths is unit-free)."""
 
 
 class PotentialConfig(_Model):

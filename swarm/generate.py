@@ -26,6 +26,7 @@ duration = {duration:g}
 dt = 0.01
 mode = "lockstep"
 seed = {seed}
+length_unit = "cm"
 
 [potential]
 r_d = 80.0
