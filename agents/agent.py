@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 import zenoh
@@ -127,7 +127,7 @@ class _Agent:
         self.cells = CellTracker(cell_size(cfg.potential.R_s, self.v_max, cfg.run.dt), *start[:2])
         self.starts = {r.id: (r.start[0], r.start[1]) for r in cfg.robots if r.id != me}
         s = role.session
-        self.subs: dict[tuple[int, int], Any] = {}
+        self.subs: dict[tuple[int, int], zenoh.Subscriber[None]] = {}
         self._resubscribe(self.cells.wanted())
         self._keep = [
             s.declare_subscriber(keys.state(me), self.inbox.on_state),
@@ -190,7 +190,9 @@ class _Agent:
                 ib.cond.wait(min(left, 0.2))
         return True
 
-    def _inputs(self, st: RobotState, fresh: Any) -> tuple[list[int], np.ndarray, Reference | None]:
+    def _inputs(
+        self, st: RobotState, fresh: Callable[[Pose], bool]
+    ) -> tuple[list[int], np.ndarray, Reference | None]:
         ib = self.inbox
         with ib.cond:
             peers = sorted((j, p) for j, p in ib.peers.items() if fresh(p) and j not in ib.lost)
@@ -204,7 +206,8 @@ class _Agent:
         r = None if ref is None else Reference(ref.x, ref.y, ref.theta, ref.u, ref.omega)
         return ids, xy, r
 
-    def _control(self, st: RobotState, fresh: Any) -> None:
+    def _control(self, st: RobotState, fresh: Callable[[Pose], bool]) -> None:
+        """Eqs. (19)-(22) from the peers ``fresh`` keeps; publish cmd(k) and topology."""
         ids, xy, ref = self._inputs(st, fresh)
         cmd = robot_command((st.x, st.y, st.theta), xy, ref, self.cfg)
         wl, wr = wheel_command(cmd.u, cmd.omega, self.cfg)
@@ -253,7 +256,7 @@ class _Agent:
                     late = sorted(self.inbox.awaiting)
                 self.role.event(EventKind.MISSED_DEADLINE, st.tick, st.t,
                                 detail=f"no pose from {late}" if late else "no leader reference")
-            self._control(st, lambda p, k=st.tick: p.tick == k)
+            self._control(st, lambda p: p.tick == st.tick)
         if tick >= 0 and self.inbox.state is not None:
             self.publish_status(self.inbox.state)
 
@@ -274,7 +277,7 @@ class _Agent:
                 self.inbox.wake_from = tick + every - (tick + phase) % every
             self._move(st)
             self._publish_pose(st)
-            self._control(st, lambda p, now=st.t: now - p.t <= rt.peer_timeout)
+            self._control(st, lambda p: st.t - p.t <= rt.peer_timeout)
         if self.inbox.state is not None:
             self.publish_status(self.inbox.state)
 
