@@ -230,9 +230,9 @@ class _Launch:
     def child(self, name: str) -> _Child | None:
         return next((c for c in self.children if c.name == name), None)
 
-    def stop(self, children: list[_Child] | None = None) -> None:
+    def stop(self) -> None:
         """SIGINT, then SIGTERM, then SIGKILL, to each process group, with timeouts."""
-        todo = [c for c in (children or self.children) if c.proc.poll() is None]
+        todo = [c for c in self.children if c.proc.poll() is None]
         for sig, timeout in _STOP_STEPS:
             for c in todo:
                 with contextlib.suppress(ProcessLookupError):
@@ -244,7 +244,7 @@ class _Launch:
             todo = [c for c in todo if c.proc.poll() is None]
             if not todo:
                 break
-        for c in children or self.children:
+        for c in self.children:
             c.reported = c.reported or c.proc.poll() is not None
             c.log.close()
 
