@@ -1,7 +1,7 @@
 """The agent process of robot i: pose out under its cell, peers in from its 3×3 block only.
 
 Zenoh callbacks only decode and store into :class:`_Inbox`; the control loop waits on it,
-computes with :func:`agents.control.robot_command` and publishes. A pose callback wakes the
+computes with :func:`swarm.control.robot_command` and publishes. A pose callback wakes the
 loop only when the last awaited peer has arrived, so a tick costs one thread hand-over, not
 one per message.
 """
@@ -16,7 +16,9 @@ from collections.abc import Callable
 import numpy as np
 import zenoh
 
+from bus.role import Role
 from swarm.config import Mode
+from swarm.control import Reference, robot_command, wheel_command
 from swarm.keys import Keys, cell_size
 from swarm.messages import (
     AgentStatus,
@@ -28,10 +30,8 @@ from swarm.messages import (
     WheelCommand,
     decode,
 )
-from swarm.role import Role
 
 from .cells import CellTracker, must_wait
-from .control import Reference, robot_command, wheel_command
 
 __all__ = ["run_agent"]
 

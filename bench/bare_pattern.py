@@ -67,8 +67,8 @@ def _load_without_package_init() -> tuple[types.ModuleType, types.ModuleType, ty
             stub.__path__ = [str(_ROOT / pkg)]  # type: ignore[attr-defined]
             sys.modules[pkg] = stub
     import agents.cells as cells
+    import bus.session as session
     import swarm.keys as keys
-    import swarm.session as session
 
     return keys, cells, session
 

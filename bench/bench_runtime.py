@@ -79,9 +79,10 @@ PYSPY = shutil.which("py-spy", path=str(Path(PY).parent)) or shutil.which("py-sp
 BARE = str(HERE / "bare_pattern.py")
 
 sys.path.insert(0, str(ROOT))
+from swarm.session import zenoh_config  # noqa: E402
+
 from swarm.generate import generate_config  # noqa: E402
 from swarm.keys import Keys, cell_size  # noqa: E402
-from swarm.session import zenoh_config  # noqa: E402
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -769,9 +770,10 @@ def micro() -> dict[str, Any]:
     """Per-message costs, in this process, to read the profile against (µs per call)."""
     import timeit
 
-    from agents.cells import must_wait
     from agents.control import robot_command, wheel_command
     from simworld.physics import step_robots
+
+    from agents.cells import must_wait
     from swarm.config import parse_config
     from swarm.messages import Pose, RobotState, WheelCommand, decode
 

@@ -11,9 +11,9 @@ import queue
 
 import zenoh
 
+from bus.role import Role
 from swarm.kinematics import integrate
 from swarm.messages import EventKind, LeaderRef, MessageError, WorldClock, decode
-from swarm.role import Role
 from swarm.sim import initial_leaders
 
 __all__ = ["run_leader"]

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from swarm.cli_common import config_or_report
+from bus.args import config_or_report
 
 from .logfile import LogError
 
@@ -27,7 +27,7 @@ def cmd_recorder(args: argparse.Namespace) -> int:
     if cfg is None:
         return 1
     if args.parent_pid is not None:
-        from swarm.role import die_with_parent
+        from bus.role import die_with_parent
 
         # SIGTERM when the launcher dies: the recorder still finishes its file.
         die_with_parent(args.parent_pid, signal.SIGTERM)
@@ -111,7 +111,7 @@ def _verify(path: str) -> int:
         print(f"DIVERGENCE: first at {res.first.describe()}")
         print(f"{res.divergences} of {res.checked} commands differ")
         return 1
-    print(f"all {res.checked} commands match (recomputed with agents.control.robot_command "
+    print(f"all {res.checked} commands match (recomputed with swarm.control.robot_command "
           "+ wheel_command from the logged inputs)")
     return 0
 

@@ -21,10 +21,10 @@ from types import FrameType
 
 import zenoh
 
+from bus.session import SessionError, open_session, zenoh_config
 from swarm.config import Config
 from swarm.keys import Keys
 from swarm.messages import WorldClock
-from swarm.session import SessionError, open_session, zenoh_config
 
 from .logfile import LogError, LogWriter
 from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sample

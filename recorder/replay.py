@@ -16,8 +16,8 @@ from pathlib import Path
 
 import zenoh
 
+from bus.session import SessionError, free_port, open_session, zenoh_config
 from swarm.keys import Keys, new_run_id
-from swarm.session import SessionError, free_port, open_session, zenoh_config
 
 from .analysis import is_wire
 from .logfile import LogError, read_log

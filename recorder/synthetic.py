@@ -13,7 +13,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from agents.control import Reference, robot_command, wheel_command
+from swarm.control import Reference, robot_command, wheel_command
 from swarm.keys import cell_of, cell_size
 from swarm.messages import LeaderRef, Message, Pose, RobotState, WheelCommand, WorldClock
 from swarm.trajectory import Trajectory

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.control import Reference, robot_command, wheel_command
 from swarm.config import Config
+from swarm.control import Reference, robot_command, wheel_command
 
 from .analysis import TickInputs, by_tick
 from .logfile import LogReadout

@@ -19,14 +19,13 @@ import time
 import numpy as np
 import zenoh
 
+from bus.role import Role
+from bus.session import await_tokens
 from swarm.config import Mode
 from swarm.keys import Keys
 from swarm.messages import EventKind, MessageError, RobotState, WheelCommand, WorldClock, decode
-from swarm.role import Role
-from swarm.session import await_tokens
+from swarm.physics import step_robots
 from swarm.sim import initial_poses
-
-from .physics import step_robots
 
 __all__ = ["run_world"]
 

@@ -1,7 +1,7 @@
 """``swarm sim``: the closed loop of every robot in one process, synchronous.
 
-It calls the same functions as the distributed roles — :func:`agents.control.robot_command`
-per robot, :func:`simworld.physics.step_robots` for all robots at once, and
+It calls the same functions as the distributed roles — :func:`swarm.control.robot_command`
+per robot, :func:`swarm.physics.step_robots` for all robots at once, and
 :func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
 processes must reproduce it to round-off.
 """
@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from agents.control import Reference, robot_command, wheel_command
-from simworld.physics import step_robots
+from swarm.control import Reference, robot_command, wheel_command
+from swarm.physics import step_robots
 
 from .config import Config
 from .kinematics import integrate

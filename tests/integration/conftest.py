@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from bus.session import open_session, zenoh_config
 from swarm.keys import Keys, new_run_id
-from swarm.session import open_session, zenoh_config
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
@@ -49,7 +49,7 @@ class UpRun:
         self.keys = Keys(self.run_id)
         self.out = out
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "swarm.cli", "up", str(config), "--out", str(out),
+            [sys.executable, "-m", "launcher.cli", "up", str(config), "--out", str(out),
              "--run-id", self.run_id, "--no-progress", *args],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
         self.lines: list[str] = []

@@ -94,6 +94,6 @@ def test_disk_full_stops_the_run_cleanly(small_disk: Path, up_runs: list[UpRun])
     assert "No space left on device" in (small_disk / "run" / "roles" / "recorder.log").read_text()
     assert "Traceback" not in run.output
     assert not (small_disk / "run" / "trajectory.npz").exists()  # nothing half-written
-    info = subprocess.run([sys.executable, "-m", "swarm.cli", "log", "info",
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
                            str(small_disk / "run" / "log.mcap")], capture_output=True, text=True)
     assert info.returncode == 0 and "finished: NO" in info.stdout, info.stdout + info.stderr

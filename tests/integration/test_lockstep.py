@@ -24,8 +24,8 @@ def _roles_of(pid: int) -> dict[str, list[int]]:
     roles: dict[str, list[int]] = {}
     for p in psutil.Process(pid).children(recursive=True):
         cmd = p.cmdline()
-        if "swarm.cli" in cmd:
-            role = cmd[cmd.index("swarm.cli") + 1]
+        if "launcher.cli" in cmd:
+            role = cmd[cmd.index("launcher.cli") + 1]
             name = f"agent {cmd[cmd.index('--id') + 1]}" if role == "agent" else role
             roles.setdefault(name, []).append(p.pid)
     return roles

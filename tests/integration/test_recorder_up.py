@@ -14,7 +14,7 @@ from swarm.metrics import format_summary, summarize
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 
-SWARM = [sys.executable, "-m", "swarm.cli"]
+SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def test_lockstep_run_log_is_finished_complete_and_verifies(tmp_path: Path,

@@ -30,6 +30,6 @@ def test_no_orphan_when_launcher_is_stopped(tmp_path: Path, up_runs: list[UpRun]
     if sig == signal.SIGINT:
         assert "interrupted: stopping every role" in run.output
         # The recorder was stopped cleanly too: its log is finished, nothing lost.
-        info = subprocess.run([sys.executable, "-m", "swarm.cli", "log", "info",
+        info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
                                str(run.out / "log.mcap")], capture_output=True, text=True)
         assert info.returncode == 0 and "finished: yes" in info.stdout, info.stdout + info.stderr

@@ -23,13 +23,13 @@ from typing import Any
 import pytest
 import zenoh
 
+from bus.session import free_port, open_session, zenoh_config
 from recorder.logfile import LogError, LogReadout, LogWriter, read_log
 from recorder.recording import Recording, decode_sample
 from recorder.synthetic import runtime_messages
 from swarm.config import Config, parse_config
 from swarm.keys import Keys, new_run_id
 from swarm.messages import Message
-from swarm.session import free_port, open_session, zenoh_config
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory
 
@@ -102,7 +102,7 @@ class RecorderProc:
         self.output = output
         self.run_id = run_id
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "swarm.cli", "recorder", str(config), "--connect", endpoint,
+            [sys.executable, "-m", "launcher.cli", "recorder", str(config), "--connect", endpoint,
              "--run-id", run_id, "--output", str(output)],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
         self.lines: list[str] = []

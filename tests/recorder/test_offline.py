@@ -28,7 +28,7 @@ from swarm.potential import total_potential
 
 from .conftest import ROOT, Scenario, write_log
 
-SWARM = [sys.executable, "-m", "swarm.cli"]
+SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 # -- a minimal JSON-schema check (types, required, properties, items, enum, patterns) -------

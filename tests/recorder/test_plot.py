@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .conftest import ROOT
 
-SWARM = [sys.executable, "-m", "swarm.cli"]
+SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def _png_size(path: Path) -> tuple[int, int]:

@@ -25,7 +25,7 @@ from .conftest import (
     write_log,
 )
 
-SWARM = [sys.executable, "-m", "swarm.cli"]
+SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def _all_wire(n: int) -> Any:

@@ -83,7 +83,7 @@ class Result:
 
 
 def _check(paths: list[Path]) -> list[Result]:
-    procs = [subprocess.Popen([sys.executable, "-m", "swarm.cli", "check", str(p)],
+    procs = [subprocess.Popen([sys.executable, "-m", "launcher.cli", "check", str(p)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for p in paths]
     results = []

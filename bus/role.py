@@ -17,9 +17,10 @@ from types import FrameType
 
 import zenoh
 
-from .config import Config, Mode
-from .keys import Keys
-from .messages import Event, EventKind
+from swarm.config import Config, Mode
+from swarm.keys import Keys
+from swarm.messages import Event, EventKind
+
 from .session import open_session, zenoh_config
 
 __all__ = ["Role", "RoleArgs", "die_with_parent"]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.control import Reference, robot_command, wrap
+from swarm.control import Reference, robot_command, wrap
 from swarm.potential import gradient
 
 

@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .cli_common import config_or_report
+from bus.args import config_or_report
 
 __all__ = ["main"]
 
@@ -28,8 +28,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_sim(args: argparse.Namespace) -> int:
     import time
 
-    from .metrics import format_summary, summarize
-    from .sim import simulate
+    from swarm.metrics import format_summary, summarize
+    from swarm.sim import simulate
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -57,7 +57,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
-    from .generate import generate_config
+    from swarm.generate import generate_config
 
     text = generate_config(
         args.n, seed=args.seed, spacing=args.spacing, groups=args.groups, gap=args.gap,
@@ -98,8 +98,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float, default=60.0)
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
+    from launcher.runtime_cli import register_runtime_commands
     from recorder.cli import register_log_commands
-    from swarm.runtime_cli import register_runtime_commands
 
     register_runtime_commands(add)
     register_log_commands(add)

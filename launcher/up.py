@@ -5,7 +5,7 @@ starts the recorder, the leader, one agent per robot and the world — each in i
 group — and waits until every one has declared its liveliness token. The world then runs the
 configured duration. Stopping escalates SIGINT → SIGTERM → SIGKILL per process group with
 timeouts, also when the launcher is interrupted; when it is killed outright, every role
-gets SIGTERM from the kernel (``swarm.role.die_with_parent``).
+gets SIGTERM from the kernel (``bus.role.die_with_parent``).
 """
 
 from __future__ import annotations
@@ -28,14 +28,13 @@ import numpy as np
 import zenoh
 from tqdm import tqdm
 
+from bus.session import free_port, open_session, zenoh_config
 from recorder.logfile import LogError
-
-from .config import Config, Mode
-from .keys import Keys, new_run_id
-from .messages import Event, EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
-from .metrics import format_summary, summarize
-from .session import free_port, open_session, zenoh_config
-from .trajectory import Trajectory
+from swarm.config import Config, Mode
+from swarm.keys import Keys, new_run_id
+from swarm.messages import Event, EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
+from swarm.metrics import format_summary, summarize
+from swarm.trajectory import Trajectory
 
 __all__ = ["LaunchError", "UpOptions", "up"]
 
@@ -180,7 +179,7 @@ class _Launch:
     def _spawn(self, name: str, role_args: list[str]) -> None:
         logs = self.out / "roles"
         log = open(logs / f"{name.replace(' ', '-')}.log", "wb")  # noqa: SIM115 (closed in stop)
-        cmd = [sys.executable, "-m", "swarm.cli", *role_args, str(self.opts.config_path),
+        cmd = [sys.executable, "-m", "launcher.cli", *role_args, str(self.opts.config_path),
                "--connect", self.endpoint, "--run-id", self.run_id,
                "--parent-pid", str(os.getpid())]
         if self.opts.zenoh_config_file:

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.control import wheel_command
-from simworld.physics import step_robots
+from swarm.control import wheel_command
 from swarm.kinematics import integrate
+from swarm.physics import step_robots
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .cli_common import config_or_report
-from .role import Role, RoleArgs
-from .session import SessionError
+from bus.args import config_or_report
+from bus.role import Role, RoleArgs
+from bus.session import SessionError
 
 __all__ = ["add_role_arguments", "register_runtime_commands", "role_args"]
 
@@ -71,7 +71,7 @@ def cmd_leader(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    from .launcher import LaunchError, UpOptions, up
+    from .up import LaunchError, UpOptions, up
 
     cfg = config_or_report(args.config)
     if cfg is None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .config import Config, ConfigError, load_config
+from swarm.config import Config, ConfigError, load_config
 
 __all__ = ["config_or_report"]
 

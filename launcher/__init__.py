@@ -1,0 +1,1 @@
+"""The top layer: the ``swarm`` command line and the ``swarm up`` launcher."""
