@@ -1,39 +1,33 @@
 """The agent process of robot i: pose out under its cell, peers in from its 3×3 block only.
 
-Zenoh callbacks only decode and store into :class:`_Inbox`; the control loop waits on it,
-computes with :func:`swarm.control.robot_command` and publishes. A pose callback wakes the
-loop only when the last awaited peer has arrived, so a tick costs one thread hand-over, not
-one per message.
+The :class:`~bus.role.Role`'s callbacks hand over validated messages, which :class:`_Inbox`
+only stores; the control loop waits on it, computes with :func:`swarm.control.control_step`
+and publishes. A pose callback wakes the loop only when the last awaited peer has arrived, so
+a tick costs one thread hand-over, not one per message.
 """
 
 from __future__ import annotations
 
+import argparse
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 
 import numpy as np
-import zenoh
 
-from bus.role import Role
-from swarm.config import Mode
-from swarm.control import Reference, robot_command, wheel_command
-from swarm.keys import Keys, cell_size
-from swarm.messages import (
-    AgentStatus,
-    EventKind,
-    LeaderRef,
-    MessageError,
-    Pose,
-    RobotState,
-    WheelCommand,
-    decode,
-)
+from bus.args import role_main
+from bus.link import Subscription
+from bus.role import Publisher, Role
+from swarm.config import Config, Mode
+from swarm.control import Reference, control_step
+from swarm.keys import cell_size
+from swarm.messages import AgentStatus, EventKind, LeaderRef, Pose, RobotState, WheelCommand
 
 from .cells import CellTracker, must_wait
 
-__all__ = ["run_agent"]
+__all__ = ["main", "run_agent"]
 
 _STATUS_EVERY = 1.0  # sim seconds between AgentStatus messages
 
@@ -41,14 +35,13 @@ _STATUS_EVERY = 1.0  # sim seconds between AgentStatus messages
 class _Inbox:
     """What the callbacks store, under one lock; the loop waits on its condition."""
 
-    def __init__(self, me: int, ids: set[int], leader: int | None) -> None:
-        self.me, self.ids, self.leader = me, ids, leader
+    def __init__(self, me: int, leader: int | None) -> None:
+        self.me, self.leader = me, leader
         self.cond = threading.Condition()
         self.state: RobotState | None = None
         self.peers: dict[int, Pose] = {}
         self.ref: LeaderRef | None = None
         self.received: Counter[int] = Counter()
-        self.malformed: list[str] = []
         self.lost: set[int] = set()
         self.await_tick = -1
         self.awaiting: set[int] = set()
@@ -59,30 +52,13 @@ class _Inbox:
         ref_ok = self.leader is None or (self.ref is not None and self.ref.tick >= self.await_tick)
         return not self.awaiting and ref_ok
 
-    def _bad(self, why: str) -> None:
-        with self.cond:
-            self.malformed.append(why)
-
-    def on_state(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = decode(RobotState, sample.payload.to_bytes(), str(sample.key_expr))
-        except MessageError as err:
-            return self._bad(str(err))
-        if msg.id != self.me:
-            return self._bad(f"{sample.key_expr}: state of robot {msg.id}")
+    def on_state(self, msg: RobotState) -> None:
         with self.cond:
             self.state = msg
             if msg.tick >= self.wake_from:
                 self.cond.notify()
 
-    def on_pose(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        try:
-            msg = decode(Pose, sample.payload.to_bytes(), key)
-        except MessageError as err:
-            return self._bad(str(err))
-        if msg.id not in self.ids or key.rsplit("/", 1)[1] != str(msg.id):
-            return self._bad(f"{key}: pose of unknown or mismatched robot {msg.id}")
+    def on_pose(self, msg: Pose) -> None:
         if msg.id == self.me:
             return
         with self.cond:
@@ -93,20 +69,15 @@ class _Inbox:
                 if self._complete():
                     self.cond.notify()
 
-    def on_ref(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = decode(LeaderRef, sample.payload.to_bytes(), str(sample.key_expr))
-        except MessageError as err:
-            return self._bad(str(err))
+    def on_ref(self, msg: LeaderRef) -> None:
         with self.cond:
             self.ref = msg
             if self._complete():
                 self.cond.notify()
 
-    def on_alive(self, sample: zenoh.Sample) -> None:
-        peer = Keys.last_chunk_int(str(sample.key_expr))
+    def on_alive(self, peer: int, alive: bool) -> None:
         with self.cond:
-            if sample.kind == zenoh.SampleKind.DELETE:
+            if not alive:
                 self.lost.add(peer)
                 self.awaiting.discard(peer)
                 if self._complete():
@@ -121,34 +92,33 @@ class _Agent:
         cfg, keys, me = role.cfg, role.keys, role.id
         self.cfg, self.keys, self.me = cfg, keys, me
         lv = cfg.leader_of(me)
-        self.inbox = _Inbox(me, set(cfg.robot_ids), None if lv is None else lv.id)
+        self.inbox = _Inbox(me, None if lv is None else lv.id)
         self.v_max = cfg.robot.max_speed
         start = next(r.start for r in cfg.robots if r.id == me)
         self.cells = CellTracker(cell_size(cfg.potential.R_s, self.v_max, cfg.run.dt), *start[:2])
         self.starts = {r.id: (r.start[0], r.start[1]) for r in cfg.robots if r.id != me}
-        s = role.session
-        self.subs: dict[tuple[int, int], zenoh.Subscriber[None]] = {}
+        self.subs: dict[tuple[int, int], Subscription] = {}
         self._resubscribe(self.cells.wanted())
         self._keep = [
-            s.declare_subscriber(keys.state(me), self.inbox.on_state),
-            s.liveliness().declare_subscriber(keys.alive_all("agent"), self.inbox.on_alive),
+            role.subscribe(keys.state(me), RobotState, self.inbox.on_state),
+            role.watch("agent", self.inbox.on_alive),
         ]
         if lv is not None:
-            self._keep.append(s.declare_subscriber(keys.ref(lv.id), self.inbox.on_ref))
-        self.cmd_pub = role.publisher(keys.cmd(me))
-        self.status_pub = s.declare_publisher(keys.status(me))
-        self.zid = str(s.info.zid())
-        self.pose_pubs: dict[tuple[int, int], zenoh.Publisher] = {}
+            self._keep.append(role.subscribe(keys.ref(lv.id), LeaderRef, self.inbox.on_ref))
+        self.cmd_pub: Publisher[WheelCommand] = role.publisher(keys.cmd(me))
+        self.status_pub: Publisher[AgentStatus] = role.publisher(keys.status(me),
+                                                                 tick_path=False)
+        self.zid = role.link.zid
+        self.pose_pubs: dict[tuple[int, int], Publisher[Pose]] = {}
         self.neighbours: list[int] = []
         self.missed = 0
-        self.malformed = 0
         self.next_status = 0.0
 
     def _resubscribe(self, wanted: set[tuple[int, int]]) -> None:
         """Declare the new cells first, then drop the old: coverage never has a hole."""
         for cell in sorted(wanted - self.subs.keys()):
-            self.subs[cell] = self.role.session.declare_subscriber(
-                self.keys.pose_cell(cell), self.inbox.on_pose)
+            self.subs[cell] = self.role.subscribe(self.keys.pose_cell(cell), Pose,
+                                                  self.inbox.on_pose)
         for cell in sorted(self.subs.keys() - wanted):
             self.subs.pop(cell).undeclare()
 
@@ -160,7 +130,7 @@ class _Agent:
                 old.undeclare()
             pub = self.role.publisher(self.keys.pose(cell, self.me))
             self.pose_pubs = {cell: pub}
-        pub.put(Pose(id=self.me, tick=st.tick, t=st.t, x=st.x, y=st.y, theta=st.theta).encode())
+        pub.put(Pose(id=self.me, tick=st.tick, t=st.t, x=st.x, y=st.y, theta=st.theta))
 
     def _next_state(self, after: int) -> RobotState | None:
         ib = self.inbox
@@ -190,32 +160,19 @@ class _Agent:
                 ib.cond.wait(min(left, 0.2))
         return True
 
-    def _inputs(
-        self, st: RobotState, fresh: Callable[[Pose], bool]
-    ) -> tuple[list[int], np.ndarray, Reference | None]:
+    def _control(self, st: RobotState, fresh: Callable[[Pose], bool]) -> None:
+        """Eqs. (19)-(22) from the peers ``fresh`` keeps; publish cmd(k) and topology."""
         ib = self.inbox
         with ib.cond:
             peers = sorted((j, p) for j, p in ib.peers.items() if fresh(p) and j not in ib.lost)
             ref = ib.ref
-            bad, ib.malformed = ib.malformed, []
-        for why in bad:
-            self.malformed += 1
-            self.role.event(EventKind.MALFORMED, st.tick, st.t, detail=why)
-        ids = [j for j, _ in peers]
+        self.role.report_malformed(st.tick, st.t)
         xy = np.array([(p.x, p.y) for _, p in peers], dtype=float).reshape(len(peers), 2)
-        r = None if ref is None else Reference(ref.x, ref.y, ref.theta, ref.u, ref.omega)
-        return ids, xy, r
-
-    def _control(self, st: RobotState, fresh: Callable[[Pose], bool]) -> None:
-        """Eqs. (19)-(22) from the peers ``fresh`` keeps; publish cmd(k) and topology."""
-        ids, xy, ref = self._inputs(st, fresh)
-        cmd = robot_command((st.x, st.y, st.theta), xy, ref, self.cfg)
-        wl, wr = wheel_command(cmd.u, cmd.omega, self.cfg)
-        nbrs = [j for j, near in zip(ids, cmd.neighbours.tolist(), strict=True) if near]
-        self.cmd_pub.put(WheelCommand(
-            id=self.me, tick=st.tick, t=st.t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
-            theta_d=cmd.theta_d, neighbours=nbrs, collision=cmd.collision).encode())
-        self._topology_events(st, nbrs, cmd.collision)
+        cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
+                           [j for j, _ in peers], xy, None if ref is None else Reference.of(ref),
+                           self.cfg)
+        self.cmd_pub.put(cmd)
+        self._topology_events(st, cmd.neighbours, cmd.collision)
 
     def _topology_events(self, st: RobotState, nbrs: list[int], collision: bool) -> None:
         old, new = set(self.neighbours), set(nbrs)
@@ -235,9 +192,8 @@ class _Agent:
             received = dict(self.inbox.received)
         self.status_pub.put(AgentStatus(
             id=self.me, zid=self.zid, tick=st.tick, t=st.t, cells=sorted(self.subs),
-            received=received,
-            neighbours=self.neighbours, malformed=self.malformed,
-            missed_deadlines=self.missed).encode())
+            received=received, neighbours=self.neighbours, malformed=self.role.malformed,
+            missed_deadlines=self.missed))
 
     def _move(self, st: RobotState) -> None:
         self._resubscribe(self.cells.move(st.x, st.y))
@@ -282,7 +238,7 @@ class _Agent:
             self.publish_status(self.inbox.state)
 
 
-def run_agent(role: Role) -> int:
+def run_agent(role: Role, args: argparse.Namespace) -> int:
     agent = _Agent(role)
     role.announce()
     if role.cfg.run.mode is Mode.LOCKSTEP:
@@ -290,3 +246,12 @@ def run_agent(role: Role) -> int:
     else:
         agent.run_realtime()
     return 0
+
+
+def _check_id(cfg: Config, args: argparse.Namespace, _: ExitStack) -> str | None:
+    return None if args.id in cfg.robot_ids else f"--id: robot {args.id} is not in {args.config}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return role_main("agent", run_agent, argv, prepare=_check_id,
+                     description="the agent role of one robot (--id)")

@@ -1,12 +1,30 @@
-"""What every subcommand shares: loading a config and reporting its problems, one per line."""
+"""The command line every role process shares: its arguments, its config, its Role.
+
+``python -m agents CONFIG --connect tcp/10.0.0.5:7447 --run-id lab1 --id 3`` (or
+``swarm agent ...``) parses the arguments every role takes plus the role's own, loads the
+config (every problem one ``error:`` line), opens the :class:`~bus.role.Role` and runs the
+role's body with it. A user mistake is one line and exit code 1, never a traceback.
+"""
 
 from __future__ import annotations
 
+import argparse
+import signal
 import sys
+from collections.abc import Callable, Iterable, Sequence
+from contextlib import ExitStack
 
 from swarm.config import Config, ConfigError, load_config
 
-__all__ = ["config_or_report"]
+from .role import Role, RoleArgs
+from .session import SessionError
+
+__all__ = ["Member", "config_or_report", "format_members", "parse_members", "role_main"]
+
+Member = tuple[str, int]
+"""A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
+
+RoleBody = Callable[[Role, argparse.Namespace], int]
 
 
 def config_or_report(path: str) -> Config | None:
@@ -17,3 +35,84 @@ def config_or_report(path: str) -> Config | None:
         for line in err.problems:
             print(f"error: {line}", file=sys.stderr)
         return None
+
+
+def parse_members(text: str) -> list[Member]:
+    """``"recorder:0,leader:0,agent:1-3"`` -> [(recorder, 0), (leader, 0), (agent, 1), ...];
+    a name without ids means id 0. Raises ValueError naming the bad item."""
+    out: list[Member] = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, _, ids = item.partition(":")
+        lo, _, hi = (ids or "0").partition("-")
+        try:
+            first, last = int(lo), int(hi or lo)
+        except ValueError:
+            raise ValueError(f"{item!r}: ids must be N or N-M") from None
+        if not name or last < first:
+            raise ValueError(f"{item!r}: expected ROLE[:N[-M]]")
+        out += [(name, i) for i in range(first, last + 1)]
+    return out
+
+
+def format_members(members: Iterable[Member]) -> str:
+    """The inverse of :func:`parse_members` (one item per member)."""
+    return ",".join(f"{name}:{i}" for name, i in members)
+
+
+def _signal(name: str) -> signal.Signals:
+    try:
+        return signal.Signals[name if name.startswith("SIG") else f"SIG{name}"]
+    except KeyError:
+        raise argparse.ArgumentTypeError(f"unknown signal {name!r}") from None
+
+
+def _parser(name: str, description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
+    p.add_argument("config")
+    p.add_argument("--connect", required=True, metavar="ENDPOINT",
+                   help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
+    p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
+    p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--death-signal", type=_signal, default=signal.SIGKILL,
+                   help=argparse.SUPPRESS)
+    return p
+
+
+def role_main(
+    name: str,
+    body: RoleBody,
+    argv: Sequence[str] | None,
+    *,
+    description: str = "",
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
+    prepare: Callable[[Config, argparse.Namespace, ExitStack], str | None] | None = None,
+) -> int:
+    """Parse, load the config, ``prepare``, open the Role, run ``body``; the exit code.
+
+    ``prepare(cfg, args, stack)`` runs before any session opens: it checks the arguments
+    and may open what the role writes (kept on ``args``, its cleanup pushed on ``stack``,
+    which unwinds when the role ends or cannot start); it returns a one-line problem or None.
+    """
+    parser = _parser(name, description)
+    if add_arguments is not None:
+        add_arguments(parser)
+    args = parser.parse_args(argv)
+    cfg = config_or_report(args.config)
+    if cfg is None:
+        return 1
+    role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
+                         zenoh_config_file=args.zenoh_config, parent_pid=args.parent_pid,
+                         death_signal=args.death_signal)
+    with ExitStack() as stack:
+        problem = None if prepare is None else prepare(cfg, args, stack)
+        if problem is not None:
+            print(f"error: {problem}", file=sys.stderr)
+            return 1
+        try:
+            role = stack.enter_context(Role.open(name, args.id, cfg, role_args))
+        except SessionError as err:
+            print(f"error: {name}: {err}", file=sys.stderr)
+            return 1
+        return body(role, args)

@@ -1,8 +1,16 @@
-"""What every role process shares: its config, keys, Zenoh session, stop signal, token.
+"""What a role process talks through: typed, validated messages on the run's keys.
+
+A :class:`Role` is the one seam between a role's logic and Zenoh. ``subscribe`` decodes every
+payload with :mod:`swarm.codec`, checks it against its key (the id a key names is the id in
+the message, and one of the run's robots or leaders) and hands the callback only messages
+that passed; everything else is counted and kept for :meth:`Role.report_malformed`, which
+the role's loop calls to publish it as ``malformed`` events (a callback must not publish).
+``publisher`` encodes; on the tick path it blocks in lockstep rather than drop a sample (a
+drop would be a missed deadline) and drops in realtime, where only the latest value matters.
 
 A role stops cleanly on SIGINT or SIGTERM (``Role.stopping`` is set; loops check it), and
-on Linux is killed when the process that started it dies (``PR_SET_PDEATHSIG``), so no role
-outlives a killed launcher.
+on Linux gets its death signal when the process that started it dies
+(``PR_SET_PDEATHSIG``), so no role outlives a killed launcher.
 """
 
 from __future__ import annotations
@@ -12,20 +20,23 @@ import os
 import signal
 import sys
 import threading
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from types import FrameType
+from typing import Generic, TypeVar
 
-import zenoh
-
+from swarm import codec
 from swarm.config import Config, Mode
-from swarm.keys import Keys
-from swarm.messages import Event, EventKind
+from swarm.keys import Key, Keys, Kind
+from swarm.messages import Event, EventKind, Message, MessageError
 
-from .session import open_session, zenoh_config
+from .link import Link, RawPublisher, Subscription
 
-__all__ = ["Role", "RoleArgs", "die_with_parent"]
+__all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
 
 _PR_SET_PDEATHSIG = 1
+
+M = TypeVar("M", bound=Message)
 
 
 def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:
@@ -44,62 +55,143 @@ def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> No
 
 @dataclass(frozen=True)
 class RoleArgs:
+    """Where a role process finds its run (the arguments every role takes)."""
+
     endpoint: str
     run_id: str
     zenoh_config_file: str | None = None
     parent_pid: int | None = None
+    death_signal: signal.Signals = signal.SIGKILL
 
 
 @dataclass
+class Publisher(Generic[M]):
+    """Puts messages of one type on one key."""
+
+    _raw: RawPublisher
+
+    def put(self, msg: M) -> None:
+        self._raw.put(codec.encode(msg))
+
+    def undeclare(self) -> None:
+        self._raw.undeclare()
+
+
+_ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.STATUS})
+
+
 class Role:
     """An opened role: call :meth:`close` (or use ``with``) when done."""
 
-    name: str
-    id: int
-    cfg: Config
-    keys: Keys
-    session: zenoh.Session
-    _events: zenoh.Publisher
-    stopping: threading.Event = field(default_factory=threading.Event)
-    _token: zenoh.LivelinessToken | None = None
+    def __init__(self, name: str, rid: int, cfg: Config, keys: Keys, link: Link) -> None:
+        self.name, self.id, self.cfg, self.keys, self.link = name, rid, cfg, keys, link
+        self.stopping = threading.Event()
+        self.stopped_by: str | None = None
+        """The signal that set ``stopping`` (SIGINT, SIGTERM), if one did."""
+        self.malformed = 0
+        """Payloads refused by :meth:`subscribe` so far."""
+        self._bad: list[str] = []
+        self._bad_lock = threading.Lock()
+        self._robots = frozenset(cfg.robot_ids)
+        self._leaders = frozenset(lv.id for lv in cfg.leaders)
+        self._events: Publisher[Event] = self.publisher(keys.event(name, rid), tick_path=False)
+        self._token: Subscription | None = None
 
     @classmethod
     def open(cls, name: str, rid: int, cfg: Config, args: RoleArgs) -> Role:
+        """Raises :class:`bus.session.SessionError` when the run cannot be reached."""
         if args.parent_pid is not None:
-            die_with_parent(args.parent_pid)
-        conf = zenoh_config(mode="client", endpoint=args.endpoint, overrides=cfg.zenoh,
-                            config_file=args.zenoh_config_file)
-        keys = Keys(args.run_id)
-        session = open_session(conf)
-        role = cls(name, rid, cfg, keys, session, session.declare_publisher(keys.event(name, rid)))
+            die_with_parent(args.parent_pid, args.death_signal)
+        link = Link.open(mode="client", endpoint=args.endpoint, overrides=cfg.zenoh,
+                         config_file=args.zenoh_config_file)
+        role = cls(name, rid, cfg, Keys(args.run_id), link)
 
         def on_signal(signum: int, frame: FrameType | None) -> None:
+            role.stopped_by = role.stopped_by or signal.Signals(signum).name
             role.stopping.set()
 
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
         return role
 
+    # -- receiving --------------------------------------------------------------------------
+
+    def _refuse(self, why: str) -> None:
+        with self._bad_lock:
+            self.malformed += 1
+            self._bad.append(why)
+
+    def _mismatch(self, key: Key | None, msg: Message) -> str | None:
+        """Why ``msg`` does not belong on ``key``, or None."""
+        if key is None or key.id is None or key.kind not in _ROBOT_KEYED | {Kind.REF}:
+            return None
+        known = self._leaders if key.kind is Kind.REF else self._robots
+        mid = getattr(msg, "id", None)
+        if mid != key.id:
+            return f"{type(msg).__name__} of id {mid} on the key of id {key.id}"
+        if mid not in known:
+            return f"id {mid} is not in the run's config"
+        return None
+
+    def subscribe(self, key: str, model: type[M], on_message: Callable[[M], None]
+                  ) -> Subscription:
+        """``on_message(msg)`` for every payload on ``key`` that is a valid ``model``."""
+
+        def on_bytes(full_key: str, payload: bytes) -> None:
+            topic = self.keys.topic(full_key)
+            try:
+                msg = codec.decode(model, payload, topic)
+            except MessageError as err:
+                return self._refuse(str(err))
+            why = self._mismatch(self.keys.parse(full_key), msg)
+            if why is not None:
+                return self._refuse(f"{topic}: {why}")
+            on_message(msg)
+
+        return self.link.subscribe(key, on_bytes)
+
+    def watch(self, role: str, on_change: Callable[[int, bool], None]) -> Subscription:
+        """``on_change(id, alive)`` as the liveliness tokens of ``role`` come and go."""
+
+        def on_token(token: str, alive: bool) -> None:
+            key = self.keys.parse(token)
+            if key is not None and key.id is not None:
+                on_change(key.id, alive)
+
+        return self.link.watch_tokens(self.keys.alive_all(role), on_token)
+
+    def await_members(self, tokens: set[str], timeout: float) -> bool:
+        """Block until every token in ``tokens`` is alive (False on timeout or stop)."""
+        return self.link.await_tokens(self.keys.alive_all(), tokens.issubset, timeout,
+                                      self.stopping.is_set)
+
+    def report_malformed(self, tick: int, t: float) -> None:
+        """Publish a ``malformed`` event for each payload refused since the last call."""
+        with self._bad_lock:
+            bad, self._bad = self._bad, []
+        for why in bad:
+            self.event(EventKind.MALFORMED, tick, t, detail=why)
+
+    # -- sending ----------------------------------------------------------------------------
+
+    def publisher(self, key: str, *, tick_path: bool = True) -> Publisher[M]:
+        """A publisher; on the tick path it blocks in lockstep and drops in realtime."""
+        block = tick_path and self.cfg.run.mode is Mode.LOCKSTEP
+        return Publisher(self.link.publisher(key, block=block))
+
     def announce(self) -> None:
         """Declare the liveliness token: call once everything this role listens to is declared."""
-        self._token = self.session.liveliness().declare_token(self.keys.alive(self.name, self.id))
-
-    def publisher(self, key: str) -> zenoh.Publisher:
-        """A publisher on the tick path: lockstep blocks rather than drop a sample (a drop
-        would be a missed deadline); realtime drops, since only the latest value matters."""
-        cc = (zenoh.CongestionControl.BLOCK if self.cfg.run.mode is Mode.LOCKSTEP
-              else zenoh.CongestionControl.DROP)
-        return self.session.declare_publisher(key, congestion_control=cc)
+        self._token = self.link.declare_token(self.keys.alive(self.name, self.id))
 
     def event(self, kind: EventKind, tick: int, t: float, peer: int | None = None,
               detail: str = "") -> None:
         self._events.put(Event(role=self.name, id=self.id, tick=tick, t=t, kind=kind,
-                               peer=peer, detail=detail).encode())
+                               peer=peer, detail=detail))
 
     def close(self) -> None:
         if self._token is not None:
             self._token.undeclare()
-        self.session.close()
+        self.link.close()
 
     def __enter__(self) -> Role:
         return self

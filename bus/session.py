@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import json
 import socket
-import threading
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
-__all__ = ["SessionError", "await_tokens", "free_port", "open_session", "zenoh_config"]
+__all__ = ["SessionError", "free_port", "open_session", "zenoh_config"]
 
 
 class SessionError(Exception):
@@ -59,29 +56,3 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
         return zenoh.open(conf)
     except zenoh.ZError as err:
         raise SessionError(f"cannot open a Zenoh session: {err}") from None
-
-
-def await_tokens(session: zenoh.Session, key_expr: str, want: set[str], timeout: float,
-                 cancelled: Callable[[], bool]) -> bool:
-    """Block until every liveliness token in ``want`` (under ``key_expr``) is declared.
-
-    False on timeout or once ``cancelled()`` is true (checked every 0.2 s).
-    """
-    seen: set[str] = set()
-    ready = threading.Event()
-
-    def on_token(sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            seen.add(str(sample.key_expr))
-            if want <= seen:
-                ready.set()
-
-    sub = session.liveliness().declare_subscriber(key_expr, on_token, history=True)
-    try:
-        deadline = time.monotonic() + timeout
-        while not ready.wait(0.2):
-            if cancelled() or time.monotonic() > deadline:
-                return False
-        return True
-    finally:
-        sub.undeclare()

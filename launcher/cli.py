@@ -8,8 +8,13 @@ import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from bus.args import config_or_report
+from recorder.cli import register_log_commands
+
+from .registry import role_named
+from .runtime_cli import run_role_command
 
 __all__ = ["main"]
 
@@ -73,9 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(
-        name: str, fn: Callable[[argparse.Namespace], int], help: str
+        name: str, fn: Callable[[argparse.Namespace], int] | None, help: str, **kw: Any
     ) -> argparse.ArgumentParser:
-        sp = sub.add_parser(name, help=help, description=help)
+        sp = sub.add_parser(name, help=help, description=help, **kw)
         sp.set_defaults(fn=fn)
         return sp
 
@@ -99,7 +104,6 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
     from launcher.runtime_cli import register_runtime_commands
-    from recorder.cli import register_log_commands
 
     register_runtime_commands(add)
     register_log_commands(add)
@@ -107,6 +111,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    spec = role_named(argv[0]) if argv else None
+    if spec is not None:
+        return run_role_command(spec, argv[1:])
     args = _parser().parse_args(argv)
     try:
         return int(args.fn(args))

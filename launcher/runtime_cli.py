@@ -1,73 +1,35 @@
-"""``swarm up`` and the role subcommands ``swarm world|agent|leader``.
+"""``swarm up``, and ``swarm <role>`` for every role of the registry.
 
 Each role is runnable alone, on any host that reaches the Zenoh endpoint:
-``swarm agent CONFIG --id 3 --connect tcp/10.0.0.5:7447 --run-id lab1``.
+``swarm agent CONFIG --id 3 --connect tcp/10.0.0.5:7447 --run-id lab1`` runs
+``python -m agents`` with those arguments (:func:`bus.args.role_main` parses them).
 """
 
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from bus.args import config_or_report
-from bus.role import Role, RoleArgs
 from bus.session import SessionError
 
-__all__ = ["add_role_arguments", "register_runtime_commands", "role_args"]
+from .registry import ROLES, RoleSpec
+
+__all__ = ["register_runtime_commands", "run_role_command"]
 
 
-def add_role_arguments(sp: argparse.ArgumentParser) -> None:
-    sp.add_argument("config")
-    sp.add_argument("--connect", required=True, metavar="ENDPOINT",
-                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    sp.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
-    sp.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
-    sp.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
-
-
-def role_args(args: argparse.Namespace) -> RoleArgs:
-    return RoleArgs(endpoint=args.connect, run_id=args.run_id,
-                    zenoh_config_file=args.zenoh_config, parent_pid=args.parent_pid)
-
-
-def _run_role(name: str, rid: int, args: argparse.Namespace,
-              body: Callable[[Role], int]) -> int:
-    cfg = config_or_report(args.config)
-    if cfg is None:
-        return 1
-    if name == "agent" and rid not in cfg.robot_ids:
-        print(f"error: --id: robot {rid} is not in {args.config}", file=sys.stderr)
-        return 1
+def run_role_command(spec: RoleSpec, argv: Sequence[str]) -> int:
+    """``swarm <role> ARGS``: exactly ``python -m <module> ARGS``."""
+    sys.argv = [f"swarm {spec.name}", *argv]
     try:
-        role = Role.open(name, rid, cfg, role_args(args))
-    except SessionError as err:
-        print(f"error: {name}: {err}", file=sys.stderr)
-        return 1
-    with role:
-        return body(role)
-
-
-def cmd_world(args: argparse.Namespace) -> int:
-    from simworld.world import run_world
-
-    awaited = [r for r in args.await_roles.split(",") if r]
-    return _run_role("world", 0, args,
-                     lambda role: run_world(role, awaited, args.startup_timeout))
-
-
-def cmd_agent(args: argparse.Namespace) -> int:
-    from agents.agent import run_agent
-
-    return _run_role("agent", args.id, args, run_agent)
-
-
-def cmd_leader(args: argparse.Namespace) -> int:
-    from leader.leader import run_leader
-
-    return _run_role("leader", 0, args, run_leader)
+        runpy.run_module(spec.module, run_name="__main__", alter_sys=True)
+    except SystemExit as done:
+        return done.code if isinstance(done.code, int) else 1
+    return 0
 
 
 def cmd_up(args: argparse.Namespace) -> int:
@@ -97,16 +59,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
-
-    sp = add("world", cmd_world, "the world role: integrates every robot (ground truth)")
-    add_role_arguments(sp)
-    sp.add_argument("--await", dest="await_roles", default="",
-                    help="comma-separated roles (recorder,leader) to wait for before tick 0")
-    sp.add_argument("--startup-timeout", type=float, default=60.0)
-
-    sp = add("agent", cmd_agent, "the agent role of one robot")
-    add_role_arguments(sp)
-    sp.add_argument("--id", type=int, required=True, help="robot id")
-
-    sp = add("leader", cmd_leader, "the leader role: publishes every virtual leader's reference")
-    add_role_arguments(sp)
+    for spec in ROLES:
+        # Listed for `swarm --help`; `swarm.cli.main` hands the arguments to the module.
+        add(spec.name, None, f"one {spec.name} process (python -m {spec.module}; --help there)",
+            add_help=False)

@@ -7,32 +7,26 @@ publishes each one's LeaderRef(k) to the robot that tracks it.
 
 from __future__ import annotations
 
+import argparse
 import queue
+from collections.abc import Sequence
 
-import zenoh
-
-from bus.role import Role
+from bus.args import role_main
+from bus.role import Publisher, Role
 from swarm.kinematics import integrate
-from swarm.messages import EventKind, LeaderRef, MessageError, WorldClock, decode
+from swarm.messages import LeaderRef, WorldClock
 from swarm.sim import initial_leaders
 
-__all__ = ["run_leader"]
+__all__ = ["main", "run_leader"]
 
 
-def run_leader(role: Role) -> int:
+def run_leader(role: Role, args: argparse.Namespace) -> int:
     cfg, keys = role.cfg, role.keys
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     poses, lu, lw = initial_leaders(cfg)
-    pubs = [role.publisher(keys.ref(lv.id)) for lv in lvs]
-    clock: queue.SimpleQueue[WorldClock | str] = queue.SimpleQueue()
-
-    def on_clock(sample: zenoh.Sample) -> None:
-        try:
-            clock.put(decode(WorldClock, sample.payload.to_bytes(), str(sample.key_expr)))
-        except MessageError as err:
-            clock.put(str(err))
-
-    sub = role.session.declare_subscriber(keys.clock, on_clock)
+    pubs: list[Publisher[LeaderRef]] = [role.publisher(keys.ref(lv.id)) for lv in lvs]
+    clock: queue.SimpleQueue[WorldClock] = queue.SimpleQueue()
+    sub = role.subscribe(keys.clock, WorldClock, clock.put)
     role.announce()
     tick = 0
     while not role.stopping.is_set():
@@ -40,9 +34,7 @@ def run_leader(role: Role) -> int:
             msg = clock.get(timeout=0.2)
         except queue.Empty:
             continue
-        if isinstance(msg, str):
-            role.event(EventKind.MALFORMED, tick, tick * cfg.run.dt, detail=msg)
-            continue
+        role.report_malformed(tick, tick * cfg.run.dt)
         if msg.tick < tick:
             continue
         while tick < msg.tick:
@@ -51,6 +43,11 @@ def run_leader(role: Role) -> int:
         for m, lv in enumerate(lvs):
             x, y, th = poses[m].tolist()
             pubs[m].put(LeaderRef(id=lv.id, follower=lv.follower, tick=tick, t=msg.t, x=x, y=y,
-                                  theta=th, u=lv.u, omega=lv.omega).encode())
+                                  theta=th, u=lv.u, omega=lv.omega))
     sub.undeclare()
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return role_main("leader", run_leader, argv, description=(
+        "the leader role: publishes every virtual leader's reference"))

@@ -10,24 +10,28 @@ from __future__ import annotations
 
 import tomllib
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm.codec import decode
 from swarm.config import Config, ConfigError, parse_config
-from swarm.messages import LeaderRef, Message, Pose, RobotState, WheelCommand
+from swarm.keys import model_for
+from swarm.messages import LeaderRef, Message, MessageError, Pose, RobotState, WheelCommand
 from swarm.trajectory import Trajectory
 
 from .logfile import LogError, LogMessage, LogReadout
-from .topics import is_derived, model_for
 
-__all__ = ["TickInputs", "config_of", "is_wire", "trajectory_of", "wire_messages"]
-
-
-def is_wire(topic: str) -> bool:
-    """A wire message's channel (as opposed to a derived or diagnostics one)."""
-    return not is_derived(topic)
+__all__ = [
+    "TickInputs",
+    "by_tick",
+    "config_of",
+    "logged_messages",
+    "trajectory_from",
+    "trajectory_of",
+    "wire_messages",
+]
 
 
 def config_of(log: LogReadout) -> Config:
@@ -49,7 +53,10 @@ def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:
         model = model_for(m.topic)
         if model is None:
             continue
-        yield m, model.model_validate_json(m.data)
+        try:
+            yield m, decode(model, m.data, m.topic)
+        except MessageError:
+            continue
 
 
 @dataclass
@@ -63,11 +70,11 @@ class TickInputs:
     cmds: dict[int, WheelCommand] = field(default_factory=dict)
 
 
-def by_tick(log: LogReadout) -> tuple[dict[int, TickInputs], list[WheelCommand]]:
-    """The logged messages grouped by tick, and every WheelCommand in file order."""
+def by_tick(messages: Iterable[Message]) -> tuple[dict[int, TickInputs], list[WheelCommand]]:
+    """The messages grouped by tick, and every WheelCommand in the order given."""
     ticks: dict[int, TickInputs] = defaultdict(TickInputs)
     cmds: list[WheelCommand] = []
-    for _, msg in wire_messages(log):
+    for msg in messages:
         if isinstance(msg, RobotState):
             ticks[msg.tick].states[msg.id] = msg
         elif isinstance(msg, Pose):
@@ -80,19 +87,30 @@ def by_tick(log: LogReadout) -> tuple[dict[int, TickInputs], list[WheelCommand]]
     return dict(ticks), cmds
 
 
-def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
-    """The Trajectory the log's states, commands and leader references describe.
+def logged_messages(log: LogReadout) -> Iterator[Message]:
+    return (msg for _, msg in wire_messages(log))
 
-    Samples are the ticks with a state of every robot seen (a truncated last tick is
-    dropped); a robot or leader missing at some tick keeps its last pose.
+
+def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
+    """The Trajectory the log's states, commands and leader references describe."""
+    return trajectory_from(logged_messages(log), cfg, str(log.path))
+
+
+def trajectory_from(messages: Iterable[Message], cfg: Config, source: str) -> Trajectory:
+    """The Trajectory that states, commands and leader references describe (the one
+    assembly, for a log and for what the launcher heard without a recorder).
+
+    Samples are the ticks with a state of some robot (a last tick with fewer states than
+    the one before was cut short, and is dropped); a robot or leader missing at some tick
+    keeps its last pose (the world stops publishing a robot it has lost).
     """
-    ticks, _ = by_tick(log)
+    ticks, _ = by_tick(messages)
     robot_ids = sorted({i for tk in ticks.values() for i in tk.states})
     if not robot_ids:
-        raise LogError(f"{log.path}: no robot/<i>/state messages")
-    complete = sorted(k for k, tk in ticks.items() if len(tk.states) == len(robot_ids))
-    last = complete[-1] if complete else max(k for k, tk in ticks.items() if tk.states)
-    ks = sorted(k for k, tk in ticks.items() if tk.states and k <= last)
+        raise LogError(f"{source}: no robot/<i>/state messages")
+    ks = sorted(k for k, tk in ticks.items() if tk.states)
+    if len(ks) > 1 and len(ticks[ks[-1]].states) < len(ticks[ks[-2]].states):
+        ks.pop()  # the last tick was cut short (the writer stopped mid-tick)
     lvs = sorted((lv for lv in cfg.leaders
                   if any(lv.id in ticks[k].refs for k in ks)), key=lambda lv: lv.id)
     n, m, kk = len(robot_ids), len(lvs), len(ks)

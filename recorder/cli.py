@@ -1,14 +1,11 @@
-"""``swarm recorder``, ``swarm log info|recover|plot``, ``swarm replay``."""
+"""``swarm log info|recover|plot`` and ``swarm replay``: the log tools."""
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from collections.abc import Callable
 from typing import Any
-
-from bus.args import config_or_report
 
 from .logfile import LogError
 
@@ -18,21 +15,6 @@ __all__ = ["register_log_commands"]
 def _error(line: str) -> int:
     print(f"error: {line}", file=sys.stderr)
     return 1
-
-
-def cmd_recorder(args: argparse.Namespace) -> int:
-    from .process import record
-
-    cfg = config_or_report(args.config)
-    if cfg is None:
-        return 1
-    if args.parent_pid is not None:
-        from bus.role import die_with_parent
-
-        # SIGTERM when the launcher dies: the recorder still finishes its file.
-        die_with_parent(args.parent_pid, signal.SIGTERM)
-    return record(cfg, args.config, endpoint=args.connect, run_id=args.run_id,
-                  output=args.output, role_id=args.id, zenoh_config_file=args.zenoh_config)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -61,8 +43,8 @@ def cmd_recover(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from .analysis import config_of, trajectory_of
     from .logfile import read_log
-    from .loginfo import trajectory_topic
     from .plot import plot_trajectory
+    from .topics import trajectory_topic
 
     try:
         log = read_log(args.log, keep=trajectory_topic)
@@ -91,13 +73,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def _verify(path: str) -> int:
     from swarm.config import Mode
 
-    from .analysis import config_of, is_wire
+    from .analysis import config_of
     from .logfile import read_log
+    from .topics import tick_topic
     from .verify import verify_log
 
     try:
-        log = read_log(path, keep=lambda t: is_wire(t) and not t.startswith(("status/",
-                                                                               "event/")))
+        log = read_log(path, keep=tick_topic)
         cfg = config_of(log)
     except LogError as err:
         return _error(str(err))
@@ -111,23 +93,13 @@ def _verify(path: str) -> int:
         print(f"DIVERGENCE: first at {res.first.describe()}")
         print(f"{res.divergences} of {res.checked} commands differ")
         return 1
-    print(f"all {res.checked} commands match (recomputed with swarm.control.robot_command "
-          "+ wheel_command from the logged inputs)")
+    print(f"all {res.checked} commands match (recomputed with swarm.control.control_step "
+          "from the logged inputs)")
     return 0
 
 
 def register_log_commands(add: Callable[..., Any]) -> None:
     """Adds the log subcommands to the `swarm` parser."""
-    sp = add("recorder", cmd_recorder, "record a run's whole key space into one MCAP file")
-    sp.add_argument("config")
-    sp.add_argument("--connect", required=True, metavar="ENDPOINT",
-                    help="Zenoh endpoint to connect to as a client, e.g. tcp/127.0.0.1:7447")
-    sp.add_argument("--run-id", required=True)
-    sp.add_argument("-o", "--output", required=True, metavar="PATH.mcap")
-    sp.add_argument("--id", type=int, default=0, help="recorder id (liveliness token)")
-    sp.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
-    sp.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
-
     sp = add("log", None, "inspect, recover and plot MCAP logs written by `swarm recorder`")
     sub = sp.add_subparsers(dest="log_command", required=True)
 

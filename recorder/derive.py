@@ -30,12 +30,13 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
+from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 from swarm.potential import total_potential
 
 from . import foxglove as fg
-from .topics import NeighbourSet, model_schema, schema_bytes, schema_name
+from .topics import NeighbourSet
 
 __all__ = ["Deriver", "Record", "plot_schema"]
 
@@ -138,8 +139,7 @@ class Deriver:
         elif isinstance(msg, WheelCommand):
             out += self._topology(msg, log_time)
         elif isinstance(msg, Event):
-            out.append(self._record(f"/events/{msg.kind.value}", Event, log_time,
-                                    msg.model_dump_json().encode()))
+            out.append(self._record(f"/events/{msg.kind.value}", msg, log_time))
         return out
 
     def finish(self) -> list[Record]:
@@ -244,16 +244,15 @@ class Deriver:
         now = tuple(sorted(cmd.neighbours))
         before = self._neighbours.get(cmd.id, ())  # the first set: every neighbour joins
         self._neighbours[cmd.id] = now
-        out = [self._record("/topology/neighbours", NeighbourSet, log_time, NeighbourSet(
+        out = [self._record("/topology/neighbours", NeighbourSet(
             id=cmd.id, tick=cmd.tick, t=cmd.t, neighbours=list(now), count=len(now),
-        ).model_dump_json().encode())]
+        ), log_time)]
         changes = [(EventKind.PEER_JOIN, p) for p in sorted(set(now) - set(before))]
         changes += [(EventKind.PEER_LEAVE, p) for p in sorted(set(before) - set(now))]
         for kind, peer in changes:
             ev = Event(role="agent", id=cmd.id, tick=cmd.tick, t=cmd.t, kind=kind, peer=peer,
                        detail="derived by the recorder from consecutive WheelCommand.neighbours")
-            out.append(self._record("/topology/changes", Event, log_time,
-                                    ev.model_dump_json().encode()))
+            out.append(self._record("/topology/changes", ev, log_time))
         return out
 
     # -- records ----------------------------------------------------------------------------
@@ -261,9 +260,6 @@ class Deriver:
     def _json(self, topic: str, name: str, ns: int, obj: Any) -> Record:
         return Record(topic, name, self._schemas[name], ns, _dumps(obj))
 
-    def _record(self, topic: str, model: type[BaseModel], ns: int, data: bytes) -> Record:
-        name = schema_name(model)
-        sch = self._schemas.get(name)
-        if sch is None:
-            sch = self._schemas[name] = schema_bytes(model_schema(model))
-        return Record(topic, name, sch, ns, data)
+    def _record(self, topic: str, msg: BaseModel, ns: int) -> Record:
+        model = type(msg)
+        return Record(topic, schema_name(model), model_schema_bytes(model), ns, encode(msg))

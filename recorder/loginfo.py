@@ -8,14 +8,11 @@ from pathlib import Path
 
 from swarm.metrics import format_summary, summarize
 
-from .analysis import config_of, is_wire, trajectory_of
+from .analysis import config_of, trajectory_of
 from .logfile import LogError, LogReadout, LogWriter, read_log
+from .topics import is_wire, trajectory_topic
 
-__all__ = ["describe", "recover", "trajectory_topic"]
-
-
-def trajectory_topic(topic: str) -> bool:
-    return is_wire(topic) and (topic.endswith(("/state", "/cmd")) or topic.startswith("leader/"))
+__all__ = ["describe", "recover"]
 
 
 def _natural(topic: str) -> list[int | str]:

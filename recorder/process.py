@@ -1,37 +1,34 @@
-"""The recorder process: a Zenoh client that writes the run's whole key space to one file.
+"""The recorder process: a role that writes the run's whole key space to one file.
 
-Zenoh callbacks only decode and enqueue (the Zenoh docs forbid blocking in them); the main
-thread is the writer loop. Readiness: the liveliness token ``alive/recorder/0`` is declared
-only after the data and liveliness subscribers, so whoever sees the token knows the recorder
-hears everything published from then on. SIGINT and SIGTERM only set a flag: the loop then
-undeclares the subscribers, drains the queue, derives what is pending and finishes the file
-(summary and footer). Chunks are flushed every FLUSH_INTERVAL, so even SIGKILL leaves a file
-that ``swarm log recover`` can finish.
+Its Link's callbacks only decode and enqueue (the Zenoh docs forbid blocking in them); the
+main thread is the writer loop. Readiness: the liveliness token ``alive/recorder/<id>`` is
+declared only after the data and liveliness subscribers, so whoever sees the token knows the
+recorder hears everything published from then on. SIGINT and SIGTERM only set the role's
+stop flag: the loop then undeclares the subscribers, drains the queue, derives what is
+pending and finishes the file (summary and footer). Chunks are flushed every FLUSH_INTERVAL,
+so even SIGKILL leaves a file that ``swarm log recover`` can finish.
 """
 
 from __future__ import annotations
 
+import argparse
 import queue
-import signal
 import sys
-import threading
 import time
+from collections.abc import Sequence
+from contextlib import ExitStack
 from pathlib import Path
-from types import FrameType
 
-import zenoh
-
-from bus.session import SessionError, open_session, zenoh_config
+from bus.args import role_main
+from bus.role import Role
 from swarm.config import Config
-from swarm.keys import Keys
 from swarm.messages import WorldClock
 
 from .logfile import LogError, LogWriter
 from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sample
 
-__all__ = ["record"]
+__all__ = ["main", "record"]
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _QUIET = 0.2
 _GRACE = 2.0
 
@@ -59,104 +56,91 @@ def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> Non
             return
 
 
-def record(
-    cfg: Config,
-    config_path: str | Path,
-    *,
-    endpoint: str,
-    run_id: str,
-    output: str | Path,
-    role_id: int = 0,
-    zenoh_config_file: str | Path | None = None,
-) -> int:
-    """Record until SIGINT/SIGTERM; 0 once the file is finished, 1 on any error."""
-    keys = Keys(run_id)
-    prefix = keys.root + "/"
+def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | None:
+    """Before any session: the config text and the log file (its header written), so a bad
+    output path is reported before the run. If the role then cannot start, the file goes."""
     try:
-        config_text = Path(config_path).read_bytes()
+        config_text = Path(args.config).read_bytes()
     except OSError as err:
-        return _error(f"{config_path}: cannot read ({err.strerror})")
-
+        return f"{args.config}: cannot read ({err.strerror})"
     try:
-        writer = LogWriter(output)
+        writer = LogWriter(args.output)
     except LogError as err:
-        return _error(str(err))
+        return str(err)
     try:
-        rec = Recording(writer, cfg, run_id=run_id, config_text=config_text,
-                        config_path=str(config_path), endpoint=endpoint)
+        args.recording = Recording(writer, cfg, run_id=args.run_id, config_text=config_text,
+                                   config_path=str(args.config), endpoint=args.connect)
     except LogError as err:
         writer.close()
-        return _error(str(err))
+        return str(err)
+    stack.callback(_discard_unrecorded, writer)
+    return None
 
-    stop = threading.Event()
-    stopped_by: list[str] = []
 
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stopped_by.append(signal.Signals(signum).name)
-        stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in _STOP_SIGNALS}
-    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        wall = time.time_ns()
-        topic = str(sample.key_expr).removeprefix(prefix)
-        inbox.put(decode_sample(topic, sample.payload.to_bytes(), wall))
-
-    def on_token(sample: zenoh.Sample) -> None:
-        wall = time.time_ns()
-        topic = str(sample.key_expr).removeprefix(prefix)
-        inbox.put(Liveliness(topic, sample.kind == zenoh.SampleKind.PUT, wall))
-
-    try:
-        conf = zenoh_config(mode="client", endpoint=endpoint, overrides=cfg.zenoh,
-                            config_file=zenoh_config_file)
-        session = open_session(conf)
-    except SessionError as err:
+def _discard_unrecorded(writer: LogWriter) -> None:
+    """Nothing was recorded (Zenoh unreachable): leave no empty log behind."""
+    if writer.messages == 0 and not writer.finished:
         writer.close()
         if writer.path.is_file():  # never a device such as /dev/null
-            writer.path.unlink()  # nothing was recorded: leave no empty log behind
-        return _error(str(err))
+            writer.path.unlink()
 
-    code = 0
+
+def record(role: Role, args: argparse.Namespace) -> int:
+    """Record until the world's final clock or SIGINT/SIGTERM; 0 once the file is finished,
+    1 on any error."""
+    keys, link = role.keys, role.link
+    rec: Recording = args.recording
+    writer = rec.writer
+    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
+
+    def on_bytes(key: str, payload: bytes) -> None:
+        inbox.put(decode_sample(keys.topic(key), payload, time.time_ns()))
+
+    def on_token(key: str, alive: bool) -> None:
+        inbox.put(Liveliness(keys.topic(key), alive, time.time_ns()))
+
+    data_sub = link.subscribe(keys.everything, on_bytes)
+    live_sub = link.watch_tokens(keys.alive_all(), on_token)
+    role.announce()
+    print(f"recorder: recording {keys.everything} to {writer.path} "
+          f"({role.cfg.run.mode.value}; log time = {'sim' if rec.lockstep else 'wall'} time)",
+          flush=True)
+    stopped_by = "stop"
     try:
-        data_sub = session.declare_subscriber(keys.everything, on_sample)
-        live_sub = session.liveliness().declare_subscriber(f"{keys.root}/alive/**", on_token,
-                                                           history=True)
-        token = session.liveliness().declare_token(keys.alive("recorder", role_id))
-        print(f"recorder: recording {keys.everything} to {writer.path} "
-              f"({cfg.run.mode.value}; log time = "
-              f"{'sim' if rec.lockstep else 'wall'} time)", flush=True)
-        try:
-            while not stop.is_set():
-                try:
-                    item = inbox.get(timeout=FLUSH_INTERVAL / 2)
-                except queue.Empty:
-                    rec.maybe_flush()
-                    continue
-                rec.add(item)
+        while not role.stopping.is_set():
+            try:
+                item = inbox.get(timeout=FLUSH_INTERVAL / 2)
+            except queue.Empty:
                 rec.maybe_flush()
-                if _is_end_of_run(item):
-                    stopped_by.append("end of run")
-                    break
-            else:
-                _drain(inbox, rec)
-            data_sub.undeclare()
-            live_sub.undeclare()
-            while True:
-                try:
-                    rec.add(inbox.get_nowait())
-                except queue.Empty:
-                    break
-            rec.finish(stopped_by[0] if stopped_by else "stop")
-            print(f"recorder: wrote {writer.messages} messages to {writer.path} "
-                  f"({rec.counts['malformed']} malformed)", flush=True)
-        except LogError as err:
-            writer.close()
-            code = _error(str(err))
-        token.undeclare()
-    finally:
-        session.close()
-        for s, h in previous.items():
-            signal.signal(s, h)
-    return code
+                continue
+            rec.add(item)
+            rec.maybe_flush()
+            if _is_end_of_run(item):
+                stopped_by = "end of run"
+                break
+        else:
+            stopped_by = role.stopped_by or stopped_by
+            _drain(inbox, rec)
+        data_sub.undeclare()
+        live_sub.undeclare()
+        while True:
+            try:
+                rec.add(inbox.get_nowait())
+            except queue.Empty:
+                break
+        rec.finish(stopped_by)
+    except LogError as err:
+        writer.close()
+        return _error(str(err))
+    print(f"recorder: wrote {writer.messages} messages to {writer.path} "
+          f"({rec.counts['malformed']} malformed)", flush=True)
+    return 0
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-o", "--output", required=True, metavar="PATH.mcap")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return role_main("recorder", record, argv, add_arguments=_add_arguments, prepare=_open_log,
+                     description="record a run's whole key space into one MCAP file")

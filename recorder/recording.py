@@ -21,12 +21,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import swarm
+from swarm.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.config import Config, Mode
-from swarm.messages import Message, MessageError, decode
+from swarm.keys import model_for
+from swarm.messages import Message, MessageError
 
 from .derive import Deriver, Record
 from .logfile import LogWriter
-from .topics import Malformed, Membership, model_for, model_schema, schema_bytes, schema_name
+from .topics import Malformed, Membership
 
 __all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
 
@@ -109,7 +111,6 @@ class Recording:
         self.deriver = Deriver(cfg)
         self._sim_ns = 0
         self._last_flush = time.monotonic()
-        self._schemas: dict[str, bytes] = {}
         self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
         started = time.time_ns()
         writer.metadata("swarm.recording", {
@@ -156,7 +157,8 @@ class Recording:
         self.counts["samples"] += 1
         model = type(msg)
         ns = self._log_time(getattr(msg, "t", None), s.wall)
-        self._write(s.topic, schema_name(model), self._schema(model), ns, s.payload, s.wall)
+        self._write(s.topic, schema_name(model), model_schema_bytes(model), ns, s.payload,
+                    s.wall)
         for rec in self.deriver.feed(msg, ns, s.wall):
             self._write_record(rec, s.wall)
 
@@ -166,8 +168,8 @@ class Recording:
         rec = Malformed(key=s.topic, t=ns / 1e9, error=error, size=len(s.payload),
                         payload=s.payload[:_PAYLOAD_HEAD].decode("utf-8", "replace"),
                         count=self.counts["malformed"])
-        self._write("/diagnostics/malformed", schema_name(Malformed), self._schema(Malformed),
-                    ns, rec.model_dump_json().encode(), s.wall)
+        self._write("/diagnostics/malformed", schema_name(Malformed),
+                    model_schema_bytes(Malformed), ns, encode(rec), s.wall)
 
     def _unknown(self, s: Sample) -> None:
         """A key of no known shape: kept on its own schemaless channel if it is JSON."""
@@ -186,16 +188,9 @@ class Recording:
         ns = self._log_time(None, item.wall)
         rec = Membership(key=item.topic, role=role, id=rid, alive=item.alive, t=ns / 1e9)
         self._write("/diagnostics/liveliness", schema_name(Membership),
-                    self._schema(Membership), ns, rec.model_dump_json().encode(), item.wall)
+                    model_schema_bytes(Membership), ns, encode(rec), item.wall)
 
     # -- output -----------------------------------------------------------------------------
-
-    def _schema(self, model: type[Any]) -> bytes:
-        name = schema_name(model)
-        sch = self._schemas.get(name)
-        if sch is None:
-            sch = self._schemas[name] = schema_bytes(model_schema(model))
-        return sch
 
     def _write(self, topic: str, name: str, schema: bytes | None, ns: int, data: bytes,
                wall: int) -> None:

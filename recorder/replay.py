@@ -10,42 +10,17 @@ recorder listening to the replay derives them again.
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from pathlib import Path
 
-import zenoh
-
-from bus.session import SessionError, free_port, open_session, zenoh_config
+from bus.link import Link, RawPublisher
+from bus.session import SessionError, free_port
 from swarm.keys import Keys, new_run_id
 
-from .analysis import is_wire
 from .logfile import LogError, read_log
+from .topics import is_wire
 
 __all__ = ["replay"]
-
-
-def _wait_for_recorders(session: zenoh.Session, keys: Keys, count: int, timeout: float) -> bool:
-    """Block until ``count`` recorders of this run id hold their liveliness token."""
-    seen: set[str] = set()
-    done = threading.Event()
-    lock = threading.Lock()
-
-    def on_token(sample: zenoh.Sample) -> None:
-        with lock:
-            if sample.kind == zenoh.SampleKind.PUT:
-                seen.add(str(sample.key_expr))
-            else:
-                seen.discard(str(sample.key_expr))
-            if len(seen) >= count:
-                done.set()
-
-    sub = session.liveliness().declare_subscriber(keys.alive_all("recorder"), on_token,
-                                                  history=True)
-    try:
-        return done.wait(timeout)
-    finally:
-        sub.undeclare()
 
 
 def replay(
@@ -70,19 +45,21 @@ def replay(
     else:
         mode = "client"
     try:
-        session = open_session(zenoh_config(mode=mode, endpoint=endpoint, overrides=overrides))
+        link = Link.open(mode=mode, endpoint=endpoint, overrides=overrides)
     except SessionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
-    try:
+    with link:
         where = "listening on" if mode == "router" else "connected to"
         print(f"replay: {where} {endpoint}, run id {rid}, {len(log.messages)} messages",
               flush=True)
-        if wait_for > 0 and not _wait_for_recorders(session, keys, wait_for, wait_timeout):
+        if wait_for > 0 and not link.await_tokens(keys.alive_all("recorder"),
+                                                  lambda alive: len(alive) >= wait_for,
+                                                  wait_timeout):
             print(f"error: no {wait_for} recorder(s) of run {rid} within {wait_timeout:g} s",
                   file=sys.stderr)
             return 1
-        publishers: dict[str, zenoh.Publisher] = {}
+        publishers: dict[str, RawPublisher] = {}
         t0_log = log.messages[0].log_time if log.messages else 0
         t0 = time.monotonic()
         for m in log.messages:
@@ -92,13 +69,11 @@ def replay(
                     time.sleep(lag)  # pacing to the recorded timing, not synchronisation
             pub = publishers.get(m.topic)
             if pub is None:
-                pub = publishers[m.topic] = session.declare_publisher(
-                    f"{keys.root}/{m.topic}", congestion_control=zenoh.CongestionControl.BLOCK)
+                pub = publishers[m.topic] = link.publisher(f"{keys.root}/{m.topic}",
+                                                           block=True)
             pub.put(m.data)
         print(f"replay: published {len(log.messages)} messages on {keys.everything} "
               f"in {time.monotonic() - t0:.2f} s", flush=True)
         for pub in publishers.values():
             pub.undeclare()
-    finally:
-        session.close()
     return 0

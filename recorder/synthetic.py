@@ -2,9 +2,9 @@
 
 For tests and demonstrations of the recorder without the runtime: per tick k, the world's
 clock and states, the leader's references, every agent's pose (under its spatial cell) and
-command. Commands are recomputed with the same functions and inputs as :func:`swarm.sim.simulate`
-(``robot_command`` on the tick's poses, then ``wheel_command``), so they are exactly what the
-agents of a lockstep run of the same config send.
+command. Commands are recomputed with :func:`swarm.control.control_step` on the tick's poses,
+as :func:`swarm.sim.simulate` does, so they are exactly what the agents of a lockstep run of
+the same config send.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from swarm.control import Reference, robot_command, wheel_command
-from swarm.keys import cell_of, cell_size
-from swarm.messages import LeaderRef, Message, Pose, RobotState, WheelCommand, WorldClock
+from swarm.control import Reference, control_step
+from swarm.keys import TOPICS, cell_of, cell_size
+from swarm.messages import LeaderRef, Message, Pose, RobotState, WorldClock
 from swarm.trajectory import Trajectory
 
 __all__ = ["runtime_messages"]
@@ -33,19 +33,18 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
     for k in range(steps + 1):
         t = float(traj.t[k])
         q = traj.poses[k]
-        yield "world/clock", WorldClock(tick=k, t=t, live=ids)
+        yield TOPICS.clock, WorldClock(tick=k, t=t, live=ids)
         for col, i in enumerate(ids):
             x, y, th = (float(v) for v in q[col])
-            yield f"robot/{i}/state", RobotState(id=i, tick=k, t=t, x=x, y=y, theta=th)
+            yield TOPICS.state(i), RobotState(id=i, tick=k, t=t, x=x, y=y, theta=th)
         for m, lid in enumerate(lids):
             x, y, th = (float(v) for v in traj.leaders[k, m])
             lv = lvs[lid]
-            yield f"leader/{lid}/ref", LeaderRef(id=lid, follower=lv.follower, tick=k, t=t,
+            yield TOPICS.ref(lid), LeaderRef(id=lid, follower=lv.follower, tick=k, t=t,
                                                  x=x, y=y, theta=th, u=lv.u, omega=lv.omega)
         for col, i in enumerate(ids):
             x, y, th = (float(v) for v in q[col])
-            cx, cy = cell_of(x, y, cell)
-            yield f"pose/{cx}/{cy}/{i}", Pose(id=i, tick=k, t=t, x=x, y=y, theta=th)
+            yield TOPICS.pose(cell_of(x, y, cell), i), Pose(id=i, tick=k, t=t, x=x, y=y, theta=th)
         if k == steps:
             break
         for col, i in enumerate(ids):
@@ -56,10 +55,7 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
                 lv = lvs[lids[m_row]]
                 lx, ly, lth = (float(v) for v in traj.leaders[k, m_row])
                 ref = Reference(lx, ly, lth, lv.u, lv.omega)
-            cmd = robot_command(tuple(float(v) for v in q[col]),  # type: ignore[arg-type]
-                                np.asarray(q[others, :2], dtype=float), ref, cfg)
-            w_left, w_right = wheel_command(cmd.u, cmd.omega, cfg)
-            neighbours = [ids[c] for c, near in zip(others, cmd.neighbours, strict=True) if near]
-            yield f"robot/{i}/cmd", WheelCommand(
-                id=i, tick=k, t=t, w_left=w_left, w_right=w_right, u=cmd.u, omega=cmd.omega,
-                theta_d=cmd.theta_d, neighbours=neighbours, collision=cmd.collision)
+            x, y, th = (float(v) for v in q[col])
+            yield TOPICS.cmd(i), control_step(
+                i, k, t, (x, y, th), [ids[c] for c in others],
+                np.asarray(q[others, :2], dtype=float), ref, cfg)

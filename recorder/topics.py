@@ -1,34 +1,23 @@
-"""What each channel of a log holds: wire keys and their message models, derived topics.
+"""What each channel of a log holds: wire topics by kind, and the recorder's own records.
 
-Topic names. A wire message is written on the channel named by its key *relative to the
-run's root* (``robot/1/state`` for ``swarm/<run_id>/robot/1/state``), so a log can be replayed
-under another run id; the root is in the file's metadata. Channels the recorder derives
-start with ``/`` (``/tf``, ``/plot/distances``, ...): a Zenoh key never starts with ``/``, so a
-derived topic can never collide with a wire key, whatever somebody publishes.
+Topic names. A wire message is written on the channel named by its topic, the key
+*relative to the run's root* (``robot/1/state`` for ``swarm/<run_id>/robot/1/state``; the
+shapes and their messages are :mod:`swarm.keys`), so a log can be replayed under another run
+id; the root is in the file's metadata. Channels the recorder derives start with ``/``
+(``/tf``, ``/plot/distances``, ...): a Zenoh key never starts with ``/``, so a derived topic
+can never collide with a wire key, whatever somebody publishes.
 
-Every channel is JSON (``json`` message encoding) with a JSON schema (``jsonschema`` schema
-encoding): the wire models' own ``model_json_schema()``, the recorder's models' likewise, and
-the Foxglove well-known schemas (:mod:`recorder.foxglove`).
+Every channel's encoding and schema come from :mod:`swarm.codec` (the wire models' and the
+recorder's models' JSON schemas) or :mod:`recorder.foxglove` (Foxglove's well-known ones).
 """
 
 from __future__ import annotations
 
-import json
-import re
-from typing import Any
+from collections.abc import Callable, Collection
 
 from pydantic import BaseModel, ConfigDict
 
-from swarm.messages import (
-    AgentStatus,
-    Event,
-    LeaderRef,
-    Message,
-    Pose,
-    RobotState,
-    WheelCommand,
-    WorldClock,
-)
+from swarm.keys import TICK_KINDS, Kind, parse
 
 __all__ = [
     "DERIVED_PREFIX",
@@ -36,38 +25,38 @@ __all__ = [
     "Membership",
     "NeighbourSet",
     "is_derived",
-    "model_for",
-    "model_schema",
-    "schema_bytes",
-    "schema_name",
+    "is_wire",
+    "of_kinds",
+    "tick_topic",
+    "trajectory_topic",
 ]
 
 DERIVED_PREFIX = "/"
-
-_INT = r"-?\d+"
-_SHAPES: list[tuple[re.Pattern[str], type[Message]]] = [
-    (re.compile(rf"robot/{_INT}/state"), RobotState),
-    (re.compile(rf"robot/{_INT}/cmd"), WheelCommand),
-    (re.compile(rf"pose/{_INT}/{_INT}/{_INT}"), Pose),
-    (re.compile(rf"leader/{_INT}/ref"), LeaderRef),
-    (re.compile(r"world/clock"), WorldClock),
-    (re.compile(rf"status/agent/{_INT}"), AgentStatus),
-    (re.compile(rf"event/[^/]+/{_INT}"), Event),
-]
-
-
-def model_for(topic: str) -> type[Message] | None:
-    """The wire model a key (relative to the run root) carries, from the key's shape alone."""
-    for pattern, model in _SHAPES:
-        if pattern.fullmatch(topic):
-            return model
-    return None
 
 
 def is_derived(topic: str) -> bool:
     return topic.startswith(DERIVED_PREFIX)
 
 
+def is_wire(topic: str) -> bool:
+    """A wire message's channel (as opposed to a derived or diagnostics one)."""
+    return not is_derived(topic)
+
+
+def of_kinds(kinds: Collection[Kind]) -> Callable[[str], bool]:
+    """A topic filter: the wire topics of these kinds."""
+
+    def keep(topic: str) -> bool:
+        key = parse(topic)
+        return key is not None and key.kind in kinds
+
+    return keep
+
+
+trajectory_topic = of_kinds({Kind.STATE, Kind.CMD, Kind.REF})
+"""What a Trajectory is rebuilt from: states, commands, leader references."""
+tick_topic = of_kinds(TICK_KINDS)
+"""What one lockstep tick exchanges (``swarm replay --verify`` reads these)."""
 class _Record(BaseModel):
     """A message the recorder itself writes (never on the wire)."""
 
@@ -107,17 +96,3 @@ class Membership(_Record):
     id: str
     alive: bool
     t: float
-
-
-def schema_name(model: type[BaseModel]) -> str:
-    return f"swarm.{model.__name__}"
-
-
-def model_schema(model: type[BaseModel]) -> dict[str, Any]:
-    schema = model.model_json_schema()
-    schema["title"] = schema_name(model)
-    return schema
-
-
-def schema_bytes(schema: dict[str, Any]) -> bytes:
-    return json.dumps(schema, sort_keys=True, separators=(",", ":")).encode()

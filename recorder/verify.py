@@ -1,10 +1,10 @@
 """``swarm replay --verify``: every logged WheelCommand recomputed from the logged inputs.
 
 For the command of robot i at tick k: its own RobotState of tick k, the Pose messages of tick
-k of every other robot (``robot_command`` itself keeps only those within R_s), and, if it
-follows a virtual leader, that leader's LeaderRef of tick k; then ``robot_command`` and
-``wheel_command``, exactly as the agent calls them. JSON floats round-trip exactly, so the
-recomputed wheel speeds must equal the logged ones bit for bit.
+k of every other robot (the control law itself keeps only those within R_s), and, if it
+follows a virtual leader, that leader's LeaderRef of tick k; then
+:func:`swarm.control.control_step`, exactly as the agent calls it. JSON floats round-trip
+exactly, so the recomputed wheel speeds must equal the logged ones bit for bit.
 
 This checks lockstep logs: in realtime an agent computes from the latest data it has, not
 from one tick's.
@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.config import Config
-from swarm.control import Reference, robot_command, wheel_command
+from swarm.control import Reference, control_step
 
-from .analysis import TickInputs, by_tick
+from .analysis import TickInputs, by_tick, logged_messages
 from .logfile import LogReadout
 
 __all__ = ["Divergence", "VerifyResult", "verify_log"]
@@ -63,15 +63,14 @@ def _recompute(cmd_id: int, tick: TickInputs, cfg: Config
         r = tick.refs.get(lv.id)
         if r is None:
             return None, [], f"no LeaderRef of leader {lv.id} at this tick in the log"
-        ref = Reference(r.x, r.y, r.theta, r.u, r.omega)
-    cmd = robot_command((own.x, own.y, own.theta), peers, ref, cfg)
-    wheels = wheel_command(cmd.u, cmd.omega, cfg)
-    neighbours = [j for j, near in zip(peer_ids, cmd.neighbours, strict=True) if near]
-    return wheels, neighbours, ""
+        ref = Reference.of(r)
+    cmd = control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers, ref,
+                       cfg)
+    return (cmd.w_left, cmd.w_right), cmd.neighbours, ""
 
 
 def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
-    ticks, cmds = by_tick(log)
+    ticks, cmds = by_tick(logged_messages(log))
     first: Divergence | None = None
     count = 0
     for cmd in cmds:

@@ -8,16 +8,18 @@ lockstep run and ``swarm sim`` compute the same commands. Scalar trigonometry us
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.config import Config
-from swarm.kinematics import unicycle_to_wheels
-from swarm.potential import gradient
+from .config import Config
+from .kinematics import unicycle_to_wheels
+from .messages import LeaderRef, WheelCommand
+from .potential import gradient
 
-__all__ = ["Command", "Reference", "robot_command", "wheel_command", "wrap"]
+__all__ = ["Command", "Reference", "control_step", "robot_command", "wheel_command", "wrap"]
 
 
 class Reference(NamedTuple):
@@ -28,6 +30,10 @@ class Reference(NamedTuple):
     theta: float
     u: float
     omega: float
+
+    @classmethod
+    def of(cls, ref: LeaderRef) -> Reference:
+        return cls(ref.x, ref.y, ref.theta, ref.u, ref.omega)
 
 
 class Command(NamedTuple):
@@ -81,3 +87,27 @@ def wheel_command(u: float, omega: float, cfg: Config) -> tuple[float, float]:
     """Wheel speeds (ω_e, ω_d) for (u, ω), the inverse of eq. (2); the world saturates them."""
     wl, wr = unicycle_to_wheels(u, omega, cfg.robot.wheel_radius, cfg.robot.axle_length)
     return float(wl), float(wr)
+
+
+def control_step(
+    me: int,
+    tick: int,
+    t: float,
+    pose: tuple[float, float, float],
+    peer_ids: Sequence[int],
+    peers_xy: NDArray[np.float64],
+    ref: Reference | None,
+    cfg: Config,
+) -> WheelCommand:
+    """Robot ``me``'s command at tick k: :func:`robot_command`, then :func:`wheel_command`,
+    with N_i (the peers given that were within R_s) in the order given.
+
+    The one control step: the agent process publishes it, ``swarm sim`` applies it, the
+    synthetic logs and ``swarm replay --verify`` recompute it. Peers go in id order, so
+    every caller sums the neighbours identically.
+    """
+    cmd = robot_command(pose, peers_xy, ref, cfg)
+    wl, wr = wheel_command(cmd.u, cmd.omega, cfg)
+    nbrs = [j for j, near in zip(peer_ids, cmd.neighbours.tolist(), strict=True) if near]
+    return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
+                        theta_d=cmd.theta_d, neighbours=nbrs, collision=cmd.collision)

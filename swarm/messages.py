@@ -8,9 +8,8 @@ self-describing. Lengths in the config's unit, angles in rad, time in sim second
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict
 
 __all__ = [
     "AgentStatus",
@@ -23,7 +22,6 @@ __all__ = [
     "RobotState",
     "WheelCommand",
     "WorldClock",
-    "decode",
 ]
 
 
@@ -32,10 +30,9 @@ class MessageError(Exception):
 
 
 class Message(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """A wire message: unknown fields are an error; :mod:`swarm.codec` encodes it."""
 
-    def encode(self) -> bytes:
-        return self.model_dump_json().encode()
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class _PoseSample(Message):
@@ -133,16 +130,3 @@ class Event(Message):
     kind: EventKind
     peer: int | None = None
     detail: str = ""
-
-
-M = TypeVar("M", bound=Message)
-
-
-def decode(model: type[M], payload: bytes, key: str) -> M:
-    """Parse ``payload`` as ``model``; MessageError names the key and the problem."""
-    try:
-        return model.model_validate_json(payload)
-    except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "payload"
-        raise MessageError(f"{key}: not a {model.__name__} ({where}: {first['msg']})") from None

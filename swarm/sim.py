@@ -1,7 +1,7 @@
 """``swarm sim``: the closed loop of every robot in one process, synchronous.
 
-It calls the same functions as the distributed roles — :func:`swarm.control.robot_command`
-per robot, :func:`swarm.physics.step_robots` for all robots at once, and
+It calls the same functions as the distributed roles — :func:`swarm.control.control_step`
+per robot (peers in id order), :func:`swarm.physics.step_robots` for all robots at once, and
 :func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
 processes must reproduce it to round-off.
 """
@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from swarm.control import Reference, robot_command, wheel_command
-from swarm.physics import step_robots
-
 from .config import Config
+from .control import Reference, control_step
 from .kinematics import integrate
+from .physics import step_robots
 from .trajectory import Trajectory
 
 __all__ = ["initial_leaders", "initial_poses", "simulate"]
@@ -49,12 +48,14 @@ def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
     wl, wr = np.empty(n), np.empty(n)
     # Candidate peers for the exact d < R_s test inside robot_command: a superset, cheap.
     reach2 = (cfg.potential.R_s * 1.01) ** 2
+    id_arr = np.array(ids)
 
     for k in tqdm(range(steps), desc="sim", unit="tick", disable=not progress, leave=False):
         q = poses[k]
         xy = q[:, :2]
         d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
         np.fill_diagonal(d2, np.inf)
+        t = k * dt
         for i in range(n):
             row = follower_row.get(i)
             ref = None
@@ -62,8 +63,10 @@ def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
                 x, y, th = leaders[k, row].tolist()
                 ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
             x, y, th = q[i].tolist()
-            cmd = robot_command((x, y, th), xy[d2[i] < reach2], ref, cfg)
-            wl[i], wr[i] = wheel_command(cmd.u, cmd.omega, cfg)
+            near = d2[i] < reach2
+            cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(), xy[near], ref,
+                               cfg)
+            wl[i], wr[i] = cmd.w_left, cmd.w_right
         poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 

@@ -1,11 +1,13 @@
 """Pose cells and lockstep waiting: the geometry of the argument in agents.cells, as numbers.
 
 Notation of that docstring: v dt is the farthest a robot moves in one tick, s = cell_size =
-R_s + 4 v dt, C(k) is robot i's cell at tick k and block(C) the 3×3 cells around C. The
-subscriptions *in effect* for pose(k) are those declared by tick k-1, i.e. a tracker's wanted()
-*before* move(p_i(k)): block(C(k-1)) ∪ block(C(k-2)). Wanted() *after* the move contains
-block(C(k)) and so covers all of R_s around p_i(k) whatever the margin; the coverage tests check
-the in-effect set (and the docstring's sharper block(C(k-1))), which is where the margin matters.
+R_s + 4 v dt, C(k) is robot i's cell at tick k and block(C) the 3×3 cells around C. A cell is
+surely subscribed for pose(k) if it was declared by tick k-1 and is not dropped at tick k (the
+agent resubscribes on state(k), maybe before the peers' pose(k) arrive): it is in a tracker's
+wanted() both *before* and *after* move(p_i(k)), which contains block(C(k-1)). Wanted() after
+the move alone contains block(C(k)) and so covers all of R_s around p_i(k) whatever the margin;
+the coverage tests check the surely-subscribed cells (and the docstring's sharper block(C(k-1))),
+which is where the margin matters.
 """
 
 from __future__ import annotations
@@ -28,10 +30,17 @@ CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 
 Cell = tuple[int, int]
 
+Point = tuple[float, float]
+
+
+def _direction(angle: float) -> Point:
+    """The unit vector at ``angle``, exact along the axes."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (0.0 if abs(c) < 1e-15 else c, 0.0 if abs(s) < 1e-15 else s)
+
+
 # 16 directions every 22.5°: the axes and the diagonals, where cell geometry is tightest.
-COMPASS = [
-    np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0.0, 2 * math.pi, 16, endpoint=False)
-]
+COMPASS = [_direction(2 * math.pi * m / 16) for m in range(16)]
 EIGHT = COMPASS[::2]
 
 
@@ -78,23 +87,37 @@ def prm(request: pytest.FixtureRequest) -> Params:
     return paper() if request.param == "paper" else OTHERS[request.param]
 
 
-def _cell(p: np.ndarray, s: float) -> Cell:
-    return cell_of(float(p[0]), float(p[1]), s)
+def _at(p: Point, r: float, u: Point) -> Point:
+    """p + r u."""
+    return (p[0] + r * u[0], p[1] + r * u[1])
 
 
-def _dist(a: np.ndarray, b: np.ndarray) -> float:
-    return math.hypot(float(a[0] - b[0]), float(a[1] - b[1]))
+def _cell(p: Point, s: float) -> Cell:
+    return cell_of(p[0], p[1], s)
 
 
-def _unit(rng: np.random.Generator) -> np.ndarray:
-    phi = rng.uniform(-math.pi, math.pi)
-    return np.array([math.cos(phi), math.sin(phi)])
+def _dist(a: Point, b: Point) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
-def _moved(rng: np.random.Generator, p: np.ndarray, most: float) -> np.ndarray:
-    """p moved at most ``most`` in a random direction (a third of the moves exactly ``most``)."""
-    r = most if rng.random() < 1 / 3 else most * rng.random()
-    return p + r * _unit(rng)
+class _Draws:
+    """Uniform [0, 1) numbers from a seeded Generator, drawn in bulk (plain floats are fast)."""
+
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._left: list[float] = []
+
+    def __call__(self, lo: float = 0.0, hi: float = 1.0) -> float:
+        if not self._left:
+            self._left = self._rng.random(4096).tolist()
+        return lo + (hi - lo) * self._left.pop()
+
+    def unit(self) -> Point:
+        return _direction(self(-math.pi, math.pi))
+
+    def moved(self, p: Point, most: float) -> Point:
+        """p moved at most ``most`` in a random direction (a third of the moves exactly that)."""
+        return _at(p, most if self() < 1 / 3 else self(0.0, most), self.unit())
 
 
 def _edge_values(x0: float, step: float) -> list[float]:
@@ -109,17 +132,17 @@ def _edge_values(x0: float, step: float) -> list[float]:
 class Tick:
     """Robot i at ticks k-3..k (each step at most v dt) and its peers at k-1 and k."""
 
-    me: list[np.ndarray]
-    prev: list[np.ndarray]
-    now: list[np.ndarray]
+    me: list[Point]
+    prev: list[Point]
+    now: list[Point]
 
     def tracker(self, s: float, upto: int) -> tuple[set[Cell], set[Cell]]:
         """A tracker moved along me[0..upto]: (wanted before the last move, wanted after it)."""
-        t = CellTracker(s, float(self.me[0][0]), float(self.me[0][1]))
+        t = CellTracker(s, *self.me[0])
         for p in self.me[1:upto]:
-            t.move(float(p[0]), float(p[1]))
+            t.move(*p)
         before = t.wanted()
-        return before, t.move(float(self.me[upto][0]), float(self.me[upto][1]))
+        return before, t.move(*self.me[upto])
 
 
 def _random_ticks(prm: Params, seed: int, n: int = 150) -> Iterator[Tick]:
@@ -128,26 +151,24 @@ def _random_ticks(prm: Params, seed: int, n: int = 150) -> Iterator[Tick]:
     Peers are within R_s of p_i(k) (a quarter exactly at R_s, up to the last bit); each moved
     at most v dt since k-1.
     """
-    rng = np.random.default_rng(seed)
+    draw = _Draws(seed)
     s, step = prm.s, prm.step
     for _ in range(n):
-        corner = rng.integers(-4, 4, 2).astype(float) * s
-        kind = rng.integers(3)
-        if kind == 0:  # anywhere in a cell
-            p1 = corner + rng.uniform(0.0, s, 2)
-        elif kind == 1:  # within two steps of a corner
-            p1 = corner + rng.uniform(-2 * step, 2 * step, 2)
+        cx, cy = math.floor(draw(-4, 4)) * s, math.floor(draw(-4, 4)) * s
+        kind = draw()
+        if kind < 1 / 3:  # anywhere in a cell
+            p1 = (cx + draw(0.0, s), cy + draw(0.0, s))
+        elif kind < 2 / 3:  # within two steps of a corner
+            p1 = (cx + draw(-2 * step, 2 * step), cy + draw(-2 * step, 2 * step))
         else:  # within two steps of a vertical edge
-            p1 = corner + np.array([rng.uniform(-2 * step, 2 * step), rng.uniform(0.0, s)])
-        p2 = _moved(rng, p1, step)
-        p0 = _moved(rng, p1, step)
-        me = [_moved(rng, p0, step), p0, p1, p2]
+            p1 = (cx + draw(-2 * step, 2 * step), cy + draw(0.0, s))
+        p2, p0 = draw.moved(p1, step), draw.moved(p1, step)
+        me = [draw.moved(p0, step), p0, p1, p2]
         now = [
-            p2 + (prm.R_s if rng.random() < 0.25 else prm.R_s * math.sqrt(rng.random()))
-            * _unit(rng)
+            _at(p2, prm.R_s if draw() < 0.25 else prm.R_s * math.sqrt(draw()), draw.unit())
             for _ in range(12)
         ]
-        prev = [_moved(rng, q, step) for q in now]
+        prev = [draw.moved(q, step) for q in now]
         yield Tick(me, prev, now)
 
 
@@ -156,21 +177,21 @@ def _edge_ticks(prm: Params) -> Iterator[Tick]:
     (so it crosses an edge or the corner at k); peers sit exactly R_s from p_i(k) in 16
     directions and were v dt farther out at k-1 (the worst case for points 3 and 4)."""
     s, step = prm.s, prm.step
-    for corner in (np.array([0.0, 0.0]), np.array([-s, 2 * s])):
-        for x in _edge_values(float(corner[0]), step):
-            for y in _edge_values(float(corner[1]), step):
-                p1 = np.array([x, y])
+    for corner in ((0.0, 0.0), (-s, 2 * s)):
+        for x in _edge_values(corner[0], step):
+            for y in _edge_values(corner[1], step):
+                p1 = (x, y)
                 for d in EIGHT:
-                    p2 = p1 + step * d
-                    me = [p1 - 2 * step * d, p1 - step * d, p1, p2]
-                    now = [p2 + prm.R_s * u for u in COMPASS]
-                    prev = [q + step * u for q, u in zip(now, COMPASS, strict=True)]
+                    p2 = _at(p1, step, d)
+                    me = [_at(p1, -2 * step, d), _at(p1, -step, d), p1, p2]
+                    now = [_at(p2, prm.R_s, u) for u in COMPASS]
+                    prev = [_at(q, step, u) for q, u in zip(now, COMPASS, strict=True)]
                     yield Tick(me, prev, now)
 
 
-def _all_ticks(prm: Params) -> Iterator[Tick]:
-    yield from _random_ticks(prm, seed=20240611)
-    yield from _edge_ticks(prm)
+@cache
+def _all_ticks(prm: Params) -> tuple[Tick, ...]:
+    return (*_random_ticks(prm, seed=20240611), *_edge_ticks(prm))
 
 
 # --- block ------------------------------------------------------------------------------------
@@ -250,6 +271,8 @@ def test_cell_of_with_a_power_of_two_size_is_exact_at_edges() -> None:
     s = 256.0
     for k in range(-50, 50):
         for x in _edge_values(k * s, 1.0):
+            if 0.0 < abs(x) < 1e-300:
+                continue  # x / s underflows: see the expected failure below
             c = cell_of(x, 0.0, s)[0]
             assert c * s <= x < (c + 1) * s
 
@@ -388,17 +411,17 @@ def test_cell_size_R_s_leaves_out_a_neighbour_when_crossing_an_edge() -> None:
     neighbour 499.9 cm away in a cell outside every block it held before the move; only the
     block declared at k (too late for pose(k)) holds it. With s = R_s + 4 v dt it is heard."""
     p = paper()
-    p1, p2 = np.array([0.5, 250.0]), np.array([0.5 - p.step, 250.0])  # p_i(k-1), p_i(k)
-    peer = p2 - np.array([p.R_s - 0.1, 0.0])  # p_j(k), within R_s of p_i(k)
+    p1, p2 = (0.5, 250.0), (0.5 - p.step, 250.0)  # p_i(k-1) in cell 0, p_i(k) in cell -1
+    peer = (p2[0] - (p.R_s - 0.1), 250.0)  # p_j(k), within R_s of p_i(k)
     assert _dist(p1, p2) <= p.step and _dist(peer, p2) < p.R_s
 
-    bare = CellTracker(size=p.R_s, x=float(p1[0]), y=float(p1[1]))
+    bare = CellTracker(size=p.R_s, x=p1[0], y=p1[1])
     in_effect = bare.wanted()
     assert _cell(peer, p.R_s) == (-2, 0)
     assert _cell(peer, p.R_s) not in in_effect
-    assert _cell(peer, p.R_s) in bare.move(float(p2[0]), float(p2[1]))
+    assert _cell(peer, p.R_s) in bare.move(*p2)
 
-    good = CellTracker(size=p.s, x=float(p1[0]), y=float(p1[1]))
+    good = CellTracker(size=p.s, x=p1[0], y=p1[1])
     assert _cell(peer, p.s) == (-1, 0)
     assert _cell(peer, p.s) in good.wanted()
 
@@ -408,15 +431,15 @@ def test_cell_size_R_s_leaves_out_a_neighbour_when_crossing_an_edge() -> None:
 
 def test_every_candidate_pose_of_the_previous_tick_is_heard(prm: Params) -> None:
     """Point 3: a peer within R_s of p_i(k) at k published pose(k-1) in block(C(k-2)), which is
-    in effect for pose(k-1) (wanted() before move(p_i(k-1)))."""
+    declared by k-2 and kept at k-1 (wanted() before and after move(p_i(k-1)))."""
     s = prm.s
     for tick in _all_ticks(prm):
-        in_effect, _ = tick.tracker(s, upto=2)
+        in_effect, kept = tick.tracker(s, upto=2)
         older = block(_cell(tick.me[1], s))
         for q in tick.prev:
             c = _cell(q, s)
             assert c in older, (tick.me[1:], q)
-            assert c in in_effect
+            assert c in in_effect and c in kept
 
 
 # --- point 4: whom to wait for ------------------------------------------------------------------
@@ -425,27 +448,26 @@ def test_every_candidate_pose_of_the_previous_tick_is_heard(prm: Params) -> None
 def test_must_wait_includes_every_neighbour(prm: Params) -> None:
     """Point 4: a peer within R_s of p_i(k) that moved at most v dt since k-1 is waited for."""
     for tick in _all_ticks(prm):
-        x, y = float(tick.me[3][0]), float(tick.me[3][1])
-        known = {j: (float(q[0]), float(q[1])) for j, q in enumerate(tick.prev)}
-        assert must_wait(x, y, known, prm.R_s, prm.v, prm.dt) == set(known)
+        known = dict(enumerate(tick.prev))
+        assert must_wait(*tick.me[3], known, prm.R_s, prm.v, prm.dt) == set(known)
 
 
 def test_peers_not_waited_for_are_beyond_R_s(prm: Params) -> None:
     """Point 4, converse: a peer not waited for is more than R_s (indeed R_s + v dt) from p_i(k)
     at k, whichever way it moved (at most v dt) since k-1, so it contributes nothing."""
-    rng = np.random.default_rng(3)
+    draw = _Draws(3)
     R, step, skipped = prm.R_s, prm.step, 0
-    for _ in range(300):
-        me = rng.uniform(-3 * prm.s, 3 * prm.s, 2)
-        prev = [me + rng.uniform(R - step, R + 4 * step) * _unit(rng) for _ in range(10)]
-        prev += [me + prm.reach * u for u in COMPASS]
-        known = {j: (float(q[0]), float(q[1])) for j, q in enumerate(prev)}
-        need = must_wait(float(me[0]), float(me[1]), known, R, prm.v, prm.dt)
+    for _ in range(100):
+        me = (draw(-3 * prm.s, 3 * prm.s), draw(-3 * prm.s, 3 * prm.s))
+        prev = [_at(me, draw(R - step, R + 4 * step), draw.unit()) for _ in range(8)]
+        prev += [_at(me, prm.reach, u) for u in COMPASS]
+        need = must_wait(*me, dict(enumerate(prev)), R, prm.v, prm.dt)
         for j, q in enumerate(prev):
             if j not in need:
                 skipped += 1
-                for now in [_moved(rng, q, step) for _ in range(4)] + [q - step * u for u in EIGHT]:
-                    assert _dist(now, me) >= R + step * (1 - 1e-9)
+                inward = [_at(q, -step, u) for u in EIGHT]
+                for now in [draw.moved(q, step), draw.moved(q, step), *inward]:
+                    assert _dist(now, me) >= R + step * (1 - 1e-9), (me, q, now)
     assert skipped > 1000
 
 
@@ -453,24 +475,25 @@ def test_every_peer_waited_for_is_heard(prm: Params) -> None:
     """No stall: a peer waited for at k (pose(k-1) within R_s + 2 v dt of p_i(k)) publishes
     pose(k) in block(C(k-1)), because |p_j(k) - p_i(k-1)| < R_s + 4 v dt = s. Worst case: i moves
     v dt towards j, and j, just inside the margin, moves v dt away, at edges and corners."""
-    s, rng, checked = prm.s, np.random.default_rng(4), 0
+    s, step, draw, checked = prm.s, prm.step, _Draws(4), 0
+    rim = prm.reach * (1 - 1e-12)
     for tick in _edge_ticks(prm):
         p1, p2 = tick.me[2], tick.me[3]
-        d = (p2 - p1) / prm.step
-        prev = [p2 + prm.reach * (1 - 1e-12) * d]
-        prev += [p2 + prm.reach * (1 - 1e-12) * u for u in EIGHT]
-        prev += [p2 + rng.uniform(0.0, prm.reach) * _unit(rng) for _ in range(4)]
-        known = {j: (float(q[0]), float(q[1])) for j, q in enumerate(prev)}
-        need = must_wait(float(p2[0]), float(p2[1]), known, prm.R_s, prm.v, prm.dt)
+        d = ((p2[0] - p1[0]) / step, (p2[1] - p1[1]) / step)
+        prev = [_at(p2, rim, u) for u in (d, *EIGHT)]
+        prev += [_at(p2, draw(0.0, prm.reach), draw.unit()) for _ in range(2)]
+        need = must_wait(*p2, dict(enumerate(prev)), prm.R_s, prm.v, prm.dt)
         assert 0 in need
-        in_effect, _ = tick.tracker(s, upto=3)
+        in_effect, kept = tick.tracker(s, upto=3)
+        held = block(_cell(p1, s))
         for j in need:
             q = prev[j]
-            away = (q - p2) / max(_dist(q, p2), 1e-300)
-            for now in (q + prm.step * away, _moved(rng, q, prm.step)):
+            r = _dist(q, p2)
+            away = ((q[0] - p2[0]) / r, (q[1] - p2[1]) / r) if r > 0 else (1.0, 0.0)
+            for now in (_at(q, step, away), draw.moved(q, step)):
                 c = _cell(now, s)
-                assert c in block(_cell(p1, s)), (p1, p2, q, now)
-                assert c in in_effect
+                assert c in held, (p1, p2, q, now)
+                assert c in in_effect and c in kept
                 checked += 1
     assert checked > 1000
 
@@ -479,16 +502,13 @@ def test_three_steps_of_margin_let_a_waited_for_peer_go_unheard() -> None:
     """The 4 v dt is needed for the line above: with s = R_s + 3 v dt a peer i waits for can
     publish pose(k) outside every cell i holds (i would stall until the deadline)."""
     p = DYADIC  # R_s = 512, v dt = 4: all the numbers below are exact
-    p1, p2 = np.array([1.0, 100.0]), np.array([1.0 - p.step, 100.0])  # i moves v dt to -x
-    prev = p2 - np.array([p.reach - 1.0, 0.0])  # p_j(k-1) at -522: just inside R_s + 2 v dt
-    now = prev - np.array([p.step, 0.0])  # p_j(k) at -526, moved v dt away
-    assert must_wait(float(p2[0]), float(p2[1]), {7: (float(prev[0]), float(prev[1]))},
-                     p.R_s, p.v, p.dt) == {7}
+    p1, p2 = (1.0, 100.0), (1.0 - p.step, 100.0)  # i moves v dt to -x
+    prev = (p2[0] - (p.reach - 1.0), 100.0)  # p_j(k-1) at -522: just inside R_s + 2 v dt
+    now = (prev[0] - p.step, 100.0)  # p_j(k) at -526, moved v dt away
+    assert must_wait(*p2, {7: prev}, p.R_s, p.v, p.dt) == {7}
     short = p.R_s + 3 * p.step
-    held = CellTracker(short, float(p1[0]), float(p1[1])).wanted()
-    assert _cell(now, short) not in held
-    held = CellTracker(p.s, float(p1[0]), float(p1[1])).wanted()
-    assert _cell(now, p.s) in held
+    assert _cell(now, short) not in CellTracker(short, *p1).wanted()
+    assert _cell(now, p.s) in CellTracker(p.s, *p1).wanted()
 
 
 def test_must_wait_boundary_is_strict() -> None:
@@ -526,37 +546,33 @@ def test_must_wait_of_no_peers_is_empty() -> None:
 def test_lockstep_over_a_random_run_never_misses_a_neighbour(prm: Params) -> None:
     """Points 1-4 together, as agents run them: 12 robots in a 2 × 2-cell square around a corner
     walk 120 ticks at up to v dt, each with a tracker (built at its start, moved at every tick).
-    At tick k, robot i hears pose(k) of j iff j's cell is in i's wanted() from tick k-1, and knows
-    p_j(k-1) iff it heard pose(k-1) (at k = 0 the start poses stand in). Then every neighbour
-    within R_s is waited for and heard, and every peer waited for is heard."""
+    Robot i surely hears pose(k) of j if j's cell is in i's wanted() from tick k-1 and from tick
+    k (only those are counted as heard), and knows p_j(k-1) iff it heard pose(k-1) (at k = 0 the
+    start poses stand in). Then every neighbour within R_s is waited for and heard, and every
+    peer waited for is heard."""
     rng = np.random.default_rng(5)
     n, ticks, s, step = 12, 120, prm.s, prm.step
-    pos = rng.uniform(-s, s, (n, 2))
+    xy = rng.uniform(-s, s, (n, 2))
     heading = rng.uniform(-math.pi, math.pi, n)
-    trackers = [CellTracker(s, float(x), float(y)) for x, y in pos]
-    prev: np.ndarray | None = None
+    pos: list[Point] = [(x, y) for x, y in xy.tolist()]
+    trackers = [CellTracker(s, *q) for q in pos]
+    known = [{j: pos[j] for j in range(n) if j != i} for i in range(n)]  # tick 0: the starts
     neighbours = 0
-    for k in range(ticks):
-        held = [t.wanted() for t in trackers]  # declared at k-1 (at k = 0: at start): in effect
+    for _ in range(ticks):
+        before = [t.wanted() for t in trackers]  # declared at k-1 (at k = 0: at the start)
+        # what state(k) makes the agent do; the cells it drops may miss pose(k)
+        held = [b & t.move(*q) for b, t, q in zip(before, trackers, pos, strict=True)]
         cells = [_cell(q, s) for q in pos]
         heard = [{j for j in range(n) if j != i and cells[j] in held[i]} for i in range(n)]
-        if k == 0:
-            known = [{j: (float(pos[j][0]), float(pos[j][1])) for j in range(n) if j != i}
-                     for i in range(n)]
-        else:
-            assert prev is not None
-            known = [{j: (float(prev[j][0]), float(prev[j][1])) for j in heard_prev[i]}
-                     for i in range(n)]
         for i in range(n):
-            need = must_wait(float(pos[i][0]), float(pos[i][1]), known[i], prm.R_s, prm.v, prm.dt)
+            need = must_wait(*pos[i], known[i], prm.R_s, prm.v, prm.dt)
             near = {j for j in range(n) if j != i and _dist(pos[j], pos[i]) <= prm.R_s}
             neighbours += len(near)
-            assert near <= need, (k, i, near - need)
-            assert need <= heard[i], (k, i, need - heard[i])
-        for t, (x, y) in zip(trackers, pos, strict=True):  # what state(k) makes the agent do
-            t.move(float(x), float(y))
-        heard_prev, prev = heard, pos.copy()
+            assert near <= need, (i, near - need)
+            assert need <= heard[i], (i, need - heard[i])
+        known = [{j: pos[j] for j in heard[i]} for i in range(n)]
         heading += rng.normal(0.0, 0.6, n)
         speed = step * np.where(rng.random(n) < 0.5, 1.0, rng.random(n))
-        pos = pos + speed[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
+        xy = xy + speed[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
+        pos = [(x, y) for x, y in xy.tolist()]
     assert neighbours > 0

@@ -10,6 +10,7 @@ import psutil
 import pytest
 
 from agents.cells import block
+from launcher.registry import ROLES
 from swarm.config import load_config
 from swarm.keys import cell_of, cell_size
 from swarm.metrics import summarize
@@ -21,11 +22,12 @@ from .conftest import CONFIGS, UpRun, variant
 
 def _roles_of(pid: int) -> dict[str, list[int]]:
     """Role name -> PIDs among the launcher's descendants, read from their command lines."""
+    by_module = {spec.module: spec.name for spec in ROLES}
     roles: dict[str, list[int]] = {}
     for p in psutil.Process(pid).children(recursive=True):
         cmd = p.cmdline()
-        if "launcher.cli" in cmd:
-            role = cmd[cmd.index("launcher.cli") + 1]
+        if "-m" in cmd and cmd[cmd.index("-m") + 1] in by_module:
+            role = by_module[cmd[cmd.index("-m") + 1]]
             name = f"agent {cmd[cmd.index('--id') + 1]}" if role == "agent" else role
             roles.setdefault(name, []).append(p.pid)
     return roles

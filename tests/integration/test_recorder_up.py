@@ -8,7 +8,7 @@ from pathlib import Path
 
 from recorder.analysis import config_of, trajectory_of
 from recorder.logfile import read_log
-from recorder.loginfo import trajectory_topic
+from recorder.topics import trajectory_topic
 from swarm.config import load_config
 from swarm.metrics import format_summary, summarize
 

@@ -27,6 +27,7 @@ from bus.session import free_port, open_session, zenoh_config
 from recorder.logfile import LogError, LogReadout, LogWriter, read_log
 from recorder.recording import Recording, decode_sample
 from recorder.synthetic import runtime_messages
+from swarm.codec import encode
 from swarm.config import Config, parse_config
 from swarm.keys import Keys, new_run_id
 from swarm.messages import Message
@@ -71,7 +72,7 @@ def write_log(path: Path, sc: Scenario, messages: list[tuple[str, Message]] | No
     rec = Recording(writer, sc.cfg, run_id="offline", config_text=sc.config_path.read_bytes(),
                     config_path=str(sc.config_path))
     for n, (topic, msg) in enumerate(messages if messages is not None else sc.messages):
-        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
+        rec.add(decode_sample(topic, encode(msg), time.time_ns()))
         if n % 300 == 299:
             writer.flush()  # as the recorder process does every FLUSH_INTERVAL
     for topic, payload in extra:
@@ -211,7 +212,7 @@ def publish(session: zenoh.Session, run_id: str, messages: list[tuple[str, Messa
         if pub is None:
             pub = pubs[topic] = session.declare_publisher(
                 f"{keys.root}/{topic}", congestion_control=zenoh.CongestionControl.BLOCK)
-        pub.put(msg.encode())
+        pub.put(encode(msg))
     for pub in pubs.values():
         pub.undeclare()
 

@@ -18,10 +18,12 @@ from recorder import foxglove as fg
 from recorder.analysis import config_of, trajectory_of
 from recorder.derive import Deriver
 from recorder.logfile import LogError, LogWriter, read_log
-from recorder.loginfo import describe, recover, trajectory_topic
+from recorder.loginfo import describe, recover
 from recorder.recording import Recording, decode_sample
-from recorder.topics import model_for
+from recorder.topics import trajectory_topic
 from recorder.verify import verify_log
+from swarm.codec import encode
+from swarm.keys import model_for
 from swarm.messages import WheelCommand
 from swarm.metrics import summarize
 from swarm.potential import total_potential
@@ -69,7 +71,7 @@ def test_round_trip_keeps_every_wire_message_in_order(good_log: Path, scenario: 
     log = read_log(good_log)
     assert log.finished and log.truncated is None
     wire = [(m.topic, m.data) for m in log.messages if not m.topic.startswith("/")]
-    assert wire == [(t, m.encode()) for t, m in scenario.messages]
+    assert wire == [(t, encode(m)) for t, m in scenario.messages]
     # Lockstep: log time is the message's sim time.
     for m in log.messages[:200]:
         model = model_for(m.topic)
@@ -301,7 +303,7 @@ def test_struct_of_chunk_records_is_what_a_flush_promises(tmp_path: Path, scenar
     rec = Recording(writer, scenario.cfg, run_id="live",
                     config_text=scenario.config_path.read_bytes())
     for topic, msg in scenario.messages[:300]:
-        rec.add(decode_sample(topic, msg.encode(), time.time_ns()))
+        rec.add(decode_sample(topic, encode(msg), time.time_ns()))
     writer.flush()
     part = read_log(tmp_path / "live.mcap")
     assert not part.finished
@@ -324,7 +326,7 @@ def test_realtime_log_time_is_the_wall_clock_at_receipt(tmp_path: Path, scenario
         # The leader keeps its own ticks in realtime: shift them, the latest ref must be used.
         if topic.startswith("leader/"):
             msg = msg.model_copy(update={"tick": msg.tick + 1000})  # type: ignore[attr-defined]
-        rec.add(decode_sample(topic, msg.encode(), wall))
+        rec.add(decode_sample(topic, encode(msg), wall))
     rec.finish("test")
     log = read_log(tmp_path / "rt.mcap")
     assert log.metadata["swarm.recording"]["log_time"] == "wall_time_ns"

@@ -13,6 +13,7 @@ import pytest
 import zenoh
 
 from recorder.logfile import LogReadout, read_log
+from swarm.codec import encode
 from swarm.keys import Keys, new_run_id
 
 from .conftest import (
@@ -50,7 +51,7 @@ def test_record_read_compare(tmp_path: Path, scenario: Scenario, router: Any,
     log = read_log(out)
     assert log.finished
     assert [(m.topic, m.data) for m in log.messages if not m.topic.startswith("/")] == [
-        (t, m.encode()) for t, m in scenario.messages]
+        (t, encode(m)) for t, m in scenario.messages]
     assert log.metadata["swarm.recording"]["run_id"] == rec.run_id
     assert log.metadata["swarm.recording.end"]["stopped_by"] == "SIGINT"
     members = [m.json() for m in log.messages if m.topic == "/diagnostics/liveliness"]

@@ -1,0 +1,128 @@
+"""One Zenoh session, and the only code that calls Zenoh's API.
+
+A :class:`Link` publishes and subscribes payload bytes on keys, declares and watches
+liveliness tokens, and waits for a set of tokens. :class:`bus.role.Role` builds on it (typed,
+validated messages); tools that move raw payloads (``swarm replay``, the launcher's router)
+use it directly. Authentication, access control, fault injection and congestion policy are
+this module's business, so no caller needs to change when they do.
+
+Zenoh callbacks run on Zenoh's threads: the callbacks given here must only decode and store
+(the Zenoh docs forbid calling Zenoh or blocking inside one).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import zenoh
+
+from .session import open_session, zenoh_config
+
+__all__ = ["Link", "OnBytes", "OnToken", "RawPublisher", "Subscription"]
+
+OnBytes = Callable[[str, bytes], None]
+"""A data callback: (full key, payload)."""
+OnToken = Callable[[str, bool], None]
+"""A liveliness callback: (full token key, alive)."""
+
+
+class Subscription(Protocol):
+    """Anything declared on a link that can be withdrawn: subscriber, token."""
+
+    def undeclare(self) -> None: ...
+
+
+@dataclass
+class RawPublisher:
+    """Puts payload bytes on one key."""
+
+    _pub: zenoh.Publisher
+
+    def put(self, payload: bytes) -> None:
+        self._pub.put(payload)
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+class Link:
+    """An open Zenoh session (a client of the run's router, or the router itself)."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self._session = session
+
+    @classmethod
+    def open(cls, *, mode: str, endpoint: str, overrides: dict[str, Any] | None = None,
+             config_file: str | Path | None = None) -> Link:
+        """Raises :class:`bus.session.SessionError` when Zenoh cannot be configured or reached."""
+        return cls(open_session(zenoh_config(mode=mode, endpoint=endpoint, overrides=overrides,
+                                             config_file=config_file)))
+
+    @property
+    def zid(self) -> str:
+        """This session's Zenoh id (the router's admin space names subscribers by it)."""
+        return str(self._session.info.zid())
+
+    def publisher(self, key: str, *, block: bool) -> RawPublisher:
+        """``block``: a full queue makes ``put`` wait (nothing is dropped) rather than drop."""
+        cc = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        return RawPublisher(self._session.declare_publisher(key, congestion_control=cc))
+
+    def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
+        def on_sample(sample: zenoh.Sample) -> None:
+            on_bytes(str(sample.key_expr), sample.payload.to_bytes())
+
+        return self._session.declare_subscriber(key, on_sample)
+
+    def declare_token(self, key: str) -> Subscription:
+        return self._session.liveliness().declare_token(key)
+
+    def watch_tokens(self, key: str, on_token: OnToken, *, history: bool = True) -> Subscription:
+        """Tokens under ``key`` appearing (True) and going away (False); with ``history``,
+        the tokens alive now are reported first."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            on_token(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        return self._session.liveliness().declare_subscriber(key, on_sample, history=history)
+
+    def await_tokens(self, key: str, want: Callable[[set[str]], bool], timeout: float,
+                     cancelled: Callable[[], bool] = lambda: False) -> bool:
+        """Block until ``want(alive tokens under key)`` holds; False on timeout or once
+        ``cancelled()`` is true (checked every 0.2 s)."""
+        alive: set[str] = set()
+        lock = threading.Lock()
+        ready = threading.Event()
+
+        def on_token(token: str, up: bool) -> None:
+            with lock:
+                if up:
+                    alive.add(token)
+                else:
+                    alive.discard(token)
+                if want(alive):
+                    ready.set()
+
+        sub = self.watch_tokens(key, on_token)
+        try:
+            deadline = time.monotonic() + timeout
+            while not ready.wait(0.2):
+                if cancelled() or time.monotonic() > deadline:
+                    return False
+            return True
+        finally:
+            sub.undeclare()
+
+    def close(self) -> None:
+        self._session.close()
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

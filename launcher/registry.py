@@ -1,0 +1,63 @@
+"""The role registry: one table from which ``swarm up`` derives what to start and how.
+
+Each :class:`RoleSpec` says how to run one role (``python -m <module>``, whose ``main``
+takes the arguments of :mod:`bus.args`), which instances a run has, the signal a role gets
+when its launcher dies, and what its ending means. The launcher starts the roles in table
+order (the clock last: it waits for every other member before tick 0), expects one
+liveliness token per instance, and judges every exit by its spec.
+
+Adding a role — a hardware bridge that replaces the world, say — is one package whose
+``python -m`` entry calls :func:`bus.args.role_main`, plus one entry here (or in the
+``roles`` a caller of :func:`launcher.up.up` passes).
+"""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from swarm.config import Config
+
+__all__ = ["ROLES", "RoleSpec", "role_named"]
+
+
+def _single(cfg: Config) -> list[int]:
+    return [0]
+
+
+@dataclass(frozen=True)
+class RoleSpec:
+    name: str
+    """The role's name in its keys (``alive/<name>/<id>``, ``event/<name>/<id>``)."""
+    module: str
+    """``python -m <module> CONFIG --connect ... --run-id ... --id N`` runs one instance."""
+    ids: Callable[[Config], list[int]] = _single
+    """The instances a run of this config has (none: the role is not started)."""
+    death_signal: signal.Signals = signal.SIGKILL
+    """What the kernel sends it when the launcher dies (``PR_SET_PDEATHSIG``)."""
+    clock: bool = False
+    """It drives the run (the world or a stand-in): started last, told every other member
+    to wait for; its ending is the end of the run."""
+    exits_at_end: bool = False
+    """It ends by itself, with 0, once the run is over (the recorder on the final clock)."""
+    vital: bool = False
+    """Its failure stops the run (a run whose log is lost is not worth going on with)."""
+    recorder: bool = False
+    """It writes the run's log: started only when recording, given ``--output``."""
+    extra: Sequence[str] = field(default_factory=tuple)
+    """Further arguments for every instance."""
+
+
+ROLES: tuple[RoleSpec, ...] = (
+    RoleSpec("recorder", "recorder", death_signal=signal.SIGTERM, exits_at_end=True,
+             vital=True, recorder=True),
+    RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else []),
+    RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids)),
+    RoleSpec("world", "simworld", clock=True),
+)
+"""The roles of a run, in start order."""
+
+
+def role_named(name: str, roles: Sequence[RoleSpec] = ROLES) -> RoleSpec | None:
+    return next((r for r in roles if r.name == name), None)

@@ -1,0 +1,5 @@
+import sys
+
+from .leader import main
+
+sys.exit(main())

@@ -1,0 +1,181 @@
+"""The world's tick protocol: time, membership and commands, around a :class:`Plant`.
+
+It publishes to each robot only that robot's own pose (its motion-capture reading) and takes
+wheel speeds back, so real hardware can stand in for the simulated plant on the same keys. A
+robot whose agent is gone (liveliness token lost) or whose command is stale is stopped (zero
+wheels).
+
+- lockstep: the world is the clock. Tick k: WorldClock(k), RobotState(k) to every live
+  robot, then wait for every live robot's cmd(k) (a miss after ``lockstep.deadline`` wall
+  seconds is counted, published as an Event, and that robot stands still for the tick).
+- realtime: ticks paced by the wall clock (``realtime.time_scale`` sim s per wall s), each
+  stepping the plant with the latest command; a command older than ``realtime.cmd_timeout``
+  stops it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from bus.role import Publisher, Role
+from swarm.messages import EventKind, RobotState, WheelCommand, WorldClock
+
+from .plant import Plant
+
+__all__ = ["TickServer"]
+
+
+class _Inbox:
+    """What the callbacks store, under one lock. In lockstep the loop is woken once per
+    tick, when the last awaited command (or the loss of its robot) arrives."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.cmds: dict[int, WheelCommand] = {}
+        self.lost: list[int] = []
+        self.await_tick = -1
+        self.awaiting: set[int] = set()
+
+    def on_cmd(self, msg: WheelCommand) -> None:
+        with self.cond:
+            self.cmds[msg.id] = msg
+            if msg.tick >= self.await_tick and msg.id in self.awaiting:
+                self.awaiting.discard(msg.id)
+                if not self.awaiting:
+                    self.cond.notify()
+
+    def on_alive(self, robot: int, alive: bool) -> None:
+        if alive:
+            return
+        with self.cond:
+            self.lost.append(robot)
+            self.awaiting.discard(robot)
+            if not self.awaiting:
+                self.cond.notify()
+
+
+class TickServer:
+    """Runs a plant under the tick protocol, on a role's keys.
+
+    ``awaited``: the liveliness tokens (besides every robot's agent) to wait for before
+    tick 0, e.g. the recorder's and the leader's.
+    """
+
+    def __init__(self, role: Role, plant: Plant, awaited: set[str]) -> None:
+        self.role, self.cfg, self.keys, self.plant = role, role.cfg, role.keys, plant
+        self.ids = role.cfg.robot_ids
+        self.row = {rid: k for k, rid in enumerate(self.ids)}
+        self.wheels = np.zeros((len(self.ids), 2))
+        self.live: set[int] = set()
+        self.inbox = _Inbox()
+        self.awaited = awaited
+        self.state_pubs: dict[int, Publisher[RobotState]] = {
+            i: role.publisher(self.keys.state(i)) for i in self.ids}
+        self.clock_pub: Publisher[WorldClock] = role.publisher(self.keys.clock)
+        # Tokens lost while starting up are stored too, and handled at tick 0.
+        self._keep = [
+            role.subscribe(self.keys.cmd("*"), WheelCommand, self.inbox.on_cmd),
+            role.watch("agent", self.inbox.on_alive),
+        ]
+
+    def wait_for_members(self, timeout: float) -> bool:
+        """Start only when every agent and every awaited role is live (liveliness tokens)."""
+        want = {self.keys.alive("agent", i) for i in self.ids} | self.awaited
+        if not self.role.await_members(want, timeout):
+            return False
+        self.live = set(self.ids)
+        return True
+
+    def _publish(self, tick: int) -> None:
+        t = tick * self.cfg.run.dt
+        self.clock_pub.put(WorldClock(tick=tick, t=t, live=sorted(self.live)))
+        poses = self.plant.poses()
+        for i in sorted(self.live):
+            x, y, th = poses[self.row[i]].tolist()
+            self.state_pubs[i].put(RobotState(id=i, tick=tick, t=t, x=x, y=y, theta=th))
+
+    def _publish_final(self) -> None:
+        """The end marker: a recorder that sees it knows it has heard the whole run."""
+        k = self.cfg.steps
+        self.clock_pub.put(WorldClock(tick=k, t=k * self.cfg.run.dt, live=sorted(self.live),
+                                      final=True))
+
+    def _take(self, tick: int) -> dict[int, WheelCommand]:
+        """Report what the callbacks stored since last time; the latest command per robot."""
+        t = tick * self.cfg.run.dt
+        ib = self.inbox
+        with ib.cond:
+            lost, ib.lost = ib.lost, []
+            cmds = dict(ib.cmds)
+        self.role.report_malformed(tick, t)
+        for robot in lost:
+            if robot in self.live:
+                self.live.discard(robot)
+                self.wheels[self.row[robot]] = 0.0
+                self.role.event(EventKind.ROBOT_LOST, tick, t, peer=robot,
+                                detail="agent liveliness token lost; robot stopped")
+        return {i: c for i, c in cmds.items() if i in self.live}
+
+    def run_lockstep(self) -> None:
+        """Ticks 0..steps-1 step the plant; at tick ``steps`` the world still waits for every
+        command, so everything computed from the last states (the leaders' last references
+        too) is on the wire before the final clock."""
+        deadline, ib = self.cfg.lockstep.deadline, self.inbox
+        for k in range(self.cfg.steps + 1):
+            if self.role.stopping.is_set():
+                return
+            with ib.cond:
+                ib.await_tick = k
+                ib.awaiting = set(self.live) - set(ib.lost)
+            self._publish(k)
+            until = time.monotonic() + deadline
+            with ib.cond:
+                while ib.awaiting and not self.role.stopping.is_set():
+                    left = until - time.monotonic()
+                    if left <= 0:
+                        break
+                    ib.cond.wait(min(left, 0.2))
+            cmds = self._take(k)
+            for i in sorted(self.live):
+                cmd = cmds.get(i)
+                if cmd is not None and cmd.tick == k:
+                    self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
+                else:
+                    self.wheels[self.row[i]] = 0.0
+                    self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
+                                    detail=f"no command within {deadline:g} s; robot stopped")
+            if k < self.cfg.steps:
+                self.plant.step(self.wheels)
+        self._publish_final()
+
+    def run_realtime(self) -> None:
+        """A command is stale when the state it was computed from is older than cmd_timeout."""
+        rt, dt = self.cfg.realtime, self.cfg.run.dt
+        wall_dt = dt / rt.time_scale
+        stale: set[int] = set()
+        start = time.monotonic()
+        for k in range(self.cfg.steps):
+            if self.role.stopping.is_set():
+                return
+            t = k * dt
+            self._publish(k)
+            cmds = self._take(k)
+            for i in sorted(self.live):
+                cmd = cmds.get(i)
+                if cmd is not None and t - cmd.t <= rt.cmd_timeout:
+                    self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
+                    stale.discard(i)
+                elif t > rt.cmd_timeout and i not in stale:
+                    stale.add(i)
+                    self.wheels[self.row[i]] = 0.0
+                    self.role.event(EventKind.STALE_COMMAND, k, t, peer=i,
+                                    detail=f"no command for {rt.cmd_timeout:g} s; robot stopped")
+            self.plant.step(self.wheels)
+            wait = start + (k + 1) * wall_dt - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)  # pacing to the wall clock is the point of realtime mode
+        self._publish(self.cfg.steps)
+        self._publish_final()
