@@ -23,7 +23,7 @@ import zenoh
 
 from .session import open_session, zenoh_config
 
-__all__ = ["Link", "OnBytes", "OnToken", "RawPublisher", "Subscription"]
+__all__ = ["Link", "OnBytes", "OnToken", "RawPublisher", "Subscription", "Transport"]
 
 OnBytes = Callable[[str, bytes], None]
 """A data callback: (full key, payload)."""
@@ -37,10 +37,38 @@ class Subscription(Protocol):
     def undeclare(self) -> None: ...
 
 
-@dataclass
-class RawPublisher:
+class RawPublisher(Protocol):
     """Puts payload bytes on one key."""
 
+    def put(self, payload: bytes) -> None: ...
+
+    def undeclare(self) -> None: ...
+
+
+class Transport(Protocol):
+    """What a :class:`~bus.role.Role` needs of a link: :class:`Link` over Zenoh, or
+    :class:`bus.testing.LoopbackLink` in one process for tests."""
+
+    @property
+    def zid(self) -> str: ...
+
+    def publisher(self, key: str, *, block: bool) -> RawPublisher: ...
+
+    def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription: ...
+
+    def declare_token(self, key: str) -> Subscription: ...
+
+    def watch_tokens(self, key: str, on_token: OnToken, *, history: bool = True
+                     ) -> Subscription: ...
+
+    def await_tokens(self, key: str, want: Callable[[set[str]], bool], timeout: float,
+                     cancelled: Callable[[], bool] = ...) -> bool: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass
+class _ZenohPublisher:
     _pub: zenoh.Publisher
 
     def put(self, payload: bytes) -> None:
@@ -71,7 +99,7 @@ class Link:
     def publisher(self, key: str, *, block: bool) -> RawPublisher:
         """``block``: a full queue makes ``put`` wait (nothing is dropped) rather than drop."""
         cc = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
-        return RawPublisher(self._session.declare_publisher(key, congestion_control=cc))
+        return _ZenohPublisher(self._session.declare_publisher(key, congestion_control=cc))
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
         def on_sample(sample: zenoh.Sample) -> None:
@@ -95,28 +123,7 @@ class Link:
                      cancelled: Callable[[], bool] = lambda: False) -> bool:
         """Block until ``want(alive tokens under key)`` holds; False on timeout or once
         ``cancelled()`` is true (checked every 0.2 s)."""
-        alive: set[str] = set()
-        lock = threading.Lock()
-        ready = threading.Event()
-
-        def on_token(token: str, up: bool) -> None:
-            with lock:
-                if up:
-                    alive.add(token)
-                else:
-                    alive.discard(token)
-                if want(alive):
-                    ready.set()
-
-        sub = self.watch_tokens(key, on_token)
-        try:
-            deadline = time.monotonic() + timeout
-            while not ready.wait(0.2):
-                if cancelled() or time.monotonic() > deadline:
-                    return False
-            return True
-        finally:
-            sub.undeclare()
+        return await_tokens(self, key, want, timeout, cancelled)
 
     def close(self) -> None:
         self._session.close()
@@ -126,3 +133,30 @@ class Link:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def await_tokens(link: Transport, key: str, want: Callable[[set[str]], bool], timeout: float,
+                 cancelled: Callable[[], bool]) -> bool:
+    """:meth:`Link.await_tokens` on any transport (the one liveliness wait)."""
+    alive: set[str] = set()
+    lock = threading.Lock()
+    ready = threading.Event()
+
+    def on_token(token: str, up: bool) -> None:
+        with lock:
+            if up:
+                alive.add(token)
+            else:
+                alive.discard(token)
+            if want(alive):
+                ready.set()
+
+    sub = link.watch_tokens(key, on_token)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready.wait(0.2):
+            if cancelled() or time.monotonic() > deadline:
+                return False
+        return True
+    finally:
+        sub.undeclare()

@@ -30,7 +30,7 @@ from swarm.config import Config, Mode
 from swarm.keys import Key, Keys, Kind
 from swarm.messages import Event, EventKind, Message, MessageError
 
-from .link import Link, RawPublisher, Subscription
+from .link import Link, RawPublisher, Subscription, Transport
 
 __all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
 
@@ -83,7 +83,7 @@ _ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.STATUS})
 class Role:
     """An opened role: call :meth:`close` (or use ``with``) when done."""
 
-    def __init__(self, name: str, rid: int, cfg: Config, keys: Keys, link: Link) -> None:
+    def __init__(self, name: str, rid: int, cfg: Config, keys: Keys, link: Transport) -> None:
         self.name, self.id, self.cfg, self.keys, self.link = name, rid, cfg, keys, link
         self.stopping = threading.Event()
         self.stopped_by: str | None = None

@@ -1,0 +1,158 @@
+"""The agent's per-tick logic on an in-process bus (bus.testing): no Zenoh session, no process.
+
+The test plays the world, the peers and the leader; the agent is the real role loop on a real
+Role, so decoding, key/id validation and malformed reports are exercised as in a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+from agents.agent import run_agent
+from bus.role import Role
+from bus.testing import LoopbackBus
+from swarm import codec
+from swarm.config import Config, parse_config
+from swarm.control import Reference, control_step
+from swarm.keys import Keys, cell_of, cell_size
+from swarm.messages import Event, EventKind, LeaderRef, Pose, RobotState, WheelCommand
+
+KEYS = Keys("t")
+
+
+def _config(paper_dict: dict[str, Any], *, leader: bool = False, deadline: float = 5.0
+            ) -> Config:
+    """Robot 1 at the origin, robot 2 within R_s, robot 3 far beyond it."""
+    data = copy.deepcopy(paper_dict)
+    data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]},
+                      {"id": 3, "start": [5000.0, 0.0, 0.0]}]
+    data["leaders"] = data["leaders"] if leader else []
+    data["lockstep"] = {"deadline": deadline}
+    return parse_config(data)
+
+
+class _Run:
+    """Agent 1's loop in a thread, on a fresh bus."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg, self.bus = cfg, LoopbackBus()
+        self.role = Role("agent", 1, cfg, KEYS, self.bus.link("agent-1"))
+        self.cell = cell_size(cfg.potential.R_s, cfg.robot.max_speed, cfg.run.dt)
+        self.thread = threading.Thread(target=run_agent, args=(self.role, argparse.Namespace()))
+        self.thread.start()
+        assert self.role.link.await_tokens(KEYS.alive("agent", 1), bool, 10.0)
+
+    def put(self, key: str, msg: Any) -> None:
+        self.bus.put(key, codec.encode(msg))
+
+    def state(self, tick: int, x: float, y: float, th: float) -> RobotState:
+        st = RobotState(id=1, tick=tick, t=tick * self.cfg.run.dt, x=x, y=y, theta=th)
+        self.put(KEYS.state(1), st)
+        return st
+
+    def pose(self, rid: int, tick: int, x: float, y: float) -> None:
+        self.put(KEYS.pose(cell_of(x, y, self.cell), rid),
+                 Pose(id=rid, tick=tick, t=tick * self.cfg.run.dt, x=x, y=y, theta=0.0))
+
+    def cmd(self, after: int = 0) -> tuple[int, WheelCommand]:
+        n, payload = self.bus.expect(KEYS.cmd(1), after=after)
+        return n, codec.decode(WheelCommand, payload, "cmd")
+
+    def events(self) -> list[Event]:
+        return [codec.decode(Event, p, k) for k, p in self.bus.puts
+                if k == KEYS.event("agent", 1)]
+
+    def stop(self) -> None:
+        self.role.stopping.set()
+        self.thread.join(10.0)
+        assert not self.thread.is_alive()
+
+
+@pytest.fixture
+def runs() -> Iterator[list[_Run]]:
+    started: list[_Run] = []
+    yield started
+    for r in started:
+        r.stop()
+
+
+def test_lockstep_command_is_the_control_step_of_the_peers_heard(
+        paper_dict: dict[str, Any], runs: list[_Run]):
+    run = _Run(_config(paper_dict))
+    runs.append(run)
+    st = run.state(0, 0.0, 0.0, 0.3)
+    run.bus.expect(KEYS.pose(cell_of(0.0, 0.0, run.cell), 1))  # pose(0) out first
+    run.pose(2, 0, 100.0, 0.0)
+    _, cmd = run.cmd()
+    want = control_step(1, 0, 0.0, (st.x, st.y, st.theta), [2], np.array([[100.0, 0.0]]), None,
+                        run.cfg)
+    assert cmd == want and cmd.neighbours == [2]
+    # Robot 3 is beyond R_s + 2 v dt: not waited for, and exactly no force when heard.
+    n, _ = run.cmd()
+    run.pose(3, 1, 5000.0, 0.0)
+    run.pose(2, 1, 101.0, 0.0)
+    run.state(1, 0.0, 0.0, 0.3)
+    _, cmd1 = run.cmd(after=n + 1)
+    assert cmd1 == control_step(1, 1, run.cfg.run.dt, (0.0, 0.0, 0.3), [2],
+                                np.array([[101.0, 0.0]]), None, run.cfg)
+
+
+def test_a_peer_within_reach_that_never_speaks_is_a_missed_deadline(
+        paper_dict: dict[str, Any], runs: list[_Run]):
+    run = _Run(_config(paper_dict, deadline=0.2))
+    runs.append(run)
+    run.state(0, 0.0, 0.0, 0.0)
+    _, cmd = run.cmd()
+    assert cmd.neighbours == []  # computed without robot 2, after the deadline
+    before = len(run.bus.puts)
+    run.state(1, 0.0, 0.0, 0.0)
+    run.cmd(after=before)
+    missed = [e for e in run.events() if e.kind is EventKind.MISSED_DEADLINE]
+    assert missed and missed[0].tick == 0 and "no pose from [2]" in missed[0].detail
+
+
+def test_follower_waits_for_its_leaders_reference(paper_dict: dict[str, Any], runs: list[_Run]):
+    cfg = _config(paper_dict, leader=True)
+    lv = cfg.leaders[0]
+    assert lv.follower == 1
+    run = _Run(cfg)
+    runs.append(run)
+    run.pose(2, 0, 100.0, 0.0)
+    run.state(0, 0.0, 0.0, 0.0)
+    # Everything but the reference is there: a command now would be one without it. (A
+    # bounded wait for something that must not happen; it cannot make a good agent fail.)
+    with pytest.raises(AssertionError, match="no put"):
+        run.bus.expect(KEYS.cmd(1), timeout=0.5)
+    ref = LeaderRef(id=lv.id, follower=1, tick=0, t=0.0, x=10.0, y=20.0, theta=0.1, u=lv.u,
+                    omega=lv.omega)
+    run.put(KEYS.ref(lv.id), ref)
+    _, cmd = run.cmd()
+    assert cmd == control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [2], np.array([[100.0, 0.0]]),
+                               Reference.of(ref), cfg)
+
+
+def test_payloads_that_do_not_match_their_key_are_refused_and_reported(
+        paper_dict: dict[str, Any], runs: list[_Run]):
+    run = _Run(_config(paper_dict))
+    runs.append(run)
+    cell = cell_of(100.0, 0.0, run.cell)
+    run.bus.put(KEYS.state(1), b"\xff not json")
+    # Robot 2's pose published under robot 3's key: a spoof, not robot 3.
+    run.put(KEYS.pose(cell, 3), Pose(id=2, tick=0, t=0.0, x=100.0, y=0.0, theta=0.0))
+    run.put(KEYS.pose(cell, 9), Pose(id=9, tick=0, t=0.0, x=100.0, y=0.0, theta=0.0))
+    run.state(0, 0.0, 0.0, 0.0)
+    run.pose(2, 0, 100.0, 0.0)
+    _, cmd = run.cmd()
+    assert cmd.neighbours == [2]
+    details = [e.detail for e in run.events() if e.kind is EventKind.MALFORMED]
+    assert len(details) == 3 and run.role.malformed == 3
+    assert "not a RobotState" in details[0]
+    assert "Pose of id 2 on the key of id 3" in details[1]
+    assert "id 9 is not in the run's config" in details[2]

@@ -1,0 +1,51 @@
+"""A role that is not in the registry: a "hardware bridge" standing in for the world.
+
+It is what a robot owner writes: a :class:`simworld.plant.Plant` (here robots that move by
+an explicit Euler step of eq. (1), so its motion is distinguishable from the simulated
+world's exact arcs) and a ``python -m`` entry that runs it under the world's tick protocol.
+With one registry entry — ``RoleSpec("bridge", "tests.simworld.bridge", clock=True)`` in
+place of the world's — ``swarm up`` runs the swarm on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bus.args import role_main
+from bus.role import Role
+from simworld.world import add_clock_arguments, run_clock
+from swarm.config import Config
+from swarm.kinematics import saturate_wheels, wheels_to_unicycle
+from swarm.sim import initial_poses
+
+__all__ = ["EulerPlant", "main"]
+
+
+class EulerPlant:
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self._poses = initial_poses(cfg)
+
+    def poses(self) -> NDArray[np.float64]:
+        return self._poses
+
+    def step(self, wheels: NDArray[np.float64]) -> None:
+        m, dt = self.cfg.robot, self.cfg.run.dt
+        wl, wr = saturate_wheels(wheels[:, 0], wheels[:, 1], m.max_wheel_speed)
+        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+        th = self._poses[:, 2]
+        self._poses = self._poses + dt * np.column_stack(
+            [-u * np.sin(th), u * np.cos(th), omega])
+
+
+def _run(role: Role, args: argparse.Namespace) -> int:
+    return run_clock(role, args, EulerPlant(role.cfg))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return role_main("bridge", _run, argv, add_arguments=add_clock_arguments,
+                     description="a stand-in for the world: Euler-stepped robots")

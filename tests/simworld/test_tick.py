@@ -1,0 +1,157 @@
+"""The world's tick protocol around a fake plant, on an in-process bus (bus.testing).
+
+The test plays the agents (it answers each RobotState with a WheelCommand from the bus
+callback) and the plant records what it was told; so what is checked is the protocol itself:
+one state per live robot per tick, the commands of tick k applied between k and k+1, a lost
+or silent robot held still, the final clock last.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import threading
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bus.role import Role
+from bus.testing import LoopbackBus
+from simworld.world import run_clock
+from swarm import codec
+from swarm.config import Config, parse_config
+from swarm.keys import Keys
+from swarm.messages import Event, EventKind, RobotState, WheelCommand, WorldClock
+
+KEYS = Keys("t")
+
+
+class FakePlant:
+    """Robot i moves +x by its left wheel speed each step; keeps every wheels array."""
+
+    def __init__(self, n: int) -> None:
+        self._poses = np.zeros((n, 3))
+        self.applied: list[NDArray[np.float64]] = []
+
+    def poses(self) -> NDArray[np.float64]:
+        return self._poses
+
+    def step(self, wheels: NDArray[np.float64]) -> None:
+        self.applied.append(wheels.copy())
+        self._poses = self._poses + np.column_stack([wheels[:, 0], np.zeros((len(wheels), 2))])
+
+
+def _config(paper_dict: dict[str, Any], deadline: float = 5.0) -> Config:
+    data = copy.deepcopy(paper_dict)
+    data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]}]
+    data["leaders"] = []
+    data["run"] = {**data["run"], "duration": 0.06}  # 6 ticks
+    data["lockstep"] = {"deadline": deadline}
+    return parse_config(data)
+
+
+class _World:
+    """run_clock on a fake plant, in a thread from :meth:`finish`; ``answer(state)`` plays
+    the agents."""
+
+    def __init__(self, cfg: Config, answer: Any) -> None:
+        self.bus = LoopbackBus()
+        self.plant = FakePlant(len(cfg.robot_ids))
+        agents = self.bus.link("agents")
+        self.tokens = {i: agents.declare_token(KEYS.alive("agent", i)) for i in cfg.robot_ids}
+
+        def on_state(key: str, payload: bytes) -> None:
+            cmd = answer(codec.decode(RobotState, payload, key))
+            if cmd is not None:
+                self.bus.put(KEYS.cmd(cmd.id), codec.encode(cmd))
+
+        agents.subscribe(KEYS.state("*"), on_state)
+        role = Role("world", 0, cfg, KEYS, self.bus.link("world"))
+        args = argparse.Namespace(await_members=[], startup_timeout=10.0)
+        self.code: list[int] = []
+        self.thread = threading.Thread(
+            target=lambda: self.code.append(run_clock(role, args, self.plant)))
+
+    def finish(self) -> list[tuple[str, bytes]]:
+        """Start the world and wait for it to end the run."""
+        self.thread.start()
+        self.thread.join(30.0)
+        assert self.code == [0]
+        return self.bus.puts
+
+    def of(self, key: str, model: type[Any]) -> list[Any]:
+        return [codec.decode(model, p, k) for k, p in self.bus.puts if k == key]
+
+
+def _cmd(st: RobotState, w: float) -> WheelCommand:
+    return WheelCommand(id=st.id, tick=st.tick, t=st.t, w_left=w, w_right=w, u=0.0, omega=0.0,
+                        theta_d=0.0, neighbours=[])
+
+
+def test_commands_of_tick_k_drive_the_plant_from_k_to_k_plus_1(paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict)
+    world = _World(cfg, lambda st: _cmd(st, 10 * st.id + st.tick))
+    world.finish()
+    steps = cfg.steps
+    assert [w.tolist() for w in world.plant.applied] == [
+        [[10 + k, 10 + k], [20 + k, 20 + k]] for k in range(steps)]
+    clocks = world.of(KEYS.clock, WorldClock)
+    assert [c.tick for c in clocks] == [*range(steps + 1), steps]
+    assert [c.final for c in clocks] == [False] * (steps + 1) + [True]
+    # Each robot hears its own pose, every tick, as the plant had it.
+    xs = [s.x for s in world.of(KEYS.state(2), RobotState)]
+    assert xs == [0.0 + sum(20 + j for j in range(k)) for k in range(steps + 1)]
+
+
+def test_a_silent_robot_misses_its_deadline_and_stands_still(paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict, deadline=0.1)
+    world = _World(cfg, lambda st: None if (st.id, st.tick) == (2, 2) else _cmd(st, 1.0))
+    world.finish()
+    assert world.plant.applied[2].tolist() == [[1.0, 1.0], [0.0, 0.0]]
+    assert world.plant.applied[3].tolist() == [[1.0, 1.0], [1.0, 1.0]]
+    missed = [e for e in world.of(KEYS.event("world", 0), Event)
+              if e.kind is EventKind.MISSED_DEADLINE]
+    assert [(e.tick, e.peer) for e in missed] == [(2, 2)]
+
+
+def test_a_lost_robot_is_stopped_and_no_longer_served(paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict)
+    holder: list[_World] = []
+
+    def answer(st: RobotState) -> WheelCommand | None:
+        if (st.id, st.tick) == (2, 3):
+            holder[0].tokens[2].undeclare()  # agent 2 dies instead of answering
+            return None
+        return _cmd(st, 1.0)
+
+    world = _World(cfg, answer)
+    holder.append(world)
+    world.finish()
+    assert [w[1].tolist() for w in world.plant.applied] == [[1.0, 1.0]] * 3 + [[0.0, 0.0]] * 3
+    assert [s.tick for s in world.of(KEYS.state(2), RobotState)] == [0, 1, 2, 3]
+    lost = [e for e in world.of(KEYS.event("world", 0), Event) if e.kind is EventKind.ROBOT_LOST]
+    assert [(e.tick, e.peer) for e in lost] == [(3, 2)]
+    assert world.of(KEYS.clock, WorldClock)[-1].live == [1]
+
+
+def test_bad_commands_are_refused_and_reported(paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict)
+    sent: list[int] = []
+
+    def answer(st: RobotState) -> WheelCommand | None:
+        if st.tick == 1 and not sent:
+            sent.append(1)
+            world_bus.put(KEYS.cmd(1), b"{not json")
+            spoof = _cmd(st, 99.0).model_copy(update={"id": 2})
+            world_bus.put(KEYS.cmd(1), codec.encode(spoof))  # robot 2's command on 1's key
+        return _cmd(st, 1.0)
+
+    world = _World(cfg, answer)
+    world_bus = world.bus
+    world.finish()
+    assert all((w == 1.0).all() for w in world.plant.applied)  # the spoof drove nothing
+    bad = [e.detail for e in world.of(KEYS.event("world", 0), Event)
+           if e.kind is EventKind.MALFORMED]
+    assert len(bad) == 2 and "not a WheelCommand" in bad[0]
+    assert "WheelCommand of id 2 on the key of id 1" in bad[1]
