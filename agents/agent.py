@@ -233,7 +233,7 @@ class _Agent:
                 self.inbox.wake_from = tick + every - (tick + phase) % every
             self._move(st)
             self._publish_pose(st)
-            self._control(st, lambda p: st.t - p.t <= rt.peer_timeout)
+            self._control(st, lambda p: abs(st.t - p.t) <= rt.peer_timeout)
         if self.inbox.state is not None:
             self.publish_status(self.inbox.state)
 

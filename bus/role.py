@@ -1,8 +1,9 @@
 """What a role process talks through: typed, validated messages on the run's keys.
 
 A :class:`Role` is the one seam between a role's logic and Zenoh. ``subscribe`` decodes every
-payload with :mod:`swarm.codec`, checks it against its key (the id a key names is the id in
-the message, and one of the run's robots or leaders) and hands the callback only messages
+payload with :mod:`swarm.codec` (which refuses non-finite and out-of-range numbers), checks
+it against its key and the run (the id a key names is the id in the message, and one of the
+run's robots or leaders; no tick beyond the run's last) and hands the callback only messages
 that passed; everything else is counted and kept for :meth:`Role.report_malformed`, which
 the role's loop calls to publish it as ``malformed`` events (a callback must not publish).
 ``publisher`` encodes; on the tick path it blocks in lockstep rather than drop a sample (a
@@ -122,7 +123,10 @@ class Role:
             self._bad.append(why)
 
     def _mismatch(self, key: Key | None, msg: Message) -> str | None:
-        """Why ``msg`` does not belong on ``key``, or None."""
+        """Why ``msg`` does not belong on ``key`` in this run, or None."""
+        tick = getattr(msg, "tick", None)
+        if tick is not None and tick > self.cfg.steps:
+            return f"tick {tick} is beyond the run's last ({self.cfg.steps})"
         if key is None or key.id is None or key.kind not in _ROBOT_KEYED | {Kind.REF}:
             return None
         known = self._leaders if key.kind is Kind.REF else self._robots

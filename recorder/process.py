@@ -22,7 +22,6 @@ from pathlib import Path
 from bus.args import role_main
 from bus.role import Role
 from swarm.config import Config
-from swarm.messages import WorldClock
 
 from .logfile import LogError, LogWriter
 from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sample
@@ -36,12 +35,6 @@ _GRACE = 2.0
 def _error(line: str) -> int:
     print(f"error: {line}", file=sys.stderr, flush=True)
     return 1
-
-
-def _is_end_of_run(item: Sample | Liveliness) -> bool:
-    """The world's final clock: it publishes nothing after it, so the log is complete."""
-    return (isinstance(item, Sample) and isinstance(item.message, WorldClock)
-            and item.message.final)
 
 
 def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
@@ -113,9 +106,9 @@ def record(role: Role, args: argparse.Namespace) -> int:
             except queue.Empty:
                 rec.maybe_flush()
                 continue
-            rec.add(item)
+            ended = rec.add(item)
             rec.maybe_flush()
-            if _is_end_of_run(item):
+            if ended:
                 stopped_by = "end of run"
                 break
         else:

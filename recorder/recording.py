@@ -24,7 +24,7 @@ import swarm
 from swarm.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.keys import model_for
-from swarm.messages import Message, MessageError
+from swarm.messages import Message, MessageError, WorldClock
 
 from .derive import Deriver, Record
 from .logfile import LogWriter
@@ -134,7 +134,11 @@ class Recording:
 
     # -- input ------------------------------------------------------------------------------
 
-    def add(self, item: Sample | Liveliness) -> None:
+    def add(self, item: Sample | Liveliness) -> bool:
+        """Write ``item``; True when it is the world's end of the run."""
+        if isinstance(item, Sample) and isinstance(item.message, WorldClock) \
+                and item.message.final:
+            return self._end_marker(item, item.message)
         if isinstance(item, Liveliness):
             self._liveliness(item)
         elif item.message is not None:
@@ -143,6 +147,7 @@ class Recording:
             self._malformed(item, item.error)
         else:
             self._unknown(item)
+        return False
 
     def _log_time(self, t: float | None, wall: int) -> int:
         if not self.lockstep:
@@ -152,6 +157,16 @@ class Recording:
             self._sim_ns = max(self._sim_ns, ns)
             return ns
         return self._sim_ns
+
+    def _end_marker(self, s: Sample, clock: WorldClock) -> bool:
+        """The world's final clock ends the recording. One that disagrees with the config
+        (not at its last tick) is kept, and reported as a diagnostic, but ends nothing."""
+        self._message(s, clock)
+        if clock.tick == self.cfg.steps:
+            return True
+        self._malformed(s, f"{s.topic}: a final clock at tick {clock.tick}, but the run has "
+                           f"{self.cfg.steps} ticks: not taken as the end of the run")
+        return False
 
     def _message(self, s: Sample, msg: Message) -> None:
         self.counts["samples"] += 1

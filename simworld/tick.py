@@ -7,7 +7,8 @@ wheels).
 
 - lockstep: the world is the clock. Tick k: WorldClock(k), RobotState(k) to every live
   robot, then wait for every live robot's cmd(k) (a miss after ``lockstep.deadline`` wall
-  seconds is counted, published as an Event, and that robot stands still for the tick).
+  seconds is counted, published as an Event, and that robot stands still for the tick;
+  after ``lockstep.max_missed`` in a row it is no longer waited for until it speaks again).
 - realtime: ticks paced by the wall clock (``realtime.time_scale`` sim s per wall s), each
   stepping the plant with the latest command; a command older than ``realtime.cmd_timeout``
   stops it.
@@ -70,6 +71,10 @@ class TickServer:
         self.row = {rid: k for k, rid in enumerate(self.ids)}
         self.wheels = np.zeros((len(self.ids), 2))
         self.live: set[int] = set()
+        self.silent: set[int] = set()
+        """lockstep: live robots not waited for (see :meth:`_apply_lockstep`)."""
+        self.missed: dict[int, int] = {}
+        """lockstep: deadlines missed in a row, per robot."""
         self.inbox = _Inbox()
         self.awaited = awaited
         self.state_pubs: dict[int, Publisher[RobotState]] = {
@@ -119,6 +124,32 @@ class TickServer:
                                 detail="agent liveliness token lost; robot stopped")
         return {i: c for i, c in cmds.items() if i in self.live}
 
+    def _apply_lockstep(self, i: int, k: int, cmd: WheelCommand | None) -> None:
+        """cmd(k) drives robot i from k to k+1; without one it stands still. After
+        ``max_missed`` misses in a row it is *silent*: not waited for (a hung agent costs the
+        run ``max_missed`` deadlines, not one every tick) until a command of it arrives
+        again — of this tick or the one before (it was late)."""
+        t, lock = k * self.cfg.run.dt, self.cfg.lockstep
+        row = self.row[i]
+        if cmd is not None and cmd.tick == k:
+            self.wheels[row] = (cmd.w_left, cmd.w_right)
+            self.missed[i] = 0
+        else:
+            self.wheels[row] = 0.0
+            if i not in self.silent:
+                self.missed[i] = self.missed.get(i, 0) + 1
+                self.role.event(EventKind.MISSED_DEADLINE, k, t, peer=i,
+                                detail=f"no command within {lock.deadline:g} s; robot stopped")
+                if self.missed[i] >= lock.max_missed:
+                    self.silent.add(i)
+                    self.role.event(EventKind.UNRESPONSIVE, k, t, peer=i, detail=(
+                        f"{lock.max_missed} deadlines missed in a row; no longer waited for"))
+        if i in self.silent and cmd is not None and cmd.tick >= k - 1:
+            self.silent.discard(i)
+            self.missed[i] = 0
+            self.role.event(EventKind.RESPONSIVE, k, t, peer=i,
+                            detail="its commands arrive again; waited for from the next tick")
+
     def run_lockstep(self) -> None:
         """Ticks 0..steps-1 step the plant; at tick ``steps`` the world still waits for every
         command, so everything computed from the last states (the leaders' last references
@@ -129,7 +160,7 @@ class TickServer:
                 return
             with ib.cond:
                 ib.await_tick = k
-                ib.awaiting = set(self.live) - set(ib.lost)
+                ib.awaiting = set(self.live) - set(ib.lost) - self.silent
             self._publish(k)
             until = time.monotonic() + deadline
             with ib.cond:
@@ -140,13 +171,7 @@ class TickServer:
                     ib.cond.wait(min(left, 0.2))
             cmds = self._take(k)
             for i in sorted(self.live):
-                cmd = cmds.get(i)
-                if cmd is not None and cmd.tick == k:
-                    self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
-                else:
-                    self.wheels[self.row[i]] = 0.0
-                    self.role.event(EventKind.MISSED_DEADLINE, k, k * self.cfg.run.dt, peer=i,
-                                    detail=f"no command within {deadline:g} s; robot stopped")
+                self._apply_lockstep(i, k, cmds.get(i))
             if k < self.cfg.steps:
                 self.plant.step(self.wheels)
         self._publish_final()
@@ -165,7 +190,7 @@ class TickServer:
             cmds = self._take(k)
             for i in sorted(self.live):
                 cmd = cmds.get(i)
-                if cmd is not None and t - cmd.t <= rt.cmd_timeout:
+                if cmd is not None and 0.0 <= t - cmd.t <= rt.cmd_timeout:
                     self.wheels[self.row[i]] = (cmd.w_left, cmd.w_right)
                     stale.discard(i)
                 elif t > rt.cmd_timeout and i not in stale:

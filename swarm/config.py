@@ -129,6 +129,9 @@ class LeaderConfig(_Model):
 class LockstepConfig(_Model):
     deadline: Positive = 2.0
     """Wall seconds a participant waits for one tick's messages before counting a miss."""
+    max_missed: Annotated[int, Field(ge=1, strict=True)] = 3
+    """Consecutive missed deadlines after which the world stops waiting for a robot (it
+    stands still) until a command of it arrives again: a hung agent does not stall the run."""
 
 
 class RealtimeConfig(_Model):

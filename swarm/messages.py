@@ -3,15 +3,23 @@
 The only definition of each message: every role imports these, and the recorder writes
 their JSON schemas into the MCAP file (``jsonschema`` encoding), so a log is
 self-describing. Lengths in the config's unit, angles in rad, time in sim seconds.
+
+Nothing on the bus is trusted because it arrived: decoding refuses NaN and ±inf (JSON's
+``NaN``/``Infinity`` literals), any number beyond ±:data:`LIMIT`, and negative ticks and
+times, so no such value reaches the control law or the world's integrator. (Whether an id
+belongs to the run, or a tick to the run's length, depends on the config: ``bus.role``
+checks that.)
 """
 
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = [
+    "LIMIT",
     "AgentStatus",
     "Event",
     "EventKind",
@@ -29,19 +37,29 @@ class MessageError(Exception):
     """A payload that is not the message its key promises."""
 
 
-class Message(BaseModel):
-    """A wire message: unknown fields are an error; :mod:`swarm.codec` encodes it."""
+LIMIT = 1e12
+"""No physical quantity of a run comes near this, in any unit the configs use (1e12 cm is
+ten million km; 1e12 rad/s is no wheel): a value beyond it is an error, not a measurement."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+Real = Annotated[float, Field(ge=-LIMIT, le=LIMIT)]
+Tick = Annotated[int, Field(ge=0)]
+Time = Annotated[float, Field(ge=0.0, le=LIMIT)]
+
+
+class Message(BaseModel):
+    """A wire message: unknown fields, non-finite and out-of-range numbers are errors;
+    :mod:`swarm.codec` encodes it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class _PoseSample(Message):
     id: int
-    tick: int
-    t: float
-    x: float
-    y: float
-    theta: float
+    tick: Tick
+    t: Time
+    x: Real
+    y: Real
+    theta: Real
 
 
 class RobotState(_PoseSample):
@@ -56,13 +74,13 @@ class WheelCommand(Message):
     """agent i → world: wheel speeds for tick k (inverse of eq. (2)), and their origin."""
 
     id: int
-    tick: int
-    t: float
-    w_left: float
-    w_right: float
-    u: float
-    omega: float
-    theta_d: float
+    tick: Tick
+    t: Time
+    w_left: Real
+    w_right: Real
+    u: Real
+    omega: Real
+    theta_d: Real
     neighbours: list[int]
     """N_i at tick k: the peers within R_s the command was computed from, in id order."""
     collision: bool = False
@@ -73,20 +91,20 @@ class LeaderRef(Message):
 
     id: int
     follower: int
-    tick: int
-    t: float
-    x: float
-    y: float
-    theta: float
-    u: float
-    omega: float
+    tick: Tick
+    t: Time
+    x: Real
+    y: Real
+    theta: Real
+    u: Real
+    omega: Real
 
 
 class WorldClock(Message):
     """world → everyone: tick k has started (lockstep), or the world's time (realtime)."""
 
-    tick: int
-    t: float
+    tick: Tick
+    t: Time
     live: list[int]
     """Robots the world is integrating and waiting for."""
     final: bool = False
@@ -99,8 +117,8 @@ class AgentStatus(Message):
     id: int
     zid: str
     """The agent's Zenoh session id, to match it with the router's view of subscribers."""
-    tick: int
-    t: float
+    tick: Tick
+    t: Time
     cells: list[tuple[int, int]]
     """The spatial cells whose pose keys it has declared subscribers on."""
     received: dict[int, int]
@@ -117,6 +135,10 @@ class EventKind(StrEnum):
     MALFORMED = "malformed"
     STALE_COMMAND = "stale_command"
     ROBOT_LOST = "robot_lost"
+    UNRESPONSIVE = "unresponsive"
+    """lockstep: ``max_missed`` deadlines in a row; the world no longer waits for it."""
+    RESPONSIVE = "responsive"
+    """An unresponsive robot's command arrived again: the world waits for it again."""
     COLLISION = "collision"
 
 
@@ -125,8 +147,8 @@ class Event(Message):
 
     role: str
     id: int
-    tick: int
-    t: float
+    tick: Tick
+    t: Time
     kind: EventKind
     peer: int | None = None
     detail: str = ""

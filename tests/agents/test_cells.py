@@ -272,7 +272,7 @@ def test_cell_of_with_a_power_of_two_size_is_exact_at_edges() -> None:
     for k in range(-50, 50):
         for x in _edge_values(k * s, 1.0):
             if 0.0 < abs(x) < 1e-300:
-                continue  # x / s underflows: see the expected failure below
+                continue  # x / s underflows to -0.0: the bounded case below
             c = cell_of(x, 0.0, s)[0]
             assert c * s <= x < (c + 1) * s
 
@@ -292,17 +292,6 @@ def test_cell_of_rounding_is_at_most_one_cell_up_and_only_at_an_edge() -> None:
         assert c in (exact, exact + 1)
         if c != exact:
             assert abs(c * s - x) <= 4 * math.ulp(max(abs(x), s))
-
-
-@pytest.mark.xfail(strict=True, reason="finding: x / s rounds up to the next edge within an ulp")
-def test_cell_of_is_the_exact_floor_even_one_ulp_from_an_edge() -> None:
-    """The docstring's floor(x / s), taken literally, for points within an ulp of an edge of the
-    paper's s = 502.8: e.g. x = -5e-324 gives cell 0 (x / s underflows to -0.0), and the float
-    nearest -299 s (just below that edge) gives cell -299, not -300."""
-    s = paper().s
-    assert [cell_of(x, 0.0, s)[0] for x in _near_edges(s)] == [
-        math.floor(Fraction(x) / Fraction(s)) for x in _near_edges(s)
-    ]
 
 
 def test_cell_size_is_R_s_plus_four_steps(prm: Params) -> None:

@@ -42,12 +42,12 @@ class FakePlant:
         self._poses = self._poses + np.column_stack([wheels[:, 0], np.zeros((len(wheels), 2))])
 
 
-def _config(paper_dict: dict[str, Any], deadline: float = 5.0) -> Config:
+def _config(paper_dict: dict[str, Any], deadline: float = 5.0, max_missed: int = 3) -> Config:
     data = copy.deepcopy(paper_dict)
     data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]}]
     data["leaders"] = []
     data["run"] = {**data["run"], "duration": 0.06}  # 6 ticks
-    data["lockstep"] = {"deadline": deadline}
+    data["lockstep"] = {"deadline": deadline, "max_missed": max_missed}
     return parse_config(data)
 
 
@@ -113,6 +113,19 @@ def test_a_silent_robot_misses_its_deadline_and_stands_still(paper_dict: dict[st
     missed = [e for e in world.of(KEYS.event("world", 0), Event)
               if e.kind is EventKind.MISSED_DEADLINE]
     assert [(e.tick, e.peer) for e in missed] == [(2, 2)]
+
+
+def test_a_hung_robot_is_given_up_after_max_missed_and_taken_back_when_it_speaks(
+        paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict, deadline=0.1, max_missed=2)
+    world = _World(cfg, lambda st: None if st.id == 2 and 1 <= st.tick <= 3 else _cmd(st, 1.0))
+    world.finish()
+    assert [w[1].tolist() for w in world.plant.applied] == (
+        [[1.0, 1.0]] + [[0.0, 0.0]] * 3 + [[1.0, 1.0]] * 2)
+    events = [(e.kind, e.tick) for e in world.of(KEYS.event("world", 0), Event)
+              if e.peer == 2]
+    assert events == [(EventKind.MISSED_DEADLINE, 1), (EventKind.MISSED_DEADLINE, 2),
+                      (EventKind.UNRESPONSIVE, 2), (EventKind.RESPONSIVE, 4)]
 
 
 def test_a_lost_robot_is_stopped_and_no_longer_served(paper_dict: dict[str, Any]):
