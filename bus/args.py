@@ -16,6 +16,7 @@ from contextlib import ExitStack
 
 from swarm.config import Config, ConfigError, load_config
 
+from .access import AccessError
 from .role import Role, RoleArgs
 from .session import SessionError
 
@@ -74,6 +75,9 @@ def _parser(name: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
     p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
     p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    p.add_argument("--credentials", metavar="FILE",
+                   help="this role's user/password for the run's router (a file only its "
+                        "owner can read; `swarm up` makes one per role)")
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--death-signal", type=_signal, default=signal.SIGKILL,
                    help=argparse.SUPPRESS)
@@ -103,8 +107,8 @@ def role_main(
     if cfg is None:
         return 1
     role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
-                         zenoh_config_file=args.zenoh_config, parent_pid=args.parent_pid,
-                         death_signal=args.death_signal)
+                         zenoh_config_file=args.zenoh_config, credentials=args.credentials,
+                         parent_pid=args.parent_pid, death_signal=args.death_signal)
     with ExitStack() as stack:
         problem = None if prepare is None else prepare(cfg, args, stack)
         if problem is not None:
@@ -112,6 +116,9 @@ def role_main(
             return 1
         try:
             role = stack.enter_context(Role.open(name, args.id, cfg, role_args))
+        except AccessError as err:
+            print(f"error: {name}: --credentials: {err}", file=sys.stderr)
+            return 1
         except SessionError as err:
             print(f"error: {name}: {err}", file=sys.stderr)
             return 1

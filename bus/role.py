@@ -31,6 +31,7 @@ from swarm.config import Config, Mode
 from swarm.keys import Key, Keys, Kind
 from swarm.messages import Event, EventKind, Message, MessageError
 
+from .access import client_auth, read_credentials
 from .link import Link, RawPublisher, Subscription, Transport
 
 __all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
@@ -61,6 +62,8 @@ class RoleArgs:
     endpoint: str
     run_id: str
     zenoh_config_file: str | None = None
+    credentials: str | None = None
+    """This role's user and password for the run's router (a 0600 file, bus.access)."""
     parent_pid: int | None = None
     death_signal: signal.Signals = signal.SIGKILL
 
@@ -100,10 +103,12 @@ class Role:
 
     @classmethod
     def open(cls, name: str, rid: int, cfg: Config, args: RoleArgs) -> Role:
-        """Raises :class:`bus.session.SessionError` when the run cannot be reached."""
+        """Raises :class:`bus.session.SessionError` when the run cannot be reached and
+        :class:`bus.access.AccessError` when the credentials cannot be read."""
         if args.parent_pid is not None:
             die_with_parent(args.parent_pid, args.death_signal)
-        link = Link.open(mode="client", endpoint=args.endpoint, overrides=cfg.zenoh,
+        auth = {} if args.credentials is None else client_auth(read_credentials(args.credentials))
+        link = Link.open(mode="client", endpoint=args.endpoint, overrides=auth | cfg.zenoh,
                          config_file=args.zenoh_config_file)
         role = cls(name, rid, cfg, Keys(args.run_id), link)
 

@@ -47,6 +47,13 @@ class RoleSpec:
     """It writes the run's log: started only when recording, given ``--output``."""
     extra: Sequence[str] = field(default_factory=tuple)
     """Further arguments for every instance."""
+    rights: str | None = None
+    """The access profile it gets on the run's router (``bus.access.PROFILES``); default its
+    name. A stand-in for the world takes the world's."""
+
+    @property
+    def profile(self) -> str:
+        return self.rights or self.name
 
 
 ROLES: tuple[RoleSpec, ...] = (
@@ -54,7 +61,7 @@ ROLES: tuple[RoleSpec, ...] = (
              vital=True, recorder=True),
     RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else []),
     RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids)),
-    RoleSpec("world", "simworld", clock=True),
+    RoleSpec("world", "simworld", clock=True, rights="world"),
 )
 """The roles of a run, in start order."""
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -23,10 +24,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import IO
+from typing import IO, Any
 
 from tqdm import tqdm
 
+from bus.access import acl, new_credentials, router_auth, username
 from bus.args import Member, format_members
 from bus.link import Link
 from bus.session import free_port
@@ -41,7 +43,11 @@ from swarm.trajectory import Trajectory
 
 from .registry import ROLES, RoleSpec
 
-__all__ = ["LaunchError", "UpOptions", "up"]
+__all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
+
+OBSERVER: Member = ("observer", 0)
+"""A read-only member whose credentials tools and tests use to watch a run
+(``<out>/secrets/observer-0.json`` while it runs)."""
 
 # The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
 _ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
@@ -165,6 +171,7 @@ class _Launch:
         log = open(self.out / "roles" / f"{name.replace(' ', '-')}.log", "wb")  # noqa: SIM115
         cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i),
+               "--credentials", str(self.credentials_file((spec.name, i))),
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
         if self.opts.zenoh_config_file:
@@ -183,6 +190,27 @@ class _Launch:
                 extra += ["--await", format_members(m for m in others if m[0] != "agent"),
                           "--startup-timeout", str(self.opts.startup_timeout)]
             self._spawn(spec, i, extra)
+
+    @property
+    def secrets(self) -> Path:
+        """The run's credentials, one 0600 file per member (removed when the run ends)."""
+        return self.out / "secrets"
+
+    def credentials_file(self, member: Member) -> Path:
+        return self.secrets / f"{username(*member)}.json"
+
+    def secure_router(self) -> dict[str, Any]:
+        """Fresh credentials for every planned member and an observer, written privately;
+        the router's overrides: their dictionary and the access rules (default deny)."""
+        members = [(spec.name, i) for spec, i in self.plan] + [OBSERVER]
+        profiles = {spec.name: spec.profile for spec, _ in self.plan}
+        shutil.rmtree(self.secrets, ignore_errors=True)  # a previous run's, in a reused --out
+        self.secrets.mkdir(mode=0o700)
+        creds = new_credentials(members)
+        for member, cred in creds.items():
+            cred.write(self.credentials_file(member))
+        return router_auth(creds, self.secrets) | {
+            "access_control": acl(self.cfg, self.run_id, members, profiles)}
 
     @property
     def records(self) -> bool:
@@ -305,9 +333,14 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
         tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
         raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
-    with Link.open(mode="router", endpoint=launch.endpoint, overrides=_ROUTER_ADMIN | cfg.zenoh,
-                   config_file=opts.zenoh_config_file) as router:
-        return _up(launch, router)
+    try:
+        secure = launch.secure_router()
+        with Link.open(mode="router", endpoint=launch.endpoint,
+                       overrides=_ROUTER_ADMIN | secure | cfg.zenoh,
+                       config_file=opts.zenoh_config_file) as router:
+            return _up(launch, router)
+    finally:
+        shutil.rmtree(launch.secrets, ignore_errors=True)
 
 
 def _up(launch: _Launch, router: Link) -> int:

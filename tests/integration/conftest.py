@@ -20,7 +20,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from bus.access import client_auth, read_credentials, username
 from bus.session import open_session, zenoh_config
+from launcher.up import OBSERVER
 from swarm.keys import Keys, new_run_id
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -86,9 +88,16 @@ class UpRun:
 
     @property
     def session(self) -> zenoh.Session:
+        """A client of the run's router as its read-only observer member."""
         if self._session is None:
-            self._session = open_session(zenoh_config(mode="client", endpoint=self.endpoint))
+            self._session = self.session_as(OBSERVER)
         return self._session
+
+    def session_as(self, member: tuple[str, int]) -> zenoh.Session:
+        """A client of the run's router with a member's credentials (the caller closes it)."""
+        cred = read_credentials(self.out / "secrets" / f"{username(*member)}.json")
+        return open_session(zenoh_config(mode="client", endpoint=self.endpoint,
+                                         overrides=client_auth(cred)))
 
     def wait_tick(self, tick: int, timeout: float = 120.0) -> None:
         """Block until the world's clock reaches ``tick`` (seen on the run's own keys)."""

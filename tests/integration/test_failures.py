@@ -51,9 +51,12 @@ def test_killed_agent_is_stopped_and_garbage_is_ignored(tmp_path: Path, up_runs:
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
     run.wait_tick(300)
-    for key in (run.keys.cmd(1), run.keys.pose((0, 0), 2), run.keys.state(3)):
-        run.session.put(key, b"\xff\x00 not json")
-        run.session.put(key, b'{"id": "one"}')
+    # Garbage on each key from the member that owns it (an outsider is refused by the router).
+    for owner, key in ((("agent", 1), run.keys.cmd(1)), (("agent", 2), run.keys.pose((0, 0), 2)),
+                       (("world", 0), run.keys.state(3))):
+        with run.session_as(owner) as s:
+            s.put(key, b"\xff\x00 not json")
+            s.put(key, b'{"id": "one"}')
     run.wait_tick(600)
     victim = _roles_of(run.proc.pid)["agent 3"][0]
     os.kill(victim, signal.SIGKILL)

@@ -1,0 +1,275 @@
+"""Who may join a run and what each member may say: credentials and access-control rules.
+
+The trust model. Nothing on the bus is trusted because it arrived; the run's router is the
+one place that decides. It admits a session only with a user name and password of this run
+(Zenoh ``transport/auth/usrpwd``): :func:`new_credentials` draws a fresh random password for
+every role instance, :func:`router_auth` gives the router their dictionary and
+:func:`client_auth` a role its own pair, each kept in a file only its owner can read
+(mode 0600), so another user of the host cannot join nor read a password. Once admitted, a
+member may only do what its role owns in the config (Zenoh ``access_control``, default deny,
+checked by the router per user name, built by :func:`acl`):
+
+- agent *i* publishes its poses ``pose/*/*/i``, its command ``robot/i/cmd``, its status and
+  its events; it hears every pose (cell by cell), its own state, the reference of the leader
+  it follows (if any), and the agents' liveliness tokens;
+- the world publishes the states of the config's robots and the clock, and hears every
+  command and every token;
+- the leader publishes the references of the config's leaders and hears the clock;
+- the recorder hears everything (data and tokens) and publishes only its events.
+
+Every member also publishes its own ``event/<role>/<id>`` and declares its own liveliness
+token ``alive/<role>/<id>``, nothing else under ``alive/``. All keys are under
+``swarm/<run_id>/``: a member of one run has no rights in another run on the same router.
+
+How Zenoh 1.10 applies the rules (measured): a publication must be allowed twice — ``put``
+on *ingress* for the publisher's user and ``put`` on *egress* for each receiver's; a
+subscription needs ``declare_subscriber`` on ingress, and a rule only covers a subscription
+whose key expression it *includes* (``pose/*/*/*`` covers ``pose/3/4/*``, ``robot/1/state``
+does not cover ``robot/*/state``); liveliness needs ``liveliness_token`` on ingress for the
+token's owner, ``declare_liveliness_subscriber`` on ingress and ``liveliness_token`` on
+egress for a watcher (a watcher's history needs no ``liveliness_query``). What is denied is
+dropped silently at the router: the sender's put does not fail, a denied subscription just
+receives nothing. Every member is told of the run's subscriptions (``declare_subscriber``
+on egress for ``swarm/<run_id>/**``): a Zenoh client drops publications for which it knows
+no subscriber, and a rule covers only the declarations whose key expression it includes, so
+anything narrower (say, the keys a member publishes) hides the recorder's ``**`` and the
+agents' ``pose/<cx>/<cy>/*`` from the publishers, which then send nothing (measured). What
+this tells a member is who listens where — not what anyone says.
+The router's own session (the launcher's) is not a remote user: it hears
+what the rules let in and its puts reach only the receivers allowed to hear them.
+
+User names are ``<role>-<id>`` for every role instance (``agent-3``, ``world-0``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import stat
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from swarm.config import Config
+from swarm.keys import Keys
+
+if TYPE_CHECKING:
+    from .args import Member
+
+__all__ = [
+    "DICTIONARY_FILE",
+    "PROFILES",
+    "AccessError",
+    "Credentials",
+    "acl",
+    "acl_json5",
+    "client_auth",
+    "new_credentials",
+    "read_credentials",
+    "router_auth",
+    "username",
+]
+
+_ROLE_NAME = re.compile(r"[A-Za-z0-9_]+")
+_RUN_ID = re.compile(r"[^/*$?#]+")  # one key chunk, no wildcard: rules stay inside the run
+_USRPWD = "transport/auth/usrpwd"
+DICTIONARY_FILE = "usrpwd.txt"
+"""The router's user/password dictionary, in the directory given to :func:`router_auth`."""
+
+
+class AccessError(Exception):
+    """Credentials or rules that cannot be made or used; the message is one line."""
+
+
+def username(name: str, rid: int) -> str:
+    """The user name of role instance (name, id): ``<name>-<id>``, e.g. ``agent-3``."""
+    if not _ROLE_NAME.fullmatch(name) or rid < 0:
+        raise AccessError(f"{name}:{rid}: a role name is letters, digits and _; an id is >= 0")
+    return f"{name}-{rid}"
+
+
+@dataclass(frozen=True)
+class Credentials:
+    """What one role instance shows the router to join the run."""
+
+    user: str
+    password: str = field(repr=False)
+
+    def write(self, path: str | Path) -> None:
+        """Write them to a new file only the user can read (0600, never more, not even
+        while it is written); raises :class:`AccessError` if it cannot, or exists."""
+        doc = {"user": self.user, "password": self.password}
+        _write_private(Path(path), json.dumps(doc) + "\n")
+
+
+def new_credentials(members: Iterable[Member]) -> dict[Member, Credentials]:
+    """A user name and a fresh random password for every role instance of a run."""
+    return {m: Credentials(username(*m), secrets.token_urlsafe(32)) for m in members}
+
+
+def read_credentials(path: str | Path) -> Credentials:
+    """The credentials a role was given; :class:`AccessError` if the file is missing,
+    readable by other users, or not a credentials file."""
+    p = Path(path)
+    try:
+        with p.open("rb") as f:
+            mode = stat.S_IMODE(os.fstat(f.fileno()).st_mode)
+            data = f.read()
+    except OSError as err:
+        raise AccessError(f"{p}: cannot read the credentials ({err.strerror})") from None
+    if mode & 0o077:
+        raise AccessError(f"{p}: mode {mode:04o} lets other users read the credentials "
+                          f"(chmod 600 it)")
+    try:
+        doc = json.loads(data)
+    except ValueError:
+        doc = None
+    if not (isinstance(doc, dict) and doc.keys() == {"user", "password"}
+            and all(isinstance(v, str) and v for v in doc.values())):
+        raise AccessError(f"{p}: not a credentials file (JSON with a user and a password)")
+    return Credentials(doc["user"], doc["password"])
+
+
+def router_auth(creds: dict[Member, Credentials], directory: str | Path) -> dict[str, Any]:
+    """Write the router's user/password dictionary (0600) into ``directory`` and return the
+    router's Zenoh config overrides: only these users can open a session on it."""
+    path = Path(directory).absolute() / DICTIONARY_FILE
+    _write_private(path, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
+    return {f"{_USRPWD}/dictionary_file": str(path)}
+
+
+def client_auth(cred: Credentials) -> dict[str, Any]:
+    """A role's Zenoh config overrides to join the run's router as ``cred.user``."""
+    return {f"{_USRPWD}/user": cred.user, f"{_USRPWD}/password": cred.password}
+
+
+def _write_private(path: Path, text: str) -> None:
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as err:
+        raise AccessError(f"{path}: cannot create ({err.strerror})") from None
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        os.fchmod(fd, 0o600)  # a umask may have taken the owner's own bits too
+        f.write(text)
+
+
+# -- access control ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Grants:
+    """What one role instance may do besides its own event and token (full keys)."""
+
+    put: list[str]
+    """Keys it publishes."""
+    hear: list[str]
+    """Key expressions it may subscribe to, and receive publications on."""
+    watch: list[str] = field(default_factory=list)
+    """Key expressions of the liveliness tokens it may watch."""
+    query: list[str] = field(default_factory=list)
+    """Key expressions it may query (and hear the replies of)."""
+
+
+def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
+    if i not in cfg.robot_ids:
+        raise AccessError(f"agent:{i}: robot {i} is not in the config")
+    lv = cfg.leader_of(i)
+    return _Grants(
+        put=[f"{keys.root}/pose/*/*/{i}", keys.cmd(i), keys.status(i)],
+        hear=[keys.all_poses, keys.state(i)] + ([] if lv is None else [keys.ref(lv.id)]),
+        watch=[keys.alive_all("agent")],
+    )
+
+
+def _world(cfg: Config, keys: Keys, rid: int) -> _Grants:
+    return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + [keys.clock],
+                   hear=[keys.cmd("*")], watch=[f"{keys.root}/alive/**"])
+
+
+def _leader(cfg: Config, keys: Keys, rid: int) -> _Grants:
+    return _Grants(put=[keys.ref(lv.id) for lv in cfg.leaders], hear=[keys.clock])
+
+
+def _recorder(cfg: Config, keys: Keys, rid: int) -> _Grants:
+    return _Grants(put=[], hear=[keys.everything], watch=[f"{keys.root}/alive/**"])
+
+
+def _observer(cfg: Config, keys: Keys, rid: int) -> _Grants:
+    """A read-only member for tools and tests: what the recorder hears, plus the router's
+    admin space (who subscribes to what, Zenoh's own view)."""
+    return _Grants(put=[], hear=[keys.everything], watch=[f"{keys.root}/alive/**"],
+                   query=["@/**"])
+
+
+PROFILES: dict[str, Callable[[Config, Keys, int], _Grants]] = {
+    "agent": _agent,
+    "world": _world,
+    "leader": _leader,
+    "recorder": _recorder,
+    "observer": _observer,
+}
+"""The rights a role may be given; a role takes the profile of its name unless told another
+(a hardware bridge standing in for the world takes the world's)."""
+
+
+def _rule(rid: str, message: str, flow: str, key_exprs: list[str]) -> dict[str, Any]:
+    return {"id": rid, "permission": "allow", "messages": [message], "flows": [flow],
+            "key_exprs": key_exprs}
+
+
+def acl(cfg: Config, run_id: str, members: Iterable[Member],
+        profiles: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The value of the router's Zenoh ``access_control``: default deny, and for each member
+    (a subject by its user name) only what its role owns in this run. ``profiles`` maps a
+    role name to the :data:`PROFILES` entry it takes (default: its own name)."""
+    if not _RUN_ID.fullmatch(run_id):
+        raise AccessError(f"run id {run_id!r}: must be one key chunk (no '/', '*', '$', '?', '#')")
+    keys = Keys(run_id)
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for name, rid in dict.fromkeys(members):
+        grants_of = PROFILES.get((profiles or {}).get(name, name))
+        if grants_of is None:
+            raise AccessError(f"{name}:{rid}: no access rules for role {name!r}")
+        g = grants_of(cfg, keys, rid)
+        user = username(name, rid)
+        mine = [
+            _rule(f"{user}:put", "put", "ingress", [*g.put, keys.event(name, rid)]),
+            # A client filters its publications by the subscribers it has been told of, and a
+            # rule covers only declarations it includes (a recorder's `**`, an agent's
+            # `pose/3/4/*`): every member is told of every subscription of the run.
+            _rule(f"{user}:matching", "declare_subscriber", "egress", [keys.everything]),
+            _rule(f"{user}:subscribe", "declare_subscriber", "ingress", g.hear),
+            _rule(f"{user}:receive", "put", "egress", g.hear),
+            _rule(f"{user}:token", "liveliness_token", "ingress", [keys.alive(name, rid)]),
+            _rule(f"{user}:watch", "declare_liveliness_subscriber", "ingress", g.watch),
+            _rule(f"{user}:hear-tokens", "liveliness_token", "egress", g.watch),
+            _rule(f"{user}:query", "query", "ingress", g.query),
+            _rule(f"{user}:replies", "reply", "egress", g.query),
+        ]
+        mine = [r for r in mine if r["key_exprs"]]  # Zenoh refuses a rule without keys
+        rules += mine
+        subjects.append({"id": user, "usernames": [user]})
+        policies.append({"id": user, "subjects": [user], "rules": [r["id"] for r in mine]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}
+
+
+def acl_json5(cfg: Config, run_id: str, members: Iterable[Member],
+              profiles: Mapping[str, str] | None = None) -> str:
+    """A Zenoh config for ``zenohd -c FILE``: router mode and :func:`acl`'s rules; the
+    operator adds the endpoints and the dictionary :func:`router_auth` wrote."""
+    doc = {"mode": "router", "access_control": acl(cfg, run_id, members, profiles)}
+    header = [
+        f"// Zenoh router config of swarm run {run_id}: only the run's roles may join, each",
+        "// may only say what it owns (generated by bus.access). Add where to listen and the",
+        "// run's user/password dictionary (without it no user matches and all is denied):",
+        "//   listen: { endpoints: [\"tcp/0.0.0.0:7447\"] },",
+        "//   transport: { auth: { usrpwd: {",
+        f"//     dictionary_file: \"/path/to/{DICTIONARY_FILE}\" }} }} }},",
+    ]
+    return "\n".join(header) + "\n" + json.dumps(doc, indent=2) + "\n"
