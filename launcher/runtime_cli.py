@@ -48,6 +48,23 @@ def cmd_up(args: argparse.Namespace) -> int:
         return 1
 
 
+def cmd_acl(args: argparse.Namespace) -> int:
+    from bus.access import AccessError, acl_json5
+
+    from .up import OBSERVER
+
+    cfg = config_or_report(args.config)
+    if cfg is None:
+        return 1
+    members = [(spec.name, i) for spec in ROLES for i in spec.ids(cfg)] + [OBSERVER]
+    try:
+        print(acl_json5(cfg, args.run_id, members, {s.name: s.profile for s in ROLES}), end="")
+    except AccessError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config")
@@ -59,6 +76,10 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
+    sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
+    sp.add_argument("config")
+    sp.add_argument("--run-id", required=True, help="the rules hold for swarm/<run-id>/ only")
+
     for spec in ROLES:
         # Listed for `swarm --help`; `swarm.cli.main` hands the arguments to the module.
         add(spec.name, None, f"one {spec.name} process (python -m {spec.module}; --help there)",

@@ -1,0 +1,117 @@
+"""Attacks on a running `swarm up`, as an outsider and as a wrong insider: nothing changes.
+
+Each run is checked against what it must be regardless: the single-process simulation of the
+same config, whole length, bit for bit (to 1e-9), with a finished log.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from bus.session import SessionError, open_session, zenoh_config
+from recorder.analysis import config_of, trajectory_of
+from recorder.logfile import read_log
+from recorder.topics import trajectory_topic
+from swarm.codec import encode
+from swarm.config import load_config
+from swarm.messages import Pose, WheelCommand, WorldClock
+from swarm.sim import simulate
+from swarm.trajectory import Trajectory
+
+from .conftest import CONFIGS, UpRun, variant
+from .test_failures import _events
+from .test_lockstep import _roles_of
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+def _cmd(robot: int, tick: int, w: float) -> bytes:
+    return encode(WheelCommand(id=robot, tick=tick, t=tick * 0.01, w_left=w, w_right=w, u=0.0,
+                               omega=0.0, theta_d=0.0, neighbours=[]))
+
+
+def _raw_cmd(robot: int, tick: str, w: str) -> bytes:
+    """A command as JSON text, so that NaN, Infinity and 1e308 can be written literally."""
+    return (f'{{"id":{robot},"tick":{tick},"t":3.0,"w_left":{w},"w_right":1.0,"u":0.0,'
+            '"omega":0.0,"theta_d":0.0,"neighbours":[]}').encode()
+
+
+def _assert_untouched(run: UpRun, cfg_path: Path) -> None:
+    """The run is the simulation of its config, whole length, and its log is complete."""
+    cfg = load_config(cfg_path)
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    assert len(traj.t) == cfg.steps + 1
+    assert not np.isnan(traj.poses).any()
+    np.testing.assert_allclose(traj.poses, simulate(cfg).poses, rtol=0, atol=1e-9)
+    log = read_log(run.out / "log.mcap", keep=trajectory_topic)
+    assert log.finished and log.metadata["swarm.recording.end"]["stopped_by"] == "end of run"
+    assert len(trajectory_of(log, config_of(log)).t) == cfg.steps + 1
+
+
+def test_an_outsider_cannot_join_a_run(tmp_path: Path, up_runs: list[UpRun]):
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "o.toml", run={"duration": 5.0})
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    with pytest.raises(SessionError):
+        open_session(zenoh_config(mode="client", endpoint=run.endpoint))
+    wrong = {"transport/auth/usrpwd/user": "agent-1", "transport/auth/usrpwd/password": "guess"}
+    with pytest.raises(SessionError):
+        open_session(zenoh_config(mode="client", endpoint=run.endpoint, overrides=wrong))
+    assert run.finish() == 0, run.output
+    assert not (run.out / "secrets").exists()  # the run's credentials die with it
+
+
+def test_a_wrong_insider_changes_nothing(tmp_path: Path, up_runs: list[UpRun]):
+    """Agent 2's credentials: robot 1's command (valid, NaN, huge), robot 3's pose, a final
+    clock, garbage on its own command key. Denied by the router or refused by the decoder."""
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "w.toml", run={"duration": 20.0})
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(200)
+    k = run.keys
+    with run.session_as(("agent", 2)) as s:
+        for tick in range(200, 260):
+            s.put(k.cmd(1), _cmd(1, tick, 20.0), congestion_control=BLOCK)
+            s.put(k.pose((0, 0), 3), encode(Pose(id=3, tick=tick, t=tick * 0.01, x=100.0,
+                                                 y=100.0, theta=0.0)))
+        s.put(k.clock, encode(WorldClock(tick=load_config(cfg_path).steps, t=9.0, live=[],
+                                         final=True)))
+        s.put(k.cmd(1), _raw_cmd(1, "300", "NaN"))
+        for tick, w in (("300", "NaN"), ("300", "Infinity"), ("300", "1e308"), ("-5", "1.0")):
+            s.put(k.cmd(2), _raw_cmd(2, tick, w))  # its own key: the world refuses each
+    assert run.finish() == 0, run.output
+    assert _events(run.output)["malformed"] == 4, run.output
+    _assert_untouched(run, cfg_path)
+
+
+def test_a_hung_agent_does_not_stall_lockstep_and_is_taken_back(
+        tmp_path: Path, up_runs: list[UpRun]):
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "h.toml", run={"duration": 20.0},
+                       tables="[lockstep]\ndeadline = 0.5\nmax_missed = 3\n")
+    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    victim = _roles_of(run.proc.pid)["agent 3"][0]
+    run.wait_tick(300)
+    os.kill(victim, signal.SIGSTOP)
+    try:
+        run.wait_tick(600)  # the run goes on without it, at full speed
+    finally:
+        os.kill(victim, signal.SIGCONT)
+    assert run.finish() == 0, run.output
+    ev = _events(run.output)
+    assert ev["unresponsive"] == 1 and ev["responsive"] == 1, run.output
+    assert ev["missed_deadline"] >= 3
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    assert len(traj.t) == load_config(cfg_path).steps + 1
+    moving = np.any(traj.poses[1:, 2] != traj.poses[:-1, 2], axis=-1)
+    still = np.nonzero(~moving)[0]
+    assert still[0] >= 300 and still[-1] < len(moving) - 100  # stood still, then moved again

@@ -1,0 +1,41 @@
+"""`swarm acl`: the run's rules as a config a standalone zenohd accepts."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import zenoh
+
+from bus.access import acl
+from launcher.registry import ROLES
+from launcher.up import OBSERVER
+from swarm.config import load_config
+
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+SWARM = [sys.executable, "-m", "launcher.cli"]
+
+
+def test_swarm_acl_prints_the_routers_rules_for_every_role_of_the_config():
+    out = subprocess.run([*SWARM, "acl", str(CONFIG), "--run-id", "lab1"],
+                         capture_output=True, text=True, check=True)
+    body = "\n".join(ln for ln in out.stdout.splitlines() if not ln.startswith("//"))
+    doc = json.loads(body)
+    cfg = load_config(CONFIG)
+    members = [("recorder", 0), ("leader", 0), ("agent", 1), ("agent", 2), ("agent", 3),
+               ("world", 0), OBSERVER]
+    assert [m for s in ROLES for m in ((s.name, i) for i in s.ids(cfg))] + [OBSERVER] == members
+    assert doc == {"mode": "router", "access_control": acl(cfg, "lab1", members)}
+    parsed = json.loads(zenoh.Config.from_json5(out.stdout).get_json("access_control"))
+    # What zenohd -c reads: the same, with Zenoh's defaults filled in (None) where unset.
+    for part in ("rules", "subjects", "policies"):
+        assert [{k: v for k, v in item.items() if v is not None} for item in parsed[part]] \
+            == doc["access_control"][part]
+
+
+def test_swarm_acl_refuses_a_run_id_that_would_escape_the_run():
+    out = subprocess.run([*SWARM, "acl", str(CONFIG), "--run-id", "*"], capture_output=True,
+                         text=True)
+    assert out.returncode == 1 and out.stderr.count("\n") == 1 and "run id" in out.stderr
