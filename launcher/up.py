@@ -35,7 +35,7 @@ from bus.session import free_port
 from recorder.analysis import trajectory_from
 from recorder.logfile import LogError
 from swarm.codec import decode
-from swarm.config import Config, Mode
+from swarm.config import Config, Mode, Restart
 from swarm.keys import TICK_KINDS, Keys, new_run_id
 from swarm.messages import Event, EventKind, Message, MessageError, WorldClock
 from swarm.metrics import format_summary, summarize
@@ -74,6 +74,8 @@ class _Child:
     """"world", "agent 3": the spec's name, with the id where the role has several."""
     proc: subprocess.Popen[bytes]
     log: IO[bytes]
+    extra: list[str]
+    restarts: int = 0
     reported: bool = False
 
     @property
@@ -162,13 +164,18 @@ class _Launch:
             for i in spec.ids(cfg)]
         self.children: list[_Child] = []
         self.failures: list[str] = []
+        self.restarts: list[tuple[float, _Child]] = []
+        """Failed roles to start again: (when, the failed child)."""
+        self.restarting = False
+        """Restarts apply once every role was live, until the run is being stopped."""
 
     def _name(self, spec: RoleSpec, i: int) -> str:
         return spec.name if spec.ids(self.cfg) == [0] else f"{spec.name} {i}"
 
-    def _spawn(self, spec: RoleSpec, i: int, extra: list[str]) -> None:
+    def _spawn(self, spec: RoleSpec, i: int, extra: list[str], restarts: int = 0) -> None:
         name = self._name(spec, i)
-        log = open(self.out / "roles" / f"{name.replace(' ', '-')}.log", "wb")  # noqa: SIM115
+        log = open(self.out / "roles" / f"{name.replace(' ', '-')}.log",  # noqa: SIM115
+                   "ab" if restarts else "wb")
         cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i),
                "--credentials", str(self.credentials_file((spec.name, i))),
@@ -178,7 +185,7 @@ class _Launch:
             cmd += ["--zenoh-config", self.opts.zenoh_config_file]
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
-        self.children.append(_Child(spec, i, name, proc, log))
+        self.children.append(_Child(spec, i, name, proc, log, extra, restarts))
 
     def start(self) -> None:
         """Every planned instance in registry order; the clock gets the members to await."""
@@ -189,7 +196,7 @@ class _Launch:
                 # Agents are awaited by the clock from the config; the rest are told.
                 extra += ["--await", format_members(m for m in others if m[0] != "agent"),
                           "--startup-timeout", str(self.opts.startup_timeout)]
-            self._spawn(spec, i, extra)
+            self._spawn(spec, i, [str(a) for a in extra])
 
     @property
     def secrets(self) -> Path:
@@ -225,16 +232,34 @@ class _Launch:
         return {self.keys.alive(spec.name, i) for spec, i in self.plan}
 
     def check_children(self) -> None:
-        """Report every role that has ended, once (the clock's or a role's normal end)."""
+        """Report every role that has ended, once (the clock's or a role's normal end); a
+        failed one is restarted where ``[launch]`` says so, after its backoff."""
+        policy = self.cfg.launch
         for c in self.children:
             code = c.proc.poll()
             if code is not None and not c.reported:
                 c.reported = True
-                if code != 0 or not (c.spec.clock or c.spec.exits_at_end):
-                    msg = f"{c.label} {_describe_exit(code)}"
-                    self.failures.append(msg)
-                    tqdm.write(f"error: {msg} (its output: {self.out / 'roles'})",
+                if code == 0 and (c.spec.clock or c.spec.exits_at_end):
+                    continue
+                msg = f"{c.label} {_describe_exit(code)}"
+                if (self.restarting and c.spec.restartable and policy.restart is Restart.ON_FAILURE
+                        and c.restarts < policy.max_restarts):
+                    self.restarts.append((time.monotonic() + policy.backoff, c))
+                    tqdm.write(f"warning: {msg}; restarting it ({c.restarts + 1} of "
+                               f"{policy.max_restarts}) in {policy.backoff:g} s",
                                file=sys.stderr)
+                    continue
+                self.failures.append(msg)
+                tqdm.write(f"error: {msg} (its output: {self.out / 'roles'})", file=sys.stderr)
+
+    def restart_due(self) -> None:
+        """Start again the failed roles whose backoff is over."""
+        now = time.monotonic()
+        for due, c in [r for r in self.restarts if r[0] <= now]:
+            self.restarts.remove((due, c))
+            c.log.close()
+            self.children.remove(c)
+            self._spawn(c.spec, c.id, c.extra, c.restarts + 1)
 
     def clock(self) -> _Child | None:
         return next((c for c in self.children if c.spec.clock), None)
@@ -287,6 +312,7 @@ def _wait_live(launch: _Launch, router: Link, obs: _Observer, timeout: float) ->
 def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
     """Until the clock ends. A vital role that fails (the recorder on a full disk, say)
     ends the run: a run whose log is lost is not worth going on with."""
+    launch.restarting = True
     clock = launch.clock()
     steps = launch.cfg.steps
     with tqdm(total=steps, desc="swarm up", unit="tick", disable=not progress,
@@ -295,6 +321,7 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
             obs.final.wait(0.2)
             bar.update(max(0, min(obs.tick, steps) - bar.n))
             launch.check_children()
+            launch.restart_due()
             failed = launch.vital_failure()
             if failed is not None:
                 launch.failures.append(
@@ -302,6 +329,7 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
                     + (", the log is readable up to its last flushed chunk"
                        if failed.spec.recorder else ""))
                 break
+    launch.restarting = False
     launch.check_children()
 
 

@@ -36,7 +36,10 @@ class _Inbox:
     def __init__(self) -> None:
         self.cond = threading.Condition()
         self.cmds: dict[int, WheelCommand] = {}
-        self.lost: list[int] = []
+        self.members: list[tuple[int, bool]] = []
+        """Agent tokens come and gone, in arrival order: (robot, alive)."""
+        self.lost: set[int] = set()
+        """Robots whose token is gone now (not waited for even before the loop sees it)."""
         self.await_tick = -1
         self.awaiting: set[int] = set()
 
@@ -49,10 +52,12 @@ class _Inbox:
                     self.cond.notify()
 
     def on_alive(self, robot: int, alive: bool) -> None:
-        if alive:
-            return
         with self.cond:
-            self.lost.append(robot)
+            self.members.append((robot, alive))
+            if alive:
+                self.lost.discard(robot)
+                return
+            self.lost.add(robot)
             self.awaiting.discard(robot)
             if not self.awaiting:
                 self.cond.notify()
@@ -92,6 +97,8 @@ class TickServer:
         if not self.role.await_members(want, timeout):
             return False
         self.live = set(self.ids)
+        with self.inbox.cond:  # the tokens seen so far are the start, not rejoins
+            self.inbox.members = [(r, False) for r in sorted(self.inbox.lost)]
         return True
 
     def _publish(self, tick: int) -> None:
@@ -111,18 +118,38 @@ class TickServer:
     def _take(self, tick: int) -> dict[int, WheelCommand]:
         """Report what the callbacks stored since last time; the latest command per robot."""
         t = tick * self.cfg.run.dt
-        ib = self.inbox
-        with ib.cond:
-            lost, ib.lost = ib.lost, []
-            cmds = dict(ib.cmds)
+        with self.inbox.cond:
+            cmds = dict(self.inbox.cmds)
+            gone = sorted(self.inbox.lost & self.live)
         self.role.report_malformed(tick, t)
-        for robot in lost:
-            if robot in self.live:
-                self.live.discard(robot)
-                self.wheels[self.row[robot]] = 0.0
-                self.role.event(EventKind.ROBOT_LOST, tick, t, peer=robot,
-                                detail="agent liveliness token lost; robot stopped")
+        for robot in gone:  # lost during this tick: stopped now (a return waits a tick)
+            self._lose(robot, tick)
         return {i: c for i, c in cmds.items() if i in self.live}
+
+    def _lose(self, robot: int, tick: int) -> None:
+        self.live.discard(robot)
+        self.wheels[self.row[robot]] = 0.0
+        self.role.event(EventKind.ROBOT_LOST, tick, tick * self.cfg.run.dt, peer=robot,
+                        detail="agent liveliness token lost; robot stopped")
+
+    def _membership(self, tick: int) -> None:
+        """At the start of a tick, the agents' tokens come and gone since the last, in order.
+        A robot whose token is gone is stopped and no longer served; one whose token is back
+        (a restart, a healed partition) is served again from this tick on — in lockstep
+        waited for from this tick on; its agent picks up from the state it is sent."""
+        with self.inbox.cond:
+            changes, self.inbox.members = self.inbox.members, []
+        for robot, alive in changes:
+            if robot not in self.row or alive == (robot in self.live):
+                continue
+            if alive:
+                self.live.add(robot)
+                self.silent.discard(robot)
+                self.missed[robot] = 0
+                self.role.event(EventKind.ROBOT_REJOINED, tick, tick * self.cfg.run.dt,
+                                peer=robot, detail="agent liveliness token back; served again")
+            else:
+                self._lose(robot, tick)
 
     def _apply_lockstep(self, i: int, k: int, cmd: WheelCommand | None) -> None:
         """cmd(k) drives robot i from k to k+1; without one it stands still. After
@@ -158,9 +185,10 @@ class TickServer:
         for k in range(self.cfg.steps + 1):
             if self.role.stopping.is_set():
                 return
+            self._membership(k)
             with ib.cond:
                 ib.await_tick = k
-                ib.awaiting = set(self.live) - set(ib.lost) - self.silent
+                ib.awaiting = self.live - ib.lost - self.silent
             self._publish(k)
             until = time.monotonic() + deadline
             with ib.cond:
@@ -186,6 +214,7 @@ class TickServer:
             if self.role.stopping.is_set():
                 return
             t = k * dt
+            self._membership(k)
             self._publish(k)
             cmds = self._take(k)
             for i in sorted(self.live):

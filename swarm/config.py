@@ -145,6 +145,22 @@ class RealtimeConfig(_Model):
     """The world stops a robot whose latest command is older than this (simulated s)."""
 
 
+class Restart(StrEnum):
+    NO = "no"
+    ON_FAILURE = "on-failure"
+
+
+class LaunchConfig(_Model):
+    """How ``swarm up`` treats a role process that fails (as ros2 launch's respawn and dora's
+    restart policy do). Only agents are restarted: a restarted agent rejoins the run."""
+
+    restart: Restart = Restart.NO
+    max_restarts: Annotated[int, Field(ge=0, strict=True)] = 3
+    """Restarts per agent at most."""
+    backoff: Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)] = 0.5
+    """Wall seconds before a restart."""
+
+
 class Config(_Model):
     run: RunConfig
     potential: PotentialConfig
@@ -155,6 +171,7 @@ class Config(_Model):
     leaders: list[LeaderConfig] = []
     lockstep: LockstepConfig = LockstepConfig()
     realtime: RealtimeConfig = RealtimeConfig()
+    launch: LaunchConfig = LaunchConfig()
     zenoh: dict[str, Any] = {}
     """Passed unchanged to Zenoh (json5 keys), for runs across several hosts."""
 

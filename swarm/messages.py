@@ -135,6 +135,8 @@ class EventKind(StrEnum):
     MALFORMED = "malformed"
     STALE_COMMAND = "stale_command"
     ROBOT_LOST = "robot_lost"
+    ROBOT_REJOINED = "robot_rejoined"
+    """Its agent's token came back (a restart, a healed partition): served again."""
     UNRESPONSIVE = "unresponsive"
     """lockstep: ``max_missed`` deadlines in a row; the world no longer waits for it."""
     RESPONSIVE = "responsive"

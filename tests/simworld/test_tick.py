@@ -148,6 +148,30 @@ def test_a_lost_robot_is_stopped_and_no_longer_served(paper_dict: dict[str, Any]
     assert world.of(KEYS.clock, WorldClock)[-1].live == [1]
 
 
+def test_a_robot_whose_agent_comes_back_rejoins_at_the_next_tick(paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict)
+    holder: list[_World] = []
+
+    def answer(st: RobotState) -> WheelCommand | None:
+        world = holder[0]
+        if (st.id, st.tick) == (2, 2):
+            world.tokens[2].undeclare()  # agent 2 dies...
+            return None
+        if (st.id, st.tick) == (1, 3):  # ... and is restarted during tick 3
+            world.tokens[2] = world.bus.link("agent-2").declare_token(KEYS.alive("agent", 2))
+        return _cmd(st, 1.0)
+
+    world = _World(cfg, answer)
+    holder.append(world)
+    world.finish()
+    assert [s.tick for s in world.of(KEYS.state(2), RobotState)] == [0, 1, 2, 4, 5, 6]
+    assert [w[1].tolist() for w in world.plant.applied] == (
+        [[1.0, 1.0]] * 2 + [[0.0, 0.0]] * 2 + [[1.0, 1.0]] * 2)
+    events = [(e.kind, e.tick) for e in world.of(KEYS.event("world", 0), Event) if e.peer == 2]
+    assert events == [(EventKind.ROBOT_LOST, 2), (EventKind.ROBOT_REJOINED, 4)]
+    assert world.of(KEYS.clock, WorldClock)[-1].live == [1, 2]
+
+
 def test_bad_commands_are_refused_and_reported(paper_dict: dict[str, Any]):
     cfg = _config(paper_dict)
     sent: list[int] = []

@@ -1,0 +1,38 @@
+"""A crashed agent is restarted by its launcher ([launch] restart) and its robot rejoins."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+
+from swarm.config import load_config
+from swarm.trajectory import Trajectory
+
+from .conftest import CONFIGS, UpRun, variant
+from .test_failures import _events
+from .test_lockstep import _roles_of
+
+
+def test_a_killed_agent_is_restarted_and_its_robot_rejoins(tmp_path: Path, up_runs: list[UpRun]):
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "r.toml", run={"duration": 20.0},
+                       tables='[launch]\nrestart = "on-failure"\nmax_restarts = 2\nbackoff = 0.5\n')
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(300)
+    victim = _roles_of(run.proc.pid)["agent 3"][0]
+    os.kill(victim, signal.SIGKILL)
+    run.wait_for(rf"agent 3 \(pid {victim}\) was killed by SIGKILL; restarting it \(1 of 2\)")
+    assert run.finish() == 0, run.output
+    ev = _events(run.output)
+    assert ev["robot_lost"] == 1 and ev["robot_rejoined"] == 1, run.output
+    assert not any(ln.startswith("error:") for ln in run.lines), run.output
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    assert len(traj.t) == load_config(cfg_path).steps + 1
+    moving = np.any(traj.poses[1:, 2] != traj.poses[:-1, 2], axis=-1)
+    still = np.nonzero(~moving)[0]
+    assert still.size and still[0] >= 300 and still[-1] < len(moving) - 100
+    assert (run.out / "roles" / "agent-3.log").exists()
