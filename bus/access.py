@@ -67,6 +67,7 @@ __all__ = [
     "acl",
     "acl_json5",
     "client_auth",
+    "dictionary",
     "new_credentials",
     "read_credentials",
     "router_auth",
@@ -138,7 +139,12 @@ def router_auth(creds: dict[Member, Credentials], directory: str | Path) -> dict
     router's Zenoh config overrides: only these users can open a session on it."""
     path = Path(directory).absolute() / DICTIONARY_FILE
     _write_private(path, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
-    return {f"{_USRPWD}/dictionary_file": str(path)}
+    return dictionary(directory)
+
+
+def dictionary(directory: str | Path) -> dict[str, Any]:
+    """The router's Zenoh config overrides for the dictionary :func:`router_auth` wrote."""
+    return {f"{_USRPWD}/dictionary_file": str(Path(directory).absolute() / DICTIONARY_FILE)}
 
 
 def client_auth(cred: Credentials) -> dict[str, Any]:

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import argparse
 import runpy
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import config_or_report
+from bus.access import AccessError
+from bus.args import config_or_report, parse_members
 from bus.session import SessionError
 
 from .registry import ROLES, RoleSpec
@@ -38,9 +41,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    if args.connect and not (args.run_id and args.secrets):
+        print("error: --connect: a run on another host's router needs its --run-id and "
+              "--secrets", file=sys.stderr)
+        return 1
     opts = UpOptions(config_path=Path(args.config), out_dir=args.out, run_id=args.run_id,
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
-                     startup_timeout=args.startup_timeout, record=not args.no_record)
+                     startup_timeout=args.startup_timeout, record=not args.no_record,
+                     roles=args.roles, connect=args.connect, secrets_dir=args.secrets)
     try:
         return up(cfg, opts)
     except (SessionError, LaunchError) as err:
@@ -49,18 +57,67 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_acl(args: argparse.Namespace) -> int:
-    from bus.access import AccessError, acl_json5
+    from bus.access import acl_json5
 
-    from .up import OBSERVER
+    from .secrets import members, plan_of
 
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
-    members = [(spec.name, i) for spec in ROLES for i in spec.ids(cfg)] + [OBSERVER]
+    plan = plan_of(cfg, ROLES)
     try:
-        print(acl_json5(cfg, args.run_id, members, {s.name: s.profile for s in ROLES}), end="")
+        print(acl_json5(cfg, args.run_id, members(plan), {s.name: s.profile for s in ROLES}),
+              end="")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_secrets(args: argparse.Namespace) -> int:
+    from .secrets import members, plan_of, router_overrides, write_secrets
+
+    cfg = config_or_report(args.config)
+    if cfg is None:
+        return 1
+    plan = plan_of(cfg, ROLES)
+    try:
+        router_overrides(cfg, args.run_id, plan, args.output)  # the rules can be made
+        write_secrets(plan, args.output)
+    except AccessError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    except FileExistsError:
+        print(f"error: {args.output}: exists (secrets are made once per run)", file=sys.stderr)
+        return 1
+    except OSError as err:
+        print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
+        return 1
+    print(f"wrote {len(members(plan))} credential files and the router's dictionary to "
+          f"{args.output} (mode 0600): give each host the files of the roles it runs")
+    return 0
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from bus.link import Link
+
+    from .secrets import plan_of, router_overrides
+
+    cfg = config_or_report(args.config)
+    if cfg is None:
+        return 1
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        overrides = router_overrides(cfg, args.run_id, plan_of(cfg, ROLES), args.secrets)
+        with Link.open(mode="router", endpoint=args.listen, overrides=overrides | cfg.zenoh,
+                       config_file=args.zenoh_config):
+            print(f"router: run {args.run_id} on {args.listen}; only its members may join",
+                  flush=True)
+            stop.wait()
+    except (AccessError, SessionError) as err:
+        print(f"error: router: {err}", file=sys.stderr)
         return 1
     return 0
 
@@ -76,6 +133,26 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
+    sp.add_argument("--roles", type=parse_members, metavar="ROLE[:IDS],...",
+                    help="start only these members here, e.g. world,leader,recorder or agent:1-2")
+    sp.add_argument("--connect", metavar="ENDPOINT",
+                    help="join the run's router on another host (swarm router) instead of "
+                         "opening one")
+    sp.add_argument("--secrets", type=Path, metavar="DIR",
+                    help="the run's credentials, made by `swarm secrets` (several hosts)")
+
+    sp = add("secrets", cmd_secrets, "make a run's credentials, for runs across hosts")
+    sp.add_argument("config")
+    sp.add_argument("--run-id", required=True)
+    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+
+    sp = add("router", cmd_router, "a standalone router for a run across hosts")
+    sp.add_argument("config")
+    sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
+    sp.add_argument("--run-id", required=True)
+    sp.add_argument("--secrets", type=Path, required=True, metavar="DIR",
+                    help="the run's secrets (`swarm secrets`): the router needs its dictionary")
+    sp.add_argument("--zenoh-config", help="a Zenoh config file for the router")
     sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
     sp.add_argument("config")
     sp.add_argument("--run-id", required=True, help="the rules hold for swarm/<run-id>/ only")

@@ -24,11 +24,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import IO, Any
+from typing import IO
 
 from tqdm import tqdm
 
-from bus.access import acl, new_credentials, router_auth, username
+from bus.access import AccessError, client_auth, read_credentials
 from bus.args import Member, format_members
 from bus.link import Link
 from bus.session import free_port
@@ -42,12 +42,9 @@ from swarm.metrics import format_summary, summarize
 from swarm.trajectory import Trajectory
 
 from .registry import ROLES, RoleSpec
+from .secrets import OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
 
 __all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
-
-OBSERVER: Member = ("observer", 0)
-"""A read-only member whose credentials tools and tests use to watch a run
-(``<out>/secrets/observer-0.json`` while it runs)."""
 
 # The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
 _ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
@@ -64,6 +61,12 @@ class UpOptions:
     progress: bool | None = None
     startup_timeout: float = 60.0
     record: bool = True
+    roles: list[Member] | None = None
+    """The members to start on this host (None: every member of the run)."""
+    connect: str | None = None
+    """The run's router, elsewhere (None: this launcher opens it)."""
+    secrets_dir: Path | None = None
+    """The run's secrets, made by ``swarm secrets`` (None: made for this run, removed after)."""
 
 
 @dataclass
@@ -158,10 +161,12 @@ class _Launch:
         self.run_id = opts.run_id or new_run_id()
         self.keys = Keys(self.run_id)
         self.out = opts.out_dir or Path("runs") / f"{opts.config_path.stem}-{self.run_id}"
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.plan: list[tuple[RoleSpec, int]] = [
-            (spec, i) for spec in roles if opts.record or not spec.recorder
-            for i in spec.ids(cfg)]
+        self.endpoint = opts.connect or f"tcp/127.0.0.1:{free_port()}"
+        self.plan = plan_of(cfg, roles, opts.record)
+        here = None if opts.roles is None else set(opts.roles)
+        self.local = [(s, i) for s, i in self.plan if here is None or (s.name, i) in here]
+        """The plan's members this launcher starts."""
+        self.secrets = opts.secrets_dir or self.out / "secrets"
         self.children: list[_Child] = []
         self.failures: list[str] = []
         self.restarts: list[tuple[float, _Child]] = []
@@ -178,7 +183,7 @@ class _Launch:
                    "ab" if restarts else "wb")
         cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i),
-               "--credentials", str(self.credentials_file((spec.name, i))),
+               "--credentials", str(credentials_file(self.secrets, (spec.name, i))),
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
         if self.opts.zenoh_config_file:
@@ -188,9 +193,9 @@ class _Launch:
         self.children.append(_Child(spec, i, name, proc, log, extra, restarts))
 
     def start(self) -> None:
-        """Every planned instance in registry order; the clock gets the members to await."""
+        """This host's members in registry order; the clock gets the run's members to await."""
         others: list[Member] = [(s.name, i) for s, i in self.plan if not s.clock]
-        for spec, i in self.plan:
+        for spec, i in self.local:
             extra = ["--output", str(self.log_path)] if spec.recorder else []
             if spec.clock:
                 # Agents are awaited by the clock from the config; the rest are told.
@@ -199,30 +204,19 @@ class _Launch:
             self._spawn(spec, i, [str(a) for a in extra])
 
     @property
-    def secrets(self) -> Path:
-        """The run's credentials, one 0600 file per member (removed when the run ends)."""
-        return self.out / "secrets"
-
-    def credentials_file(self, member: Member) -> Path:
-        return self.secrets / f"{username(*member)}.json"
-
-    def secure_router(self) -> dict[str, Any]:
-        """Fresh credentials for every planned member and an observer, written privately;
-        the router's overrides: their dictionary and the access rules (default deny)."""
-        members = [(spec.name, i) for spec, i in self.plan] + [OBSERVER]
-        profiles = {spec.name: spec.profile for spec, _ in self.plan}
-        shutil.rmtree(self.secrets, ignore_errors=True)  # a previous run's, in a reused --out
-        self.secrets.mkdir(mode=0o700)
-        creds = new_credentials(members)
-        for member, cred in creds.items():
-            cred.write(self.credentials_file(member))
-        return router_auth(creds, self.secrets) | {
-            "access_control": acl(self.cfg, self.run_id, members, profiles)}
+    def own_secrets(self) -> bool:
+        """This launcher made the run's secrets (and removes them after the run)."""
+        return self.opts.secrets_dir is None
 
     @property
     def records(self) -> bool:
-        """A recorder is in the plan: the run is read back from its log."""
-        return any(spec.recorder for spec, _ in self.plan)
+        """This host runs the recorder: the run is read back from its log."""
+        return any(spec.recorder for spec, _ in self.local)
+
+    @property
+    def hears_all(self) -> bool:
+        """Without a recorder anywhere, the launcher that owns the router keeps the ticks."""
+        return self.opts.connect is None and not any(s.recorder for s, _ in self.plan)
 
     @property
     def log_path(self) -> Path:
@@ -310,14 +304,19 @@ def _wait_live(launch: _Launch, router: Link, obs: _Observer, timeout: float) ->
 
 
 def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
-    """Until the clock ends. A vital role that fails (the recorder on a full disk, say)
-    ends the run: a run whose log is lost is not worth going on with."""
+    """Until the clock ends (here, or its final clock from another host). A vital role that
+    fails (the recorder on a full disk, say) ends the run: a run whose log is lost is not
+    worth going on with."""
     launch.restarting = True
     clock = launch.clock()
     steps = launch.cfg.steps
+
+    def going() -> bool:
+        return clock.proc.poll() is None if clock is not None else not obs.final.is_set()
+
     with tqdm(total=steps, desc="swarm up", unit="tick", disable=not progress,
               leave=False) as bar:
-        while clock is not None and clock.proc.poll() is None:
+        while going():
             obs.final.wait(0.2)
             bar.update(max(0, min(obs.tick, steps) - bar.n))
             launch.check_children()
@@ -336,9 +335,11 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
 def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory, int, str]:
     """The run read back from its log when there is one (as `swarm log info` does), else as
     the launcher heard it; with the number of robot-state samples missing, and the source."""
-    if not launch.records:
+    if launch.hears_all:
         source = "what the launcher heard"
         traj = trajectory_from(obs.heard(), launch.cfg, source)
+    elif not launch.records:
+        raise _NotHere
     else:
         from recorder.analysis import trajectory_of
         from recorder.logfile import read_log
@@ -347,6 +348,10 @@ def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory,
         source = "the log"
         traj = trajectory_of(read_log(launch.log_path, keep=trajectory_topic), launch.cfg)
     return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source
+
+
+class _NotHere(Exception):
+    """The run's trajectory is summarised on another host (the recorder's)."""
 
 
 class LaunchError(Exception):
@@ -362,18 +367,30 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
     except OSError as err:
         raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
     try:
-        secure = launch.secure_router()
-        with Link.open(mode="router", endpoint=launch.endpoint,
-                       overrides=_ROUTER_ADMIN | secure | cfg.zenoh,
-                       config_file=opts.zenoh_config_file) as router:
-            return _up(launch, router)
+        if launch.own_secrets:
+            shutil.rmtree(launch.secrets, ignore_errors=True)  # a previous run's, in --out
+            write_secrets(launch.plan, launch.secrets)
+        if opts.connect is None:
+            link = Link.open(mode="router", endpoint=launch.endpoint, overrides=_ROUTER_ADMIN
+                             | router_overrides(cfg, launch.run_id, launch.plan, launch.secrets)
+                             | cfg.zenoh, config_file=opts.zenoh_config_file)
+        else:
+            cred = read_credentials(credentials_file(launch.secrets, OBSERVER))
+            link = Link.open(mode="client", endpoint=launch.endpoint,
+                             overrides=client_auth(cred) | cfg.zenoh,
+                             config_file=opts.zenoh_config_file)
+        with link:
+            return _up(launch, link)
+    except AccessError as err:
+        raise LaunchError(f"--secrets: {err}") from None
     finally:
-        shutil.rmtree(launch.secrets, ignore_errors=True)
+        if launch.own_secrets:
+            shutil.rmtree(launch.secrets, ignore_errors=True)
 
 
 def _up(launch: _Launch, router: Link) -> int:
     cfg, opts = launch.cfg, launch.opts
-    obs = _Observer(cfg, router, launch.keys, collect=not launch.records)
+    obs = _Observer(cfg, router, launch.keys, collect=launch.hears_all)
     progress = sys.stderr.isatty() if opts.progress is None else opts.progress
 
     def on_term(signum: int, frame: FrameType | None) -> None:
@@ -383,7 +400,8 @@ def _up(launch: _Launch, router: Link) -> int:
     interrupted = False
     try:
         launch.start()
-        print(f"run {launch.run_id}: {len(launch.children)} processes on {launch.endpoint} "
+        where = "connected to" if opts.connect else "on"
+        print(f"run {launch.run_id}: {len(launch.children)} processes {where} {launch.endpoint} "
               f"({cfg.run.mode.value}); output in {launch.out}", flush=True)
         if _wait_live(launch, router, obs, opts.startup_timeout):
             print(f"all {len(launch.expected_tokens())} roles live", flush=True)
@@ -404,6 +422,8 @@ def _up(launch: _Launch, router: Link) -> int:
     traj_path = launch.out / "trajectory.npz"
     try:
         traj, missing, source = _trajectory(launch, obs, last)
+    except _NotHere:
+        pass  # the host with the recorder prints the summary
     except LogError as err:
         launch.failures.append(f"cannot read the run back: {err}")
     else:

@@ -1,0 +1,58 @@
+"""A run's members and their secrets: who is in the run, their credentials, the router's rules.
+
+One host: ``swarm up`` makes them in ``<out>/secrets`` and removes them after the run.
+Several hosts: ``swarm secrets CONFIG --run-id ID -o DIR`` makes them once; the operator
+copies to each host the files of the roles it runs (and the dictionary to the router's),
+and every ``swarm up --connect`` and ``swarm router`` is given ``--secrets DIR``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from bus.access import acl, dictionary, new_credentials, router_auth, username
+from bus.args import Member
+from swarm.config import Config
+
+from .registry import RoleSpec
+
+__all__ = ["OBSERVER", "Plan", "credentials_file", "members", "plan_of", "router_overrides",
+           "write_secrets"]
+
+OBSERVER: Member = ("observer", 0)
+"""A read-only member whose credentials tools and tests use to watch a run."""
+
+Plan = list[tuple[RoleSpec, int]]
+"""Every role instance of a run, in start order."""
+
+
+def plan_of(cfg: Config, roles: Sequence[RoleSpec], record: bool = True) -> Plan:
+    return [(spec, i) for spec in roles if record or not spec.recorder for i in spec.ids(cfg)]
+
+
+def members(plan: Plan) -> list[Member]:
+    """The plan's members and the observer: who may join the run."""
+    return [(spec.name, i) for spec, i in plan] + [OBSERVER]
+
+
+def credentials_file(directory: Path, member: Member) -> Path:
+    return directory / f"{username(*member)}.json"
+
+
+def write_secrets(plan: Plan, directory: Path) -> None:
+    """Fresh credentials for every member, one 0600 file each, and the router's dictionary,
+    in a new directory only the user can enter."""
+    directory.mkdir(mode=0o700, parents=True)
+    creds = new_credentials(members(plan))
+    for member, cred in creds.items():
+        cred.write(credentials_file(directory, member))
+    router_auth(creds, directory)
+
+
+def router_overrides(cfg: Config, run_id: str, plan: Plan, directory: Path) -> dict[str, Any]:
+    """A router's Zenoh settings for the run: the dictionary in ``directory``, and the
+    access rules (default deny) of the plan's members."""
+    profiles = {spec.name: spec.profile for spec, _ in plan}
+    return dictionary(directory) | {"access_control": acl(cfg, run_id, members(plan), profiles)}
