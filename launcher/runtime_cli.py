@@ -59,15 +59,14 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_acl(args: argparse.Namespace) -> int:
     from bus.access import acl_json5
 
-    from .secrets import members, plan_of
+    from .secrets import members, plan_of, profiles
 
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
     plan = plan_of(cfg, ROLES)
     try:
-        print(acl_json5(cfg, args.run_id, members(plan), {s.name: s.profile for s in ROLES}),
-              end="")
+        print(acl_json5(cfg, args.run_id, members(plan), profiles(plan)), end="")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

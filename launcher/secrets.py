@@ -18,8 +18,8 @@ from swarm.config import Config
 
 from .registry import RoleSpec
 
-__all__ = ["OBSERVER", "Plan", "credentials_file", "members", "plan_of", "router_overrides",
-           "write_secrets"]
+__all__ = ["OBSERVER", "Plan", "credentials_file", "members", "plan_of", "profiles",
+           "router_overrides", "write_secrets"]
 
 OBSERVER: Member = ("observer", 0)
 """A read-only member whose credentials tools and tests use to watch a run."""
@@ -35,6 +35,11 @@ def plan_of(cfg: Config, roles: Sequence[RoleSpec], record: bool = True) -> Plan
 def members(plan: Plan) -> list[Member]:
     """The plan's members and the observer: who may join the run."""
     return [(spec.name, i) for spec, i in plan] + [OBSERVER]
+
+
+def profiles(plan: Plan) -> dict[str, str]:
+    """Each role's access profile (``bus.access.PROFILES``)."""
+    return {spec.name: spec.profile for spec, _ in plan}
 
 
 def credentials_file(directory: Path, member: Member) -> Path:
@@ -54,5 +59,5 @@ def write_secrets(plan: Plan, directory: Path) -> None:
 def router_overrides(cfg: Config, run_id: str, plan: Plan, directory: Path) -> dict[str, Any]:
     """A router's Zenoh settings for the run: the dictionary in ``directory``, and the
     access rules (default deny) of the plan's members."""
-    profiles = {spec.name: spec.profile for spec, _ in plan}
-    return dictionary(directory) | {"access_control": acl(cfg, run_id, members(plan), profiles)}
+    return dictionary(directory) | {
+        "access_control": acl(cfg, run_id, members(plan), profiles(plan))}
