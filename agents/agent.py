@@ -23,7 +23,16 @@ from bus.role import Publisher, Role
 from swarm.config import Config, Mode
 from swarm.control import Reference, control_step
 from swarm.keys import cell_size
-from swarm.messages import AgentStatus, EventKind, LeaderRef, Pose, RobotState, WheelCommand
+from swarm.messages import (
+    AgentStatus,
+    EventKind,
+    LeaderRef,
+    PeerCount,
+    Pose,
+    RobotState,
+    StatusCell,
+    WheelCommand,
+)
 
 from .cells import CellTracker, must_wait
 
@@ -191,8 +200,10 @@ class _Agent:
         with self.inbox.cond:
             received = dict(self.inbox.received)
         self.status_pub.put(AgentStatus(
-            id=self.me, zid=self.zid, tick=st.tick, t=st.t, cells=sorted(self.subs),
-            received=received, neighbours=self.neighbours, malformed=self.role.malformed,
+            id=self.me, zid=self.zid, tick=st.tick, t=st.t,
+            cells=[StatusCell(cx=cx, cy=cy) for cx, cy in sorted(self.subs)],
+            received=[PeerCount(id=j, count=n) for j, n in sorted(received.items())],
+            neighbours=self.neighbours, malformed=self.role.malformed,
             missed_deadlines=self.missed))
 
     def _move(self, st: RobotState) -> None:

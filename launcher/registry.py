@@ -45,6 +45,8 @@ class RoleSpec:
     """Its failure stops the run (a run whose log is lost is not worth going on with)."""
     recorder: bool = False
     """It writes the run's log: started only when recording, given ``--output``."""
+    live: bool = False
+    """The live view: started only with ``swarm up --live PORT``, given ``--port``."""
     restartable: bool = False
     """``[launch] restart = "on-failure"`` applies to it: it rejoins the run when restarted."""
     extra: Sequence[str] = field(default_factory=tuple)
@@ -61,6 +63,8 @@ class RoleSpec:
 ROLES: tuple[RoleSpec, ...] = (
     RoleSpec("recorder", "recorder", death_signal=signal.SIGTERM, exits_at_end=True,
              vital=True, recorder=True),
+    RoleSpec("live", "recorder.live", death_signal=signal.SIGTERM, exits_at_end=True,
+             live=True, rights="recorder"),
     RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else []),
     RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids), restartable=True),
     RoleSpec("world", "simworld", clock=True, rights="world"),

@@ -48,7 +48,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     opts = UpOptions(config_path=Path(args.config), out_dir=args.out, run_id=args.run_id,
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
-                     roles=args.roles, connect=args.connect, secrets_dir=args.secrets)
+                     roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
+                     live=args.live)
     try:
         return up(cfg, opts)
     except (SessionError, LaunchError) as err:
@@ -64,7 +65,7 @@ def cmd_acl(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
-    plan = plan_of(cfg, ROLES)
+    plan = plan_of(cfg, ROLES, live=True)
     try:
         print(acl_json5(cfg, args.run_id, members(plan), profiles(plan)), end="")
     except AccessError as err:
@@ -79,7 +80,7 @@ def cmd_secrets(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
-    plan = plan_of(cfg, ROLES)
+    plan = plan_of(cfg, ROLES, live=True)
     try:
         router_overrides(cfg, args.run_id, plan, args.output)  # the rules can be made
         write_secrets(plan, args.output)
@@ -109,7 +110,8 @@ def cmd_router(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        overrides = router_overrides(cfg, args.run_id, plan_of(cfg, ROLES), args.secrets)
+        overrides = router_overrides(cfg, args.run_id, plan_of(cfg, ROLES, live=True),
+                                     args.secrets)
         with Link.open(mode="router", endpoint=args.listen, overrides=overrides | cfg.zenoh,
                        config_file=args.zenoh_config):
             print(f"router: run {args.run_id} on {args.listen}; only its members may join",
@@ -132,6 +134,9 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
+    sp.add_argument("--live", type=int, nargs="?", const=8765, metavar="PORT",
+                    help="serve the live view to Foxglove Studio on ws://127.0.0.1:PORT "
+                         "(default 8765)")
     sp.add_argument("--roles", type=parse_members, metavar="ROLE[:IDS],...",
                     help="start only these members here, e.g. world,leader,recorder or agent:1-2")
     sp.add_argument("--connect", metavar="ENDPOINT",

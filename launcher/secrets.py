@@ -28,8 +28,11 @@ Plan = list[tuple[RoleSpec, int]]
 """Every role instance of a run, in start order."""
 
 
-def plan_of(cfg: Config, roles: Sequence[RoleSpec], record: bool = True) -> Plan:
-    return [(spec, i) for spec in roles if record or not spec.recorder for i in spec.ids(cfg)]
+def plan_of(cfg: Config, roles: Sequence[RoleSpec], record: bool = True, live: bool = False
+            ) -> Plan:
+    """The run's role instances: the recorder only when recording, the live view only live."""
+    return [(spec, i) for spec in roles
+            if (record or not spec.recorder) and (live or not spec.live) for i in spec.ids(cfg)]
 
 
 def members(plan: Plan) -> list[Member]:

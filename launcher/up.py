@@ -67,6 +67,8 @@ class UpOptions:
     """The run's router, elsewhere (None: this launcher opens it)."""
     secrets_dir: Path | None = None
     """The run's secrets, made by ``swarm secrets`` (None: made for this run, removed after)."""
+    live: int | None = None
+    """Serve the live view (Foxglove WebSocket) on this port (0: a free one; None: no)."""
 
 
 @dataclass
@@ -162,7 +164,7 @@ class _Launch:
         self.keys = Keys(self.run_id)
         self.out = opts.out_dir or Path("runs") / f"{opts.config_path.stem}-{self.run_id}"
         self.endpoint = opts.connect or f"tcp/127.0.0.1:{free_port()}"
-        self.plan = plan_of(cfg, roles, opts.record)
+        self.plan = plan_of(cfg, roles, opts.record, opts.live is not None)
         here = None if opts.roles is None else set(opts.roles)
         self.local = [(s, i) for s, i in self.plan if here is None or (s.name, i) in here]
         """The plan's members this launcher starts."""
@@ -197,6 +199,8 @@ class _Launch:
         others: list[Member] = [(s.name, i) for s, i in self.plan if not s.clock]
         for spec, i in self.local:
             extra = ["--output", str(self.log_path)] if spec.recorder else []
+            if spec.live:
+                extra += ["--port", str(self.opts.live)]
             if spec.clock:
                 # Agents are awaited by the clock from the config; the rest are told.
                 extra += ["--await", format_members(m for m in others if m[0] != "agent"),
@@ -405,6 +409,10 @@ def _up(launch: _Launch, router: Link) -> int:
               f"({cfg.run.mode.value}); output in {launch.out}", flush=True)
         if _wait_live(launch, router, obs, opts.startup_timeout):
             print(f"all {len(launch.expected_tokens())} roles live", flush=True)
+            if opts.live is not None:
+                print("live view: " + (f"ws://127.0.0.1:{opts.live}" if opts.live else
+                                       f"its port is in {launch.out / 'roles' / 'live.log'}")
+                      + " (Foxglove Studio: Open connection > Foxglove WebSocket)", flush=True)
             _run(launch, obs, progress)
         recorder = launch.recorder()
         if recorder is not None and obs.final.is_set():

@@ -12,6 +12,12 @@ complete (a state of tick k + 2 or later has arrived, or the recording ends):
   residual band r_d ± band; ``/plot/tracking``: ``e_<l>`` = |E_p| of leader l (eq. (16)) and,
   for two leaders, the formation orientation error; ``/plot/potential``: V of eq. (3).
 
+Units: the 3D channels (:data:`METRIC_TOPICS`: ``/tf``, the poses, ``/scene/links``) are in
+metres, as Foxglove reads them, converted from the config's ``run.length_unit``
+(:func:`metres_per_unit`); the plot channels, like the wire, stay in the config's unit, so
+they read as the paper's figures. Log time: in lockstep ``time_base_ns`` + the tick's sim
+time (the recording says which base); in realtime the wall clock at receipt.
+
 At once, per WheelCommand: ``/topology/neighbours`` (N_i at tick k) and, where N_i differs
 from the previous tick's, ``/topology/changes`` (peer_join / peer_leave Events). Every Event a
 role publishes is also copied to ``/events/<kind>``.
@@ -38,7 +44,20 @@ from swarm.potential import total_potential
 from . import foxglove as fg
 from .topics import NeighbourSet
 
-__all__ = ["Deriver", "Record", "plot_schema"]
+__all__ = ["METRIC_TOPICS", "Deriver", "Record", "metres_per_unit", "plot_schema",
+           "plot_schemas"]
+
+METRIC_TOPICS = ("/tf", "/robots/<i>/pose", "/leaders/<l>/pose", "/scene/links")
+"""The channels written in metres (every other channel is in the config's length unit)."""
+
+_METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
+           "cm": 0.01, "mm": 0.001, "um": 1e-6, "µm": 1e-6, "km": 1000.0,
+           "dm": 0.1, "in": 0.0254, "ft": 0.3048}
+
+
+def metres_per_unit(unit: str) -> float | None:
+    """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
+    return _METRES.get(unit.strip().lower())
 
 _LAG = 2
 """Tick k is complete once a state of tick k + _LAG arrives: the lockstep world cannot be two
@@ -59,37 +78,42 @@ class Record:
     data: bytes
 
 
-def plot_schema(title: str, fixed: dict[str, str], pattern: str | None) -> dict[str, Any]:
-    """A JSON schema for a Plot-panel channel: fixed numeric fields, plus patterned ones."""
-    schema: dict[str, Any] = {
+def plot_schema(title: str, fields: dict[str, str], required: list[str]) -> dict[str, Any]:
+    """A JSON schema for a Plot-panel channel: numeric fields (name → description), each
+    listed, since Foxglove's reader knows only listed properties."""
+    return {
         "title": title,
         "type": "object",
         "properties": {name: {"type": "number", "description": desc}
-                       for name, desc in fixed.items()},
-        "required": list(fixed),
+                       for name, desc in fields.items()},
+        "required": required,
+        "additionalProperties": False,
     }
-    if pattern is not None:
-        schema["patternProperties"] = {pattern: {"type": "number"}}
-        schema["additionalProperties"] = False
-    return schema
 
 
-_PLOT_SCHEMAS: dict[str, dict[str, Any]] = {
-    "swarm.plot.Distances": plot_schema(
-        "swarm.plot.Distances",
-        {"t": "sim time (s)", "r_d": "desired distance", "band_low": "r_d - band",
-         "band_high": "r_d + band", "c": "barrier distance"},
-        r"^d_-?\d+_-?\d+$",
-    ),
-    "swarm.plot.Tracking": plot_schema(
-        "swarm.plot.Tracking", {"t": "sim time (s)"},
-        r"^(e_-?\d+|orientation_error_deg)$",
-    ),
-    "swarm.plot.Potential": plot_schema(
-        "swarm.plot.Potential", {"t": "sim time (s)", "V": "formation potential, eq. (3)"},
-        None,
-    ),
-}
+def plot_schemas(cfg: Config) -> dict[str, dict[str, Any]]:
+    """The plot channels' schemas for ``cfg``: a ``d_<a>_<b>`` field for every robot pair
+    (present while the pair is within R_s), an ``e_<l>`` for every virtual leader."""
+    unit = cfg.run.length_unit
+    ids = sorted(cfg.robot_ids)
+    dist = {"t": "sim time (s)", "r_d": f"desired distance ({unit})",
+            "band_low": f"r_d - band ({unit})", "band_high": f"r_d + band ({unit})",
+            "c": f"barrier distance ({unit})"}
+    required = list(dist)
+    dist.update({f"d_{a}_{b}": f"distance of robots {a} and {b} while within R_s ({unit})"
+                 for k, a in enumerate(ids) for b in ids[k + 1:]})
+    track = {"t": "sim time (s)"}
+    track.update({f"e_{lid}": f"|E_p| of virtual leader {lid} and its follower ({unit})"
+                  for lid in sorted(ld.id for ld in cfg.leaders)})
+    track["orientation_error_deg"] = (
+        "angle between the first two followers' baseline and their leaders' (deg)")
+    return {
+        "swarm.plot.Distances": plot_schema("swarm.plot.Distances", dist, required),
+        "swarm.plot.Tracking": plot_schema("swarm.plot.Tracking", track, ["t"]),
+        "swarm.plot.Potential": plot_schema(
+            "swarm.plot.Potential",
+            {"t": "sim time (s)", "V": "formation potential, eq. (3)"}, ["t", "V"]),
+    }
 
 
 def _dumps(obj: Any) -> bytes:
@@ -107,11 +131,18 @@ class _Tick:
 class Deriver:
     """Derives Foxglove, plot and topology records from the wire messages, tick by tick."""
 
-    def __init__(self, cfg: Config) -> None:
+    def __init__(self, cfg: Config, *, time_base_ns: int = 0) -> None:
         self.cfg = cfg
         self.lockstep = cfg.run.mode == Mode.LOCKSTEP
-        self._schemas: dict[str, bytes] = {n: schema_bytes(s) for n, s in fg.SCHEMAS.items()}
-        self._schemas.update({n: schema_bytes(s) for n, s in _PLOT_SCHEMAS.items()})
+        self.time_base_ns = time_base_ns
+        """Lockstep: log time = time_base_ns + sim time (ns)."""
+        scale = metres_per_unit(cfg.run.length_unit)
+        self.metric = scale is not None
+        """Whether the 3D channels are converted to metres (the length unit is known)."""
+        self.scale = scale if scale is not None else 1.0
+        """Metres per config length unit, applied to the 3D channels."""
+        self._schemas: dict[str, bytes] = dict(fg.SCHEMA_DATA)
+        self._schemas.update({n: schema_bytes(s) for n, s in plot_schemas(cfg).items()})
         self._pending: dict[int, _Tick] = {}
         self._done = -1
         self._latest_ref: dict[int, LeaderRef] = {}
@@ -167,7 +198,7 @@ class Deriver:
         return out
 
     def _log_time(self, tick: _Tick) -> int:
-        return round(tick.t * 1e9) if self.lockstep else tick.wall
+        return self.time_base_ns + round(tick.t * 1e9) if self.lockstep else tick.wall
 
     def _derive(self, tick: _Tick) -> list[Record]:
         ns = self._log_time(tick)
@@ -177,16 +208,18 @@ class Deriver:
         lids = sorted(refs)
         out: list[Record] = []
 
-        frames = [(fg.robot_frame(s.id), s.x, s.y, s.theta) for s in states]
-        frames += [(fg.leader_frame(r.id), r.x, r.y, r.theta) for r in (refs[l] for l in lids)]
+        m = self.scale
+        frames = [(fg.robot_frame(s.id), s.x * m, s.y * m, s.theta) for s in states]
+        frames += [(fg.leader_frame(r.id), r.x * m, r.y * m, r.theta)
+                   for r in (refs[l] for l in lids)]
         out.append(self._json("/tf", fg.FRAME_TRANSFORMS, ns, fg.frame_transforms(ns, frames)))
         for s in states:
             out.append(self._json(f"/robots/{s.id}/pose", fg.POSE_IN_FRAME, ns,
-                                  fg.pose_in_frame(ns, s.x, s.y, s.theta)))
+                                  fg.pose_in_frame(ns, s.x * m, s.y * m, s.theta)))
         for lid in lids:
             r = refs[lid]
             out.append(self._json(f"/leaders/{lid}/pose", fg.POSE_IN_FRAME, ns,
-                                  fg.pose_in_frame(ns, r.x, r.y, r.theta)))
+                                  fg.pose_in_frame(ns, r.x * m, r.y * m, r.theta)))
 
         pot = self.cfg.potential
         xy = np.array([[s.x, s.y] for s in states], dtype=float)
@@ -198,7 +231,8 @@ class Deriver:
             for b in range(a + 1, len(states)):
                 d = math.dist(xy[a], xy[b])
                 if d < pot.R_s:
-                    links.append(((states[a].x, states[a].y), (states[b].x, states[b].y)))
+                    links.append(((states[a].x * m, states[a].y * m),
+                                  (states[b].x * m, states[b].y * m)))
                     dist[f"d_{ids[a]}_{ids[b]}"] = d
         track: dict[str, float] = {"t": tick.t}
         tracks: list[tuple[tuple[float, float], tuple[float, float]]] = []
@@ -207,14 +241,14 @@ class Deriver:
             if f is not None:
                 r = refs[lid]
                 track[f"e_{lid}"] = math.hypot(r.x - f.x, r.y - f.y)
-                tracks.append(((f.x, f.y), (r.x, r.y)))
+                tracks.append(((f.x * m, f.y * m), (r.x * m, r.y * m)))
         orientation = self._orientation_error(tick, refs, lids)
         if orientation is not None:
             track["orientation_error_deg"] = math.degrees(orientation)
 
         out.append(self._json("/scene/links", fg.SCENE_UPDATE, ns, fg.scene_update([
             fg.line_entity(ns, "neighbour_links", links, _LINK_COLOR, 2.0,
-                           {"R_s": f"{pot.R_s:g}"}),
+                           {"R_s": f"{pot.R_s:g} {self.cfg.run.length_unit}"}),
             fg.line_entity(ns, "tracking_errors", tracks, _TRACK_COLOR, 1.0),
         ])))
         out.append(self._json("/plot/distances", "swarm.plot.Distances", ns, dist))

@@ -1,10 +1,14 @@
 """Foxglove well-known schemas (JSON encoding) and builders for the messages that use them.
 
-The schema *names* must be exactly Foxglove's (``foxglove.FrameTransforms``,
-``foxglove.PoseInFrame``, ``foxglove.SceneUpdate``) for the 3D panel to recognise a channel;
-the fields are Foxglove's, every one present (Foxglove's generated JSON schemas mark them all
-required). Only the primitives this project draws (lines) are spelled out in
-``foxglove.SceneEntity``; its other primitive arrays are always empty.
+The schemas are Foxglove's own, as published: ``recorder/foxglove_schemas/`` holds the JSON
+schemas of the npm package ``@foxglove/schemas`` 1.2.0 (the version Foxglove Studio 1.48 is
+built with) byte for byte, and a log embeds those bytes. The schema *names* are Foxglove's
+(``foxglove.FrameTransforms``, ``foxglove.PoseInFrame``, ``foxglove.SceneUpdate``), so the 3D
+panel recognises the channels. The builders below fill every field those schemas define;
+``tests/recorder/test_foxglove_schemas.py`` validates what they build against them.
+
+Units: Foxglove reads lengths in metres. The builders take metres; :mod:`recorder.derive`
+converts from the config's length unit.
 
 Heading. Eq. (1) puts θ = 0 along +y, with R(θ) = [-sin θ, cos θ]; a Foxglove pose's
 identity orientation points along +x. The yaw about z that makes the pose arrow point along
@@ -13,7 +17,9 @@ the direction of motion is therefore θ + π/2.
 
 from __future__ import annotations
 
+import json
 import math
+from importlib import resources
 from typing import Any
 
 __all__ = [
@@ -22,6 +28,7 @@ __all__ = [
     "POSE_IN_FRAME",
     "SCENE_UPDATE",
     "SCHEMAS",
+    "SCHEMA_DATA",
     "WORLD_FRAME",
     "frame_transforms",
     "leader_frame",
@@ -41,110 +48,16 @@ LINE_LIST = 2
 """foxglove.LineType.LINE_LIST: individual segments 0-1, 2-3, ..."""
 
 
-def _obj(title: str, props: dict[str, Any], description: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {"title": title, "type": "object", "properties": props,
-                           "required": list(props)}
-    if description:
-        out["description"] = description
-    return out
+def _vendored(name: str) -> bytes:
+    return (resources.files(__package__) / "foxglove_schemas" / f"{name}.json").read_bytes()
 
 
-def _numbers(*names: str) -> dict[str, Any]:
-    return {n: {"type": "number"} for n in names}
-
-
-def _time(title: str = "time") -> dict[str, Any]:
-    return {
-        "type": "object",
-        "title": title,
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0} if title == "time" else {"type": "integer"},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-        },
-        "required": ["sec", "nsec"],
-    }
-
-
-def _array(items: dict[str, Any]) -> dict[str, Any]:
-    return {"type": "array", "items": items}
-
-
-_VECTOR3 = _obj("foxglove.Vector3", _numbers("x", "y", "z"))
-_POINT3 = _obj("foxglove.Point3", _numbers("x", "y", "z"))
-_QUATERNION = _obj("foxglove.Quaternion", _numbers("x", "y", "z", "w"))
-_COLOR = _obj("foxglove.Color", _numbers("r", "g", "b", "a"))
-_POSE = _obj("foxglove.Pose", {"position": _VECTOR3, "orientation": _QUATERNION})
-_KEY_VALUE = _obj("foxglove.KeyValuePair", {"key": {"type": "string"},
-                                            "value": {"type": "string"}})
-
-_FRAME_TRANSFORM = _obj(
-    "foxglove.FrameTransform",
-    {
-        "timestamp": _time(),
-        "parent_frame_id": {"type": "string"},
-        "child_frame_id": {"type": "string"},
-        "translation": _VECTOR3,
-        "rotation": _QUATERNION,
-    },
-    "A transform between two reference frames in 3D space",
-)
-
-_LINE_PRIMITIVE = _obj(
-    "foxglove.LinePrimitive",
-    {
-        "type": {"title": "foxglove.LineType", "enum": [0, 1, 2]},
-        "pose": _POSE,
-        "thickness": {"type": "number"},
-        "scale_invariant": {"type": "boolean"},
-        "points": _array(_POINT3),
-        "color": _COLOR,
-        "colors": _array(_COLOR),
-        "indices": _array({"type": "integer", "minimum": 0}),
-    },
-    "A primitive representing a series of points connected by lines",
-)
-
-_UNUSED_PRIMITIVES = ("arrows", "cubes", "spheres", "cylinders", "triangles", "texts", "models")
-
-_SCENE_ENTITY = _obj(
-    "foxglove.SceneEntity",
-    {
-        "timestamp": _time(),
-        "frame_id": {"type": "string"},
-        "id": {"type": "string"},
-        "lifetime": _time("duration"),
-        "frame_locked": {"type": "boolean"},
-        "metadata": _array(_KEY_VALUE),
-        **{name: _array({"type": "object"}) for name in _UNUSED_PRIMITIVES[:4]},
-        "lines": _array(_LINE_PRIMITIVE),
-        **{name: _array({"type": "object"}) for name in _UNUSED_PRIMITIVES[4:]},
-    },
-    "A visual element in a 3D scene",
-)
-
-_SCENE_ENTITY_DELETION = _obj(
-    "foxglove.SceneEntityDeletion",
-    {
-        "timestamp": _time(),
-        "type": {"title": "foxglove.SceneEntityDeletionType", "enum": [0, 1]},
-        "id": {"type": "string"},
-    },
-)
-
-SCHEMAS: dict[str, dict[str, Any]] = {
-    FRAME_TRANSFORMS: _obj(FRAME_TRANSFORMS, {"transforms": _array(_FRAME_TRANSFORM)},
-                           "An array of FrameTransform messages"),
-    POSE_IN_FRAME: _obj(
-        POSE_IN_FRAME,
-        {"timestamp": _time(), "frame_id": {"type": "string"}, "pose": _POSE},
-        "A timestamped pose for an object or reference frame in 3D space",
-    ),
-    SCENE_UPDATE: _obj(
-        SCENE_UPDATE,
-        {"deletions": _array(_SCENE_ENTITY_DELETION), "entities": _array(_SCENE_ENTITY)},
-        "An update to the entities displayed in a 3D scene",
-    ),
+SCHEMA_DATA: dict[str, bytes] = {
+    name: _vendored(name) for name in (FRAME_TRANSFORMS, POSE_IN_FRAME, SCENE_UPDATE)
 }
+"""Each schema's bytes as published (what a log embeds)."""
+SCHEMAS: dict[str, dict[str, Any]] = {n: json.loads(b) for n, b in SCHEMA_DATA.items()}
+"""The same, parsed."""
 
 
 def timestamp(ns: int) -> dict[str, int]:

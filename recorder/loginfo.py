@@ -6,13 +6,15 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
+from swarm.config import Config
 from swarm.metrics import format_summary, summarize
 
 from .analysis import config_of, trajectory_of
+from .layout import fits_shipped, shipped_layout_path
 from .logfile import LogError, LogReadout, LogWriter, read_log
 from .topics import is_wire, trajectory_topic
 
-__all__ = ["describe", "recover"]
+__all__ = ["describe", "foxglove_hint", "recover"]
 
 
 def _natural(topic: str) -> list[int | str]:
@@ -20,10 +22,32 @@ def _natural(topic: str) -> list[int | str]:
     return [int(p) if k % 2 else p for k, p in enumerate(re.split(r"(-?\d+)", topic))]
 
 
-def _seconds(ns: int, wall: bool) -> str:
+def _seconds(ns: int, wall: bool, base: int = 0) -> str:
+    """A log time: a UTC date (realtime), or sim seconds and the date they map to (lockstep:
+    log time = base + sim time; base 0 in logs written before the time base)."""
     if wall:
         return datetime.fromtimestamp(ns / 1e9, tz=UTC).isoformat(timespec="milliseconds")
+    if base:
+        when = datetime.fromtimestamp(ns / 1e9, tz=UTC).isoformat(timespec="milliseconds")
+        return f"{(ns - base) / 1e9:.3f} s ({when})"
     return f"{ns / 1e9:.3f} s"
+
+
+def foxglove_hint(log_path: str | Path, cfg: Config | None = None) -> list[str]:
+    """How to open the log in Foxglove Studio with the shipped layout (or, when the log's
+    robots and leaders are not the shipped layout's, how to write one for it)."""
+    lines = [
+        "foxglove: open the file in Foxglove Studio (Open local file, or drag it in), then "
+        "Layouts > Import layout:",
+        f"  {shipped_layout_path()}",
+        "  (3D in metres: robots, virtual leaders, links within R_s, tracking errors; plots: "
+        "distances with r_d and band, |E_p|, potential V)",
+    ]
+    if cfg is not None and not fits_shipped(cfg):
+        lines.append("  that layout plots the robots and leaders of configs/two_leaders.toml; "
+                     "write one for this log: python -m recorder.layout "
+                     f"{log_path} LAYOUT.json")
+    return lines
 
 
 def describe(path: str | Path, *, show_config: bool = False) -> str:
@@ -32,6 +56,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     rec = log.metadata.get("swarm.recording", {})
     end = log.metadata.get("swarm.recording.end")
     wall = rec.get("log_time") == "wall_time_ns"
+    base = int(rec.get("log_time_base_ns", "0") or 0)
     lines = [f"file: {log.path} ({log.size:,} bytes, written by {log.library or 'unknown'})"]
     if log.finished:
         lines.append("finished: yes (summary and footer present)"
@@ -44,9 +69,11 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"run id: {rec.get('run_id', '?')}, mode: {rec.get('mode', '?')}, "
                      f"log time: {rec.get('log_time_description', rec.get('log_time', '?'))}, "
                      f"software: swarm {rec.get('software_version', '?')}")
+        if "units_3d" in rec:
+            lines.append(f"units: {rec['units_3d']}; {rec.get('units_raw', '')}")
     if log.first_time is not None and log.last_time is not None:
-        lines.append(f"time: {_seconds(log.first_time, wall)} to "
-                     f"{_seconds(log.last_time, wall)}; duration "
+        lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
+                     f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
     if end:
         lines.append(f"recorder counts: {end.get('samples', '?')} wire messages, "
@@ -63,6 +90,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         cfg = config_of(log)
     except LogError as err:
         lines.append(f"config: {err}")
+        lines += foxglove_hint(log.path)
         return "\n".join(lines)
     lines.append(f"config: {len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
                  f"dt = {cfg.run.dt:g} s, duration {cfg.run.duration:g} s, "
@@ -72,6 +100,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     if show_config:
         text = log.attachment("config.toml") or b""
         lines += ["  " + ln for ln in text.decode("utf-8", "replace").splitlines()]
+    lines += foxglove_hint(log.path, cfg)
     try:
         traj = trajectory_of(log, cfg)
     except LogError as err:

@@ -3,12 +3,16 @@
 The recorder process feeds it from its writer loop; tests and ``swarm log`` tools can feed it
 directly. Log time (``log_time`` of every MCAP message):
 
-- lockstep: the message's sim time ``t``, in ns (so Foxglove plays the run in sim time); a
-  sample without one (malformed, liveliness) gets the latest sim time seen;
+- lockstep: the recording's start (wall clock, ns since the Unix epoch, rounded down to a
+  whole second: ``log_time_base_ns``) plus the message's sim time ``t``. So a viewer shows
+  the date and time of the run, plays it in sim time, and ``log_time - log_time_base_ns`` is
+  the sim time exactly (in ns); ``t`` stays in every message. A sample without one
+  (malformed, liveliness) gets the latest sim time seen;
 - realtime: the wall clock at receipt, in ns since the Unix epoch.
 
 ``publish_time`` is always the wall clock at receipt. The file's ``swarm.recording``
-metadata says which is which.
+metadata says which is which, and which channels are in metres (the 3D ones) and which in
+the config's length unit (the wire and the plots).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from swarm.config import Config, Mode
 from swarm.keys import model_for
 from swarm.messages import Message, MessageError, WorldClock
 
-from .derive import Deriver, Record
+from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
@@ -108,20 +112,32 @@ class Recording:
         self.cfg = cfg
         self.run_id = run_id
         self.lockstep = cfg.run.mode == Mode.LOCKSTEP
-        self.deriver = Deriver(cfg)
+        started = time.time_ns()
+        self.time_base_ns = started - started % 1_000_000_000 if self.lockstep else 0
+        """Lockstep: log time = time_base_ns + sim time (ns); 0 in realtime."""
+        self.deriver = Deriver(cfg, time_base_ns=self.time_base_ns)
         self._sim_ns = 0
         self._last_flush = time.monotonic()
         self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
-        started = time.time_ns()
+        unit = cfg.run.length_unit
+        metric = self.deriver.metric
         writer.metadata("swarm.recording", {
             "run_id": run_id,
             "key_prefix": f"swarm/{run_id}/",
             "mode": cfg.run.mode.value,
-            "log_time": "sim_time_ns" if self.lockstep else "wall_time_ns",
+            "log_time": "start_plus_sim_time_ns" if self.lockstep else "wall_time_ns",
+            "log_time_base_ns": str(self.time_base_ns),
             "log_time_description": (
-                "message sim time t in ns (lockstep)" if self.lockstep
+                "recording start (wall clock, whole second: log_time_base_ns) + message sim "
+                "time t, in ns (lockstep); t is in every message" if self.lockstep
                 else "wall clock at receipt, ns since the Unix epoch (realtime)"),
             "publish_time": "wall clock at receipt, ns since the Unix epoch",
+            "length_unit": unit,
+            "units_raw": f"every other channel (the wire's, /plot/*): {unit}",
+            "units_3d": (f"{', '.join(METRIC_TOPICS)}: m (converted from {unit})" if metric
+                         else f"{', '.join(METRIC_TOPICS)}: {unit} (unknown length unit, "
+                              "not converted)"),
+            "metres_per_length_unit": repr(self.deriver.scale) if metric else "",
             "software_version": swarm.__version__,
             "zenoh_version": _zenoh_version(),
             "config_file": config_path,
@@ -152,11 +168,15 @@ class Recording:
     def _log_time(self, t: float | None, wall: int) -> int:
         if not self.lockstep:
             return wall
-        if t is not None and math.isfinite(t) and 0 <= t * 1e9 <= _MAX_NS:
+        if t is not None and math.isfinite(t) and 0 <= t * 1e9 <= _MAX_NS - self.time_base_ns:
             ns = round(t * 1e9)
             self._sim_ns = max(self._sim_ns, ns)
-            return ns
-        return self._sim_ns
+            return self.time_base_ns + ns
+        return self.time_base_ns + self._sim_ns
+
+    def _seconds(self, ns: int) -> float:
+        """A log time as the records' ``t``: sim seconds (lockstep) or wall seconds."""
+        return (ns - self.time_base_ns) / 1e9
 
     def _end_marker(self, s: Sample, clock: WorldClock) -> bool:
         """The world's final clock ends the recording. One that disagrees with the config
@@ -180,7 +200,7 @@ class Recording:
     def _malformed(self, s: Sample, error: str) -> None:
         self.counts["malformed"] += 1
         ns = self._log_time(None, s.wall)
-        rec = Malformed(key=s.topic, t=ns / 1e9, error=error, size=len(s.payload),
+        rec = Malformed(key=s.topic, t=self._seconds(ns), error=error, size=len(s.payload),
                         payload=s.payload[:_PAYLOAD_HEAD].decode("utf-8", "replace"),
                         count=self.counts["malformed"])
         self._write("/diagnostics/malformed", schema_name(Malformed),
@@ -201,7 +221,8 @@ class Recording:
         parts = item.topic.split("/")
         role, rid = (parts[1], parts[2]) if len(parts) >= 3 else (item.topic, "")
         ns = self._log_time(None, item.wall)
-        rec = Membership(key=item.topic, role=role, id=rid, alive=item.alive, t=ns / 1e9)
+        rec = Membership(key=item.topic, role=role, id=rid, alive=item.alive,
+                         t=self._seconds(ns))
         self._write("/diagnostics/liveliness", schema_name(Membership),
                     model_schema_bytes(Membership), ns, encode(rec), item.wall)
 

@@ -55,11 +55,62 @@ def schema_name(model: type[BaseModel]) -> str:
     return f"swarm.{model.__name__}"
 
 
+_UNSUPPORTED = ("anyOf", "oneOf", "allOf", "not", "prefixItems", "patternProperties", "if")
+
+
 def model_schema(model: type[BaseModel]) -> dict[str, Any]:
-    """The model's JSON schema, titled with its :func:`schema_name`."""
-    schema = model.model_json_schema()
+    """The model's JSON schema, titled with its :func:`schema_name`, in the subset of JSON
+    Schema that Foxglove's reader accepts (it drops a channel whose schema leaves it):
+
+    - self-contained: nested models are inlined (no ``$ref`` / ``$defs``);
+    - every field has a ``type``; objects list their ``properties``; arrays have typed
+      ``items`` (objects, not tuples); no maps (``additionalProperties`` only ``false``);
+    - a string enum is a ``string`` with its ``enum`` and the allowed values in its
+      description; no ``anyOf`` (so no optional fields: use a sentinel value).
+
+    A model outside that subset raises TypeError naming the field, so a wire message that
+    a viewer could not read never reaches a log.
+    """
+    raw = model.model_json_schema()
+    defs = raw.pop("$defs", {})
+    schema = _portable(raw, defs, model.__name__)
     schema["title"] = schema_name(model)
     return schema
+
+
+def _portable(node: dict[str, Any], defs: dict[str, Any], where: str) -> dict[str, Any]:
+    ref = node.get("$ref")
+    if ref is not None:
+        target = defs[ref.removeprefix("#/$defs/")]
+        node = {**target, **{k: v for k, v in node.items() if k != "$ref"}}
+    for key in _UNSUPPORTED:
+        if key in node:
+            raise TypeError(f"{where}: {key!r} in the schema (Foxglove cannot read it)")
+    kind = node.get("type")
+    if not isinstance(kind, str):
+        raise TypeError(f"{where}: a field without a single type ({kind!r})")
+    out = dict(node)
+    if "enum" in node:
+        if kind != "string":
+            raise TypeError(f"{where}: a {kind} enum (write it as oneOf of numeric consts)")
+        allowed = ", ".join(str(v) for v in node["enum"])
+        out["description"] = " ".join(
+            p for p in (node.get("description", ""), f"One of: {allowed}.") if p)
+    if kind == "object":
+        extra = node.get("additionalProperties", False)
+        if extra is not False:
+            raise TypeError(f"{where}: a map (additionalProperties); use a list of objects")
+        props = node.get("properties")
+        if not props:
+            raise TypeError(f"{where}: an object without properties")
+        out["properties"] = {name: _portable(sub, defs, f"{where}.{name}")
+                             for name, sub in props.items()}
+    elif kind == "array":
+        items = node.get("items")
+        if not isinstance(items, dict):
+            raise TypeError(f"{where}: an array without one item schema (a tuple?)")
+        out["items"] = _portable(items, defs, f"{where}[]")
+    return out
 
 
 def schema_bytes(schema: dict[str, Any]) -> bytes:

@@ -16,18 +16,21 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 
 __all__ = [
     "LIMIT",
+    "NO_PEER",
     "AgentStatus",
     "Event",
     "EventKind",
     "LeaderRef",
     "Message",
     "MessageError",
+    "PeerCount",
     "Pose",
     "RobotState",
+    "StatusCell",
     "WheelCommand",
     "WorldClock",
 ]
@@ -111,18 +114,36 @@ class WorldClock(Message):
     """The last tick of the run: the world publishes nothing after it."""
 
 
+class StatusCell(Message):
+    """A spatial cell (cx, cy) = floor((x, y) / s) of the pose key space."""
+
+    cx: int
+    cy: int
+
+
+class PeerCount(Message):
+    """How many pose messages an agent has received from one peer."""
+
+    id: int
+    count: int
+
+
 class AgentStatus(Message):
-    """agent i → observers: what it subscribes to and what it has heard, for inspection."""
+    """agent i → observers: what it subscribes to and what it has heard, for inspection.
+
+    Lists of objects, not tuples or maps, so the log's JSON schema stays within what
+    Foxglove's schema reader accepts (every field typed; see :func:`swarm.codec.model_schema`).
+    """
 
     id: int
     zid: str
     """The agent's Zenoh session id, to match it with the router's view of subscribers."""
     tick: Tick
     t: Time
-    cells: list[tuple[int, int]]
-    """The spatial cells whose pose keys it has declared subscribers on."""
-    received: dict[int, int]
-    """Pose messages received so far, per peer id."""
+    cells: list[StatusCell]
+    """The spatial cells whose pose keys it has declared subscribers on, in (cx, cy) order."""
+    received: list[PeerCount]
+    """Pose messages received so far, per peer id, in id order."""
     neighbours: list[int]
     malformed: int
     missed_deadlines: int
@@ -144,6 +165,24 @@ class EventKind(StrEnum):
     COLLISION = "collision"
 
 
+NO_PEER = -1
+"""``Event.peer`` of an event about no peer in particular."""
+
+
+def _no_peer(value: object) -> object:
+    return NO_PEER if value is None else value
+
+
+PeerId = Annotated[
+    int | None,
+    BeforeValidator(_no_peer),
+    WithJsonSchema({"type": "integer",
+                    "description": f"the robot the event is about; {NO_PEER}: none"}),
+]
+"""A peer id, with ``None`` accepted for "no peer" and stored as :data:`NO_PEER`: the value
+is always an int, and the schema one typed integer field (no ``anyOf``)."""
+
+
 class Event(Message):
     """Something an observer should see: topology switches, misses, bad input, failures."""
 
@@ -152,5 +191,8 @@ class Event(Message):
     tick: Tick
     t: Time
     kind: EventKind
-    peer: int | None = None
+    peer: PeerId = NO_PEER
+    """The robot the event is about, or :data:`NO_PEER` (-1), never None once validated:
+    ``None`` (a caller's "no peer", ``null`` in an older log) is read as NO_PEER, so the log's
+    schema has one typed integer field."""
     detail: str = ""

@@ -121,7 +121,7 @@ def test_subscriptions_follow_Rs(tmp_path: Path, up_runs: list[UpRun]):
     assert len(statuses) == len(ids) and len(declared) == len(ids)
     for rid, st in statuses.items():
         mine = groups[0] if rid in groups[0] else groups[1]
-        heard = {int(j) for j in st["received"]}
+        heard = {int(r["id"]) for r in st["received"]}
         assert heard and heard <= mine - {rid}, f"robot {rid} heard {heard}"
         cells = declared[st["zid"]]
         allowed = set().union(*(block(c) for c in visited[rid]))

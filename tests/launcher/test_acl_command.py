@@ -24,10 +24,11 @@ def test_swarm_acl_prints_the_routers_rules_for_every_role_of_the_config():
     body = "\n".join(ln for ln in out.stdout.splitlines() if not ln.startswith("//"))
     doc = json.loads(body)
     cfg = load_config(CONFIG)
-    members = [("recorder", 0), ("leader", 0), ("agent", 1), ("agent", 2), ("agent", 3),
-               ("world", 0), OBSERVER]
+    members = [("recorder", 0), ("live", 0), ("leader", 0), ("agent", 1), ("agent", 2),
+               ("agent", 3), ("world", 0), OBSERVER]
     assert [m for s in ROLES for m in ((s.name, i) for i in s.ids(cfg))] + [OBSERVER] == members
-    assert doc == {"mode": "router", "access_control": acl(cfg, "lab1", members)}
+    profiles = {"live": "recorder"}
+    assert doc == {"mode": "router", "access_control": acl(cfg, "lab1", members, profiles)}
     parsed = json.loads(zenoh.Config.from_json5(out.stdout).get_json("access_control"))
     # What zenohd -c reads: the same, with Zenoh's defaults filled in (None) where unset.
     for part in ("rules", "subjects", "policies"):

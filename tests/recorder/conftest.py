@@ -219,3 +219,12 @@ def publish(session: zenoh.Session, run_id: str, messages: list[tuple[str, Messa
 
 def wire_count(log: LogReadout) -> int:
     return sum(n for topic, n in log.counts.items() if not topic.startswith("/"))
+
+
+@pytest.fixture(scope="session")
+def viewer_modules() -> Path:
+    """node_modules with the pinned Foxglove Studio build, React and playwright-core, and
+    Chromium and Node present (tests/recorder/viewer_harness.py); skips when impossible."""
+    from .viewer_harness import viewer_modules as install
+
+    return install()

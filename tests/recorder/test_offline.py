@@ -29,40 +29,9 @@ from swarm.metrics import summarize
 from swarm.potential import total_potential
 
 from .conftest import ROOT, Scenario, write_log
+from .schema_rules import validate
 
 SWARM = [sys.executable, "-m", "launcher.cli"]
-
-
-# -- a minimal JSON-schema check (types, required, properties, items, enum, patterns) -------
-
-def _check(value: Any, schema: dict[str, Any], where: str = "$") -> None:
-    kind = schema.get("type")
-    types = {"object": dict, "array": list, "string": str, "boolean": bool}
-    if kind in types:
-        assert isinstance(value, types[kind]), f"{where}: {value!r} is not {kind}"
-    elif kind == "number":
-        assert isinstance(value, int | float) and not isinstance(value, bool), where
-    elif kind == "integer":
-        assert isinstance(value, int) and not isinstance(value, bool), where
-        if "minimum" in schema:
-            assert value >= schema["minimum"], where
-    if "enum" in schema:
-        assert value in schema["enum"], where
-    if kind == "object":
-        for name in schema.get("required", []):
-            assert name in value, f"{where}: required field {name!r} missing"
-        props = schema.get("properties", {})
-        for name, v in value.items():
-            if name in props:
-                _check(v, props[name], f"{where}.{name}")
-            elif schema.get("additionalProperties") is False:
-                pats = schema.get("patternProperties", {})
-                import re
-
-                assert any(re.match(p, name) for p in pats), f"{where}: unexpected {name!r}"
-    if kind == "array":
-        for k, item in enumerate(value):
-            _check(item, schema.get("items", {}), f"{where}[{k}]")
 
 
 # -- round trip --------------------------------------------------------------------------
@@ -72,11 +41,14 @@ def test_round_trip_keeps_every_wire_message_in_order(good_log: Path, scenario: 
     assert log.finished and log.truncated is None
     wire = [(m.topic, m.data) for m in log.messages if not m.topic.startswith("/")]
     assert wire == [(t, encode(m)) for t, m in scenario.messages]
-    # Lockstep: log time is the message's sim time.
+    # Lockstep: log time is the recording's start (a whole second) plus the message's sim time.
+    base = int(log.metadata["swarm.recording"]["log_time_base_ns"])
+    assert base % 1_000_000_000 == 0
+    assert 0 <= int(log.metadata["swarm.recording"]["started_wall_ns"]) - base < 1_000_000_000
     for m in log.messages[:200]:
         model = model_for(m.topic)
         if model is not None:
-            assert m.log_time == round(model.model_validate_json(m.data).t * 1e9)
+            assert m.log_time == base + round(model.model_validate_json(m.data).t * 1e9)
     sch = {s.name: s for s in log.schemas.values()}
     assert sch["swarm.RobotState"].encoding == "jsonschema"
     assert json.loads(sch["swarm.WheelCommand"].data)["properties"].keys() >= {
@@ -89,7 +61,10 @@ def test_file_carries_config_version_run_id_and_mode(good_log: Path, scenario: S
     assert log.attachment("config.toml") == scenario.config_path.read_bytes()
     rec = log.metadata["swarm.recording"]
     assert rec["run_id"] == "offline" and rec["mode"] == "lockstep"
-    assert rec["log_time"] == "sim_time_ns" and rec["software_version"]
+    assert rec["log_time"] == "start_plus_sim_time_ns" and rec["software_version"]
+    assert rec["length_unit"] == "cm" and rec["metres_per_length_unit"] == "0.01"
+    assert rec["units_3d"].startswith("/tf, /robots/<i>/pose, /leaders/<l>/pose, /scene/links: m")
+    assert "cm" in rec["units_raw"]
     assert log.metadata["swarm.config"]["potential.r_d"] == "80.0"
     assert log.metadata["swarm.recording.end"]["stopped_by"] == "test"
     assert config_of(log) == scenario.cfg
@@ -106,38 +81,50 @@ def test_trajectory_rebuilt_from_log_equals_the_simulation(good_log: Path, scena
 
 # -- derived channels ----------------------------------------------------------------------
 
-def test_foxglove_channels_have_foxglove_names_and_every_field(good_log: Path):
+def test_foxglove_channels_carry_foxglove_schemas_as_published(good_log: Path):
     log = read_log(good_log)
     names = log.topic_schema()
     assert names["/tf"] == "foxglove.FrameTransforms"
     assert names["/robots/1/pose"] == names["/leaders/2/pose"] == "foxglove.PoseInFrame"
     assert names["/scene/links"] == "foxglove.SceneUpdate"
-    stored = {s.name: json.loads(s.data) for s in log.schemas.values()}
+    stored = {s.name: s.data for s in log.schemas.values()}
+    vendored = ROOT / "recorder" / "foxglove_schemas"
     for name in fg.SCHEMAS:
-        assert stored[name]["title"] == name
-    # The fields of Foxglove's schemas, as documented, are all present and required.
-    tf_item = stored["foxglove.FrameTransforms"]["properties"]["transforms"]["items"]
-    assert tf_item["title"] == "foxglove.FrameTransform"
-    assert set(tf_item["required"]) == {"timestamp", "parent_frame_id", "child_frame_id",
-                                        "translation", "rotation"}
-    assert set(stored["foxglove.PoseInFrame"]["required"]) == {"timestamp", "frame_id", "pose"}
-    entity = stored["foxglove.SceneUpdate"]["properties"]["entities"]["items"]
-    assert set(entity["required"]) == {"timestamp", "frame_id", "id", "lifetime",
-                                       "frame_locked", "metadata", "arrows", "cubes", "spheres",
-                                       "cylinders", "lines", "triangles", "texts", "models"}
-    line = entity["properties"]["lines"]["items"]
-    assert line["title"] == "foxglove.LinePrimitive"
-    assert set(line["required"]) == {"type", "pose", "thickness", "scale_invariant", "points",
-                                     "color", "colors", "indices"}
+        assert stored[name] == (vendored / f"{name}.json").read_bytes()  # byte for byte
+    parsed = {n: json.loads(d) for n, d in stored.items()}
     checked = 0
     for m in log.messages:
-        if names[m.topic] in stored and m.topic.startswith("/"):
-            _check(m.json(), stored[names[m.topic]], m.topic)
+        if names[m.topic] in fg.SCHEMAS:
+            validate(m.json(), parsed[names[m.topic]], m.topic)
             checked += 1
     assert checked > 500
     frames = {t["child_frame_id"] for t in next(m for m in log.messages
                                                   if m.topic == "/tf").json()["transforms"]}
     assert frames == {"robot_1", "robot_2", "robot_3", "leader_1", "leader_2"}
+
+
+def test_3d_channels_are_in_metres_and_the_raw_ones_in_config_units(good_log: Path,
+                                                                    scenario: Scenario):
+    log = read_log(good_log)
+    base = int(log.metadata["swarm.recording"]["log_time_base_ns"])
+    states = {(m.json()["id"], m.json()["tick"]): m.json() for m in log.messages
+              if m.topic.endswith("/state")}
+    k = 100
+    ns = base + round(k * scenario.cfg.run.dt * 1e9)
+    tf = next(m for m in log.messages if m.topic == "/tf" and m.log_time == ns).json()
+    for tr in tf["transforms"]:
+        if tr["child_frame_id"].startswith("robot_"):
+            st = states[(int(tr["child_frame_id"].split("_")[1]), k)]
+            assert tr["translation"]["x"] == st["x"] * 0.01   # cm -> m
+            assert tr["translation"]["y"] == st["y"] * 0.01
+            assert fg.timestamp(ns) == tr["timestamp"]
+    pose = next(m for m in log.messages if m.topic == "/robots/2/pose" and m.log_time == ns)
+    assert pose.json()["pose"]["position"]["x"] == states[(2, k)]["x"] * 0.01
+    links = next(m for m in log.messages if m.topic == "/scene/links" and m.log_time == ns)
+    xs = {round(p["x"], 9) for p in links.json()["entities"][0]["lines"][0]["points"]}
+    assert xs <= {round(states[(i, k)]["x"] * 0.01, 9) for i in (1, 2, 3)}
+    dist = next(m for m in log.messages if m.topic == "/plot/distances" and m.log_time == ns)
+    assert dist.json()["r_d"] == scenario.cfg.potential.r_d   # plots stay in cm
 
 
 @pytest.mark.parametrize("theta", [0.0, 0.3, math.pi / 2, -2.0, 3.0])

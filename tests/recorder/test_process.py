@@ -33,10 +33,22 @@ def _all_wire(n: int) -> Any:
     return lambda log: wire_count(log) >= n
 
 
-def _comparable(log: LogReadout) -> list[tuple[str, int, bytes]]:
-    """Every message but the liveliness diagnostics (which name the recorders themselves)."""
-    return [(m.topic, m.log_time, m.data) for m in log.messages
-            if m.topic != "/diagnostics/liveliness"]
+def _untimed(value: Any) -> Any:
+    """A Foxglove message without its timestamps (which carry the recording's time base)."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k != "timestamp"}
+    if isinstance(value, list):
+        return [_untimed(v) for v in value]
+    return value
+
+
+def _comparable(log: LogReadout) -> list[tuple[str, int, Any]]:
+    """Every message but the liveliness diagnostics (which name the recorders themselves),
+    with log times relative to the recording's time base (its start, a wall time)."""
+    base = int(log.metadata["swarm.recording"]["log_time_base_ns"])
+    return [(m.topic, m.log_time - base,
+             _untimed(m.json()) if m.schema_name.startswith("foxglove.") else m.data)
+            for m in log.messages if m.topic != "/diagnostics/liveliness"]
 
 
 def test_record_read_compare(tmp_path: Path, scenario: Scenario, router: Any,

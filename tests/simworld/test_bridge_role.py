@@ -32,7 +32,7 @@ def test_a_bridge_role_stands_in_for_the_world(tmp_path: Path, monkeypatch: pyte
     world = next(r for r in ROLES if r.clock)
     roles = [replace(world, name="bridge", module="tests.simworld.bridge") if r is world else r
              for r in ROLES]
-    assert [r.name for r in roles] == ["recorder", "leader", "agent", "bridge"]
+    assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge"]
     code = up(cfg, UpOptions(config_path=cfg_path, out_dir=tmp_path / "run", progress=False),
               roles)
     out = capsys.readouterr()
