@@ -118,7 +118,12 @@ class _Agent:
         self.status_pub: Publisher[AgentStatus] = role.publisher(keys.status(me),
                                                                  tick_path=False)
         self.zid = role.link.zid
-        self.pose_pubs: dict[tuple[int, int], Publisher[Pose]] = {}
+        # The start cell's publisher is declared before the token: a Zenoh client sends only
+        # to subscribers it knows of, and what it learns before its token is announced it
+        # knows before the world's first state (one router, in order). Declared lazily at
+        # the first pose, it could still be asking when pose(0) goes out, and drop it.
+        self.pose_pubs: dict[tuple[int, int], Publisher[Pose]] = {
+            self.cells.cell: role.publisher(keys.pose(self.cells.cell, me))}
         self.neighbours: list[int] = []
         self.missed = 0
         self.next_status = 0.0

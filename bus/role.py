@@ -32,6 +32,7 @@ from swarm.keys import Key, Keys, Kind
 from swarm.messages import Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials
+from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 
 __all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
@@ -70,12 +71,14 @@ class RoleArgs:
 
 @dataclass
 class Publisher(Generic[M]):
-    """Puts messages of one type on one key."""
+    """Puts messages of one type on one key (through ``gate``, where faults are injected)."""
 
     _raw: RawPublisher
+    _gate: Callable[[Message], bool] | None = None
 
     def put(self, msg: M) -> None:
-        self._raw.put(codec.encode(msg))
+        if self._gate is None or self._gate(msg):
+            self._raw.put(codec.encode(msg))
 
     def undeclare(self) -> None:
         self._raw.undeclare()
@@ -96,6 +99,8 @@ class Role:
         """Payloads refused by :meth:`subscribe` so far."""
         self._bad: list[str] = []
         self._bad_lock = threading.Lock()
+        self.faults = Faults(cfg, name, rid)
+        """The config's faults this role injects (drop, delay, partition)."""
         self._robots = frozenset(cfg.robot_ids)
         self._leaders = frozenset(lv.id for lv in cfg.leaders)
         self._events: Publisher[Event] = self.publisher(keys.event(name, rid), tick_path=False)
@@ -152,9 +157,14 @@ class Role:
                 msg = codec.decode(model, payload, topic)
             except MessageError as err:
                 return self._refuse(str(err))
-            why = self._mismatch(self.keys.parse(full_key), msg)
+            parsed = self.keys.parse(full_key)
+            why = self._mismatch(parsed, msg)
             if why is not None:
                 return self._refuse(f"{topic}: {why}")
+            if self.faults:
+                self.faults.saw(getattr(msg, "t", 0.0))
+                if self.faults.blocks(parsed):
+                    return None
             on_message(msg)
 
         return self.link.subscribe(key, on_bytes)
@@ -186,7 +196,20 @@ class Role:
     def publisher(self, key: str, *, tick_path: bool = True) -> Publisher[M]:
         """A publisher; on the tick path it blocks in lockstep and drops in realtime."""
         block = tick_path and self.cfg.run.mode is Mode.LOCKSTEP
-        return Publisher(self.link.publisher(key, block=block))
+        raw = self.link.publisher(key, block=block)
+        if not self.faults:
+            return Publisher(raw)
+        parsed = self.keys.parse(key)
+        kind = None if parsed is None else parsed.kind
+
+        def gate(msg: Message) -> bool:
+            self.faults.saw(getattr(msg, "t", 0.0))
+            for detail in self.faults.transitions():
+                now = self.faults.now
+                self.event(EventKind.FAULT, round(now / self.cfg.run.dt), now, detail=detail)
+            return self.faults.on_publish(kind)
+
+        return Publisher(raw, gate)
 
     def announce(self) -> None:
         """Declare the liveliness token: call once everything this role listens to is declared."""

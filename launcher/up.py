@@ -20,7 +20,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -34,8 +34,8 @@ from bus.link import Link
 from bus.session import free_port
 from recorder.analysis import trajectory_from
 from recorder.logfile import LogError
-from swarm.codec import decode
-from swarm.config import Config, Mode, Restart
+from swarm.codec import decode, encode
+from swarm.config import Config, FaultConfig, FaultKind, Mode, Restart
 from swarm.keys import TICK_KINDS, Keys, new_run_id
 from swarm.messages import Event, EventKind, Message, MessageError, WorldClock
 from swarm.metrics import format_summary, summarize
@@ -175,6 +175,10 @@ class _Launch:
         """Failed roles to start again: (when, the failed child)."""
         self.restarting = False
         """Restarts apply once every role was live, until the run is being stopped."""
+        self.process_faults = [(k, f) for k, f in enumerate(cfg.faults)
+                               if f.kind in (FaultKind.KILL, FaultKind.PAUSE)]
+        """[[faults]] this launcher injects (kill, pause), until they are done."""
+        self.paused: list[tuple[int, FaultConfig, _Child]] = []
 
     def _name(self, spec: RoleSpec, i: int) -> str:
         return spec.name if spec.ids(self.cfg) == [0] else f"{spec.name} {i}"
@@ -250,6 +254,31 @@ class _Launch:
                 self.failures.append(msg)
                 tqdm.write(f"error: {msg} (its output: {self.out / 'roles'})", file=sys.stderr)
 
+    def inject(self, now: float, report: Callable[[str, float], None]) -> None:
+        """The process faults due at sim time ``now`` on this host's members: SIGKILL, or
+        SIGSTOP until the fault's end and then SIGCONT; each reported as it happens."""
+        for k, f in list(self.process_faults):
+            child = next((c for c in self.children if (c.spec.name, c.id) == f.member()), None)
+            if now < f.at or child is None:
+                continue
+            self.process_faults.remove((k, f))
+            with contextlib.suppress(ProcessLookupError):
+                if f.kind is FaultKind.KILL:
+                    os.kill(child.proc.pid, signal.SIGKILL)
+                    report(f"fault {k} kill: {f.target} (pid {child.proc.pid}), t = {f.at:g} s",
+                           now)
+                else:
+                    os.kill(child.proc.pid, signal.SIGSTOP)
+                    self.paused.append((k, f, child))
+                    report(f"fault {k} pause starts: {f.target} (pid {child.proc.pid}), "
+                           f"t = {f.at:g} to {f.until:g} s", now)
+        for k, f, child in list(self.paused):
+            if now >= f.until:
+                self.paused.remove((k, f, child))
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(child.proc.pid, signal.SIGCONT)
+                report(f"fault {k} pause ends: {f.target}", now)
+
     def restart_due(self) -> None:
         """Start again the failed roles whose backoff is over."""
         now = time.monotonic()
@@ -271,6 +300,9 @@ class _Launch:
 
     def stop(self) -> None:
         """SIGINT, then SIGTERM, then SIGKILL, to each process group, with timeouts."""
+        for _, _, c in self.paused:  # a stopped process would not see the first two
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(c.proc.pid, signal.SIGCONT)
         todo = [c for c in self.children if c.proc.poll() is None]
         for sig, timeout in _STOP_STEPS:
             for c in todo:
@@ -307,13 +339,19 @@ def _wait_live(launch: _Launch, router: Link, obs: _Observer, timeout: float) ->
     return False
 
 
-def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
+def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
     """Until the clock ends (here, or its final clock from another host). A vital role that
     fails (the recorder on a full disk, say) ends the run: a run whose log is lost is not
     worth going on with."""
     launch.restarting = True
     clock = launch.clock()
     steps = launch.cfg.steps
+    dt = launch.cfg.run.dt
+    events = link.publisher(launch.keys.event("launcher", 0), block=False)
+
+    def report(detail: str, now: float) -> None:
+        events.put(encode(Event(role="launcher", id=0, tick=round(now / dt), t=now,
+                                kind=EventKind.FAULT, detail=detail)))
 
     def going() -> bool:
         return clock.proc.poll() is None if clock is not None else not obs.final.is_set()
@@ -323,6 +361,7 @@ def _run(launch: _Launch, obs: _Observer, progress: bool) -> None:
         while going():
             obs.final.wait(0.2)
             bar.update(max(0, min(obs.tick, steps) - bar.n))
+            launch.inject(max(obs.tick, 0) * dt, report)
             launch.check_children()
             launch.restart_due()
             failed = launch.vital_failure()
@@ -413,7 +452,7 @@ def _up(launch: _Launch, router: Link) -> int:
                 print("live view: " + (f"ws://127.0.0.1:{opts.live}" if opts.live else
                                        f"its port is in {launch.out / 'roles' / 'live.log'}")
                       + " (Foxglove Studio: Open connection > Foxglove WebSocket)", flush=True)
-            _run(launch, obs, progress)
+            _run(launch, obs, progress, router)
         recorder = launch.recorder()
         if recorder is not None and obs.final.is_set():
             # It finishes its file by itself once it has recorded the world's final clock.

@@ -6,7 +6,9 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
+from swarm.codec import decode
 from swarm.config import Config
+from swarm.messages import Event, EventKind
 from swarm.metrics import format_summary, summarize
 
 from .analysis import config_of, trajectory_of
@@ -52,7 +54,7 @@ def foxglove_hint(log_path: str | Path, cfg: Config | None = None) -> list[str]:
 
 def describe(path: str | Path, *, show_config: bool = False) -> str:
     """The text ``swarm log info`` prints."""
-    log = read_log(path, keep=trajectory_topic)
+    log = read_log(path, keep=lambda t: trajectory_topic(t) or t in _INCIDENT_TOPICS)
     rec = log.metadata.get("swarm.recording", {})
     end = log.metadata.get("swarm.recording.end")
     wall = rec.get("log_time") == "wall_time_ns"
@@ -106,9 +108,37 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     except LogError as err:
         lines.append(f"summary: {err}")
         return "\n".join(lines)
+    lines += _incidents(log)
     lines.append("summary:")
     lines += ["  " + ln for ln in format_summary(summarize(traj)).splitlines()]
     return "\n".join(lines)
+
+
+_INCIDENTS = (EventKind.FAULT, EventKind.ROBOT_LOST, EventKind.ROBOT_REJOINED,
+              EventKind.UNRESPONSIVE, EventKind.RESPONSIVE)
+_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS)
+
+
+def _incidents(log: LogReadout) -> list[str]:
+    """Faults injected, robots lost and back (with how long they were gone), in sim time."""
+    events = sorted((decode(Event, m.data, m.topic) for m in log.messages
+                     if m.topic in _INCIDENT_TOPICS), key=lambda e: e.t)
+    if not events:
+        return []
+    lines = [f"faults, losses and rejoins: {len(events)}"]
+    gone: dict[int | None, float] = {}
+    for e in events:
+        head = f"  t = {e.t:8.3f} s  {e.role} {e.id}: "
+        if e.kind is EventKind.FAULT:
+            lines.append(head + e.detail)
+            continue
+        line = head + f"{e.kind.value} robot {e.peer}"
+        if e.kind in (EventKind.ROBOT_LOST, EventKind.UNRESPONSIVE):
+            gone[e.peer] = e.t
+        elif (since := gone.pop(e.peer, None)) is not None:
+            line += f", back after {e.t - since:.3f} s"
+        lines.append(line)
+    return lines
 
 
 def recover(src: str | Path, dst: str | Path) -> LogReadout:

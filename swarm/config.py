@@ -14,7 +14,7 @@ import tomllib
 import typing
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -161,6 +161,49 @@ class LaunchConfig(_Model):
     """Wall seconds before a restart."""
 
 
+class FaultKind(StrEnum):
+    KILL = "kill"
+    """SIGKILL the target's process (by its launcher)."""
+    PAUSE = "pause"
+    """SIGSTOP the target's process for ``duration``, then SIGCONT (by its launcher)."""
+    DROP = "drop"
+    """Drop ``fraction`` of the target's publications of ``keys`` (in its Role seam)."""
+    DELAY = "delay"
+    """Hold each of the target's publications ``ms`` milliseconds (in its Role seam)."""
+    PARTITION = "partition"
+    """No message between robots of different ``groups`` (in every agent's Role seam)."""
+
+
+class FaultConfig(_Model):
+    """One fault injected into a run, at a sim time, reproducibly (drops draw from a
+    generator seeded by ``run.seed`` and the fault's index)."""
+
+    at: Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
+    """Sim seconds."""
+    kind: FaultKind
+    target: str = ""
+    """``ROLE:ID``, e.g. ``agent:3`` (kill, pause, drop, delay)."""
+    duration: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] | None = None
+    """Sim seconds (pause, drop, delay, partition)."""
+    fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 1.0
+    """drop: the share of publications dropped."""
+    keys: list[Literal["state", "cmd", "pose", "ref", "clock", "status", "event"]] | None = None
+    """drop: the kinds of key dropped (default: all of them)."""
+    ms: Positive | None = None
+    """delay: milliseconds."""
+    groups: list[list[int]] = []
+    """partition: robot ids per side."""
+
+    @property
+    def until(self) -> float:
+        return self.at + (self.duration or 0.0)
+
+    def member(self) -> tuple[str, int] | None:
+        """The target as (role, id), None if it is not of that form."""
+        role, _, rid = self.target.partition(":")
+        return (role, int(rid)) if role and rid.isdigit() else None
+
+
 class Config(_Model):
     run: RunConfig
     potential: PotentialConfig
@@ -172,6 +215,7 @@ class Config(_Model):
     lockstep: LockstepConfig = LockstepConfig()
     realtime: RealtimeConfig = RealtimeConfig()
     launch: LaunchConfig = LaunchConfig()
+    faults: list[FaultConfig] = []
     zenoh: dict[str, Any] = {}
     """Passed unchanged to Zenoh (json5 keys), for runs across several hosts."""
 
@@ -218,6 +262,7 @@ def _physics_problems(cfg: Config) -> list[str]:
         else:
             followers[lv.follower] = lv.id
 
+    problems += _fault_problems(cfg)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     xy = np.array([r.start[:2] for r in cfg.robots])
@@ -240,6 +285,36 @@ def _physics_problems(cfg: Config) -> list[str]:
                 f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
                 f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
             )
+    return problems
+
+
+def _fault_problems(cfg: Config) -> list[str]:
+    """What each fault kind needs, and that its targets are in the run."""
+    problems: list[str] = []
+    ids = set(cfg.robot_ids)
+    for k, f in enumerate(cfg.faults):
+        where = f"faults[{k}]"
+        needs_target = f.kind is not FaultKind.PARTITION
+        if needs_target:
+            m = f.member()
+            if m is None:
+                problems.append(f"{where}.target: {f.target!r} is not ROLE:ID (e.g. agent:3)")
+            elif m[0] == "agent" and m[1] not in ids:
+                problems.append(f"{where}.target: robot {m[1]} is not in the config")
+            elif m[0] not in ("agent", "world", "leader", "recorder"):
+                problems.append(f"{where}.target: unknown role {m[0]!r}")
+        if f.kind is not FaultKind.KILL and f.duration is None:
+            problems.append(f"{where}.duration: a {f.kind.value} fault needs one")
+        if f.kind is FaultKind.DELAY and f.ms is None:
+            problems.append(f"{where}.ms: a delay fault needs one")
+        if f.kind is FaultKind.PARTITION:
+            seen = [i for g in f.groups for i in g]
+            if len(f.groups) < 2 or len(seen) != len(set(seen)):
+                problems.append(f"{where}.groups: needs two or more disjoint groups of robots")
+            problems += [f"{where}.groups: robot {i} is not in the config"
+                         for i in sorted(set(seen) - ids)]
+        if f.at > cfg.run.duration:
+            problems.append(f"{where}.at: {f.at:g} is after the run's end ({cfg.run.duration:g})")
     return problems
 
 

@@ -163,6 +163,8 @@ class EventKind(StrEnum):
     RESPONSIVE = "responsive"
     """An unresponsive robot's command arrived again: the world waits for it again."""
     COLLISION = "collision"
+    FAULT = "fault"
+    """A fault declared in the config ([[faults]]) starts or ends."""
 
 
 NO_PEER = -1

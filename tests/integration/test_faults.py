@@ -1,0 +1,66 @@
+"""Faults declared in the config, in a real realtime run: injected, logged, and their effect
+visible in the log (a partition: no neighbour across it while it lasts)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from recorder.analysis import logged_messages
+from recorder.logfile import read_log
+from swarm.messages import WheelCommand
+
+from .conftest import CONFIGS, ROOT, UpRun, variant
+
+FAULTS = """
+[realtime]
+time_scale = 2.0
+
+[[faults]]
+at = 1.0
+kind = "pause"
+target = "agent:2"
+duration = 1.0
+
+[[faults]]
+at = 4.0
+kind = "partition"
+duration = 3.0
+groups = [[1, 2], [3]]
+
+[[faults]]
+at = 8.0
+kind = "drop"
+target = "agent:3"
+duration = 1.0
+keys = ["pose"]
+"""
+
+
+def test_declared_faults_are_injected_logged_and_have_their_effect(
+        tmp_path: Path, up_runs: list[UpRun]):
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "f.toml",
+                       run={"duration": 11.0, "mode": "realtime"}, tables=FAULTS)
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
+                           str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
+    assert info.returncode == 0, info.stderr
+    for line in ("launcher 0: fault 0 pause starts: agent:2", "launcher 0: fault 0 pause ends",
+                 "agent 1: fault 1 partition starts: 1,2 | 3, t = 4 to 7 s",
+                 "agent 3: fault 1 partition ends", "agent 3: fault 2 drop starts: 1 of pose"):
+        assert line in info.stdout, info.stdout
+    log = read_log(run.out / "log.mcap", keep=lambda t: t.endswith("/cmd"))
+    cmds = [m for m in logged_messages(log) if isinstance(m, WheelCommand)]
+
+    def across(lo: float, hi: float) -> set[tuple[int, int]]:
+        """(robot, neighbour) pairs across the partition in commands of [lo, hi)."""
+        return {(c.id, j) for c in cmds if lo <= c.t < hi for j in c.neighbours
+                if (c.id == 3) != (j == 3)}
+
+    assert across(3.0, 4.0)  # the triangle is bonded before the cut...
+    # ... none across it while it lasts (once the last poses age out: peer_timeout 0.5 s)...
+    assert not across(4.6, 7.0)
+    assert across(8.0 - 0.5, 8.0)  # ... and bonded again after it
