@@ -66,12 +66,16 @@ __all__ = [
     "Credentials",
     "acl",
     "acl_json5",
+    "cert_files",
     "client_auth",
     "dictionary",
     "new_credentials",
     "read_credentials",
     "router_auth",
+    "tls_client",
+    "tls_router",
     "username",
+    "write_private",
 ]
 
 _ROLE_NAME = re.compile(r"[A-Za-z0-9_]+")
@@ -103,7 +107,7 @@ class Credentials:
         """Write them to a new file only the user can read (0600, never more, not even
         while it is written); raises :class:`AccessError` if it cannot, or exists."""
         doc = {"user": self.user, "password": self.password}
-        _write_private(Path(path), json.dumps(doc) + "\n")
+        write_private(Path(path), json.dumps(doc) + "\n")
 
 
 def new_credentials(members: Iterable[Member]) -> dict[Member, Credentials]:
@@ -138,7 +142,7 @@ def router_auth(creds: dict[Member, Credentials], directory: str | Path) -> dict
     """Write the router's user/password dictionary (0600) into ``directory`` and return the
     router's Zenoh config overrides: only these users can open a session on it."""
     path = Path(directory).absolute() / DICTIONARY_FILE
-    _write_private(path, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
+    write_private(path, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
     return dictionary(directory)
 
 
@@ -147,12 +151,48 @@ def dictionary(directory: str | Path) -> dict[str, Any]:
     return {f"{_USRPWD}/dictionary_file": str(Path(directory).absolute() / DICTIONARY_FILE)}
 
 
+_TLS = "transport/link/tls"
+CA_FILE = "ca.pem"
+"""The run's certificate authority, in a certificates directory (``swarm certs``)."""
+ROUTER = "router"
+"""The router's certificate and key are ``router.pem`` and ``router.key``."""
+
+
+def cert_files(directory: str | Path, name: str) -> tuple[Path, Path]:
+    """(certificate, private key) of ``name`` (a user name, or :data:`ROUTER`)."""
+    d = Path(directory).absolute()
+    return d / f"{name}.pem", d / f"{name}.key"
+
+
+def tls_client(directory: str | Path, member: Member) -> dict[str, Any]:
+    """A member's Zenoh overrides for mutual TLS: its certificate (common name = its user
+    name) and key, and the run's CA, by which it checks the router."""
+    cert, key = cert_files(directory, username(*member))
+    for path in (cert, key):
+        if not path.is_file():
+            raise AccessError(f"{path}: no such file (made by `swarm certs`)")
+    return {f"{_TLS}/root_ca_certificate": str(Path(directory).absolute() / CA_FILE),
+            f"{_TLS}/connect_certificate": str(cert), f"{_TLS}/connect_private_key": str(key),
+            f"{_TLS}/enable_mtls": True}
+
+
+def tls_router(directory: str | Path) -> dict[str, Any]:
+    """The router's Zenoh overrides for mutual TLS: only a client whose certificate the run's
+    CA signed can connect, and the access rules know it by its certificate's common name."""
+    cert, key = cert_files(directory, ROUTER)
+    if not key.is_file():
+        raise AccessError(f"{key}: no such file (made by `swarm certs`)")
+    return {f"{_TLS}/root_ca_certificate": str(Path(directory).absolute() / CA_FILE),
+            f"{_TLS}/listen_certificate": str(cert), f"{_TLS}/listen_private_key": str(key),
+            f"{_TLS}/enable_mtls": True}
+
+
 def client_auth(cred: Credentials) -> dict[str, Any]:
     """A role's Zenoh config overrides to join the run's router as ``cred.user``."""
     return {f"{_USRPWD}/user": cred.user, f"{_USRPWD}/password": cred.password}
 
 
-def _write_private(path: Path, text: str) -> None:
+def write_private(path: Path, text: str) -> None:
     try:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except OSError as err:
@@ -227,10 +267,11 @@ def _rule(rid: str, message: str, flow: str, key_exprs: list[str]) -> dict[str, 
 
 
 def acl(cfg: Config, run_id: str, members: Iterable[Member],
-        profiles: Mapping[str, str] | None = None) -> dict[str, Any]:
+        profiles: Mapping[str, str] | None = None, *, tls: bool = False) -> dict[str, Any]:
     """The value of the router's Zenoh ``access_control``: default deny, and for each member
-    (a subject by its user name) only what its role owns in this run. ``profiles`` maps a
-    role name to the :data:`PROFILES` entry it takes (default: its own name)."""
+    (a subject by its user name, or with ``tls`` by its certificate's common name, the same
+    string) only what its role owns in this run. ``profiles`` maps a role name to the
+    :data:`PROFILES` entry it takes (default: its own name)."""
     if not _RUN_ID.fullmatch(run_id):
         raise AccessError(f"run id {run_id!r}: must be one key chunk (no '/', '*', '$', '?', '#')")
     keys = Keys(run_id)
@@ -259,7 +300,7 @@ def acl(cfg: Config, run_id: str, members: Iterable[Member],
         ]
         mine = [r for r in mine if r["key_exprs"]]  # Zenoh refuses a rule without keys
         rules += mine
-        subjects.append({"id": user, "usernames": [user]})
+        subjects.append({"id": user, ("cert_common_names" if tls else "usernames"): [user]})
         policies.append({"id": user, "subjects": [user], "rules": [r["id"] for r in mine]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}

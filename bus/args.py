@@ -75,6 +75,8 @@ def _parser(name: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
     p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
     p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    p.add_argument("--certs", metavar="DIR",
+                   help="the run's certificates (`swarm certs`): mutual TLS with the router")
     p.add_argument("--credentials", metavar="FILE",
                    help="this role's user/password for the run's router (a file only its "
                         "owner can read; `swarm up` makes one per role)")
@@ -108,6 +110,7 @@ def role_main(
         return 1
     role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
                          zenoh_config_file=args.zenoh_config, credentials=args.credentials,
+                         certs=args.certs,
                          parent_pid=args.parent_pid, death_signal=args.death_signal)
     with ExitStack() as stack:
         problem = None if prepare is None else prepare(cfg, args, stack)
@@ -117,7 +120,7 @@ def role_main(
         try:
             role = stack.enter_context(Role.open(name, args.id, cfg, role_args))
         except AccessError as err:
-            print(f"error: {name}: --credentials: {err}", file=sys.stderr)
+            print(f"error: {name}: {err}", file=sys.stderr)
             return 1
         except SessionError as err:
             print(f"error: {name}: {err}", file=sys.stderr)

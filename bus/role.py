@@ -31,7 +31,7 @@ from swarm.config import Config, Mode
 from swarm.keys import Key, Keys, Kind
 from swarm.messages import Event, EventKind, Message, MessageError
 
-from .access import client_auth, read_credentials
+from .access import client_auth, read_credentials, tls_client
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 
@@ -65,6 +65,8 @@ class RoleArgs:
     zenoh_config_file: str | None = None
     credentials: str | None = None
     """This role's user and password for the run's router (a 0600 file, bus.access)."""
+    certs: str | None = None
+    """The run's certificates directory: mutual TLS, this role by its own certificate."""
     parent_pid: int | None = None
     death_signal: signal.Signals = signal.SIGKILL
 
@@ -112,7 +114,11 @@ class Role:
         :class:`bus.access.AccessError` when the credentials cannot be read."""
         if args.parent_pid is not None:
             die_with_parent(args.parent_pid, args.death_signal)
-        auth = {} if args.credentials is None else client_auth(read_credentials(args.credentials))
+        auth: dict[str, object] = {}
+        if args.credentials is not None:
+            auth = client_auth(read_credentials(args.credentials))
+        if args.certs is not None:
+            auth |= tls_client(args.certs, (name, rid))
         link = Link.open(mode="client", endpoint=args.endpoint, overrides=auth | cfg.zenoh,
                          config_file=args.zenoh_config_file)
         role = cls(name, rid, cfg, Keys(args.run_id), link)

@@ -41,15 +41,15 @@ def cmd_up(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
-    if args.connect and not (args.run_id and args.secrets):
+    if args.connect and not (args.run_id and (args.secrets or args.certs)):
         print("error: --connect: a run on another host's router needs its --run-id and "
-              "--secrets", file=sys.stderr)
+              "--secrets or --certs", file=sys.stderr)
         return 1
     opts = UpOptions(config_path=Path(args.config), out_dir=args.out, run_id=args.run_id,
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
-                     live=args.live)
+                     certs_dir=args.certs, live=args.live)
     try:
         return up(cfg, opts)
     except (SessionError, LaunchError) as err:
@@ -82,7 +82,7 @@ def cmd_secrets(args: argparse.Namespace) -> int:
         return 1
     plan = plan_of(cfg, ROLES, live=True)
     try:
-        router_overrides(cfg, args.run_id, plan, args.output)  # the rules can be made
+        router_overrides(cfg, args.run_id, plan, secrets=args.output)  # the rules can be made
         write_secrets(plan, args.output)
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -95,6 +95,33 @@ def cmd_secrets(args: argparse.Namespace) -> int:
         return 1
     print(f"wrote {len(members(plan))} credential files and the router's dictionary to "
           f"{args.output} (mode 0600): give each host the files of the roles it runs")
+    return 0
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    from .certs import write_certs
+    from .secrets import members, plan_of, router_overrides
+
+    cfg = config_or_report(args.config)
+    if cfg is None:
+        return 1
+    plan = plan_of(cfg, ROLES, live=True)
+    try:
+        router_overrides(cfg, args.run_id, plan)  # the rules can be made
+        write_certs(members(plan), args.host or ["127.0.0.1", "localhost"], args.output,
+                    args.run_id)
+    except AccessError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    except FileExistsError:
+        print(f"error: {args.output}: exists (certificates are made once per run)",
+              file=sys.stderr)
+        return 1
+    except OSError as err:
+        print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
+        return 1
+    print(f"wrote the run's CA and {len(members(plan)) + 1} certificates to {args.output} "
+          "(keys 0600): give each host ca.pem and the .pem/.key of the roles it runs")
     return 0
 
 
@@ -111,7 +138,7 @@ def cmd_router(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     try:
         overrides = router_overrides(cfg, args.run_id, plan_of(cfg, ROLES, live=True),
-                                     args.secrets)
+                                     secrets=args.secrets, certs=args.certs)
         with Link.open(mode="router", endpoint=args.listen, overrides=overrides | cfg.zenoh,
                        config_file=args.zenoh_config):
             print(f"router: run {args.run_id} on {args.listen}; only its members may join",
@@ -144,6 +171,16 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
                          "opening one")
     sp.add_argument("--secrets", type=Path, metavar="DIR",
                     help="the run's credentials, made by `swarm secrets` (several hosts)")
+    sp.add_argument("--certs", type=Path, metavar="DIR",
+                    help="the run's certificates, made by `swarm certs`: mutual TLS")
+
+    sp = add("certs", cmd_certs, "make a run's CA and certificates, for mutual TLS across hosts")
+    sp.add_argument("config")
+    sp.add_argument("--run-id", required=True)
+    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    sp.add_argument("--host", action="append", default=[], metavar="HOST",
+                    help="an address or name clients reach the router by (repeatable; "
+                         "default 127.0.0.1 and localhost)")
 
     sp = add("secrets", cmd_secrets, "make a run's credentials, for runs across hosts")
     sp.add_argument("config")
@@ -154,8 +191,11 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("config")
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     sp.add_argument("--run-id", required=True)
-    sp.add_argument("--secrets", type=Path, required=True, metavar="DIR",
-                    help="the run's secrets (`swarm secrets`): the router needs its dictionary")
+    who = sp.add_mutually_exclusive_group(required=True)
+    who.add_argument("--secrets", type=Path, metavar="DIR",
+                     help="the run's secrets (`swarm secrets`): the router needs its dictionary")
+    who.add_argument("--certs", type=Path, metavar="DIR",
+                     help="the run's certificates (`swarm certs`): mutual TLS, tls/ endpoint")
     sp.add_argument("--zenoh-config", help="a Zenoh config file for the router")
     sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
     sp.add_argument("config")

@@ -3,7 +3,8 @@
 One host: ``swarm up`` makes them in ``<out>/secrets`` and removes them after the run.
 Several hosts: ``swarm secrets CONFIG --run-id ID -o DIR`` makes them once; the operator
 copies to each host the files of the roles it runs (and the dictionary to the router's),
-and every ``swarm up --connect`` and ``swarm router`` is given ``--secrets DIR``.
+and every ``swarm up --connect`` and ``swarm router`` is given ``--secrets DIR``. Or, with
+mutual TLS instead of passwords, ``swarm certs`` (:mod:`launcher.certs`) and ``--certs DIR``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.access import acl, dictionary, new_credentials, router_auth, username
+from bus.access import acl, dictionary, new_credentials, router_auth, tls_router, username
 from bus.args import Member
 from swarm.config import Config
 
@@ -59,8 +60,11 @@ def write_secrets(plan: Plan, directory: Path) -> None:
     router_auth(creds, directory)
 
 
-def router_overrides(cfg: Config, run_id: str, plan: Plan, directory: Path) -> dict[str, Any]:
-    """A router's Zenoh settings for the run: the dictionary in ``directory``, and the
-    access rules (default deny) of the plan's members."""
-    return dictionary(directory) | {
-        "access_control": acl(cfg, run_id, members(plan), profiles(plan))}
+def router_overrides(cfg: Config, run_id: str, plan: Plan, *, secrets: Path | None = None,
+                     certs: Path | None = None) -> dict[str, Any]:
+    """A router's Zenoh settings for the run: who may connect (the dictionary in ``secrets``,
+    or mutual TLS with the certificates in ``certs``), and the access rules (default deny)
+    of the plan's members."""
+    auth = tls_router(certs) if certs is not None else dictionary(secrets or Path("."))
+    return auth | {"access_control": acl(cfg, run_id, members(plan), profiles(plan),
+                                         tls=certs is not None)}

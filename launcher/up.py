@@ -24,11 +24,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import IO
+from typing import IO, Any
 
 from tqdm import tqdm
 
-from bus.access import AccessError, client_auth, read_credentials
+from bus.access import AccessError, client_auth, read_credentials, tls_client
 from bus.args import Member, format_members
 from bus.link import Link
 from bus.session import free_port
@@ -67,6 +67,8 @@ class UpOptions:
     """The run's router, elsewhere (None: this launcher opens it)."""
     secrets_dir: Path | None = None
     """The run's secrets, made by ``swarm secrets`` (None: made for this run, removed after)."""
+    certs_dir: Path | None = None
+    """The run's certificates (``swarm certs``): mutual TLS instead of passwords."""
     live: int | None = None
     """Serve the live view (Foxglove WebSocket) on this port (0: a free one; None: no)."""
 
@@ -163,7 +165,8 @@ class _Launch:
         self.run_id = opts.run_id or new_run_id()
         self.keys = Keys(self.run_id)
         self.out = opts.out_dir or Path("runs") / f"{opts.config_path.stem}-{self.run_id}"
-        self.endpoint = opts.connect or f"tcp/127.0.0.1:{free_port()}"
+        scheme = "tls" if opts.certs_dir else "tcp"
+        self.endpoint = opts.connect or f"{scheme}/127.0.0.1:{free_port()}"
         self.plan = plan_of(cfg, roles, opts.record, opts.live is not None)
         here = None if opts.roles is None else set(opts.roles)
         self.local = [(s, i) for s, i in self.plan if here is None or (s.name, i) in here]
@@ -189,7 +192,7 @@ class _Launch:
                    "ab" if restarts else "wb")
         cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i),
-               "--credentials", str(credentials_file(self.secrets, (spec.name, i))),
+               *self.auth_args((spec.name, i)),
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
         if self.opts.zenoh_config_file:
@@ -211,10 +214,22 @@ class _Launch:
                           "--startup-timeout", str(self.opts.startup_timeout)]
             self._spawn(spec, i, [str(a) for a in extra])
 
+    def auth_args(self, member: Member) -> list[str]:
+        """How a member proves it belongs to the run: its certificates, or its password."""
+        if self.opts.certs_dir is not None:
+            return ["--certs", str(self.opts.certs_dir)]
+        return ["--credentials", str(credentials_file(self.secrets, member))]
+
+    def observer_auth(self) -> dict[str, Any]:
+        """This launcher's own session, as the run's observer, on a router elsewhere."""
+        if self.opts.certs_dir is not None:
+            return tls_client(self.opts.certs_dir, OBSERVER)
+        return client_auth(read_credentials(credentials_file(self.secrets, OBSERVER)))
+
     @property
     def own_secrets(self) -> bool:
         """This launcher made the run's secrets (and removes them after the run)."""
-        return self.opts.secrets_dir is None
+        return self.opts.secrets_dir is None and self.opts.certs_dir is None
 
     @property
     def records(self) -> bool:
@@ -414,18 +429,19 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
             shutil.rmtree(launch.secrets, ignore_errors=True)  # a previous run's, in --out
             write_secrets(launch.plan, launch.secrets)
         if opts.connect is None:
-            link = Link.open(mode="router", endpoint=launch.endpoint, overrides=_ROUTER_ADMIN
-                             | router_overrides(cfg, launch.run_id, launch.plan, launch.secrets)
-                             | cfg.zenoh, config_file=opts.zenoh_config_file)
+            auth = router_overrides(cfg, launch.run_id, launch.plan, secrets=launch.secrets,
+                                    certs=opts.certs_dir)
+            link = Link.open(mode="router", endpoint=launch.endpoint,
+                             overrides=_ROUTER_ADMIN | auth | cfg.zenoh,
+                             config_file=opts.zenoh_config_file)
         else:
-            cred = read_credentials(credentials_file(launch.secrets, OBSERVER))
             link = Link.open(mode="client", endpoint=launch.endpoint,
-                             overrides=client_auth(cred) | cfg.zenoh,
+                             overrides=launch.observer_auth() | cfg.zenoh,
                              config_file=opts.zenoh_config_file)
         with link:
             return _up(launch, link)
     except AccessError as err:
-        raise LaunchError(f"--secrets: {err}") from None
+        raise LaunchError(str(err)) from None
     finally:
         if launch.own_secrets:
             shutil.rmtree(launch.secrets, ignore_errors=True)

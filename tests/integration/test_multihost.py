@@ -1,9 +1,10 @@
 """A run across hosts: Linux network namespaces made by the test stand in for the hosts.
 
 hub (`swarm router`), base (world, leader, recorder) and two robot hosts, joined by veth pairs
-on a bridge in the hub, with addresses only inside those namespaces. The run's credentials
-come from `swarm secrets`; the router applies the run's access rules. In lockstep the
-trajectory the base host writes is the single-process simulation's, bit for bit.
+on a bridge in the hub, with addresses only inside those namespaces. Members prove they belong
+to the run by passwords (`swarm secrets`) or by mutual TLS with the run's own CA (`swarm
+certs`); the router applies the run's access rules. In lockstep the trajectory the base host
+writes is the single-process simulation's, bit for bit.
 """
 
 from __future__ import annotations
@@ -78,18 +79,23 @@ def net() -> Iterator[Net]:
     made.close()
 
 
-@pytest.mark.parametrize(("name", "duration", "robots"), [
-    ("two_leaders.toml", 10.0, ("agent:1", "agent:2-3")),
-    ("swarm12.toml", 5.0, ("agent:1-6", "agent:7-12")),
+@pytest.mark.parametrize(("name", "duration", "robots", "auth"), [
+    ("two_leaders.toml", 10.0, ("agent:1", "agent:2-3"), "secrets"),
+    ("swarm12.toml", 5.0, ("agent:1-6", "agent:7-12"), "certs"),
 ])
 def test_a_run_across_four_hosts_equals_the_single_process_sim(
-        net: Net, tmp_path: Path, name: str, duration: float, robots: tuple[str, str]):
+        net: Net, tmp_path: Path, name: str, duration: float, robots: tuple[str, str],
+        auth: str):
     cfg_path = variant(CONFIGS / name, tmp_path / name, run={"duration": duration})
     run_id = f"mh{secrets.token_hex(3)}"
-    subprocess.run([*SWARM, "secrets", str(cfg_path), "--run-id", run_id, "-o",
-                    str(tmp_path / "secrets")], check=True, capture_output=True, cwd=ROOT)
-    endpoint = f"tcp/{net.addr['hub']}:7447"
-    common = ["--run-id", run_id, "--secrets", str(tmp_path / "secrets")]
+    made = [*SWARM, auth, str(cfg_path), "--run-id", run_id, "-o", str(tmp_path / auth)]
+    scheme = "tcp"
+    if auth == "certs":
+        made += ["--host", net.addr["hub"]]
+        scheme = "tls"
+    subprocess.run(made, check=True, capture_output=True, cwd=ROOT)
+    endpoint = f"{scheme}/{net.addr['hub']}:7447"
+    common = ["--run-id", run_id, f"--{auth}", str(tmp_path / auth)]
     router = subprocess.Popen(["ip", "netns", "exec", net.ns["hub"], *SWARM, "router",
                                str(cfg_path), "--listen", endpoint, *common],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
