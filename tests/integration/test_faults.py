@@ -64,3 +64,20 @@ def test_declared_faults_are_injected_logged_and_have_their_effect(
     # ... none across it while it lasts (once the last poses age out: peer_timeout 0.5 s)...
     assert not across(4.6, 7.0)
     assert across(8.0 - 0.5, 8.0)  # ... and bonded again after it
+
+
+def test_the_faults_demo_recovers_from_every_kind(tmp_path: Path, up_runs: list[UpRun]):
+    """configs/faults_demo.toml as shipped: each kind injected at its time and logged, the
+    killed agent restarted and back, no role failed, the log finished and whole."""
+    run = UpRun(CONFIGS / "faults_demo.toml", tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
+                           str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
+    for line in ("fault 0 drop starts", "fault 0 drop ends", "fault 1 delay starts",
+                 "fault 1 delay ends", "fault 2 partition starts", "fault 2 partition ends",
+                 "fault 3 pause starts", "fault 3 pause ends", "fault 4 kill: agent:3",
+                 "robot_lost robot 3", "robot_rejoined robot 3, back after"):
+        assert line in info.stdout, info.stdout
+    assert "finished: yes" in info.stdout and "stopped by end of run" in info.stdout
+    assert not any(ln.startswith("error:") for ln in run.lines), run.output

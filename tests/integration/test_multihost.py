@@ -80,8 +80,9 @@ def net() -> Iterator[Net]:
 
 
 @pytest.mark.parametrize(("name", "duration", "robots", "auth"), [
-    ("two_leaders.toml", 10.0, ("agent:1", "agent:2-3"), "secrets"),
+    ("two_leaders.toml", 10.0, ("agent:1", "agent:2-3"), "certs"),
     ("swarm12.toml", 5.0, ("agent:1-6", "agent:7-12"), "certs"),
+    ("two_leaders.toml", 5.0, ("agent:1", "agent:2-3"), "secrets"),
 ])
 def test_a_run_across_four_hosts_equals_the_single_process_sim(
         net: Net, tmp_path: Path, name: str, duration: float, robots: tuple[str, str],

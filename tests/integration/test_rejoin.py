@@ -7,6 +7,7 @@ import signal
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from swarm.config import load_config
 from swarm.trajectory import Trajectory
@@ -16,9 +17,14 @@ from .test_failures import _events
 from .test_lockstep import _roles_of
 
 
-def test_a_killed_agent_is_restarted_and_its_robot_rejoins(tmp_path: Path, up_runs: list[UpRun]):
-    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "r.toml", run={"duration": 20.0},
-                       tables='[launch]\nrestart = "on-failure"\nmax_restarts = 2\nbackoff = 0.5\n')
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_killed_agent_is_restarted_and_its_robot_rejoins(tmp_path: Path, up_runs: list[UpRun],
+                                                           mode: str):
+    tables = '[launch]\nrestart = "on-failure"\nmax_restarts = 2\nbackoff = 0.5\n'
+    if mode == "realtime":
+        tables += "[realtime]\ntime_scale = 2.0\n"
+    cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "r.toml",
+                       run={"duration": 20.0, "mode": mode}, tables=tables)
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
@@ -34,5 +40,12 @@ def test_a_killed_agent_is_restarted_and_its_robot_rejoins(tmp_path: Path, up_ru
     assert len(traj.t) == load_config(cfg_path).steps + 1
     moving = np.any(traj.poses[1:, 2] != traj.poses[:-1, 2], axis=-1)
     still = np.nonzero(~moving)[0]
-    assert still.size and still[0] >= 300 and still[-1] < len(moving) - 100
+    after_kill = still[still >= 300]  # (realtime: still before its first commands, too)
+    assert after_kill.size and after_kill[-1] < len(moving) - 100  # stood still, moved again
+    assert lockstep_ok(mode, still)
     assert (run.out / "roles" / "agent-3.log").exists()
+
+
+def lockstep_ok(mode: str, still: np.ndarray) -> bool:
+    """In lockstep robot 3 moves from the first tick until it is killed."""
+    return mode != "lockstep" or bool(still[0] >= 300)
