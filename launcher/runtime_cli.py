@@ -21,6 +21,7 @@ from bus.args import config_or_report, parse_members
 from bus.session import SessionError
 
 from .registry import ROLES, RoleSpec
+from .secrets import Plan
 
 __all__ = ["register_runtime_commands", "run_role_command"]
 
@@ -74,55 +75,52 @@ def cmd_acl(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_secrets(args: argparse.Namespace) -> int:
-    from .secrets import members, plan_of, router_overrides, write_secrets
+def _make_run_files(args: argparse.Namespace, what: str,
+                    write: Callable[[Plan, Path], str]) -> int:
+    """``swarm secrets`` / ``swarm certs``: the run's files for every member, made once."""
+    from .secrets import plan_of, router_overrides
 
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
     plan = plan_of(cfg, ROLES, live=True)
     try:
-        router_overrides(cfg, args.run_id, plan, secrets=args.output)  # the rules can be made
-        write_secrets(plan, args.output)
+        router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id
+        done = write(plan, args.output)
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
     except FileExistsError:
-        print(f"error: {args.output}: exists (secrets are made once per run)", file=sys.stderr)
+        print(f"error: {args.output}: exists ({what} are made once per run)", file=sys.stderr)
         return 1
     except OSError as err:
         print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
-    print(f"wrote {len(members(plan))} credential files and the router's dictionary to "
-          f"{args.output} (mode 0600): give each host the files of the roles it runs")
+    print(done)
     return 0
+
+
+def cmd_secrets(args: argparse.Namespace) -> int:
+    from .secrets import members, write_secrets
+
+    def write(plan: Plan, out: Path) -> str:
+        write_secrets(plan, out)
+        return (f"wrote {len(members(plan))} credential files and the router's dictionary to "
+                f"{out} (mode 0600): give each host the files of the roles it runs")
+
+    return _make_run_files(args, "secrets", write)
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
     from .certs import write_certs
-    from .secrets import members, plan_of, router_overrides
+    from .secrets import members
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
-        return 1
-    plan = plan_of(cfg, ROLES, live=True)
-    try:
-        router_overrides(cfg, args.run_id, plan)  # the rules can be made
-        write_certs(members(plan), args.host or ["127.0.0.1", "localhost"], args.output,
-                    args.run_id)
-    except AccessError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-    except FileExistsError:
-        print(f"error: {args.output}: exists (certificates are made once per run)",
-              file=sys.stderr)
-        return 1
-    except OSError as err:
-        print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
-        return 1
-    print(f"wrote the run's CA and {len(members(plan)) + 1} certificates to {args.output} "
-          "(keys 0600): give each host ca.pem and the .pem/.key of the roles it runs")
-    return 0
+    def write(plan: Plan, out: Path) -> str:
+        write_certs(members(plan), args.host or ["127.0.0.1", "localhost"], out, args.run_id)
+        return (f"wrote the run's CA and {len(members(plan)) + 1} certificates to {out} (keys "
+                "0600): give each host ca.pem and the .pem/.key of the roles it runs")
+
+    return _make_run_files(args, "certificates", write)
 
 
 def cmd_router(args: argparse.Namespace) -> int:
