@@ -35,6 +35,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
     from swarm.metrics import format_summary, summarize
     from swarm.sim import simulate
+    from swarm.vsim import backend
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -47,7 +48,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
-    traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress)
+    traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress,
+                    exact=args.exact)
     wall = time.perf_counter() - t0
     try:
         traj.save(out)
@@ -56,7 +58,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
         return 1
     print(format_summary(summarize(traj)))
     rate = cfg.steps * len(cfg.robots) / wall
-    print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s)")
+    path = "exact per-robot path" if args.exact else f"vectorized path, {backend()}"
+    print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
     print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
     return 0
 
@@ -92,6 +95,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("-o", "--output", help="trajectory file (.npz); default <config>.sim.npz")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show a progress bar (default: when stderr is a terminal)")
+    sp.add_argument("--exact", action="store_true",
+                    help="the per-robot reference path (swarm.control.control_step per robot, "
+                         "what a lockstep run equals bit for bit) instead of the vectorized one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
     sp.add_argument("n", type=int)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .neighbours import pairs_within
 from .trajectory import Trajectory
 
 __all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
@@ -50,20 +51,38 @@ def _pair_distances(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     return np.sqrt((diff**2).sum(axis=-1))
 
 
-def _min_distance(poses: np.ndarray) -> tuple[float, int, int, int]:
-    """Smallest distance between any two robots over the run: (d, tick, a, b), by chunks."""
+def _min_distance(poses: np.ndarray, radius: float) -> tuple[float, int, int, int]:
+    """Smallest distance between any two robots over the run: (d, tick, a, b).
+
+    Few robots: every pair, by chunks of ticks. Many: per tick only the pairs closer than
+    ``radius`` (a cell search), which holds the minimum whenever it is below ``radius``;
+    the same pairs in the same order, so the same answer (every pair if none ever is)."""
     n = poses.shape[1]
     best = (math.inf, 0, 0, 1)
     if n < 2:
         return best
+    if n > _CELL_SEARCH_FROM:
+        for k in range(len(poses)):
+            a, b = pairs_within(poses[k, :, :2], radius)
+            if len(a):
+                d = _pair_distances(poses[k : k + 1], a, b)[0]
+                p = int(np.argmin(d))
+                if d[p] < best[0]:
+                    best = (float(d[p]), k, int(a[p]), int(b[p]))
+        if best[0] < math.inf:
+            return best
     iu = np.triu_indices(n, k=1)
     chunk = max(1, 2_000_000 // max(1, len(iu[0])))
     for start in range(0, len(poses), chunk):
         d = _pair_distances(poses[start : start + chunk], *iu)
-        k, p = np.unravel_index(np.argmin(d), d.shape)
-        if d[k, p] < best[0]:
-            best = (float(d[k, p]), start + int(k), int(iu[0][p]), int(iu[1][p]))
+        kk, pp = np.unravel_index(np.argmin(d), d.shape)
+        if d[kk, pp] < best[0]:
+            best = (float(d[kk, pp]), start + int(kk), int(iu[0][pp]), int(iu[1][pp]))
     return best
+
+
+_CELL_SEARCH_FROM = 64
+"""Robots beyond which :func:`_min_distance` searches cells instead of every pair."""
 
 
 def _settle_time(t: np.ndarray, d: np.ndarray, r_d: float, band: float) -> float | None:
@@ -116,7 +135,7 @@ def summarize(traj: Trajectory) -> Summary:
     settle = _settle_time(t, _pair_distances(poses, a, b), pot.r_d, pot.band_halfwidth) \
         if len(a) else None
 
-    dmin, kmin, amin, bmin = _min_distance(poses)
+    dmin, kmin, amin, bmin = _min_distance(poses, pot.R_s)
 
     tracking = [(lid, fid, float(e[-1]), float(e[tail].max()))
                 for lid, fid, e in tracking_errors(traj)]

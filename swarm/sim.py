@@ -1,9 +1,15 @@
 """``swarm sim``: the closed loop of every robot in one process, synchronous.
 
-It calls the same functions as the distributed roles — :func:`swarm.control.control_step`
+Two paths, one mathematics. The exact path (``simulate(cfg, exact=True)``, ``swarm sim
+--exact``) calls the same functions as the distributed roles — :func:`swarm.control.control_step`
 per robot (peers in id order), :func:`swarm.physics.step_robots` for all robots at once, and
 :func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
-processes must reproduce it to round-off.
+processes reproduces it bit for bit: it is the reference. The default path,
+:func:`swarm.vsim.simulate_vectorized`, does every robot's control step of a tick at once over
+a spatial neighbour search, operation for operation the same, its neighbour sums exactly
+``math.fsum``'s: it agrees with the exact path to the bit where the math library does (the
+tests hold it to 1e-9), and with numba tens to hundreds of times faster
+(``bench/sim_speed.py``).
 """
 
 from __future__ import annotations
@@ -16,8 +22,9 @@ from .control import Reference, control_step
 from .kinematics import integrate
 from .physics import step_robots
 from .trajectory import Trajectory
+from .vsim import simulate_vectorized
 
-__all__ = ["initial_leaders", "initial_poses", "simulate"]
+__all__ = ["initial_leaders", "initial_poses", "simulate", "simulate_exact"]
 
 
 def initial_poses(cfg: Config) -> np.ndarray:
@@ -33,7 +40,19 @@ def initial_leaders(cfg: Config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return poses, np.array([lv.u for lv in lvs]), np.array([lv.omega for lv in lvs])
 
 
-def simulate(cfg: Config, *, progress: bool = False) -> Trajectory:
+def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Trajectory:
+    """The run of ``cfg``: vectorized by default, the per-robot reference with ``exact``."""
+    if exact:
+        return simulate_exact(cfg, progress=progress)
+    ids = cfg.robot_ids
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    rows = np.array([ids.index(lv.follower) for lv in lvs], dtype=np.int64)
+    return simulate_vectorized(cfg, initial_poses(cfg), *initial_leaders(cfg), rows,
+                               progress=progress)
+
+
+def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
+    """The reference: :func:`swarm.control.control_step` per robot, as every agent runs it."""
     ids = cfg.robot_ids
     n, steps, dt = len(ids), cfg.steps, cfg.run.dt
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)

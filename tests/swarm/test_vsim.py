@@ -1,0 +1,344 @@
+"""The vectorized sim (swarm.vsim, swarm.vsim_jit, swarm.neighbours) against the exact one.
+
+The per-robot path (``simulate(cfg, exact=True)``, :func:`swarm.control.control_step` per
+robot) is the reference; the vectorized path must agree within 1e-9 over 10 s and give the
+same settled figures over 120 s. Both vectorized loops are checked: numpy always, the numba
+one where numba is installed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from launcher.cli import main as swarm_main
+from swarm.config import Config, load_config, parse_config
+from swarm.control import Reference, robot_command
+from swarm.generate import generate_config
+from swarm.metrics import format_summary, summarize
+from swarm.neighbours import VerletList, candidate_pairs, pairs_within
+from swarm.sim import initial_leaders, initial_poses, simulate
+from swarm.trajectory import Trajectory
+from swarm.vsim import SKIN, accurate_sums, commands, simulate_vectorized, wrap
+from swarm.vsim_jit import kernel
+
+ConfigFactory = Callable[..., Config]
+HAVE_NUMBA = kernel() is not None
+LOOPS = [pytest.param(False, id="numpy"),
+         pytest.param(True, id="numba",
+                      marks=pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed"))]
+PAPER = ["one_leader", "two_leaders"]
+
+
+def _with_duration(cfg: Config, duration: float) -> Config:
+    return cfg.model_copy(update={"run": cfg.run.model_copy(update={"duration": duration})})
+
+
+def _vectorized(cfg: Config, jit: bool) -> Trajectory:
+    ids = cfg.robot_ids
+    rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
+                    dtype=np.int64)
+    return simulate_vectorized(cfg, initial_poses(cfg), *initial_leaders(cfg), rows, jit=jit)
+
+
+def _assert_agree(a: Trajectory, b: Trajectory) -> None:
+    assert a.poses.shape == b.poses.shape
+    assert np.isfinite(a.poses).all()
+    np.testing.assert_allclose(a.poses, b.poses, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.leaders, b.leaders, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.omega, b.omega, rtol=0, atol=1e-9)
+
+
+# --- the neighbour search ------------------------------------------------------------------
+
+def _brute(xy: np.ndarray, radius: float) -> set[tuple[int, int]]:
+    out = set()
+    for a, b in itertools.combinations(range(len(xy)), 2):
+        dx, dy = float(xy[a, 0] - xy[b, 0]), float(xy[a, 1] - xy[b, 1])
+        if math.sqrt(dx * dx + dy * dy) < radius:
+            out.add((a, b))
+    return out
+
+
+def _found(xy: np.ndarray, radius: float) -> set[tuple[int, int]]:
+    i, j = pairs_within(xy, radius)
+    assert (i < j).all()
+    found = set(zip(i.tolist(), j.tolist(), strict=True))
+    assert len(found) == len(i), "a pair came up twice"
+    return found
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pairs_within_equals_brute_force(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    R = 500.0
+    n = int(rng.integers(2, 160))
+    scale = [0.3, 1.0, 3.0, 10.0][seed % 4] * R
+    xy = rng.uniform(-scale, scale, size=(n, 2)) + rng.uniform(-1e4, 1e4, size=2)
+    assert _found(xy, R) == _brute(xy, R)
+
+
+def test_pairs_exactly_at_the_radius_cell_edges_and_negative_coordinates() -> None:
+    R = 500.0
+    pts = [
+        (0.0, 0.0), (R, 0.0),  # exactly R apart: not neighbours
+        (-300.0, -400.0),  # exactly R from the origin (3-4-5): not a neighbour of it
+        (np.nextafter(R, 0.0), 1000.0), (0.0, 1000.0),  # just inside R, straddling cells
+        (-R, -R), (-np.nextafter(0.0, 1.0), -R),  # on cell edges, negative side
+        (1500.0, 1500.0), (1500.0, 1500.0),  # coincident: d = 0 < R
+        (-1e-9, 2 * R), (R - 2e-9, 2 * R),  # across a cell edge, just inside R
+        (-2000.0, 3 * R), (-2000.0 + R, 3 * R),  # exactly R along an axis
+    ]
+    xy = np.array(pts)
+    found = _found(xy, R)
+    assert found == _brute(xy, R)
+    assert (0, 1) not in found and (0, 2) not in found and (11, 12) not in found
+    assert (3, 4) in found and (7, 8) in found and (9, 10) in found
+
+
+def test_a_lattice_on_cell_edges() -> None:
+    """Points on every multiple of R, and at R/2: ties everywhere, in every quadrant."""
+    R = 500.0
+    g = np.arange(-4, 5) * (R / 2)
+    xy = np.array([(x, y) for x in g for y in g])
+    assert _found(xy, R) == _brute(xy, R)
+    assert _found(xy, R + 1e-9) == _brute(xy, R + 1e-9)
+
+
+def test_candidates_survive_huge_coordinates() -> None:
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(-2000, 2000, size=(80, 2)) + 3e11
+    assert _found(xy, 500.0) == _brute(xy, 500.0)
+
+
+def test_fewer_than_two_robots() -> None:
+    for n in (0, 1):
+        i, j = candidate_pairs(np.zeros((n, 2)), 500.0)
+        assert len(i) == len(j) == 0
+
+
+def test_verlet_list_contains_every_close_pair_while_robots_move() -> None:
+    rng = np.random.default_rng(11)
+    R, skin = 500.0, 50.0
+    xy = rng.uniform(-2000, 2000, size=(150, 2))
+    vl = VerletList(R, skin)
+    rebuilt = 0
+    for _ in range(200):
+        i, j, fresh = vl.update(xy)
+        rebuilt += fresh
+        have = set(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist(), strict=True))
+        assert _found(xy, R) <= have
+        xy = xy + rng.uniform(-2.0, 2.0, size=xy.shape)  # up to 2.8 per tick
+    assert 1 < rebuilt < 100 and vl.rebuilds == rebuilt
+
+
+# --- the sums and the per-robot terms ------------------------------------------------------
+
+def _hard_terms(rng: np.random.Generator, k: int) -> np.ndarray:
+    """Terms whose sum cancels deeply, lies on rounding ties, or is exactly zero."""
+    kind = int(rng.integers(0, 4))
+    if kind == 0:  # two integers of 53 bits: their sum of 54 bits is a tie when odd
+        return rng.integers(2**52, 2**53, size=2).astype(float) * 2.0**-60
+    if kind == 1:  # deep cancellation over 16 decades
+        v = rng.normal(size=k) * 10.0 ** rng.integers(-8, 9, size=k)
+        return np.concatenate((v, -v * (1 + rng.normal(size=k) * 1e-13)))
+    if kind == 2:  # exact cancellation
+        v = rng.normal(size=k)
+        return np.concatenate((v, -v[::-1]))
+    return rng.normal(size=k) * 1e-3  # ordinary
+
+
+def test_accurate_sums_equal_fsum() -> None:
+    rng = np.random.default_rng(5)
+    groups = [_hard_terms(rng, int(rng.integers(1, 80))) for _ in range(400)]
+    index = np.concatenate([np.full(len(g), a) for a, g in enumerate(groups)])
+    values = np.concatenate(groups)
+    perm = rng.permutation(len(index))
+    got = accurate_sums(index[perm], values[perm], len(groups) + 1)
+    assert got.tolist() == [math.fsum(g.tolist()) for g in groups] + [0.0]
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_compiled_sums_equal_fsum() -> None:
+    """The compiled loop's per-robot sums, composed as in its tick loop, against math.fsum:
+    terms as a pair's first member and, negated, as its second."""
+    import swarm.vsim_jit as vj
+
+    rng = np.random.default_rng(8)
+    n = 301  # robot 300 is every pair's other member: the others' terms are only their own
+    first, second, vals = [], [], []
+    for a in range(n - 1):
+        v = _hard_terms(rng, int(rng.integers(1, 60)))
+        peers = np.full(len(v), n - 1)
+        own = rng.random(len(v)) < 0.5  # a as first member (v) or second (-v)
+        first += np.where(own, a, peers).tolist()
+        second += np.where(own, peers, a).tolist()
+        vals += np.where(own, v, -v).tolist()
+    order = np.lexsort((np.array(second), np.array(first)))
+    i, j, fx = np.array(first)[order], np.array(second)[order], np.array(vals)[order]
+    fy = fx[::-1].copy()  # another set of terms, on the same pairs
+    robots = np.arange(n + 1)
+    by_j = np.argsort(j, kind="stable")
+    i_ptr, j_ptr = np.searchsorted(i, robots), np.searchsorted(j[by_j], robots)
+    partials = np.empty(64)
+    fell_back = 0
+    for a in range(n):
+        terms_of = {"x": fx, "y": fy}
+        sx, ex, mx, sy, ey, my = vj._sum2(fx, fy, a, i_ptr, j_ptr, by_j)
+        k = int(i_ptr[a + 1] - i_ptr[a] + j_ptr[a + 1] - j_ptr[a])
+        for name, (s, e, m) in {"x": (sx, ex, mx), "y": (sy, ey, my)}.items():
+            t = terms_of[name]
+            want = math.fsum(t[i_ptr[a]:i_ptr[a + 1]].tolist()
+                             + (-t[by_j[j_ptr[a]:j_ptr[a + 1]]]).tolist())
+            g, ok = vj._rounded(s, e, k * k * m * 2.0**-104)
+            if not ok:
+                fell_back += 1
+                g = vj._exact_sum(t, a, k, i_ptr, j_ptr, by_j, partials)
+            assert g == want, (a, name)
+            assert vj._fsum(t, a, k, i_ptr, j_ptr, by_j, partials) == want, (a, name)
+    assert fell_back > 0  # the hard cases took the fallback
+
+
+def test_wrap_equals_the_scalar_one() -> None:
+    from swarm.control import wrap as wrap_scalar
+
+    rng = np.random.default_rng(2)
+    a = np.concatenate((rng.uniform(-50, 50, 5000), np.arange(-8, 9) * math.pi,
+                        [math.tau, -math.tau, 0.0, -0.0, 1e6, -1e6]))
+    assert wrap(a).tolist() == [wrap_scalar(v) for v in a.tolist()]
+
+
+def test_commands_equal_robot_command_with_collisions(make_config: ConfigFactory) -> None:
+    """Per robot, to the bit: u, ω, θ_d and the collision flag, with a pair inside c, a
+    coincident pair (no direction), a pair exactly at R_s and two followers."""
+    rng = np.random.default_rng(9)
+    cfg = make_config([(0.0, 0.0, 0.0), (125.0, 0.0, 0.0), (0.0, -125.0, 0.0)])
+    q = np.column_stack((rng.uniform(-600, 600, 40), rng.uniform(-600, 600, 40),
+                         rng.uniform(-7, 7, 40)))
+    q[1, :2] = q[0, :2] + (10.0, 0.0)  # inside the barrier c = 35
+    q[3, :2] = q[2, :2]  # coincident
+    q[5, :2] = q[4, :2] + (300.0, 400.0)  # exactly R_s = 500
+    q[7, :2] = (5000.0, 5000.0)  # alone: ∇V = 0, θ_d = θ
+    followers = np.array([0, 6])
+    refs = np.array([[10.0, 20.0, 0.5], [-30.0, 40.0, -2.0]])
+    lu, lw = np.array([15.0, 15.0]), np.array([-0.1, -0.1])
+    i, j = candidate_pairs(q[:, :2], cfg.potential.R_s)
+    got = commands(q, i, j, followers, refs, lu, lw, cfg)
+    assert np.isfinite(got.u).all() and np.isfinite(got.omega).all()
+    for a in range(len(q)):
+        peers = np.delete(q[:, :2], a, axis=0)
+        ref = None
+        if a in followers.tolist():
+            f = followers.tolist().index(a)
+            x, y, th = refs[f].tolist()
+            ref = Reference(x, y, th, float(lu[f]), float(lw[f]))
+        want = robot_command(tuple(q[a].tolist()), peers, ref, cfg)
+        assert (got.u[a], got.omega[a], got.theta_d[a], bool(got.collision[a])) == (
+            want.u, want.omega, want.theta_d, want.collision), a
+    assert got.collision[[0, 1, 2, 3]].all() and not got.collision[[4, 5, 7]].any()
+    assert got.theta_d[7] == q[7, 2]
+
+
+# --- closed loop: vectorized vs exact ------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
+    return {name: simulate(_with_duration(load_config(configs_dir / f"{name}.toml"), 10.0),
+                           exact=True) for name in PAPER}
+
+
+@pytest.mark.parametrize("jit", LOOPS)
+@pytest.mark.parametrize("name", PAPER)
+def test_paper_configs_agree_over_10s(configs_dir: Path, exact_10s: dict[str, Trajectory],
+                                      name: str, jit: bool) -> None:
+    cfg = _with_duration(load_config(configs_dir / f"{name}.toml"), 10.0)
+    _assert_agree(_vectorized(cfg, jit), exact_10s[name])
+
+
+def _generated(n: int, seed: int, duration: float, leader: bool) -> Config:
+    text = generate_config(n, seed=seed, spacing=150.0, groups=1, gap=2000.0,
+                           duration=duration, leader=leader, argv="test")
+    return parse_config(tomllib.loads(text))
+
+
+@pytest.fixture(scope="module")
+def swarm30() -> tuple[Config, Trajectory]:
+    cfg = _generated(30, seed=3, duration=10.0, leader=True)
+    return cfg, simulate(cfg, exact=True)
+
+
+@pytest.mark.parametrize("jit", LOOPS)
+def test_generated_swarm_agrees_over_10s(swarm30: tuple[Config, Trajectory], jit: bool) -> None:
+    cfg, ref = swarm30
+    got = _vectorized(cfg, jit)
+    _assert_agree(got, ref)
+    # The run exercises what the neighbour search must get right: sets that switch.
+    R = cfg.potential.R_s
+    xy = ref.poses[:, :, :2]
+    near = np.sqrt(((xy[:, :, None] - xy[:, None, :]) ** 2).sum(-1)) < R
+    assert (near[1:] != near[:-1]).any()
+    assert near[-1].sum(axis=1).max() - 1 >= 2
+    # ... and robots move far enough for the neighbour list to be rebuilt mid-run.
+    assert np.abs(xy - xy[0]).max() > 0.45 * SKIN * R
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_paper_configs_settle_alike_over_120s(configs_dir: Path, name: str) -> None:
+    cfg = load_config(configs_dir / f"{name}.toml")
+    assert cfg.run.duration == 120.0
+    fast, ref = simulate(cfg), simulate(cfg, exact=True)
+    assert format_summary(summarize(fast)) == format_summary(summarize(ref))
+    assert summarize(fast) == summarize(ref)
+    np.testing.assert_allclose(fast.poses, ref.poses, rtol=0, atol=1e-9)
+
+
+def _unchecked(paper_dict: dict[str, Any], robots: list[tuple[float, float, float]],
+               duration: float) -> Config:
+    """A config the physics checks would refuse (robots inside the barrier): the sim must
+    still run it, finite."""
+    data = {**paper_dict, "robots": [{"id": k + 1, "start": list(p)}
+                                     for k, p in enumerate(robots)],
+            "run": {**paper_dict["run"], "duration": duration}}
+    return Config.model_validate(data)
+
+
+@pytest.mark.parametrize("jit", LOOPS)
+def test_collisions_never_nan(paper_dict: dict[str, Any], jit: bool) -> None:
+    robots = [(0.0, 0.0, 0.0), (10.0, 0.0, 1.0), (10.0, 0.0, -2.0), (60.0, 30.0, 0.5),
+              (0.0, 34.0, 3.0)]
+    cfg = _unchecked(paper_dict, robots, 3.0)
+    got, ref = _vectorized(cfg, jit), simulate(cfg, exact=True)
+    assert np.isfinite(got.poses).all() and np.isfinite(got.u).all()
+    _assert_agree(got, ref)
+
+
+def test_no_pairs_and_one_robot(make_config: ConfigFactory) -> None:
+    for robots in ([(12.0, -7.0, 2.5)], [(0.0, 0.0, 0.3), (500.0, 0.0, -1.0)]):
+        cfg = make_config(robots, run={"duration": 2.0})
+        for jit in (False, HAVE_NUMBA):
+            got = _vectorized(cfg, jit)
+            assert (got.poses == got.poses[0]).all()
+
+
+def test_cli_exact_and_default(tmp_path: Path, configs_dir: Path,
+                               capsys: pytest.CaptureFixture[str]) -> None:
+    text = (configs_dir / "two_leaders.toml").read_text().replace(
+        "duration = 120.0", "duration = 2.0")
+    cfg_path = tmp_path / "short.toml"
+    cfg_path.write_text(text)
+    outs = {}
+    for flag in ([], ["--exact"]):
+        out = tmp_path / f"t{len(flag)}.npz"
+        assert swarm_main(["sim", str(cfg_path), "-o", str(out), "--no-progress", *flag]) == 0
+        outs[len(flag)] = Trajectory.load(out)
+        printed = capsys.readouterr().out
+        assert ("exact per-robot path" in printed) == bool(flag)
+    np.testing.assert_allclose(outs[0].poses, outs[1].poses, rtol=0, atol=1e-9)
