@@ -21,6 +21,7 @@ alive/<role>/<id>       (liveliness)       every role's membership token
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import secrets
@@ -122,8 +123,11 @@ class Key:
         return _MODELS.get(self.kind)
 
 
+@functools.lru_cache(maxsize=65536)
 def parse(topic: str) -> Key | None:
-    """The :class:`Key` of a topic (relative to the run root), None for an unknown shape."""
+    """The :class:`Key` of a topic (relative to the run root), None for an unknown shape.
+
+    Cached: a run's topics repeat every tick, and this is on every message's receive path."""
     for kind, pattern in _SHAPES.items():
         m = pattern.fullmatch(topic)
         if m is None:

@@ -1,0 +1,200 @@
+"""Per-call costs in one process (µs), and the memory of a fresh interpreter per import set.
+
+The micro figures are what the profile is read against: encoding and decoding a message,
+the control step, the world step, a publisher put, a round trip router -> process -> router
+for each way a received message can reach the code that answers (``bench.bare echo``), and
+a thread hand-over through a ``threading.Condition``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+import time
+import timeit
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.cells import must_wait
+from bus.link import Link
+from bus.session import free_port
+from swarm.codec import decode, encode
+from swarm.config import Config
+from swarm.control import control_step, robot_command, wheel_command
+from swarm.messages import Pose, RobotState, WheelCommand
+from swarm.physics import step_robots
+
+from .harness import BARE, PY, ROOT, stop_processes, write_config
+from .measure import pct
+from .plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS
+from .results import ImportMemory
+
+__all__ = ["import_memory", "micro"]
+
+F64 = NDArray[np.float64]
+
+
+def _us(fn: Callable[[], object], n: int = 3000) -> float:
+    best = min(timeit.repeat(fn, number=n, repeat=3))
+    return 1e6 * best / n
+
+
+def _control_law(peers: F64, cfg: Config) -> tuple[float, float]:
+    cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
+    return wheel_command(cmd.u, cmd.omega, cfg)
+
+
+def _world_step(poses: F64, w: F64, cfg: Config) -> object:
+    return step_robots(poses, w[:, 0], w[:, 1], cfg)
+
+
+def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
+    if up:
+        ev.set()
+
+
+def micro(work: Path) -> dict[str, float]:
+    """Per-message costs, in this process, to read the profile against (µs per call)."""
+    bc = write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)
+    cfg = bc.cfg
+    st = RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321, theta=1.2345678)
+    sb = encode(st)
+    wc = WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
+                      omega=0.45, theta_d=1.1, neighbours=[1, 2, 4, 5])
+    wb = encode(wc)
+    d = json.loads(sb)
+    out: dict[str, float] = {
+        "pydantic decode RobotState (codec.decode)": _us(lambda: decode(RobotState, sb, "k")),
+        "pydantic encode Pose (codec.encode)": _us(lambda: encode(Pose(
+            id=3, tick=1, t=0.1, x=1.0, y=2.0, theta=0.3))),
+        "pydantic encode WheelCommand": _us(lambda: encode(WheelCommand(
+            id=3, tick=1, t=0.1, w_left=1.0, w_right=2.0, u=0.3, omega=0.1, theta_d=0.2,
+            neighbours=[1, 2, 4]))),
+        "pydantic decode WheelCommand": _us(lambda: decode(WheelCommand, wb, "k")),
+        "json.loads RobotState bytes": _us(lambda: json.loads(sb)),
+        "json.dumps same dict": _us(lambda: json.dumps(d).encode()),
+    }
+    rng = np.random.default_rng(0)
+    for k in (2, 20):
+        peers = rng.uniform(-400, 400, size=(k, 2))
+        out[f"robot_command + wheel_command, {k} peers"] = _us(
+            partial(_control_law, peers, cfg), 1000)
+        out[f"control_step (+ WheelCommand), {k} peers"] = _us(
+            partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
+                    cfg), 1000)
+    known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
+    out["must_wait, 20 known peers"] = _us(lambda: must_wait(0.0, 0.0, known, bc.R_s, bc.v_max,
+                                                             bc.dt))
+    for n in (3, 50):
+        poses = rng.uniform(0, 500, (n, 3))
+        w = rng.uniform(-20, 20, (n, 2))
+        out[f"world step_robots, N={n}"] = _us(partial(_world_step, poses, w, cfg), 1000)
+    out |= _zenoh_costs(sb)
+    out["threading.Condition ping-pong (2 hand-overs), p50"] = _condition_ping_pong()
+    return {k: round(v, 2) for k, v in out.items()}
+
+
+def _zenoh_costs(payload: bytes) -> dict[str, float]:
+    """A put with no subscriber; then a round trip router (here) -> echo client (its own
+    process) -> router, for each hand-over pattern."""
+    out: dict[str, float] = {}
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    with Link.open(mode="router", endpoint=ep) as router:
+        pub = router.publisher("bench/micro/x", block=False)
+        out["Link publisher put, 100 B, no subscriber"] = _us(lambda: pub.put(payload), 3000)
+        got = threading.Event()
+        router.subscribe(ECHO_BACK, lambda key, b: got.set())
+        ping = router.publisher(ECHO_PING, block=False)
+        for handoff in HANDOFFS:
+            alive = threading.Event()
+            watch = router.watch_tokens(ECHO_ALIVE, partial(_set_if_up, alive))
+            child = subprocess.Popen([*BARE, "echo", "-", "--connect", ep, "--run-id", "-",
+                                      "--handoff", handoff], stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, cwd=ROOT)
+            try:
+                alive.wait(20)  # until the echo's subscriber is declared
+                time.sleep(0.3)
+                rtts: list[float] = []
+                lost = 0
+                for _ in range(2000):
+                    got.clear()
+                    t0 = time.perf_counter()
+                    ping.put(payload)
+                    if got.wait(0.5):
+                        rtts.append(time.perf_counter() - t0)
+                    else:
+                        lost += 1
+                        if lost > 20:
+                            break
+                p50 = pct(rtts, 50)
+                out[f"round trip router->echo process->router, {handoff} hand-over, p50"] = \
+                    float("nan") if p50 is None else 1e6 * p50
+            finally:
+                watch.undeclare()
+                stop_processes([child])
+                child.communicate()
+    return out
+
+
+def _condition_ping_pong(rounds: int = 3000) -> float:
+    """A thread hand-over via threading.Condition, the hop every callback → loop costs."""
+    cond = threading.Condition()
+    v = [0, 0]  # [sent, acknowledged]
+    lat: list[float] = []
+
+    def waiter() -> None:
+        for i in range(1, rounds + 1):
+            with cond:
+                while v[0] < i:
+                    cond.wait()
+                v[1] = i
+                cond.notify_all()
+
+    th = threading.Thread(target=waiter)
+    th.start()
+    for i in range(1, rounds + 1):
+        t0 = time.perf_counter()
+        with cond:
+            v[0] = i
+            cond.notify_all()
+            while v[1] < i:
+                cond.wait()
+        lat.append(time.perf_counter() - t0)
+    th.join()
+    p50 = pct(lat, 50)
+    return float("nan") if p50 is None else 1e6 * p50
+
+
+IMPORT_SETS = {
+    "python + psutil": "",
+    "+ zenoh": "import zenoh",
+    "+ zenoh, numpy": "import zenoh, numpy",
+    "+ zenoh, pydantic": "import zenoh, pydantic",
+    "+ zenoh, swarm.messages (pydantic, numpy via swarm.config)": "import zenoh, swarm.messages",
+    "agent role imports (agents.agent)": "import zenoh, agents.agent",
+    "+ an open client session (no router)": "import zenoh, agents.agent; "
+        "c = zenoh.Config(); c.insert_json5('mode', '\"peer\"'); "
+        "c.insert_json5('scouting/multicast/enabled', 'false'); s = zenoh.open(c)",
+    "bare baseline imports (bench.bare)": "import bench.bare",
+}
+
+
+def import_memory() -> dict[str, ImportMemory]:
+    """RSS / USS (MB) of a fresh interpreter after each import set, as an agent starts."""
+    out = {}
+    for name, code in IMPORT_SETS.items():
+        prog = (f"import psutil\n{code}\nm = psutil.Process().memory_full_info()\n"
+                "print(m.rss / 2**20, m.uss / 2**20)")
+        p = subprocess.run([PY, "-c", prog], capture_output=True, text=True, cwd=ROOT,
+                           timeout=60)
+        try:
+            rss, uss = (float(x) for x in p.stdout.split())
+            out[name] = ImportMemory(rss_mb=round(rss, 1), uss_mb=round(uss, 1))
+        except ValueError:
+            out[name] = ImportMemory(error=p.stderr[-300:])
+    return out

@@ -1,0 +1,240 @@
+"""The sections of the benchmark, each a set of runs of ``swarm up`` beside the baseline.
+
+- **lockstep** (:func:`lockstep_pair`) — ticks/s at N robots: ``swarm up`` and the bare
+  baseline replaying the runtime run's trajectory (so the same peers are heard), interleaved
+  ``repeats`` times, median; CPU per tick per role and thread group from /proc between 15 %
+  and 85 % of the run; memory mid-run; pose messages received per agent per tick beside
+  the run's neighbourhood. Variants of the baseline measure what a suggested change buys
+  (:data:`VARIANTS`), and one variant of the runtime itself: Zenoh's lowlatency transport
+  via the config's ``[zenoh]`` table. The **density** section is the same pair at a
+  constant, sparser spacing.
+- **realtime** (:func:`realtime_pair`) — ``mode = "realtime"``: the observer hears
+  ``robot/*/state`` and ``robot/*/cmd`` and pairs state(i, k) with cmd(i, k); latency =
+  router stamp of the cmd - router stamp of the state.
+- **profile** (:func:`profile_section`) — an N = 3 lockstep run with py-spy on the world,
+  agent 1 and the launcher at once, then stopped; the same for the baseline; plus a "tick
+  anatomy" run whose observer also hears state, pose and cmd.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+
+from .analysis import (
+    anatomy,
+    neighbourhood,
+    received_bare,
+    received_runtime,
+    trajectory_replay,
+)
+from .harness import (
+    LOWLATENCY,
+    Hooks,
+    Quiet,
+    RunResult,
+    run_bare,
+    run_swarm_up,
+    write_config,
+)
+from .measure import Topic, latency, memory_by_role
+from .pyspy import PySpyProfiler
+from .results import LockstepRow, ProfileResult, RealtimeResult, RunSummary
+
+__all__ = ["VARIANTS", "Context", "lockstep_pair", "profile_section", "realtime_pair"]
+
+VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
+    "direct callbacks": ("--direct",),
+    "world publishes poses": ("--world-poses",),
+    "world poses, 1 msg per cell": ("--world-batches",),
+    "world is the router": ("--listen",),
+    "world router + cell batches": ("--listen", "--world-batches"),
+    "express publishers": ("--express",),
+    "lowlatency transport": ("--lowlatency",),
+    "lowlatency + world router + cell batches": ("--lowlatency", "--listen",
+                                                 "--world-batches"),
+})
+"""Baseline variants (``bench.bare`` flags): what each suggested change would buy."""
+
+REALTIME_VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
+    "staggered control ticks": ("--stagger",),
+    "world is the router": ("--listen",),
+    "lowlatency transport": ("--lowlatency",),
+    "staggered + lowlatency": ("--stagger", "--lowlatency"),
+})
+
+RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
+
+
+@dataclass(frozen=True)
+class Context:
+    """Where the runs write (configs, run directories, py-spy files), and the quiet wait."""
+
+    work: Path
+    results: Path
+    quiet: Quiet
+
+
+def _median_run(runs: Sequence[RunResult]) -> RunResult:
+    ok = sorted((r for r in runs if r.clock.ticks_per_s), key=lambda r: r.clock.ticks_per_s or 0)
+    return ok[(len(ok) - 1) // 2] if ok else runs[0]
+
+
+def _summary(runs: Sequence[RunResult]) -> RunSummary:
+    rep = _median_run(runs)
+    c = rep.clock
+    return RunSummary(
+        ticks_per_s=c.ticks_per_s, ticks_per_s_runs=[r.clock.ticks_per_s for r in runs],
+        tick_ms_p50=c.tick_ms_p50, tick_ms_p99=c.tick_ms_p99, ticks_seen=c.ticks_seen,
+        stamp=c.stamp, cpu=rep.cpu,
+        cores_busy_foreign_runs=[None if r.cpu is None else r.cpu.cores_busy_foreign
+                                 for r in runs])
+
+
+def _runtime_summary(runs: Sequence[RunResult]) -> RunSummary:
+    s = _summary(runs)
+    s.wall_ticks_per_s = _median_run(runs).wall_ticks_per_s
+    s.startup_s, s.events = runs[0].startup_s, runs[0].events
+    s.rc = [r.rc for r in runs]
+    failed = next((r for r in runs if r.rc != 0), None)
+    if failed is not None:
+        s.stdout_tail = failed.stdout[-8:]
+    return s
+
+
+def _baseline_summary(runs: Sequence[RunResult]) -> RunSummary:
+    s = _summary(runs)
+    s.timed_out = any(r.timed_out for r in runs)
+    s.errors = [x for r in runs for x in r.results if "error" in x][:3]
+    return s
+
+
+def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: int, tag: str,
+                  *, mem: bool = True, timeout: float = 400, repeats: int = 1,
+                  variants: Sequence[str] = ()) -> LockstepRow:
+    """``swarm up`` and the bare baseline, interleaved ``repeats`` times; median ticks/s."""
+    bc = write_config(ctx.work / f"{tag}_n{n}.toml", n, spacing=spacing, duration=duration,
+                      seed=seed)
+    rts: list[RunResult] = []
+    bares: list[RunResult] = []
+    replay: Path | None = None
+    for rep in range(repeats):
+        m = 0.5 if (mem and rep == 0) else None
+        rt = run_swarm_up(bc, ctx.work / f"{tag}_n{n}_up{rep}", {Topic.STATUS}, Hooks(m),
+                          timeout, ctx.quiet)
+        rts.append(rt)
+        if replay is None and rt.trajectory is not None and rt.trajectory.exists():
+            replay = trajectory_replay(rt.trajectory, bc.steps, ctx.work / f"{tag}_n{n}_poses.json")
+        bares.append(run_bare(bc, replay, (), Hooks(m), timeout, ctx.quiet))
+    rt, bare = rts[0], bares[0]
+    row = LockstepRow(
+        N=n, spacing_cm=spacing, steps=bc.steps, duration_s=duration, repeats=repeats,
+        R_s=bc.R_s, cell_size=bc.cell_size,
+        runtime=_runtime_summary(rts), baseline=_baseline_summary(bares),
+        tick_time_ratio_runtime_over_baseline=None,
+        memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
+        received_runtime=received_runtime(rt.heard[Topic.STATUS]),
+        received_baseline=received_bare(bare.results), neighbourhood=None)
+    a, b = row.runtime.ticks_per_s, row.baseline.ticks_per_s
+    row.tick_time_ratio_runtime_over_baseline = (b / a) if a and b else None
+    try:
+        assert rt.trajectory is not None
+        row.neighbourhood = neighbourhood(rt.trajectory, bc.steps, bc.R_s, bc.cell_size)
+    except (OSError, KeyError, ValueError) as err:
+        row.neighbourhood_error = str(err)
+    if variants:
+        # The one variant of the runtime itself: the same config plus a [zenoh] table.
+        bc_ll = write_config(ctx.work / f"{tag}_n{n}_lowlatency.toml", n, spacing=spacing,
+                             duration=duration, seed=seed, zenoh_table=LOWLATENCY)
+        v = run_swarm_up(bc_ll, ctx.work / f"{tag}_n{n}_up_ll", (), Hooks(None), timeout,
+                         ctx.quiet, LOWLATENCY)
+        row.runtime_variants[RUNTIME_LOWLATENCY] = _runtime_summary([v])
+        for name in variants:
+            vb = run_bare(bc, replay, (), Hooks(None), timeout, ctx.quiet, VARIANTS[name])
+            row.variants[name] = _baseline_summary([vb])
+    return row
+
+
+def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: int,
+                  timeout: float = 200) -> RealtimeResult:
+    """state(i, k) -> cmd(i, k) latency of ``swarm up`` in realtime mode, and of the baseline."""
+    rtc = {"control_rate": 50.0}
+    bc = write_config(ctx.work / f"rt_n{n}.toml", n, spacing=spacing, duration=duration,
+                      seed=seed, realtime=rtc)
+    topics = (Topic.STATE, Topic.CMD)
+    lo, hi = 10, int(0.95 * bc.steps)
+    # Memory is sampled at 97 % (reading smaps takes the observer's GIL), after the ticks
+    # whose latency counts.
+    rt = run_swarm_up(bc, ctx.work / f"rt_n{n}_up", topics, Hooks(0.97), timeout, ctx.quiet)
+    bare = run_bare(bc, None, topics, Hooks(0.97), timeout, ctx.quiet)
+    bc_ll = write_config(ctx.work / f"rt_n{n}_lowlatency.toml", n, spacing=spacing,
+                         duration=duration, seed=seed, realtime=rtc, zenoh_table=LOWLATENCY)
+    v = run_swarm_up(bc_ll, ctx.work / f"rt_n{n}_up_ll", topics, Hooks(None), timeout,
+                     ctx.quiet, LOWLATENCY)
+    variants = {}
+    for name, flags in REALTIME_VARIANTS.items():
+        vb = run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags)
+        variants[name] = latency(vb.heard[Topic.STATE], vb.heard[Topic.CMD], lo, hi)
+    return RealtimeResult(
+        N=n, control_rate_hz=bc.cfg.realtime.control_rate, dt=bc.dt, duration_s=duration,
+        method="observer client session on the run's router hears robot/*/state and "
+               "robot/*/cmd; latency = router stamp of cmd(i,k) - router stamp of "
+               "state(i,k) (Zenoh routers HLC-stamp what they route), i.e. router-in to "
+               "router-in: router->agent delivery + agent + agent->router. Bias: low by "
+               "the world->router hop and the router->world delivery + world callback "
+               "(2 loopback hops, ~50-70 us each by the micro round trip); no observer "
+               "jitter. 'arrival' figures: same pairs timed at the observer's callbacks",
+        runtime=latency(rt.heard[Topic.STATE], rt.heard[Topic.CMD], lo, hi),
+        baseline=latency(bare.heard[Topic.STATE], bare.heard[Topic.CMD], lo, hi),
+        runtime_world_ticks_per_s=rt.clock.ticks_per_s,
+        baseline_world_ticks_per_s=bare.clock.ticks_per_s,
+        runtime_events=rt.events, runtime_rc=rt.rc,
+        memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
+        runtime_variants={RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD],
+                                                      lo, hi)},
+        variants=variants)
+
+
+PROFILE_FROM_TICK = 300
+"""Profiling starts at this tick (past start-up and the first topology switches)."""
+
+
+def profile_section(ctx: Context, seconds: float, seed: int,
+                    anatomy_duration: float = 3.0) -> ProfileResult:
+    """py-spy --gil on world, agent 1 and launcher of an N = 3 run, then stop the run."""
+    n, duration = 3, 300.0  # long enough never to end first: the run is stopped (SIGINT)
+    bc = write_config(ctx.work / "prof_n3.toml", n, spacing=200, duration=duration, seed=seed)
+    at = PROFILE_FROM_TICK / bc.steps
+    hooks = Hooks(None, cpu_at=None, profile_at=at, stop_after_profile=True,
+                  profiler=PySpyProfiler(seconds, ctx.results, "runtime"))
+    rt = run_swarm_up(bc, ctx.work / "prof_up", (), hooks, seconds + 60, ctx.quiet)
+    if rt.profile is not None:
+        rt.profile.per_tick(rt.clock.ticks_per_s)
+    hooks = Hooks(None, cpu_at=None, profile_at=at, stop_after_profile=True,
+                  profiler=PySpyProfiler(seconds, ctx.results, "baseline"))
+    bare = run_bare(bc, None, (), hooks, seconds + 60, ctx.quiet)
+    if bare.profile is not None:
+        bare.profile.per_tick(bare.clock.ticks_per_s)
+    out = ProfileResult(
+        method=f"py-spy record --nonblocking --gil -r 250, {seconds:g} s, world + agent 1 + "
+               f"launcher at once, from tick ~{PROFILE_FROM_TICK}; "
+               "busy = samples holding the GIL / (s x rate)",
+        runtime=rt.profile, baseline=bare.profile,
+        runtime_ticks_per_s_while_profiled=rt.clock.ticks_per_s,
+        baseline_ticks_per_s_while_profiled=bare.clock.ticks_per_s)
+    # Tick anatomy: an observer that hears every message of the tick, timed by router stamps.
+    topics = (Topic.STATE, Topic.POSE, Topic.CMD)
+    bc_a = write_config(ctx.work / "anat_n3.toml", n, spacing=200, duration=anatomy_duration,
+                        seed=seed)
+    rt = run_swarm_up(bc_a, ctx.work / "anat_up", topics, Hooks(None, cpu_at=None), 300,
+                      ctx.quiet)
+    out.anatomy["runtime"] = anatomy(rt.heard, bc_a.steps)
+    replay = None
+    if rt.trajectory is not None and rt.trajectory.exists():
+        replay = trajectory_replay(rt.trajectory, bc_a.steps, ctx.work / "anat_poses.json")
+    for name, flags in (("baseline", ()), ("baseline, direct callbacks", ("--direct",))):
+        bare = run_bare(bc_a, replay, topics, Hooks(None, cpu_at=None), 300, ctx.quiet, flags)
+        out.anatomy[name] = anatomy(bare.heard, bc_a.steps)
+    return out

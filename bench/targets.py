@@ -1,0 +1,199 @@
+"""The brief's targets, each defined once: what is measured, the threshold, the baseline.
+
+:func:`evaluate` checks every target against a :class:`~bench.results.Report`; the report's
+tables show the verdicts of a section's targets beside its rows (by :attr:`Target.where`)
+and list them all at the end. A target whose figure was not measured (its section was not
+run) is left out.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+from .results import LockstepRow, Report, TargetResult
+
+__all__ = ["TARGETS", "Target", "evaluate"]
+
+Figure = Callable[[Report], float | None]
+_OPS: dict[str, Callable[[float, float], bool]] = {
+    ">=": operator.ge, "<=": operator.le, "<": operator.lt}
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    quantity: str
+    """What is measured, in words."""
+    op: Literal[">=", "<=", "<"]
+    threshold: float
+    value: Figure
+    unit: str = ""
+    baseline: Figure | None = None
+    """The same figure for the bare-Zenoh baseline, shown beside it."""
+    ratio_vs_baseline: bool = False
+    """The value is the runtime's figure over the baseline's (the threshold is a ratio)."""
+    where: str = ""
+    """The table row the verdict is shown beside: "lockstep N=3", "realtime", "memory"."""
+    detail: Callable[[Report], str] | None = None
+
+    @property
+    def requirement(self) -> str:
+        return f"{self.op} {self.threshold:g}{'x baseline' if self.ratio_vs_baseline else ''}" \
+               f"{self.unit}"
+
+    def check(self, r: Report) -> TargetResult | None:
+        v = self.value(r)
+        if v is None and not _measured(self, r):
+            return None
+        return TargetResult(
+            name=self.name, quantity=self.quantity, requirement=self.requirement, value=v,
+            baseline=None if self.baseline is None else self.baseline(r),
+            met=v is not None and _OPS[self.op](v, self.threshold),
+            detail="" if self.detail is None else self.detail(r))
+
+
+def _measured(t: Target, r: Report) -> bool:
+    """Whether the section the target reads was run (a figure missing from it is a miss)."""
+    section = t.where.split()[0] if t.where else ""
+    if section == "lockstep":
+        return _row(r, t.where) is not None
+    if section == "realtime":
+        return r.realtime is not None
+    if section == "density":
+        return len(r.density) >= 2
+    if section == "memory":
+        return bool(r.memory)
+    return False
+
+
+def _row(r: Report, where: str) -> LockstepRow | None:
+    n = int(where.rpartition("=")[2])
+    return next((row for row in r.lockstep if n == row.N), None)
+
+
+def _ticks(where: str, side: Literal["runtime", "baseline"]) -> Figure:
+    def figure(r: Report) -> float | None:
+        row = _row(r, where)
+        return None if row is None else getattr(row, side).ticks_per_s
+
+    return figure
+
+
+def _tick_ratio(where: str) -> Figure:
+    def figure(r: Report) -> float | None:
+        row = _row(r, where)
+        return None if row is None else row.tick_time_ratio_runtime_over_baseline
+
+    return figure
+
+
+def _p99(side: Literal["runtime", "baseline"]) -> Figure:
+    def figure(r: Report) -> float | None:
+        return None if r.realtime is None else getattr(r.realtime, side).router.p99_ms
+
+    return figure
+
+
+def _density_ends(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
+    if len(r.density) < 2 or any(d.neighbourhood is None for d in r.density):
+        return None
+    return r.density[0], r.density[-1]
+
+
+def _rx_off_block(r: Report) -> float | None:
+    """|rx - block peers| / (block peers + 1) at the largest N (rx: pose messages received
+    per agent per tick; < 0.05 means within 5 % of the block, plus 0.05 messages)."""
+    ends = _density_ends(r)
+    if ends is None:
+        return None
+    last = ends[1]
+    rx = last.received_runtime.received_per_tick_mean
+    assert last.neighbourhood is not None
+    b = last.neighbourhood.block_peers_mean
+    return None if rx is None else abs(rx - b) / (b + 1)
+
+
+def _rx_growth_over_n_growth(r: Report) -> float | None:
+    ends = _density_ends(r)
+    if ends is None:
+        return None
+    d0, d1 = ends
+    rx0 = d0.received_runtime.received_per_tick_mean
+    rx1 = d1.received_runtime.received_per_tick_mean
+    if not rx0 or rx1 is None or d0.N < 2:
+        return None
+    return (rx1 / rx0) / ((d1.N - 1) / (d0.N - 1))
+
+
+def _density_detail(r: Report) -> str:
+    ends = _density_ends(r)
+    if ends is None:
+        return ""
+    d0, d1 = ends
+    assert d0.neighbourhood is not None and d1.neighbourhood is not None
+    rx0 = d0.received_runtime.received_per_tick_mean
+    rx1 = d1.received_runtime.received_per_tick_mean
+    if not rx0 or rx1 is None:
+        return "no pose counts"
+    b0, b1 = d0.neighbourhood.block_peers_mean, d1.neighbourhood.block_peers_mean
+    nb0, nb1 = d0.neighbourhood.neighbours_mean, d1.neighbourhood.neighbours_mean
+    return (f"rx x{rx1 / rx0:.2f} vs block peers x{b1 / b0:.2f}, nbrs x{nb1 / nb0:.2f}, "
+            f"N-1 x{(d1.N - 1) / (d0.N - 1):.1f} (N {d0.N} -> {d1.N}); "
+            f"rx {rx1:.2f} vs block peers {b1:.2f} at N={d1.N}")
+
+
+def _worst_agent_rss(r: Report) -> float | None:
+    """The largest agent RSS of any runtime run (sampled mid-run)."""
+    return max((m.rss_mb_max for run, roles in r.memory.items() if "baseline" not in run
+                for role, m in roles.items() if role == "agent"), default=None)
+
+
+def _worst_bare_agent_rss(r: Report) -> float | None:
+    return max((m.rss_mb_max for run, roles in r.memory.items() if "baseline" in run
+                for role, m in roles.items() if role == "agent"), default=None)
+
+
+TARGETS: tuple[Target, ...] = (
+    Target("lockstep N=3 >= 1000 ticks/s",
+           "steady-state ticks/s of swarm up (world/clock, router stamps), N=3, lockstep",
+           ">=", 1000, _ticks("lockstep N=3", "runtime"), " ticks/s",
+           baseline=_ticks("lockstep N=3", "baseline"), where="lockstep N=3"),
+    Target("lockstep N=3 tick time <= 1.5x baseline",
+           "tick time of swarm up / tick time of the bare-Zenoh baseline, N=3",
+           "<=", 1.5, _tick_ratio("lockstep N=3"), ratio_vs_baseline=True,
+           where="lockstep N=3"),
+    Target("lockstep N=50 >= 100 ticks/s",
+           "steady-state ticks/s of swarm up (world/clock, router stamps), N=50, lockstep",
+           ">=", 100, _ticks("lockstep N=50", "runtime"), " ticks/s",
+           baseline=_ticks("lockstep N=50", "baseline"), where="lockstep N=50"),
+    Target("realtime N=12 state->cmd p99 < 5 ms",
+           "p99 of router stamp of cmd(i,k) - router stamp of state(i,k), N=12, realtime",
+           "<", 5.0, _p99("runtime"), " ms", baseline=_p99("baseline"), where="realtime"),
+    Target("pose rx/tick follows the 3x3 block",
+           "|pose msgs received per agent per tick - peers in its 3x3 block| / (block + 1), "
+           "largest N of the density runs",
+           "<", 0.05, _rx_off_block, where="density", detail=_density_detail),
+    Target("pose rx/tick grows with the neighbourhood, not N",
+           "growth of pose msgs received per agent per tick / growth of N-1, smallest to "
+           "largest N of the density runs",
+           "<", 0.5, _rx_growth_over_n_growth, where="density"),
+    Target("agent RSS < 60 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
+           "<", 60.0, _worst_agent_rss, " MB", baseline=_worst_bare_agent_rss,
+           where="memory"),
+)
+
+
+def evaluate(r: Report, targets: tuple[Target, ...] = TARGETS) -> list[TargetResult]:
+    """Every target whose section was run, with its verdict."""
+    return [res for t in targets if (res := t.check(r)) is not None]
+
+
+def verdicts(results: list[TargetResult], where: str,
+             targets: tuple[Target, ...] = TARGETS) -> str:
+    """The verdicts of the targets shown beside one row, e.g. ">=1000 ticks/s: MET"."""
+    names = {t.name: t for t in targets if t.where == where}
+    return "; ".join(f"{names[x.name].requirement}: "
+                     f"{'MET' if x.met else 'MISSED'}" for x in results if x.name in names)

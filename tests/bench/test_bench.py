@@ -1,0 +1,112 @@
+"""The benchmark's own logic, without starting any run: configs and plans, tick and latency
+statistics from what an observer heard, CPU per tick, the targets, the bare baseline's imports."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bench.harness import ROOT, bare_plan, write_config
+from bench.measure import CpuSnapshot, Heard, ProcCpu, clock_stats, cpu_per_tick, latency
+from bench.plan import BarePlan
+from bench.results import LockstepRow, Report, RunSummary
+from bench.targets import TARGETS, evaluate, verdicts
+from swarm.keys import cell_size
+
+
+def _clock(ticks: list[int], period: float, stamped: bool = True, final: bool = True) -> Heard:
+    raw = []
+    for k in ticks:
+        ns = int((1000 + k * period) * 1e9) + 1_700_000_000 * 10**9
+        raw.append((k * period * 2, "c", json.dumps({"tick": k, "final": False}).encode(),
+                    ns if stamped else None))
+    if final:
+        raw.append((len(ticks) * period * 2, "c", b'{"tick": -1, "final": true}',
+                    raw[-1][3]))
+    return Heard(raw)
+
+
+def test_config_values_come_from_the_generated_config(tmp_path: Path) -> None:
+    bc = write_config(tmp_path / "c.toml", 5, spacing=200, duration=1.5, seed=3,
+                      realtime={"control_rate": 25.0}, zenoh_table={"a/b": True})
+    assert bc.n == 5 and bc.steps == round(1.5 / bc.dt)
+    assert bc.cell_size == cell_size(bc.cfg.potential.R_s, bc.cfg.robot.max_speed, bc.cfg.run.dt)
+    assert bc.cfg.realtime.control_rate == 25.0 and bc.cfg.zenoh == {"a/b": True}
+    plan = bare_plan(bc)
+    again = BarePlan.load(plan.dump(tmp_path / "p.json"))
+    assert again == plan
+    assert not again.lockstep and again.control_rate == 25.0 and again.ids == bc.cfg.robot_ids
+
+
+def test_clock_stats_uses_router_stamps_over_the_steady_window() -> None:
+    s = clock_stats(_clock(list(range(100)), 0.002), steps=100)
+    assert s.stamp == "router" and s.window == (5, 99)
+    assert s.ticks_per_s == pytest.approx(500, rel=1e-6)
+    assert s.ticks_per_s_observer_arrival == pytest.approx(250, rel=1e-6)
+    assert s.tick_ms_p50 == pytest.approx(2.0, rel=1e-4)
+    arrival = clock_stats(_clock(list(range(100)), 0.002, stamped=False), steps=100)
+    assert arrival.stamp == "observer arrival"
+    assert arrival.ticks_per_s == pytest.approx(250, rel=1e-6)
+    assert clock_stats(_clock([0, 1], 0.01), steps=100).ticks_per_s is None
+
+
+def test_latency_pairs_state_and_cmd_of_the_same_robot_and_tick() -> None:
+    def heard(kind: str, delay: float) -> Heard:
+        return Heard([(k + delay, kind, json.dumps({"id": i, "tick": k}).encode(), None)
+                      for k in range(20) for i in (1, 2)])
+
+    lat = latency(heard("state", 0.0), heard("cmd", 0.003), lo=10)
+    assert lat.arrival.pairs == 20 and lat.router.pairs == 0
+    assert lat.arrival.p50_ms == pytest.approx(3.0) and lat.arrival.max_ms == pytest.approx(3.0)
+
+
+def test_cpu_per_tick_by_role_and_per_process() -> None:
+    a = CpuSnapshot(0.0, {1: ProcCpu("agent", 1.0, 0.1, {"python main": 1.0}),
+                          2: ProcCpu("agent", 2.0, 0.2, {"python main": 2.0})}, 10.0)
+    b = CpuSnapshot(1.0, {1: ProcCpu("agent", 1.1, 0.1, {"python main": 1.1}),
+                          2: ProcCpu("agent", 2.3, 0.2, {"python main": 2.3})}, 10.6)
+    c = cpu_per_tick(a, b, ticks=100)
+    assert c is not None
+    assert c.per_role_ms_per_tick["agent"] == pytest.approx(4.0)
+    assert c.per_process_ms_per_tick["agent"] == pytest.approx(2.0)
+    assert c.cores_busy_ours == pytest.approx(0.4)
+    assert c.cores_busy_foreign == pytest.approx(0.2)
+    assert cpu_per_tick(a, b, ticks=0) is None
+
+
+def _summary(tps: float | None) -> RunSummary:
+    return RunSummary(ticks_per_s=tps, ticks_per_s_runs=[tps], tick_ms_p50=None,
+                      tick_ms_p99=None, ticks_seen=0, stamp="router", cpu=None,
+                      cores_busy_foreign_runs=[])
+
+
+def test_each_target_once_and_only_for_the_sections_run() -> None:
+    from bench.analysis import Received
+
+    assert len({t.name for t in TARGETS}) == len(TARGETS)
+    rx = Received(agents_reporting=3, received_per_tick_mean=2.0)
+    row = LockstepRow(N=3, spacing_cm=200, steps=300, duration_s=3, repeats=1, R_s=500,
+                      cell_size=502.8, runtime=_summary(1200.0), baseline=_summary(1500.0),
+                      tick_time_ratio_runtime_over_baseline=1.25, memory_runtime={},
+                      memory_baseline={}, received_runtime=rx, received_baseline=rx,
+                      neighbourhood=None)
+    report = Report(code={}, machine={}, commands={}, lockstep=[row])
+    results = evaluate(report)
+    assert [r.name for r in results] == ["lockstep N=3 >= 1000 ticks/s",
+                                         "lockstep N=3 tick time <= 1.5x baseline"]
+    assert all(r.met for r in results) and results[0].baseline == 1500.0
+    assert verdicts(results, "lockstep N=3") == ">= 1000 ticks/s: MET; <= 1.5x baseline: MET"
+    row.runtime = _summary(None)  # the run failed: the target is missed, not left out
+    assert not evaluate(report)[0].met
+
+
+def test_the_bare_baseline_imports_neither_pydantic_nor_numpy() -> None:
+    code = ("import sys, bench.bare; "
+            "print(sorted(m for m in ('pydantic', 'numpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "[]"
