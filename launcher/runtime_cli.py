@@ -42,6 +42,9 @@ def cmd_up(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    if args.insecure and (args.connect or args.secrets or args.certs):
+        print("error: --insecure: only for a run on this launcher's own router", file=sys.stderr)
+        return 1
     if args.connect and not (args.run_id and (args.secrets or args.certs)):
         print("error: --connect: a run on another host's router needs its --run-id and "
               "--secrets or --certs", file=sys.stderr)
@@ -50,7 +53,7 @@ def cmd_up(args: argparse.Namespace) -> int:
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
-                     certs_dir=args.certs, live=args.live)
+                     certs_dir=args.certs, live=args.live, insecure=args.insecure)
     try:
         return up(cfg, opts)
     except (SessionError, LaunchError) as err:
@@ -171,6 +174,9 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
                     help="the run's credentials, made by `swarm secrets` (several hosts)")
     sp.add_argument("--certs", type=Path, metavar="DIR",
                     help="the run's certificates, made by `swarm certs`: mutual TLS")
+    sp.add_argument("--insecure", action="store_true",
+                    help="no credentials and no access rules (anyone on the host can join and "
+                         "say anything): only to measure what they cost")
 
     sp = add("certs", cmd_certs, "make a run's CA and certificates, for mutual TLS across hosts")
     sp.add_argument("config")

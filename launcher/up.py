@@ -69,6 +69,8 @@ class UpOptions:
     """The run's secrets, made by ``swarm secrets`` (None: made for this run, removed after)."""
     certs_dir: Path | None = None
     """The run's certificates (``swarm certs``): mutual TLS instead of passwords."""
+    insecure: bool = False
+    """No credentials and no access rules on this launcher's router (to measure their cost)."""
     live: int | None = None
     """Serve the live view (Foxglove WebSocket) on this port (0: a free one; None: no)."""
 
@@ -216,6 +218,8 @@ class _Launch:
 
     def auth_args(self, member: Member) -> list[str]:
         """How a member proves it belongs to the run: its certificates, or its password."""
+        if self.opts.insecure:
+            return []
         if self.opts.certs_dir is not None:
             return ["--certs", str(self.opts.certs_dir)]
         return ["--credentials", str(credentials_file(self.secrets, member))]
@@ -229,7 +233,8 @@ class _Launch:
     @property
     def own_secrets(self) -> bool:
         """This launcher made the run's secrets (and removes them after the run)."""
-        return self.opts.secrets_dir is None and self.opts.certs_dir is None
+        return (self.opts.secrets_dir is None and self.opts.certs_dir is None
+                and not self.opts.insecure)
 
     @property
     def records(self) -> bool:
@@ -429,8 +434,8 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
             shutil.rmtree(launch.secrets, ignore_errors=True)  # a previous run's, in --out
             write_secrets(launch.plan, launch.secrets)
         if opts.connect is None:
-            auth = router_overrides(cfg, launch.run_id, launch.plan, secrets=launch.secrets,
-                                    certs=opts.certs_dir)
+            auth = {} if opts.insecure else router_overrides(
+                cfg, launch.run_id, launch.plan, secrets=launch.secrets, certs=opts.certs_dir)
             link = Link.open(mode="router", endpoint=launch.endpoint,
                              overrides=_ROUTER_ADMIN | auth | cfg.zenoh,
                              config_file=opts.zenoh_config_file)

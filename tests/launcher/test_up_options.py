@@ -1,0 +1,24 @@
+"""`swarm up` option combinations that cannot work are one error line, before anything starts."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+
+
+@pytest.mark.parametrize(("args", "why"), [
+    (["--insecure", "--connect", "tcp/127.0.0.1:9", "--run-id", "x"], "--insecure"),
+    (["--connect", "tcp/127.0.0.1:9"], "--connect: a run on another host's router needs"),
+])
+def test_a_combination_that_cannot_work_is_one_line(tmp_path: Path, args: list[str], why: str):
+    out = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(CONFIG), "--out",
+                          str(tmp_path / "run"), *args], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 1
+    assert out.stderr.count("\n") == 1 and why in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "run").exists()
