@@ -89,14 +89,4 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
         poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 
-    return Trajectory(
-        t=np.arange(steps + 1, dtype=np.float64) * dt,
-        robot_ids=np.array(ids),
-        poses=poses,
-        u=u_applied,
-        omega=w_applied,
-        leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
-        followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
-        leaders=leaders,
-        config=cfg,
-    )
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders)

@@ -72,6 +72,19 @@ class Trajectory:
         )
 
     @classmethod
+    def of_run(cls, cfg: Config, poses: F64, u: F64, omega: F64, leaders: F64) -> Trajectory:
+        """A simulated run of ``cfg``: every tick of dt, robots and leaders in id order."""
+        lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+        return cls(
+            t=np.arange(len(poses), dtype=np.float64) * cfg.run.dt,
+            robot_ids=np.array(cfg.robot_ids),
+            poses=poses, u=u, omega=omega,
+            leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
+            followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
+            leaders=leaders, config=cfg,
+        )
+
+    @classmethod
     def from_samples(
         cls, cfg: Config, t: F64, robot_ids: list[int], poses: F64, w_left: F64, w_right: F64,
         leader_ids: list[int], leaders: F64,

@@ -219,7 +219,6 @@ def simulate_vectorized(
     ids = cfg.robot_ids
     n, steps, dt = len(ids), cfg.steps, cfg.run.dt
     m = cfg.robot
-    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     poses = np.empty((steps + 1, n, 3))
     poses[0] = q0
     leaders = np.empty((steps + 1, len(lu), 3))
@@ -254,14 +253,4 @@ def simulate_vectorized(
                 poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
                 leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
                 bar.update(1)
-    return Trajectory(
-        t=np.arange(steps + 1, dtype=np.float64) * dt,
-        robot_ids=np.array(ids),
-        poses=poses,
-        u=u_applied,
-        omega=w_applied,
-        leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
-        followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
-        leaders=leaders,
-        config=cfg,
-    )
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders)
