@@ -151,6 +151,13 @@ def cmd_router(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
+    """What ``swarm secrets`` and ``swarm certs`` take."""
+    sp.add_argument("config")
+    sp.add_argument("--run-id", required=True)
+    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+
+
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config")
@@ -179,17 +186,13 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
                          "say anything): only to measure what they cost")
 
     sp = add("certs", cmd_certs, "make a run's CA and certificates, for mutual TLS across hosts")
-    sp.add_argument("config")
-    sp.add_argument("--run-id", required=True)
-    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    _run_files_arguments(sp)
     sp.add_argument("--host", action="append", default=[], metavar="HOST",
                     help="an address or name clients reach the router by (repeatable; "
                          "default 127.0.0.1 and localhost)")
 
     sp = add("secrets", cmd_secrets, "make a run's credentials, for runs across hosts")
-    sp.add_argument("config")
-    sp.add_argument("--run-id", required=True)
-    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    _run_files_arguments(sp)
 
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
     sp.add_argument("config")
