@@ -111,7 +111,7 @@ class _Sections:
         a, r = self.args, self.report
         for n in _sizes(a.sizes):
             variants = tuple(VARIANTS) if not a.quick or n <= 3 else (
-                "world router + cell batches",)
+                "router of its own (swarm up before)",)
             row = lockstep_pair(self.ctx, n, a.spacing, self.dur.get(n, 1.0), a.seed + n, "ls",
                                 repeats=self.reps.get(n, 1), variants=variants)
             r.lockstep.append(row)

@@ -79,7 +79,7 @@ SWARM = str(Path(PY).with_name("swarm"))
 BARE = (PY, "-m", "bench.bare")
 Json = dict[str, Any]
 Pids = dict[int, str]
-"""pid -> what it is ("agent", "world", "launcher (router)", ...)."""
+"""pid -> what it is ("agent", "world", "launcher", ...)."""
 
 _STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 _ROLE_OF_MODULE = {spec.module: spec.name for spec in ROLES}
@@ -386,7 +386,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
                               daemon=True)
     reader.start()
     expected = bc.n + 1  # the agents and the world (no recorder, no leader)
-    launcher = {proc.pid: "launcher (router)", os.getpid(): "bench (observer)"}
+    launcher = {proc.pid: "launcher", os.getpid(): "bench (observer)"}
     obs = None
     try:
         got.wait(30)

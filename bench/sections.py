@@ -45,24 +45,27 @@ from .results import LockstepRow, ProfileResult, RealtimeResult, RunSummary
 
 __all__ = ["VARIANTS", "Context", "lockstep_pair", "profile_section", "realtime_pair"]
 
+BASELINE: tuple[str, ...] = ("--listen",)
+"""The baseline's topology (``bench.bare`` flags): the world's session is the router, as the
+world's is in a one-host ``swarm up`` — the best topology measured (one hop for the states
+and the commands)."""
+
 VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
-    "direct callbacks": ("--direct",),
-    "world publishes poses": ("--world-poses",),
-    "world poses, 1 msg per cell": ("--world-batches",),
-    "world is the router": ("--listen",),
-    "world router + cell batches": ("--listen", "--world-batches"),
-    "express publishers": ("--express",),
-    "lowlatency transport": ("--lowlatency",),
-    "lowlatency + world router + cell batches": ("--lowlatency", "--listen",
-                                                 "--world-batches"),
+    "router of its own (swarm up before)": (),
+    "direct callbacks": (*BASELINE, "--direct"),
+    "world publishes poses": (*BASELINE, "--world-poses"),
+    "world poses, 1 msg per cell": (*BASELINE, "--world-batches"),
+    "express publishers": (*BASELINE, "--express"),
+    "lowlatency transport": (*BASELINE, "--lowlatency"),
+    "lowlatency + cell batches": (*BASELINE, "--lowlatency", "--world-batches"),
 })
-"""Baseline variants (``bench.bare`` flags): what each suggested change would buy."""
+"""Baseline variants (all of ``bench.bare``'s flags): what each suggested change would buy."""
 
 REALTIME_VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
-    "staggered control ticks": ("--stagger",),
-    "world is the router": ("--listen",),
-    "lowlatency transport": ("--lowlatency",),
-    "staggered + lowlatency": ("--stagger", "--lowlatency"),
+    "staggered control ticks": (*BASELINE, "--stagger"),
+    "router of its own (swarm up before)": (),
+    "lowlatency transport": (*BASELINE, "--lowlatency"),
+    "staggered + lowlatency": (*BASELINE, "--stagger", "--lowlatency"),
 })
 
 RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
@@ -127,7 +130,7 @@ def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         rts.append(rt)
         if replay is None and rt.trajectory is not None and rt.trajectory.exists():
             replay = trajectory_replay(rt.trajectory, bc.steps, ctx.work / f"{tag}_n{n}_poses.json")
-        bares.append(run_bare(bc, replay, (), Hooks(m), timeout, ctx.quiet))
+        bares.append(run_bare(bc, replay, (), Hooks(m), timeout, ctx.quiet, BASELINE))
     rt, bare = rts[0], bares[0]
     row = LockstepRow(
         N=n, spacing_cm=spacing, steps=bc.steps, duration_s=duration, repeats=repeats,
@@ -168,7 +171,7 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
     # Memory is sampled at 97 % (reading smaps takes the observer's GIL), after the ticks
     # whose latency counts.
     rt = run_swarm_up(bc, ctx.work / f"rt_n{n}_up", topics, Hooks(0.97), timeout, ctx.quiet)
-    bare = run_bare(bc, None, topics, Hooks(0.97), timeout, ctx.quiet)
+    bare = run_bare(bc, None, topics, Hooks(0.97), timeout, ctx.quiet, BASELINE)
     bc_ll = write_config(ctx.work / f"rt_n{n}_lowlatency.toml", n, spacing=spacing,
                          duration=duration, seed=seed, realtime=rtc, zenoh_table=LOWLATENCY)
     v = run_swarm_up(bc_ll, ctx.work / f"rt_n{n}_up_ll", topics, Hooks(None), timeout,
@@ -179,13 +182,13 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         variants[name] = latency(vb.heard[Topic.STATE], vb.heard[Topic.CMD], lo, hi)
     return RealtimeResult(
         N=n, control_rate_hz=bc.cfg.realtime.control_rate, dt=bc.dt, duration_s=duration,
-        method="observer client session on the run's router hears robot/*/state and "
-               "robot/*/cmd; latency = router stamp of cmd(i,k) - router stamp of "
-               "state(i,k) (Zenoh routers HLC-stamp what they route), i.e. router-in to "
-               "router-in: router->agent delivery + agent + agent->router. Bias: low by "
-               "the world->router hop and the router->world delivery + world callback "
-               "(2 loopback hops, ~50-70 us each by the micro round trip); no observer "
-               "jitter. 'arrival' figures: same pairs timed at the observer's callbacks",
+        method="observer client session on the run's router (the world's session, in "
+               "both) hears robot/*/state and robot/*/cmd; latency = router stamp of "
+               "cmd(i,k) - router stamp of state(i,k) (Zenoh routers HLC-stamp what they "
+               "route), i.e. state published by the world to cmd arrived at the world: "
+               "world->agent delivery + agent + agent->world. Bias: low by the world's "
+               "callback; no observer jitter. 'arrival' figures: same pairs timed at the "
+               "observer's callbacks",
         runtime=latency(rt.heard[Topic.STATE], rt.heard[Topic.CMD], lo, hi),
         baseline=latency(bare.heard[Topic.STATE], bare.heard[Topic.CMD], lo, hi),
         runtime_world_ticks_per_s=rt.clock.ticks_per_s,
@@ -214,7 +217,7 @@ def profile_section(ctx: Context, seconds: float, seed: int,
         rt.profile.per_tick(rt.clock.ticks_per_s)
     hooks = Hooks(None, cpu_at=None, profile_at=at, stop_after_profile=True,
                   profiler=PySpyProfiler(seconds, ctx.results, "baseline"))
-    bare = run_bare(bc, None, (), hooks, seconds + 60, ctx.quiet)
+    bare = run_bare(bc, None, (), hooks, seconds + 60, ctx.quiet, BASELINE)
     if bare.profile is not None:
         bare.profile.per_tick(bare.clock.ticks_per_s)
     out = ProfileResult(
@@ -234,7 +237,8 @@ def profile_section(ctx: Context, seconds: float, seed: int,
     replay = None
     if rt.trajectory is not None and rt.trajectory.exists():
         replay = trajectory_replay(rt.trajectory, bc_a.steps, ctx.work / "anat_poses.json")
-    for name, flags in (("baseline", ()), ("baseline, direct callbacks", ("--direct",))):
+    for name, flags in (("baseline", BASELINE),
+                        ("baseline, direct callbacks", VARIANTS["direct callbacks"])):
         bare = run_bare(bc_a, replay, topics, Hooks(None, cpu_at=None), 300, ctx.quiet, flags)
         out.anatomy[name] = anatomy(bare.heard, bc_a.steps)
     return out

@@ -251,6 +251,7 @@ def _observer(cfg: Config, keys: Keys, rid: int) -> _Grants:
 
 
 PROFILES: dict[str, Callable[[Config, Keys, int], _Grants]] = {
+    "launcher": _observer,  # and its own events: the process faults it injects
     "agent": _agent,
     "world": _world,
     "leader": _leader,

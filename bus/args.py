@@ -80,6 +80,11 @@ def _parser(name: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("--credentials", metavar="FILE",
                    help="this role's user/password for the run's router (a file only its "
                         "owner can read; `swarm up` makes one per role)")
+    p.add_argument("--router", metavar="FILE",
+                   help="be the run's router, listening on the --connect endpoint, with the "
+                        "Zenoh settings in FILE (JSON; `swarm up` writes it)")
+    p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
+                   help="keep trying to reach the router for S seconds (default: fail at once)")
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--death-signal", type=_signal, default=signal.SIGKILL,
                    help=argparse.SUPPRESS)
@@ -110,7 +115,8 @@ def role_main(
         return 1
     role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
                          zenoh_config_file=args.zenoh_config, credentials=args.credentials,
-                         certs=args.certs,
+                         certs=args.certs, router=args.router,
+                         connect_timeout=args.connect_timeout,
                          parent_pid=args.parent_pid, death_signal=args.death_signal)
     with ExitStack() as stack:
         problem = None if prepare is None else prepare(cfg, args, stack)

@@ -2,7 +2,7 @@
 
 A :class:`Link` publishes and subscribes payload bytes on keys, declares and watches
 liveliness tokens, and waits for a set of tokens. :class:`bus.role.Role` builds on it (typed,
-validated messages); tools that move raw payloads (``swarm replay``, the launcher's router)
+validated messages); tools that move raw payloads (``swarm replay``, the launcher)
 use it directly. Authentication, access control, fault injection and congestion policy are
 this module's business, so no caller needs to change when they do.
 

@@ -34,6 +34,7 @@ from swarm.messages import Event, EventKind, Message, MessageError
 from .access import client_auth, read_credentials, tls_client
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
+from .session import connect_retry, read_settings
 
 __all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
 
@@ -45,7 +46,7 @@ M = TypeVar("M", bound=Message)
 def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:
     """Ask the kernel for ``sig`` when the parent dies; if it already has, send it now.
 
-    SIGKILL for the tick-path roles: once the router (in the launcher) is gone, a lockstep
+    SIGKILL for the tick-path roles: once the router (the world's session) is gone, a lockstep
     put may block inside Zenoh for good, where no Python signal handler can run. The
     recorder, which only receives, asks for SIGTERM so that it still finishes its file.
     """
@@ -67,6 +68,11 @@ class RoleArgs:
     """This role's user and password for the run's router (a 0600 file, bus.access)."""
     certs: str | None = None
     """The run's certificates directory: mutual TLS, this role by its own certificate."""
+    router: str | None = None
+    """Be the run's router, listening on ``endpoint``, with the Zenoh settings in this JSON
+    file (who may connect, the access rules: written by ``swarm up``)."""
+    connect_timeout: float = 0.0
+    """Keep trying to reach the router for this long (0: fail at once)."""
     parent_pid: int | None = None
     death_signal: signal.Signals = signal.SIGKILL
 
@@ -114,13 +120,18 @@ class Role:
         :class:`bus.access.AccessError` when the credentials cannot be read."""
         if args.parent_pid is not None:
             die_with_parent(args.parent_pid, args.death_signal)
-        auth: dict[str, object] = {}
-        if args.credentials is not None:
-            auth = client_auth(read_credentials(args.credentials))
-        if args.certs is not None:
-            auth |= tls_client(args.certs, (name, rid))
-        link = Link.open(mode="client", endpoint=args.endpoint, overrides=auth | cfg.zenoh,
-                         config_file=args.zenoh_config_file)
+        if args.router is not None:
+            link = Link.open(mode="router", endpoint=args.endpoint,
+                             overrides=read_settings(args.router) | cfg.zenoh,
+                             config_file=args.zenoh_config_file)
+        else:
+            auth: dict[str, object] = connect_retry(args.connect_timeout)
+            if args.credentials is not None:
+                auth |= client_auth(read_credentials(args.credentials))
+            if args.certs is not None:
+                auth |= tls_client(args.certs, (name, rid))
+            link = Link.open(mode="client", endpoint=args.endpoint, overrides=auth | cfg.zenoh,
+                             config_file=args.zenoh_config_file)
         role = cls(name, rid, cfg, Keys(args.run_id), link)
 
         def on_signal(signum: int, frame: FrameType | None) -> None:

@@ -1,10 +1,11 @@
 """Opening Zenoh sessions the way every role and test does.
 
-Single host (the default): the launcher opens a *router* session listening on a loopback
-port; every role is a *client* of it, with multicast scouting off, so two runs or two tests
-never hear each other and every message is routed — in order — by that one router. Several
-hosts: the config's ``[zenoh]`` table (json5 keys, e.g. ``"connect/endpoints"``) or a Zenoh
-config file is applied on top, unchanged.
+Single host (the default): the run's clock (the world) opens a *router* session listening on
+a loopback port; every other role is a *client* of it, with multicast scouting off, so two
+runs or two tests never hear each other and every message is routed — in order — by that one
+router, and the tick path's state and commands are one hop each. Several hosts: a standalone
+router (``swarm router``) instead. The config's ``[zenoh]`` table (json5 keys, e.g.
+``"connect/endpoints"``) or a Zenoh config file is applied on top, unchanged.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 import zenoh
 
-__all__ = ["SessionError", "free_port", "open_session", "zenoh_config"]
+__all__ = ["SessionError", "connect_retry", "free_port", "open_session", "read_settings",
+           "zenoh_config"]
 
 
 class SessionError(Exception):
@@ -28,6 +30,27 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def connect_retry(seconds: float) -> dict[str, Any]:
+    """A client's settings to keep trying to reach its router for ``seconds`` (every 20 ms at
+    first): roles started beside the process that opens the router wait for it to listen."""
+    if seconds <= 0:
+        return {}
+    return {"connect/timeout_ms": round(seconds * 1000),
+            "connect/retry": {"period_init_ms": 20, "period_max_ms": 200,
+                              "period_increase_factor": 2}}
+
+
+def read_settings(path: str | Path) -> dict[str, Any]:
+    """Zenoh settings (json5 key -> value) from a JSON file, e.g. a router's access rules."""
+    try:
+        settings = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise SessionError(f"{path}: cannot read Zenoh settings ({err})") from None
+    if not isinstance(settings, dict):
+        raise SessionError(f"{path}: Zenoh settings must be a JSON object")
+    return settings
 
 
 def zenoh_config(

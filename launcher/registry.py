@@ -38,7 +38,8 @@ class RoleSpec:
     """What the kernel sends it when the launcher dies (``PR_SET_PDEATHSIG``)."""
     clock: bool = False
     """It drives the run (the world or a stand-in): started last, told every other member
-    to wait for; its ending is the end of the run."""
+    to wait for; on one host its session is the run's router; its ending is the end of the
+    run."""
     exits_at_end: bool = False
     """It ends by itself, with 0, once the run is over (the recorder on the final clock)."""
     vital: bool = False

@@ -19,11 +19,14 @@ from swarm.config import Config
 
 from .registry import RoleSpec
 
-__all__ = ["OBSERVER", "Plan", "credentials_file", "members", "plan_of", "profiles",
+__all__ = ["LAUNCHER", "OBSERVER", "Plan", "credentials_file", "members", "plan_of", "profiles",
            "router_overrides", "write_secrets"]
 
 OBSERVER: Member = ("observer", 0)
 """A read-only member whose credentials tools and tests use to watch a run."""
+LAUNCHER: Member = ("launcher", 0)
+"""``swarm up`` itself: it watches the run as an observer does and reports, as its own
+events, the process faults it injects."""
 
 Plan = list[tuple[RoleSpec, int]]
 """Every role instance of a run, in start order."""
@@ -37,8 +40,8 @@ def plan_of(cfg: Config, roles: Sequence[RoleSpec], record: bool = True, live: b
 
 
 def members(plan: Plan) -> list[Member]:
-    """The plan's members and the observer: who may join the run."""
-    return [(spec.name, i) for spec, i in plan] + [OBSERVER]
+    """The plan's members, the launcher and the observer: who may join the run."""
+    return [(spec.name, i) for spec, i in plan] + [LAUNCHER, OBSERVER]
 
 
 def profiles(plan: Plan) -> dict[str, str]:

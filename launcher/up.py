@@ -1,9 +1,13 @@
 """``swarm up``: one OS process per role, watched, stopped cleanly, summarised.
 
-The launcher opens the run's Zenoh router (loopback, a free port, multicast scouting off) and
-starts every role of the registry (:mod:`launcher.registry`) — recorder, leader, one agent
-per robot, the world last — each in its own process group, and waits until every one has
-declared its liveliness token. The world then runs the configured duration. Stopping
+The launcher starts every role of the registry (:mod:`launcher.registry`) — recorder, leader,
+one agent per robot, the world — each in its own process group. On one host the run's clock
+(the world) is the run's Zenoh router (loopback, a free port, multicast scouting off, the
+access rules and credentials the launcher wrote for it): the tick path's states and commands
+are then one hop each, and the others keep trying to connect until it listens. With
+``--connect`` every role is a client of a router elsewhere (``swarm router``). The launcher
+joins as the run's observer, waits until every role has declared its liveliness token, and
+the world (which also waits for the observer) runs the configured duration. Stopping
 escalates SIGINT → SIGTERM → SIGKILL per process group with timeouts, also when the launcher
 is interrupted; when it is killed outright, every role gets its spec's death signal from the
 kernel (``bus.role.die_with_parent``).
@@ -12,6 +16,7 @@ kernel (``bus.role.die_with_parent``).
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import signal
@@ -28,10 +33,10 @@ from typing import IO, Any
 
 from tqdm import tqdm
 
-from bus.access import AccessError, client_auth, read_credentials, tls_client
+from bus.access import AccessError, client_auth, read_credentials, tls_client, write_private
 from bus.args import Member, format_members
 from bus.link import Link
-from bus.session import free_port
+from bus.session import SessionError, connect_retry, free_port
 from recorder.analysis import trajectory_from
 from recorder.logfile import LogError
 from swarm.codec import decode, encode
@@ -42,7 +47,7 @@ from swarm.metrics import format_summary, summarize
 from swarm.trajectory import Trajectory
 
 from .registry import ROLES, RoleSpec
-from .secrets import OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
+from .secrets import LAUNCHER, OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
 
 __all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
 
@@ -142,6 +147,10 @@ class _Observer:
         with self.lock:
             self.events.append(e)
 
+    def announce(self, link: Link) -> None:
+        """The launcher's token: a clock that waits for it starts only once this hears all."""
+        self._subs.append(link.declare_token(self.keys.alive(*LAUNCHER)))
+
     def _on_alive(self, key: str, alive: bool) -> None:
         with self.lock:
             if alive:
@@ -184,6 +193,14 @@ class _Launch:
                                if f.kind in (FaultKind.KILL, FaultKind.PAUSE)]
         """[[faults]] this launcher injects (kill, pause), until they are done."""
         self.paused: list[tuple[int, FaultConfig, _Child]] = []
+        self.router_file = self.out / "roles" / "router.json"
+        """The Zenoh settings of the router the clock opens (when :attr:`clock_routes`)."""
+
+    @property
+    def clock_routes(self) -> bool:
+        """One host: the clock started here is the run's router (else this launcher is, or a
+        router elsewhere)."""
+        return self.opts.connect is None and any(s.clock for s, _ in self.local)
 
     def _name(self, spec: RoleSpec, i: int) -> str:
         return spec.name if spec.ids(self.cfg) == [0] else f"{spec.name} {i}"
@@ -192,9 +209,15 @@ class _Launch:
         name = self._name(spec, i)
         log = open(self.out / "roles" / f"{name.replace(' ', '-')}.log",  # noqa: SIM115
                    "ab" if restarts else "wb")
+        if self.clock_routes and spec.clock:
+            where = ["--router", str(self.router_file)]
+        elif self.clock_routes:
+            where = ["--connect-timeout", str(self.opts.startup_timeout),
+                     *self.auth_args((spec.name, i))]
+        else:
+            where = self.auth_args((spec.name, i))
         cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
-               "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i),
-               *self.auth_args((spec.name, i)),
+               "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
         if self.opts.zenoh_config_file:
@@ -206,6 +229,8 @@ class _Launch:
     def start(self) -> None:
         """This host's members in registry order; the clock gets the run's members to await."""
         others: list[Member] = [(s.name, i) for s, i in self.plan if not s.clock]
+        if self.clock_routes:
+            others.append(LAUNCHER)  # it joins only once the clock's router is up
         for spec, i in self.local:
             extra = ["--output", str(self.log_path)] if spec.recorder else []
             if spec.live:
@@ -224,11 +249,13 @@ class _Launch:
             return ["--certs", str(self.opts.certs_dir)]
         return ["--credentials", str(credentials_file(self.secrets, member))]
 
-    def observer_auth(self) -> dict[str, Any]:
-        """This launcher's own session, as the run's observer, on a router elsewhere."""
+    def launcher_auth(self) -> dict[str, Any]:
+        """This launcher's own session (a client of a router it does not host)."""
+        if self.opts.insecure:
+            return {}
         if self.opts.certs_dir is not None:
-            return tls_client(self.opts.certs_dir, OBSERVER)
-        return client_auth(read_credentials(credentials_file(self.secrets, OBSERVER)))
+            return tls_client(self.opts.certs_dir, LAUNCHER)
+        return client_auth(read_credentials(credentials_file(self.secrets, LAUNCHER)))
 
     @property
     def own_secrets(self) -> bool:
@@ -243,7 +270,7 @@ class _Launch:
 
     @property
     def hears_all(self) -> bool:
-        """Without a recorder anywhere, the launcher that owns the router keeps the ticks."""
+        """Without a recorder anywhere, the launcher of a one-host run keeps the ticks."""
         return self.opts.connect is None and not any(s.recorder for s, _ in self.plan)
 
     @property
@@ -434,14 +461,16 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
             shutil.rmtree(launch.secrets, ignore_errors=True)  # a previous run's, in --out
             write_secrets(launch.plan, launch.secrets)
         if opts.connect is None:
-            auth = {} if opts.insecure else router_overrides(
-                cfg, launch.run_id, launch.plan, secrets=launch.secrets, certs=opts.certs_dir)
+            settings = _ROUTER_ADMIN | ({} if opts.insecure else router_overrides(
+                cfg, launch.run_id, launch.plan, secrets=launch.secrets, certs=opts.certs_dir))
+            if launch.clock_routes:
+                write_private(launch.router_file, json.dumps(settings, indent=1))
+                return _up(launch, None)
             link = Link.open(mode="router", endpoint=launch.endpoint,
-                             overrides=_ROUTER_ADMIN | auth | cfg.zenoh,
-                             config_file=opts.zenoh_config_file)
+                             overrides=settings | cfg.zenoh, config_file=opts.zenoh_config_file)
         else:
             link = Link.open(mode="client", endpoint=launch.endpoint,
-                             overrides=launch.observer_auth() | cfg.zenoh,
+                             overrides=launch.launcher_auth() | cfg.zenoh,
                              config_file=opts.zenoh_config_file)
         with link:
             return _up(launch, link)
@@ -452,9 +481,28 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
             shutil.rmtree(launch.secrets, ignore_errors=True)
 
 
-def _up(launch: _Launch, router: Link) -> int:
+def _join_clock_router(launch: _Launch) -> Link:
+    """This launcher's session on the router its clock opens, tried until the clock listens;
+    LaunchError if a role fails first or the startup timeout passes."""
+    opts = launch.opts
+    overrides = launch.launcher_auth() | connect_retry(0.5) | launch.cfg.zenoh
+    deadline = time.monotonic() + opts.startup_timeout
+    while True:
+        try:
+            return Link.open(mode="client", endpoint=launch.endpoint, overrides=overrides,
+                             config_file=opts.zenoh_config_file)
+        except SessionError as err:
+            launch.check_children()
+            if launch.failures or time.monotonic() > deadline:
+                why = "; ".join(launch.failures) or str(err)
+                raise LaunchError(f"the run's router (its clock) is not reachable on "
+                                  f"{launch.endpoint}: {why}") from None
+
+
+def _up(launch: _Launch, link: Link | None) -> int:
+    """Run with this launcher's session ``link``; None: the clock opens the router, joined
+    once the roles are started."""
     cfg, opts = launch.cfg, launch.opts
-    obs = _Observer(cfg, router, launch.keys, collect=launch.hears_all)
     progress = sys.stderr.isatty() if opts.progress is None else opts.progress
 
     def on_term(signum: int, frame: FrameType | None) -> None:
@@ -462,18 +510,28 @@ def _up(launch: _Launch, router: Link) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     interrupted = False
+    stack = contextlib.ExitStack()
     try:
-        launch.start()
+        if link is None:
+            launch.start()
+            link = stack.enter_context(_join_clock_router(launch))
+            obs = _Observer(cfg, link, launch.keys, collect=launch.hears_all)
+            obs.announce(link)
+        else:
+            obs = _Observer(cfg, link, launch.keys, collect=launch.hears_all)
+            launch.start()
         where = "connected to" if opts.connect else "on"
+        router = "".join(f", the {s.name}'s router" for s, _ in launch.local
+                         if s.clock and launch.clock_routes)
         print(f"run {launch.run_id}: {len(launch.children)} processes {where} {launch.endpoint} "
-              f"({cfg.run.mode.value}); output in {launch.out}", flush=True)
-        if _wait_live(launch, router, obs, opts.startup_timeout):
+              f"({cfg.run.mode.value}{router}); output in {launch.out}", flush=True)
+        if _wait_live(launch, link, obs, opts.startup_timeout):
             print(f"all {len(launch.expected_tokens())} roles live", flush=True)
             if opts.live is not None:
                 print("live view: " + (f"ws://127.0.0.1:{opts.live}" if opts.live else
                                        f"its port is in {launch.out / 'roles' / 'live.log'}")
                       + " (Foxglove Studio: Open connection > Foxglove WebSocket)", flush=True)
-            _run(launch, obs, progress, router)
+            _run(launch, obs, progress, link)
         recorder = launch.recorder()
         if recorder is not None and obs.final.is_set():
             # It finishes its file by itself once it has recorded the world's final clock.
@@ -484,6 +542,7 @@ def _up(launch: _Launch, router: Link) -> int:
         print("interrupted: stopping every role", file=sys.stderr)
     finally:
         launch.stop()
+        stack.close()
         signal.signal(signal.SIGTERM, previous)
     launch.check_children()
     last = max(0, min(obs.tick, cfg.steps))

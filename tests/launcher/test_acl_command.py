@@ -11,7 +11,7 @@ import zenoh
 
 from bus.access import acl
 from launcher.registry import ROLES
-from launcher.up import OBSERVER
+from launcher.secrets import LAUNCHER, OBSERVER
 from swarm.config import load_config
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
@@ -25,9 +25,10 @@ def test_swarm_acl_prints_the_routers_rules_for_every_role_of_the_config():
     doc = json.loads(body)
     cfg = load_config(CONFIG)
     members = [("recorder", 0), ("live", 0), ("leader", 0), ("agent", 1), ("agent", 2),
-               ("agent", 3), ("world", 0), OBSERVER]
-    assert [m for s in ROLES for m in ((s.name, i) for i in s.ids(cfg))] + [OBSERVER] == members
-    profiles = {"live": "recorder"}
+               ("agent", 3), ("world", 0), LAUNCHER, OBSERVER]
+    assert [m for s in ROLES for m in ((s.name, i) for i in s.ids(cfg))] + [LAUNCHER, OBSERVER] \
+        == members
+    profiles = {"live": "recorder"}  # the launcher takes its own profile
     assert doc == {"mode": "router", "access_control": acl(cfg, "lab1", members, profiles)}
     parsed = json.loads(zenoh.Config.from_json5(out.stdout).get_json("access_control"))
     # What zenohd -c reads: the same, with Zenoh's defaults filled in (None) where unset.
