@@ -232,7 +232,8 @@ class _Launch:
         if self.clock_routes:
             others.append(LAUNCHER)  # it joins only once the clock's router is up
         for spec, i in self.local:
-            extra = ["--output", str(self.log_path)] if spec.recorder else []
+            extra = (["--output", str(self.log_path), "--trajectory", str(self.traj_path)]
+                     if spec.recorder else [])
             if spec.live:
                 extra += ["--port", str(self.opts.live)]
             if spec.clock:
@@ -276,6 +277,10 @@ class _Launch:
     @property
     def log_path(self) -> Path:
         return self.out / "log.mcap"
+
+    @property
+    def traj_path(self) -> Path:
+        return self.out / "trajectory.npz"
 
     def expected_tokens(self) -> set[str]:
         return {self.keys.alive(spec.name, i) for spec, i in self.plan}
@@ -423,13 +428,18 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
 
 
 def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory, int, str]:
-    """The run read back from its log when there is one (as `swarm log info` does), else as
-    the launcher heard it; with the number of robot-state samples missing, and the source."""
+    """The run as its log holds it — saved by the recorder once it finished the log, or else
+    read back from the log (as `swarm log info` does) — or, without a recorder, as the
+    launcher heard it; with the number of robot-state samples missing, and the source."""
+    recorder = launch.recorder()
     if launch.hears_all:
         source = "what the launcher heard"
         traj = trajectory_from(obs.heard(), launch.cfg, source)
     elif not launch.records:
         raise _NotHere
+    elif recorder is not None and recorder.proc.returncode == 0 and launch.traj_path.is_file():
+        source = "the log"
+        traj = Trajectory.load(launch.traj_path)
     else:
         from recorder.analysis import trajectory_of
         from recorder.logfile import read_log
@@ -453,6 +463,7 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
     launch = _Launch(cfg, opts, roles)
     try:
         (launch.out / "roles").mkdir(parents=True, exist_ok=True)
+        launch.traj_path.unlink(missing_ok=True)  # a previous run's, in --out
         tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
         raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
@@ -546,7 +557,7 @@ def _up(launch: _Launch, link: Link | None) -> int:
         signal.signal(signal.SIGTERM, previous)
     launch.check_children()
     last = max(0, min(obs.tick, cfg.steps))
-    traj_path = launch.out / "trajectory.npz"
+    traj_path = launch.traj_path
     try:
         traj, missing, source = _trajectory(launch, obs, last)
     except _NotHere:

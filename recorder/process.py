@@ -127,11 +127,28 @@ def record(role: Role, args: argparse.Namespace) -> int:
         return _error(str(err))
     print(f"recorder: wrote {writer.messages} messages to {writer.path} "
           f"({rec.counts['malformed']} malformed)", flush=True)
+    return _save_trajectory(rec, args.trajectory)
+
+
+def _save_trajectory(rec: Recording, path: Path | None) -> int:
+    """What the finished log's states, commands and references describe (as `swarm log info`
+    reads them back), saved whole or not at all."""
+    if path is None:
+        return 0
+    try:
+        rec.trajectory.build(rec.cfg, str(rec.writer.path)).save(path)
+    except LogError as err:
+        return _error(str(err))
+    except OSError as err:
+        return _error(f"{path}: cannot write ({err.strerror})")
+    print(f"recorder: its trajectory in {path}", flush=True)
     return 0
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="PATH.mcap")
+    p.add_argument("--trajectory", type=Path, metavar="PATH.npz",
+                   help="also save the recorded run's trajectory here, once the log is finished")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

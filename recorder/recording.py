@@ -30,6 +30,7 @@ from swarm.config import Config, Mode
 from swarm.keys import model_for
 from swarm.messages import Message, MessageError, WorldClock
 
+from .analysis import TrajectoryBuilder
 from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
@@ -116,6 +117,8 @@ class Recording:
         self.time_base_ns = started - started % 1_000_000_000 if self.lockstep else 0
         """Lockstep: log time = time_base_ns + sim time (ns); 0 in realtime."""
         self.deriver = Deriver(cfg, time_base_ns=self.time_base_ns)
+        self.trajectory = TrajectoryBuilder()
+        """The recorded states, commands and references, for the run's Trajectory."""
         self._sim_ns = 0
         self._last_flush = time.monotonic()
         self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
@@ -196,6 +199,7 @@ class Recording:
                     s.wall)
         for rec in self.deriver.feed(msg, ns, s.wall):
             self._write_record(rec, s.wall)
+        self.trajectory.add(msg)
 
     def _malformed(self, s: Sample, error: str) -> None:
         self.counts["malformed"] += 1

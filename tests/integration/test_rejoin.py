@@ -23,8 +23,11 @@ def test_a_killed_agent_is_restarted_and_its_robot_rejoins(tmp_path: Path, up_ru
     tables = '[launch]\nrestart = "on-failure"\nmax_restarts = 2\nbackoff = 0.5\n'
     if mode == "realtime":
         tables += "[realtime]\ntime_scale = 2.0\n"
+    # Lockstep runs as fast as it can: the restart (backoff + a Python start-up, seconds on a
+    # loaded machine) must fit in the ticks left after the kill, with room to spare.
+    duration = 60.0 if mode == "lockstep" else 20.0
     cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "r.toml",
-                       run={"duration": 20.0, "mode": mode}, tables=tables)
+                       run={"duration": duration, "mode": mode}, tables=tables)
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
