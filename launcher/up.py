@@ -475,6 +475,7 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
             settings = _ROUTER_ADMIN | ({} if opts.insecure else router_overrides(
                 cfg, launch.run_id, launch.plan, secrets=launch.secrets, certs=opts.certs_dir))
             if launch.clock_routes:
+                launch.router_file.unlink(missing_ok=True)  # a previous run's, in --out
                 write_private(launch.router_file, json.dumps(settings, indent=1))
                 return _up(launch, None)
             link = Link.open(mode="router", endpoint=launch.endpoint,
