@@ -90,6 +90,15 @@ def _tick_ratio(where: str) -> Figure:
     return figure
 
 
+def _speed_ratio(where: str) -> Figure:
+    """Ticks/s of the runtime over the baseline's (the inverse of the tick-time ratio)."""
+    def figure(r: Report) -> float | None:
+        ratio = _tick_ratio(where)(r)
+        return None if not ratio else 1.0 / ratio
+
+    return figure
+
+
 def _p99(side: Literal["runtime", "baseline"]) -> Figure:
     def figure(r: Report) -> float | None:
         return None if r.realtime is None else getattr(r.realtime, side).router.p99_ms
@@ -165,10 +174,14 @@ TARGETS: tuple[Target, ...] = (
            "tick time of swarm up / tick time of the bare-Zenoh baseline, N=3",
            "<=", 1.5, _tick_ratio("lockstep N=3"), ratio_vs_baseline=True,
            where="lockstep N=3"),
-    Target("lockstep N=50 >= 100 ticks/s",
-           "steady-state ticks/s of swarm up (world/clock, router stamps), N=50, lockstep",
-           ">=", 100, _ticks("lockstep N=50", "runtime"), " ticks/s",
-           baseline=_ticks("lockstep N=50", "baseline"), where="lockstep N=50"),
+    Target("lockstep N=12 tick time <= 1.5x baseline",
+           "tick time of swarm up / tick time of the bare-Zenoh baseline, N=12",
+           "<=", 1.5, _tick_ratio("lockstep N=12"), ratio_vs_baseline=True,
+           where="lockstep N=12"),
+    Target("lockstep N=50 >= 0.8x baseline ticks/s",
+           "ticks/s of swarm up / ticks/s of the bare-Zenoh baseline, N=50, lockstep",
+           ">=", 0.8, _speed_ratio("lockstep N=50"), ratio_vs_baseline=True,
+           where="lockstep N=50"),
     Target("realtime N=12 state->cmd p99 < 5 ms",
            "p99 of router stamp of cmd(i,k) - router stamp of state(i,k), N=12, realtime",
            "<", 5.0, _p99("runtime"), " ms", baseline=_p99("baseline"), where="realtime"),
@@ -180,8 +193,8 @@ TARGETS: tuple[Target, ...] = (
            "growth of pose msgs received per agent per tick / growth of N-1, smallest to "
            "largest N of the density runs",
            "<", 0.5, _rx_growth_over_n_growth, where="density"),
-    Target("agent RSS < 60 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
-           "<", 60.0, _worst_agent_rss, " MB", baseline=_worst_bare_agent_rss,
+    Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
+           "<=", 50.0, _worst_agent_rss, " MB", baseline=_worst_bare_agent_rss,
            where="memory"),
 )
 
