@@ -1,7 +1,10 @@
 """``python -m bench [--quick] [--only SECTIONS] [--no-profile]``, from the repository root.
 
-Sections (``--only micro,lockstep,realtime,density,memory,profile``, all by default):
+Sections (``--only main,micro,lockstep,realtime,density,memory,profile``, all by default):
 
+- **main** — the main job as a user runs it, ``swarm up configs/two_leaders.toml`` (the
+  paper's 120 s, 12,000 ticks), start-up and summary included, with its recorder and with
+  ``--no-record``: ticks/s and what the recorder costs;
 - **micro** — per-call costs in one process (:mod:`bench.micro`);
 - **lockstep** — ticks/s for N = 3, 12, 50 robot processes (``swarm gen`` configs, spacing
   200 cm as in ``configs/swarm50.toml``), each beside the bare-Zenoh baseline, with CPU per
@@ -35,14 +38,23 @@ from pathlib import Path
 
 import zenoh
 
+from swarm.config import load_config
+
 from .harness import ROOT, Quiet
 from .micro import import_memory, micro
 from .report import print_report, print_targets, write_json
 from .results import Report
-from .sections import VARIANTS, Context, lockstep_pair, profile_section, realtime_pair
+from .sections import (
+    VARIANTS,
+    Context,
+    lockstep_pair,
+    main_job,
+    profile_section,
+    realtime_pair,
+)
 from .targets import evaluate
 
-SECTIONS = ("micro", "lockstep", "realtime", "density", "memory", "profile")
+SECTIONS = ("main", "micro", "lockstep", "realtime", "density", "memory", "profile")
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -101,6 +113,14 @@ class _Sections:
         except Exception as err:  # a failed run must not cost the others' figures
             self.report.errors[name] = "".join(traceback.format_exception(err))[-3000:]
             self.progress(f"{name} FAILED: {type(err).__name__}: {err}")
+
+    def main(self) -> None:
+        config = ROOT / "configs" / "two_leaders.toml"
+        steps = load_config(config).steps
+        m = main_job(self.ctx, config, steps, repeats=1 if self.args.quick else 2)
+        self.report.main = m
+        self.progress(f"main job: {m.ticks_per_s or 0:.0f} ticks/s with its recorder, "
+                      f"recorder {100 * (m.recorder_overhead or 0):.0f} % of the wall time")
 
     def micro(self) -> None:
         self.ctx.quiet.wait()
@@ -188,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
                               "--run-id ID [--id I] [--replay poses.json]"})
     run = _Sections(args, ctx, report, dur, rt_dur, prof_s, reps)
     sections: dict[str, Callable[[], None]] = {
-        "micro": run.micro, "lockstep": run.lockstep, "realtime": run.realtime,
+        "main": run.main, "micro": run.micro, "lockstep": run.lockstep, "realtime": run.realtime,
         "density": run.density, "memory": run.memory, "profile": run.profile}
     for name in SECTIONS:
         if name in only:

@@ -187,7 +187,23 @@ def _profile(r: Report) -> None:
             print(f"       {f(v.p50_us, 0):>7}  {name}")
 
 
+def _main(r: Report) -> None:
+    m = r.main
+    if m is None:
+        return
+    print(f"\n== 0. the main job: swarm up {m.config} ({m.steps} ticks), spawn to exit ==")
+    print(f"  with its recorder : wall {', '.join(f(w, 1) for w in m.wall_s_recorded)} s "
+          f"-> {f(m.ticks_per_s, 0)} ticks/s, {m.log_messages} messages in the log")
+    print(f"  with --no-record  : wall {', '.join(f(w, 1) for w in m.wall_s_unrecorded)} s")
+    print(f"  recorder overhead : {f(100 * (m.recorder_overhead or 0), 0)} % of the wall time; "
+          f"exit codes {m.rc}")
+    tgt = verdicts(r.targets, "main")
+    if tgt:
+        print(f"  target {tgt}")
+
+
 def print_report(r: Report) -> None:
+    _main(r)
     _micro(r)
     if r.lockstep:
         _lockstep(r, "1. lockstep ticks/s (world/clock, router stamps)", r.lockstep, "lockstep")

@@ -13,6 +13,7 @@ from .pyspy import Profiled
 __all__ = [
     "ImportMemory",
     "LockstepRow",
+    "MainJobResult",
     "ProfileResult",
     "RealtimeResult",
     "Report",
@@ -43,6 +44,24 @@ class RunSummary:
     timed_out: bool = False
     errors: list[dict[str, Any]] = field(default_factory=list)
     """Baseline processes that failed (their output)."""
+
+
+@dataclass
+class MainJobResult:
+    """The main job as a user runs it: ``swarm up CONFIG``, start-up, run and summary, with
+    its recorder and with ``--no-record``, interleaved; wall time from spawn to exit."""
+
+    config: str
+    steps: int
+    wall_s_recorded: list[float]
+    wall_s_unrecorded: list[float]
+    rc: list[int]
+    log_messages: int | None
+    """Messages in the last recorded run's log (as its recorder reported them)."""
+    ticks_per_s: float | None = None
+    """steps / median wall time of the recorded runs: start-up and summary included."""
+    recorder_overhead: float | None = None
+    """(median recorded - median unrecorded wall) / median recorded wall."""
 
 
 @dataclass
@@ -132,6 +151,7 @@ class Report:
     import_memory: dict[str, ImportMemory] | None = None
     lockstep: list[LockstepRow] = field(default_factory=list)
     realtime: RealtimeResult | None = None
+    main: MainJobResult | None = None
     density: list[LockstepRow] = field(default_factory=list)
     memory: dict[str, dict[str, RoleMemory]] = field(default_factory=dict)
     """Per run ("lockstep N=12", "lockstep N=12 baseline", ...): memory by role, mid-run."""

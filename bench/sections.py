@@ -18,6 +18,10 @@
 
 from __future__ import annotations
 
+import re
+import statistics
+import subprocess
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +36,7 @@ from .analysis import (
 )
 from .harness import (
     LOWLATENCY,
+    SWARM,
     Hooks,
     Quiet,
     RunResult,
@@ -41,9 +46,10 @@ from .harness import (
 )
 from .measure import Topic, latency, memory_by_role
 from .pyspy import PySpyProfiler
-from .results import LockstepRow, ProfileResult, RealtimeResult, RunSummary
+from .results import LockstepRow, MainJobResult, ProfileResult, RealtimeResult, RunSummary
 
-__all__ = ["VARIANTS", "Context", "lockstep_pair", "profile_section", "realtime_pair"]
+__all__ = ["VARIANTS", "Context", "lockstep_pair", "main_job", "profile_section",
+           "realtime_pair"]
 
 BASELINE: tuple[str, ...] = ("--listen",)
 """The baseline's topology (``bench.bare`` flags): the world's session is the router, as the
@@ -198,6 +204,36 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         runtime_variants={RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD],
                                                       lo, hi)},
         variants=variants)
+
+
+_WROTE = re.compile(r"recorder: wrote (\d+) messages")
+
+
+def main_job(ctx: Context, config: Path, steps: int, repeats: int,
+             timeout: float = 600) -> MainJobResult:
+    """``swarm up CONFIG`` with its recorder and with ``--no-record``, in turn, ``repeats``
+    times; wall time from spawn to exit (start-up, the run, the summary)."""
+    walls: dict[bool, list[float]] = {True: [], False: []}
+    rcs: list[int] = []
+    messages = None
+    for rep in range(repeats):
+        for record in (True, False):
+            out = ctx.work / f"main_{rep}_{'rec' if record else 'norec'}"
+            cmd = [SWARM, "up", str(config), "--out", str(out), "--no-progress",
+                   *([] if record else ["--no-record"])]
+            ctx.quiet.wait()
+            t0 = time.perf_counter()
+            done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            walls[record].append(time.perf_counter() - t0)
+            rcs.append(done.returncode)
+            if record:
+                log = (out / "roles" / "recorder.log").read_text(errors="replace")
+                found = _WROTE.findall(log)
+                messages = int(found[-1]) if found else None
+    rec, norec = statistics.median(walls[True]), statistics.median(walls[False])
+    return MainJobResult(config=str(config), steps=steps, wall_s_recorded=walls[True],
+                         wall_s_unrecorded=walls[False], rc=rcs, log_messages=messages,
+                         ticks_per_s=steps / rec, recorder_overhead=(rec - norec) / rec)
 
 
 PROFILE_FROM_TICK = 300

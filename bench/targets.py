@@ -66,6 +66,8 @@ def _measured(t: Target, r: Report) -> bool:
         return len(r.density) >= 2
     if section == "memory":
         return bool(r.memory)
+    if section == "main":
+        return r.main is not None
     return False
 
 
@@ -97,6 +99,21 @@ def _speed_ratio(where: str) -> Figure:
         return None if not ratio else 1.0 / ratio
 
     return figure
+
+
+def _main_ticks(r: Report) -> float | None:
+    return None if r.main is None else r.main.ticks_per_s
+
+
+def _main_tick_ratio(r: Report) -> float | None:
+    """The main job's tick time (start-up included) over the bare baseline's at N = 3."""
+    bare = _ticks("lockstep N=3", "baseline")(r)
+    main = _main_ticks(r)
+    return None if not main or not bare else bare / main
+
+
+def _recorder_overhead(r: Report) -> float | None:
+    return None if r.main is None else r.main.recorder_overhead
 
 
 def _p99(side: Literal["runtime", "baseline"]) -> Figure:
@@ -166,6 +183,17 @@ def _worst_bare_agent_rss(r: Report) -> float | None:
 
 
 TARGETS: tuple[Target, ...] = (
+    Target("main job >= 1000 ticks/s", "swarm up configs/two_leaders.toml with its recorder: "
+           "ticks / wall time from spawn to exit (start-up and summary included)",
+           ">=", 1000, _main_ticks, " ticks/s", baseline=_ticks("lockstep N=3", "baseline"),
+           where="main"),
+    Target("main job tick time <= 1.5x baseline",
+           "the main job's wall time per tick (start-up included) / the bare baseline's tick "
+           "time at N=3 (lockstep section)",
+           "<=", 1.5, _main_tick_ratio, ratio_vs_baseline=True, where="main"),
+    Target("recorder <= 15 % of the main job", "(wall with the recorder - wall with "
+           "--no-record) / wall with the recorder, the main job",
+           "<=", 0.15, _recorder_overhead, where="main"),
     Target("lockstep N=3 >= 1000 ticks/s",
            "steady-state ticks/s of swarm up (world/clock, router stamps), N=3, lockstep",
            ">=", 1000, _ticks("lockstep N=3", "runtime"), " ticks/s",
