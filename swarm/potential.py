@@ -5,6 +5,7 @@ Distances are in the config's length unit (cm for the paper configs); J' is in 1
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -106,10 +107,16 @@ def total_potential(xy: NDArray[np.float64], p: PotentialConfig) -> float:
     is continuous there, so V stays a Lyapunov function while the topology switches
     (leaving them out made V jump up by 2 J(R_s) each time two robots came into range).
     """
-    diff = xy[:, None, :] - xy[None, :, :]
-    d = np.sqrt((diff**2).sum(axis=-1))
-    iu = np.triu_indices(len(xy), k=1)
-    return 2.0 * float(V(d[iu], p).sum())
+    i, j = _pairs(len(xy))
+    diff = xy[i] - xy[j]
+    return 2.0 * float(V(np.sqrt((diff**2).sum(axis=-1)), p).sum())
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The unordered pairs of n robots, (i, j) with i < j (cached: the recorder asks every
+    tick)."""
+    return np.triu_indices(n, k=1)
 
 
 def lyapunov_W1(
