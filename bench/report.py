@@ -21,6 +21,13 @@ def write_json(r: Report, path: Path) -> None:
     path.write_text(json.dumps(dataclasses.asdict(r), indent=1, default=str))
 
 
+def _print_verdicts(r: Report, where: str) -> None:
+    """The verdicts of the targets shown beside a section, when it has any."""
+    tgt = verdicts(r.targets, where)
+    if tgt:
+        print(f"  target {tgt}")
+
+
 def f(v: Any, nd: int = 1) -> str:
     if v is None:
         return "-"
@@ -99,9 +106,7 @@ def _realtime(r: Report) -> None:
             x = v.router
             print(f"  {prefix} + {vname}: p50 {f(x.p50_ms, 2)}, p90 {f(x.p90_ms, 2)}, "
                   f"p99 {f(x.p99_ms, 2)}, max {f(x.max_ms, 2)} ms (router stamps)")
-    tgt = verdicts(r.targets, "realtime")
-    if tgt:
-        print(f"  target {tgt}")
+    _print_verdicts(r, "realtime")
 
 
 def _density(r: Report) -> None:
@@ -125,9 +130,7 @@ def _density(r: Report) -> None:
               f"{f(row.received_baseline.received_per_tick_mean, 2):>12} | "
               f"{f(a / nbm if a and nbm else None, 2):>7}  "
               f"{f(a / (row.N - 1) if a and row.N > 1 else None, 2):>7}")
-    tgt = verdicts(r.targets, "density")
-    if tgt:
-        print(f"  targets {tgt}")
+    _print_verdicts(r, "density")
 
 
 def _memory(r: Report) -> None:
@@ -147,9 +150,7 @@ def _memory(r: Report) -> None:
                 print(f"  {run:22} {role:26} {m.n:>3} {m.rss_mb_mean:6.1f} "
                       f"{m.rss_mb_max:6.1f} {m.uss_mb_mean:6.1f} {m.pss_mb_mean:6.1f} "
                       f"{m.threads:>4}")
-        tgt = verdicts(r.targets, "memory")
-        if tgt:
-            print(f"  target {tgt}")
+        _print_verdicts(r, "memory")
 
 
 _ENTRY = re.compile(r"(_run_code|_run_module|<module>|main|cmd_|_run_role|Thread\.|run_agent|"
@@ -197,9 +198,7 @@ def _main(r: Report) -> None:
     print(f"  with --no-record  : wall {', '.join(f(w, 1) for w in m.wall_s_unrecorded)} s")
     print(f"  recorder overhead : {f(100 * (m.recorder_overhead or 0), 0)} % of the wall time; "
           f"exit codes {m.rc}")
-    tgt = verdicts(r.targets, "main")
-    if tgt:
-        print(f"  target {tgt}")
+    _print_verdicts(r, "main")
 
 
 def print_report(r: Report) -> None:
