@@ -231,8 +231,10 @@ def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
 
 
 def _world(cfg: Config, keys: Keys, rid: int) -> _Grants:
+    # The leaders' references too: a run nothing records is kept by its clock.
     return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + [keys.clock],
-                   hear=[keys.cmd("*")], watch=[f"{keys.root}/alive/**"])
+                   hear=[keys.cmd("*")] + [keys.ref(lv.id) for lv in cfg.leaders],
+                   watch=[f"{keys.root}/alive/**"])
 
 
 def _leader(cfg: Config, keys: Keys, rid: int) -> _Grants:

@@ -37,12 +37,11 @@ from bus.access import AccessError, client_auth, read_credentials, tls_client, w
 from bus.args import Member, format_members
 from bus.link import Link
 from bus.session import SessionError, connect_retry, free_port
-from recorder.analysis import trajectory_from
 from recorder.logfile import LogError
 from swarm.codec import decode, encode
 from swarm.config import Config, FaultConfig, FaultKind, Mode, Restart
-from swarm.keys import TICK_KINDS, Keys, new_run_id
-from swarm.messages import Event, EventKind, Message, MessageError, WorldClock
+from swarm.keys import Keys, new_run_id
+from swarm.messages import Event, EventKind, MessageError, WorldClock
 from swarm.metrics import format_summary, summarize
 from swarm.trajectory import Trajectory
 
@@ -104,11 +103,9 @@ def _describe_exit(code: int) -> str:
 
 
 class _Observer:
-    """The launcher's own subscriptions: progress, events, membership and — when no
-    recorder runs — the tick traffic for the trajectory (with a recorder, it is read back
-    from the log)."""
+    """The launcher's own subscriptions: progress, events, membership."""
 
-    def __init__(self, cfg: Config, link: Link, keys: Keys, collect: bool) -> None:
+    def __init__(self, cfg: Config, link: Link, keys: Keys) -> None:
         self.cfg, self.keys = cfg, keys
         self.tick = -1
         self.final = threading.Event()
@@ -120,15 +117,6 @@ class _Observer:
             link.subscribe(keys.all_events, self._on_event),
             link.watch_tokens(keys.alive_all(), self._on_alive),
         ]
-        # Without a recorder, the launcher keeps the tick traffic itself: the callback only
-        # keeps the bytes (it is the router's process, on the hot path); decoded after the run.
-        self.raw: list[tuple[str, bytes]] = []
-        if collect:
-            self._subs += [link.subscribe(k, self._keep) for k in
-                           (keys.state("*"), keys.cmd("*"), keys.ref("*"))]
-
-    def _keep(self, key: str, payload: bytes) -> None:
-        self.raw.append((key, payload))
 
     def _on_clock(self, key: str, payload: bytes) -> None:
         try:
@@ -157,17 +145,6 @@ class _Observer:
                 self.alive.add(key)
             else:
                 self.alive.discard(key)
-
-    def heard(self) -> list[Message]:
-        """The tick traffic kept, decoded; malformed traffic was the roles' to report."""
-        out: list[Message] = []
-        for key, payload in self.raw:
-            parsed = self.keys.parse(key)
-            if parsed is None or parsed.model is None or parsed.kind not in TICK_KINDS:
-                continue
-            with contextlib.suppress(MessageError):
-                out.append(decode(parsed.model, payload, key))
-        return out
 
 
 class _Launch:
@@ -232,8 +209,10 @@ class _Launch:
         if self.clock_routes:
             others.append(LAUNCHER)  # it joins only once the clock's router is up
         for spec, i in self.local:
-            extra = (["--output", str(self.log_path), "--trajectory", str(self.traj_path)]
-                     if spec.recorder else [])
+            keeps = spec.recorder or (spec.clock and self.clock_keeps_run)
+            extra = ["--trajectory", str(self.traj_path)] if keeps else []
+            if spec.recorder:
+                extra += ["--output", str(self.log_path)]
             if spec.live:
                 extra += ["--port", str(self.opts.live)]
             if spec.clock:
@@ -270,9 +249,9 @@ class _Launch:
         return any(spec.recorder for spec, _ in self.local)
 
     @property
-    def hears_all(self) -> bool:
-        """Without a recorder anywhere, the launcher of a one-host run keeps the ticks."""
-        return self.opts.connect is None and not any(s.recorder for s, _ in self.plan)
+    def clock_keeps_run(self) -> bool:
+        """Nothing records: the clock keeps the run and saves its trajectory."""
+        return not any(s.recorder for s, _ in self.plan)
 
     @property
     def log_path(self) -> Path:
@@ -427,19 +406,16 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
     launch.check_children()
 
 
-def _trajectory(launch: _Launch, obs: _Observer, last: int) -> tuple[Trajectory, int, str]:
+def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
     """The run as its log holds it — saved by the recorder once it finished the log, or else
-    read back from the log (as `swarm log info` does) — or, without a recorder, as the
-    launcher heard it; with the number of robot-state samples missing, and the source."""
-    recorder = launch.recorder()
-    if launch.hears_all:
-        source = "what the launcher heard"
-        traj = trajectory_from(obs.heard(), launch.cfg, source)
+    read back from the log (as `swarm log info` does) — or, when nothing records, as the
+    clock kept it; with the number of robot-state samples missing, and the source."""
+    keeper = launch.recorder() or (launch.clock() if launch.clock_keeps_run else None)
+    if keeper is not None and keeper.proc.returncode == 0 and launch.traj_path.is_file():
+        source = "the log" if launch.records else f"what the {keeper.name} kept"
+        traj = Trajectory.load(launch.traj_path)
     elif not launch.records:
         raise _NotHere
-    elif recorder is not None and recorder.proc.returncode == 0 and launch.traj_path.is_file():
-        source = "the log"
-        traj = Trajectory.load(launch.traj_path)
     else:
         from recorder.analysis import trajectory_of
         from recorder.logfile import read_log
@@ -527,10 +503,10 @@ def _up(launch: _Launch, link: Link | None) -> int:
         if link is None:
             launch.start()
             link = stack.enter_context(_join_clock_router(launch))
-            obs = _Observer(cfg, link, launch.keys, collect=launch.hears_all)
+            obs = _Observer(cfg, link, launch.keys)
             obs.announce(link)
         else:
-            obs = _Observer(cfg, link, launch.keys, collect=launch.hears_all)
+            obs = _Observer(cfg, link, launch.keys)
             launch.start()
         where = "connected to" if opts.connect else "on"
         router = "".join(f", the {s.name}'s router" for s, _ in launch.local
@@ -560,7 +536,7 @@ def _up(launch: _Launch, link: Link | None) -> int:
     last = max(0, min(obs.tick, cfg.steps))
     traj_path = launch.traj_path
     try:
-        traj, missing, source = _trajectory(launch, obs, last)
+        traj, missing, source = _trajectory(launch, last)
     except _NotHere:
         pass  # the host with the recorder prints the summary
     except LogError as err:

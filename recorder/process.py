@@ -22,6 +22,7 @@ from pathlib import Path
 from bus.args import role_main
 from bus.role import Role
 from swarm.config import Config
+from swarm.trajectory import NoStates
 
 from .logfile import LogError, LogWriter
 from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sample
@@ -136,9 +137,9 @@ def _save_trajectory(rec: Recording, path: Path | None) -> int:
     if path is None:
         return 0
     try:
-        rec.trajectory.build(rec.cfg, str(rec.writer.path)).save(path)
-    except LogError as err:
-        return _error(str(err))
+        rec.trajectory.build(rec.cfg).save(path)
+    except NoStates:
+        return _error(f"{rec.writer.path}: no robot/<i>/state messages: no trajectory")
     except OSError as err:
         return _error(f"{path}: cannot write ({err.strerror})")
     print(f"recorder: its trajectory in {path}", flush=True)

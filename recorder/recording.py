@@ -29,8 +29,8 @@ from swarm.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.keys import model_for
 from swarm.messages import Message, MessageError, WorldClock
+from swarm.trajectory import TrajectoryBuilder
 
-from .analysis import TrajectoryBuilder
 from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership

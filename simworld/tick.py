@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterable
 
 import numpy as np
 
 from bus.role import Publisher, Role
-from swarm.messages import EventKind, RobotState, WheelCommand, WorldClock
+from swarm.messages import EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
+from swarm.trajectory import TrajectoryBuilder
 
 from .plant import Plant
 
@@ -42,6 +44,13 @@ class _Inbox:
         """Robots whose token is gone now (not waited for even before the loop sees it)."""
         self.await_tick = -1
         self.awaiting: set[int] = set()
+        self.refs: list[LeaderRef] = []
+        """Leader references heard since the loop last took them (when keeping the run)."""
+
+    def on_ref(self, msg: LeaderRef) -> None:
+        with self.cond:
+            self.refs.append(msg)
+            self.cond.notify()
 
     def on_cmd(self, msg: WheelCommand) -> None:
         with self.cond:
@@ -67,10 +76,12 @@ class TickServer:
     """Runs a plant under the tick protocol, on a role's keys.
 
     ``awaited``: the liveliness tokens (besides every robot's agent) to wait for before
-    tick 0, e.g. the recorder's and the leader's.
+    tick 0, e.g. the recorder's and the leader's. ``record``: keep the run's states, the
+    commands taken and the leaders' references heard (when no recorder keeps them).
     """
 
-    def __init__(self, role: Role, plant: Plant, awaited: set[str]) -> None:
+    def __init__(self, role: Role, plant: Plant, awaited: set[str],
+                 record: TrajectoryBuilder | None = None) -> None:
         self.role, self.cfg, self.keys, self.plant = role, role.cfg, role.keys, plant
         self.ids = role.cfg.robot_ids
         self.row = {rid: k for k, rid in enumerate(self.ids)}
@@ -82,6 +93,7 @@ class TickServer:
         """lockstep: deadlines missed in a row, per robot."""
         self.inbox = _Inbox()
         self.awaited = awaited
+        self.record = record
         self.state_pubs: dict[int, Publisher[RobotState]] = {
             i: role.publisher(self.keys.state(i)) for i in self.ids}
         self.clock_pub: Publisher[WorldClock] = role.publisher(self.keys.clock)
@@ -90,6 +102,8 @@ class TickServer:
             role.subscribe(self.keys.cmd("*"), WheelCommand, self.inbox.on_cmd),
             role.watch("agent", self.inbox.on_alive),
         ]
+        if record is not None:
+            self._keep.append(role.subscribe(self.keys.ref("*"), LeaderRef, self.inbox.on_ref))
 
     def wait_for_members(self, timeout: float) -> bool:
         """Start only when every agent and every awaited role is live (liveliness tokens)."""
@@ -107,7 +121,10 @@ class TickServer:
         poses = self.plant.poses()
         for i in sorted(self.live):
             x, y, th = poses[self.row[i]].tolist()
-            self.state_pubs[i].put(RobotState(id=i, tick=tick, t=t, x=x, y=y, theta=th))
+            state = RobotState(id=i, tick=tick, t=t, x=x, y=y, theta=th)
+            self.state_pubs[i].put(state)
+            if self.record is not None:
+                self.record.add(state)
 
     def _publish_final(self) -> None:
         """The end marker: a recorder that sees it knows it has heard the whole run."""
@@ -121,10 +138,20 @@ class TickServer:
         with self.inbox.cond:
             cmds = dict(self.inbox.cmds)
             gone = sorted(self.inbox.lost & self.live)
+        self._record(cmds.values())
         self.role.report_malformed(tick, t)
         for robot in gone:  # lost during this tick: stopped now (a return waits a tick)
             self._lose(robot, tick)
         return {i: c for i, c in cmds.items() if i in self.live}
+
+    def _record(self, cmds: Iterable[WheelCommand]) -> None:
+        """Keeping the run: the references heard since last time, and the commands taken."""
+        if self.record is None:
+            return
+        with self.inbox.cond:
+            refs, self.inbox.refs = self.inbox.refs, []
+        for msg in [*refs, *cmds]:
+            self.record.add(msg)
 
     def _lose(self, robot: int, tick: int) -> None:
         self.live.discard(robot)
@@ -202,7 +229,24 @@ class TickServer:
                 self._apply_lockstep(i, k, cmds.get(i))
             if k < self.cfg.steps:
                 self.plant.step(self.wheels)
+        self._await_last_refs()
         self._publish_final()
+
+    def _await_last_refs(self) -> None:
+        """Keeping the run: the leaders' references of the last tick (each was routed here
+        before its follower's last command, but its callback may still be running)."""
+        record = self.record
+        if record is None:
+            return
+        k, want = self.cfg.steps, {lv.id for lv in self.cfg.leaders}
+
+        def heard() -> bool:
+            got = set(record.refs.get(k, {})) | {r.id for r in self.inbox.refs if r.tick == k}
+            return want <= got or self.role.stopping.is_set()
+
+        with self.inbox.cond:
+            self.inbox.cond.wait_for(heard, timeout=self.cfg.lockstep.deadline)
+        self._record(())
 
     def run_realtime(self) -> None:
         """A command is stale when the state it was computed from is older than cmd_timeout."""
@@ -232,4 +276,5 @@ class TickServer:
             if wait > 0:
                 time.sleep(wait)  # pacing to the wall clock is the point of realtime mode
         self._publish(self.cfg.steps)
+        self._record(())
         self._publish_final()

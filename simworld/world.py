@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from bus.args import parse_members, role_main
 from bus.role import Role
 from swarm.config import Mode
+from swarm.trajectory import NoStates, TrajectoryBuilder
 
 from .plant import Plant, SimPlant
 from .tick import TickServer
@@ -21,12 +24,17 @@ def add_clock_arguments(p: argparse.ArgumentParser) -> None:
                    metavar="ROLE:IDS,...",
                    help="other members to wait for before tick 0, e.g. recorder:0,leader:0")
     p.add_argument("--startup-timeout", type=float, default=60.0)
+    p.add_argument("--trajectory", type=Path, metavar="PATH.npz",
+                   help="keep the run (the states published, the commands taken, the "
+                        "leaders' references heard) and save its trajectory here at the end: "
+                        "for a run nothing records")
 
 
 def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
     """Wait for every member, then run the plant under the tick protocol to the end."""
     awaited = {role.keys.alive(name, i) for name, i in args.await_members}
-    server = TickServer(role, plant, awaited)
+    record = None if args.trajectory is None else TrajectoryBuilder()
+    server = TickServer(role, plant, awaited, record)
     role.announce()
     if not server.wait_for_members(args.startup_timeout):
         if role.stopping.is_set():
@@ -37,6 +45,18 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
         server.run_lockstep()
     else:
         server.run_realtime()
+    return 0 if record is None else _save(record, role, args.trajectory)
+
+
+def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:
+    try:
+        record.build(role.cfg).save(path)
+    except NoStates:
+        return 0  # stopped before tick 0: nothing to save
+    except OSError as err:
+        print(f"error: {role.name}: {path}: cannot write ({err.strerror})", file=sys.stderr)
+        return 1
+    print(f"{role.name}: the run's trajectory in {path}", flush=True)
     return 0
 
 

@@ -16,6 +16,7 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 
 from __future__ import annotations
 
+from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +25,9 @@ from numpy.typing import NDArray
 
 from .config import Config
 from .kinematics import saturate_wheels, wheels_to_unicycle
+from .messages import LeaderRef, Message, RobotState, WheelCommand
 
-__all__ = ["Trajectory"]
+__all__ = ["NoStates", "Trajectory", "TrajectoryBuilder"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -135,3 +137,63 @@ def _ffill(a: F64) -> F64:
         idx[: int(np.argmax(ok))] = int(np.argmax(ok))
         out[:, j] = col[idx]
     return out
+
+
+class NoStates(ValueError):
+    """A trajectory with no robot state at all."""
+
+
+class TrajectoryBuilder:
+    """What a Trajectory is assembled from, kept compact as the messages come: per tick, each
+    robot's state, command and each leader's reference (the latest of each). The recorder
+    fills one as it records, so the run's trajectory needs no reading back of its log."""
+
+    def __init__(self) -> None:
+        self.states: dict[int, dict[int, tuple[float, float, float, float]]] = defaultdict(dict)
+        """tick -> robot -> (t, x, y, θ)."""
+        self.cmds: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
+        self.refs: dict[int, dict[int, tuple[float, float, float]]] = defaultdict(dict)
+
+    def add(self, msg: Message) -> None:
+        if isinstance(msg, RobotState):
+            self.states[msg.tick][msg.id] = (msg.t, msg.x, msg.y, msg.theta)
+        elif isinstance(msg, WheelCommand):
+            self.cmds[msg.tick][msg.id] = (msg.w_left, msg.w_right)
+        elif isinstance(msg, LeaderRef):
+            self.refs[msg.tick][msg.id] = (msg.x, msg.y, msg.theta)
+
+    def build(self, cfg: Config) -> Trajectory:
+        """Samples are the ticks with a state of some robot (a last tick with fewer states
+        than the one before was cut short, and is dropped); a robot or leader missing at some
+        tick keeps its last pose (the world stops publishing a robot it has lost)."""
+        states = self.states
+        robot_ids = sorted({i for tk in states.values() for i in tk})
+        if not robot_ids:
+            raise NoStates("no robot states")
+        ks = sorted(k for k, tk in states.items() if tk)
+        if len(ks) > 1 and len(states[ks[-1]]) < len(states[ks[-2]]):
+            ks.pop()  # the last tick was cut short (the writer stopped mid-tick)
+        lvs = sorted((lv for lv in cfg.leaders if any(lv.id in self.refs.get(k, ()) for k in ks)),
+                     key=lambda lv: lv.id)
+        n, m, kk = len(robot_ids), len(lvs), len(ks)
+        poses = np.full((kk, n, 3), np.nan)
+        leaders = np.full((kk, m, 3), np.nan)
+        wl = np.full((max(kk - 1, 0), n), np.nan)
+        wr = np.full_like(wl, np.nan)
+        t = np.empty(kk)
+        for row, k in enumerate(ks):
+            tk, cmds, refs = states[k], self.cmds.get(k, {}), self.refs.get(k, {})
+            t[row] = next(iter(tk.values()))[0]
+            for col, i in enumerate(robot_ids):
+                s = tk.get(i)
+                if s is not None:
+                    poses[row, col] = s[1:]
+                c = cmds.get(i)
+                if c is not None and row < kk - 1:
+                    wl[row, col], wr[row, col] = c
+            for col, lv in enumerate(lvs):
+                r = refs.get(lv.id)
+                if r is not None:
+                    leaders[row, col] = r
+        return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
+                                       [lv.id for lv in lvs], leaders.reshape(kk, m, 3))

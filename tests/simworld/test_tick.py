@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import copy
 import threading
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,9 @@ from simworld.world import run_clock
 from swarm import codec
 from swarm.config import Config, parse_config
 from swarm.keys import Keys
+from swarm.kinematics import saturate_wheels, wheels_to_unicycle
 from swarm.messages import Event, EventKind, RobotState, WheelCommand, WorldClock
+from swarm.trajectory import Trajectory
 
 KEYS = Keys("t")
 
@@ -55,7 +58,7 @@ class _World:
     """run_clock on a fake plant, in a thread from :meth:`finish`; ``answer(state)`` plays
     the agents."""
 
-    def __init__(self, cfg: Config, answer: Any) -> None:
+    def __init__(self, cfg: Config, answer: Any, trajectory: Path | None = None) -> None:
         self.bus = LoopbackBus()
         self.plant = FakePlant(len(cfg.robot_ids))
         agents = self.bus.link("agents")
@@ -68,7 +71,8 @@ class _World:
 
         agents.subscribe(KEYS.state("*"), on_state)
         role = Role("world", 0, cfg, KEYS, self.bus.link("world"))
-        args = argparse.Namespace(await_members=[], startup_timeout=10.0)
+        args = argparse.Namespace(await_members=[], startup_timeout=10.0,
+                                  trajectory=trajectory)
         self.code: list[int] = []
         self.thread = threading.Thread(
             target=lambda: self.code.append(run_clock(role, args, self.plant)))
@@ -102,6 +106,24 @@ def test_commands_of_tick_k_drive_the_plant_from_k_to_k_plus_1(paper_dict: dict[
     # Each robot hears its own pose, every tick, as the plant had it.
     xs = [s.x for s in world.of(KEYS.state(2), RobotState)]
     assert xs == [0.0 + sum(20 + j for j in range(k)) for k in range(steps + 1)]
+
+
+def test_a_run_nothing_records_is_kept_by_the_clock(paper_dict: dict[str, Any],
+                                                   tmp_path: Path):
+    cfg = _config(paper_dict)
+    world = _World(cfg, lambda st: _cmd(st, 10 * st.id + st.tick), tmp_path / "t.npz")
+    world.finish()
+    traj = Trajectory.load(tmp_path / "t.npz")
+    states = {i: world.of(KEYS.state(i), RobotState) for i in cfg.robot_ids}
+    assert traj.robot_ids.tolist() == cfg.robot_ids
+    assert len(traj.t) == cfg.steps + 1
+    for col, i in enumerate(cfg.robot_ids):  # every state it published, as published
+        assert traj.poses[:, col].tolist() == [[s.x, s.y, s.theta] for s in states[i]]
+    # The commands it took: wheel speeds (saturated) -> (u, ω) of eq. (2), tick by tick.
+    wl = np.array([[10.0 * i + k for i in cfg.robot_ids] for k in range(cfg.steps)])
+    sl, sr = saturate_wheels(wl, wl, cfg.robot.max_wheel_speed)
+    u, omega = wheels_to_unicycle(sl, sr, cfg.robot.wheel_radius, cfg.robot.axle_length)
+    assert np.array_equal(traj.u, u) and np.array_equal(traj.omega, omega)
 
 
 def test_a_silent_robot_misses_its_deadline_and_stands_still(paper_dict: dict[str, Any]):
