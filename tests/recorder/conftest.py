@@ -30,7 +30,7 @@ from recorder.synthetic import runtime_messages
 from swarm.codec import encode
 from swarm.config import Config, parse_config
 from swarm.keys import Keys, new_run_id
-from swarm.messages import Message
+from swarm.messages import Message, WorldClock
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory
 
@@ -203,11 +203,20 @@ def start_recorder(router: tuple[zenoh.Session, str], recorders: list[RecorderPr
     return start
 
 
-def publish(session: zenoh.Session, run_id: str, messages: list[tuple[str, Message]]) -> None:
-    """Put every message under the run's root, in order, never dropping (BLOCK)."""
+def publish(session: zenoh.Session, run_id: str, messages: list[tuple[str, Message]],
+            pace: float | None = None, stop: threading.Event | None = None) -> None:
+    """Put every message under the run's root, in order, never dropping (BLOCK); with
+    ``pace`` (the run's dt), tick by tick at wall speed, until ``stop`` is set."""
     keys = Keys(run_id)
     pubs: dict[str, zenoh.Publisher] = {}
+    start = time.monotonic()
     for topic, msg in messages:
+        if stop is not None and stop.is_set():
+            break
+        if pace is not None and isinstance(msg, WorldClock):
+            lag = start + msg.tick * pace - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)  # pacing the publisher like a clock, not synchronising
         pub = pubs.get(topic)
         if pub is None:
             pub = pubs[topic] = session.declare_publisher(

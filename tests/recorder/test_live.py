@@ -206,30 +206,6 @@ def test_the_live_role_serves_a_run_and_ends_with_it(scenario: Scenario, router:
         live.kill()
 
 
-def _paced(session: Any, rid: str, messages: list[tuple[str, Message]], dt: float,
-           stop: threading.Event) -> None:
-    """Publish tick by tick at the run's pace (a lockstep run at about wall speed)."""
-    import zenoh
-
-    keys = Keys(rid)
-    pubs: dict[str, Any] = {}
-    start = time.monotonic()
-    for topic, msg in messages:
-        if stop.is_set():
-            break
-        if isinstance(msg, WorldClock):
-            lag = start + msg.tick * dt - time.monotonic()
-            if lag > 0:
-                time.sleep(lag)  # pacing the publisher like a clock, not synchronising
-        pub = pubs.get(topic)
-        if pub is None:
-            pub = pubs[topic] = session.declare_publisher(
-                f"{keys.root}/{topic}", congestion_control=zenoh.CongestionControl.BLOCK)
-        pub.put(encode(msg))
-    for pub in pubs.values():
-        pub.undeclare()
-
-
 def test_foxglove_studio_shows_the_live_run_moving(tmp_path: Path, router: Any,
                                                    viewer_modules: Path):
     cfg_path = short_config(tmp_path / "live.toml", duration=60.0)
@@ -239,7 +215,7 @@ def test_foxglove_studio_shows_the_live_run_moving(tmp_path: Path, router: Any,
     rid = new_run_id()
     live = LiveProc(cfg_path, endpoint, rid)
     stop = threading.Event()
-    pacer = threading.Thread(target=_paced, args=(session, rid, messages, cfg.run.dt, stop),
+    pacer = threading.Thread(target=publish, args=(session, rid, messages, cfg.run.dt, stop),
                              daemon=True)
     try:
         wait_for_token(session, Keys(rid).alive("live", 0))
