@@ -6,8 +6,8 @@ one agent per robot, the world — each in its own process group. On one host th
 access rules and credentials the launcher wrote for it): the tick path's states and commands
 are then one hop each, and the others keep trying to connect until it listens. With
 ``--connect`` every role is a client of a router elsewhere (``swarm router``). The launcher
-joins as the run's observer, waits until every role has declared its liveliness token, and
-the world (which also waits for the observer) runs the configured duration. Stopping
+joins as the run's ``launcher`` member, waits until every role has declared its liveliness
+token, and the world (which also waits for the launcher's) runs the configured duration. Stopping
 escalates SIGINT → SIGTERM → SIGKILL per process group with timeouts, also when the launcher
 is interrupted; when it is killed outright, every role gets its spec's death signal from the
 kernel (``bus.role.die_with_parent``).
@@ -509,8 +509,8 @@ def _up(launch: _Launch, link: Link | None) -> int:
             obs = _Observer(cfg, link, launch.keys)
             launch.start()
         where = "connected to" if opts.connect else "on"
-        router = "".join(f", the {s.name}'s router" for s, _ in launch.local
-                         if s.clock and launch.clock_routes)
+        clock = launch.clock()
+        router = f", the {clock.name}'s router" if launch.clock_routes and clock else ""
         print(f"run {launch.run_id}: {len(launch.children)} processes {where} {launch.endpoint} "
               f"({cfg.run.mode.value}{router}); output in {launch.out}", flush=True)
         if _wait_live(launch, link, obs, opts.startup_timeout):

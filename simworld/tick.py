@@ -46,11 +46,15 @@ class _Inbox:
         self.awaiting: set[int] = set()
         self.refs: list[LeaderRef] = []
         """Leader references heard since the loop last took them (when keeping the run)."""
+        self.refs_awaited: int | None = None
+        """The tick whose references the loop waits for (the last); otherwise a reference
+        wakes nobody."""
 
     def on_ref(self, msg: LeaderRef) -> None:
         with self.cond:
             self.refs.append(msg)
-            self.cond.notify()
+            if msg.tick == self.refs_awaited:
+                self.cond.notify()
 
     def on_cmd(self, msg: WheelCommand) -> None:
         with self.cond:
@@ -245,6 +249,7 @@ class TickServer:
             return want <= got or self.role.stopping.is_set()
 
         with self.inbox.cond:
+            self.inbox.refs_awaited = k
             self.inbox.cond.wait_for(heard, timeout=self.cfg.lockstep.deadline)
         self._record(())
 
