@@ -63,7 +63,8 @@ def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | 
         return str(err)
     try:
         args.recording = Recording(writer, cfg, run_id=args.run_id, config_text=config_text,
-                                   config_path=str(args.config), endpoint=args.connect)
+                                   config_path=str(args.config), endpoint=args.connect,
+                                   keep_trajectory=args.trajectory is not None)
     except LogError as err:
         writer.close()
         return str(err)
@@ -134,7 +135,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
 def _save_trajectory(rec: Recording, path: Path | None) -> int:
     """What the finished log's states, commands and references describe (as `swarm log info`
     reads them back), saved whole or not at all."""
-    if path is None:
+    if path is None or rec.trajectory is None:
         return 0
     try:
         rec.trajectory.build(rec.cfg).save(path)

@@ -108,6 +108,7 @@ class Recording:
         config_text: bytes,
         config_path: str = "",
         endpoint: str = "",
+        keep_trajectory: bool = False,
     ) -> None:
         self.writer = writer
         self.cfg = cfg
@@ -117,8 +118,9 @@ class Recording:
         self.time_base_ns = started - started % 1_000_000_000 if self.lockstep else 0
         """Lockstep: log time = time_base_ns + sim time (ns); 0 in realtime."""
         self.deriver = Deriver(cfg, time_base_ns=self.time_base_ns)
-        self.trajectory = TrajectoryBuilder()
-        """The recorded states, commands and references, for the run's Trajectory."""
+        self.trajectory = TrajectoryBuilder() if keep_trajectory else None
+        """With ``keep_trajectory``: the recorded states, commands and references, for the
+        run's Trajectory."""
         self._sim_ns = 0
         self._last_flush = time.monotonic()
         self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
@@ -199,7 +201,8 @@ class Recording:
                     s.wall)
         for rec in self.deriver.feed(msg, ns, s.wall):
             self._write_record(rec, s.wall)
-        self.trajectory.add(msg)
+        if self.trajectory is not None:
+            self.trajectory.add(msg)
 
     def _malformed(self, s: Sample, error: str) -> None:
         self.counts["malformed"] += 1
