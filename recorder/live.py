@@ -32,7 +32,10 @@ from collections.abc import Sequence
 from concurrent.futures import Future
 from typing import Any
 
-from foxglove_websocket.server import FoxgloveServer  # type: ignore[import-untyped]
+from foxglove_websocket.server import (  # type: ignore[import-untyped]
+    FoxgloveServer,
+    FoxgloveServerListener,
+)
 
 from bus.args import role_main
 from bus.role import Role
@@ -50,6 +53,24 @@ PROTOCOL = "foxglove.websocket.v1"
 _MAX_PENDING = 2000
 """Batches queued for the clients at most; beyond that a batch is dropped (and counted):
 a slow viewer must never hold up the run (only the latest frame matters to it)."""
+
+
+class _Subscriptions(FoxgloveServerListener):  # type: ignore[misc]
+    """The channels some client subscribes to, told by the server's own callbacks."""
+
+    def __init__(self) -> None:
+        self.channels: set[int] = set()
+        self.changed = threading.Condition()
+
+    def on_subscribe(self, server: FoxgloveServer, channel_id: int) -> None:
+        with self.changed:
+            self.channels.add(channel_id)
+            self.changed.notify_all()
+
+    def on_unsubscribe(self, server: FoxgloveServer, channel_id: int) -> None:
+        with self.changed:
+            self.channels.discard(channel_id)
+            self.changed.notify_all()
 
 
 class LiveServer:
@@ -75,6 +96,7 @@ class LiveServer:
         self._channels: dict[str, int] = {}
         self._pending = 0
         self._lock = threading.Lock()
+        self._subscriptions = _Subscriptions()
 
     def start(self) -> int:
         """Start serving; the port it listens on (``port=0`` picks a free one)."""
@@ -94,6 +116,7 @@ class LiveServer:
         try:
             server = FoxgloveServer(self.host, self.port, self.name,
                                     supported_encodings=["json"])
+            server.set_listener(self._subscriptions)
             server.start()
             ws = await server.wait_opened()
         except (OSError, asyncio.CancelledError) as err:
@@ -135,6 +158,14 @@ class LiveServer:
                 self._channels[rec.topic] = cid
             await self._server.send_message(cid, rec.log_time, rec.data)
             self.sent += 1
+
+    def wait_subscribed(self, topic: str, timeout: float = 10.0) -> bool:
+        """Wait until a client subscribes to ``topic`` (advertised on its first record); from
+        then on what :meth:`publish` is given for it reaches that client."""
+        subs = self._subscriptions
+        with subs.changed:
+            return subs.changed.wait_for(
+                lambda: self._channels.get(topic) in subs.channels, timeout)
 
     def flush(self, timeout: float = 10.0) -> None:
         """Wait until what was published has been handed to the clients."""

@@ -110,6 +110,7 @@ def test_the_server_speaks_foxglove_websocket_v1_with_the_logs_channels(scenario
         assert client.channels["/tf"]["encoding"] == "json"
         schema = json.loads(client.channels["/scene/links"]["schema"])
         assert schema["title"] == "foxglove.SceneUpdate"
+        assert server.wait_subscribed("/tf") and server.wait_subscribed("/scene/links")
         for s in samples[200:]:
             server.publish(feed.feed(s))
         server.publish(feed.finish())
