@@ -28,7 +28,7 @@ from typing import Generic, TypeVar
 
 from swarm import codec
 from swarm.config import Config, Mode
-from swarm.keys import Key, Keys, Kind
+from swarm.keys import Key, Keys, Kind, parse
 from swarm.messages import Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
@@ -93,6 +93,7 @@ class Publisher(Generic[M]):
 
 
 _ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.STATUS})
+_ID_KEYED = _ROBOT_KEYED | {Kind.REF}
 
 
 class Role:
@@ -110,6 +111,7 @@ class Role:
         self.faults = Faults(cfg, name, rid)
         """The config's faults this role injects (drop, delay, partition)."""
         self._robots = frozenset(cfg.robot_ids)
+        self._last_tick = cfg.steps
         self._leaders = frozenset(lv.id for lv in cfg.leaders)
         self._events: Publisher[Event] = self.publisher(keys.event(name, rid), tick_path=False)
         self._token: Subscription | None = None
@@ -152,9 +154,9 @@ class Role:
     def _mismatch(self, key: Key | None, msg: Message) -> str | None:
         """Why ``msg`` does not belong on ``key`` in this run, or None."""
         tick = getattr(msg, "tick", None)
-        if tick is not None and tick > self.cfg.steps:
-            return f"tick {tick} is beyond the run's last ({self.cfg.steps})"
-        if key is None or key.id is None or key.kind not in _ROBOT_KEYED | {Kind.REF}:
+        if tick is not None and tick > self._last_tick:
+            return f"tick {tick} is beyond the run's last ({self._last_tick})"
+        if key is None or key.id is None or key.kind not in _ID_KEYED:
             return None
         known = self._leaders if key.kind is Kind.REF else self._robots
         mid = getattr(msg, "id", None)
@@ -174,7 +176,7 @@ class Role:
                 msg = codec.decode(model, payload, topic)
             except MessageError as err:
                 return self._refuse(str(err))
-            parsed = self.keys.parse(full_key)
+            parsed = parse(topic)
             why = self._mismatch(parsed, msg)
             if why is not None:
                 return self._refuse(f"{topic}: {why}")
