@@ -343,22 +343,42 @@ def stop_processes(procs: Sequence[subprocess.Popen[bytes]]) -> None:
 
 def _read_lines(stream: IO[bytes], lines: list[tuple[float, str]], endpoint: list[str],
                 got: threading.Event) -> None:
-    """Keep each line with its time; the first ``... on tcp/host:port`` is the endpoint."""
+    """Keep each line with its time; the first ``... on tcp/host:port`` (or ``connected to``
+    it) is the endpoint."""
     for raw in iter(stream.readline, b""):
         line = raw.decode(errors="replace").rstrip()
         lines.append((time.perf_counter(), line))
-        m = re.search(r" on (tcp/[0-9.]+:\d+)", line)
+        m = re.search(r" (?:on|connected to) (tcp/[0-9.]+:\d+)", line)
         if m and not endpoint:
             endpoint.append(m.group(1))
             got.set()
     got.set()
 
 
-def _observer_auth(out: Path) -> dict[str, Any]:
-    """The Zenoh overrides that admit the observer to a run of ``swarm up``: the read-only
-    observer member's credentials, which the launcher writes under the run's directory
-    before its router opens (and removes when the run ends)."""
-    return client_auth(read_credentials(out / "secrets" / f"{username(*OBSERVER)}.json"))
+def _observer_auth(secrets_dir: Path) -> dict[str, Any]:
+    """The Zenoh overrides that admit the observer to a run: the read-only observer member's
+    credentials (``swarm up`` writes them under the run's directory before its router opens,
+    and removes them when the run ends; ``swarm secrets`` writes them for a standalone
+    router)."""
+    return client_auth(read_credentials(secrets_dir / f"{username(*OBSERVER)}.json"))
+
+
+def _standalone_router(bc: BenchConfig, run_id: str, secrets_dir: Path
+                       ) -> tuple[subprocess.Popen[bytes], str]:
+    """``swarm secrets`` then ``swarm router`` on a free loopback port, as across hosts;
+    the router process and its endpoint, once it says it listens."""
+    subprocess.run([SWARM, "secrets", str(bc.path), "--run-id", run_id, "-o", str(secrets_dir)],
+                   check=True, capture_output=True, cwd=ROOT)
+    router = _popen([SWARM, "router", str(bc.path), "--listen",
+                     f"tcp/127.0.0.1:{free_port()}", "--run-id", run_id,
+                     "--secrets", str(secrets_dir)])
+    assert router.stdout is not None
+    for raw in iter(router.stdout.readline, b""):
+        m = re.search(r" on (tcp/[0-9.]+:\d+)", raw.decode(errors="replace"))
+        if m:
+            return router, m.group(1)
+    stop_processes([router])
+    raise RuntimeError("swarm router exited before it listened")
 
 
 def _popen(cmd: Sequence[str]) -> subprocess.Popen[bytes]:
@@ -368,14 +388,24 @@ def _popen(cmd: Sequence[str]) -> subprocess.Popen[bytes]:
 
 def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hooks,
                  timeout: float, quiet: Quiet,
-                 overrides: dict[str, Any] | None = None) -> RunResult:
-    """One real ``swarm up --no-record`` run, watched by an observer session."""
+                 overrides: dict[str, Any] | None = None, *,
+                 router_of_its_own: bool = False) -> RunResult:
+    """One real ``swarm up --no-record`` run, watched by an observer session. With
+    ``router_of_its_own`` the run joins a ``swarm router`` (the topology across hosts)
+    instead of the world's session being the router; the observer joins that router."""
     run_id = "bench" + secrets.token_hex(3)
-    if out.exists():
-        shutil.rmtree(out)
+    secrets_dir = out / "secrets"
+    for d in (out, out.with_name(out.name + "_secrets")):
+        if d.exists():
+            shutil.rmtree(d)
     before = quiet.wait()
     cmd = [SWARM, "up", str(bc.path), "--no-record", "--out", str(out), "--run-id", run_id,
            "--no-progress"]
+    router: subprocess.Popen[bytes] | None = None
+    if router_of_its_own:
+        secrets_dir = out.with_name(out.name + "_secrets")
+        router, endpoint = _standalone_router(bc, run_id, secrets_dir)
+        cmd += ["--connect", endpoint, "--secrets", str(secrets_dir)]
     t_start = time.perf_counter()
     proc = _popen(cmd)
     assert proc.stdout is not None
@@ -392,7 +422,8 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
         got.wait(30)
         if not box:
             raise RuntimeError("swarm up printed no endpoint: " + " | ".join(x for _, x in lines))
-        obs = Observer(box[0], Keys(run_id), topics, (overrides or {}) | _observer_auth(out))
+        obs = Observer(box[0], Keys(run_id), topics,
+                       (overrides or {}) | _observer_auth(secrets_dir))
         roles: Pids = {}
         until = time.monotonic() + timeout
         while proc.poll() is None:
@@ -408,7 +439,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
             if hooks.done:
                 break
     finally:
-        stop_processes([proc])
+        stop_processes([proc] if router is None else [proc, router])
         reader.join(5)
         if obs is not None:
             time.sleep(0.1)

@@ -75,6 +75,7 @@ REALTIME_VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
 })
 
 RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
+RUNTIME_OWN_ROUTER = "router of its own (swarm router, as across hosts)"
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,9 @@ def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         v = run_swarm_up(bc_ll, ctx.work / f"{tag}_n{n}_up_ll", (), Hooks(None), timeout,
                          ctx.quiet, LOWLATENCY)
         row.runtime_variants[RUNTIME_LOWLATENCY] = _runtime_summary([v])
+        v = run_swarm_up(bc, ctx.work / f"{tag}_n{n}_up_router", (), Hooks(None), timeout,
+                         ctx.quiet, router_of_its_own=True)
+        row.runtime_variants[RUNTIME_OWN_ROUTER] = _runtime_summary([v])
         for name in variants:
             vb = run_bare(bc, replay, (), Hooks(None), timeout, ctx.quiet, VARIANTS[name])
             row.variants[name] = _baseline_summary([vb])
@@ -182,6 +186,8 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                          duration=duration, seed=seed, realtime=rtc, zenoh_table=LOWLATENCY)
     v = run_swarm_up(bc_ll, ctx.work / f"rt_n{n}_up_ll", topics, Hooks(None), timeout,
                      ctx.quiet, LOWLATENCY)
+    own = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_router", topics, Hooks(None), timeout,
+                       ctx.quiet, router_of_its_own=True)
     variants = {}
     for name, flags in REALTIME_VARIANTS.items():
         vb = run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags)
@@ -201,8 +207,9 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         baseline_world_ticks_per_s=bare.clock.ticks_per_s,
         runtime_events=rt.events, runtime_rc=rt.rc,
         memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
-        runtime_variants={RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD],
-                                                      lo, hi)},
+        runtime_variants={
+            RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD], lo, hi),
+            RUNTIME_OWN_ROUTER: latency(own.heard[Topic.STATE], own.heard[Topic.CMD], lo, hi)},
         variants=variants)
 
 
