@@ -30,17 +30,15 @@ def _coefficients(p: PotentialConfig) -> tuple[float, float]:
 def J(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     """Eq. (29), for c < d; +inf at or below the barrier c."""
     a1, a2 = _coefficients(p)
-    d = np.asarray(d, dtype=float)
-    s = d - p.c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.log(s) + a2 / s - a1 * s
-    return np.where(s > 0, out, np.inf)
+    s = np.asarray(d, dtype=float) - p.c
+    above = s > 0
+    s = np.where(above, s, 1.0)  # at or below the barrier: no log of s <= 0 (no warning)
+    return np.where(above, np.log(s) + a2 / s - a1 * s, np.inf)
 
 
 def V(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
-    """Eq. (28): J(d) below R_s, the constant J(R_s) from R_s on."""
-    d = np.asarray(d, dtype=float)
-    return np.where(d < p.R_s, J(np.minimum(d, p.R_s), p), J(p.R_s, p))
+    """Eq. (28): J(d) below R_s, the constant J(R_s) from R_s on (J of min(d, R_s))."""
+    return J(np.minimum(np.asarray(d, dtype=float), p.R_s), p)
 
 
 def _dJ(s: Any, a1: float, a2: float) -> Any:
