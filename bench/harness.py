@@ -389,10 +389,12 @@ def _popen(cmd: Sequence[str]) -> subprocess.Popen[bytes]:
 def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hooks,
                  timeout: float, quiet: Quiet,
                  overrides: dict[str, Any] | None = None, *,
-                 router_of_its_own: bool = False) -> RunResult:
+                 router_of_its_own: bool = False, insecure: bool = False) -> RunResult:
     """One real ``swarm up --no-record`` run, watched by an observer session. With
     ``router_of_its_own`` the run joins a ``swarm router`` (the topology across hosts)
-    instead of the world's session being the router; the observer joins that router."""
+    instead of the world's session being the router; the observer joins that router.
+    ``insecure``: ``swarm up --insecure`` (no credentials, no access rules), to measure what
+    they cost."""
     run_id = "bench" + secrets.token_hex(3)
     secrets_dir = out / "secrets"
     for d in (out, out.with_name(out.name + "_secrets")):
@@ -406,6 +408,8 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
         secrets_dir = out.with_name(out.name + "_secrets")
         router, endpoint = _standalone_router(bc, run_id, secrets_dir)
         cmd += ["--connect", endpoint, "--secrets", str(secrets_dir)]
+    if insecure:
+        cmd.append("--insecure")
     t_start = time.perf_counter()
     proc = _popen(cmd)
     assert proc.stdout is not None
@@ -423,7 +427,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
         if not box:
             raise RuntimeError("swarm up printed no endpoint: " + " | ".join(x for _, x in lines))
         obs = Observer(box[0], Keys(run_id), topics,
-                       (overrides or {}) | _observer_auth(secrets_dir))
+                       (overrides or {}) | ({} if insecure else _observer_auth(secrets_dir)))
         roles: Pids = {}
         until = time.monotonic() + timeout
         while proc.poll() is None:

@@ -76,6 +76,7 @@ REALTIME_VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
 
 RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
 RUNTIME_OWN_ROUTER = "router of its own (swarm router, as across hosts)"
+RUNTIME_INSECURE = "--insecure (no credentials, no access rules)"
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,8 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                      ctx.quiet, LOWLATENCY)
     own = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_router", topics, Hooks(None), timeout,
                        ctx.quiet, router_of_its_own=True)
+    open_ = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_insecure", topics, Hooks(None), timeout,
+                         ctx.quiet, insecure=True)
     variants = {}
     for name, flags in REALTIME_VARIANTS.items():
         vb = run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags)
@@ -209,7 +212,8 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
         runtime_variants={
             RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD], lo, hi),
-            RUNTIME_OWN_ROUTER: latency(own.heard[Topic.STATE], own.heard[Topic.CMD], lo, hi)},
+            RUNTIME_OWN_ROUTER: latency(own.heard[Topic.STATE], own.heard[Topic.CMD], lo, hi),
+            RUNTIME_INSECURE: latency(open_.heard[Topic.STATE], open_.heard[Topic.CMD], lo, hi)},
         variants=variants)
 
 
