@@ -48,7 +48,10 @@ class Client:
     """A minimal foxglove.websocket.v1 client: what Studio does on connect."""
 
     def __init__(self, url: str) -> None:
-        self.ws: ClientConnection = connect(url, subprotocols=[PROTOCOL], open_timeout=10)
+        # max_queue=None: frames the test leaves unread must not stop the reader, or close()
+        # waits its whole timeout for a close frame queued behind them.
+        self.ws: ClientConnection = connect(url, subprotocols=[PROTOCOL], open_timeout=10,
+                                            max_queue=None)
         assert self.ws.subprotocol == PROTOCOL
         self.channels: dict[str, dict[str, Any]] = {}
         self.subs: dict[int, str] = {}
