@@ -45,6 +45,10 @@ def cmd_up(args: argparse.Namespace) -> int:
     if args.insecure and (args.connect or args.secrets or args.certs):
         print("error: --insecure: only for a run on this launcher's own router", file=sys.stderr)
         return 1
+    if args.roles is not None and not args.connect:
+        print("error: --roles: only with --connect (the run's other members join its router "
+              "from other hosts)", file=sys.stderr)
+        return 1
     if args.connect and not (args.run_id and (args.secrets or args.certs)):
         print("error: --connect: a run on another host's router needs its --run-id and "
               "--secrets or --certs", file=sys.stderr)

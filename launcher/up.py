@@ -157,6 +157,16 @@ class _Launch:
         self.endpoint = opts.connect or f"{scheme}/127.0.0.1:{free_port()}"
         self.plan = plan_of(cfg, roles, opts.record, opts.live is not None)
         here = None if opts.roles is None else set(opts.roles)
+        planned = [(s.name, i) for s, i in self.plan]
+        stray = [] if here is None else sorted(here - set(planned))
+        # A registry role this run has none of (a leader without [[leaders]], the recorder
+        # with --no-record) is nothing to start; any other stray member is a mistake.
+        absent = {s.name for s in roles} - {n for n, _ in planned}
+        wrong = [(n, i) for n, i in stray if n not in absent]
+        if wrong:
+            raise LaunchError(
+                f"--roles: {', '.join(f'{n}:{i}' for n, i in wrong)} not in this run (its "
+                f"members: {', '.join(f'{n}:{i}' for n, i in planned)})")
         self.local = [(s, i) for s, i in self.plan if here is None or (s.name, i) in here]
         """The plan's members this launcher starts."""
         self.secrets = opts.secrets_dir or self.out / "secrets"

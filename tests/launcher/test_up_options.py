@@ -14,6 +14,13 @@ CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 @pytest.mark.parametrize(("args", "why"), [
     (["--insecure", "--connect", "tcp/127.0.0.1:9", "--run-id", "x"], "--insecure"),
     (["--connect", "tcp/127.0.0.1:9"], "--connect: a run on another host's router needs"),
+    # A part of the run on this launcher's own router would wait for the rest for ever.
+    (["--roles", "world"], "--roles: only with --connect"),
+    (["--roles", "agent:9,bogus", "--connect", "tcp/127.0.0.1:9", "--run-id", "x",
+      "--secrets", "secrets"],
+     "--roles: agent:9, bogus:0 not in this run (its members: recorder:0, leader:0, agent:1,"),
+    (["--roles", "recorder:1", "--connect", "tcp/127.0.0.1:9", "--run-id", "x",
+      "--secrets", "secrets"], "--roles: recorder:1 not in this run"),
 ])
 def test_a_combination_that_cannot_work_is_one_line(tmp_path: Path, args: list[str], why: str):
     out = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(CONFIG), "--out",
