@@ -11,6 +11,7 @@ router (``swarm router``) instead. The config's ``[zenoh]`` table (json5 keys, e
 from __future__ import annotations
 
 import json
+import re
 import socket
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,12 @@ __all__ = ["SessionError", "connect_retry", "free_port", "open_session", "read_s
 
 class SessionError(Exception):
     """Zenoh could not be configured or reached."""
+
+
+def _zenoh_says(err: Exception) -> str:
+    """Zenoh's message on one line, without the Rust source location it ends with
+    (" at /…/x.rs:62.")."""
+    return " ".join(re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(err)).split())
 
 
 def free_port() -> int:
@@ -70,7 +77,7 @@ def zenoh_config(
         for key, value in (overrides or {}).items():
             conf.insert_json5(key, json.dumps(value))
     except (zenoh.ZError, ValueError, OSError) as err:
-        raise SessionError(f"zenoh config: {err}") from None
+        raise SessionError(f"zenoh config: {_zenoh_says(err)}") from None
     return conf
 
 
@@ -78,4 +85,4 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except zenoh.ZError as err:
-        raise SessionError(f"cannot open a Zenoh session: {err}") from None
+        raise SessionError(f"cannot open a Zenoh session: {_zenoh_says(err)}") from None

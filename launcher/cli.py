@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 import tempfile
@@ -15,28 +14,11 @@ from bus.args import config_or_report
 from recorder.cli import register_log_commands
 
 from .registry import role_named
-from .runtime_cli import run_role_command
+from .runtime_cli import number_above, run_role_command
 
 __all__ = ["main"]
 
 EXIT_USAGE = 2
-
-
-def _above(low: float, kind: type[int] | type[float], *, inclusive: bool = False
-           ) -> Callable[[str], float]:
-    """An argparse type: a number (``kind``) above ``low`` (or equal, with ``inclusive``)."""
-    def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
-        if value < low or (value == low and not inclusive):
-            raise argparse.ArgumentTypeError(
-                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
-        return value
-    return parse
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -130,15 +112,15 @@ def _parser() -> argparse.ArgumentParser:
                          "what a lockstep run equals bit for bit) instead of the vectorized one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
-    sp.add_argument("n", type=_above(1, int, inclusive=True))
+    sp.add_argument("n", type=number_above(1, int, inclusive=True))
     sp.add_argument("-o", "--output", required=True)
-    sp.add_argument("--seed", type=_above(0, int, inclusive=True), default=0)
-    sp.add_argument("--spacing", type=_above(0, float), default=200.0,
+    sp.add_argument("--seed", type=number_above(0, int, inclusive=True), default=0)
+    sp.add_argument("--spacing", type=number_above(0, float), default=200.0,
                     help="cm of square side per robot")
-    sp.add_argument("--groups", type=_above(1, int, inclusive=True), default=1)
-    sp.add_argument("--gap", type=_above(0, float, inclusive=True), default=2000.0,
+    sp.add_argument("--groups", type=number_above(1, int, inclusive=True), default=1)
+    sp.add_argument("--gap", type=number_above(0, float, inclusive=True), default=2000.0,
                     help="cm between groups")
-    sp.add_argument("--duration", type=_above(0, float), default=60.0)
+    sp.add_argument("--duration", type=number_above(0, float), default=60.0)
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
     from launcher.runtime_cli import register_runtime_commands

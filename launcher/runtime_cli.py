@@ -8,6 +8,7 @@ Each role is runnable alone, on any host that reaches the Zenoh endpoint:
 from __future__ import annotations
 
 import argparse
+import math
 import runpy
 import signal
 import sys
@@ -18,7 +19,7 @@ from typing import Any
 
 from bus.access import AccessError
 from bus.args import config_or_report, parse_members
-from bus.session import SessionError
+from bus.session import SessionError, zenoh_config
 
 from .registry import ROLES, RoleSpec
 from .secrets import Plan
@@ -36,6 +37,31 @@ def run_role_command(spec: RoleSpec, argv: Sequence[str]) -> int:
     return 0
 
 
+def number_above(low: float, kind: type[int] | type[float], *, inclusive: bool = False
+           ) -> Callable[[str], float]:
+    """An argparse type: a number (``kind``) above ``low`` (or equal, with ``inclusive``)."""
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+        if value < low or (value == low and not inclusive):
+            raise argparse.ArgumentTypeError(
+                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
+        return value
+    return parse
+
+
+def _port(text: str) -> int:
+    """An argparse type: a TCP port (0: any free one)."""
+    port = int(number_above(0, int, inclusive=True)(text))
+    if port > 65535:
+        raise argparse.ArgumentTypeError(f"{text} is not a TCP port (0 to 65535)")
+    return port
+
+
 def cmd_up(args: argparse.Namespace) -> int:
     from .up import LaunchError, UpOptions, up
 
@@ -49,6 +75,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         print("error: --roles: only with --connect (the run's other members join its router "
               "from other hosts)", file=sys.stderr)
         return 1
+    if args.zenoh_config is not None:  # read as every role will, before any starts
+        try:
+            zenoh_config(mode="client", endpoint="tcp/127.0.0.1:7447",
+                         config_file=args.zenoh_config)
+        except SessionError as err:
+            print(f"error: --zenoh-config {args.zenoh_config}: {err}", file=sys.stderr)
+            return 1
     if args.connect and not (args.run_id and (args.secrets or args.certs)):
         print("error: --connect: a run on another host's router needs its --run-id and "
               "--secrets or --certs", file=sys.stderr)
@@ -168,12 +201,12 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--out", type=Path, help="run directory (default runs/<config>-<run id>)")
     sp.add_argument("--run-id", help="default: a fresh random id")
     sp.add_argument("--zenoh-config", help="a Zenoh config file for every session")
-    sp.add_argument("--startup-timeout", type=float, default=60.0,
+    sp.add_argument("--startup-timeout", type=number_above(0, float), default=60.0,
                     help="seconds to wait for every role to be live")
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
-    sp.add_argument("--live", type=int, nargs="?", const=8765, metavar="PORT",
+    sp.add_argument("--live", type=_port, nargs="?", const=8765, metavar="PORT",
                     help="serve the live view to Foxglove Studio on ws://127.0.0.1:PORT "
                          "(default 8765)")
     sp.add_argument("--roles", type=parse_members, metavar="ROLE[:IDS],...",
