@@ -1,7 +1,7 @@
 """The recorder process: a role that writes the run's whole key space to one file.
 
-Its Link's callbacks only decode and enqueue (the Zenoh docs forbid blocking in them); the
-main thread is the writer loop. Readiness: the liveliness token ``alive/recorder/<id>`` is
+Its Link's callbacks only enqueue (the Zenoh docs forbid blocking in them); the main thread
+is the writer loop, which decodes, derives and writes. Readiness: the liveliness token ``alive/recorder/<id>`` is
 declared only after the data and liveliness subscribers, so whoever sees the token knows the
 recorder hears everything published from then on. SIGINT and SIGTERM only set the role's
 stop flag: the loop then undeclares the subscribers, drains the queue, derives what is
@@ -38,14 +38,24 @@ def _error(line: str) -> int:
     return 1
 
 
-def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
+_Raw = tuple[str, bytes, int]
+"""A data sample as the callback stores it: (topic, payload, wall clock at receipt)."""
+
+
+def _decoded(item: _Raw | Liveliness) -> Sample | Liveliness:
+    """Decoding is the writer loop's work: the Zenoh callback only stores, holding the GIL
+    (and Zenoh's thread) as briefly as it can."""
+    return item if isinstance(item, Liveliness) else decode_sample(*item)
+
+
+def _drain(inbox: queue.SimpleQueue[_Raw | Liveliness], rec: Recording) -> None:
     """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
     (at most _GRACE): the roles are being stopped at the same moment, and what they sent
     last is still on its way."""
     until = time.monotonic() + _GRACE
     while time.monotonic() < until:
         try:
-            rec.add(inbox.get(timeout=_QUIET))
+            rec.add(_decoded(inbox.get(timeout=_QUIET)))
         except queue.Empty:
             return
 
@@ -86,10 +96,10 @@ def record(role: Role, args: argparse.Namespace) -> int:
     keys, link = role.keys, role.link
     rec: Recording = args.recording
     writer = rec.writer
-    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[_Raw | Liveliness] = queue.SimpleQueue()
 
     def on_bytes(key: str, payload: bytes) -> None:
-        inbox.put(decode_sample(keys.topic(key), payload, time.time_ns()))
+        inbox.put((keys.topic(key), payload, time.time_ns()))
 
     def on_token(key: str, alive: bool) -> None:
         inbox.put(Liveliness(keys.topic(key), alive, time.time_ns()))
@@ -108,7 +118,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
             except queue.Empty:
                 rec.maybe_flush()
                 continue
-            ended = rec.add(item)
+            ended = rec.add(_decoded(item))
             rec.maybe_flush()
             if ended:
                 stopped_by = "end of run"
@@ -120,7 +130,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
         live_sub.undeclare()
         while True:
             try:
-                rec.add(inbox.get_nowait())
+                rec.add(_decoded(inbox.get_nowait()))
             except queue.Empty:
                 break
         rec.finish(stopped_by)
