@@ -1,12 +1,13 @@
 """The recorder process: a role that writes the run's whole key space to one file.
 
 Its Link's callbacks only enqueue (the Zenoh docs forbid blocking in them); the main thread
-is the writer loop, which decodes, derives and writes. Readiness: the liveliness token ``alive/recorder/<id>`` is
-declared only after the data and liveliness subscribers, so whoever sees the token knows the
-recorder hears everything published from then on. SIGINT and SIGTERM only set the role's
-stop flag: the loop then undeclares the subscribers, drains the queue, derives what is
-pending and finishes the file (summary and footer). Chunks are flushed every FLUSH_INTERVAL,
-so even SIGKILL leaves a file that ``swarm log recover`` can finish.
+is the writer loop, which decodes, derives and writes. Readiness: the liveliness token
+``alive/recorder/<id>`` is declared only after the data and liveliness subscribers, so
+whoever sees the token knows the recorder hears everything published from then on. SIGINT
+and SIGTERM only set the role's stop flag: the loop then undeclares the subscribers, drains
+the queue, derives what is pending and finishes the file (summary and footer). Chunks are
+flushed every FLUSH_INTERVAL, so even SIGKILL leaves a file that ``swarm log recover`` can
+finish.
 """
 
 from __future__ import annotations
