@@ -396,8 +396,10 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
     ``insecure``: ``swarm up --insecure`` (no credentials, no access rules), to measure what
     they cost."""
     run_id = "bench" + secrets.token_hex(3)
-    secrets_dir = out / "secrets"
-    for d in (out, out.with_name(out.name + "_secrets")):
+    # swarm up writes a run's secrets under --out; for a router of its own, swarm secrets
+    # writes them beside it.
+    secrets_dir = out.with_name(out.name + "_secrets") if router_of_its_own else out / "secrets"
+    for d in (out, secrets_dir):
         if d.exists():
             shutil.rmtree(d)
     before = quiet.wait()
@@ -405,7 +407,6 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
            "--no-progress"]
     router: subprocess.Popen[bytes] | None = None
     if router_of_its_own:
-        secrets_dir = out.with_name(out.name + "_secrets")
         router, endpoint = _standalone_router(bc, run_id, secrets_dir)
         cmd += ["--connect", endpoint, "--secrets", str(secrets_dir)]
     if insecure:

@@ -37,8 +37,8 @@ def run_role_command(spec: RoleSpec, argv: Sequence[str]) -> int:
     return 0
 
 
-def number_above(low: float, kind: type[int] | type[float], *, inclusive: bool = False
-           ) -> Callable[[str], float]:
+def number_above(low: float, kind: type[int] | type[float], *,
+                 inclusive: bool = False) -> Callable[[str], float]:
     """An argparse type: a number (``kind``) above ``low`` (or equal, with ``inclusive``)."""
     def parse(text: str) -> float:
         try:

@@ -43,7 +43,7 @@ from swarm.config import Config, Mode
 from swarm.messages import Message, WorldClock
 
 from .derive import Deriver, Record
-from .recording import Sample, decode_sample
+from .recording import Received, Sample, decode_sample
 
 __all__ = ["PROTOCOL", "LiveFeed", "LiveServer", "main", "serve_live"]
 
@@ -223,10 +223,10 @@ def serve_live(role: Role, args: argparse.Namespace) -> int:
     except OSError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         return 1
-    inbox: queue.SimpleQueue[Sample] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Received] = queue.SimpleQueue()
 
-    def on_bytes(key: str, payload: bytes) -> None:
-        inbox.put(decode_sample(keys.topic(key), payload, time.time_ns()))
+    def on_bytes(key: str, payload: bytes) -> None:  # stores; the loop decodes
+        inbox.put((keys.topic(key), payload, time.time_ns()))
 
     sub = link.subscribe(keys.everything, on_bytes)
     role.announce()
@@ -235,10 +235,10 @@ def serve_live(role: Role, args: argparse.Namespace) -> int:
     try:
         while not role.stopping.is_set() and not feed.final:
             try:
-                sample = inbox.get(timeout=0.25)
+                received = inbox.get(timeout=0.25)
             except queue.Empty:
                 continue
-            server.publish(feed.feed(sample))
+            server.publish(feed.feed(decode_sample(*received)))
         server.publish(feed.finish())
         server.flush()
         if feed.final and args.linger > 0:

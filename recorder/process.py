@@ -26,7 +26,14 @@ from swarm.config import Config
 from swarm.trajectory import NoStates
 
 from .logfile import LogError, LogWriter
-from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample, decode_sample
+from .recording import (
+    FLUSH_INTERVAL,
+    Liveliness,
+    Received,
+    Recording,
+    Sample,
+    decode_sample,
+)
 
 __all__ = ["main", "record"]
 
@@ -39,17 +46,13 @@ def _error(line: str) -> int:
     return 1
 
 
-_Raw = tuple[str, bytes, int]
-"""A data sample as the callback stores it: (topic, payload, wall clock at receipt)."""
-
-
-def _decoded(item: _Raw | Liveliness) -> Sample | Liveliness:
+def _decoded(item: Received | Liveliness) -> Sample | Liveliness:
     """Decoding is the writer loop's work: the Zenoh callback only stores, holding the GIL
     (and Zenoh's thread) as briefly as it can."""
     return item if isinstance(item, Liveliness) else decode_sample(*item)
 
 
-def _drain(inbox: queue.SimpleQueue[_Raw | Liveliness], rec: Recording) -> None:
+def _drain(inbox: queue.SimpleQueue[Received | Liveliness], rec: Recording) -> None:
     """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
     (at most _GRACE): the roles are being stopped at the same moment, and what they sent
     last is still on its way."""
@@ -97,7 +100,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
     keys, link = role.keys, role.link
     rec: Recording = args.recording
     writer = rec.writer
-    inbox: queue.SimpleQueue[_Raw | Liveliness] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Received | Liveliness] = queue.SimpleQueue()
 
     def on_bytes(key: str, payload: bytes) -> None:
         inbox.put((keys.topic(key), payload, time.time_ns()))

@@ -35,7 +35,8 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
+__all__ = ["FLUSH_INTERVAL", "Liveliness", "Received", "Recording", "Sample",
+           "decode_sample"]
 
 FLUSH_INTERVAL = 0.5
 """Wall seconds between chunk flushes at most (the promise is: at least every second)."""
@@ -46,7 +47,7 @@ _MAX_NS = (1 << 64) - 1
 
 @dataclass(frozen=True)
 class Sample:
-    """A data sample as a Zenoh callback hands it over: decoded, or why not."""
+    """A received data sample: decoded, or why not."""
 
     topic: str
     """Key relative to the run root."""
@@ -72,8 +73,14 @@ def _zenoh_version() -> str:
         return ""
 
 
+Received = tuple[str, bytes, int]
+"""A data sample as a role's Zenoh callback stores it: (topic, payload, wall clock at
+receipt); ``decode_sample(*received)`` makes the :class:`Sample`."""
+
+
 def decode_sample(topic: str, payload: bytes, wall: int) -> Sample:
-    """What a Zenoh callback does with a sample: decode it by the shape of its key."""
+    """A received payload decoded by the shape of its key (the roles' loops call it; their
+    Zenoh callbacks only store the payload)."""
     model = model_for(topic)
     if model is None:
         return Sample(topic, payload, wall, None, None)
