@@ -25,12 +25,12 @@ The pattern per tick k, on the same keys as the runtime (``swarm/<run>/...``):
   on the peers' pose(k-1), start poses at k = 0), then publishes ``robot/<i>/cmd`` (k).
   In realtime it decimates to ``control_rate`` and answers at once with the latest peers.
 
-What is *not* here: pydantic (payloads are stdlib JSON with the same fields, so sizes
-match), numpy, the control law, events, status messages, the recorder. The world does not
-integrate: with ``--replay`` it publishes the poses of a recorded runtime trajectory (JSON,
-converted by the benchmark from the run's ``trajectory.npz``), so the agents cross the same
-cells and wait for the same peers as in that run; without it the robots stay at their start
-poses.
+What is *not* here: typed messages (payloads are stdlib JSON with the same fields, so sizes
+match, built from dicts and decoded unchecked), pydantic, numpy, the control law, events,
+status messages, the recorder. The world does not integrate: with ``--replay`` it publishes
+the poses of a recorded runtime trajectory (JSON, converted by the benchmark from the run's
+``trajectory.npz``), so the agents cross the same cells and wait for the same peers as in
+that run; without it the robots stay at their start poses.
 
 Threads are as in the runtime: Zenoh callbacks decode and store under one condition; the
 main thread waits, publishes. This is the bare-Zenoh baseline, so it calls Zenoh itself

@@ -69,13 +69,13 @@ def micro(work: Path) -> dict[str, float]:
     wb = encode(wc)
     d = json.loads(sb)
     out: dict[str, float] = {
-        "pydantic decode RobotState (codec.decode)": _us(lambda: decode(RobotState, sb, "k")),
-        "pydantic encode Pose (codec.encode)": _us(lambda: encode(Pose(
+        "decode RobotState (codec.decode)": _us(lambda: decode(RobotState, sb, "k")),
+        "build + encode Pose (codec.encode)": _us(lambda: encode(Pose(
             id=3, tick=1, t=0.1, x=1.0, y=2.0, theta=0.3))),
-        "pydantic encode WheelCommand": _us(lambda: encode(WheelCommand(
+        "build + encode WheelCommand": _us(lambda: encode(WheelCommand(
             id=3, tick=1, t=0.1, w_left=1.0, w_right=2.0, u=0.3, omega=0.1, theta_d=0.2,
             neighbours=[1, 2, 4]))),
-        "pydantic decode WheelCommand": _us(lambda: decode(WheelCommand, wb, "k")),
+        "decode WheelCommand": _us(lambda: decode(WheelCommand, wb, "k")),
         "json.loads RobotState bytes": _us(lambda: json.loads(sb)),
         "json.dumps same dict": _us(lambda: json.dumps(d).encode()),
     }

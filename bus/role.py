@@ -29,7 +29,7 @@ from typing import Generic, TypeVar
 from swarm import codec
 from swarm.config import Config, Mode
 from swarm.keys import Key, Keys, Kind, parse
-from swarm.messages import Event, EventKind, Message, MessageError
+from swarm.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
 from .faults import Faults
@@ -234,7 +234,7 @@ class Role:
         """Declare the liveliness token: call once everything this role listens to is declared."""
         self._token = self.link.declare_token(self.keys.alive(self.name, self.id))
 
-    def event(self, kind: EventKind, tick: int, t: float, peer: int | None = None,
+    def event(self, kind: EventKind, tick: int, t: float, peer: int = NO_PEER,
               detail: str = "") -> None:
         self._events.put(Event(role=self.name, id=self.id, tick=tick, t=t, kind=kind,
                                peer=peer, detail=detail))

@@ -32,9 +32,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
-from pydantic import BaseModel
-from pydantic_core import to_json
 
 from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.config import Config, Mode
@@ -116,11 +115,10 @@ def plot_schemas(cfg: Config) -> dict[str, dict[str, Any]]:
     }
 
 
-def _dumps(obj: Any) -> bytes:
-    """Compact JSON, serialised by pydantic's Rust core (six times the standard library's
-    speed on these payloads, the same bytes). A non-finite number, which validated inputs
-    cannot produce, would be written as null: never as a NaN token JSON readers refuse."""
-    return to_json(obj, inf_nan_mode="null")
+_dumps = msgspec.json.Encoder().encode
+"""Compact JSON (six times the standard library's speed on these payloads, the same bytes).
+A non-finite number, which validated inputs cannot produce, would be written as null: never
+as a NaN token JSON readers refuse."""
 
 
 @dataclass
@@ -297,6 +295,6 @@ class Deriver:
     def _json(self, topic: str, name: str, ns: int, obj: Any) -> Record:
         return Record(topic, name, self._schemas[name], ns, _dumps(obj))
 
-    def _record(self, topic: str, msg: BaseModel, ns: int) -> Record:
+    def _record(self, topic: str, msg: msgspec.Struct, ns: int) -> Record:
         model = type(msg)
         return Record(topic, schema_name(model), model_schema_bytes(model), ns, encode(msg))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection
 
-from pydantic import BaseModel, ConfigDict
+from msgspec import Struct
 
 from swarm.keys import TICK_KINDS, Kind, parse
 
@@ -57,13 +57,11 @@ trajectory_topic = of_kinds({Kind.STATE, Kind.CMD, Kind.REF})
 """What a Trajectory is rebuilt from: states, commands, leader references."""
 tick_topic = of_kinds(TICK_KINDS)
 """What one lockstep tick exchanges (``swarm replay --verify`` reads these)."""
-class _Record(BaseModel):
+class _Record(Struct, frozen=True, forbid_unknown_fields=True):
     """A message the recorder itself writes (never on the wire)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
-
-class NeighbourSet(_Record):
+class NeighbourSet(_Record, frozen=True):
     """Agent i's N_i at tick k, as its WheelCommand reported it."""
 
     id: int
@@ -73,7 +71,7 @@ class NeighbourSet(_Record):
     count: int
 
 
-class Malformed(_Record):
+class Malformed(_Record, frozen=True):
     """A payload on a known key that is not the message the key promises."""
 
     key: str
@@ -88,7 +86,7 @@ class Malformed(_Record):
     """Malformed payloads so far in this recording, this one included."""
 
 
-class Membership(_Record):
+class Membership(_Record, frozen=True):
     """A liveliness token appeared (alive) or went away: a role joined or left the run."""
 
     key: str

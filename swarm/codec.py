@@ -1,8 +1,9 @@
 """The wire codec: messages to bytes and back, and how a log describes each message type.
 
 The only module that turns payloads into messages or messages into payloads. Today the wire
-is JSON (pydantic's ``model_dump_json``), so a log stores each payload verbatim with the
-``json`` MCAP message encoding and the model's JSON schema (``jsonschema`` schema encoding).
+is JSON (msgspec's encoder and typed decoders, one per message type), so a log stores each
+payload verbatim with the ``json`` MCAP message encoding and the struct's JSON schema
+(``jsonschema`` schema encoding).
 Another wire encoding replaces this module alone: every role, the recorder and the launcher
 reach payloads only through :func:`encode` and :func:`decode`.
 """
@@ -13,7 +14,8 @@ import functools
 import json
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ValidationError
+import msgspec
+from msgspec import Struct
 
 from .messages import MessageError
 
@@ -33,32 +35,43 @@ MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
 """The MCAP schema encoding of :func:`schema_bytes`."""
 
-M = TypeVar("M", bound=BaseModel)
+M = TypeVar("M", bound=Struct)
+
+encode = msgspec.json.Encoder().encode
+"""The payload of a message (a wire message or a record the recorder writes). A non-finite
+float is written as ``null``, which :func:`decode` refuses where a number belongs."""
 
 
-def encode(msg: BaseModel) -> bytes:
-    """The payload of ``msg`` (a wire message or a record the recorder writes)."""
-    return msg.model_dump_json().encode()
+@functools.cache
+def _decoder(model: type[M]) -> msgspec.json.Decoder[M]:
+    return msgspec.json.Decoder(model)
 
 
 def decode(model: type[M], payload: bytes, key: str) -> M:
     """Parse ``payload`` as ``model``; MessageError names the key and the problem."""
     try:
-        return model.model_validate_json(payload)
-    except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "payload"
-        raise MessageError(f"{key}: not a {model.__name__} ({where}: {first['msg']})") from None
+        return _decoder(model).decode(payload)
+    except msgspec.DecodeError as err:  # a ValidationError is a DecodeError too
+        raise MessageError(f"{key}: not a {model.__name__} ({_where(str(err))})") from None
 
 
-def schema_name(model: type[BaseModel]) -> str:
+def _where(error: str) -> str:
+    """msgspec's ``Expected `int`, got `str` - at `$.tick` `` as ``tick: Expected `int`, got
+    `str```: the field first, as the config's errors are."""
+    problem, sep, at = error.rpartition(" - at `$")
+    if not sep:
+        return f"payload: {error}"
+    return f"{at.rstrip('`').lstrip('.') or 'payload'}: {problem}"
+
+
+def schema_name(model: type[Struct]) -> str:
     return f"swarm.{model.__name__}"
 
 
 _UNSUPPORTED = ("anyOf", "oneOf", "allOf", "not", "prefixItems", "patternProperties", "if")
 
 
-def model_schema(model: type[BaseModel]) -> dict[str, Any]:
+def model_schema(model: type[Struct]) -> dict[str, Any]:
     """The model's JSON schema, titled with its :func:`schema_name`, in the subset of JSON
     Schema that Foxglove's reader accepts (it drops a channel whose schema leaves it):
 
@@ -66,12 +79,13 @@ def model_schema(model: type[BaseModel]) -> dict[str, Any]:
     - every field has a ``type``; objects list their ``properties``; arrays have typed
       ``items`` (objects, not tuples); no maps (``additionalProperties`` only ``false``);
     - a string enum is a ``string`` with its ``enum`` and the allowed values in its
-      description; no ``anyOf`` (so no optional fields: use a sentinel value).
+      description; no ``anyOf`` (so no optional fields: use a sentinel value);
+    - a struct forbidding unknown fields says so (``additionalProperties: false``).
 
     A model outside that subset raises TypeError naming the field, so a wire message that
     a viewer could not read never reaches a log.
     """
-    raw = model.model_json_schema()
+    raw = msgspec.json.schema(model)
     defs = raw.pop("$defs", {})
     schema = _portable(raw, defs, model.__name__)
     schema["title"] = schema_name(model)
@@ -87,9 +101,11 @@ def _portable(node: dict[str, Any], defs: dict[str, Any], where: str) -> dict[st
         if key in node:
             raise TypeError(f"{where}: {key!r} in the schema (Foxglove cannot read it)")
     kind = node.get("type")
+    if kind is None and "enum" in node and all(isinstance(v, str) for v in node["enum"]):
+        kind = "string"  # msgspec states an enum's values, not their type
     if not isinstance(kind, str):
         raise TypeError(f"{where}: a field without a single type ({kind!r})")
-    out = dict(node)
+    out = dict(node, type=kind)
     if "enum" in node:
         if kind != "string":
             raise TypeError(f"{where}: a {kind} enum (write it as oneOf of numeric consts)")
@@ -119,6 +135,6 @@ def schema_bytes(schema: dict[str, Any]) -> bytes:
 
 
 @functools.cache
-def model_schema_bytes(model: type[BaseModel]) -> bytes:
+def model_schema_bytes(model: type[Struct]) -> bytes:
     """:func:`schema_bytes` of :func:`model_schema`, computed once per model."""
     return schema_bytes(model_schema(model))

@@ -9,12 +9,12 @@ import time
 from pathlib import Path
 
 import pytest
-from pydantic import BaseModel
+from msgspec import Struct
 
 from recorder import foxglove as fg
 from recorder.logfile import LogWriter, read_log
 from recorder.recording import Liveliness, Recording, decode_sample
-from swarm.codec import encode, model_schema
+from swarm.codec import decode, encode, model_schema
 from swarm.keys import _MODELS, Keys
 from swarm.messages import (
     NO_PEER,
@@ -108,10 +108,9 @@ def test_status_and_event_fields_are_typed_lists_of_objects(full_log: Path):
 
 
 def test_an_event_without_a_peer_says_minus_one():
-    ev = Event(role="agent", id=1, tick=0, t=0.0, kind=EventKind.MALFORMED, peer=None)
+    ev = Event(role="agent", id=1, tick=0, t=0.0, kind=EventKind.MALFORMED)
     assert ev.peer == NO_PEER
-    old = b'{"role":"agent","id":1,"tick":0,"t":0.0,"kind":"malformed","peer":null}'
-    assert Event.model_validate_json(old).peer == NO_PEER
+    assert decode(Event, encode(ev), "event/agent/1").peer == NO_PEER
 
 
 # -- the rules themselves: what the old schemas were, and models the codec refuses ---------
@@ -142,21 +141,21 @@ def test_the_rules_catch_what_made_the_viewer_drop_channels():
     assert foxglove_problems(fg.SCHEMAS[fg.SCENE_UPDATE]) == []
 
 
-class _Tuple(BaseModel):
+class _Tuple(Struct):
     cells: list[tuple[int, int]]
 
 
-class _Map(BaseModel):
+class _Map(Struct):
     received: dict[int, int]
 
 
-class _Optional(BaseModel):
+class _Optional(Struct):
     peer: int | None = None
 
 
 @pytest.mark.parametrize(("model", "why"), [
     (_Tuple, "prefixItems"), (_Map, "a map"), (_Optional, "anyOf")])
-def test_model_schema_refuses_what_foxglove_cannot_read(model: type[BaseModel], why: str):
+def test_model_schema_refuses_what_foxglove_cannot_read(model: type[Struct], why: str):
     with pytest.raises(TypeError, match=why):
         model_schema(model)
 

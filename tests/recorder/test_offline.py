@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -22,7 +23,7 @@ from recorder.loginfo import describe, recover
 from recorder.recording import Recording, decode_sample
 from recorder.topics import trajectory_topic
 from recorder.verify import verify_log
-from swarm.codec import encode
+from swarm.codec import decode, encode
 from swarm.keys import model_for
 from swarm.messages import WheelCommand
 from swarm.metrics import summarize
@@ -48,7 +49,7 @@ def test_round_trip_keeps_every_wire_message_in_order(good_log: Path, scenario: 
     for m in log.messages[:200]:
         model = model_for(m.topic)
         if model is not None:
-            assert m.log_time == base + round(model.model_validate_json(m.data).t * 1e9)
+            assert m.log_time == base + round(decode(model, m.data, m.topic).t * 1e9)
     sch = {s.name: s for s in log.schemas.values()}
     assert sch["swarm.RobotState"].encoding == "jsonschema"
     assert json.loads(sch["swarm.WheelCommand"].data)["properties"].keys() >= {
@@ -249,7 +250,7 @@ def test_verify_finds_the_one_altered_command(tmp_path: Path, scenario: Scenario
     where = [n for n, (t, m) in enumerate(msgs) if t == "robot/2/cmd"][57]
     topic, cmd = msgs[where]
     assert isinstance(cmd, WheelCommand)
-    altered = cmd.model_copy(update={"w_right": float(np.nextafter(cmd.w_right, np.inf))})
+    altered = msgspec.structs.replace(cmd, w_right=float(np.nextafter(cmd.w_right, np.inf)))
     msgs[where] = (topic, altered)
     path = write_log(tmp_path / "altered.mcap", scenario, msgs)
     res = verify_log(read_log(path), scenario.cfg)
@@ -312,7 +313,7 @@ def test_realtime_log_time_is_the_wall_clock_at_receipt(tmp_path: Path, scenario
         walls.append(wall)
         # The leader keeps its own ticks in realtime: shift them, the latest ref must be used.
         if topic.startswith("leader/"):
-            msg = msg.model_copy(update={"tick": msg.tick + 1000})  # type: ignore[attr-defined]
+            msg = msgspec.structs.replace(msg, tick=msg.tick + 1000)  # type: ignore[type-var]
         rec.add(decode_sample(topic, encode(msg), wall))
     rec.finish("test")
     log = read_log(tmp_path / "rt.mcap")

@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
@@ -202,7 +203,7 @@ def test_bad_commands_are_refused_and_reported(paper_dict: dict[str, Any]):
         if st.tick == 1 and not sent:
             sent.append(1)
             world_bus.put(KEYS.cmd(1), b"{not json")
-            spoof = _cmd(st, 99.0).model_copy(update={"id": 2})
+            spoof = msgspec.structs.replace(_cmd(st, 99.0), id=2)
             world_bus.put(KEYS.cmd(1), codec.encode(spoof))  # robot 2's command on 1's key
         return _cmd(st, 1.0)
 
