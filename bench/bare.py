@@ -454,13 +454,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--listen", action="store_true",
                     help="world: be the router, listening on the --connect endpoint "
                          "(variant: every message one TCP hop shorter to/from the world)")
+    ap.add_argument("--peers", action="store_true",
+                    help="agent: a Zenoh peer (listening on loopback, meeting the other peers "
+                         "through the router's gossip), so poses go agent to agent, one hop")
     args = ap.parse_args(argv)
     _die_with_parent()
     stop = _stop_event()
-    overrides = LOWLATENCY if args.lowlatency else None
+    overrides = dict(LOWLATENCY) if args.lowlatency else {}
     router = args.listen and args.role == "world"
-    session = open_session(zenoh_config(mode="router" if router else "client",
-                                        endpoint=args.connect, overrides=overrides))
+    mode = "router" if router else "client"
+    if args.peers and args.role == "agent":
+        mode = "peer"
+        overrides["listen/endpoints"] = ["tcp/127.0.0.1:0"]
+    session = open_session(zenoh_config(mode=mode, endpoint=args.connect, overrides=overrides))
     try:
         if args.role == "echo":
             out = run_echo(session, args.handoff, stop)

@@ -48,7 +48,7 @@ from .measure import Topic, latency, memory_by_role
 from .pyspy import PySpyProfiler
 from .results import LockstepRow, MainJobResult, ProfileResult, RealtimeResult, RunSummary
 
-__all__ = ["VARIANTS", "Context", "lockstep_pair", "main_job", "profile_section",
+__all__ = ["PEERS", "VARIANTS", "Context", "lockstep_pair", "main_job", "profile_section",
            "realtime_pair"]
 
 BASELINE: tuple[str, ...] = ("--listen",)
@@ -56,9 +56,14 @@ BASELINE: tuple[str, ...] = ("--listen",)
 world's is in a one-host ``swarm up`` — the best topology measured (one hop for the states
 and the commands)."""
 
+PEERS = "agents as peers (poses agent to agent)"
+"""The one variant that keeps the pattern's messages and only changes who carries them: the
+tick-time targets are measured against it too (:mod:`bench.targets`)."""
+
 VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
     "router of its own (swarm up before)": (),
     "direct callbacks": (*BASELINE, "--direct"),
+    PEERS: (*BASELINE, "--peers"),
     "world publishes poses": (*BASELINE, "--world-poses"),
     "world poses, 1 msg per cell": (*BASELINE, "--world-batches"),
     "express publishers": (*BASELINE, "--express"),

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from .results import LockstepRow, Report, TargetResult
+from .sections import PEERS
 
 __all__ = ["TARGETS", "Target", "evaluate"]
 
@@ -84,18 +85,44 @@ def _ticks(where: str, side: Literal["runtime", "baseline"]) -> Figure:
     return figure
 
 
-def _tick_ratio(where: str) -> Figure:
+def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
+    """The faster of the baseline and its variant of the same messages over other hops (the
+    agents as Zenoh peers), where that was measured: the best bare topology of the run."""
+    best = ("baseline", row.baseline.ticks_per_s)
+    peers = row.variants.get(PEERS)
+    if peers is not None and (peers.ticks_per_s or 0) > (best[1] or 0):
+        best = (PEERS, peers.ticks_per_s)
+    return best
+
+
+def _best_tick_ratio(where: str) -> Figure:
+    """The runtime's tick time over the best bare topology's (:func:`_best_bare`)."""
     def figure(r: Report) -> float | None:
         row = _row(r, where)
-        return None if row is None else row.tick_time_ratio_runtime_over_baseline
+        if row is None:
+            return None
+        bare, mine = _best_bare(row)[1], row.runtime.ticks_per_s
+        return bare / mine if bare and mine else None
 
     return figure
 
 
+def _best_detail(where: str) -> Callable[[Report], str]:
+    def detail(r: Report) -> str:
+        row = _row(r, where)
+        if row is None:
+            return ""
+        name, tps = _best_bare(row)
+        return f"against {name} ({tps or 0:.1f} ticks/s)"
+
+    return detail
+
+
 def _speed_ratio(where: str) -> Figure:
-    """Ticks/s of the runtime over the baseline's (the inverse of the tick-time ratio)."""
+    """Ticks/s of the runtime over the best bare topology's (the inverse of the tick-time
+    ratio)."""
     def figure(r: Report) -> float | None:
-        ratio = _tick_ratio(where)(r)
+        ratio = _best_tick_ratio(where)(r)
         return None if not ratio else 1.0 / ratio
 
     return figure
@@ -106,8 +133,9 @@ def _main_ticks(r: Report) -> float | None:
 
 
 def _main_tick_ratio(r: Report) -> float | None:
-    """The main job's tick time (start-up included) over the bare baseline's at N = 3."""
-    bare = _ticks("lockstep N=3", "baseline")(r)
+    """The main job's tick time (start-up included) over the best bare topology's at N = 3."""
+    row = _row(r, "lockstep N=3")
+    bare = None if row is None else _best_bare(row)[1]
     main = _main_ticks(r)
     return None if not main or not bare else bare / main
 
@@ -199,9 +227,11 @@ TARGETS: tuple[Target, ...] = (
            ">=", 1000, _ticks("lockstep N=3", "runtime"), " ticks/s",
            baseline=_ticks("lockstep N=3", "baseline"), where="lockstep N=3"),
     *(Target(f"lockstep N={n} tick time <= 1.5x baseline",
-             f"tick time of swarm up / tick time of the bare-Zenoh baseline, N={n}",
-             "<=", 1.5, _tick_ratio(f"lockstep N={n}"), ratio_vs_baseline=True,
-             where=f"lockstep N={n}") for n in (3, 12)),
+             f"tick time of swarm up / tick time of the best bare-Zenoh topology measured "
+             f"(the baseline, or its agents-as-peers variant where run), N={n}",
+             "<=", 1.5, _best_tick_ratio(f"lockstep N={n}"), ratio_vs_baseline=True,
+             where=f"lockstep N={n}", detail=_best_detail(f"lockstep N={n}"))
+      for n in (3, 12)),
     Target("lockstep N=50 >= 0.8x baseline ticks/s",
            "ticks/s of swarm up / ticks/s of the bare-Zenoh baseline, N=50, lockstep",
            ">=", 0.8, _speed_ratio("lockstep N=50"), ratio_vs_baseline=True,
