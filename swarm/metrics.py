@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .neighbours import pairs_within
+from .neighbours import VerletList, pairs_within
 from .trajectory import Trajectory
 
 __all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
@@ -46,47 +46,118 @@ class Summary:
     robots: int
 
 
+def _rows(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of every robot as contiguous rows over the ticks: (robots, ticks) each."""
+    return np.ascontiguousarray(poses[:, :, 0].T), np.ascontiguousarray(poses[:, :, 1].T)
+
+
+def _row_distances(x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """d_ab of the pairs (a, b) over the ticks of the rows: (pairs, ticks)."""
+    dx = x[a] - x[b]
+    dy = y[a] - y[b]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _pair_distances(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    diff = poses[:, a, :2] - poses[:, b, :2]
-    return np.sqrt((diff**2).sum(axis=-1))
+    """d_ab of the pairs (a, b) at every tick of ``poses``: (ticks, pairs)."""
+    return _row_distances(*_rows(poses), a, b).T
 
 
-def _min_distance(poses: np.ndarray, radius: float) -> tuple[float, int, int, int]:
-    """Smallest distance between any two robots over the run: (d, tick, a, b).
+Closest = tuple[float, int, int, int]
+"""(d, tick, a, b): a distance, where it occurs first (earliest tick, then lowest pair a < b)."""
+_NONE: Closest = (math.inf, 0, 0, 1)
+_CHUNK = 2_000_000
+"""Pair distances computed at once (ticks x pairs), to bound the temporary arrays."""
 
-    Few robots: every pair, by chunks of ticks. Many: per tick only the pairs closer than
-    ``radius`` (a cell search), which holds the minimum whenever it is below ``radius``;
-    the same pairs in the same order, so the same answer (every pair if none ever is)."""
-    n = poses.shape[1]
-    best = (math.inf, 0, 0, 1)
-    if n < 2:
-        return best
-    if n > _CELL_SEARCH_FROM:
-        for k in range(len(poses)):
-            a, b = pairs_within(poses[k, :, :2], radius)
-            if len(a):
-                d = _pair_distances(poses[k : k + 1], a, b)[0]
-                p = int(np.argmin(d))
-                if d[p] < best[0]:
-                    best = (float(d[p]), k, int(a[p]), int(b[p]))
-        if best[0] < math.inf:
-            return best
-    iu = np.triu_indices(n, k=1)
-    chunk = max(1, 2_000_000 // max(1, len(iu[0])))
-    for start in range(0, len(poses), chunk):
-        d = _pair_distances(poses[start : start + chunk], *iu)
+
+def _first_min(poses: np.ndarray, a: np.ndarray, b: np.ndarray, lo: int, hi: int,
+               best: Closest) -> Closest:
+    """The closest of the pairs (a, b), sorted by (a, b), over ticks lo..hi-1, if closer
+    than ``best`` (which an equal distance does not replace: the earlier one stays)."""
+    chunk = max(1, _CHUNK // max(1, len(a)))
+    for start in range(lo, hi, chunk):
+        d = _pair_distances(poses[start : min(hi, start + chunk)], a, b)
         kk, pp = np.unravel_index(np.argmin(d), d.shape)
         if d[kk, pp] < best[0]:
-            best = (float(d[kk, pp]), start + int(kk), int(iu[0][pp]), int(iu[1][pp]))
+            best = (float(d[kk, pp]), start + int(kk), int(a[pp]), int(b[pp]))
     return best
 
 
+def _min_distance(poses: np.ndarray, radius: float) -> Closest:
+    """Smallest distance between any two robots over the run, and where it occurs first.
+
+    Few robots: every pair, by chunks of ticks. Many: the run's minimum is at most the last
+    tick's, so only pairs that close can hold it; :func:`_min_closer` finds them without
+    searching cells every tick. ``radius`` (R_s) bounds that search when no pair ends
+    within it; every pair is searched if none is ever closer. The same answer either way."""
+    n = poses.shape[1]
+    if n < 2:
+        return _NONE
+    if n > _CELL_SEARCH_FROM:
+        a, b = pairs_within(poses[-1, :, :2], radius)
+        reach = radius
+        if len(a):
+            reach = float(np.nextafter(_pair_distances(poses[-1:], a, b).min(), np.inf))
+        best = _min_closer(poses, reach)
+        if best[0] < math.inf:
+            return best
+    iu = np.triu_indices(n, k=1)
+    return _first_min(poses, iu[0], iu[1], 0, len(poses), _NONE)
+
+
+def _min_closer(poses: np.ndarray, reach: float) -> Closest:
+    """The run's closest pair if it is closer than ``reach``, else :data:`_NONE`.
+
+    A Verlet list for ``reach`` (skin ``reach``) holds, while no robot has moved 0.45 skin
+    from where it was built, every pair closer than ``reach``: its candidates' distances are
+    computed for the whole span of ticks it is valid for at once, then it is built anew."""
+    verlet = VerletList(reach, skin=reach)
+    best, k, steps = _NONE, 0, len(poses)
+    while k < steps:
+        i, j = verlet.rebuild(poses[k, :, :2])
+        end = _valid_until(poses, k, verlet)
+        if len(i):
+            a, b = np.minimum(i, j), np.maximum(i, j)
+            order = np.lexsort((b, a))
+            best = _first_min(poses, a[order], b[order], k, end, best)
+        k = end
+    return best if best[0] < reach else _NONE
+
+
+def _valid_until(poses: np.ndarray, k: int, verlet: VerletList) -> int:
+    """The first tick after ``k`` at which some robot has moved too far from ``verlet``'s
+    anchor (the run's length if none). Looked at in spans doubling from 8 ticks, so a list
+    valid for a few ticks costs a few ticks' look."""
+    anchor = verlet.anchor
+    assert anchor is not None
+    most = max(8, _CHUNK // max(1, poses.shape[1]))
+    start, span = k + 1, 8
+    while start < len(poses):
+        dx = poses[start : start + span, :, 0] - anchor[:, 0]
+        dy = poses[start : start + span, :, 1] - anchor[:, 1]
+        far = (dx * dx + dy * dy).max(axis=-1) > verlet.limit2
+        if far.any():
+            return start + int(np.argmax(far))
+        start, span = start + span, min(2 * span, most)
+    return len(poses)
+
+
 _CELL_SEARCH_FROM = 64
-"""Robots beyond which :func:`_min_distance` searches cells instead of every pair."""
+"""Robots beyond which :func:`_min_distance` searches near pairs instead of every pair."""
 
 
-def _settle_time(t: np.ndarray, d: np.ndarray, r_d: float, band: float) -> float | None:
-    inside = np.asarray(np.abs(d - r_d) <= band).all(axis=1).reshape(-1)
+_PAIR_BLOCK = 256
+"""Pairs whose distances over the run are looked at together (a few MB, not the run's all)."""
+
+
+def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray, r_d: float,
+                 band: float) -> float | None:
+    """Time after which every pair (a, b) stays in r_d ± band (None: not at the end)."""
+    x, y = _rows(poses)
+    inside = np.ones(len(t), dtype=bool)
+    for lo in range(0, len(a), _PAIR_BLOCK):
+        d = _row_distances(x, y, a[lo : lo + _PAIR_BLOCK], b[lo : lo + _PAIR_BLOCK])
+        inside &= (np.abs(d - r_d) <= band).all(axis=0)
     if not inside[-1]:
         return None
     outside = np.nonzero(~inside)[0]
@@ -130,10 +201,10 @@ def summarize(traj: Trajectory) -> Summary:
     final = _pair_distances(poses[-1:], *iu)[0]
     bonded = final < BOND_FACTOR * pot.r_d
     a, b = iu[0][bonded], iu[1][bonded]
-    pairs = [(ids[i], ids[j], float(final[p])) for p, (i, j) in enumerate(zip(*iu, strict=True))
-             if bonded[p]]
-    settle = _settle_time(t, _pair_distances(poses, a, b), pot.r_d, pot.band_halfwidth) \
-        if len(a) else None
+    pairs = [(ids[i], ids[j], float(final[p]))
+             for p, i, j in zip(np.flatnonzero(bonded).tolist(), a.tolist(), b.tolist(),
+                                strict=True)]
+    settle = _settle_time(t, poses, a, b, pot.r_d, pot.band_halfwidth) if len(a) else None
 
     dmin, kmin, amin, bmin = _min_distance(poses, pot.R_s)
 
