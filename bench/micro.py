@@ -174,8 +174,11 @@ IMPORT_SETS = {
     "python + psutil": "",
     "+ zenoh": "import zenoh",
     "+ zenoh, numpy": "import zenoh, numpy",
-    "+ zenoh, pydantic": "import zenoh, pydantic",
-    "+ zenoh, swarm.messages (pydantic, numpy via swarm.config)": "import zenoh, swarm.messages",
+    "+ zenoh, pydantic (one model built)": "import zenoh, pydantic\n"
+        "class M(pydantic.BaseModel):\n    a: int",
+    "+ zenoh, msgspec": "import zenoh, msgspec",
+    "+ zenoh, swarm.messages (msgspec; pydantic and numpy via swarm.config)":
+        "import zenoh, swarm.messages",
     "agent role imports (agents.agent)": "import zenoh, agents.agent",
     "+ an open client session (no router)": "import zenoh, agents.agent; "
         "c = zenoh.Config(); c.insert_json5('mode', '\"peer\"'); "
