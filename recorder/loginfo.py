@@ -8,7 +8,7 @@ from pathlib import Path
 
 from swarm.codec import decode
 from swarm.config import Config
-from swarm.messages import Event, EventKind
+from swarm.messages import Event, EventKind, MessageError
 from swarm.metrics import format_summary, summarize
 
 from .analysis import config_of, trajectory_of
@@ -120,12 +120,21 @@ _INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS)
 
 
 def _incidents(log: LogReadout) -> list[str]:
-    """Faults injected, robots lost and back (with how long they were gone), in sim time."""
-    events = sorted((decode(Event, m.data, m.topic) for m in log.messages
-                     if m.topic in _INCIDENT_TOPICS), key=lambda e: e.t)
-    if not events:
+    """Faults injected, robots lost and back (with how long they were gone), in sim time.
+    An event that is not an Event now (a log of an older schema) is counted, not read."""
+    events: list[Event] = []
+    unread = 0
+    for m in log.messages:
+        if m.topic in _INCIDENT_TOPICS:
+            try:
+                events.append(decode(Event, m.data, m.topic))
+            except MessageError:
+                unread += 1
+    events.sort(key=lambda e: e.t)
+    if not events and not unread:
         return []
-    lines = [f"faults, losses and rejoins: {len(events)}"]
+    lines = [f"faults, losses and rejoins: {len(events)}"
+             + (f" ({unread} more not readable as this version's Event)" if unread else "")]
     gone: dict[int | None, float] = {}
     for e in events:
         head = f"  t = {e.t:8.3f} s  {e.role} {e.id}: "

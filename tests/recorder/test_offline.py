@@ -23,9 +23,9 @@ from recorder.loginfo import describe, recover
 from recorder.recording import Recording, decode_sample
 from recorder.topics import trajectory_topic
 from recorder.verify import verify_log
-from swarm.codec import decode, encode
+from swarm.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.keys import model_for
-from swarm.messages import WheelCommand
+from swarm.messages import Event, WheelCommand
 from swarm.metrics import summarize
 from swarm.potential import total_potential
 
@@ -332,3 +332,24 @@ def config_of_text(path: Path) -> Any:
     from swarm.config import parse_config
 
     return parse_config(tomllib.loads(path.read_text()))
+
+
+def test_info_counts_an_event_it_cannot_read_instead_of_failing(tmp_path: Path,
+                                                                scenario: Scenario):
+    """A log of an older schema (Event.peer null before it was typed) is described, with the
+    event it cannot read counted."""
+    path = tmp_path / "older.mcap"
+    writer = LogWriter(path)
+    rec = Recording(writer, scenario.cfg, run_id="older",
+                    config_text=scenario.config_path.read_bytes())
+    for topic, msg in scenario.messages:
+        rec.add(decode_sample(topic, encode(msg), time.time_ns()))
+    cid = writer.channel("/events/robot_lost", schema_name(Event), model_schema_bytes(Event))
+    for tick, peer in ((3, "null"), (5, "2")):
+        writer.write(cid, tick * 10_000_000, (
+            f'{{"role":"world","id":0,"tick":{tick},"t":{tick / 100},"kind":"robot_lost",'
+            f'"peer":{peer},"detail":"agent liveliness token lost"}}').encode(), time.time_ns())
+    rec.finish("test")
+    info = describe(path)
+    assert "faults, losses and rejoins: 1 (1 more not readable as this version's Event)" in info
+    assert "robot_lost robot 2" in info
