@@ -52,7 +52,9 @@ def decode(model: type[M], payload: bytes, key: str) -> M:
     try:
         return _decoder(model).decode(payload)
     except msgspec.DecodeError as err:  # a ValidationError is a DecodeError too
-        raise MessageError(f"{key}: not a {model.__name__} ({_where(str(err))})") from None
+        name = model.__name__
+        article = "an" if name[0] in "AEIOU" else "a"
+        raise MessageError(f"{key}: not {article} {name} ({_where(str(err))})") from None
 
 
 def _where(error: str) -> str:
