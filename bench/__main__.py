@@ -1,6 +1,7 @@
 """``python -m bench [--quick] [--only SECTIONS] [--no-profile]``, from the repository root.
 
-Sections (``--only main,micro,lockstep,realtime,density,memory,profile``, all by default):
+Sections (``--only main,micro,lockstep,realtime,density,memory,sim,profile``, all by
+default):
 
 - **main** — the main job as a user runs it, ``swarm up configs/two_leaders.toml`` (the
   paper's 120 s, 12,000 ticks), start-up and summary included, with its recorder and with
@@ -15,6 +16,8 @@ Sections (``--only main,micro,lockstep,realtime,density,memory,profile``, all by
 - **memory** — RSS / USS / PSS of every role process by role, sampled mid-run in the
   lockstep and realtime runs (one N = 12 lockstep pair when neither is selected), beside the
   bare processes; and a fresh interpreter's RSS after each import set;
+- **sim** — ``swarm sim`` robot-steps/s at N = 3, 100, 1000, vectorized and exact, in-process
+  and as the whole command (:mod:`bench.sim_speed`);
 - **profile** — py-spy on an N = 3 run and on its baseline (skipped, with a note, when
   py-spy is not installed), and the tick anatomy.
 
@@ -52,9 +55,10 @@ from .sections import (
     profile_section,
     realtime_pair,
 )
+from .sim_speed import measure
 from .targets import evaluate
 
-SECTIONS = ("main", "micro", "lockstep", "realtime", "density", "memory", "profile")
+SECTIONS = ("main", "micro", "lockstep", "realtime", "density", "memory", "sim", "profile")
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -168,6 +172,12 @@ class _Sections:
             r.memory["lockstep N=12 baseline"] = row.memory_baseline
         self.progress("memory done")
 
+    def sim(self) -> None:
+        self.ctx.quiet.wait()
+        # in-process: the best of 2 or 3, so numba's first load is not the simulation's time
+        self.report.sim = measure([3, 100, 1000], repeat=2 if self.args.quick else 3)
+        self.progress("sim done")
+
     def profile(self) -> None:
         self.report.profile = profile_section(self.ctx, self.prof_s, self.args.seed)
         self.progress("profile done")
@@ -209,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     run = _Sections(args, ctx, report, dur, rt_dur, prof_s, reps)
     sections: dict[str, Callable[[], None]] = {
         "main": run.main, "micro": run.micro, "lockstep": run.lockstep, "realtime": run.realtime,
-        "density": run.density, "memory": run.memory, "profile": run.profile}
+        "density": run.density, "memory": run.memory, "sim": run.sim, "profile": run.profile}
     for name in SECTIONS:
         if name in only:
             run.attempt(name, sections[name])

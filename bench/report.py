@@ -12,6 +12,7 @@ from typing import Any
 from .measure import LatencyStats
 from .pyspy import Profiled
 from .results import LockstepRow, Report
+from .sim_speed import table_of
 from .targets import verdicts
 
 __all__ = ["print_report", "print_targets", "write_json"]
@@ -201,6 +202,17 @@ def _main(r: Report) -> None:
     _print_verdicts(r, "main")
 
 
+def _sim(r: Report) -> None:
+    if not r.sim:
+        return
+    print("\n== 6. swarm sim robot-steps/s (in-process: the simulation; command: start-up, "
+          "file and summary included) ==")
+    print("  " + table_of(r.sim).replace("\n", "\n  "))
+    for t in r.targets:
+        if t.name.startswith("swarm sim"):
+            print(f"  target {t.name}: {'MET' if t.met else 'MISSED'}")
+
+
 def print_report(r: Report) -> None:
     _main(r)
     _micro(r)
@@ -211,6 +223,7 @@ def print_report(r: Report) -> None:
     _realtime(r)
     _density(r)
     _memory(r)
+    _sim(r)
     _profile(r)
 
 

@@ -9,6 +9,7 @@ from typing import Any
 from .analysis import Neighbourhood, Phase, Received
 from .measure import CpuUsage, Latency, RoleMemory
 from .pyspy import Profiled
+from .sim_speed import Row as SimRow
 
 __all__ = [
     "ImportMemory",
@@ -18,6 +19,7 @@ __all__ = [
     "RealtimeResult",
     "Report",
     "RunSummary",
+    "SimRow",
     "TargetResult",
 ]
 
@@ -156,6 +158,8 @@ class Report:
     memory: dict[str, dict[str, RoleMemory]] = field(default_factory=dict)
     """Per run ("lockstep N=12", "lockstep N=12 baseline", ...): memory by role, mid-run."""
     profile: ProfileResult | None = None
+    sim: list[SimRow] = field(default_factory=list)
+    """``swarm sim``, vectorized and exact, in-process and as the whole command."""
     elapsed_s: float = 0.0
     foreign_cores_before_each_run: list[float] = field(default_factory=list)
     targets: list[TargetResult] = field(default_factory=list)

@@ -11,7 +11,8 @@ For N = 3 (configs/two_leaders.toml, 120 s), N = 100 and N = 1000 (``swarm gen N
   phases of the command in-process (load, save, summarize) to say where the command's time
   goes.
 
-The exact path at N = 1000 runs a short duration only (``--exact-duration``, 1 s). Ratios
+``python -m bench --only sim`` runs the same measurement as one of its sections, with the
+targets. The exact path at N = 1000 runs a short duration only (``--exact-duration``, 1 s). Ratios
 (vectorized / exact, robot-steps/s) are of figures measured in this run. The numba cache is
 warmed first (the very first run on a machine compiles, a few seconds). Prints a table and
 writes ``bench/results/sim_speed.json``.
@@ -34,6 +35,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+__all__ = ["TARGET", "Row", "measure", "table_of"]
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results" / "sim_speed.json"
@@ -141,7 +144,7 @@ def _fmt(x: float | None, spec: str) -> str:
     return "—" if x is None else format(x, spec)
 
 
-def _table(rows: list[Row]) -> str:
+def table_of(rows: list[Row]) -> str:
     head = (f"{'N':>5} {'path':<11} {'backend':<9} {'ticks':>6} {'in-proc sim':>12} "
             f"{'steps/s':>11} {'command':>9} {'steps/s':>11} {'sim part':>9} {'load':>6} "
             f"{'save':>6} {'summary':>8}")
@@ -177,6 +180,29 @@ def _ratios(rows: list[Row]) -> list[dict[str, Any]]:
     return out
 
 
+def measure(sizes: list[int], *, repeat: int = 3, exact_duration: float = 1.0,
+            summarize_limit: int = 10**12, command: bool = True) -> list[Row]:
+    """Every case of ``sizes``, each path timed in-process and (``command``) as the whole
+    command, after one warm-up command (the numba cache)."""
+    from swarm.config import load_config
+
+    rows: list[Row] = []
+    with tempfile.TemporaryDirectory(prefix="sim_speed_") as d:
+        tmp = Path(d)
+        warm = _with_duration(ROOT / "configs" / "one_leader.toml", tmp / "warm.toml", 0.1)
+        _run([*_swarm(), "sim", str(warm), "-o", str(tmp / "warm.npz"), "--no-progress"], tmp)
+        for n, path, cfg_path in _configs(sizes, tmp, exact_duration):
+            cfg = load_config(cfg_path)
+            row = Row(n=n, path=path, config=str(cfg_path), ticks=cfg.steps,
+                      robot_steps=cfg.steps * len(cfg.robots))
+            print(f"N = {n}, {path}: {cfg.steps} ticks ...", file=sys.stderr, flush=True)
+            _inprocess(row, cfg_path, tmp, repeat, summarize_limit)
+            if command:
+                _command(row, cfg_path, tmp)
+            rows.append(row)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="3,100,1000")
@@ -191,26 +217,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
 
-    from swarm.config import load_config
-
     load0 = os.getloadavg()
     started = time.time()
-    rows: list[Row] = []
-    with tempfile.TemporaryDirectory(prefix="sim_speed_") as d:
-        tmp = Path(d)
-        warm = _with_duration(ROOT / "configs" / "one_leader.toml", tmp / "warm.toml", 0.1)
-        _run([*_swarm(), "sim", str(warm), "-o", str(tmp / "warm.npz"), "--no-progress"], tmp)
-        for n, path, cfg_path in _configs(sizes, tmp, args.exact_duration):
-            cfg = load_config(cfg_path)
-            row = Row(n=n, path=path, config=str(cfg_path), ticks=cfg.steps,
-                      robot_steps=cfg.steps * len(cfg.robots))
-            print(f"N = {n}, {path}: {cfg.steps} ticks ...", file=sys.stderr, flush=True)
-            _inprocess(row, cfg_path, tmp, args.repeat, args.skip_summarize_over)
-            if not args.no_command:
-                _command(row, cfg_path, tmp)
-            rows.append(row)
-
-    table = _table(rows)
+    rows = measure(sizes, repeat=args.repeat, exact_duration=args.exact_duration,
+                   summarize_limit=args.skip_summarize_over, command=not args.no_command)
+    table = table_of(rows)
     ratios = _ratios(rows)
     print(table)
     print()

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from .results import LockstepRow, Report, TargetResult
+from .results import LockstepRow, Report, SimRow, TargetResult
 from .sections import PEERS
 
 __all__ = ["TARGETS", "Target", "evaluate"]
@@ -69,6 +69,8 @@ def _measured(t: Target, r: Report) -> bool:
         return bool(r.memory)
     if section == "main":
         return r.main is not None
+    if section == "sim":
+        return bool(r.sim)
     return False
 
 
@@ -126,6 +128,28 @@ def _speed_ratio(where: str) -> Figure:
         return None if not ratio else 1.0 / ratio
 
     return figure
+
+
+def _sim_row(r: Report, n: int, path: str) -> SimRow | None:
+    return next((row for row in r.sim if row.n == n and row.path == path), None)
+
+
+def _sim_command_rate(n: int, path: str) -> Figure:
+    def figure(r: Report) -> float | None:
+        row = _sim_row(r, n, path)
+        return None if row is None else row.command_rate
+
+    return figure
+
+
+def _sim_detail(n: int) -> Callable[[Report], str]:
+    def detail(r: Report) -> str:
+        row = _sim_row(r, n, "vectorized")
+        if row is None or not row.inproc_rate:
+            return ""
+        return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
+
+    return detail
 
 
 def _main_ticks(r: Report) -> float | None:
@@ -247,6 +271,12 @@ TARGETS: tuple[Target, ...] = (
            "growth of pose msgs received per agent per tick / growth of N-1, smallest to "
            "largest N of the density runs",
            "<", 0.5, _rx_growth_over_n_growth, where="density"),
+    *(Target(f"swarm sim N={n} >= 10^6 robot-steps/s",
+             f"robot-steps / wall time of the whole `swarm sim` command (start-up, file and "
+             f"summary included), `swarm gen {n} --seed 1 --duration 20`",
+             ">=", 1e6, _sim_command_rate(n, "vectorized"), " robot-steps/s",
+             baseline=_sim_command_rate(n, "exact"), where="sim", detail=_sim_detail(n))
+      for n in (100, 1000)),
     Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
            "<=", 50.0, _worst_agent_rss, " MB", baseline=_worst_bare_agent_rss,
            where="memory"),

@@ -110,3 +110,31 @@ def test_the_bare_baseline_imports_neither_pydantic_nor_numpy() -> None:
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=60, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_tick_time_is_against_the_faster_bare_topology_and_sim_rates_the_command() -> None:
+    """The agents-as-peers variant, where faster, is the tick-time yardstick; the swarm sim
+    targets read the whole command's rate, the exact path's beside it."""
+    from bench.analysis import Received
+    from bench.sections import PEERS
+    from bench.sim_speed import Row
+
+    rx = Received(agents_reporting=3, received_per_tick_mean=2.0)
+    row = LockstepRow(N=3, spacing_cm=200, steps=300, duration_s=3, repeats=1, R_s=500,
+                      cell_size=502.8, runtime=_summary(1000.0), baseline=_summary(1200.0),
+                      tick_time_ratio_runtime_over_baseline=1.2, memory_runtime={},
+                      memory_baseline={}, received_runtime=rx, received_baseline=rx,
+                      neighbourhood=None, variants={PEERS: _summary(1600.0)})
+    sim = [Row(n=1000, path="vectorized", config="g", ticks=2000, robot_steps=2_000_000,
+               command_s=2.5, inproc_sim_s=1.0),
+           Row(n=1000, path="exact", config="g", ticks=100, robot_steps=100_000,
+               command_s=10.0, inproc_sim_s=9.0)]
+    report = Report(code={}, machine={}, commands={}, lockstep=[row], sim=sim)
+    got = {r.name: r for r in evaluate(report)}
+    ratio = got["lockstep N=3 tick time <= 1.5x baseline"]
+    assert ratio.value == pytest.approx(1.6) and not ratio.met and PEERS in ratio.detail
+    s = got["swarm sim N=1000 >= 10^6 robot-steps/s"]
+    assert s.value == pytest.approx(8e5) and s.baseline == pytest.approx(1e4) and not s.met
+    assert "2,000,000" in s.detail
+    assert "swarm sim N=100 >= 10^6 robot-steps/s" in got  # no row: measured, and missed
+    assert got["swarm sim N=100 >= 10^6 robot-steps/s"].value is None
