@@ -152,16 +152,31 @@ _PAIR_BLOCK = 256
 
 def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray, r_d: float,
                  band: float) -> float | None:
-    """Time after which every pair (a, b) stays in r_d ± band (None: not at the end)."""
+    """Time after which every pair (a, b) stays in r_d ± band (None: not at the end).
+
+    Looked for backwards from the last tick, in spans doubling from 64 ticks: only the
+    ticks after the last one outside the band are read (none, if the end is outside)."""
     x, y = _rows(poses)
-    inside = np.ones(len(t), dtype=bool)
-    for lo in range(0, len(a), _PAIR_BLOCK):
-        d = _row_distances(x, y, a[lo : lo + _PAIR_BLOCK], b[lo : lo + _PAIR_BLOCK])
-        inside &= (np.abs(d - r_d) <= band).all(axis=0)
-    if not inside[-1]:
+
+    def inside(lo: int, hi: int) -> np.ndarray:
+        xs, ys = x[:, lo:hi], y[:, lo:hi]
+        ok = np.ones(hi - lo, dtype=bool)
+        for p in range(0, len(a), _PAIR_BLOCK):
+            d = _row_distances(xs, ys, a[p : p + _PAIR_BLOCK], b[p : p + _PAIR_BLOCK])
+            ok &= (np.abs(d - r_d) <= band).all(axis=0)
+        return ok
+
+    end = len(t)
+    if not inside(end - 1, end)[0]:
         return None
-    outside = np.nonzero(~inside)[0]
-    return float(t[0] if len(outside) == 0 else t[outside[-1] + 1])
+    hi, span = end - 1, 64
+    while hi > 0:
+        lo = max(0, hi - span)
+        outside = np.flatnonzero(~inside(lo, hi))
+        if len(outside):
+            return float(t[lo + outside[-1] + 1])
+        hi, span = lo, 2 * span
+    return float(t[0])
 
 
 def _angle(v: np.ndarray) -> np.ndarray:
