@@ -128,8 +128,10 @@ class _Agent:
         self.missed = 0
         self.next_status = 0.0
 
-    def _resubscribe(self, wanted: set[tuple[int, int]]) -> None:
+    def _resubscribe(self, wanted: frozenset[tuple[int, int]]) -> None:
         """Declare the new cells first, then drop the old: coverage never has a hole."""
+        if wanted == self.subs.keys():
+            return
         for cell in sorted(wanted - self.subs.keys()):
             self.subs[cell] = self.role.subscribe(self.keys.pose_cell(cell), Pose,
                                                   self.inbox.on_pose)

@@ -46,14 +46,19 @@ class CellTracker:
         self.size = size
         self.cell = cell_of(x, y, size)
         self._previous = self.cell
+        self._wanted = frozenset(block(self.cell))
 
-    def wanted(self) -> set[Cell]:
-        return block(self.cell) | block(self._previous)
+    def wanted(self) -> frozenset[Cell]:
+        return self._wanted
 
-    def move(self, x: float, y: float) -> set[Cell]:
-        """Advance to this tick's position; returns the cells wanted now."""
-        self._previous, self.cell = self.cell, cell_of(x, y, self.size)
-        return self.wanted()
+    def move(self, x: float, y: float) -> frozenset[Cell]:
+        """Advance to this tick's position; returns the cells wanted now (the same set as
+        before while the robot stays in its cell)."""
+        cell = cell_of(x, y, self.size)
+        if not cell == self.cell == self._previous:
+            self._previous, self.cell = self.cell, cell
+            self._wanted = frozenset(block(cell) | block(self._previous))
+        return self._wanted
 
 
 def must_wait(

@@ -290,7 +290,9 @@ def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Eve
     starts = {j: (s[0], s[1]) for j, s in plan.starts.items() if j != me}
     subs: dict[tuple[int, int], zenoh.Subscriber[None]] = {}
 
-    def resubscribe(wanted: set[tuple[int, int]]) -> None:
+    def resubscribe(wanted: frozenset[tuple[int, int]]) -> None:
+        if wanted == subs.keys():
+            return
         for cell in sorted(wanted - subs.keys()):
             subs[cell] = net.subscribe(keys.pose_cell(cell), ib.on_pose)
         for cell in sorted(subs.keys() - wanted):

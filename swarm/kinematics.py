@@ -6,12 +6,15 @@ Lengths in the config's unit, angles in rad, wheel speeds in rad/s.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["integrate", "saturate_wheels", "unicycle_to_wheels", "wheels_to_unicycle"]
 
 F64 = NDArray[np.float64]
+Real = TypeVar("Real", float, F64)
 
 
 def wheels_to_unicycle(
@@ -22,9 +25,11 @@ def wheels_to_unicycle(
     return r / 2 * (wl - wr), -r / L * (wl + wr)
 
 
-def unicycle_to_wheels(u: ArrayLike, omega: ArrayLike, r: float, L: float) -> tuple[F64, F64]:
-    """The inverse of eq. (2): ω_e = (u - Lω/2)/r, ω_d = (-u - Lω/2)/r."""
-    u, omega = np.asarray(u, dtype=float), np.asarray(omega, dtype=float)
+def unicycle_to_wheels(u: Real, omega: Real, r: float, L: float) -> tuple[Real, Real]:
+    """The inverse of eq. (2): ω_e = (u - Lω/2)/r, ω_d = (-u - Lω/2)/r.
+
+    Floats in, floats out (an agent's one command: no numpy scalars to build), arrays in,
+    arrays out: the same operations in the same order either way."""
     half_turn = L * omega / 2
     return (u - half_turn) / r, (-u - half_turn) / r
 
