@@ -212,13 +212,12 @@ def summarize(traj: Trajectory) -> Summary:
     n = len(ids)
     tail = slice(len(t) - max(1, len(t) // 4), None)
 
-    iu = np.triu_indices(n, k=1)
-    final = _pair_distances(poses[-1:], *iu)[0]
-    bonded = final < BOND_FACTOR * pot.r_d
-    a, b = iu[0][bonded], iu[1][bonded]
-    pairs = [(ids[i], ids[j], float(final[p]))
-             for p, i, j in zip(np.flatnonzero(bonded).tolist(), a.tolist(), b.tolist(),
-                                strict=True)]
+    # The bonded pairs by a cell search at the last tick (every pair closer than 1.5 r_d,
+    # in (a, b) order): no all-pairs array, which at 10,000 robots would be 50 million.
+    a, b = pairs_within(poses[-1, :, :2], BOND_FACTOR * pot.r_d)
+    final = _pair_distances(poses[-1:], a, b)[0]
+    pairs = [(ids[i], ids[j], d)
+             for i, j, d in zip(a.tolist(), b.tolist(), final.tolist(), strict=True)]
     settle = _settle_time(t, poses, a, b, pot.r_d, pot.band_halfwidth) if len(a) else None
 
     dmin, kmin, amin, bmin = _min_distance(poses, pot.R_s)
