@@ -59,22 +59,27 @@ class GenerateError(ValueError):
 
 
 def _place(rng: np.random.Generator, n: int, side: float, spacing: float) -> np.ndarray:
-    pts: list[np.ndarray] = []
-    misses = 0
-    while len(pts) < n:
+    """n points drawn in turn, each kept if at least r_d from every point kept before (the
+    distances to all of them in one array operation, not a Python loop per pair)."""
+    pts = np.empty((n, 2))
+    placed = misses = 0
+    while placed < n:
         p = rng.uniform(0.0, side, size=2)
-        if all(np.hypot(*(p - q)) >= _MIN_SEPARATION for q in pts):
-            pts.append(p)
+        kept = pts[:placed]
+        if placed == 0 or np.hypot(p[0] - kept[:, 0], p[1] - kept[:, 1]).min() >= \
+                _MIN_SEPARATION:
+            pts[placed] = p
+            placed += 1
             misses = 0
             continue
         misses += 1
         if misses == _TRIES:
             raise GenerateError(
-                f"--spacing {spacing:g}: placed {len(pts)} of {n} robots at least "
+                f"--spacing {spacing:g}: placed {placed} of {n} robots at least "
                 f"{_MIN_SEPARATION:g} cm apart, then {_TRIES} random starts in a row were too "
                 f"close; use a larger --spacing ({2 * _MIN_SEPARATION:g} or more leaves room "
                 "for any N)")
-    return np.array(pts)
+    return pts
 
 
 def generate_config(
