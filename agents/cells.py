@@ -52,8 +52,8 @@ class CellTracker:
         return self._wanted
 
     def move(self, x: float, y: float) -> frozenset[Cell]:
-        """Advance to this tick's position; returns the cells wanted now (the same set as
-        before while the robot stays in its cell)."""
+        """Advance to this tick's position; returns the cells wanted now (the same set object
+        as the tick before while the robot is in the cell it was in then and before)."""
         cell = cell_of(x, y, self.size)
         if not cell == self.cell == self._previous:
             self._previous, self.cell = self.cell, cell

@@ -240,8 +240,8 @@ TARGETS: tuple[Target, ...] = (
            ">=", 1000, _main_ticks, " ticks/s", baseline=_ticks("lockstep N=3", "baseline"),
            where="main"),
     Target("main job tick time <= 1.5x baseline",
-           "the main job's wall time per tick (start-up included) / the bare baseline's tick "
-           "time at N=3 (lockstep section)",
+           "the main job's wall time per tick (start-up included) / the best bare topology's "
+           "tick time at N=3 (lockstep section)",
            "<=", 1.5, _main_tick_ratio, ratio_vs_baseline=True, where="main"),
     Target("recorder <= 15 % of the main job", "(wall with the recorder - wall with "
            "--no-record) / wall with the recorder, the main job",
@@ -257,7 +257,8 @@ TARGETS: tuple[Target, ...] = (
              where=f"lockstep N={n}", detail=_best_detail(f"lockstep N={n}"))
       for n in (3, 12)),
     Target("lockstep N=50 >= 0.8x baseline ticks/s",
-           "ticks/s of swarm up / ticks/s of the bare-Zenoh baseline, N=50, lockstep",
+           "ticks/s of swarm up / ticks/s of the best bare-Zenoh topology measured, N=50, "
+           "lockstep",
            ">=", 0.8, _speed_ratio("lockstep N=50"), ratio_vs_baseline=True,
            where="lockstep N=50"),
     Target("realtime N=12 state->cmd p99 < 5 ms",

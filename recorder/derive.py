@@ -115,10 +115,6 @@ def plot_schemas(cfg: Config) -> dict[str, dict[str, Any]]:
     }
 
 
-_dumps = msgspec.json.Encoder().encode
-"""Compact JSON (six times the standard library's speed on these payloads, the same bytes).
-A non-finite number, which validated inputs cannot produce, would be written as null: never
-as a NaN token JSON readers refuse."""
 
 
 @dataclass
@@ -293,7 +289,7 @@ class Deriver:
     # -- records ----------------------------------------------------------------------------
 
     def _json(self, topic: str, name: str, ns: int, obj: Any) -> Record:
-        return Record(topic, name, self._schemas[name], ns, _dumps(obj))
+        return Record(topic, name, self._schemas[name], ns, encode(obj))
 
     def _record(self, topic: str, msg: msgspec.Struct, ns: int) -> Record:
         model = type(msg)

@@ -134,8 +134,8 @@ def _incidents(log: LogReadout) -> list[str]:
     if not events and not unread:
         return []
     lines = [f"faults, losses and rejoins: {len(events)}"
-             + (f" ({unread} more not readable as this version's Event)" if unread else "")]
-    gone: dict[int | None, float] = {}
+             + (f" (and {unread} not readable as this version's Event)" if unread else "")]
+    gone: dict[int, float] = {}
     for e in events:
         head = f"  t = {e.t:8.3f} s  {e.role} {e.id}: "
         if e.kind is EventKind.FAULT:

@@ -38,8 +38,10 @@ SCHEMA_ENCODING = "jsonschema"
 M = TypeVar("M", bound=Struct)
 
 encode = msgspec.json.Encoder().encode
-"""The payload of a message (a wire message or a record the recorder writes). A non-finite
-float is written as ``null``, which :func:`decode` refuses where a number belongs."""
+"""Compact JSON of a message (a wire message, a record the recorder writes) or of any
+JSON-able value (the recorder's Foxglove and plot payloads). A non-finite float is written
+as ``null`` — never a NaN token JSON readers refuse — which :func:`decode` refuses where a
+number belongs."""
 
 
 @functools.cache

@@ -85,8 +85,7 @@ def robot_command(
 
 def wheel_command(u: float, omega: float, cfg: Config) -> tuple[float, float]:
     """Wheel speeds (ω_e, ω_d) for (u, ω), the inverse of eq. (2); the world saturates them."""
-    wl, wr = unicycle_to_wheels(u, omega, cfg.robot.wheel_radius, cfg.robot.axle_length)
-    return float(wl), float(wr)
+    return unicycle_to_wheels(u, omega, cfg.robot.wheel_radius, cfg.robot.axle_length)
 
 
 def control_step(

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["integrate", "saturate_wheels", "unicycle_to_wheels", "wheels_to_unicycle"]
 
 F64 = NDArray[np.float64]
-Real = TypeVar("Real", float, F64)
+FloatOrArray = TypeVar("FloatOrArray", float, F64)
 
 
 def wheels_to_unicycle(
@@ -25,11 +25,12 @@ def wheels_to_unicycle(
     return r / 2 * (wl - wr), -r / L * (wl + wr)
 
 
-def unicycle_to_wheels(u: Real, omega: Real, r: float, L: float) -> tuple[Real, Real]:
+def unicycle_to_wheels(u: FloatOrArray, omega: FloatOrArray, r: float, L: float
+                       ) -> tuple[FloatOrArray, FloatOrArray]:
     """The inverse of eq. (2): ω_e = (u - Lω/2)/r, ω_d = (-u - Lω/2)/r.
 
-    Floats in, floats out (an agent's one command: no numpy scalars to build), arrays in,
-    arrays out: the same operations in the same order either way."""
+    Python floats in, floats out (an agent's one command: no numpy scalars to build);
+    float64 arrays in, arrays out: the same operations in the same order either way."""
     half_turn = L * omega / 2
     return (u - half_turn) / r, (-u - half_turn) / r
 

@@ -6,7 +6,7 @@ self-describing. Lengths in the config's unit, angles in rad, time in sim second
 
 Nothing on the bus is trusted because it arrived: decoding (:func:`swarm.codec.decode`)
 refuses unknown fields, NaN and ±inf (JSON's ``NaN``/``Infinity`` literals, and ``null`` where
-a number belongs, which is what a sender's NaN encodes to), any number beyond ±:data:`LIMIT`,
+a number belongs, which is what a sender's NaN encodes to), any float beyond ±:data:`LIMIT`,
 and negative ticks and times, so no such value reaches the control law or the world's
 integrator. (Whether an id belongs to the run, or a tick to the run's length, depends on the
 config: ``bus.role`` checks that.)

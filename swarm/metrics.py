@@ -59,8 +59,11 @@ def _row_distances(x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray) -
 
 
 def _pair_distances(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """d_ab of the pairs (a, b) at every tick of ``poses``: (ticks, pairs)."""
-    return _row_distances(*_rows(poses), a, b).T
+    """d_ab of the pairs (a, b) at every tick of ``poses``: (ticks, pairs); the callers
+    bound ticks x pairs (:data:`_CHUNK`)."""
+    dx = poses[:, a, 0] - poses[:, b, 0]
+    dy = poses[:, a, 1] - poses[:, b, 1]
+    return np.sqrt(dx * dx + dy * dy)
 
 
 Closest = tuple[float, int, int, int]
@@ -154,28 +157,29 @@ def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray,
                  band: float) -> float | None:
     """Time after which every pair (a, b) stays in r_d ± band (None: not at the end).
 
-    Looked for backwards from the last tick, in spans doubling from 64 ticks: only the
-    ticks after the last one outside the band are read (none, if the end is outside)."""
-    x, y = _rows(poses)
+    Looked for backwards from the last tick, in spans doubling from 64 ticks up to
+    :data:`_CHUNK` positions: only the ticks after the last one outside the band are read
+    (the last alone, if it is outside), a span at a time."""
 
     def inside(lo: int, hi: int) -> np.ndarray:
-        xs, ys = x[:, lo:hi], y[:, lo:hi]
+        x, y = _rows(poses[lo:hi])
         ok = np.ones(hi - lo, dtype=bool)
         for p in range(0, len(a), _PAIR_BLOCK):
-            d = _row_distances(xs, ys, a[p : p + _PAIR_BLOCK], b[p : p + _PAIR_BLOCK])
+            d = _row_distances(x, y, a[p : p + _PAIR_BLOCK], b[p : p + _PAIR_BLOCK])
             ok &= (np.abs(d - r_d) <= band).all(axis=0)
         return ok
 
     end = len(t)
     if not inside(end - 1, end)[0]:
         return None
+    most = max(64, _CHUNK // max(1, poses.shape[1]))
     hi, span = end - 1, 64
     while hi > 0:
         lo = max(0, hi - span)
         outside = np.flatnonzero(~inside(lo, hi))
         if len(outside):
             return float(t[lo + outside[-1] + 1])
-        hi, span = lo, 2 * span
+        hi, span = lo, min(2 * span, most)
     return float(t[0])
 
 

@@ -351,5 +351,5 @@ def test_info_counts_an_event_it_cannot_read_instead_of_failing(tmp_path: Path,
             f'"peer":{peer},"detail":"agent liveliness token lost"}}').encode(), time.time_ns())
     rec.finish("test")
     info = describe(path)
-    assert "faults, losses and rejoins: 1 (1 more not readable as this version's Event)" in info
+    assert "faults, losses and rejoins: 1 (and 1 not readable as this version's Event)" in info
     assert "robot_lost robot 2" in info
