@@ -208,9 +208,7 @@ def _sim(r: Report) -> None:
     print("\n== 6. swarm sim robot-steps/s (in-process: the simulation; command: start-up, "
           "file and summary included) ==")
     print("  " + table_of(r.sim).replace("\n", "\n  "))
-    for t in r.targets:
-        if t.name.startswith("swarm sim"):
-            print(f"  target {t.name}: {'MET' if t.met else 'MISSED'}")
+    _print_verdicts(r, "sim")
 
 
 def print_report(r: Report) -> None:

@@ -15,6 +15,7 @@ from typing import Literal
 
 from .results import LockstepRow, Report, SimRow, TargetResult
 from .sections import PEERS
+from .sim_speed import TARGET as SIM_TARGET
 
 __all__ = ["TARGETS", "Target", "evaluate"]
 
@@ -275,7 +276,7 @@ TARGETS: tuple[Target, ...] = (
     *(Target(f"swarm sim N={n} >= 10^6 robot-steps/s",
              f"robot-steps / wall time of the whole `swarm sim` command (start-up, file and "
              f"summary included), `swarm gen {n} --seed 1 --duration 20`",
-             ">=", 1e6, _sim_command_rate(n, "vectorized"), " robot-steps/s",
+             ">=", SIM_TARGET, _sim_command_rate(n, "vectorized"), " robot-steps/s",
              baseline=_sim_command_rate(n, "exact"), where="sim", detail=_sim_detail(n))
       for n in (100, 1000)),
     Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
@@ -293,5 +294,8 @@ def verdicts(results: list[TargetResult], where: str,
              targets: tuple[Target, ...] = TARGETS) -> str:
     """The verdicts of the targets shown beside one row, e.g. ">=1000 ticks/s: MET"."""
     names = {t.name: t for t in targets if t.where == where}
-    return "; ".join(f"{names[x.name].requirement}: "
-                     f"{'MET' if x.met else 'MISSED'}" for x in results if x.name in names)
+    shown = [x for x in results if x.name in names]
+    reqs = [names[x.name].requirement for x in shown]
+    # Targets of one row that state the same requirement (one per N) go by their names.
+    return "; ".join(f"{req if reqs.count(req) == 1 else x.name}: "
+                     f"{'MET' if x.met else 'MISSED'}" for x, req in zip(shown, reqs, strict=True))

@@ -115,8 +115,6 @@ def plot_schemas(cfg: Config) -> dict[str, dict[str, Any]]:
     }
 
 
-
-
 @dataclass
 class _Tick:
     t: float
