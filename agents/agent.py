@@ -15,8 +15,6 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 
-import numpy as np
-
 from bus.args import role_main
 from bus.link import Subscription
 from bus.role import Publisher, Role
@@ -183,10 +181,9 @@ class _Agent:
             peers = sorted((j, p) for j, p in ib.peers.items() if fresh(p) and j not in ib.lost)
             ref = ib.ref
         self.role.report_malformed(st.tick, st.t)
-        xy = np.array([(p.x, p.y) for _, p in peers], dtype=float).reshape(len(peers), 2)
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
-                           [j for j, _ in peers], xy, None if ref is None else Reference.of(ref),
-                           self.cfg)
+                           [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
+                           None if ref is None else Reference.of(ref), self.cfg)
         self.cmd_pub.put(cmd)
         self._topology_events(st, cmd.neighbours, cmd.collision)
 

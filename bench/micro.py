@@ -177,7 +177,7 @@ IMPORT_SETS = {
     "+ zenoh, pydantic (one model built)": "import zenoh, pydantic\n"
         "class M(pydantic.BaseModel):\n    a: int",
     "+ zenoh, msgspec": "import zenoh, msgspec",
-    "+ zenoh, swarm.messages (msgspec; pydantic and numpy via swarm.config)":
+    "+ zenoh, swarm.messages (msgspec; pydantic via swarm.config)":
         "import zenoh, swarm.messages",
     "agent role imports (agents.agent)": "import zenoh, agents.agent",
     "+ an open client session (no router)": "import zenoh, agents.agent; "

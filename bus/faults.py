@@ -18,11 +18,10 @@ pause are the launcher's, and it reports them).
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from dataclasses import dataclass, field
-
-import numpy as np
 
 from swarm.config import Config, FaultConfig, FaultKind
 from swarm.keys import Key, Kind
@@ -36,7 +35,7 @@ _SEAM = (FaultKind.DROP, FaultKind.DELAY, FaultKind.PARTITION)
 class _Active:
     index: int
     fault: FaultConfig
-    rng: np.random.Generator
+    rng: random.Random
     started: bool = False
     ended: bool = False
     dropped: int = 0
@@ -61,8 +60,8 @@ class Faults:
                     and any(self.rid in g for g in f.groups)) or (
                     f.kind in _SEAM and f.member() == me)
             if mine:
-                seed = [self.cfg.run.seed, k, self.rid, len(self.name)]
-                self._faults.append(_Active(k, f, np.random.default_rng(seed)))
+                seed = f"{self.cfg.run.seed}/{k}/{self.name}/{self.rid}"  # by its sha512
+                self._faults.append(_Active(k, f, random.Random(seed)))
 
     def __bool__(self) -> bool:
         return bool(self._faults)

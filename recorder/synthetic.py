@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-import numpy as np
-
 from swarm.control import Reference, control_step
 from swarm.keys import TOPICS, cell_of, cell_size
 from swarm.messages import LeaderRef, Message, Pose, RobotState, WorldClock
@@ -58,4 +56,4 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],
-                np.asarray(q[others, :2], dtype=float), ref, cfg)
+                q[others, :2].tolist(), ref, cfg)

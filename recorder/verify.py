@@ -14,8 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from swarm.config import Config
 from swarm.control import Reference, control_step
 
@@ -55,8 +53,7 @@ def _recompute(cmd_id: int, tick: TickInputs, cfg: Config
     if own is None:
         return None, [], f"no RobotState of robot {cmd_id} at this tick in the log"
     peer_ids = sorted(j for j in tick.poses if j != cmd_id)
-    peers = np.array([[tick.poses[j].x, tick.poses[j].y] for j in peer_ids],
-                     dtype=float).reshape(len(peer_ids), 2)
+    peers = [(tick.poses[j].x, tick.poses[j].y) for j in peer_ids]
     ref = None
     lv = cfg.leader_of(cmd_id)
     if lv is not None:

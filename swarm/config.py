@@ -12,11 +12,11 @@ import itertools
 import math
 import tomllib
 import typing
+from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 __all__ = [
@@ -25,6 +25,7 @@ __all__ = [
     "Mode",
     "load_config",
     "parse_config",
+    "starts_within",
 ]
 
 # Strict: a TOML string ("0.01") or boolean (true) where a number belongs is an error, not
@@ -265,12 +266,10 @@ def _physics_problems(cfg: Config) -> list[str]:
     problems += _fault_problems(cfg)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
-    xy = np.array([r.start[:2] for r in cfg.robots])
-    d = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1))
-    for a, b in zip(*np.nonzero(np.triu(d <= pot.c, k=1)), strict=True):
+    for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):
         problems.append(
             f"robots[{a}].start, robots[{b}].start: robots {ids[a]} and {ids[b]} start "
-            f"{d[a, b]:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
+            f"{d:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
         )
 
     for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
@@ -286,6 +285,32 @@ def _physics_problems(cfg: Config) -> list[str]:
                 f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
             )
     return problems
+
+
+def starts_within(xy: Sequence[Sequence[float]], c: float) -> list[tuple[int, int, float]]:
+    """(a, b, d) for the points a < b (list indices) d <= c apart, in order of (a, b).
+
+    d is sqrt(dx*dx + dy*dy), the control law's distance. The robots are binned in square
+    cells of side 2c, so a pair that close is in the same or adjacent cells: linear in the
+    number of robots, and no numpy (every role validates its config; an agent has no other
+    use for it)."""
+    side = 2 * c
+    cells: dict[tuple[int, int], list[int]] = {}
+    for a, (x, y) in enumerate(xy):
+        cells.setdefault((math.floor(x / side), math.floor(y / side)), []).append(a)
+    close = []
+    for (cx, cy), members in cells.items():
+        near = [b for dx, dy in itertools.product((-1, 0, 1), repeat=2)
+                for b in cells.get((cx + dx, cy + dy), ())]
+        for a in members:
+            xa, ya = xy[a]
+            for b in near:
+                if b > a:
+                    dx, dy = xa - xy[b][0], ya - xy[b][1]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d <= c:
+                        close.append((a, b, d))
+    return sorted(close)
 
 
 def _fault_problems(cfg: Config) -> list[str]:

@@ -2,22 +2,20 @@
 
 This is the one function both the agent process and the single-process simulator call, so a
 lockstep run and ``swarm sim`` compute the same commands. Scalar trigonometry uses ``math``
-(libm), independent of array length or SIMD paths.
+(libm), independent of array length or SIMD paths; there is no numpy here, so an agent
+process does not load it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
-
 from .config import Config
-from .kinematics import unicycle_to_wheels
+from .gradient import gradient
 from .messages import LeaderRef, WheelCommand
-from .potential import gradient
+from .wheels import unicycle_to_wheels
 
 __all__ = ["Command", "Reference", "control_step", "robot_command", "wheel_command", "wrap"]
 
@@ -41,7 +39,7 @@ class Command(NamedTuple):
     omega: float
     theta_d: float
     """θ_id of eq. (7) in its consistent form (θ_i itself where ∇V_i = 0)."""
-    neighbours: NDArray[np.bool_]
+    neighbours: list[bool]
     """Mask over the peers given: which were within R_s."""
     collision: bool
 
@@ -54,11 +52,11 @@ def wrap(a: float) -> float:
 
 def robot_command(
     pose: tuple[float, float, float],
-    peers_xy: NDArray[np.float64],
+    peers_xy: Iterable[tuple[float, float]],
     ref: Reference | None,
     cfg: Config,
 ) -> Command:
-    """(u_i, ω_i) for robot i from its pose, its peers' positions (k, 2) and its leader.
+    """(u_i, ω_i) for robot i from its pose, its peers' positions (x, y) and its leader.
 
     Formation, eqs. (5)-(7): u_f = -k_g ∇V_i·R_i with R_i = [-sin θ, cos θ] (the expansion
     of eq. (5)); ω_f = -k_a wrap(θ_i - θ_id) with θ_id = atan2(∂V/∂x, -∂V/∂y), the heading
@@ -94,7 +92,7 @@ def control_step(
     t: float,
     pose: tuple[float, float, float],
     peer_ids: Sequence[int],
-    peers_xy: NDArray[np.float64],
+    peers_xy: Iterable[tuple[float, float]],
     ref: Reference | None,
     cfg: Config,
 ) -> WheelCommand:
@@ -107,6 +105,6 @@ def control_step(
     """
     cmd = robot_command(pose, peers_xy, ref, cfg)
     wl, wr = wheel_command(cmd.u, cmd.omega, cfg)
-    nbrs = [j for j, near in zip(peer_ids, cmd.neighbours.tolist(), strict=True) if near]
+    nbrs = [j for j, near in zip(peer_ids, cmd.neighbours, strict=True) if near]
     return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
                         theta_d=cmd.theta_d, neighbours=nbrs, collision=cmd.collision)

@@ -1,4 +1,4 @@
-"""Unicycle kinematics, eq. (1), and the wheel transform, eq. (2).
+"""Unicycle kinematics, eq. (1), and the wheels' saturation (eq. (2) is :mod:`swarm.wheels`).
 
 Convention of eq. (1): the heading vector is R(θ) = [-sin θ, cos θ], θ = 0 along +y.
 Lengths in the config's unit, angles in rad, wheel speeds in rad/s.
@@ -6,33 +6,12 @@ Lengths in the config's unit, angles in rad, wheel speeds in rad/s.
 
 from __future__ import annotations
 
-from typing import TypeVar
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["integrate", "saturate_wheels", "unicycle_to_wheels", "wheels_to_unicycle"]
+__all__ = ["integrate", "saturate_wheels"]
 
 F64 = NDArray[np.float64]
-FloatOrArray = TypeVar("FloatOrArray", float, F64)
-
-
-def wheels_to_unicycle(
-    w_left: ArrayLike, w_right: ArrayLike, r: float, L: float
-) -> tuple[F64, F64]:
-    """Eq. (2): (u, ω) = (r/2 (ω_e - ω_d), -r/L (ω_e + ω_d)), left and right wheel speeds."""
-    wl, wr = np.asarray(w_left, dtype=float), np.asarray(w_right, dtype=float)
-    return r / 2 * (wl - wr), -r / L * (wl + wr)
-
-
-def unicycle_to_wheels(u: FloatOrArray, omega: FloatOrArray, r: float, L: float
-                       ) -> tuple[FloatOrArray, FloatOrArray]:
-    """The inverse of eq. (2): ω_e = (u - Lω/2)/r, ω_d = (-u - Lω/2)/r.
-
-    Python floats in, floats out (an agent's one command: no numpy scalars to build);
-    float64 arrays in, arrays out: the same operations in the same order either way."""
-    half_turn = L * omega / 2
-    return (u - half_turn) / r, (-u - half_turn) / r
 
 
 def saturate_wheels(w_left: ArrayLike, w_right: ArrayLike, limit: float) -> tuple[F64, F64]:

@@ -10,7 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm.config import Config
-from swarm.kinematics import integrate, saturate_wheels, wheels_to_unicycle
+from swarm.kinematics import integrate, saturate_wheels
+from swarm.wheels import wheels_to_unicycle
 
 __all__ = ["step_robots"]
 

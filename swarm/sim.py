@@ -83,8 +83,8 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
                 ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
             x, y, th = q[i].tolist()
             near = d2[i] < reach2
-            cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(), xy[near], ref,
-                               cfg)
+            cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
+                               xy[near].tolist(), ref, cfg)
             wl[i], wr[i] = cmd.w_left, cmd.w_right
         poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)

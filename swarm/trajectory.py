@@ -24,8 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .config import Config
-from .kinematics import saturate_wheels, wheels_to_unicycle
+from .kinematics import saturate_wheels
 from .messages import LeaderRef, Message, RobotState, WheelCommand
+from .wheels import wheels_to_unicycle
 
 __all__ = ["NoStates", "Trajectory", "TrajectoryBuilder"]
 

@@ -36,11 +36,12 @@ from tqdm import tqdm
 
 from . import vsim_jit
 from .config import Config, PotentialConfig
-from .kinematics import integrate, unicycle_to_wheels
+from .gradient import COLLISION_MARGIN, coefficients
+from .kinematics import integrate
 from .neighbours import VerletList
 from .physics import step_robots
-from .potential import _COLLISION_MARGIN, _coefficients
 from .trajectory import Trajectory
+from .wheels import unicycle_to_wheels
 
 __all__ = ["Commands", "accurate_sums", "backend", "commands", "formation_gradient",
            "simulate_vectorized", "wrap"]
@@ -125,8 +126,8 @@ def formation_gradient(xy: F64, i: I64, j: I64, p: PotentialConfig) -> _Formatio
     """∇_{r_i} V_i of eq. (4) for every robot, from candidate pairs (i, j) (each unordered
     pair once, a superset of the pairs within R_s), and which robots collide (d ≤ c)."""
     n = len(xy)
-    a1, a2 = _coefficients(p)
-    floor = _COLLISION_MARGIN * (p.r_d - p.c)
+    a1, a2 = coefficients(p)
+    floor = COLLISION_MARGIN * (p.r_d - p.c)
     dx = xy[i, 0] - xy[j, 0]
     dy = xy[i, 1] - xy[j, 1]
     d = np.sqrt(dx * dx + dy * dy)
@@ -192,8 +193,8 @@ def backend() -> str:
 def _constants(cfg: Config) -> F64:
     """The scalars of :data:`swarm.vsim_jit.CONSTANTS`, in that order."""
     p, m = cfg.potential, cfg.robot
-    a1, a2 = _coefficients(p)
-    values = {"R_s": p.R_s, "c": p.c, "floor": _COLLISION_MARGIN * (p.r_d - p.c), "a1": a1,
+    a1, a2 = coefficients(p)
+    values = {"R_s": p.R_s, "c": p.c, "floor": COLLISION_MARGIN * (p.r_d - p.c), "a1": a1,
               "a2": a2, "k_g": cfg.formation.k_g, "k_a": cfg.formation.k_a,
               "k1": cfg.tracking.k1, "k2": cfg.tracking.k2, "k3": cfg.tracking.k3,
               "wheel_radius": m.wheel_radius, "axle_length": m.axle_length,

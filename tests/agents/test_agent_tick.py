@@ -12,7 +12,6 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-import numpy as np
 import pytest
 
 from agents.agent import run_agent
@@ -91,7 +90,7 @@ def test_lockstep_command_is_the_control_step_of_the_peers_heard(
     run.bus.expect(KEYS.pose(cell_of(0.0, 0.0, run.cell), 1))  # pose(0) out first
     run.pose(2, 0, 100.0, 0.0)
     _, cmd = run.cmd()
-    want = control_step(1, 0, 0.0, (st.x, st.y, st.theta), [2], np.array([[100.0, 0.0]]), None,
+    want = control_step(1, 0, 0.0, (st.x, st.y, st.theta), [2], [(100.0, 0.0)], None,
                         run.cfg)
     assert cmd == want and cmd.neighbours == [2]
     # Robot 3 is beyond R_s + 2 v dt: not waited for, and exactly no force when heard.
@@ -101,7 +100,7 @@ def test_lockstep_command_is_the_control_step_of_the_peers_heard(
     run.state(1, 0.0, 0.0, 0.3)
     _, cmd1 = run.cmd(after=n + 1)
     assert cmd1 == control_step(1, 1, run.cfg.run.dt, (0.0, 0.0, 0.3), [2],
-                                np.array([[101.0, 0.0]]), None, run.cfg)
+                                [(101.0, 0.0)], None, run.cfg)
 
 
 def test_a_peer_within_reach_that_never_speaks_is_a_missed_deadline(
@@ -134,7 +133,7 @@ def test_follower_waits_for_its_leaders_reference(paper_dict: dict[str, Any], ru
                     omega=lv.omega)
     run.put(KEYS.ref(lv.id), ref)
     _, cmd = run.cmd()
-    assert cmd == control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [2], np.array([[100.0, 0.0]]),
+    assert cmd == control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [2], [(100.0, 0.0)],
                                Reference.of(ref), cfg)
 
 

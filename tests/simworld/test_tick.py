@@ -24,9 +24,10 @@ from simworld.world import run_clock
 from swarm import codec
 from swarm.config import Config, parse_config
 from swarm.keys import Keys
-from swarm.kinematics import saturate_wheels, wheels_to_unicycle
+from swarm.kinematics import saturate_wheels
 from swarm.messages import Event, EventKind, RobotState, WheelCommand, WorldClock
 from swarm.trajectory import Trajectory
+from swarm.wheels import wheels_to_unicycle
 
 KEYS = Keys("t")
 

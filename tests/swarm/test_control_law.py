@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from swarm.control import Reference, robot_command, wrap
-from swarm.potential import gradient
+from swarm.gradient import gradient
 
 
 def _R(theta: float) -> np.ndarray:
@@ -22,13 +22,13 @@ def cfg(make_config):
     return make_config([(0.0, 0.0, 0.0)])
 
 
-def _scene(rng: np.random.Generator, cfg) -> tuple[np.ndarray, np.ndarray]:
+def _scene(rng: np.random.Generator, cfg) -> tuple[np.ndarray, list[tuple[float, float]]]:
     p = cfg.potential
     d = rng.uniform(p.c + 10, p.R_s * 0.9, 4)
     phi = rng.uniform(-math.pi, math.pi, 4)
     peers = np.column_stack([d * np.cos(phi), d * np.sin(phi)])
     me = np.array([*rng.uniform(-20, 20, 2), rng.uniform(-math.pi, math.pi)])
-    return me, peers
+    return me, peers.tolist()
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -68,17 +68,17 @@ def test_printed_eq_7_heading_makes_u_f_vanish(cfg, seed: int) -> None:
 
 def test_no_neighbour_no_command(cfg) -> None:
     """∇V_i = 0 without neighbours: θ_id is undefined and kept at θ_i, so nothing moves."""
-    far = np.array([[cfg.potential.R_s, 0.0], [0.0, -1.5 * cfg.potential.R_s]])
-    for peers in (np.empty((0, 2)), far):
+    far = [(cfg.potential.R_s, 0.0), (0.0, -1.5 * cfg.potential.R_s)]
+    for peers in ([], far):
         cmd = robot_command((0.0, 0.0, 0.7), peers, None, cfg)
         assert (cmd.u, cmd.omega, cmd.theta_d) == (0.0, 0.0, 0.7)
-        assert not cmd.neighbours.any() and not cmd.collision
+        assert not any(cmd.neighbours) and not cmd.collision
 
 
 @pytest.mark.parametrize("frac", [1.0, 0.999, 0.5, 1e-9, 0.0])
 def test_collision_gives_finite_command_and_flag(cfg, frac: float) -> None:
     c = cfg.potential.c
-    peers = np.array([[frac * c, 0.0], [0.0, 100.0]])
+    peers = [(frac * c, 0.0), (0.0, 100.0)]
     cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
     assert all(math.isfinite(v) for v in (cmd.u, cmd.omega, cmd.theta_d))
     assert cmd.collision
@@ -89,7 +89,7 @@ def test_collision_gives_finite_command_and_flag(cfg, frac: float) -> None:
 def test_on_the_leader_the_follower_copies_it(cfg) -> None:
     """E_p = 0 and θ_i = θ_rlv in eqs. (17)-(18): u_t = u_rlv, ω_t = ω_rlv exactly."""
     ref = Reference(10.0, -5.0, 0.4, 15.0, -0.1)
-    cmd = robot_command((10.0, -5.0, 0.4), np.empty((0, 2)), ref, cfg)
+    cmd = robot_command((10.0, -5.0, 0.4), [], ref, cfg)
     assert (cmd.u, cmd.omega) == (15.0, -0.1)
 
 
@@ -98,13 +98,13 @@ def test_tracking_corrects_along_and_across_track(cfg) -> None:
     (R_n = [cos θ, sin θ] of eq. (18) is the right): turn left, i.e. ω > ω_rlv."""
     tr = cfg.tracking
     ref = Reference(0.0, 0.0, 0.0, 15.0, -0.1)
-    behind = robot_command((0.0, -10.0, 0.0), np.empty((0, 2)), ref, cfg)
+    behind = robot_command((0.0, -10.0, 0.0), [], ref, cfg)
     assert behind.u == pytest.approx(15.0 + tr.k1 * 10.0)
     assert behind.omega == pytest.approx(-0.1)
-    right = robot_command((10.0, 0.0, 0.0), np.empty((0, 2)), ref, cfg)
+    right = robot_command((10.0, 0.0, 0.0), [], ref, cfg)
     assert right.u == pytest.approx(15.0)
     assert right.omega == pytest.approx(-0.1 + tr.k2 * 15.0 * 10.0)
-    turned = robot_command((0.0, 0.0, -0.5), np.empty((0, 2)), ref, cfg)
+    turned = robot_command((0.0, 0.0, -0.5), [], ref, cfg)
     assert turned.omega == pytest.approx(-0.1 + tr.k3 * math.sin(0.5))
     assert turned.u == pytest.approx(15.0 * math.cos(0.5))
 

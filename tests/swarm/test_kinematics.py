@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from swarm.kinematics import integrate, saturate_wheels, unicycle_to_wheels, wheels_to_unicycle
+from swarm.kinematics import integrate, saturate_wheels
+from swarm.wheels import unicycle_to_wheels, wheels_to_unicycle
 
 R_WHEEL, AXLE = 3.5, 16.0  # cm, the robot of the paper configs
 

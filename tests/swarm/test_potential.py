@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from swarm.config import PotentialConfig, load_config
-from swarm.potential import J, J_prime, V, gradient, total_potential
+from swarm.gradient import gradient
+from swarm.potential import J, J_prime, V, total_potential
 
 
 @pytest.fixture(
@@ -65,7 +66,7 @@ def test_gradient_matches_finite_differences_of_V(pot: PotentialConfig, seed: in
     rng = np.random.default_rng(seed)
     peers = _random_peers(rng, pot, 7)
     r = rng.uniform(-0.01, 0.01, size=2) * pot.r_d
-    g = gradient(r[0], r[1], peers, pot)
+    g = gradient(r[0], r[1], peers.tolist(), pot)
 
     # Central differences: truncation ~h^2 V''', round-off ~eps V_i / h; h = 1e-5 r_d keeps
     # both below 1e-7 of the gradient's scale 1/r_d.
@@ -78,7 +79,7 @@ def test_gradient_matches_finite_differences_of_V(pot: PotentialConfig, seed: in
     np.testing.assert_allclose([g.gx, g.gy], fd, rtol=1e-6, atol=1e-7 * scale)
     # N_i of §3: exactly the peers closer than R_s, and none of them at the barrier.
     np.testing.assert_array_equal(g.neighbours, np.hypot(*(r - peers).T) < pot.R_s)
-    assert g.neighbours.any() and not g.neighbours.all()
+    assert any(g.neighbours) and not all(g.neighbours)
     assert not g.collision
 
 
@@ -86,17 +87,17 @@ def test_gradient_does_not_depend_on_peer_order(pot: PotentialConfig) -> None:
     """An agent and the simulator may list peers differently; the field must be identical."""
     rng = np.random.default_rng(11)
     peers = _random_peers(rng, pot, 20)
-    g = gradient(0.0, 0.0, peers, pot)
+    g = gradient(0.0, 0.0, peers.tolist(), pot)
     for _ in range(5):
         perm = rng.permutation(len(peers))
-        gp = gradient(0.0, 0.0, peers[perm], pot)
+        gp = gradient(0.0, 0.0, peers[perm].tolist(), pot)
         assert (gp.gx, gp.gy) == (g.gx, g.gy)
 
 
 def test_field_is_attraction_beyond_r_d_and_repulsion_inside(pot: PotentialConfig) -> None:
     """§3: f_ij = -∇V_ij points to the peer for d > r_d, away from it for d < r_d."""
     for d in np.linspace(pot.c * 1.01, pot.R_s * 0.99, 97):
-        g = gradient(0.0, 0.0, np.array([[d, 0.0]]), pot)
+        g = gradient(0.0, 0.0, [(d, 0.0)], pot)
         f = -g.gx  # the peer is along +x
         if d < pot.r_d * (1 - 1e-9):
             assert f < 0, d
@@ -159,10 +160,10 @@ def test_no_nan_at_or_inside_the_barrier(pot: PotentialConfig) -> None:
     assert np.isfinite(jp).all()
     assert (jp < 0).all()  # still a repulsion
     for dist in d:
-        g = gradient(0.0, 0.0, np.array([[dist, 0.0], [0.0, pot.r_d * 1.5]]), pot)
+        g = gradient(0.0, 0.0, [(dist, 0.0), (0.0, pot.r_d * 1.5)], pot)
         assert math.isfinite(g.gx) and math.isfinite(g.gy), dist
         assert g.collision == (dist <= pot.c), dist
-        assert g.neighbours.all()
+        assert all(g.neighbours)
         if dist > 0:  # pushes robot i (at the origin) away from the peer along +x
             assert -g.gx < 0, dist
 

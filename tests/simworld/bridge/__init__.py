@@ -19,8 +19,9 @@ from bus.args import role_main
 from bus.role import Role
 from simworld.world import add_clock_arguments, run_clock
 from swarm.config import Config
-from swarm.kinematics import saturate_wheels, wheels_to_unicycle
+from swarm.kinematics import saturate_wheels
 from swarm.sim import initial_poses
+from swarm.wheels import wheels_to_unicycle
 
 __all__ = ["EulerPlant", "main"]
 

@@ -1,0 +1,29 @@
+"""An agent process loads no numpy: its law is plain floats (swarm.control, swarm.gradient,
+swarm.wheels), and numpy alone is about 15 MB of an agent's resident memory (bench memory)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+AGENT_WORK = """
+import sys
+from agents.agent import main  # the module `python -m agents` runs
+from swarm.config import load_config
+from swarm.control import Reference, control_step
+cfg = load_config(sys.argv[1])
+cmd = control_step(2, 0, 0.0, (0.0, 0.0, 0.1), [1, 3], [(60.0, 10.0), (500.0, 0.0)],
+                   Reference(5.0, 5.0, 0.0, 15.0, 0.0), cfg)
+assert cmd.neighbours == [1], cmd
+print(sorted(m for m in sys.modules if m == "numpy" or m.startswith("numpy.")))
+"""
+
+def test_agent_role_imports_no_numpy() -> None:
+    """The agent's modules, its config (validated, as every role does) and one control step."""
+    out = subprocess.run([sys.executable, "-c", AGENT_WORK, str(ROOT / "configs" /
+                                                              "two_leaders.toml")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
