@@ -30,15 +30,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgspec
-import numpy as np
 
 from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
-from swarm.potential import total_potential
+from swarm.potential import pair_potential
 
 from . import foxglove as fg
 from .topics import NeighbourSet
@@ -66,8 +65,7 @@ _LINK_COLOR = (0.2, 0.6, 1.0, 0.8)
 _TRACK_COLOR = (1.0, 0.5, 0.1, 0.9)
 
 
-@dataclass(frozen=True)
-class Record:
+class Record(NamedTuple):
     """One message to write: topic, schema (name, bytes), log time (ns), JSON payload."""
 
     topic: str
@@ -217,17 +215,18 @@ class Deriver:
                                   fg.pose_in_frame(ns, r.x * m, r.y * m, r.theta)))
 
         pot = self.cfg.potential
-        xy = np.array([[s.x, s.y] for s in states], dtype=float)
         links: list[tuple[tuple[float, float], tuple[float, float]]] = []
         dist: dict[str, float] = {"t": tick.t, "r_d": pot.r_d,
                                   "band_low": pot.r_d - pot.band_halfwidth,
                                   "band_high": pot.r_d + pot.band_halfwidth, "c": pot.c}
-        for a in range(len(states)):
+        potentials: list[float] = []  # V_ij of every pair, eq. (28): V of eq. (3) is twice the sum
+        for a, sa in enumerate(states):
             for b in range(a + 1, len(states)):
-                d = math.dist(xy[a], xy[b])
+                sb = states[b]
+                d = math.dist((sa.x, sa.y), (sb.x, sb.y))
+                potentials.append(pair_potential(d, pot))
                 if d < pot.R_s:
-                    links.append(((states[a].x * m, states[a].y * m),
-                                  (states[b].x * m, states[b].y * m)))
+                    links.append(((sa.x * m, sa.y * m), (sb.x * m, sb.y * m)))
                     dist[f"d_{ids[a]}_{ids[b]}"] = d
         track: dict[str, float] = {"t": tick.t}
         tracks: list[tuple[tuple[float, float], tuple[float, float]]] = []
@@ -249,7 +248,7 @@ class Deriver:
         out.append(self._json("/plot/distances", "swarm.plot.Distances", ns, dist))
         if len(track) > 1:
             out.append(self._json("/plot/tracking", "swarm.plot.Tracking", ns, track))
-        v = total_potential(xy, pot) if len(states) > 1 else 0.0
+        v = 2.0 * math.fsum(potentials)
         if math.isfinite(v):
             out.append(self._json("/plot/potential", "swarm.plot.Potential", ns,
                                   {"t": tick.t, "V": v}))

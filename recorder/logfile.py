@@ -67,7 +67,10 @@ class LogWriter:
         try:
             op()
         except OSError as err:
-            raise LogError(f"{self.path}: cannot write ({_why(err)})") from None
+            raise self._cannot_write(err) from None
+
+    def _cannot_write(self, err: OSError) -> LogError:
+        return LogError(f"{self.path}: cannot write ({_why(err)})")
 
     def channel(self, topic: str, schema_name: str, schema: bytes | None) -> int:
         """The channel id of ``topic``, registering it (and its schema) on first use."""
@@ -86,8 +89,11 @@ class LogWriter:
 
     def write(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
         self.messages += 1
-        seq = self.messages & 0xFFFFFFFF
-        self._guard(lambda: self._mcap.add_message(channel_id, log_time, data, publish_time, seq))
+        try:  # not through _guard: this is the writer loop's hottest call, no closure
+            self._mcap.add_message(channel_id, log_time, data, publish_time,
+                                   self.messages & 0xFFFFFFFF)
+        except OSError as err:
+            raise self._cannot_write(err) from None
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self._guard(lambda: self._mcap.add_metadata(name, data))

@@ -21,8 +21,7 @@ import importlib.metadata
 import json
 import math
 import time
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import swarm
 from swarm.codec import decode, encode, model_schema_bytes, schema_name
@@ -45,8 +44,7 @@ _PAYLOAD_HEAD = 256
 _MAX_NS = (1 << 64) - 1
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """A received data sample: decoded, or why not."""
 
     topic: str
@@ -59,8 +57,7 @@ class Sample:
     key's shape is unknown)."""
 
 
-@dataclass(frozen=True)
-class Liveliness:
+class Liveliness(NamedTuple):
     topic: str
     alive: bool
     wall: int

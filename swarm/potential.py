@@ -7,6 +7,9 @@ Distances are in the config's length unit (cm for the paper configs); J' is in 1
 from __future__ import annotations
 
 import functools
+import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,7 +17,12 @@ from numpy.typing import ArrayLike, NDArray
 from .config import PotentialConfig
 from .gradient import COLLISION_MARGIN, coefficients, dJ
 
-__all__ = ["J", "J_prime", "V", "lyapunov_W1", "total_potential"]
+__all__ = ["J", "J_prime", "V", "lyapunov_W1", "pair_potential", "total_potential"]
+
+
+def _J_at(s: Any, a1: float, a2: float, log: Callable[[Any], Any]) -> Any:
+    """J(d) of eq. (29) at s = d - c > 0, for a float (``math.log``) or an array (``np.log``)."""
+    return log(s) + a2 / s - a1 * s
 
 
 def J(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
@@ -23,12 +31,20 @@ def J(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     s = np.asarray(d, dtype=float) - p.c
     above = s > 0
     s = np.where(above, s, 1.0)  # at or below the barrier: no log of s <= 0 (no warning)
-    return np.where(above, np.log(s) + a2 / s - a1 * s, np.inf)
+    return np.where(above, _J_at(s, a1, a2, np.log), np.inf)
 
 
 def V(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     """Eq. (28): J(d) below R_s, the constant J(R_s) from R_s on (J of min(d, R_s))."""
     return J(np.minimum(np.asarray(d, dtype=float), p.R_s), p)
+
+
+def pair_potential(d: float, p: PotentialConfig) -> float:
+    """V_ij of eq. (28) for one distance, in Python floats: :func:`V` without an array (the
+    recorder's potential channel, a few pairs a tick, where numpy's per-call cost dominates)."""
+    a1, a2 = coefficients(p)
+    s = min(d, p.R_s) - p.c
+    return float(_J_at(s, a1, a2, math.log)) if s > 0 else math.inf
 
 
 def J_prime(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:

@@ -156,7 +156,7 @@ def test_plot_channels_carry_distances_tracking_errors_and_potential(good_log: P
         assert track[k]["e_1"] == pytest.approx(np.hypot(*(traj.leaders[k, 0, :2] - p[0, :2])))
         assert track[k]["e_2"] == pytest.approx(np.hypot(*(traj.leaders[k, 1, :2] - p[1, :2])))
         assert "orientation_error_deg" in track[k]
-        assert pv[k]["V"] == total_potential(p[:, :2], pot)
+        assert pv[k]["V"] == pytest.approx(total_potential(p[:, :2], pot), rel=1e-12)
     links = next(m.json() for m in log.messages if m.topic == "/scene/links")
     seg = links["entities"][0]["lines"][0]
     assert seg["type"] == fg.LINE_LIST and len(seg["points"]) == 2 * 3  # 3 pairs within R_s

@@ -13,7 +13,7 @@ import pytest
 
 from swarm.config import PotentialConfig, load_config
 from swarm.gradient import gradient
-from swarm.potential import J, J_prime, V, total_potential
+from swarm.potential import J, J_prime, V, pair_potential, total_potential
 
 
 @pytest.fixture(
@@ -190,3 +190,18 @@ def test_total_potential_is_continuous_where_the_topology_switches(pot: Potentia
     outside = total_potential(np.array([[0.0, 0.0], [pot.R_s + eps, 0.0]]), pot)
     assert inside == pytest.approx(outside, rel=1e-9, abs=1e-9)
     assert outside == pytest.approx(2 * _J_paper(pot.R_s, pot), rel=1e-12)
+
+
+def test_pair_potential_is_V_of_one_distance(pot: PotentialConfig) -> None:
+    """The float form (the recorder's potential channel) against the array form and the
+    printed eq. (29): inside the barrier, between c and R_s, at and beyond R_s."""
+    ds = [pot.c * 0.5, pot.c, pot.c * 1.001, pot.r_d, (pot.r_d + pot.R_s) / 2, pot.R_s,
+          pot.R_s * 3]
+    for d in ds:
+        want = float(V(np.array([d]), pot)[0])
+        got = pair_potential(d, pot)
+        assert isinstance(got, float)
+        assert got == pytest.approx(want, rel=1e-14)
+        if pot.c < d < pot.R_s:
+            assert got == pytest.approx(_J_paper(d, pot), rel=1e-14)
+    assert pair_potential(pot.c, pot) == math.inf
