@@ -12,6 +12,7 @@ further apart inside R_s settle wherever the whole formation's minimum puts them
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,15 +135,31 @@ def _valid_until(poses: np.ndarray, k: int, verlet: VerletList) -> int:
     anchor = verlet.anchor
     assert anchor is not None
     most = max(8, _CHUNK // max(1, poses.shape[1]))
-    start, span = k + 1, 8
-    while start < len(poses):
-        dx = poses[start : start + span, :, 0] - anchor[:, 0]
-        dy = poses[start : start + span, :, 1] - anchor[:, 1]
+    for lo, hi in _doubling_spans(k + 1, len(poses), 8, most):
+        dx = poses[lo:hi, :, 0] - anchor[:, 0]
+        dy = poses[lo:hi, :, 1] - anchor[:, 1]
         far = (dx * dx + dy * dy).max(axis=-1) > verlet.limit2
         if far.any():
-            return start + int(np.argmax(far))
-        start, span = start + span, min(2 * span, most)
+            return lo + int(np.argmax(far))
     return len(poses)
+
+
+def _doubling_spans(lo: int, hi: int, first: int, most: int, *, backward: bool = False
+                    ) -> Iterator[tuple[int, int]]:
+    """Consecutive spans [a, b) covering lo..hi, ``first`` long and doubling up to ``most``:
+    from lo upward, or with ``backward`` from hi downward (a search that expects its answer
+    near where it starts reads little more than that far)."""
+    span = first
+    while lo < hi:
+        if backward:
+            start = max(lo, hi - span)
+            yield start, hi
+            hi = start
+        else:
+            stop = min(hi, lo + span)
+            yield lo, stop
+            lo = stop
+        span = min(2 * span, most)
 
 
 _CELL_SEARCH_FROM = 64
@@ -173,13 +190,10 @@ def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray,
     if not inside(end - 1, end)[0]:
         return None
     most = max(64, _CHUNK // max(1, poses.shape[1]))
-    hi, span = end - 1, 64
-    while hi > 0:
-        lo = max(0, hi - span)
+    for lo, hi in _doubling_spans(0, end - 1, 64, most, backward=True):
         outside = np.flatnonzero(~inside(lo, hi))
         if len(outside):
             return float(t[lo + outside[-1] + 1])
-        hi, span = lo, min(2 * span, most)
     return float(t[0])
 
 
