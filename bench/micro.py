@@ -44,7 +44,7 @@ def _us(fn: Callable[[], object], n: int = 3000) -> float:
     return 1e6 * best / n
 
 
-def _control_law(peers: F64, cfg: Config) -> tuple[float, float]:
+def _control_law(peers: list[tuple[float, float]], cfg: Config) -> tuple[float, float]:
     cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
     return wheel_command(cmd.u, cmd.omega, cfg)
 
@@ -81,7 +81,7 @@ def micro(work: Path) -> dict[str, float]:
     }
     rng = np.random.default_rng(0)
     for k in (2, 20):
-        peers = rng.uniform(-400, 400, size=(k, 2))
+        peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
         out[f"robot_command + wheel_command, {k} peers"] = _us(
             partial(_control_law, peers, cfg), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(

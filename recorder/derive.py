@@ -10,7 +10,8 @@ complete (a state of tick k + 2 or later has arrived, or the recording ends):
   from each follower to its leader (E_p);
 - ``/plot/distances``: ``d_<a>_<b>`` for every pair closer than R_s, with r_d and the
   residual band r_d ± band; ``/plot/tracking``: ``e_<l>`` = |E_p| of leader l (eq. (16)) and,
-  for two leaders, the formation orientation error; ``/plot/potential``: V of eq. (3).
+  for two leaders, the formation orientation error; ``/plot/potential``: V of eq. (3), in
+  floats from the pair distances (the array form's value but for the last bits).
 
 Units: the 3D channels (:data:`METRIC_TOPICS`: ``/tf``, the poses, ``/scene/links``) are in
 metres, as Foxglove reads them, converted from the config's ``run.length_unit``
@@ -37,7 +38,7 @@ import msgspec
 from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
-from swarm.potential import pair_potential
+from swarm.potential import potential_of_distances
 
 from . import foxglove as fg
 from .topics import NeighbourSet
@@ -219,12 +220,12 @@ class Deriver:
         dist: dict[str, float] = {"t": tick.t, "r_d": pot.r_d,
                                   "band_low": pot.r_d - pot.band_halfwidth,
                                   "band_high": pot.r_d + pot.band_halfwidth, "c": pot.c}
-        potentials: list[float] = []  # V_ij of every pair, eq. (28): V of eq. (3) is twice the sum
+        pair_ds: list[float] = []  # every pair's distance, for V of eq. (3)
         for a, sa in enumerate(states):
             for b in range(a + 1, len(states)):
                 sb = states[b]
                 d = math.dist((sa.x, sa.y), (sb.x, sb.y))
-                potentials.append(pair_potential(d, pot))
+                pair_ds.append(d)
                 if d < pot.R_s:
                     links.append(((sa.x * m, sa.y * m), (sb.x * m, sb.y * m)))
                     dist[f"d_{ids[a]}_{ids[b]}"] = d
@@ -248,7 +249,7 @@ class Deriver:
         out.append(self._json("/plot/distances", "swarm.plot.Distances", ns, dist))
         if len(track) > 1:
             out.append(self._json("/plot/tracking", "swarm.plot.Tracking", ns, track))
-        v = 2.0 * math.fsum(potentials)
+        v = potential_of_distances(pair_ds, pot)
         if math.isfinite(v):
             out.append(self._json("/plot/potential", "swarm.plot.Potential", ns,
                                   {"t": tick.t, "V": v}))

@@ -54,7 +54,7 @@ class LogWriter:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
             self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as err:
-            raise LogError(f"{self.path}: cannot write ({_why(err)})") from None
+            raise self._cannot_write(err) from None
         self._mcap = Writer(self._stream, chunk_size=chunk_size,
                             compression=CompressionType.ZSTD)
         self._schemas: dict[str, int] = {}

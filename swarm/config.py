@@ -291,10 +291,12 @@ def starts_within(xy: Sequence[Sequence[float]], c: float) -> list[tuple[int, in
     """(a, b, d) for the points a < b (list indices) d <= c apart, in order of (a, b).
 
     d is sqrt(dx*dx + dy*dy), the control law's distance. The robots are binned in square
-    cells of side 2c, so a pair that close is in the same or adjacent cells: linear in the
-    number of robots, and no numpy (every role validates its config; an agent has no other
-    use for it)."""
-    side = 2 * c
+    cells of side 2c (wider if the coordinates are over 2^30 cells across, so every cell
+    index is a finite integer), so a pair that close is in the same or adjacent cells:
+    linear in the number of robots, and no numpy (every role validates its config; an agent
+    has no other use for it)."""
+    extent = max((abs(v) for p in xy for v in p[:2]), default=0.0)
+    side = max(2 * c, extent * 2.0**-30)
     cells: dict[tuple[int, int], list[int]] = {}
     for a, (x, y) in enumerate(xy):
         cells.setdefault((math.floor(x / side), math.floor(y / side)), []).append(a)

@@ -13,7 +13,7 @@ Two pieces, pure numpy:
   than R + skin then), so the cell search runs every few tens of ticks, not every tick.
 
 :func:`pairs_within` filters the candidates with the very distance the control law uses
-(``sqrt(dx*dx + dy*dy) < radius``, as :func:`swarm.potential.gradient`), so it returns
+(``sqrt(dx*dx + dy*dy) < radius``, as :func:`swarm.gradient.gradient`), so it returns
 exactly the pairs the per-robot path counts as neighbours, a pair exactly at the radius
 excluded.
 """
@@ -78,7 +78,7 @@ def candidate_pairs(xy: F64, radius: float) -> tuple[I64, I64]:
 
 
 def _distance(xy: F64, i: I64, j: I64) -> F64:
-    """d_ij exactly as :func:`swarm.potential.gradient` computes it (dx = x_i - x_j)."""
+    """d_ij exactly as :func:`swarm.gradient.gradient` computes it (dx = x_i - x_j)."""
     dx = xy[i, 0] - xy[j, 0]
     dy = xy[i, 1] - xy[j, 1]
     return np.sqrt(dx * dx + dy * dy)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 from .config import PotentialConfig
 from .gradient import COLLISION_MARGIN, coefficients, dJ
 
-__all__ = ["J", "J_prime", "V", "lyapunov_W1", "pair_potential", "total_potential"]
+__all__ = ["J", "J_prime", "V", "lyapunov_W1", "potential_of_distances",
+           "total_potential"]
 
 
 def _J_at(s: Any, a1: float, a2: float, log: Callable[[Any], Any]) -> Any:
@@ -39,12 +40,20 @@ def V(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:
     return J(np.minimum(np.asarray(d, dtype=float), p.R_s), p)
 
 
-def pair_potential(d: float, p: PotentialConfig) -> float:
-    """V_ij of eq. (28) for one distance, in Python floats: :func:`V` without an array (the
-    recorder's potential channel, a few pairs a tick, where numpy's per-call cost dominates)."""
+def potential_of_distances(ds: Iterable[float], p: PotentialConfig) -> float:
+    """V of eq. (3) from the distance of every unordered pair, in Python floats: twice the
+    correctly rounded sum of V_ij = J(min(d, R_s)) (eq. (28)), +inf if a pair is at or
+    inside c. :func:`total_potential` without arrays, for the recorder's potential channel
+    (its tick loop has the distances already; a few pairs, where numpy's per-call cost
+    dominates). Equal to it but for the last bits (``math.log`` and ``fsum``)."""
     a1, a2 = coefficients(p)
-    s = min(d, p.R_s) - p.c
-    return float(_J_at(s, a1, a2, math.log)) if s > 0 else math.inf
+    terms = []
+    for d in ds:
+        s = min(d, p.R_s) - p.c
+        if s <= 0:
+            return math.inf
+        terms.append(_J_at(s, a1, a2, math.log))
+    return 2.0 * math.fsum(terms)
 
 
 def J_prime(d: ArrayLike, p: PotentialConfig) -> NDArray[np.float64]:

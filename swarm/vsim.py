@@ -5,7 +5,7 @@ The same mathematics as :func:`swarm.control.control_step` called per robot (the
 
 * N_i of eq. (4) from a spatial neighbour search (:class:`swarm.neighbours.VerletList`: a
   sorted-cell search for R_s + skin, redone only when a robot has moved 0.45 skin), then the
-  exact d_ij < R_s test on the same d_ij = sqrt(dx² + dy²) as :func:`swarm.potential.gradient`
+  exact d_ij < R_s test on the same d_ij = sqrt(dx² + dy²) as :func:`swarm.gradient.gradient`
   (a pair exactly at R_s is out).
 * ∇_{r_i} V_i of eq. (4) with J' of eqs. (28)-(29), each unordered pair evaluated once: the
   term of j on i is w (r_i - r_j), that of i on j exactly its negation. A pair at or inside

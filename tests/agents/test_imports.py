@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 AGENT_WORK = """
 import sys
-from agents.agent import main  # the module `python -m agents` runs
+from agents.agent import main  # what `python -m agents` (agents/__main__.py) imports
 from swarm.config import load_config
 from swarm.control import Reference, control_step
 cfg = load_config(sys.argv[1])

@@ -13,7 +13,7 @@ import pytest
 
 from swarm.config import PotentialConfig, load_config
 from swarm.gradient import gradient
-from swarm.potential import J, J_prime, V, pair_potential, total_potential
+from swarm.potential import J, J_prime, V, potential_of_distances, total_potential
 
 
 @pytest.fixture(
@@ -192,16 +192,23 @@ def test_total_potential_is_continuous_where_the_topology_switches(pot: Potentia
     assert outside == pytest.approx(2 * _J_paper(pot.R_s, pot), rel=1e-12)
 
 
-def test_pair_potential_is_V_of_one_distance(pot: PotentialConfig) -> None:
+def test_potential_of_distances_is_total_potential(pot: PotentialConfig) -> None:
     """The float form (the recorder's potential channel) against the array form and the
-    printed eq. (29): inside the barrier, between c and R_s, at and beyond R_s."""
-    ds = [pot.c * 0.5, pot.c, pot.c * 1.001, pot.r_d, (pot.r_d + pot.R_s) / 2, pot.R_s,
-          pot.R_s * 3]
-    for d in ds:
-        want = float(V(np.array([d]), pot)[0])
-        got = pair_potential(d, pot)
+    printed eq. (29): pairs between c and R_s and beyond R_s; +inf at the barrier."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for n in (2, 3, 12, 12, 12):
+        xy = rng.uniform(-pot.R_s, pot.R_s, (n, 2))
+        i, j = np.triu_indices(n, k=1)
+        ds = np.hypot(*(xy[i] - xy[j]).T)
+        if ds.min() <= pot.c:
+            continue
+        got = potential_of_distances(ds.tolist(), pot)
         assert isinstance(got, float)
-        assert got == pytest.approx(want, rel=1e-14)
-        if pot.c < d < pot.R_s:
-            assert got == pytest.approx(_J_paper(d, pot), rel=1e-14)
-    assert pair_potential(pot.c, pot) == math.inf
+        assert got == pytest.approx(total_potential(xy, pot), rel=1e-13)
+        printed = 2 * sum(_J_paper(min(d, pot.R_s), pot) for d in ds.tolist())
+        assert got == pytest.approx(printed, rel=1e-13)
+        checked += 1
+    assert checked >= 3
+    assert potential_of_distances([pot.r_d, pot.c], pot) == math.inf
+    assert potential_of_distances([], pot) == 0.0

@@ -240,7 +240,7 @@ def test_commands_equal_robot_command_with_collisions(make_config: ConfigFactory
             f = followers.tolist().index(a)
             x, y, th = refs[f].tolist()
             ref = Reference(x, y, th, float(lu[f]), float(lw[f]))
-        want = robot_command(tuple(q[a].tolist()), peers, ref, cfg)
+        want = robot_command(tuple(q[a].tolist()), peers.tolist(), ref, cfg)
         assert (got.u[a], got.omega[a], got.theta_d[a], bool(got.collision[a])) == (
             want.u, want.omega, want.theta_d, want.collision), a
     assert got.collision[[0, 1, 2, 3]].all() and not got.collision[[4, 5, 7]].any()
