@@ -107,13 +107,12 @@ def _inprocess(row: Row, cfg_path: Path, tmp: Path, repeat: int, summarize_limit
     from swarm.config import load_config
     from swarm.metrics import summarize
     from swarm.sim import simulate
-    from swarm.vsim import backend
 
     exact = row.path == "exact"
     t0 = time.perf_counter()
     cfg = load_config(cfg_path)
     row.phases_s["load"] = time.perf_counter() - t0
-    row.backend = "per-robot" if exact else backend()
+    row.backend = "per-robot" if exact else "numba"
     best = float("inf")
     traj = None
     for _ in range(1 if exact and row.n >= 100 else repeat):

@@ -35,7 +35,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
     from swarm.metrics import format_summary, summarize
     from swarm.sim import simulate
-    from swarm.vsim import backend
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -58,7 +57,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         return 1
     print(format_summary(summarize(traj)))
     rate = cfg.steps * len(cfg.robots) / wall
-    path = "exact per-robot path" if args.exact else f"vectorized path, {backend()}"
+    path = "exact per-robot path" if args.exact else "compiled path (numba)"
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
     print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
     return 0

@@ -15,7 +15,7 @@ from bus.args import role_main
 from bus.role import Publisher, Role
 from swarm.kinematics import integrate
 from swarm.messages import LeaderRef, WorldClock
-from swarm.sim import initial_leaders
+from swarm.starts import initial_leaders
 
 __all__ = ["main", "run_leader"]
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from swarm.config import Config, ConfigError, load_config
 from swarm.kinematics import integrate
-from swarm.sim import initial_leaders, initial_poses
+from swarm.starts import initial_leaders, initial_poses
 
 from .analysis import config_of
 from .derive import metres_per_unit

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from swarm.config import Config
 from swarm.physics import step_robots
-from swarm.sim import initial_poses
+from swarm.starts import initial_poses
 
 __all__ = ["Plant", "SimPlant"]
 

@@ -66,8 +66,10 @@ def _place(rng: np.random.Generator, n: int, side: float, spacing: float) -> np.
     while placed < n:
         p = rng.uniform(0.0, side, size=2)
         kept = pts[:placed]
-        if placed == 0 or np.hypot(p[0] - kept[:, 0], p[1] - kept[:, 1]).min() >= \
-                _MIN_SEPARATION:
+        dx, dy = p[0] - kept[:, 0], p[1] - kept[:, 1]
+        # sqrt, not np.hypot: correctly rounded, so the same configs on every CPU (hypot's
+        # SIMD kernels differ in the last bit)
+        if placed == 0 or np.sqrt(dx * dx + dy * dy).min() >= _MIN_SEPARATION:
             pts[placed] = p
             placed += 1
             misses = 0

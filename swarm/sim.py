@@ -1,15 +1,13 @@
 """``swarm sim``: the closed loop of every robot in one process, synchronous.
 
-Two paths, one mathematics. The exact path (``simulate(cfg, exact=True)``, ``swarm sim
---exact``) calls the same functions as the distributed roles — :func:`swarm.control.control_step`
-per robot (peers in id order), :func:`swarm.physics.step_robots` for all robots at once, and
+Two paths, one law. The exact path (``simulate(cfg, exact=True)``, ``swarm sim --exact``)
+calls the same functions as the distributed roles — :func:`swarm.control.control_step` per
+robot (peers in id order), :func:`swarm.physics.step_robots` for the robots and
 :func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
 processes reproduces it bit for bit: it is the reference. The default path,
-:func:`swarm.vsim.simulate_vectorized`, does every robot's control step of a tick at once over
-a spatial neighbour search, operation for operation the same, its neighbour sums exactly
-``math.fsum``'s: it agrees with the exact path to the bit where the math library does (the
-tests hold it to 1e-9), and with numba tens to hundreds of times faster
-(``bench/sim_speed.py``).
+:func:`swarm.vsim.simulate_vectorized`, runs those same functions compiled, over a spatial
+neighbour search, its neighbour sums exactly ``math.fsum``'s: it equals the exact path to the
+bit on any CPU, tens to hundreds of times faster (``bench/sim_speed.py``).
 """
 
 from __future__ import annotations
@@ -21,23 +19,11 @@ from .config import Config
 from .control import Reference, control_step
 from .kinematics import integrate
 from .physics import step_robots
+from .starts import initial_leaders, initial_poses
 from .trajectory import Trajectory
 from .vsim import simulate_vectorized
 
-__all__ = ["initial_leaders", "initial_poses", "simulate", "simulate_exact"]
-
-
-def initial_poses(cfg: Config) -> np.ndarray:
-    """(N, 3) start poses in robot-id order."""
-    by_id = {r.id: r.start for r in cfg.robots}
-    return np.array([by_id[i] for i in cfg.robot_ids], dtype=float)
-
-
-def initial_leaders(cfg: Config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Start poses (M, 3), u_rlv (M,) and ω_rlv (M,) of the virtual leaders in id order."""
-    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
-    poses = np.array([lv.start for lv in lvs], dtype=float).reshape(len(lvs), 3)
-    return poses, np.array([lv.u for lv in lvs]), np.array([lv.omega for lv in lvs])
+__all__ = ["simulate", "simulate_exact"]
 
 
 def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Trajectory:

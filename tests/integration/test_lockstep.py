@@ -52,8 +52,8 @@ def test_two_leaders_is_one_process_per_robot_and_settles(tmp_path: Path, up_run
     assert s.orientation_error is not None and s.orientation_error[0] < np.radians(15)
     # The contract: a lockstep run gives the single-process simulation's poses.
     ref = simulate(load_config(cfg_path))
-    np.testing.assert_allclose(traj.poses, ref.poses, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(traj.leaders, ref.leaders, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
+    np.testing.assert_array_equal(traj.leaders, ref.leaders)
     assert (run.out / "log.mcap").stat().st_size > 0
 
 
@@ -79,7 +79,7 @@ def test_lockstep_equals_single_process_sim(tmp_path: Path, up_runs: list[UpRun]
     traj = Trajectory.load(run.out / "trajectory.npz")
     ref = simulate(load_config(cfg_path))
     assert traj.poses.shape == ref.poses.shape
-    np.testing.assert_allclose(traj.poses, ref.poses, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
     if name == "swarm12.toml":
         crossings, switches = _crossings(ref)
         assert crossings > 0 and switches > 0, "the swarm config must exercise both"

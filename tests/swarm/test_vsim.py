@@ -1,9 +1,9 @@
-"""The vectorized sim (swarm.vsim, swarm.vsim_jit, swarm.neighbours) against the exact one.
+"""The fast sim (swarm.vsim, swarm.vsim_jit, swarm.sums, swarm.neighbours) against the exact one.
 
 The per-robot path (``simulate(cfg, exact=True)``, :func:`swarm.control.control_step` per
-robot) is the reference; the vectorized path must agree within 1e-9 over 10 s and give the
-same settled figures over 120 s. Both vectorized loops are checked: numpy always, the numba
-one where numba is installed.
+robot) is the reference; the fast path runs the same law functions compiled, so it must equal
+it to the bit, tick for tick. The tests marked ``exactness`` also run at every numpy dispatch
+level the machine has (``tests/swarm/test_exactness.py``).
 """
 
 from __future__ import annotations
@@ -19,42 +19,41 @@ import numpy as np
 import pytest
 
 from launcher.cli import main as swarm_main
+from swarm import control, gradient, kinematics, physics, sums
 from swarm.config import Config, load_config, parse_config
-from swarm.control import Reference, robot_command
 from swarm.generate import generate_config
 from swarm.metrics import format_summary, summarize
 from swarm.neighbours import VerletList, candidate_pairs, pairs_within
-from swarm.sim import initial_leaders, initial_poses, simulate
+from swarm.sim import simulate
+from swarm.starts import initial_leaders, initial_poses
 from swarm.trajectory import Trajectory
-from swarm.vsim import SKIN, accurate_sums, commands, simulate_vectorized, wrap
-from swarm.vsim_jit import kernel
+from swarm.vsim import SKIN, simulate_vectorized
+from swarm.vsim_jit import compiled
 
 ConfigFactory = Callable[..., Config]
-HAVE_NUMBA = kernel() is not None
-LOOPS = [pytest.param(False, id="numpy"),
-         pytest.param(True, id="numba",
-                      marks=pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed"))]
 PAPER = ["one_leader", "two_leaders"]
+exactness = pytest.mark.exactness
 
 
 def _with_duration(cfg: Config, duration: float) -> Config:
     return cfg.model_copy(update={"run": cfg.run.model_copy(update={"duration": duration})})
 
 
-def _vectorized(cfg: Config, jit: bool) -> Trajectory:
+def _vectorized(cfg: Config) -> Trajectory:
     ids = cfg.robot_ids
     rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
                     dtype=np.int64)
-    return simulate_vectorized(cfg, initial_poses(cfg), *initial_leaders(cfg), rows, jit=jit)
+    return simulate_vectorized(cfg, initial_poses(cfg), *initial_leaders(cfg), rows)
 
 
-def _assert_agree(a: Trajectory, b: Trajectory) -> None:
+def _assert_equal(a: Trajectory, b: Trajectory) -> None:
+    """To the bit: every pose, leader pose and applied (u, ω) of every tick."""
     assert a.poses.shape == b.poses.shape
     assert np.isfinite(a.poses).all()
-    np.testing.assert_allclose(a.poses, b.poses, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.leaders, b.leaders, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.omega, b.omega, rtol=0, atol=1e-9)
+    for name in ("poses", "leaders", "u", "omega"):
+        got, want = getattr(a, name), getattr(b, name)
+        differ = np.flatnonzero((got != want).reshape(len(got), -1).any(axis=1))
+        assert not len(differ), f"{name} differ from tick {differ[0]} on"
 
 
 # --- the neighbour search ------------------------------------------------------------------
@@ -156,22 +155,12 @@ def _hard_terms(rng: np.random.Generator, k: int) -> np.ndarray:
     return rng.normal(size=k) * 1e-3  # ordinary
 
 
-def test_accurate_sums_equal_fsum() -> None:
-    rng = np.random.default_rng(5)
-    groups = [_hard_terms(rng, int(rng.integers(1, 80))) for _ in range(400)]
-    index = np.concatenate([np.full(len(g), a) for a, g in enumerate(groups)])
-    values = np.concatenate(groups)
-    perm = rng.permutation(len(index))
-    got = accurate_sums(index[perm], values[perm], len(groups) + 1)
-    assert got.tolist() == [math.fsum(g.tolist()) for g in groups] + [0.0]
-
-
-@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+@exactness
 def test_compiled_sums_equal_fsum() -> None:
     """The compiled loop's per-robot sums, composed as in its tick loop, against math.fsum:
     terms as a pair's first member and, negated, as its second."""
-    import swarm.vsim_jit as vj
-
+    sum2, rounded = compiled(sums.sum2), compiled(sums.rounded)
+    exact_sum, fsum_terms = compiled(sums.exact_sum), compiled(sums.fsum_terms)
     rng = np.random.default_rng(8)
     n = 301  # robot 300 is every pair's other member: the others' terms are only their own
     first, second, vals = [], [], []
@@ -192,59 +181,66 @@ def test_compiled_sums_equal_fsum() -> None:
     fell_back = 0
     for a in range(n):
         terms_of = {"x": fx, "y": fy}
-        sx, ex, mx, sy, ey, my = vj._sum2(fx, fy, a, i_ptr, j_ptr, by_j)
+        sx, ex, mx, sy, ey, my = sum2(fx, fy, a, i_ptr, j_ptr, by_j)
         k = int(i_ptr[a + 1] - i_ptr[a] + j_ptr[a + 1] - j_ptr[a])
         for name, (s, e, m) in {"x": (sx, ex, mx), "y": (sy, ey, my)}.items():
             t = terms_of[name]
             want = math.fsum(t[i_ptr[a]:i_ptr[a + 1]].tolist()
                              + (-t[by_j[j_ptr[a]:j_ptr[a + 1]]]).tolist())
-            g, ok = vj._rounded(s, e, k * k * m * 2.0**-104)
+            g, ok = rounded(s, e, k * k * m * 2.0**-104)
             if not ok:
                 fell_back += 1
-                g = vj._exact_sum(t, a, k, i_ptr, j_ptr, by_j, partials)
+                g = exact_sum(t, a, k, i_ptr, j_ptr, by_j, partials)
             assert g == want, (a, name)
-            assert vj._fsum(t, a, k, i_ptr, j_ptr, by_j, partials) == want, (a, name)
+            assert fsum_terms(t, a, k, i_ptr, j_ptr, by_j, partials) == want, (a, name)
     assert fell_back > 0  # the hard cases took the fallback
 
 
-def test_wrap_equals_the_scalar_one() -> None:
-    from swarm.control import wrap as wrap_scalar
+def _angles(rng: np.random.Generator) -> list[float]:
+    return np.concatenate((rng.uniform(-50, 50, 5000), np.arange(-8, 9) * math.pi,
+                           np.arange(-8, 9) * math.pi / 2 + 1e-15,
+                           [math.tau, -math.tau, 0.0, -0.0, 1e6, -1e6, 1e-300])).tolist()
 
+
+@exactness
+def test_wrap_is_the_ieee_remainder_compiled_or_not() -> None:
     rng = np.random.default_rng(2)
-    a = np.concatenate((rng.uniform(-50, 50, 5000), np.arange(-8, 9) * math.pi,
-                        [math.tau, -math.tau, 0.0, -0.0, 1e6, -1e6]))
-    assert wrap(a).tolist() == [wrap_scalar(v) for v in a.tolist()]
+    fast = compiled(control.wrap)
+    for a in _angles(rng):
+        r = math.remainder(a, math.tau)
+        want = math.pi if r == -math.pi else r
+        assert control.wrap(a) == want and fast(a) == want, a
 
 
-def test_commands_equal_robot_command_with_collisions(make_config: ConfigFactory) -> None:
-    """Per robot, to the bit: u, ω, θ_d and the collision flag, with a pair inside c, a
-    coincident pair (no direction), a pair exactly at R_s and two followers."""
+@exactness
+def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None:
+    """Each law function compiled, against itself in Python, on the hard cases: a pair inside
+    c, coincident, exactly at R_s, far; a flat gradient; a follower; saturated wheels; ω = 0."""
     rng = np.random.default_rng(9)
-    cfg = make_config([(0.0, 0.0, 0.0), (125.0, 0.0, 0.0), (0.0, -125.0, 0.0)])
-    q = np.column_stack((rng.uniform(-600, 600, 40), rng.uniform(-600, 600, 40),
-                         rng.uniform(-7, 7, 40)))
-    q[1, :2] = q[0, :2] + (10.0, 0.0)  # inside the barrier c = 35
-    q[3, :2] = q[2, :2]  # coincident
-    q[5, :2] = q[4, :2] + (300.0, 400.0)  # exactly R_s = 500
-    q[7, :2] = (5000.0, 5000.0)  # alone: ∇V = 0, θ_d = θ
-    followers = np.array([0, 6])
-    refs = np.array([[10.0, 20.0, 0.5], [-30.0, 40.0, -2.0]])
-    lu, lw = np.array([15.0, 15.0]), np.array([-0.1, -0.1])
-    i, j = candidate_pairs(q[:, :2], cfg.potential.R_s)
-    got = commands(q, i, j, followers, refs, lu, lw, cfg)
-    assert np.isfinite(got.u).all() and np.isfinite(got.omega).all()
-    for a in range(len(q)):
-        peers = np.delete(q[:, :2], a, axis=0)
-        ref = None
-        if a in followers.tolist():
-            f = followers.tolist().index(a)
-            x, y, th = refs[f].tolist()
-            ref = Reference(x, y, th, float(lu[f]), float(lw[f]))
-        want = robot_command(tuple(q[a].tolist()), peers.tolist(), ref, cfg)
-        assert (got.u[a], got.omega[a], got.theta_d[a], bool(got.collision[a])) == (
-            want.u, want.omega, want.theta_d, want.collision), a
-    assert got.collision[[0, 1, 2, 3]].all() and not got.collision[[4, 5, 7]].any()
-    assert got.theta_d[7] == q[7, 2]
+    cfg = load_config(configs_dir / "two_leaders.toml")
+    f = gradient.field(cfg.potential)
+    pair = compiled(gradient.pair_force)
+    cases = [(10.0, 0.0), (0.0, 0.0), (300.0, 400.0), (-300.0, -400.0), (5000.0, 1.0),
+             (35.0, 0.0), *rng.uniform(-600, 600, (2000, 2)).tolist()]
+    for dx, dy in cases:
+        assert pair(dx, dy, f) == gradient.pair_force(dx, dy, f), (dx, dy)
+    assert gradient.pair_force(300.0, 400.0, f)[2] is False  # exactly at R_s: out
+    steer, k = compiled(control.steer), control.gains(cfg)
+    for _ in range(2000):
+        x, y, th, gx, gy, rx, ry, rth, ru, rw = rng.normal(size=10) * 100
+        flat = rng.random() < 0.1
+        ref = control.Reference(rx, ry, rth, ru, rw)
+        for follows in (False, True):
+            args = (x, y, th, 0.0 if flat else gx / 1e4, 0.0 if flat else gy / 1e4, follows,
+                    ref, k)
+            assert steer(*args) == control.steer(*args), args
+    step, arc = compiled(physics.wheel_step), compiled(kinematics.arc)
+    b = physics.body(cfg)
+    for _ in range(2000):
+        x, y, th, wl, wr = rng.normal(size=5) * 20
+        wr = wl if rng.random() < 0.2 else wr  # ω = 0: a straight line
+        assert step(x, y, th, wl, wr, b) == physics.wheel_step(x, y, th, wl, wr, b)
+        assert arc(x, y, th, wl, wr / 10, 0.01) == kinematics.arc(x, y, th, wl, wr / 10, 0.01)
 
 
 # --- closed loop: vectorized vs exact ------------------------------------------------------
@@ -255,12 +251,12 @@ def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
                            exact=True) for name in PAPER}
 
 
-@pytest.mark.parametrize("jit", LOOPS)
+@exactness
 @pytest.mark.parametrize("name", PAPER)
 def test_paper_configs_agree_over_10s(configs_dir: Path, exact_10s: dict[str, Trajectory],
-                                      name: str, jit: bool) -> None:
+                                      name: str) -> None:
     cfg = _with_duration(load_config(configs_dir / f"{name}.toml"), 10.0)
-    _assert_agree(_vectorized(cfg, jit), exact_10s[name])
+    _assert_equal(_vectorized(cfg), exact_10s[name])
 
 
 def _generated(n: int, seed: int, duration: float, leader: bool) -> Config:
@@ -275,11 +271,11 @@ def swarm30() -> tuple[Config, Trajectory]:
     return cfg, simulate(cfg, exact=True)
 
 
-@pytest.mark.parametrize("jit", LOOPS)
-def test_generated_swarm_agrees_over_10s(swarm30: tuple[Config, Trajectory], jit: bool) -> None:
+@exactness
+def test_generated_swarm_agrees_over_10s(swarm30: tuple[Config, Trajectory]) -> None:
     cfg, ref = swarm30
-    got = _vectorized(cfg, jit)
-    _assert_agree(got, ref)
+    got = _vectorized(cfg)
+    _assert_equal(got, ref)
     # The run exercises what the neighbour search must get right: sets that switch.
     R = cfg.potential.R_s
     xy = ref.poses[:, :, :2]
@@ -297,7 +293,7 @@ def test_paper_configs_settle_alike_over_120s(configs_dir: Path, name: str) -> N
     fast, ref = simulate(cfg), simulate(cfg, exact=True)
     assert format_summary(summarize(fast)) == format_summary(summarize(ref))
     assert summarize(fast) == summarize(ref)
-    np.testing.assert_allclose(fast.poses, ref.poses, rtol=0, atol=1e-9)
+    _assert_equal(fast, ref)
 
 
 def _unchecked(paper_dict: dict[str, Any], robots: list[tuple[float, float, float]],
@@ -310,22 +306,21 @@ def _unchecked(paper_dict: dict[str, Any], robots: list[tuple[float, float, floa
     return Config.model_validate(data)
 
 
-@pytest.mark.parametrize("jit", LOOPS)
-def test_collisions_never_nan(paper_dict: dict[str, Any], jit: bool) -> None:
+@exactness
+def test_collisions_never_nan(paper_dict: dict[str, Any]) -> None:
     robots = [(0.0, 0.0, 0.0), (10.0, 0.0, 1.0), (10.0, 0.0, -2.0), (60.0, 30.0, 0.5),
               (0.0, 34.0, 3.0)]
     cfg = _unchecked(paper_dict, robots, 3.0)
-    got, ref = _vectorized(cfg, jit), simulate(cfg, exact=True)
+    got, ref = _vectorized(cfg), simulate(cfg, exact=True)
     assert np.isfinite(got.poses).all() and np.isfinite(got.u).all()
-    _assert_agree(got, ref)
+    _assert_equal(got, ref)
 
 
 def test_no_pairs_and_one_robot(make_config: ConfigFactory) -> None:
     for robots in ([(12.0, -7.0, 2.5)], [(0.0, 0.0, 0.3), (500.0, 0.0, -1.0)]):
         cfg = make_config(robots, run={"duration": 2.0})
-        for jit in (False, HAVE_NUMBA):
-            got = _vectorized(cfg, jit)
-            assert (got.poses == got.poses[0]).all()
+        got = _vectorized(cfg)
+        assert (got.poses == got.poses[0]).all()
 
 
 def test_cli_exact_and_default(tmp_path: Path, configs_dir: Path,
@@ -341,4 +336,4 @@ def test_cli_exact_and_default(tmp_path: Path, configs_dir: Path,
         outs[len(flag)] = Trajectory.load(out)
         printed = capsys.readouterr().out
         assert ("exact per-robot path" in printed) == bool(flag)
-    np.testing.assert_allclose(outs[0].poses, outs[1].poses, rtol=0, atol=1e-9)
+    _assert_equal(outs[0], outs[1])

@@ -20,7 +20,7 @@ from bus.role import Role
 from simworld.world import add_clock_arguments, run_clock
 from swarm.config import Config
 from swarm.kinematics import saturate_wheels
-from swarm.sim import initial_poses
+from swarm.starts import initial_poses
 from swarm.wheels import wheels_to_unicycle
 
 __all__ = ["EulerPlant", "main"]
