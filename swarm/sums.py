@@ -30,7 +30,7 @@ def term(vals: F64, a: int, t: int, i_ptr: I64, j_ptr: I64, by_j: I64) -> float:
 
 
 def fsum_terms(vals: F64, a: int, k: int, i_ptr: I64, j_ptr: I64, by_j: I64,
-          partials: F64) -> float:
+               partials: F64) -> float:
     """``math.fsum`` of robot a's k terms: Shewchuk's partials and CPython's final
     half-even correction, step for step."""
     n = 0
@@ -97,7 +97,7 @@ def rounded(s: float, e: float, bound: float) -> tuple[float, bool]:
 
 
 def exact_sum(vals: F64, a: int, k: int, i_ptr: I64, j_ptr: I64, by_j: I64,
-               partials: F64) -> float:
+              partials: F64) -> float:
     """The fallback of :func:`sum2`: a TwoSum cascade two deep (s, the exact errors of its
     additions summed in e, and the magnitudes of the exact errors of e's additions, so
     |S - (s + e)| ≤ lost); it decides where Sum2's bound could not, which is where the exact
@@ -118,36 +118,23 @@ def exact_sum(vals: F64, a: int, k: int, i_ptr: I64, j_ptr: I64, by_j: I64,
     return g if ok else fsum_terms(vals, a, k, i_ptr, j_ptr, by_j, partials)
 
 
+def _add(s: float, e: float, m: float, v: float) -> tuple[float, float, float]:
+    """One step of Sum2: s + v by TwoSum, its exact error added to e, |v| to m."""
+    r = s + v
+    z = r - s
+    return r, e + ((s - (r - z)) + (v - z)), m + abs(v)
+
+
 def sum2(fx: F64, fy: F64, a: int, i_ptr: I64, j_ptr: I64, by_j: I64,
-          ) -> tuple[float, float, float, float, float, float]:
+         ) -> tuple[float, float, float, float, float, float]:
     """Sum2, the TwoSum cascade of Ogita, Rump and Oishi, over robot a's x- and y-terms:
     (s_x, e_x, Σ|v_x|, s_y, e_y, Σ|v_y|), where |S - (s + e)| ≤ γ²_{k-1} Σ|v| for k terms."""
     sx, ex, mx, sy, ey, my = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for p in range(i_ptr[a], i_ptr[a + 1]):
-        v = fx[p]
-        r = sx + v
-        z = r - sx
-        ex += (sx - (r - z)) + (v - z)
-        sx = r
-        mx += abs(v)
-        v = fy[p]
-        r = sy + v
-        z = r - sy
-        ey += (sy - (r - z)) + (v - z)
-        sy = r
-        my += abs(v)
+        sx, ex, mx = _add(sx, ex, mx, fx[p])
+        sy, ey, my = _add(sy, ey, my, fy[p])
     for q in range(j_ptr[a], j_ptr[a + 1]):
         p = by_j[q]
-        v = -fx[p]
-        r = sx + v
-        z = r - sx
-        ex += (sx - (r - z)) + (v - z)
-        sx = r
-        mx += abs(v)
-        v = -fy[p]
-        r = sy + v
-        z = r - sy
-        ey += (sy - (r - z)) + (v - z)
-        sy = r
-        my += abs(v)
+        sx, ex, mx = _add(sx, ex, mx, -fx[p])
+        sy, ey, my = _add(sy, ey, my, -fy[p])
     return sx, ex, mx, sy, ey, my
