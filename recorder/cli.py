@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -34,9 +35,17 @@ def cmd_recover(args: argparse.Namespace) -> int:
         log = recover(args.input, args.output)
     except LogError as err:
         return _error(str(err))
-    state = "finished already" if log.finished else f"unfinished ({log.truncated})"
+    if log.finished:
+        state = "finished and intact already"
+    elif log.damage:
+        state = (f"damaged, {len(log.damage)} part(s) dropped, {log.lost_messages:,} messages "
+                 "known lost")
+    else:
+        state = f"unfinished ({log.truncated})"
     print(f"{args.input}: {state}; wrote {len(log.messages):,} messages "
           f"({log.readable_bytes:,} of {log.size:,} bytes readable) to {args.output}")
+    for d in log.damage:
+        print(f"  dropped: {d.describe()}")
     return 0
 
 
@@ -48,6 +57,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     try:
         log = read_log(args.log, keep=trajectory_topic)
+        log.require_undamaged()
         traj = trajectory_of(log, config_of(log))
         files = plot_trajectory(traj, args.output, unit=args.unit)
     except LogError as err:
@@ -70,6 +80,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
                   wait_for=args.wait_for, wait_timeout=args.wait_timeout)
 
 
+EXIT_INCOMPLETE = 3
+"""``--verify`` of a log that is not finished: what it holds matched, but it is not whole."""
+
+
 def _verify(path: str) -> int:
     from swarm.config import Mode
 
@@ -79,7 +93,8 @@ def _verify(path: str) -> int:
     from .verify import verify_log
 
     try:
-        log = read_log(path, keep=tick_topic)
+        log = read_log(path, keep=lambda t: tick_topic(t) or t.startswith("event/"))
+        log.require_undamaged()
         cfg = config_of(log)
     except LogError as err:
         return _error(str(err))
@@ -87,14 +102,22 @@ def _verify(path: str) -> int:
         return _error(f"{path}: a {cfg.run.mode.value} log; --verify needs a lockstep log, "
                       "where each command comes from one tick's inputs")
     res = verify_log(log, cfg)
-    if res.checked == 0:
+    if res.checked == 0 and not res.divergences:
         return _error(f"{path}: no WheelCommand messages to verify")
-    if res.first is not None:
-        print(f"DIVERGENCE: first at {res.first.describe()}")
-        print(f"{res.divergences} of {res.checked} commands differ")
+    span = f"ticks {res.first_tick} to {res.last_tick} of {cfg.steps}"
+    if res.divergences:
+        print(f"DIVERGENCE: first at {res.first.describe() if res.first else '?'}")
+        kinds = Counter(d.kind for d in res.divergences)
+        print(f"{len(res.divergences)} divergences in {span} ({res.checked} commands "
+              "recomputed): " + ", ".join(f"{n} {k}" for k, n in kinds.most_common()))
         return 1
-    print(f"all {res.checked} commands match (recomputed with swarm.control.control_step "
-          "from the logged inputs)")
+    if not log.finished or res.last_tick != cfg.steps - 1:
+        why = log.truncated or "the log ends early"
+        print(f"INCOMPLETE: the log is not finished ({why}); the {res.checked} commands of "
+              f"{span} match, the rest of the run is not in it")
+        return EXIT_INCOMPLETE
+    print(f"all {res.checked} commands of {span} present once and match in every field "
+          "(recomputed with swarm.control.control_step from the logged inputs)")
     return 0
 
 

@@ -7,7 +7,11 @@ leaves a file readable up to its last flush.
 Reading: :func:`read_log` streams the records with the library's non-seeking
 :class:`~mcap.stream_reader.StreamReader`, which does not need the summary or the footer, and
 stops quietly at a truncated tail: everything before it is returned, with ``finished`` false
-and the reason in ``truncated``.
+and the reason in ``truncated``. It is also every tool's integrity check: each chunk's CRC,
+the data section's and the summary's CRCs, and the summary's message count are checked; a
+damaged chunk or a message on an unknown channel is skipped and described in ``damage``
+(which channels and which time range were lost), the rest is read. A damaged log is never
+``finished``.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import contextlib
 import json
 import os
 import struct
+import zlib
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -24,14 +29,26 @@ from typing import IO, Any
 
 import zstandard
 from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, DataEnd, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    MessageIndex,
+    Metadata,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 import swarm
 
-__all__ = ["LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
+__all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
 
 LIBRARY = f"swarm-recorder/{swarm.__version__}"
 
@@ -145,6 +162,31 @@ class LogMessage:
 
 
 @dataclass
+class Damage:
+    """One damaged part of a log, skipped by the reader."""
+
+    what: str
+    """What was wrong, e.g. "damaged chunk (...)", "message on unknown channel 13824"."""
+    offset: int
+    """Where in the file (bytes)."""
+    messages: int = 0
+    """How many messages it held (from the chunk's message index), where known."""
+    channels: dict[str, int] = field(default_factory=dict)
+    """Topic -> messages lost, where the index names them."""
+    start_time: int | None = None
+    end_time: int | None = None
+    """The log times (ns) of the messages lost, where known."""
+
+    def describe(self) -> str:
+        span = ("" if self.start_time is None or self.end_time is None
+                else f", log time {self.start_time / 1e9:.3f} to {self.end_time / 1e9:.3f} s")
+        lost = f": {self.messages:,} messages lost" if self.messages else ""
+        chans = ("" if not self.channels else " (" + ", ".join(
+            f"{t} {n:,}" for t, n in sorted(self.channels.items())) + ")")
+        return f"{self.what} at byte {self.offset:,}{lost}{span}{chans}"
+
+
+@dataclass
 class LogReadout:
     """What a (possibly unfinished) log holds, read from its start."""
 
@@ -161,16 +203,36 @@ class LogReadout:
     first_time: int | None = None
     last_time: int | None = None
     data_end: bool = False
-    finished: bool = False
+    footer: bool = False
     """The summary section and the footer were read: the writer finished the file."""
+    damage: list[Damage] = field(default_factory=list)
+    """What the reader found damaged and skipped, in file order."""
     truncated: str | None = None
     """Why reading stopped before a footer (a writer killed mid-run), else None."""
     readable_bytes: int = 0
     """Bytes up to the end of the last complete record."""
 
     @property
+    def finished(self) -> bool:
+        """Finished by its writer and undamaged: nothing of it was lost."""
+        return self.footer and not self.damage
+
+    @property
     def message_count(self) -> int:
         return sum(self.counts.values())
+
+    @property
+    def lost_messages(self) -> int:
+        """Messages known to be in damaged parts."""
+        return sum(d.messages for d in self.damage)
+
+    def require_undamaged(self) -> None:
+        """Raise the one-line :class:`LogError` of a damaged log (a truncated tail is not
+        damage: what is before it is whole)."""
+        if self.damage:
+            more = f" (and {len(self.damage) - 1} more)" if len(self.damage) > 1 else ""
+            raise LogError(f"{self.path}: damaged: {self.damage[0].describe()}{more}; "
+                           "`swarm log recover` salvages the rest into a new file")
 
     def topic_schema(self) -> dict[str, str]:
         out = {}
@@ -183,8 +245,28 @@ class LogReadout:
         return next((a.data for a in self.attachments if a.name == name), None)
 
 
-# What a truncated tail can raise while the streaming reader decodes its last record.
+# What a truncated tail or a damaged record can raise while the streaming reader decodes it
+# (the library's CRCValidationError is a ValueError).
 _TAIL_ERRORS = (McapError, struct.error, EOFError, ValueError, zstandard.ZstdError)
+
+
+def _reason(err: Exception) -> str:
+    return f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+
+
+def _crc(stream: IO[bytes], begin: int, end: int) -> int:
+    """CRC-32 of the file's bytes [begin, end), the reading position kept."""
+    here = stream.tell()
+    stream.seek(begin)
+    crc, left = 0, end - begin
+    while left > 0:
+        block = stream.read(min(left, 1 << 20))
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    stream.seek(here)
+    return crc
 
 
 def read_log(
@@ -212,49 +294,90 @@ def read_log(
         raise LogError(f"{p}: cannot read ({_why(err)})") from None
     with stream:
         out = LogReadout(path=p, size=os.fstat(stream.fileno()).st_size)
-        reader = StreamReader(stream, record_size_limit=out.size + 1)
-        records = reader.records
+        reader = StreamReader(stream, emit_chunks=True, record_size_limit=out.size + 1)
         topic_of: dict[int, str] = {}
         schema_of: dict[int, str] = {}
+        bad_chunk: Damage | None = None  # the message indexes after it say what it held
+        statistics: Statistics | None = None
+        start = 0  # where the record being read starts
+
+        def take(rec: object, at: int) -> None:
+            if isinstance(rec, Message):
+                topic = topic_of.get(rec.channel_id)
+                if topic is None:
+                    out.damage.append(Damage(f"message on unknown channel {rec.channel_id}",
+                                             at, 1, {}, rec.log_time, rec.log_time))
+                    return
+                out.counts[topic] += 1
+                if out.first_time is None or rec.log_time < out.first_time:
+                    out.first_time = rec.log_time
+                if out.last_time is None or rec.log_time > out.last_time:
+                    out.last_time = rec.log_time
+                if wanted(topic):
+                    out.messages.append(LogMessage(topic, schema_of[rec.channel_id],
+                                                   rec.log_time, rec.publish_time,
+                                                   rec.sequence, rec.data))
+            elif isinstance(rec, Schema):
+                out.schemas.setdefault(rec.id, rec)
+            elif isinstance(rec, Channel) and rec.id not in out.channels:
+                out.channels[rec.id] = rec
+                topic_of[rec.id] = rec.topic
+                sch = out.schemas.get(rec.schema_id)
+                schema_of[rec.id] = sch.name if sch is not None else ""
+
         try:
-            for rec in records:
-                out.readable_bytes = stream.tell()
-                if isinstance(rec, Message):
-                    topic = topic_of.get(rec.channel_id)
-                    if topic is None:
-                        raise LogError(f"{p}: message on unknown channel {rec.channel_id}")
-                    out.counts[topic] += 1
-                    if out.first_time is None or rec.log_time < out.first_time:
-                        out.first_time = rec.log_time
-                    if out.last_time is None or rec.log_time > out.last_time:
-                        out.last_time = rec.log_time
-                    if wanted(topic):
-                        out.messages.append(LogMessage(topic, schema_of[rec.channel_id],
-                                                       rec.log_time, rec.publish_time,
-                                                       rec.sequence, rec.data))
-                elif isinstance(rec, Schema):
-                    out.schemas.setdefault(rec.id, rec)
-                elif isinstance(rec, Channel):
-                    if rec.id not in out.channels:
-                        out.channels[rec.id] = rec
-                        topic_of[rec.id] = rec.topic
-                        sch = out.schemas.get(rec.schema_id)
-                        schema_of[rec.id] = sch.name if sch is not None else ""
-                elif isinstance(rec, Metadata):
+            for rec in reader.records:
+                at, start = start, stream.tell()
+                out.readable_bytes = start
+                if isinstance(rec, Chunk):
+                    bad_chunk = None
+                    try:
+                        inner = breakup_chunk(rec, validate_crc=True)
+                    except _TAIL_ERRORS as err:
+                        bad_chunk = Damage(f"damaged chunk ({_reason(err)})", at,
+                                           start_time=rec.message_start_time,
+                                           end_time=rec.message_end_time)
+                        out.damage.append(bad_chunk)
+                        continue
+                    for r in inner:
+                        take(r, at)
+                    continue
+                if isinstance(rec, MessageIndex):
+                    if bad_chunk is not None:
+                        n = len(rec.records)
+                        bad_chunk.messages += n
+                        topic = topic_of.get(rec.channel_id, f"channel {rec.channel_id}")
+                        bad_chunk.channels[topic] = bad_chunk.channels.get(topic, 0) + n
+                    continue
+                bad_chunk = None
+                take(rec, at)
+                if isinstance(rec, Metadata):
                     out.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Attachment):
                     out.attachments.append(rec)
                 elif isinstance(rec, Header):
                     out.library = rec.library
+                elif isinstance(rec, Statistics):
+                    statistics = rec
                 elif isinstance(rec, DataEnd):
                     out.data_end = True
+                    if rec.data_section_crc and rec.data_section_crc != _crc(stream, 0, at):
+                        out.damage.append(Damage("data section CRC mismatch", at))
                 elif isinstance(rec, Footer):
-                    out.finished = True
+                    out.footer = True
+                    # the CRC covers the summary up to the footer's summary_offset_start
+                    if rec.summary_crc and rec.summary_start and rec.summary_crc != _crc(
+                            stream, rec.summary_start, at + 1 + 8 + 8 + 8):
+                        out.damage.append(Damage("summary CRC mismatch", rec.summary_start))
         except _TAIL_ERRORS as err:
             if out.readable_bytes == 0 and not out.library:
                 raise LogError(f"{p}: not an MCAP file ({err})") from None
-            out.truncated = (f"{type(err).__name__}: {err}" if str(err)
-                             else type(err).__name__)
-        if not out.finished and out.truncated is None:
+            out.truncated = _reason(err)
+        if not out.footer and out.truncated is None:
             out.truncated = "no footer"
+        if statistics is not None and statistics.message_count != out.message_count \
+                and not out.damage:
+            out.damage.append(Damage(
+                f"the summary counts {statistics.message_count:,} messages, the file holds "
+                f"{out.message_count:,}", 0))
     return out

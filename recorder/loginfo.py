@@ -61,8 +61,13 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     base = int(rec.get("log_time_base_ns", "0") or 0)
     lines = [f"file: {log.path} ({log.size:,} bytes, written by {log.library or 'unknown'})"]
     if log.finished:
-        lines.append("finished: yes (summary and footer present)"
+        lines.append("finished: yes (summary and footer present, every CRC checked)"
                      + ("" if end else "; no end-of-recording metadata (recovered copy?)"))
+    elif log.damage:
+        lines.append(f"finished: NO, DAMAGED: {len(log.damage)} damaged part(s), "
+                     f"{log.lost_messages:,} messages known lost, {log.message_count:,} intact "
+                     f"(salvage them with `swarm log recover`)")
+        lines += ["  " + d.describe() for d in log.damage]
     else:
         lines.append(f"finished: NO ({log.truncated}); readable: {log.readable_bytes:,} of "
                      f"{log.size:,} bytes, {log.message_count:,} messages "
@@ -151,7 +156,10 @@ def _incidents(log: LogReadout) -> list[str]:
 
 
 def recover(src: str | Path, dst: str | Path) -> LogReadout:
-    """Copy everything readable of ``src`` (an unfinished log) into a finished ``dst``."""
+    """Copy every intact record of ``src`` (an unfinished or damaged log) into a finished
+    ``dst``: the records around a damaged chunk or a message on an unknown channel are kept,
+    what was dropped is in the returned readout's ``damage`` and in ``dst``'s
+    ``swarm.recovery`` metadata."""
     if Path(src).resolve() == Path(dst).resolve():
         raise LogError(f"{dst}: the output must not be the input")
     log = read_log(src)
@@ -168,6 +176,9 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
             "source_finished": str(log.finished).lower(),
             "stopped_reading": log.truncated or "",
             "messages": str(len(log.messages)),
+            "damaged_parts": str(len(log.damage)),
+            "messages_lost": str(log.lost_messages),
+            "damage": "; ".join(d.describe() for d in log.damage),
         })
         schema_data = {s.name: s.data for s in log.schemas.values()}
         for m in log.messages:

@@ -35,6 +35,7 @@ def replay(
 ) -> int:
     try:
         log = read_log(path, keep=is_wire)
+        log.require_undamaged()
     except LogError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

@@ -1,10 +1,16 @@
-"""``swarm replay --verify``: every logged WheelCommand recomputed from the logged inputs.
+"""``swarm replay --verify``: every command a lockstep log should hold, recomputed from its inputs.
 
-For the command of robot i at tick k: its own RobotState of tick k, the Pose messages of tick
-k of every other robot (the control law itself keeps only those within R_s), and, if it
-follows a virtual leader, that leader's LeaderRef of tick k; then
-:func:`swarm.control.control_step`, exactly as the agent calls it. JSON floats round-trip
-exactly, so the recomputed wheel speeds must equal the logged ones bit for bit.
+For robot i at tick k: its own RobotState of tick k, the Pose messages of tick k of every
+other robot (the control law itself keeps only those within R_s), and, if it follows a
+virtual leader, that leader's LeaderRef of tick k; then :func:`swarm.control.control_step`,
+exactly as the agent calls it. JSON floats round-trip exactly, so the recomputed command must
+equal the logged one in every field, bit for bit.
+
+Complete, not just consistent: every RobotState the world sent must be answered by exactly one
+command (unless the world logged that robot's missed deadline at that tick, or had given it up
+as unresponsive or lost); a command that is missing, duplicated, malformed (does not decode),
+or answers no state is a divergence, named by robot and tick. A log that is not finished says
+which ticks it covers, and is not called a match.
 
 This checks lockstep logs: in realtime an agent computes from the latest data it has, not
 from one tick's.
@@ -12,46 +18,75 @@ from one tick's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import defaultdict
+from dataclasses import dataclass, field
 
+from swarm.codec import decode
 from swarm.config import Config
 from swarm.control import Reference, control_step
+from swarm.keys import Kind, parse
+from swarm.messages import (
+    Event,
+    EventKind,
+    LeaderRef,
+    MessageError,
+    Pose,
+    RobotState,
+    WheelCommand,
+)
 
-from .analysis import TickInputs, by_tick, logged_messages
-from .logfile import LogReadout
+from .logfile import LogMessage, LogReadout
 
 __all__ = ["Divergence", "VerifyResult", "verify_log"]
+
+_WORLD_GAVE_UP = frozenset({EventKind.UNRESPONSIVE, EventKind.ROBOT_LOST})
+_WORLD_TOOK_BACK = frozenset({EventKind.RESPONSIVE, EventKind.ROBOT_REJOINED})
 
 
 @dataclass(frozen=True)
 class Divergence:
     robot: int
     tick: int
-    expected: tuple[float, float] | None
-    logged: tuple[float, float]
+    kind: str
+    """"differs", "missing", "duplicated", "malformed", "unasked" or "no inputs"."""
     detail: str = ""
 
     def describe(self) -> str:
-        exp = ("n/a" if self.expected is None
-               else f"(w_left={self.expected[0]!r}, w_right={self.expected[1]!r})")
-        line = (f"robot {self.robot}, tick {self.tick}: expected {exp}, logged "
-                f"(w_left={self.logged[0]!r}, w_right={self.logged[1]!r})")
-        return f"{line}; {self.detail}" if self.detail else line
+        what = f"{self.kind}: {self.detail}" if self.detail else self.kind
+        return f"robot {self.robot}, tick {self.tick}: command {what}"
 
 
-@dataclass(frozen=True)
+@dataclass
 class VerifyResult:
-    checked: int
-    first: Divergence | None
-    divergences: int
+    checked: int = 0
+    """Commands recomputed and compared."""
+    divergences: list[Divergence] = field(default_factory=list)
+    first_tick: int | None = None
+    last_tick: int | None = None
+    """The ticks the log's states cover."""
+
+    @property
+    def first(self) -> Divergence | None:
+        return min(self.divergences, key=lambda d: (d.tick, d.robot), default=None)
 
 
-def _recompute(cmd_id: int, tick: TickInputs, cfg: Config
-               ) -> tuple[tuple[float, float] | None, list[int], str]:
-    """(w_left, w_right), N_i, or why the inputs of this tick are missing from the log."""
-    own = tick.states.get(cmd_id)
-    if own is None:
-        return None, [], f"no RobotState of robot {cmd_id} at this tick in the log"
+@dataclass
+class _Inputs:
+    states: dict[int, RobotState] = field(default_factory=dict)
+    poses: dict[int, Pose] = field(default_factory=dict)
+    refs: dict[int, LeaderRef] = field(default_factory=dict)
+    cmds: dict[int, list[WheelCommand]] = field(default_factory=lambda: defaultdict(list))
+    excused: set[int] = field(default_factory=set)
+    """Robots the world did not wait for at this tick (missed deadline, given up)."""
+
+
+def _tick_of(m: LogMessage, base_ns: int, dt: float) -> int:
+    """A lockstep message's tick from its log time (recording start + sim time)."""
+    return round((m.log_time - base_ns) / 1e9 / dt)
+
+
+def _expected(cmd_id: int, tick: _Inputs, cfg: Config) -> WheelCommand | str:
+    own = tick.states[cmd_id]
     peer_ids = sorted(j for j in tick.poses if j != cmd_id)
     peers = [(tick.poses[j].x, tick.poses[j].y) for j in peer_ids]
     ref = None
@@ -59,25 +94,88 @@ def _recompute(cmd_id: int, tick: TickInputs, cfg: Config
     if lv is not None:
         r = tick.refs.get(lv.id)
         if r is None:
-            return None, [], f"no LeaderRef of leader {lv.id} at this tick in the log"
+            return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
-    cmd = control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers, ref,
-                       cfg)
-    return (cmd.w_left, cmd.w_right), cmd.neighbours, ""
+    return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
+                        ref, cfg)
+
+
+def _differences(want: WheelCommand, got: WheelCommand) -> str:
+    fields = [f for f in WheelCommand.__struct_fields__ if getattr(want, f) != getattr(got, f)]
+    return "; ".join(f"{f} recomputed {getattr(want, f)!r}, logged {getattr(got, f)!r}"
+                     for f in fields)
 
 
 def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
-    ticks, cmds = by_tick(logged_messages(log))
-    first: Divergence | None = None
-    count = 0
-    for cmd in cmds:
-        expected, neighbours, why = _recompute(cmd.id, ticks[cmd.tick], cfg)
-        logged = (cmd.w_left, cmd.w_right)
-        if expected == logged:
+    """Check every command the log should hold (it must keep the tick topics and events)."""
+    base = int(log.metadata.get("swarm.recording", {}).get("log_time_base_ns", "0") or 0)
+    by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
+    res = VerifyResult()
+    events: list[Event] = []
+    for m in log.messages:
+        key = parse(m.topic)
+        if key is None or key.model is None or key.kind is Kind.CLOCK:
             continue
-        count += 1
-        if first is None:
-            detail = why or (f"neighbours recomputed {neighbours}, logged {cmd.neighbours}"
-                             if neighbours != sorted(cmd.neighbours) else "")
-            first = Divergence(cmd.id, cmd.tick, expected, logged, detail)
-    return VerifyResult(len(cmds), first, count)
+        try:
+            msg = decode(key.model, m.data, m.topic)
+        except MessageError as err:
+            if key.kind is Kind.CMD and key.id is not None:
+                res.divergences.append(Divergence(
+                    key.id, _tick_of(m, base, cfg.run.dt), "malformed", str(err)))
+            continue
+        if isinstance(msg, RobotState):
+            by_tick[msg.tick].states[msg.id] = msg
+        elif isinstance(msg, Pose):
+            by_tick[msg.tick].poses[msg.id] = msg
+        elif isinstance(msg, LeaderRef):
+            by_tick[msg.tick].refs[msg.id] = msg
+        elif isinstance(msg, WheelCommand):
+            by_tick[msg.tick].cmds[msg.id].append(msg)
+        elif isinstance(msg, Event) and msg.role == "world":
+            events.append(msg)
+    _excuse(by_tick, events)
+    # The states of tick cfg.steps are the run's last poses: nothing answers them.
+    ticks = {k: t for k, t in by_tick.items() if k < cfg.steps}
+    state_ticks = [k for k, t in ticks.items() if t.states]
+    if state_ticks:
+        res.first_tick, res.last_tick = min(state_ticks), max(state_ticks)
+    for k in sorted(ticks):
+        tick = ticks[k]
+        for i in sorted(tick.states.keys() | tick.cmds.keys()):
+            cmds = tick.cmds.get(i, [])
+            if i not in tick.states:
+                res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
+                continue
+            if not cmds:
+                if i not in tick.excused:
+                    res.divergences.append(Divergence(i, k, "missing"))
+                continue
+            if len(cmds) > 1:
+                same = sum(c == cmds[0] for c in cmds)
+                res.divergences.append(Divergence(
+                    i, k, "duplicated", f"{len(cmds)} commands, {same} identical"))
+            want = _expected(i, tick, cfg)
+            res.checked += 1
+            if isinstance(want, str):
+                res.divergences.append(Divergence(i, k, "no inputs", want))
+            elif want != cmds[0]:
+                res.divergences.append(Divergence(i, k, "differs", _differences(want, cmds[0])))
+    return res
+
+
+def _excuse(ticks: dict[int, _Inputs], events: list[Event]) -> None:
+    """Mark the robots the world did not wait for: a missed deadline at a tick, and every tick
+    from being given up (unresponsive, lost) to being taken back."""
+    gone: dict[int, int] = {}
+    for e in sorted(events, key=lambda e: e.tick):
+        if e.kind is EventKind.MISSED_DEADLINE:
+            ticks[e.tick].excused.add(e.peer)
+        elif e.kind in _WORLD_GAVE_UP:
+            gone.setdefault(e.peer, e.tick)
+        elif e.kind in _WORLD_TOOK_BACK and e.peer in gone:
+            for k in range(gone.pop(e.peer), e.tick + 1):
+                ticks[k].excused.add(e.peer)
+    last = max(ticks, default=0)
+    for peer, since in gone.items():
+        for k in range(since, last + 1):
+            ticks[k].excused.add(peer)

@@ -242,7 +242,8 @@ def test_verify_passes_on_a_good_log(good_log: Path, scenario: Scenario):
     out = subprocess.run([*SWARM, "replay", str(good_log), "--verify"], capture_output=True,
                          text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert f"all {res.checked} commands match" in out.stdout
+    assert f"all {res.checked} commands of ticks 0 to {res.last_tick} of " in out.stdout
+    assert "present once and match in every field" in out.stdout
 
 
 def test_verify_finds_the_one_altered_command(tmp_path: Path, scenario: Scenario):
@@ -254,14 +255,13 @@ def test_verify_finds_the_one_altered_command(tmp_path: Path, scenario: Scenario
     msgs[where] = (topic, altered)
     path = write_log(tmp_path / "altered.mcap", scenario, msgs)
     res = verify_log(read_log(path), scenario.cfg)
-    assert res.first is not None and res.divergences == 1
-    assert (res.first.robot, res.first.tick) == (2, cmd.tick)
-    assert res.first.expected == (cmd.w_left, cmd.w_right)
-    assert res.first.logged == (altered.w_left, altered.w_right)
+    assert res.first is not None and len(res.divergences) == 1
+    assert (res.first.robot, res.first.tick, res.first.kind) == (2, cmd.tick, "differs")
+    assert res.first.detail == f"w_right recomputed {cmd.w_right!r}, logged {altered.w_right!r}"
     out = subprocess.run([*SWARM, "replay", str(path), "--verify"], capture_output=True,
                          text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 1
-    assert f"robot 2, tick {cmd.tick}: expected (w_left={cmd.w_left!r}, " in out.stdout
+    assert f"robot 2, tick {cmd.tick}: command differs: w_right recomputed" in out.stdout
     assert repr(altered.w_right) in out.stdout
 
 
