@@ -224,7 +224,7 @@ def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
         raise AccessError(f"agent:{i}: robot {i} is not in the config")
     lv = cfg.leader_of(i)
     return _Grants(
-        put=[f"{keys.root}/pose/*/*/{i}", keys.cmd(i), keys.status(i)],
+        put=[keys.poses_of(i), keys.cmd(i), keys.status(i)],
         hear=[keys.all_poses, keys.state(i)] + ([] if lv is None else [keys.ref(lv.id)]),
         watch=[keys.alive_all("agent")],
     )
@@ -234,7 +234,7 @@ def _world(cfg: Config, keys: Keys, rid: int) -> _Grants:
     # The leaders' references too: a run nothing records is kept by its clock.
     return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + [keys.clock],
                    hear=[keys.cmd("*")] + [keys.ref(lv.id) for lv in cfg.leaders],
-                   watch=[f"{keys.root}/alive/**"])
+                   watch=[keys.all_alive])
 
 
 def _leader(cfg: Config, keys: Keys, rid: int) -> _Grants:
@@ -242,13 +242,13 @@ def _leader(cfg: Config, keys: Keys, rid: int) -> _Grants:
 
 
 def _recorder(cfg: Config, keys: Keys, rid: int) -> _Grants:
-    return _Grants(put=[], hear=[keys.everything], watch=[f"{keys.root}/alive/**"])
+    return _Grants(put=[], hear=[keys.everything], watch=[keys.all_alive])
 
 
 def _observer(cfg: Config, keys: Keys, rid: int) -> _Grants:
     """A read-only member for tools and tests: what the recorder hears, plus the router's
     admin space (who subscribes to what, Zenoh's own view)."""
-    return _Grants(put=[], hear=[keys.everything], watch=[f"{keys.root}/alive/**"],
+    return _Grants(put=[], hear=[keys.everything], watch=[keys.all_alive],
                    query=["@/**"])
 
 

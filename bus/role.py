@@ -4,8 +4,13 @@ A :class:`Role` is the one seam between a role's logic and Zenoh. ``subscribe`` 
 payload with :mod:`swarm.codec` (which refuses non-finite and out-of-range numbers), checks
 it against its key and the run (the id a key names is the id in the message, and one of the
 run's robots or leaders; no tick beyond the run's last) and hands the callback only messages
-that passed; everything else is counted and kept for :meth:`Role.report_malformed`, which
-the role's loop calls to publish it as ``malformed`` events (a callback must not publish).
+that passed; everything else is counted by key and reason (:attr:`Role.refusals`) and kept
+for :meth:`Role.report_malformed`, which the role's loop calls to publish it as ``malformed``
+events (a callback must not publish). ``subscribe_raw`` is the same subscription for a role
+that keeps the payloads themselves (the recorder, the live view): the same checks, one
+function (:meth:`Role.admit`), and the same fault gates, with the raw bytes beside the
+message, and the refused payloads handed on with the reason (the log keeps them) instead of
+queued as events. ``watch_tokens`` is the liveliness of every member, by token.
 ``publisher`` encodes; on the tick path it blocks in lockstep rather than drop a sample (a
 drop would be a missed deadline) and drops in realtime, where only the latest value matters.
 
@@ -21,14 +26,17 @@ import os
 import signal
 import sys
 import threading
+import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 from types import FrameType
-from typing import Generic, TypeVar
+from typing import IO, Generic, TypeVar
 
 from swarm import codec
 from swarm.config import Config, Mode
-from swarm.keys import Key, Keys, Kind, parse
+from swarm.keys import Key, Keys, Kind, model_for, parse
 from swarm.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
@@ -36,7 +44,7 @@ from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 from .session import connect_retry, read_settings
 
-__all__ = ["Publisher", "Role", "RoleArgs", "die_with_parent"]
+__all__ = ["OnRaw", "Publisher", "Refusal", "Role", "RoleArgs", "die_with_parent"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -95,6 +103,36 @@ class Publisher(Generic[M]):
 _ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.STATUS})
 _ID_KEYED = _ROBOT_KEYED | {Kind.REF}
 
+REFUSALS_EVERY = 1.0
+"""Seconds between two reports of refusals at most (:meth:`Role.log_refusals`)."""
+_REFUSAL_LINES = 8
+"""(key, reason) lines per report at most; the rest is one line of totals."""
+
+
+class Refusal(StrEnum):
+    """Why a payload on a key was refused: what :attr:`Role.refusals` counts by."""
+
+    UNDECODABLE = "not the key's message"
+    """Not the message the key's shape promises (bad JSON, fields, types, NaN, range)."""
+    WRONG_ID = "wrong id for its key"
+    """The message names another id than its key does (robot 2's key, a pose of id 3)."""
+    UNKNOWN_ID = "id not in the run"
+    """An id that is none of the config's robots or leaders."""
+    PAST_END = "tick past the run's end"
+    """A tick beyond the run's last."""
+
+
+class _Refused(Exception):
+    def __init__(self, reason: Refusal, detail: str) -> None:
+        super().__init__(detail)
+        self.reason, self.detail = reason, detail
+
+
+OnRaw = Callable[[str, bytes, Message | None, str | None], None]
+"""``on_raw(topic, payload, message, refused)`` of :meth:`Role.subscribe_raw`: ``message``
+when the payload passed, else ``refused`` (one line: the key and why) — both None for a key
+of no known shape (no message to check it against)."""
+
 
 class Role:
     """An opened role: call :meth:`close` (or use ``with``) when done."""
@@ -105,7 +143,12 @@ class Role:
         self.stopped_by: str | None = None
         """The signal that set ``stopping`` (SIGINT, SIGTERM), if one did."""
         self.malformed = 0
-        """Payloads refused by :meth:`subscribe` so far."""
+        """Payloads refused by :meth:`subscribe` and :meth:`subscribe_raw` so far."""
+        self.refusals: Counter[tuple[str, Refusal]] = Counter()
+        """Refused payloads by (topic, reason)."""
+        self._last_detail: dict[tuple[str, Refusal], str] = {}
+        self._logged: Counter[tuple[str, Refusal]] = Counter()
+        self._logged_at = -REFUSALS_EVERY
         self._bad: list[str] = []
         self._bad_lock = threading.Lock()
         self.faults = Faults(cfg, name, rid)
@@ -146,25 +189,47 @@ class Role:
 
     # -- receiving --------------------------------------------------------------------------
 
-    def _refuse(self, why: str) -> None:
-        with self._bad_lock:
-            self.malformed += 1
-            self._bad.append(why)
-
-    def _mismatch(self, key: Key | None, msg: Message) -> str | None:
+    def _mismatch(self, key: Key | None, msg: Message) -> tuple[Refusal, str] | None:
         """Why ``msg`` does not belong on ``key`` in this run, or None."""
         tick = getattr(msg, "tick", None)
         if tick is not None and tick > self._last_tick:
-            return f"tick {tick} is beyond the run's last ({self._last_tick})"
+            return Refusal.PAST_END, f"tick {tick} is beyond the run's last ({self._last_tick})"
         if key is None or key.id is None or key.kind not in _ID_KEYED:
             return None
         known = self._leaders if key.kind is Kind.REF else self._robots
         mid = getattr(msg, "id", None)
         if mid != key.id:
-            return f"{type(msg).__name__} of id {mid} on the key of id {key.id}"
+            return Refusal.WRONG_ID, f"{type(msg).__name__} of id {mid} on the key of id {key.id}"
         if mid not in known:
-            return f"id {mid} is not in the run's config"
+            return Refusal.UNKNOWN_ID, f"id {mid} is not in the run's config"
         return None
+
+    def admit(self, topic: str, payload: bytes, model: type[M]) -> M:
+        """The one check of every payload a role takes: decoded as ``model`` by the codec and
+        checked against its key and the run. A refusal is counted by topic and reason and
+        raised (its message one line: the key and why)."""
+        try:
+            msg = codec.decode(model, payload, topic)
+        except MessageError as err:
+            raise self._refused(topic, Refusal.UNDECODABLE, str(err)) from None
+        why = self._mismatch(parse(topic), msg)
+        if why is not None:
+            raise self._refused(topic, why[0], f"{topic}: {why[1]}")
+        return msg
+
+    def _refused(self, topic: str, reason: Refusal, detail: str) -> _Refused:
+        with self._bad_lock:
+            self.malformed += 1
+            self.refusals[topic, reason] += 1
+            self._last_detail[topic, reason] = detail
+        return _Refused(reason, detail)
+
+    def _blocked(self, topic: str, msg: Message) -> bool:
+        """The config's faults: True when this delivery is to be dropped."""
+        if not self.faults:
+            return False
+        self.faults.saw(getattr(msg, "t", 0.0))
+        return self.faults.blocks(parse(topic))
 
     def subscribe(self, key: str, model: type[M], on_message: Callable[[M], None]
                   ) -> Subscription:
@@ -173,20 +238,60 @@ class Role:
         def on_bytes(full_key: str, payload: bytes) -> None:
             topic = self.keys.topic(full_key)
             try:
-                msg = codec.decode(model, payload, topic)
-            except MessageError as err:
-                return self._refuse(str(err))
-            parsed = parse(topic)
-            why = self._mismatch(parsed, msg)
-            if why is not None:
-                return self._refuse(f"{topic}: {why}")
-            if self.faults:
-                self.faults.saw(getattr(msg, "t", 0.0))
-                if self.faults.blocks(parsed):
-                    return None
-            on_message(msg)
+                msg = self.admit(topic, payload, model)
+            except _Refused as err:
+                with self._bad_lock:
+                    self._bad.append(err.detail)
+                return None
+            if not self._blocked(topic, msg):
+                on_message(msg)
 
         return self.link.subscribe(key, on_bytes)
+
+    def subscribe_raw(self, key: str, on_raw: OnRaw) -> Subscription:
+        """Every payload on ``key`` (a wildcard, say the run's whole key space) with the
+        message its topic carries, through the same :meth:`admit` and fault gates as
+        :meth:`subscribe`: for the roles that keep the bytes (the recorder's log). A refused
+        payload is handed on with why (and counted), not queued as an event."""
+
+        def on_bytes(full_key: str, payload: bytes) -> None:
+            topic = self.keys.topic(full_key)
+            model = model_for(topic)
+            if model is None:
+                return on_raw(topic, payload, None, None)
+            try:
+                msg = self.admit(topic, payload, model)
+            except _Refused as err:
+                return on_raw(topic, payload, None, err.detail)
+            if not self._blocked(topic, msg):
+                on_raw(topic, payload, msg, None)
+            return None
+
+        return self.link.subscribe(key, on_bytes)
+
+    def log_refusals(self, out: IO[str] | None = None, *, force: bool = False) -> None:
+        """Print the refusals since the last report, one line per (topic, reason) with its
+        count and latest detail, at most every REFUSALS_EVERY seconds (``force``: now)."""
+        now = time.monotonic()
+        if not force and now - self._logged_at < REFUSALS_EVERY:
+            return
+        with self._bad_lock:
+            new = self.refusals - self._logged
+            if not new:
+                return
+            self._logged = self.refusals.copy()
+            detail = {k: self._last_detail[k] for k in new}
+        self._logged_at = now
+        out = sys.stderr if out is None else out
+        lines = new.most_common()
+        for (topic, reason), n in lines[:_REFUSAL_LINES]:
+            print(f"{self.name} {self.id}: refused {n} on {topic} ({reason.value}): "
+                  f"{detail[topic, reason]}", file=out)
+        if len(lines) > _REFUSAL_LINES:
+            rest = lines[_REFUSAL_LINES:]
+            print(f"{self.name} {self.id}: refused {sum(n for _, n in rest)} more on "
+                  f"{len(rest)} other (key, reason) pairs", file=out)
+        out.flush()
 
     def watch(self, role: str, on_change: Callable[[int, bool], None]) -> Subscription:
         """``on_change(id, alive)`` as the liveliness tokens of ``role`` come and go."""
@@ -197,6 +302,14 @@ class Role:
                 on_change(key.id, alive)
 
         return self.link.watch_tokens(self.keys.alive_all(role), on_token)
+
+    def watch_tokens(self, on_token: Callable[[str, bool], None]) -> Subscription:
+        """``on_token(topic, alive)`` as any member's liveliness token comes and goes."""
+
+        def on_full(token: str, alive: bool) -> None:
+            on_token(self.keys.topic(token), alive)
+
+        return self.link.watch_tokens(self.keys.alive_all(), on_full)
 
     def await_members(self, tokens: set[str], timeout: float) -> bool:
         """Block until every token in ``tokens`` is alive (False on timeout or stop)."""

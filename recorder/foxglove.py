@@ -17,10 +17,11 @@ the direction of motion is therefore θ + π/2.
 
 from __future__ import annotations
 
-import json
 import math
 from importlib import resources
 from typing import Any
+
+from swarm.codec import decode_any
 
 __all__ = [
     "FRAME_TRANSFORMS",
@@ -56,7 +57,7 @@ SCHEMA_DATA: dict[str, bytes] = {
     name: _vendored(name) for name in (FRAME_TRANSFORMS, POSE_IN_FRAME, SCENE_UPDATE)
 }
 """Each schema's bytes as published (what a log embeds)."""
-SCHEMAS: dict[str, dict[str, Any]] = {n: json.loads(b) for n, b in SCHEMA_DATA.items()}
+SCHEMAS: dict[str, dict[str, Any]] = {n: decode_any(b) for n, b in SCHEMA_DATA.items()}
 """The same, parsed."""
 
 

@@ -15,7 +15,8 @@ clock at receipt), the same channel names, schemas (Foxglove's own for the 3D ch
 metres) and payloads. So the shipped layout (``recorder/layouts/swarm.json``) works live.
 
 Entry point: ``python -m recorder.live CONFIG --connect ENDPOINT --run-id ID [--port 8765]``
-(a role like the others: it subscribes to the run's whole key space, read only, and declares
+(a role like the others: it subscribes to the run's whole key space through its Role, read only,
+so it takes only what every role would take, and declares
 ``alive/live/<id>``; it ends on the world's final clock, after ``--linger`` seconds). In
 Studio: Open connection ▸ Foxglove WebSocket ▸ ``ws://HOST:PORT``.
 """
@@ -39,11 +40,12 @@ from foxglove_websocket.server import (  # type: ignore[import-untyped]
 
 from bus.args import role_main
 from bus.role import Role
+from swarm.codec import MESSAGE_ENCODING
 from swarm.config import Config, Mode
 from swarm.messages import Message, WorldClock
 
 from .derive import Deriver, Record
-from .recording import Received, Sample, decode_sample
+from .recording import Sample
 
 __all__ = ["PROTOCOL", "LiveFeed", "LiveServer", "main", "serve_live"]
 
@@ -77,7 +79,7 @@ class LiveServer:
     """A Foxglove WebSocket server in a thread of its own (its own asyncio loop).
 
     :meth:`publish` is thread-safe and never blocks: each channel is advertised on its first
-    record (topic, ``json`` encoding, schema name and schema as the log has them)."""
+    record (topic, the codec's message encoding, schema name and schema as the log has them)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "swarm") -> None:
         self.host = host
@@ -115,7 +117,7 @@ class LiveServer:
         self._stop = asyncio.Event()
         try:
             server = FoxgloveServer(self.host, self.port, self.name,
-                                    supported_encodings=["json"])
+                                    supported_encodings=[MESSAGE_ENCODING])
             server.set_listener(self._subscriptions)
             server.start()
             ws = await server.wait_opened()
@@ -152,7 +154,7 @@ class LiveServer:
             cid = self._channels.get(rec.topic)
             if cid is None:
                 cid = await self._server.add_channel({
-                    "topic": rec.topic, "encoding": "json", "schemaName": rec.schema_name,
+                    "topic": rec.topic, "encoding": MESSAGE_ENCODING, "schemaName": rec.schema_name,
                     "schema": rec.schema.decode(),
                 })
                 self._channels[rec.topic] = cid
@@ -215,7 +217,7 @@ class LiveFeed:
 def serve_live(role: Role, args: argparse.Namespace) -> int:
     """The live role's body: serve the derived channels until the world's final clock (plus
     ``--linger`` seconds) or SIGINT/SIGTERM."""
-    keys, link = role.keys, role.link
+    keys = role.keys
     feed = LiveFeed(role.cfg)
     server = LiveServer(args.host, args.port)
     try:
@@ -223,22 +225,25 @@ def serve_live(role: Role, args: argparse.Namespace) -> int:
     except OSError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         return 1
-    inbox: queue.SimpleQueue[Received] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Sample] = queue.SimpleQueue()
 
-    def on_bytes(key: str, payload: bytes) -> None:  # stores; the loop decodes
-        inbox.put((keys.topic(key), payload, time.time_ns()))
+    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None) -> None:
+        if msg is not None:  # only what every role would take (Role.admit); the loop derives
+            inbox.put(Sample(topic, payload, time.time_ns(), msg, None))
 
-    sub = link.subscribe(keys.everything, on_bytes)
+    sub = role.subscribe_raw(keys.everything, on_raw)
     role.announce()
     print(f"live: serving the derived channels of {keys.everything} over {PROTOCOL} on "
           f"ws://{args.host}:{port} ({role.cfg.run.mode.value})", flush=True)
     try:
         while not role.stopping.is_set() and not feed.final:
             try:
-                received = inbox.get(timeout=0.25)
+                sample = inbox.get(timeout=0.25)
             except queue.Empty:
+                role.log_refusals()
                 continue
-            server.publish(feed.feed(decode_sample(*received)))
+            server.publish(feed.feed(sample))
+            role.log_refusals()
         server.publish(feed.finish())
         server.flush()
         if feed.final and args.linger > 0:

@@ -13,7 +13,6 @@ and the reason in ``truncated``.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import struct
 from collections import Counter
@@ -26,10 +25,10 @@ import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, DataEnd, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 import swarm
+from swarm.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
 
 __all__ = ["LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
 
@@ -45,7 +44,8 @@ def _why(err: OSError) -> str:
 
 
 class LogWriter:
-    """An MCAP file being written: JSON channels with JSON schemas, zstd chunks."""
+    """An MCAP file being written: channels in the codec's message encoding with schemas in
+    its schema encoding (:mod:`swarm.codec`), zstd chunks."""
 
     def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20) -> None:
         self.path = Path(path)
@@ -81,9 +81,9 @@ class LogWriter:
         if schema is not None:
             sid = self._schemas.get(schema_name, 0)
             if not sid:
-                sid = self._mcap.register_schema(schema_name, SchemaEncoding.JSONSchema, schema)
+                sid = self._mcap.register_schema(schema_name, SCHEMA_ENCODING, schema)
                 self._schemas[schema_name] = sid
-        cid = self._mcap.register_channel(topic, MessageEncoding.JSON, sid)
+        cid = self._mcap.register_channel(topic, MESSAGE_ENCODING, sid)
         self._channels[topic] = cid
         return cid
 
@@ -141,7 +141,8 @@ class LogMessage:
     data: bytes
 
     def json(self) -> Any:
-        return json.loads(self.data)
+        """The message as plain values (:func:`swarm.codec.decode_any`)."""
+        return decode_any(self.data)
 
 
 @dataclass

@@ -6,7 +6,7 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
-from swarm.codec import decode
+from swarm.codec import decode, decode_any
 from swarm.config import Config
 from swarm.messages import Event, EventKind, MessageError
 from swarm.metrics import format_summary, summarize
@@ -52,6 +52,19 @@ def foxglove_hint(log_path: str | Path, cfg: Config | None = None) -> list[str]:
     return lines
 
 
+def _refused(text: str) -> list[str]:
+    """The recorder's refusals (the roles' own checks) by key and reason, if it made any."""
+    try:
+        refused = decode_any(text.encode()) if text else {}
+    except MessageError:
+        return [f"refused by the recorder: unreadable ({text[:80]!r})"]
+    if not isinstance(refused, dict) or not refused:
+        return []
+    total = sum(n for n in refused.values() if isinstance(n, int))
+    return [f"refused by the recorder: {total:,}, by key (reason):",
+            *(f"  {key}  {n:>8,}" for key, n in refused.items())]
+
+
 def describe(path: str | Path, *, show_config: bool = False) -> str:
     """The text ``swarm log info`` prints."""
     log = read_log(path, keep=lambda t: trajectory_topic(t) or t in _INCIDENT_TOPICS)
@@ -82,6 +95,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
                      f"{end.get('malformed', '?')} malformed, {end.get('unknown_key', '?')} on "
                      f"unknown keys, {end.get('late', '?')} late; stopped by "
                      f"{end.get('stopped_by', '?')}")
+        lines += _refused(end.get("refused", ""))
     schemas = log.topic_schema()
     lines.append(f"channels: {len(schemas)}, messages: {log.message_count:,}")
     width = max((len(t) for t in schemas), default=0)

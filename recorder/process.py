@@ -1,7 +1,12 @@
 """The recorder process: a role that writes the run's whole key space to one file.
 
-Its Link's callbacks only enqueue (the Zenoh docs forbid blocking in them); the main thread
-is the writer loop, which decodes, derives and writes. Readiness: the liveliness token
+It hears the run through its Role's raw subscription: every payload passes the same checks
+as in every other role (:meth:`bus.role.Role.admit`: decoded, its id the key's and the run's,
+its tick within the run) and the same fault gates, and arrives with its bytes; a refused one
+is kept on ``/diagnostics/malformed`` with why, counted by key and reason, and reported on
+stderr at most once a second (:meth:`bus.role.Role.log_refusals`). The callbacks only
+enqueue (the Zenoh docs forbid blocking in them); the main thread is the writer loop, which
+derives and writes. Readiness: the liveliness token
 ``alive/recorder/<id>`` is declared only after the data and liveliness subscribers, so
 whoever sees the token knows the recorder hears everything published from then on. SIGINT
 and SIGTERM only set the role's stop flag: the loop then undeclares the subscribers, drains
@@ -23,17 +28,11 @@ from pathlib import Path
 from bus.args import role_main
 from bus.role import Role
 from swarm.config import Config
+from swarm.messages import Message
 from swarm.trajectory import NoStates
 
 from .logfile import LogError, LogWriter
-from .recording import (
-    FLUSH_INTERVAL,
-    Liveliness,
-    Received,
-    Recording,
-    Sample,
-    decode_sample,
-)
+from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample
 
 __all__ = ["main", "record"]
 
@@ -46,20 +45,14 @@ def _error(line: str) -> int:
     return 1
 
 
-def _decoded(item: Received | Liveliness) -> Sample | Liveliness:
-    """Decoding is the writer loop's work: the Zenoh callback only stores, holding the GIL
-    (and Zenoh's thread) as briefly as it can."""
-    return item if isinstance(item, Liveliness) else decode_sample(*item)
-
-
-def _drain(inbox: queue.SimpleQueue[Received | Liveliness], rec: Recording) -> None:
+def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
     """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
     (at most _GRACE): the roles are being stopped at the same moment, and what they sent
     last is still on its way."""
     until = time.monotonic() + _GRACE
     while time.monotonic() < until:
         try:
-            rec.add(_decoded(inbox.get(timeout=_QUIET)))
+            rec.add(inbox.get(timeout=_QUIET))
         except queue.Empty:
             return
 
@@ -97,19 +90,19 @@ def _discard_unrecorded(writer: LogWriter) -> None:
 def record(role: Role, args: argparse.Namespace) -> int:
     """Record until the world's final clock or SIGINT/SIGTERM; 0 once the file is finished,
     1 on any error."""
-    keys, link = role.keys, role.link
+    keys = role.keys
     rec: Recording = args.recording
     writer = rec.writer
-    inbox: queue.SimpleQueue[Received | Liveliness] = queue.SimpleQueue()
+    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
 
-    def on_bytes(key: str, payload: bytes) -> None:
-        inbox.put((keys.topic(key), payload, time.time_ns()))
+    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None) -> None:
+        inbox.put(Sample(topic, payload, time.time_ns(), msg, refused))
 
-    def on_token(key: str, alive: bool) -> None:
-        inbox.put(Liveliness(keys.topic(key), alive, time.time_ns()))
+    def on_token(topic: str, alive: bool) -> None:
+        inbox.put(Liveliness(topic, alive, time.time_ns()))
 
-    data_sub = link.subscribe(keys.everything, on_bytes)
-    live_sub = link.watch_tokens(keys.alive_all(), on_token)
+    data_sub = role.subscribe_raw(keys.everything, on_raw)
+    live_sub = role.watch_tokens(on_token)
     role.announce()
     print(f"recorder: recording {keys.everything} to {writer.path} "
           f"({role.cfg.run.mode.value}; log time = {'sim' if rec.lockstep else 'wall'} time)",
@@ -121,9 +114,11 @@ def record(role: Role, args: argparse.Namespace) -> int:
                 item = inbox.get(timeout=FLUSH_INTERVAL / 2)
             except queue.Empty:
                 rec.maybe_flush()
+                role.log_refusals()
                 continue
-            ended = rec.add(_decoded(item))
+            ended = rec.add(item)
             rec.maybe_flush()
+            role.log_refusals()
             if ended:
                 stopped_by = "end of run"
                 break
@@ -134,10 +129,12 @@ def record(role: Role, args: argparse.Namespace) -> int:
         live_sub.undeclare()
         while True:
             try:
-                rec.add(_decoded(inbox.get_nowait()))
+                rec.add(inbox.get_nowait())
             except queue.Empty:
                 break
-        rec.finish(stopped_by)
+        role.log_refusals(force=True)
+        rec.finish(stopped_by, refused={f"{topic} ({why.value})": n
+                                        for (topic, why), n in role.refusals.items()})
     except LogError as err:
         writer.close()
         return _error(str(err))

@@ -18,15 +18,14 @@ the config's length unit (the wire and the plots).
 from __future__ import annotations
 
 import importlib.metadata
-import json
 import math
 import time
 from typing import Any, NamedTuple
 
 import swarm
-from swarm.codec import decode, encode, model_schema_bytes, schema_name
+from swarm.codec import decode, decode_any, encode, model_schema_bytes, schema_name
 from swarm.config import Config, Mode
-from swarm.keys import model_for
+from swarm.keys import Kind, model_for, parse
 from swarm.messages import Message, MessageError, WorldClock
 from swarm.trajectory import TrajectoryBuilder
 
@@ -92,11 +91,12 @@ def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
         for k, v in value.items():
             _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
     else:
-        out[prefix] = value if isinstance(value, str) else json.dumps(value)
+        out[prefix] = value if isinstance(value, str) else encode(value).decode()
 
 
 def config_metadata(cfg: Config) -> dict[str, str]:
-    """The parsed config as dotted keys -> JSON values (lists stay whole)."""
+    """The parsed config as dotted keys -> values in the codec's encoding (lists stay
+    whole)."""
     out: dict[str, str] = {}
     _flatten("", cfg.model_dump(mode="json"), out)
     return out
@@ -218,10 +218,11 @@ class Recording:
                     model_schema_bytes(Malformed), ns, encode(rec), s.wall)
 
     def _unknown(self, s: Sample) -> None:
-        """A key of no known shape: kept on its own schemaless channel if it is JSON."""
+        """A key of no known shape: kept on its own schemaless channel if it is in the
+        wire's encoding."""
         try:
-            json.loads(s.payload)
-        except ValueError:
+            decode_any(s.payload)
+        except MessageError:
             self._malformed(s, f"{s.topic}: unknown key, and the payload is not JSON")
             return
         self.counts["unknown_key"] += 1
@@ -229,8 +230,9 @@ class Recording:
 
     def _liveliness(self, item: Liveliness) -> None:
         self.counts["liveliness"] += 1
-        parts = item.topic.split("/")
-        role, rid = (parts[1], parts[2]) if len(parts) >= 3 else (item.topic, "")
+        key = parse(item.topic)
+        role, rid = ((key.role, str(key.id)) if key is not None and key.kind is Kind.ALIVE
+                     and key.role is not None else (item.topic, ""))
         ns = self._log_time(None, item.wall)
         rec = Membership(key=item.topic, role=role, id=rid, alive=item.alive,
                          t=self._seconds(ns))
@@ -254,8 +256,10 @@ class Recording:
             self.writer.flush()
             self._last_flush = now
 
-    def finish(self, reason: str) -> None:
-        """Derive what is pending, write the closing metadata, the summary and the footer."""
+    def finish(self, reason: str, refused: dict[str, int] | None = None) -> None:
+        """Derive what is pending, write the closing metadata, the summary and the footer.
+
+        ``refused``: the payloads the receiving role refused, by "topic (reason)"."""
         wall = time.time_ns()
         for rec in self.deriver.finish():
             self._write_record(rec, wall)
@@ -264,6 +268,7 @@ class Recording:
             "late": str(self.deriver.late),
             "messages_written": str(self.writer.messages),
             "stopped_by": reason,
+            "refused": encode(dict(sorted((refused or {}).items()))).decode(),
             "finished_wall_ns": str(wall),
         })
         self.writer.finish()

@@ -69,8 +69,7 @@ def replay(
                     time.sleep(lag)  # pacing to the recorded timing, not synchronisation
             pub = publishers.get(m.topic)
             if pub is None:
-                pub = publishers[m.topic] = link.publisher(f"{keys.root}/{m.topic}",
-                                                           block=True)
+                pub = publishers[m.topic] = link.publisher(keys.key(m.topic), block=True)
             pub.put(m.data)
         print(f"replay: published {len(log.messages)} messages on {keys.everything} "
               f"in {time.monotonic() - t0:.2f} s", flush=True)

@@ -4,8 +4,11 @@ The only module that turns payloads into messages or messages into payloads. Tod
 is JSON (msgspec's encoder and typed decoders, one per message type), so a log stores each
 payload verbatim with the ``json`` MCAP message encoding and the struct's JSON schema
 (``jsonschema`` schema encoding).
-Another wire encoding replaces this module alone: every role, the recorder and the launcher
-reach payloads only through :func:`encode` and :func:`decode`.
+Another wire encoding replaces this module alone: every role, the recorder, the log tools,
+the launcher and the benchmark reach payloads only through :func:`encode`, :func:`decode`
+and (for a payload of no known model: a log's records, an unknown key, the benchmark's bare
+baseline) :func:`decode_any`, and name the encodings only by :data:`MESSAGE_ENCODING` and
+:data:`SCHEMA_ENCODING`.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ __all__ = [
     "MESSAGE_ENCODING",
     "SCHEMA_ENCODING",
     "decode",
+    "decode_any",
     "encode",
     "model_schema",
     "model_schema_bytes",
@@ -57,6 +61,18 @@ def decode(model: type[M], payload: bytes, key: str) -> M:
         name = model.__name__
         article = "an" if name[0] in "AEIOU" else "a"
         raise MessageError(f"{key}: not {article} {name} ({_where(str(err))})") from None
+
+
+_any = msgspec.json.Decoder()
+
+
+def decode_any(payload: bytes | str) -> Any:
+    """A payload as plain values (dicts, lists, numbers, strings), unchecked: for what has no
+    model to decode it as. MessageError when it is not in the wire encoding at all."""
+    try:
+        return _any.decode(payload)
+    except msgspec.DecodeError as err:
+        raise MessageError(f"payload: not {MESSAGE_ENCODING} ({err})") from None
 
 
 def _where(error: str) -> str:

@@ -158,6 +158,10 @@ class Keys:
     def _k(self, topic: str) -> str:
         return self._prefix + topic
 
+    def key(self, topic: str) -> str:
+        """The full key of a topic of this run (a log's channel, replayed)."""
+        return self._k(topic)
+
     def topic(self, key: str) -> str:
         """The topic of a key of this run (the key relative to the root)."""
         return str(key).removeprefix(self._prefix)
@@ -176,7 +180,7 @@ class Keys:
     def cmd(self, i: int | str) -> str:
         return self._k(f"robot/{i}/cmd")
 
-    def pose(self, cell: Cell, i: int | str) -> str:
+    def pose(self, cell: Cell | tuple[str, str], i: int | str) -> str:
         return self._k(f"pose/{cell[0]}/{cell[1]}/{i}")
 
     def pose_cell(self, cell: Cell) -> str:
@@ -186,6 +190,10 @@ class Keys:
     @property
     def all_poses(self) -> str:
         return self._k("pose/*/*/*")
+
+    def poses_of(self, i: int | str) -> str:
+        """Robot ``i``'s pose in any cell (what agent i may publish)."""
+        return self.pose(("*", "*"), i)
 
     def ref(self, leader: int | str) -> str:
         return self._k(f"leader/{leader}/ref")
@@ -210,6 +218,11 @@ class Keys:
     def alive_all(self, role: str = "*") -> str:
         """Every liveliness token of ``role`` (of every role by default)."""
         return self._k(f"alive/{role}/*")
+
+    @property
+    def all_alive(self) -> str:
+        """Everything under ``alive/`` (what a watcher's access rule covers)."""
+        return self._k("alive/**")
 
 
 TOPICS = Keys("")

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +26,12 @@ from swarm.messages import Pose, WheelCommand, WorldClock
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory
 
-from .conftest import CONFIGS, UpRun, variant
+from .conftest import CONFIGS, ROOT, UpRun, variant
 from .test_failures import _events
 from .test_lockstep import _roles_of
 
 BLOCK = zenoh.CongestionControl.BLOCK
+SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def _cmd(robot: int, tick: int, w: float) -> bytes:
@@ -70,26 +73,38 @@ def test_an_outsider_cannot_join_a_run(tmp_path: Path, up_runs: list[UpRun]):
 
 def test_a_wrong_insider_changes_nothing(tmp_path: Path, up_runs: list[UpRun]):
     """Agent 2's credentials: robot 1's command (valid, NaN, huge), robot 3's pose, a final
-    clock, garbage on its own command key. Denied by the router or refused by the decoder."""
+    clock, garbage on its own command key; on its own pose key, far from every agent's
+    cells (so only the recorder hears them), a pose that says robot 3 and one past the run's
+    end. Denied by the router or refused by the receivers, the recorder included: the log
+    keeps them only as diagnostics, and `swarm replay --verify` of it finds every command."""
     cfg_path = variant(CONFIGS / "two_leaders.toml", tmp_path / "w.toml", run={"duration": 20.0})
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
     run.wait_tick(200)
     k = run.keys
+    far = k.pose((10_000, 10_000), 2)
     with run.session_as(("agent", 2)) as s:
         for tick in range(200, 260):
             s.put(k.cmd(1), _cmd(1, tick, 20.0), congestion_control=BLOCK)
             s.put(k.pose((0, 0), 3), encode(Pose(id=3, tick=tick, t=tick * 0.01, x=100.0,
                                                  y=100.0, theta=0.0)))
-        s.put(k.clock, encode(WorldClock(tick=load_config(cfg_path).steps, t=9.0, live=[],
-                                         final=True)))
+            s.put(far, encode(Pose(id=3, tick=tick, t=tick * 0.01, x=0.0, y=0.0, theta=0.0)))
+        steps = load_config(cfg_path).steps
+        s.put(far, encode(Pose(id=2, tick=steps + 1, t=9.0, x=0.0, y=0.0, theta=0.0)))
+        s.put(k.clock, encode(WorldClock(tick=steps, t=9.0, live=[], final=True)))
         s.put(k.cmd(1), _raw_cmd(1, "300", "NaN"))
         for tick, w in (("300", "NaN"), ("300", "Infinity"), ("300", "1e308"), ("-5", "1.0")):
             s.put(k.cmd(2), _raw_cmd(2, tick, w))  # its own key: the world refuses each
     assert run.finish() == 0, run.output
     assert _events(run.output)["malformed"] == 4, run.output
     _assert_untouched(run, cfg_path)
+    log = read_log(run.out / "log.mcap", keep="/diagnostics/malformed".__eq__)
+    assert k.topic(far) not in log.counts
+    assert sum(b.json()["key"] == "pose/10000/10000/2" for b in log.messages) == 61
+    verify = subprocess.run([*SWARM, "replay", str(run.out / "log.mcap"), "--verify"],
+                            capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert verify.returncode == 0 and "commands match" in verify.stdout, verify.stdout
 
 
 def test_a_hung_agent_does_not_stall_lockstep_and_is_taken_back(

@@ -13,8 +13,9 @@ import pytest
 import zenoh
 
 from recorder.logfile import LogReadout, read_log
-from swarm.codec import encode
+from swarm.codec import decode_any, encode
 from swarm.keys import Keys, new_run_id
+from swarm.messages import Pose
 
 from .conftest import (
     ROOT,
@@ -139,6 +140,43 @@ def test_garbage_on_a_key_is_counted_and_recording_goes_on(
     assert [b["key"] for b in bad] == ["robot/1/state", "robot/2/cmd"]
     assert log.metadata["swarm.recording.end"]["malformed"] == "2"
     rec.wait_line(r"wrote \d+ messages .*\(2 malformed\)")
+
+
+def test_forged_messages_are_refused_as_every_role_refuses_them(
+        tmp_path: Path, scenario: Scenario, router: Any, start_recorder: Any):
+    """What robot 2's credentials may put on robot 2's own keys but no role takes (a pose
+    that says it is robot 3, a pose past the run's end) is kept only as a diagnostic, with
+    why, counted by key and reason, and reported on the recorder's output."""
+    session, _ = router
+    out = tmp_path / "forged.mcap"
+    rec = start_recorder(scenario.config_path, out)
+    keys, steps = Keys(rec.run_id), scenario.cfg.steps
+    block = zenoh.CongestionControl.BLOCK
+    forged = [Pose(id=3, tick=k, t=k * 0.01, x=1e3, y=1e3, theta=0.0) for k in range(5)]
+    forged.append(Pose(id=2, tick=steps + 1, t=(steps + 1) * 0.01, x=0.0, y=0.0, theta=0.0))
+    for pose in forged:
+        session.put(keys.pose((0, 0), 2), encode(pose), congestion_control=block)
+    publish(session, rec.run_id, scenario.messages)
+    wait_for_log(out, lambda log: wire_count(log) >= len(scenario.messages))
+    rec.wait_line(r"refused 5 on pose/0/0/2 \(wrong id for its key\): .*Pose of id 3 on the "
+                  r"key of id 2")
+    rec.wait_line(rf"refused 1 on pose/0/0/2 \(tick past the run's end\): .*tick {steps + 1}")
+    assert rec.stop() == 0
+    log = read_log(out)
+    assert wire_count(log) == len(scenario.messages)  # the run's messages, nothing forged
+    poses = [m.json() for m in log.messages if m.topic.startswith("pose/")]
+    assert all(p["id"] == int(m.topic.rsplit("/", 1)[1]) and p["tick"] <= steps
+               for p, m in zip(poses, (m for m in log.messages if m.topic.startswith("pose/")),
+                               strict=True))
+    bad = [m.json() for m in log.messages if m.topic == "/diagnostics/malformed"]
+    assert [b["key"] for b in bad] == ["pose/0/0/2"] * 6
+    end = log.metadata["swarm.recording.end"]
+    assert end["malformed"] == "6"
+    assert decode_any(end["refused"]) == {"pose/0/0/2 (tick past the run's end)": 1,
+                                          "pose/0/0/2 (wrong id for its key)": 5}
+    info = subprocess.run([*SWARM, "log", "info", str(out)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert "refused by the recorder: 6, by key (reason):" in info.stdout, info.stdout
 
 
 @pytest.mark.parametrize("output, why", [
