@@ -18,9 +18,9 @@ from contextlib import ExitStack
 from bus.args import role_main
 from bus.link import Subscription
 from bus.role import Publisher, Role
+from swarm.cells import CellTracker, cell_size, must_wait
 from swarm.config import Config, Mode
 from swarm.control import Reference, control_step
-from swarm.keys import cell_size
 from swarm.messages import (
     AgentStatus,
     EventKind,
@@ -31,8 +31,6 @@ from swarm.messages import (
     StatusCell,
     WheelCommand,
 )
-
-from .cells import CellTracker, must_wait
 
 __all__ = ["main", "run_agent"]
 
@@ -156,7 +154,7 @@ class _Agent:
         return None
 
     def _await_inputs(self, st: RobotState) -> bool:
-        """Lockstep: wait for pose(k) of every peer that could be within R_s (agents.cells)."""
+        """Lockstep: wait for pose(k) of every peer that could be within R_s (swarm.cells)."""
         ib, k = self.inbox, st.tick
         with ib.cond:
             if k == 0:

@@ -21,12 +21,13 @@ The pattern per tick k, on the same keys as the runtime (``swarm/<run>/...``):
   ``dt / time_scale`` wall seconds and drains whatever commands arrived.
 - agent i: on state(k), moves its cell subscriptions (the runtime's ``CellTracker``: the 3×3
   blocks of this and last tick's cell), publishes ``pose/<cx>/<cy>/<i>`` (k), waits
-  (lockstep) for pose(k) of exactly the peers the runtime waits for (``agents.cells.must_wait``
+  (lockstep) for pose(k) of exactly the peers the runtime waits for (``swarm.cells.must_wait``
   on the peers' pose(k-1), start poses at k = 0), then publishes ``robot/<i>/cmd`` (k).
   In realtime it decimates to ``control_rate`` and answers at once with the latest peers.
 
-What is *not* here: typed messages (payloads are stdlib JSON with the same fields, so sizes
-match, built from dicts and decoded unchecked), pydantic, numpy, the control law, events,
+What is *not* here: typed messages (payloads are the codec's encoding of dicts with the same
+fields, so sizes match, decoded unchecked: ``swarm.codec.encode`` and ``decode_any``),
+pydantic, numpy, the control law, events,
 status messages, the recorder. The world does not integrate: with ``--replay`` it publishes
 the poses of a recorded runtime trajectory (JSON, converted by the benchmark from the run's
 ``trajectory.npz``), so the agents cross the same cells and wait for the same peers as in
@@ -35,64 +36,38 @@ that run; without it the robots stay at their start poses.
 Threads are as in the runtime: Zenoh callbacks decode and store under one condition; the
 main thread waits, publishes. This is the bare-Zenoh baseline, so it calls Zenoh itself
 (the variants need options :class:`bus.link.Link` does not offer); it takes the token wait
-from ``Link.await_tokens``, the keys from ``swarm.keys`` and the cell geometry from
-``agents.cells``, loaded without the ``swarm`` package's ``__init__`` and with
-``swarm.messages`` stubbed (``swarm.keys`` only names the message classes in its key ->
-model table, which the baseline never reads), so the baseline's memory is that of
-Python + zenoh + this file.
+from ``Link.await_tokens``, the keys from ``swarm.keys``, the cell geometry from
+``swarm.cells``, the payloads' encoding from ``swarm.codec`` and its command line, death
+signal and stop from ``bus.process``, as the roles do; none of them loads pydantic or numpy
+(the ``swarm`` package's ``__init__`` imports nothing), so the baseline's memory is that of
+Python + zenoh + msgspec + this file.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
+import os
+import queue
+import signal
 import sys
-import types
+import threading
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import zenoh
 
-def _install_stubs() -> None:
-    """Make ``swarm``/``agents`` bare namespace packages and ``swarm.messages`` a stub, unless
-    the real ones are loaded already (in a process that has them, nothing changes)."""
-    root = Path(__file__).resolve().parent.parent
-    for pkg in ("swarm", "agents"):
-        if pkg not in sys.modules:
-            stub = types.ModuleType(pkg)
-            stub.__path__ = [str(root / pkg)]
-            sys.modules[pkg] = stub
-    if "swarm.messages" not in sys.modules:
-        messages = types.ModuleType("swarm.messages")
-
-        def any_name(name: str) -> Any:
-            if name.startswith("__"):
-                raise AttributeError(name)
-            return object
-
-        messages.__dict__["__getattr__"] = any_name
-        sys.modules["swarm.messages"] = messages
-
-
-_install_stubs()
-
-import argparse  # noqa: E402
-import ctypes  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import os  # noqa: E402
-import queue  # noqa: E402
-import signal  # noqa: E402
-import threading  # noqa: E402
-import time  # noqa: E402
-from collections import defaultdict  # noqa: E402
-from collections.abc import Callable  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-
-import zenoh  # noqa: E402
-
-from agents.cells import CellTracker, must_wait  # noqa: E402
-from bench.plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS, LOWLATENCY, BarePlan  # noqa: E402
-from bus.link import Link  # noqa: E402
-from bus.session import open_session, zenoh_config  # noqa: E402
-from swarm.keys import Keys, cell_of  # noqa: E402
+from bench.plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS, LOWLATENCY, BarePlan
+from bus.link import Link
+from bus.process import add_role_arguments, die_with_parent, stop_on_signals
+from bus.session import open_session, zenoh_config
+from swarm.cells import CellTracker, cell_of, must_wait
+from swarm.codec import decode_any, encode
+from swarm.keys import Keys
 
 __all__ = ["Variant", "main"]
 
@@ -145,27 +120,6 @@ class Net:
         return self.session.liveliness().declare_token(key)
 
 
-def _die_with_parent() -> None:
-    """SIGTERM when the benchmark that started this process dies (Linux), as roles do."""
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-
-
-def _stop_event() -> threading.Event:
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    return stop
-
-
-def _dumps(obj: Json) -> bytes:
-    return json.dumps(obj, separators=(",", ":")).encode()
-
-
 # ----------------------------------------------------------------------------- world
 
 
@@ -174,7 +128,7 @@ def run_world(plan: BarePlan, net: Net, keys: Keys, replay: str | None,
     ids = plan.ids
     poses: list[list[list[float]]]
     if replay:  # JSON [[[x, y, theta] per robot in id order] per tick], read before tick 0
-        poses = json.loads(Path(replay).read_text())
+        poses = decode_any(Path(replay).read_bytes())
     else:
         poses = [[list(plan.starts[i]) for i in ids]]
     clock_pub = net.publisher(keys.clock)
@@ -182,7 +136,7 @@ def run_world(plan: BarePlan, net: Net, keys: Keys, replay: str | None,
     inbox: queue.SimpleQueue[tuple[int, int]] = queue.SimpleQueue()
 
     def on_cmd(sample: zenoh.Sample) -> None:
-        m = json.loads(sample.payload.to_bytes())
+        m = decode_any(sample.payload.to_bytes())
         inbox.put((m["id"], m["tick"]))
 
     cmd_sub = net.subscribe(keys.cmd("*"), on_cmd)
@@ -204,20 +158,20 @@ def run_world(plan: BarePlan, net: Net, keys: Keys, replay: str | None,
         if stop.is_set():
             break
         t = k * dt
-        clock_pub.put(_dumps({"tick": k, "t": t, "live": live, "final": False}))
+        clock_pub.put(encode({"tick": k, "t": t, "live": live, "final": False}))
         row = poses[min(k, len(poses) - 1)]
         batches: dict[tuple[int, int], list[Json]] = defaultdict(list)
         for n, i in enumerate(ids):
             x, y, th = row[n]
             msg = {"id": i, "tick": k, "t": t, "x": x, "y": y, "theta": th}
-            payload = _dumps(msg)
+            payload = encode(msg)
             if world_poses == "each":
                 net.put(keys.pose(cell_of(x, y, plan.cell_size), i), payload)
             elif world_poses == "batch":
                 batches[cell_of(x, y, plan.cell_size)].append(msg)
             state_pubs[i].put(payload)
         for cell, msgs in sorted(batches.items()):
-            net.put(keys.pose(cell, "batch"), _dumps({"batch": msgs}))
+            net.put(keys.pose(cell, "batch"), encode({"batch": msgs}))
         if plan.lockstep:
             got: set[int] = set()
             until = time.monotonic() + plan.deadline
@@ -240,7 +194,7 @@ def run_world(plan: BarePlan, net: Net, keys: Keys, replay: str | None,
             wait = start + (k + 1) * wall_dt - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-    clock_pub.put(_dumps({"tick": plan.steps, "t": plan.steps * dt, "live": live,
+    clock_pub.put(encode({"tick": plan.steps, "t": plan.steps * dt, "live": live,
                           "final": True}))
     time.sleep(0.2)  # let the final clock leave before the session closes
     cmd_sub.undeclare()
@@ -262,13 +216,13 @@ class _Inbox:
         self.awaiting: set[int] = set()
 
     def on_state(self, sample: zenoh.Sample) -> None:
-        m = json.loads(sample.payload.to_bytes())
+        m = decode_any(sample.payload.to_bytes())
         with self.cond:
             self.state = m
             self.cond.notify()
 
     def on_pose(self, sample: zenoh.Sample) -> None:
-        m = json.loads(sample.payload.to_bytes())
+        m = decode_any(sample.payload.to_bytes())
         msgs = m.get("batch", (m,))
         with self.cond:
             for p in msgs:
@@ -334,7 +288,7 @@ def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Eve
                     pose_pub.undeclare()
                 pose_cell = tracker.cell
                 pose_pub = net.publisher(keys.pose(pose_cell, me))
-            pose_pub.put(_dumps({"id": me, "tick": tick, "t": t, "x": x, "y": y,
+            pose_pub.put(encode({"id": me, "tick": tick, "t": t, "x": x, "y": y,
                                  "theta": st["theta"]}))
         with ib.cond:
             if plan.lockstep:
@@ -353,7 +307,7 @@ def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Eve
                 nbrs = sorted(j for j, p in ib.peers.items() if p["tick"] == tick)
             else:
                 nbrs = sorted(j for j, p in ib.peers.items() if t - p["t"] <= plan.peer_timeout)
-        cmd_pub.put(_dumps({"id": me, "tick": tick, "t": t, "w_left": 0.0, "w_right": 0.0,
+        cmd_pub.put(encode({"id": me, "tick": tick, "t": t, "w_left": 0.0, "w_right": 0.0,
                             "u": 0.0, "omega": 0.0, "theta_d": 0.0, "neighbours": nbrs,
                             "collision": False}))
     with ib.cond:
@@ -433,10 +387,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.bare",
                                  description=(__doc__ or "").split("\n", 1)[0])
     ap.add_argument("role", choices=["world", "agent", "echo"])
-    ap.add_argument("plan", help="the run's BarePlan JSON (echo: ignored, pass -)")
-    ap.add_argument("--connect", required=True)
-    ap.add_argument("--run-id", required=True)
-    ap.add_argument("--id", type=int, default=0)
+    add_role_arguments(ap, first="plan", first_help="the run's BarePlan JSON (echo: ignored, "
+                       "pass -)", death_signal=signal.SIGTERM)
     ap.add_argument("--replay", help="world: publish these poses (JSON, ticks x robots x 3)")
     ap.add_argument("--direct", action="store_true",
                     help="variant: callbacks on Zenoh's network thread (indirect=False)")
@@ -460,8 +412,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="agent: a Zenoh peer (listening on loopback, meeting the other peers "
                          "through the router's gossip), so poses go agent to agent, one hop")
     args = ap.parse_args(argv)
-    _die_with_parent()
-    stop = _stop_event()
+    die_with_parent(os.getppid() if args.parent_pid is None else args.parent_pid,
+                    args.death_signal)  # SIGTERM when the benchmark dies, as roles get theirs
+    stop = stop_on_signals(threading.Event())
     overrides = dict(LOWLATENCY) if args.lowlatency else {}
     router = args.listen and args.role == "world"
     mode = "router" if router else "client"
@@ -483,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
                 out = run_agent(plan, net, keys, args.id, stop)
     finally:
         session.close()
-    print("RESULT " + json.dumps(out | {"role": args.role, "pid": os.getpid()}), flush=True)
+    print("RESULT " + encode(out | {"role": args.role, "pid": os.getpid()}).decode(), flush=True)
     return 0
 
 

@@ -9,7 +9,8 @@
 - :class:`Hooks`: what is done while a run goes (CPU snapshots, a memory sample, py-spy);
 - :class:`Quiet`: waiting, before each run, for the other load on the machine to drop.
 
-Every process started here is stopped by its pid (SIGINT, then SIGTERM, then SIGKILL).
+Every process started here is stopped by its pid (SIGINT, then SIGTERM, then SIGKILL:
+:func:`bus.process.stop_escalating`, as ``swarm up`` stops its roles).
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ import os
 import re
 import secrets
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -36,12 +36,15 @@ import zenoh
 
 from bus.access import client_auth, read_credentials, username
 from bus.link import Link
+from bus.process import stop_escalating
 from bus.session import SessionError, free_port, open_session, zenoh_config
 from launcher.registry import ROLES
 from launcher.up import OBSERVER
+from swarm.cells import cell_size
+from swarm.codec import decode_any
 from swarm.config import Config, Mode, load_config
 from swarm.generate import generate_config
-from swarm.keys import Keys, cell_size
+from swarm.keys import Keys
 
 from .measure import (
     CpuSnapshot,
@@ -69,7 +72,6 @@ __all__ = [
     "bare_plan",
     "run_bare",
     "run_swarm_up",
-    "stop_processes",
     "write_config",
 ]
 
@@ -81,7 +83,6 @@ Json = dict[str, Any]
 Pids = dict[int, str]
 """pid -> what it is ("agent", "world", "launcher", ...)."""
 
-_STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 _ROLE_OF_MODULE = {spec.module: spec.name for spec in ROLES}
 
 
@@ -228,7 +229,7 @@ class Observer:
             buf.append((t, str(sample.key_expr), b,
                         None if ts is None else ts.get_time_as_ntp64().as_nanos()))
             if clock:  # the one parse done in a callback: a ~40-byte message per tick
-                m = json.loads(b)
+                m = decode_any(b)
                 self.last_tick = max(self.last_tick, m["tick"])
                 if m.get("final"):
                     self.final.set()
@@ -326,21 +327,6 @@ def role_of(proc: psutil.Process) -> str:
     return "other"
 
 
-def stop_processes(procs: Sequence[subprocess.Popen[bytes]]) -> None:
-    """Stop the given processes (only those), by pid, escalating."""
-    for sig, timeout in _STOP_STEPS:
-        todo = [p for p in procs if p.poll() is None]
-        if not todo:
-            return
-        for p in todo:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(p.pid, sig)
-        until = time.monotonic() + timeout
-        for p in todo:
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                p.wait(timeout=max(0.0, until - time.monotonic()))
-
-
 def _read_lines(stream: IO[bytes], lines: list[tuple[float, str]], endpoint: list[str],
                 got: threading.Event) -> None:
     """Keep each line with its time; the first ``... on tcp/host:port`` (or ``connected to``
@@ -377,7 +363,7 @@ def _standalone_router(bc: BenchConfig, run_id: str, secrets_dir: Path
         m = re.search(r" on (tcp/[0-9.]+:\d+)", raw.decode(errors="replace"))
         if m:
             return router, m.group(1)
-    stop_processes([router])
+    stop_escalating([router])
     raise RuntimeError("swarm router exited before it listened")
 
 
@@ -444,7 +430,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
             if hooks.done:
                 break
     finally:
-        stop_processes([proc] if router is None else [proc, router])
+        stop_escalating([proc] if router is None else [proc, router])
         reader.join(5)
         if obs is not None:
             time.sleep(0.1)
@@ -483,7 +469,7 @@ def _results(procs: Iterable[subprocess.Popen[bytes]]) -> list[Json]:
         text = p.stdout.read().decode(errors="replace") if p.stdout else ""
         for line in text.splitlines():
             if line.startswith("RESULT "):
-                results.append(json.loads(line[7:]))
+                results.append(decode_any(line[7:]))
         if p.returncode not in (0, None) and not any(r.get("pid") == p.pid for r in results):
             results.append({"pid": p.pid, "error": text[-2000:], "rc": p.returncode})
     return results
@@ -540,7 +526,7 @@ def run_bare(bc: BenchConfig, replay: Path | None, topics: Iterable[Topic], hook
                 break
     finally:
         procs = agents + ([world] if world is not None else [])
-        stop_processes(procs)
+        stop_escalating(procs)
         results = _results(procs)
         time.sleep(0.1)
         if obs is not None:

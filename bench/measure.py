@@ -7,7 +7,6 @@ stamp) and parsed here, after the run, so the observer's callbacks stay cheap.
 from __future__ import annotations
 
 import itertools
-import json
 import os
 import statistics
 import time
@@ -20,6 +19,8 @@ from typing import Any, Literal
 
 import numpy as np
 import psutil
+
+from swarm.codec import decode_any
 
 __all__ = [
     "CpuSnapshot",
@@ -91,8 +92,8 @@ class Heard:
         message in: free of the observer's own scheduling delays. Both clocks are in s.
         """
         if stamp == "router":
-            return [(_ntp_s(ts), json.loads(b)) for _, _, b, ts in self.raw if ts is not None]
-        return [(t, json.loads(b)) for t, _, b, _ in self.raw]
+            return [(_ntp_s(ts), decode_any(b)) for _, _, b, ts in self.raw if ts is not None]
+        return [(t, decode_any(b)) for t, _, b, _ in self.raw]
 
 
 # ----------------------------------------------------------------------------- tick rate

@@ -20,16 +20,17 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.cells import must_wait
 from bus.link import Link
+from bus.process import stop_escalating
 from bus.session import free_port
+from swarm.cells import must_wait
 from swarm.codec import decode, encode
 from swarm.config import Config
 from swarm.control import control_step, robot_command, wheel_command
 from swarm.messages import Pose, RobotState, WheelCommand
 from swarm.physics import step_robots
 
-from .harness import BARE, PY, ROOT, stop_processes, write_config
+from .harness import BARE, PY, ROOT, write_config
 from .measure import pct
 from .plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS
 from .results import ImportMemory
@@ -136,7 +137,7 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
                     float("nan") if p50 is None else 1e6 * p50
             finally:
                 watch.undeclare()
-                stop_processes([child])
+                stop_escalating([child])
                 child.communicate()
     return out
 

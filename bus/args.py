@@ -9,7 +9,6 @@ role's body with it. A user mistake is one line and exit code 1, never a traceba
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
@@ -17,6 +16,7 @@ from contextlib import ExitStack
 from swarm.config import Config, ConfigError, load_config
 
 from .access import AccessError
+from .process import add_role_arguments
 from .role import Role, RoleArgs
 from .session import SessionError
 
@@ -60,20 +60,9 @@ def format_members(members: Iterable[Member]) -> str:
     return ",".join(f"{name}:{i}" for name, i in members)
 
 
-def _signal(name: str) -> signal.Signals:
-    try:
-        return signal.Signals[name if name.startswith("SIG") else f"SIG{name}"]
-    except KeyError:
-        raise argparse.ArgumentTypeError(f"unknown signal {name!r}") from None
-
-
 def _parser(name: str, description: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    p.add_argument("config")
-    p.add_argument("--connect", required=True, metavar="ENDPOINT",
-                   help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
-    p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
+    add_role_arguments(p)
     p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
     p.add_argument("--certs", metavar="DIR",
                    help="the run's certificates (`swarm certs`): mutual TLS with the router")
@@ -85,9 +74,6 @@ def _parser(name: str, description: str) -> argparse.ArgumentParser:
                         "Zenoh settings in FILE (JSON; `swarm up` writes it)")
     p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
                    help="keep trying to reach the router for S seconds (default: fail at once)")
-    p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--death-signal", type=_signal, default=signal.SIGKILL,
-                   help=argparse.SUPPRESS)
     return p
 
 

@@ -16,13 +16,11 @@ drop would be a missed deadline) and drops in realtime, where only the latest va
 
 A role stops cleanly on SIGINT or SIGTERM (``Role.stopping`` is set; loops check it), and
 on Linux gets its death signal when the process that started it dies
-(``PR_SET_PDEATHSIG``), so no role outlives a killed launcher.
+(``PR_SET_PDEATHSIG``), so no role outlives a killed launcher (:mod:`bus.process`).
 """
 
 from __future__ import annotations
 
-import ctypes
-import os
 import signal
 import sys
 import threading
@@ -31,7 +29,6 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from types import FrameType
 from typing import IO, Generic, TypeVar
 
 from swarm import codec
@@ -42,27 +39,12 @@ from swarm.messages import NO_PEER, Event, EventKind, Message, MessageError
 from .access import client_auth, read_credentials, tls_client
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
+from .process import die_with_parent, stop_on_signals
 from .session import connect_retry, read_settings
 
-__all__ = ["OnRaw", "Publisher", "Refusal", "Role", "RoleArgs", "die_with_parent"]
-
-_PR_SET_PDEATHSIG = 1
+__all__ = ["OnRaw", "Publisher", "Refusal", "Role", "RoleArgs"]
 
 M = TypeVar("M", bound=Message)
-
-
-def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:
-    """Ask the kernel for ``sig`` when the parent dies; if it already has, send it now.
-
-    SIGKILL for the tick-path roles: once the router (the world's session) is gone, a lockstep
-    put may block inside Zenoh for good, where no Python signal handler can run. The
-    recorder, which only receives, asks for SIGTERM so that it still finishes its file.
-    """
-    if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, sig)
-    if os.getppid() != parent_pid:
-        os.kill(os.getpid(), sig)
 
 
 @dataclass(frozen=True)
@@ -179,12 +161,10 @@ class Role:
                              config_file=args.zenoh_config_file)
         role = cls(name, rid, cfg, Keys(args.run_id), link)
 
-        def on_signal(signum: int, frame: FrameType | None) -> None:
-            role.stopped_by = role.stopped_by or signal.Signals(signum).name
-            role.stopping.set()
+        def on_stop(sig: signal.Signals) -> None:
+            role.stopped_by = role.stopped_by or sig.name
 
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        stop_on_signals(role.stopping, on_stop)
         return role
 
     # -- receiving --------------------------------------------------------------------------

@@ -10,7 +10,7 @@ joins as the run's ``launcher`` member, waits until every role has declared its 
 token, and the world (which also waits for the launcher's) runs the configured duration. Stopping
 escalates SIGINT → SIGTERM → SIGKILL per process group with timeouts, also when the launcher
 is interrupted; when it is killed outright, every role gets its spec's death signal from the
-kernel (``bus.role.die_with_parent``).
+kernel (``bus.process.die_with_parent``).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from tqdm import tqdm
 from bus.access import AccessError, client_auth, read_credentials, tls_client, write_private
 from bus.args import Member, format_members
 from bus.link import Link
+from bus.process import stop_escalating
 from bus.session import SessionError, connect_retry, free_port
 from recorder.logfile import LogError
 from swarm.codec import decode, encode
@@ -53,7 +54,6 @@ __all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
 # The router's admin space lets an observer see who subscribes to what (Zenoh's own view).
 _ROUTER_ADMIN = {"adminspace/enabled": True, "adminspace/permissions/read": True}
 _RECORDER_FINISH_TIMEOUT = 30.0
-_STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 
 
 @dataclass(frozen=True)
@@ -344,18 +344,7 @@ class _Launch:
         for _, _, c in self.paused:  # a stopped process would not see the first two
             with contextlib.suppress(ProcessLookupError):
                 os.kill(c.proc.pid, signal.SIGCONT)
-        todo = [c for c in self.children if c.proc.poll() is None]
-        for sig, timeout in _STOP_STEPS:
-            for c in todo:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(c.proc.pid, sig)
-            until = time.monotonic() + timeout
-            for c in todo:
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    c.proc.wait(timeout=max(0.0, until - time.monotonic()))
-            todo = [c for c in todo if c.proc.poll() is None]
-            if not todo:
-                break
+        stop_escalating([c.proc for c in self.children], groups=True)
         for c in self.children:
             c.reported = c.reported or c.proc.poll() is not None
             c.log.close()

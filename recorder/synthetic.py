@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+from swarm.cells import cell_of, cell_size
 from swarm.control import Reference, control_step
-from swarm.keys import TOPICS, cell_of, cell_size
+from swarm.keys import TOPICS
 from swarm.messages import LeaderRef, Message, Pose, RobotState, WorldClock
 from swarm.trajectory import Trajectory
 

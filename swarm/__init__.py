@@ -1,11 +1,10 @@
 """swarm: potential-function formation control with trajectory tracking, over Zenoh.
 
-The core every role shares: configuration, messages, keys, the mathematics of the potential
-and the kinematics, the single-process simulator and the CLI.
+The core every role shares: configuration (:mod:`swarm.config`), messages, codec and keys
+(:mod:`swarm.messages`, :mod:`swarm.codec`, :mod:`swarm.keys`), the pose cells
+(:mod:`swarm.cells`), the mathematics of the potential and the kinematics, the
+single-process simulator. This ``__init__`` imports nothing, so a process that needs only
+the keys and the cells (the benchmark's bare baseline) loads neither pydantic nor numpy.
 """
 
-from .config import Config, ConfigError, load_config
-from .messages import MessageError
-
-__all__ = ["Config", "ConfigError", "MessageError", "load_config"]
 __version__ = "0.1.0"

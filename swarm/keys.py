@@ -22,7 +22,6 @@ alive/<role>/<id>       (liveliness)       every role's membership token
 from __future__ import annotations
 
 import functools
-import math
 import re
 import secrets
 from dataclasses import dataclass
@@ -45,28 +44,17 @@ __all__ = [
     "Key",
     "Keys",
     "Kind",
-    "cell_of",
-    "cell_size",
     "model_for",
     "new_run_id",
     "parse",
 ]
 
 Cell = tuple[int, int]
+"""A pose cell (:mod:`swarm.cells`)."""
 
 
 def new_run_id() -> str:
     return secrets.token_hex(4)
-
-
-def cell_of(x: float, y: float, size: float) -> Cell:
-    """The spatial cell (cx, cy) = floor((x, y) / s) a pose is published under."""
-    return math.floor(x / size), math.floor(y / size)
-
-
-def cell_size(R_s: float, v_max: float, dt: float) -> float:
-    """Cell edge s: R_s plus a margin of 4 v_max dt (the lockstep argument in agents.cells)."""
-    return R_s + 4 * v_max * dt
 
 
 class Kind(StrEnum):

@@ -18,9 +18,10 @@ from agents.agent import run_agent
 from bus.role import Role
 from bus.testing import LoopbackBus
 from swarm import codec
+from swarm.cells import cell_of, cell_size
 from swarm.config import Config, parse_config
 from swarm.control import Reference, control_step
-from swarm.keys import Keys, cell_of, cell_size
+from swarm.keys import Keys
 from swarm.messages import Event, EventKind, LeaderRef, Pose, RobotState, WheelCommand
 
 KEYS = Keys("t")

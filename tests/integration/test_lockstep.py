@@ -9,10 +9,9 @@ import numpy as np
 import psutil
 import pytest
 
-from agents.cells import block
 from launcher.registry import ROLES
+from swarm.cells import block, cell_of, cell_size
 from swarm.config import load_config
-from swarm.keys import cell_of, cell_size
 from swarm.metrics import summarize
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory

@@ -1,4 +1,4 @@
-"""Pose cells and lockstep waiting: the geometry of the argument in agents.cells, as numbers.
+"""Pose cells and lockstep waiting: the geometry of the argument in swarm.cells, as numbers.
 
 Notation of that docstring: v dt is the farthest a robot moves in one tick, s = cell_size =
 R_s + 4 v dt, C(k) is robot i's cell at tick k and block(C) the 3×3 cells around C. A cell is
@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.cells import CellTracker, block, must_wait
+from swarm.cells import CellTracker, block, cell_of, cell_size, must_wait
 from swarm.config import load_config
-from swarm.keys import cell_of, cell_size
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 

@@ -1,9 +1,12 @@
-"""Which pose cells an agent subscribes to, and which peers it must wait for (lockstep).
+"""The pose cells: which cell a pose is published under, which cells an agent subscribes to,
+and which peers it must wait for (lockstep). Plain floats and the standard library only: the
+agent, the simulator's tools and the benchmark's bare baseline share it.
 
-Poses are published under the cell (cx, cy) = floor((x, y) / s). An agent at p in cell C
-that subscribes to the 3×3 block around C hears every peer within s of p, since p lies in
-the block's centre cell. The argument that lockstep never misses a neighbour, with v the
-largest linear speed the wheel limit allows and s = R_s + 4 v dt (:func:`swarm.keys.cell_size`):
+Poses are published under the cell (cx, cy) = floor((x, y) / s) (:func:`cell_of`). An agent
+at p in cell C that subscribes to the 3×3 block around C hears every peer within s of p,
+since p lies in the block's centre cell. The argument that lockstep never misses a
+neighbour, with v the largest linear speed the wheel limit allows and s = R_s + 4 v dt
+(:func:`cell_size`):
 
 1. *Subscriptions in effect.* At tick k the agent holds block(C(k)) ∪ block(C(k-1)).
    block(C(k-1)) was declared at tick k-1 before the agent sent cmd(k-1); the world sends
@@ -26,11 +29,19 @@ from __future__ import annotations
 
 import math
 
-from swarm.keys import cell_of
-
-__all__ = ["CellTracker", "block", "must_wait"]
+__all__ = ["Cell", "CellTracker", "block", "cell_of", "cell_size", "must_wait"]
 
 Cell = tuple[int, int]
+
+
+def cell_of(x: float, y: float, size: float) -> Cell:
+    """The spatial cell (cx, cy) = floor((x, y) / s) a pose is published under."""
+    return math.floor(x / size), math.floor(y / size)
+
+
+def cell_size(R_s: float, v_max: float, dt: float) -> float:
+    """Cell edge s: R_s plus a margin of 4 v_max dt (the lockstep argument above)."""
+    return R_s + 4 * v_max * dt
 
 
 def block(cell: Cell) -> set[Cell]:
