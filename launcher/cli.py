@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from bus.args import config_or_report
-from recorder.cli import register_log_commands
+from runlog.cli import register_log_commands
 
 from .registry import role_named
 from .runtime_cli import number_above, run_role_command

@@ -54,7 +54,7 @@ class RoleSpec:
     """Further arguments for every instance."""
     rights: str | None = None
     """The access profile it gets on the run's router (``bus.access.PROFILES``); default its
-    name. A stand-in for the world takes the world's."""
+    name. A stand-in for the world states the world's (``rights="world"``)."""
 
     @property
     def profile(self) -> str:

@@ -38,7 +38,7 @@ from bus.args import Member, format_members
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import SessionError, connect_retry, free_port
-from recorder.logfile import LogError
+from runlog.logfile import LogError
 from swarm.codec import decode, encode
 from swarm.config import Config, FaultConfig, FaultKind, Mode, Restart
 from swarm.keys import Keys, new_run_id
@@ -416,9 +416,9 @@ def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
     elif not launch.records:
         raise _NotHere
     else:
-        from recorder.analysis import trajectory_of
-        from recorder.logfile import read_log
-        from recorder.topics import trajectory_topic
+        from runlog.analysis import trajectory_of
+        from runlog.logfile import read_log
+        from runlog.topics import trajectory_topic
 
         source = "the log"
         traj = trajectory_of(read_log(launch.log_path, keep=trajectory_topic), launch.cfg)

@@ -9,10 +9,10 @@ server). A newer Foxglove app that speaks ``foxglove.sdk.v1`` would need ``foxgl
 instead; :class:`LiveServer` is the only place that names the package.
 
 What it serves: exactly what the log's derived channels hold — the same
-:class:`recorder.derive.Deriver`, fed from the wire the way the recorder feeds it, with the
+:class:`runlog.derive.Deriver`, fed from the wire the way the recorder feeds it, with the
 same log-time rule (lockstep: the start's whole wall second + sim time; realtime: the wall
 clock at receipt), the same channel names, schemas (Foxglove's own for the 3D channels, in
-metres) and payloads. So the shipped layout (``recorder/layouts/swarm.json``) works live.
+metres) and payloads. So the shipped layout (``runlog/layouts/swarm.json``) works live.
 
 Entry point: ``python -m recorder.live CONFIG --connect ENDPOINT --run-id ID [--port 8765]``
 (a role like the others: it subscribes to the run's whole key space through its Role, read only,
@@ -40,12 +40,11 @@ from foxglove_websocket.server import (  # type: ignore[import-untyped]
 
 from bus.args import role_main
 from bus.role import Role
+from runlog.derive import Deriver, Record
+from runlog.recording import Sample
 from swarm.codec import MESSAGE_ENCODING
 from swarm.config import Config, Mode
 from swarm.messages import Message, WorldClock
-
-from .derive import Deriver, Record
-from .recording import Sample
 
 __all__ = ["PROTOCOL", "LiveFeed", "LiveServer", "main", "serve_live"]
 
@@ -186,7 +185,7 @@ class LiveServer:
 
 class LiveFeed:
     """Wire samples in, derived records out: the recorder's :class:`Deriver` with the
-    recorder's log-time rule (see :mod:`recorder.recording`). Pure: no I/O, no Zenoh."""
+    recorder's log-time rule (see :mod:`runlog.recording`). Pure: no I/O, no Zenoh."""
 
     def __init__(self, cfg: Config, *, started_ns: int | None = None) -> None:
         self.lockstep = cfg.run.mode == Mode.LOCKSTEP

@@ -27,12 +27,11 @@ from pathlib import Path
 
 from bus.args import role_main
 from bus.role import Role
+from runlog.logfile import LogError, LogWriter
+from runlog.recording import FLUSH_INTERVAL, Liveliness, Recording, Sample
 from swarm.config import Config
 from swarm.messages import Message
 from swarm.trajectory import NoStates
-
-from .logfile import LogError, LogWriter
-from .recording import FLUSH_INTERVAL, Liveliness, Recording, Sample
 
 __all__ = ["main", "record"]
 

@@ -7,8 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from recorder.analysis import logged_messages
-from recorder.logfile import read_log
+from runlog.analysis import logged_messages
+from runlog.logfile import read_log
 from swarm.messages import WheelCommand
 
 from .conftest import CONFIGS, ROOT, UpRun, variant

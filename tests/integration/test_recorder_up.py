@@ -6,9 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from recorder.analysis import config_of, trajectory_of
-from recorder.logfile import read_log
-from recorder.topics import trajectory_topic
+from runlog.analysis import config_of, trajectory_of
+from runlog.logfile import read_log
+from runlog.topics import trajectory_topic
 from swarm.config import load_config
 from swarm.metrics import format_summary, summarize
 

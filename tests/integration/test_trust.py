@@ -17,9 +17,9 @@ import pytest
 import zenoh
 
 from bus.session import SessionError, open_session, zenoh_config
-from recorder.analysis import config_of, trajectory_of
-from recorder.logfile import read_log
-from recorder.topics import trajectory_topic
+from runlog.analysis import config_of, trajectory_of
+from runlog.logfile import read_log
+from runlog.topics import trajectory_topic
 from swarm.codec import encode
 from swarm.config import load_config
 from swarm.messages import Pose, WheelCommand, WorldClock

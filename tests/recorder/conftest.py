@@ -1,5 +1,6 @@
-"""Harness for the recorder tests: a short §6.2 run as the runtime's wire messages, a Zenoh
-router of the test's own on a free loopback port, and recorder processes on it.
+"""Harness for the recorder role's tests: a Zenoh router of the test's own on a free
+loopback port, and recorder processes on it, fed the log library's scenario
+(tests/runlog/conftest.py).
 
 Readiness is the recorder's liveliness token, seen by the session that publishes (the
 recorder declares it after its subscriber, so a publisher that sees the token is heard);
@@ -14,9 +15,7 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,67 +23,22 @@ import pytest
 import zenoh
 
 from bus.session import free_port, open_session, zenoh_config
-from recorder.logfile import LogError, LogReadout, LogWriter, read_log
-from recorder.recording import Recording, decode_sample
-from recorder.synthetic import runtime_messages
+from runlog.logfile import LogError, LogReadout, read_log
 from swarm.codec import encode
-from swarm.config import Config, parse_config
 from swarm.keys import Keys, new_run_id
 from swarm.messages import Message, WorldClock
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from tests.runlog.conftest import (
+    ROOT,
+    Scenario,
+    good_log,
+    scenario,
+    short_config,
+    viewer_modules,
+    write_log,
+)
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "configs"
-DURATION = 1.5
-"""Seconds of the §6.2 run the tests record: 150 ticks, about 1,800 wire messages."""
-
-
-def short_config(dst: Path, duration: float = DURATION, mode: str = "lockstep") -> Path:
-    """configs/two_leaders.toml with a shorter [run] duration (and the given mode)."""
-    text = (CONFIGS / "two_leaders.toml").read_text()
-    text = re.sub(r"(?m)^duration\s*=.*$", f"duration = {duration!r}", text, count=1)
-    text = re.sub(r'(?m)^mode\s*=.*$', f'mode = "{mode}"', text, count=1)
-    dst.write_text(text)
-    return dst
-
-
-@dataclass(frozen=True)
-class Scenario:
-    config_path: Path
-    cfg: Config
-    traj: Trajectory
-    messages: list[tuple[str, Message]]
-
-
-@pytest.fixture(scope="session")
-def scenario(tmp_path_factory: pytest.TempPathFactory) -> Scenario:
-    path = short_config(tmp_path_factory.mktemp("cfg") / "two_leaders_short.toml")
-    cfg = parse_config(tomllib.loads(path.read_text()))
-    traj = simulate(cfg)
-    return Scenario(path, cfg, traj, list(runtime_messages(traj)))
-
-
-def write_log(path: Path, sc: Scenario, messages: list[tuple[str, Message]] | None = None,
-              extra: Sequence[tuple[str, bytes]] = ()) -> Path:
-    """Record ``messages`` (default: the scenario's) into ``path`` without Zenoh."""
-    writer = LogWriter(path)
-    rec = Recording(writer, sc.cfg, run_id="offline", config_text=sc.config_path.read_bytes(),
-                    config_path=str(sc.config_path))
-    for n, (topic, msg) in enumerate(messages if messages is not None else sc.messages):
-        rec.add(decode_sample(topic, encode(msg), time.time_ns()))
-        if n % 300 == 299:
-            writer.flush()  # as the recorder process does every FLUSH_INTERVAL
-    for topic, payload in extra:
-        rec.add(decode_sample(topic, payload, time.time_ns()))
-    rec.finish("test")
-    return path
-
-
-@pytest.fixture(scope="session")
-def good_log(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The scenario recorded offline (no Zenoh), as the recorder process would write it."""
-    return write_log(tmp_path_factory.mktemp("log") / "good.mcap", scenario)
+__all__ = ["ROOT", "Scenario", "good_log", "scenario", "short_config", "viewer_modules",
+           "write_log"]
 
 
 @pytest.fixture
@@ -230,10 +184,3 @@ def wire_count(log: LogReadout) -> int:
     return sum(n for topic, n in log.counts.items() if not topic.startswith("/"))
 
 
-@pytest.fixture(scope="session")
-def viewer_modules() -> Path:
-    """node_modules with the pinned Foxglove Studio build, React and playwright-core, and
-    Chromium and Node present (tests/recorder/viewer_harness.py); skips when impossible."""
-    from .viewer_harness import viewer_modules as install
-
-    return install()

@@ -1,7 +1,7 @@
 """The live view (recorder/live.py): the derived channels over foxglove.websocket.v1.
 
 A protocol client here plays Foxglove Studio (serverInfo, advertise, subscribe, binary message
-data); the last test connects the real Studio 1.48 web build (tests/recorder/test_viewer.py's
+data); the last test connects the real Studio 1.48 web build (tests/runlog/test_viewer.py's
 harness) to a live role fed at the run's pace and compares two screenshots.
 """
 
@@ -26,22 +26,22 @@ pytest.importorskip("foxglove_websocket", reason="the live view needs foxglove-w
 from websockets.sync.client import ClientConnection, connect
 
 from recorder.live import PROTOCOL, LiveFeed, LiveServer
-from recorder.recording import decode_sample
-from recorder.synthetic import runtime_messages
+from runlog.recording import decode_sample
+from runlog.synthetic import runtime_messages
 from swarm.codec import encode
 from swarm.config import parse_config
 from swarm.keys import TOPICS, Keys, new_run_id
 from swarm.messages import Message, WorldClock
 from swarm.sim import simulate
-
-from .conftest import ROOT, Scenario, publish, short_config, wait_for_token
-from .viewer_harness import (
+from tests.runlog.viewer_harness import (
     LEADER_RGB,
     ROBOT_RGB,
     check,
     count_pixels,
     shots_dir,
 )
+
+from .conftest import ROOT, Scenario, publish, short_config, wait_for_token
 
 
 class Client:

@@ -6,13 +6,14 @@ import re
 import signal
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import pytest
 import zenoh
 
-from recorder.logfile import LogReadout, read_log
+from runlog.logfile import LogReadout, read_log
 from swarm.codec import decode_any, encode
 from swarm.keys import Keys, new_run_id
 from swarm.messages import Pose
@@ -158,10 +159,16 @@ def test_forged_messages_are_refused_as_every_role_refuses_them(
         session.put(keys.pose((0, 0), 2), encode(pose), congestion_control=block)
     publish(session, rec.run_id, scenario.messages)
     wait_for_log(out, lambda log: wire_count(log) >= len(scenario.messages))
-    rec.wait_line(r"refused 5 on pose/0/0/2 \(wrong id for its key\): .*Pose of id 3 on the "
-                  r"key of id 2")
-    rec.wait_line(rf"refused 1 on pose/0/0/2 \(tick past the run's end\): .*tick {steps + 1}")
     assert rec.stop() == 0
+    # Reported by key and reason, at most once a second: the counts of all its lines add up.
+    reported: Counter[tuple[str, str]] = Counter()
+    for n, key, why in re.findall(r"^recorder 0: refused (\d+) on (\S+) \((.+?)\): ", rec.text,
+                                  re.MULTILINE):
+        reported[key, why] += int(n)
+    assert reported == {("pose/0/0/2", "wrong id for its key"): 5,
+                        ("pose/0/0/2", "tick past the run's end"): 1}, rec.text
+    assert "Pose of id 3 on the key of id 2" in rec.text
+    assert f"tick {steps + 1} is beyond the run's last ({steps})" in rec.text
     log = read_log(out)
     assert wire_count(log) == len(scenario.messages)  # the run's messages, nothing forged
     poses = [m.json() for m in log.messages if m.topic.startswith("pose/")]

@@ -1,7 +1,8 @@
 """Adding a role is one package plus one registry entry: a bridge replaces the world.
 
 ``swarm up``'s launcher is run in-process with the registry's roles, the world's entry
-swapped for the bridge package of tests/simworld/bridge; every role is a real process on a
+swapped for one of the bridge package of tests/simworld/bridge (which states the access
+rights it needs: the world's); every role is a real process on a
 real Zenoh router. The run's trajectory is then exactly the bridge's Euler steps of the
 commands the agents sent, not the simulated world's arcs.
 """
@@ -9,13 +10,12 @@ commands the agents sent, not the simulated world's arcs.
 from __future__ import annotations
 
 import re
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from launcher.registry import ROLES
+from launcher.registry import ROLES, RoleSpec
 from launcher.up import UpOptions, up
 from swarm.config import load_config
 from swarm.sim import simulate
@@ -29,9 +29,9 @@ def test_a_bridge_role_stands_in_for_the_world(tmp_path: Path, monkeypatch: pyte
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the bridge package lives under tests/
     cfg_path = variant(CONFIGS / "one_leader.toml", tmp_path / "b.toml", run={"duration": 2.0})
     cfg = load_config(cfg_path)
-    world = next(r for r in ROLES if r.clock)
-    roles = [replace(world, name="bridge", module="tests.simworld.bridge") if r is world else r
-             for r in ROLES]
+    # The bridge's whole entry, its rights stated: it publishes what the world publishes.
+    bridge = RoleSpec("bridge", "tests.simworld.bridge", clock=True, rights="world")
+    roles = [bridge if r.clock else r for r in ROLES]
     assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge"]
     code = up(cfg, UpOptions(config_path=cfg_path, out_dir=tmp_path / "run", progress=False),
               roles)

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from recorder.derive import Deriver, metres_per_unit
-from recorder.layout import fits_shipped, layout, layout_text, main, shipped_layout_path
-from recorder.logfile import read_log
-from recorder.loginfo import describe
+from runlog.derive import Deriver, metres_per_unit
+from runlog.layout import fits_shipped, layout, layout_text, main, shipped_layout_path
+from runlog.logfile import read_log
+from runlog.loginfo import describe
 from swarm.config import load_config
 from swarm.messages import LeaderRef, RobotState
 
@@ -21,7 +21,7 @@ from .conftest import CONFIGS, ROOT, Scenario
 
 def test_the_shipped_layout_is_the_one_for_the_paper_run():
     path = shipped_layout_path()
-    assert path == ROOT / "recorder" / "layouts" / "swarm.json"
+    assert path == ROOT / "runlog" / "layouts" / "swarm.json"
     assert path.read_text() == layout_text(load_config(CONFIGS / "two_leaders.toml"))
 
 

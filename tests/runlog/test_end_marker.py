@@ -5,8 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from recorder.logfile import LogWriter, read_log
-from recorder.recording import Recording, decode_sample
+from runlog.logfile import LogWriter, read_log
+from runlog.recording import Recording, decode_sample
 from swarm.codec import encode
 from swarm.keys import TOPICS
 from swarm.messages import WorldClock

@@ -8,10 +8,10 @@ mosaic of panels).
 - plots: the pair distances with r_d and the band r_d ± band (``/plot/distances``), the
   tracking errors |E_p| (``/plot/tracking``), the potential V (``/plot/potential``).
 
-``recorder/layouts/swarm.json`` is :func:`layout` of ``configs/two_leaders.toml`` (the paper's
+``runlog/layouts/swarm.json`` is :func:`layout` of ``configs/two_leaders.toml`` (the paper's
 §6.2 run: robots 1-3, leaders 1-2), kept equal to it by a test. Open a log with it in Studio:
 open the file, then Layouts ▸ Import layout ▸ that file. For another run,
-``python -m recorder.layout LOG.mcap|CONFIG.toml OUT.json`` writes its own.
+``python -m runlog.layout LOG.mcap|CONFIG.toml OUT.json`` writes its own.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ __all__ = ["SHIPPED", "fits_shipped", "layout", "layout_text", "main", "shipped_
            "write_layout"]
 
 SHIPPED = "swarm.json"
-"""The layout shipped in ``recorder/layouts/`` (for the paper's two-leader run)."""
+"""The layout shipped in ``runlog/layouts/`` (for the paper's two-leader run)."""
 
 _ROBOT_COLOR = "#3fa9f5ff"
 _LEADER_COLOR = "#ff8c1aff"
@@ -56,7 +56,7 @@ _PLOT = {
 
 
 def shipped_layout_path() -> Path:
-    """Where the shipped layout is (inside the installed ``recorder`` package)."""
+    """Where the shipped layout is (inside the installed ``runlog`` package)."""
     return Path(str(resources.files(__package__) / "layouts" / SHIPPED))
 
 
@@ -204,8 +204,8 @@ def write_layout(cfg: Config, path: str | Path) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m recorder.layout LOG.mcap|CONFIG.toml OUT.json``."""
-    p = argparse.ArgumentParser(prog="python -m recorder.layout",
+    """``python -m runlog.layout LOG.mcap|CONFIG.toml OUT.json``."""
+    p = argparse.ArgumentParser(prog="python -m runlog.layout",
                                 description="write a Foxglove Studio layout for a run")
     p.add_argument("source", help="a log (its embedded config) or a config file")
     p.add_argument("output", help="the layout JSON to write")

@@ -15,14 +15,14 @@ import msgspec
 import numpy as np
 import pytest
 
-from recorder import foxglove as fg
-from recorder.analysis import config_of, trajectory_of
-from recorder.derive import Deriver
-from recorder.logfile import LogError, LogWriter, read_log
-from recorder.loginfo import describe, recover
-from recorder.recording import Recording, decode_sample
-from recorder.topics import trajectory_topic
-from recorder.verify import verify_log
+from runlog import foxglove as fg
+from runlog.analysis import config_of, trajectory_of
+from runlog.derive import Deriver
+from runlog.logfile import LogError, LogWriter, read_log
+from runlog.loginfo import describe, recover
+from runlog.recording import Recording, decode_sample
+from runlog.topics import trajectory_topic
+from runlog.verify import verify_log
 from swarm.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.keys import model_for
 from swarm.messages import Event, WheelCommand
@@ -89,7 +89,7 @@ def test_foxglove_channels_carry_foxglove_schemas_as_published(good_log: Path):
     assert names["/robots/1/pose"] == names["/leaders/2/pose"] == "foxglove.PoseInFrame"
     assert names["/scene/links"] == "foxglove.SceneUpdate"
     stored = {s.name: s.data for s in log.schemas.values()}
-    vendored = ROOT / "recorder" / "foxglove_schemas"
+    vendored = ROOT / "runlog" / "foxglove_schemas"
     for name in fg.SCHEMAS:
         assert stored[name] == (vendored / f"{name}.json").read_bytes()  # byte for byte
     parsed = {n: json.loads(d) for n, d in stored.items()}

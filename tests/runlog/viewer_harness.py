@@ -23,7 +23,7 @@ from typing import Any
 
 import pytest
 
-from recorder.layout import shipped_layout_path
+from runlog.layout import shipped_layout_path
 
 from .conftest import ROOT
 
@@ -32,7 +32,7 @@ __all__ = ["LEADER_RGB", "ROBOT_RGB", "check", "count_pixels", "rfc3339", "shots
 
 TOOL = ROOT / "tools" / "foxglove"
 CHROMIUM = Path("/usr/bin/chromium")
-ROBOT_RGB = (0x3F, 0xA9, 0xF5)   # recorder/layout.py's arrow colours
+ROBOT_RGB = (0x3F, 0xA9, 0xF5)   # runlog/layout.py's arrow colours
 LEADER_RGB = (0xFF, 0x8C, 0x1A)
 
 

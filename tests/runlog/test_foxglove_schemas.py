@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 from msgspec import Struct
 
-from recorder import foxglove as fg
-from recorder.logfile import LogWriter, read_log
-from recorder.recording import Liveliness, Recording, decode_sample
+from runlog import foxglove as fg
+from runlog.logfile import LogWriter, read_log
+from runlog.recording import Liveliness, Recording, decode_sample
 from swarm.codec import decode, encode, model_schema
 from swarm.keys import _MODELS, Keys
 from swarm.messages import (
@@ -162,7 +162,7 @@ def test_model_schema_refuses_what_foxglove_cannot_read(model: type[Struct], why
 
 def test_vendored_schemas_are_foxglove_studios_own():
     """The three files are @foxglove/schemas 1.2.0's, as its README says (names, licence)."""
-    here = ROOT / "recorder" / "foxglove_schemas"
+    here = ROOT / "runlog" / "foxglove_schemas"
     assert sorted(p.name for p in here.glob("*.json")) == sorted(
         f"{n}.json" for n in fg.SCHEMAS)
     assert "MIT License" in (here / "LICENSE.md").read_text()

@@ -1,13 +1,13 @@
 """Foxglove well-known schemas (JSON encoding) and builders for the messages that use them.
 
-The schemas are Foxglove's own, as published: ``recorder/foxglove_schemas/`` holds the JSON
+The schemas are Foxglove's own, as published: ``runlog/foxglove_schemas/`` holds the JSON
 schemas of the npm package ``@foxglove/schemas`` 1.2.0 (the version Foxglove Studio 1.48 is
 built with) byte for byte, and a log embeds those bytes. The schema *names* are Foxglove's
 (``foxglove.FrameTransforms``, ``foxglove.PoseInFrame``, ``foxglove.SceneUpdate``), so the 3D
 panel recognises the channels. The builders below fill every field those schemas define;
-``tests/recorder/test_foxglove_schemas.py`` validates what they build against them.
+``tests/runlog/test_foxglove_schemas.py`` validates what they build against them.
 
-Units: Foxglove reads lengths in metres. The builders take metres; :mod:`recorder.derive`
+Units: Foxglove reads lengths in metres. The builders take metres; :mod:`runlog.derive`
 converts from the config's length unit.
 
 Heading. Eq. (1) puts θ = 0 along +y, with R(θ) = [-sin θ, cos θ]; a Foxglove pose's

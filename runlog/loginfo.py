@@ -47,7 +47,7 @@ def foxglove_hint(log_path: str | Path, cfg: Config | None = None) -> list[str]:
     ]
     if cfg is not None and not fits_shipped(cfg):
         lines.append("  that layout plots the robots and leaders of configs/two_leaders.toml; "
-                     "write one for this log: python -m recorder.layout "
+                     "write one for this log: python -m runlog.layout "
                      f"{log_path} LAYOUT.json")
     return lines
 

@@ -8,7 +8,7 @@ id; the root is in the file's metadata. Channels the recorder derives start with
 can never collide with a wire key, whatever somebody publishes.
 
 Every channel's encoding and schema come from :mod:`swarm.codec` (the wire models' and the
-recorder's models' JSON schemas) or :mod:`recorder.foxglove` (Foxglove's well-known ones).
+recorder's models' JSON schemas) or :mod:`runlog.foxglove` (Foxglove's well-known ones).
 """
 
 from __future__ import annotations

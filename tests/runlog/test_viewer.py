@@ -2,7 +2,7 @@
 build, npm ``@foxglove/studio-base``, served on this machine) in headless Chromium, through
 ``tools/foxglove/check.mjs``. Every channel loads with zero problems, and the 3D panel draws
 the robots and the virtual leaders (their arrows' colours are in the screenshot). What it
-needs, and how it is installed: tests/recorder/viewer_harness.py.
+needs, and how it is installed: tests/runlog/viewer_harness.py.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from recorder.logfile import LogWriter, read_log
+from runlog.logfile import LogWriter, read_log
 
 from .conftest import ROOT, short_config
 from .schema_rules import foxglove_problems
