@@ -25,7 +25,7 @@ from typing import Any, NamedTuple
 import swarm
 from swarm.codec import decode, decode_any, encode, model_schema_bytes, schema_name
 from swarm.config import Config, Mode
-from swarm.keys import Kind, model_for, parse
+from swarm.keys import Keys, Kind, model_for, parse
 from swarm.messages import Message, MessageError, WorldClock
 from swarm.trajectory import TrajectoryBuilder
 
@@ -132,7 +132,7 @@ class Recording:
         metric = self.deriver.metric
         writer.metadata("swarm.recording", {
             "run_id": run_id,
-            "key_prefix": f"swarm/{run_id}/",
+            "key_prefix": Keys(run_id).key(""),
             "mode": cfg.run.mode.value,
             "log_time": "start_plus_sim_time_ns" if self.lockstep else "wall_time_ns",
             "log_time_base_ns": str(self.time_base_ns),
