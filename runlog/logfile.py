@@ -17,7 +17,6 @@ damaged chunk or a message on an unknown channel is skipped and described in ``d
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import struct
 import zlib
@@ -43,10 +42,10 @@ from mcap.records import (
     Statistics,
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 import swarm
+from swarm.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
 
 __all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
 
@@ -62,7 +61,8 @@ def _why(err: OSError) -> str:
 
 
 class LogWriter:
-    """An MCAP file being written: JSON channels with JSON schemas, zstd chunks."""
+    """An MCAP file being written: channels in the codec's message encoding with schemas in
+    its schema encoding (:mod:`swarm.codec`), zstd chunks."""
 
     def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20) -> None:
         self.path = Path(path)
@@ -98,9 +98,9 @@ class LogWriter:
         if schema is not None:
             sid = self._schemas.get(schema_name, 0)
             if not sid:
-                sid = self._mcap.register_schema(schema_name, SchemaEncoding.JSONSchema, schema)
+                sid = self._mcap.register_schema(schema_name, SCHEMA_ENCODING, schema)
                 self._schemas[schema_name] = sid
-        cid = self._mcap.register_channel(topic, MessageEncoding.JSON, sid)
+        cid = self._mcap.register_channel(topic, MESSAGE_ENCODING, sid)
         self._channels[topic] = cid
         return cid
 
@@ -158,7 +158,8 @@ class LogMessage:
     data: bytes
 
     def json(self) -> Any:
-        return json.loads(self.data)
+        """The message as plain values (:func:`swarm.codec.decode_any`)."""
+        return decode_any(self.data)
 
 
 @dataclass

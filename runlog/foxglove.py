@@ -1,13 +1,13 @@
 """Foxglove well-known schemas (JSON encoding) and builders for the messages that use them.
 
-The schemas are Foxglove's own, as published: ``recorder/foxglove_schemas/`` holds the JSON
+The schemas are Foxglove's own, as published: ``runlog/foxglove_schemas/`` holds the JSON
 schemas of the npm package ``@foxglove/schemas`` 1.2.0 (the version Foxglove Studio 1.48 is
 built with) byte for byte, and a log embeds those bytes. The schema *names* are Foxglove's
 (``foxglove.FrameTransforms``, ``foxglove.PoseInFrame``, ``foxglove.SceneUpdate``), so the 3D
 panel recognises the channels. The builders below fill every field those schemas define;
-``tests/recorder/test_foxglove_schemas.py`` validates what they build against them.
+``tests/runlog/test_foxglove_schemas.py`` validates what they build against them.
 
-Units: Foxglove reads lengths in metres. The builders take metres; :mod:`recorder.derive`
+Units: Foxglove reads lengths in metres. The builders take metres; :mod:`runlog.derive`
 converts from the config's length unit.
 
 Heading. Eq. (1) puts θ = 0 along +y, with R(θ) = [-sin θ, cos θ]; a Foxglove pose's
@@ -17,10 +17,11 @@ the direction of motion is therefore θ + π/2.
 
 from __future__ import annotations
 
-import json
 import math
 from importlib import resources
 from typing import Any
+
+from swarm.codec import decode_any
 
 __all__ = [
     "FRAME_TRANSFORMS",
@@ -56,7 +57,7 @@ SCHEMA_DATA: dict[str, bytes] = {
     name: _vendored(name) for name in (FRAME_TRANSFORMS, POSE_IN_FRAME, SCENE_UPDATE)
 }
 """Each schema's bytes as published (what a log embeds)."""
-SCHEMAS: dict[str, dict[str, Any]] = {n: json.loads(b) for n, b in SCHEMA_DATA.items()}
+SCHEMAS: dict[str, dict[str, Any]] = {n: decode_any(b) for n, b in SCHEMA_DATA.items()}
 """The same, parsed."""
 
 

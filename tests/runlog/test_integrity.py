@@ -19,8 +19,8 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from recorder.logfile import LogMessage, LogWriter, read_log
-from recorder.verify import verify_log
+from runlog.logfile import LogMessage, LogWriter, read_log
+from runlog.verify import verify_log
 from swarm.messages import WheelCommand
 
 from .conftest import ROOT, Scenario
