@@ -18,7 +18,7 @@ from swarm.config import Config, ConfigError, load_config
 
 from .access import AccessError
 from .role import Role, RoleArgs
-from .session import SessionError
+from .session import SessionError, zenoh_table_problems
 
 __all__ = ["Member", "config_or_report", "format_members", "parse_members", "role_main"]
 
@@ -29,13 +29,18 @@ RoleBody = Callable[[Role, argparse.Namespace], int]
 
 
 def config_or_report(path: str) -> Config | None:
-    """The validated config, or None after printing each problem as one `error:` line."""
+    """The validated config, or None after printing each problem as one `error:` line; its
+    ``[zenoh]`` table too, as Zenoh reads it (the core does not import Zenoh)."""
     try:
-        return load_config(path)
+        cfg = load_config(path)
     except ConfigError as err:
         for line in err.problems:
             print(f"error: {line}", file=sys.stderr)
         return None
+    problems = zenoh_table_problems(cfg.zenoh)
+    for line in problems:
+        print(f"error: {path}: {line}", file=sys.stderr)
+    return None if problems else cfg
 
 
 def parse_members(text: str) -> list[Member]:

@@ -19,7 +19,7 @@ from typing import Any
 import zenoh
 
 __all__ = ["SessionError", "connect_retry", "free_port", "open_session", "read_settings",
-           "zenoh_config"]
+           "zenoh_config", "zenoh_table_problems"]
 
 
 class SessionError(Exception):
@@ -30,6 +30,20 @@ def _zenoh_says(err: Exception) -> str:
     """Zenoh's message on one line, without the Rust source location it ends with
     (" at /…/x.rs:62.")."""
     return " ".join(re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(err)).split())
+
+
+def zenoh_table_problems(table: dict[str, Any]) -> list[str]:
+    """One line per key of a config's ``[zenoh]`` table that Zenoh refuses (an unknown key,
+    a value of the wrong type, ``mode = "banana"``), found by applying the table to a Zenoh
+    config as every session will: at ``swarm check``, not when the roles start."""
+    problems = []
+    for key, value in table.items():
+        try:
+            zenoh.Config().insert_json5(key, json.dumps(value))
+        except (zenoh.ZError, ValueError, TypeError) as err:
+            said = re.search(r'msg: "(.*?)", location', str(err))
+            problems.append(f"zenoh.{key}: {said.group(1) if said else _zenoh_says(err)}")
+    return problems
 
 
 def free_port() -> int:

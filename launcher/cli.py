@@ -21,13 +21,28 @@ __all__ = ["main"]
 EXIT_USAGE = 2
 
 
+_BIG_TRAJECTORY = 1 << 30
+"""Bytes of trajectory above which ``swarm check`` warns (memory, and the .npz file)."""
+
+
 def cmd_check(args: argparse.Namespace) -> int:
+    from swarm.trajectory import trajectory_bytes
+
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    size = trajectory_bytes(cfg)
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
-          f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value})")
+          f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
+          f"{_megabytes(size)})")
+    if size > _BIG_TRAJECTORY:
+        print(f"warning: {args.config}: the run's trajectory takes {_megabytes(size)} of memory "
+              "and as much in trajectory.npz", file=sys.stderr)
     return 0
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e6:,.1f} MB"
 
 
 def cmd_sim(args: argparse.Namespace) -> int:

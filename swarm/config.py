@@ -19,7 +19,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .messages import LIMIT
+
 __all__ = [
+    "MAX_CONFIG_BYTES",
+    "MAX_ID",
+    "MAX_TICKS",
     "Config",
     "ConfigError",
     "Mode",
@@ -28,12 +33,23 @@ __all__ = [
     "starts_within",
 ]
 
+MAX_TICKS = 10_000_000
+"""The most ticks a run may have (run.duration / run.dt): a day at dt = 0.01 s, 1.2 GB of
+trajectory for three robots, hours of a lockstep run. A config beyond it is a typo."""
+MAX_ID = 2**31 - 1
+"""The largest robot or leader id: an int32, so every id fits the wire (msgspec's int64),
+the trajectory's arrays and a JSON number in a browser (2^53) with room to spare."""
+MAX_CONFIG_BYTES = 16 << 20
+"""A config is text of a few kB (100,000 robots from ``swarm gen`` take 7 MB): a larger file
+is not one, and is not read further (``swarm check /dev/zero`` stops at once)."""
+
 # Strict: a TOML string ("0.01") or boolean (true) where a number belongs is an error, not
-# silently converted; integers are still accepted for floats.
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
-Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+# silently converted; integers are still accepted for floats. Every number stays within
+# the wire's range (swarm.messages.LIMIT), so no config value is one a message refuses.
+Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
+Finite = Annotated[float, Field(ge=-LIMIT, le=LIMIT, allow_inf_nan=False, strict=True)]
 Pose = tuple[Finite, Finite, Finite]
-Id = Annotated[int, Field(ge=0, strict=True)]
+Id = Annotated[int, Field(ge=0, le=MAX_ID, strict=True)]
 
 # Two leaders' offset must equal r_d (§6.2); a relative tolerance absorbs decimal rounding.
 _OFFSET_RTOL = 1e-6
@@ -123,7 +139,7 @@ class LeaderConfig(_Model):
     """u_rlv, linear velocity of the virtual leader."""
     omega: Finite
     """ω_rlv, angular velocity of the virtual leader (rad/s)."""
-    follower: Annotated[int, Field(strict=True)]
+    follower: Annotated[int, Field(le=MAX_ID, strict=True)]
     """Id of the robot that tracks this virtual leader."""
 
 
@@ -238,6 +254,12 @@ def _physics_problems(cfg: Config) -> list[str]:
     if cfg.run.dt > cfg.run.duration:
         problems.append(f"run.dt: {cfg.run.dt:g} is longer than run.duration "
                         f"({cfg.run.duration:g}): the run would have no tick")
+    ticks = cfg.run.duration / cfg.run.dt
+    if ticks > MAX_TICKS:
+        problems.append(f"run.duration / run.dt: {cfg.run.duration:g} / {cfg.run.dt:g} = "
+                        f"{ticks:.3g} ticks, more than a run may have ({MAX_TICKS:,})")
+    else:
+        problems += _reach_problems(cfg)
     pot = cfg.potential
     if not pot.c < pot.r_d:
         problems.append(f"potential.c: must be < r_d (c = {pot.c}, r_d = {pot.r_d})")
@@ -284,6 +306,22 @@ def _physics_problems(cfg: Config) -> list[str]:
                 f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
                 f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
             )
+    return problems
+
+
+def _reach_problems(cfg: Config) -> list[str]:
+    """Every robot and leader stays within the wire's range (±LIMIT) for the whole run, at
+    its top speed: a pose the wire refuses would silently take the robot out of the run."""
+    problems = []
+    movers = [(f"robots[{k}]", r.start, cfg.robot.max_speed) for k, r in enumerate(cfg.robots)]
+    movers += [(f"leaders[{k}]", lv.start, abs(lv.u)) for k, lv in enumerate(cfg.leaders)]
+    for where, (x, y, _), speed in movers:
+        reach = max(abs(x), abs(y)) + speed * cfg.run.duration
+        if reach > LIMIT:
+            problems.append(
+                f"{where}.start: starting at ({x:g}, {y:g}) at up to {speed:g} per s for "
+                f"{cfg.run.duration:g} s, it can reach {reach:.3g}, beyond ±{LIMIT:g}, the "
+                "wire's range")
     return problems
 
 
@@ -389,6 +427,9 @@ def _describe(err: ValidationError) -> list[str]:
         if e["type"] == "extra_forbidden":
             hint = f" (did you mean {meant[k]}?)" if k in meant else ""
             lines.append(f"{loc}: unknown key{hint}")
+        elif LIMIT in (e.get("ctx") or {}).values():
+            lines.append(f"{loc}: {e['input']:g} is beyond ±{LIMIT:g}, the wire's range "
+                         "(the largest number a message carries)")
         elif e["type"] == "missing" and tuple(e["loc"]) not in missing:
             continue  # reported as the misspelling above
         else:
@@ -408,13 +449,28 @@ def parse_config(data: dict[str, Any]) -> Config:
     return cfg
 
 
+def _text_of(p: Path) -> str:
+    """The file's text: UTF-8, with or without a byte-order mark, at most
+    :data:`MAX_CONFIG_BYTES`; ConfigError (one line) for anything else."""
+    try:
+        with p.open("rb") as f:
+            data = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as err:
+        raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError([f"{p}: not a config: more than {MAX_CONFIG_BYTES >> 20} MiB"])
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        utf16 = data[:2] in (b"\xff\xfe", b"\xfe\xff")
+        raise ConfigError([f"{p}: not UTF-8 text{' (UTF-16? save it as UTF-8)' if utf16 else ''}"
+                           f": byte {data[err.start]:#04x} at offset {err.start}"]) from None
+
+
 def load_config(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
+    text = _text_of(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

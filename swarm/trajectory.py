@@ -28,10 +28,17 @@ from .kinematics import saturate_wheels
 from .messages import LeaderRef, Message, RobotState, WheelCommand
 from .wheels import wheels_to_unicycle
 
-__all__ = ["NoStates", "Trajectory", "TrajectoryBuilder"]
+__all__ = ["NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
+
+
+def trajectory_bytes(cfg: Config) -> int:
+    """What a run's arrays take (in memory and in the file, uncompressed), in bytes: 8 per
+    number of the table above, the config's text aside."""
+    k, n, m = cfg.steps, len(cfg.robots), len(cfg.leaders)
+    return 8 * ((k + 1) * (1 + 3 * n + 3 * m) + 2 * k * n + n + 2 * m)
 
 
 @dataclass(frozen=True)

@@ -7,11 +7,13 @@ parallel (each one imports numpy and pydantic), once per module.
 
 from __future__ import annotations
 
+import resource
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -71,7 +73,26 @@ CASES: dict[str, Case] = {
                                             ("follower = 2", "follower = 1")),
                                       (("potential.c",), ("robots", "id 2"),
                                        ("leaders[1].follower", "already follows"))),
+    # Limits of what a run can do, checked where the config enters (issue 18).
+    "dt_1e-300": Case(ONE, (("dt = 0.01 ", "dt = 1e-300 "),),
+                      (("run.duration / run.dt", "1.2e+302 ticks", "10,000,000"),)),
+    "duration_1e12": Case(ONE, (("duration = 120.0 ", "duration = 1e12 "),),
+                          (("run.duration / run.dt", "1e+14 ticks", "10,000,000"),)),
+    "ticks_1e8": Case(ONE, (("dt = 0.01 ", "dt = 1e-6 "),),
+                      (("run.duration / run.dt", "1.2e+08 ticks", "10,000,000"),)),
+    "start_1e300": Case(ONE, (("start = [125.0, 0.0, 0.0]", "start = [1e300, 0.0, 0.0]"),),
+                        (("robots[1].start[0]", "1e+300", "±1e+12", "wire"),)),
+    "start_at_the_wire_edge": Case(
+        ONE, (("start = [125.0, 0.0, 0.0]", "start = [999999999999.0, 0.0, 0.0]"),),
+        (("robots[1].start", "can reach", "±1e+12", "wire"),)),
+    "leader_speed_beyond_the_wire": Case(ONE, (("u = 15.0 ", "u = 1e13 "),),
+                                         (("leaders[0].u", "±1e+12", "wire"),)),
+    "robot_id_2_63": Case(ONE, (("id = 3\n", "id = 9223372036854775808\n"),),
+                          (("robots[2].id", "2147483647"),)),
+    "zenoh_mode_banana": Case(ONE, (("[run]", '[zenoh]\nmode = "banana"\n\n[run]'),),
+                              (("zenoh.mode", "banana", "router", "client"),)),
 }
+
 
 
 @dataclass(frozen=True)
@@ -82,9 +103,19 @@ class Result:
     stderr: str
 
 
+_MEMORY = 4 << 30
+"""Address space each check may use: a check that reads a file without end fails, not the
+machine."""
+
+
+def _limit_memory() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (_MEMORY, _MEMORY))
+
+
 def _check(paths: list[Path]) -> list[Result]:
     procs = [subprocess.Popen([sys.executable, "-m", "launcher.cli", "check", str(p)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              preexec_fn=_limit_memory)
              for p in paths]
     results = []
     for p, proc in zip(paths, procs, strict=True):
@@ -109,6 +140,15 @@ def results(tmp_path_factory: pytest.TempPathFactory, configs_dir: Path) -> dict
         paths[name] = tmp / f"{name}.toml"
         paths[name].write_text(text, encoding="utf-8")
     paths["missing_file"] = tmp / "no_such_config.toml"
+    one = (configs_dir / ONE).read_text(encoding="utf-8")
+    for name, data in (("utf16", one.encode("utf-16")), ("bom", one.encode("utf-8-sig")),
+                       ("binary", np.random.default_rng(18).bytes(3000))):
+        paths[name] = tmp / f"{name}.toml"
+        paths[name].write_bytes(data)
+    paths["dev_zero"] = Path("/dev/zero")
+    paths["ten_million_ticks"] = tmp / "ten_million_ticks.toml"
+    paths["ten_million_ticks"].write_text(_edit((configs_dir / TWO).read_text(encoding="utf-8"),
+                                                "duration = 120.0 ", "duration = 1e5 "))
     paths["good_one_leader"] = configs_dir / ONE
     paths["good_two_leaders"] = configs_dir / TWO
     return dict(zip(paths, _check(list(paths.values())), strict=True))
@@ -148,3 +188,34 @@ def test_broken_config_gives_one_line_per_problem(results: dict[str, Result], na
 def test_missing_file(results: dict[str, Result]) -> None:
     (line,) = _error_lines(results["missing_file"])
     assert "cannot read" in line
+
+
+def test_a_bom_is_accepted(results: dict[str, Result]) -> None:
+    r = results["bom"]
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert ": ok (3 robots" in r.stdout
+
+
+@pytest.mark.parametrize(("name", "why"), [
+    ("utf16", "not UTF-8 text (UTF-16? save it as UTF-8)"),
+    ("binary", "not UTF-8 text"),
+    ("dev_zero", "not a config: more than"),
+])
+def test_a_file_that_is_not_utf8_text_is_one_line(results: dict[str, Result], name: str,
+                                                  why: str) -> None:
+    (line,) = _error_lines(results[name])
+    assert why in line, line
+
+
+def test_the_ok_line_tells_the_trajectory_size(results: dict[str, Result]) -> None:
+    """12,001 ticks x 3 robots x (3 pose + 2 applied) doubles, plus the leader's poses and t."""
+    r = results["good_one_leader"]
+    assert "trajectory 1.8 MB" in r.stdout, r.stdout
+
+
+def test_a_run_at_the_tick_limit_passes_with_its_size(results: dict[str, Result]) -> None:
+    """10^7 ticks is allowed; its 1.76 GB of trajectory is said on stderr."""
+    r = results["ten_million_ticks"]
+    assert r.returncode == 0 and "10000000 ticks of 0.01 s" in r.stdout, r.stderr
+    assert r.stderr == (f"warning: {r.path}: the run's trajectory takes 1,760.0 MB of memory "
+                        "and as much in trajectory.npz\n")
