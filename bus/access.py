@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from swarm.config import Config
-from swarm.keys import Keys
+from swarm.keys import Keys, run_id_problem
 
 if TYPE_CHECKING:
     from .args import Member
@@ -79,7 +79,6 @@ __all__ = [
 ]
 
 _ROLE_NAME = re.compile(r"[A-Za-z0-9_]+")
-_RUN_ID = re.compile(r"[^/*$?#]+")  # one key chunk, no wildcard: rules stay inside the run
 _USRPWD = "transport/auth/usrpwd"
 DICTIONARY_FILE = "usrpwd.txt"
 """The router's user/password dictionary, in the directory given to :func:`router_auth`."""
@@ -275,8 +274,8 @@ def acl(cfg: Config, run_id: str, members: Iterable[Member],
     (a subject by its user name, or with ``tls`` by its certificate's common name, the same
     string) only what its role owns in this run. ``profiles`` maps a role name to the
     :data:`PROFILES` entry it takes (default: its own name)."""
-    if not _RUN_ID.fullmatch(run_id):
-        raise AccessError(f"run id {run_id!r}: must be one key chunk (no '/', '*', '$', '?', '#')")
+    if (problem := run_id_problem(run_id)) is not None:
+        raise AccessError(problem)
     keys = Keys(run_id)
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []

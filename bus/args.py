@@ -9,23 +9,32 @@ role's body with it. A user mistake is one line and exit code 1, never a traceba
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
+from pathlib import Path
 
 from swarm.config import Config, ConfigError, load_config
+from swarm.keys import run_id_problem
 
 from .access import AccessError
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["Member", "config_or_report", "format_members", "parse_members", "role_main"]
+__all__ = ["Member", "config_or_report", "format_members", "number_above", "output_problem",
+           "parse_members", "role_main", "run_id"]
 
 Member = tuple[str, int]
 """A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
 
 RoleBody = Callable[[Role, argparse.Namespace], int]
+
+_OUTPUTS = ("output", "trajectory")
+"""The arguments naming a file a role writes (the recorder's log, a trajectory): checked
+against its inputs before anything opens."""
 
 
 def config_or_report(path: str) -> Config | None:
@@ -41,6 +50,49 @@ def config_or_report(path: str) -> Config | None:
     for line in problems:
         print(f"error: {path}: {line}", file=sys.stderr)
     return None if problems else cfg
+
+
+def number_above(low: float, kind: type[int] | type[float], *,
+                 inclusive: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number (``kind``) above ``low`` (or equal, with
+    ``inclusive``)."""
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+        if value < low or (value == low and not inclusive):
+            raise argparse.ArgumentTypeError(
+                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
+        return value
+    return parse
+
+
+def run_id(text: str) -> str:
+    """An argparse type: a run id (:func:`swarm.keys.run_id_problem`)."""
+    if (problem := run_id_problem(text)) is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return text
+
+
+def _same(a: Path, b: Path) -> bool:
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
+def output_problem(path: Path, inputs: dict[str, str | Path | None]) -> str | None:
+    """Why a command may not write ``path`` (None if it may): it is one of its ``inputs``
+    (what -> path; None: not given), or its directory does not exist (it is not made)."""
+    for what, given in inputs.items():
+        if given is not None and _same(path, Path(given)):
+            return f"{path}: is the {what} ({given}); write the output elsewhere"
+    parent = path.parent
+    if not parent.is_dir():
+        return f"{path}: its directory {parent} does not exist"
+    return None
 
 
 def parse_members(text: str) -> list[Member]:
@@ -77,7 +129,8 @@ def _parser(name: str, description: str) -> argparse.ArgumentParser:
     p.add_argument("config")
     p.add_argument("--connect", required=True, metavar="ENDPOINT",
                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
+    p.add_argument("--run-id", required=True, type=run_id,
+                   help="the run's id: its keys live under swarm/<run-id>/")
     p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
     p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
     p.add_argument("--certs", metavar="DIR",
@@ -115,6 +168,13 @@ def role_main(
     if add_arguments is not None:
         add_arguments(parser)
     args = parser.parse_args(argv)
+    inputs = {"config": args.config, "--zenoh-config": args.zenoh_config,
+              "--credentials": args.credentials, "--router": args.router}
+    for dest in _OUTPUTS:
+        path = getattr(args, dest, None)
+        if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
+            print(f"error: --{dest} {problem}", file=sys.stderr)
+            return 1
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1

@@ -10,11 +10,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import config_or_report
+from bus.args import config_or_report, number_above, output_problem
 from recorder.cli import register_log_commands
 
 from .registry import role_named
-from .runtime_cli import number_above, run_role_command
+from .runtime_cli import run_role_command
 
 __all__ = ["main"]
 
@@ -56,11 +56,14 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if cfg is None:
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
+    problem = output_problem(out, {"config": args.config})
+    if problem is not None:
+        print(f"error: -o {problem}", file=sys.stderr)
+        return 1
     try:  # fail before the run, not after it: is the directory writable?
-        out.parent.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=out.parent).close()
     except OSError as err:
-        print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
+        print(f"error: -o {out}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
     traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress,

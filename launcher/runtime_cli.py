@@ -8,7 +8,6 @@ Each role is runnable alone, on any host that reaches the Zenoh endpoint:
 from __future__ import annotations
 
 import argparse
-import math
 import runpy
 import signal
 import sys
@@ -18,8 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from bus.access import AccessError
-from bus.args import config_or_report, parse_members
+from bus.args import config_or_report, number_above, parse_members, run_id
 from bus.session import SessionError, zenoh_config
+from swarm.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
 from .secrets import Plan
@@ -35,23 +35,6 @@ def run_role_command(spec: RoleSpec, argv: Sequence[str]) -> int:
     except SystemExit as done:
         return done.code if isinstance(done.code, int) else 1
     return 0
-
-
-def number_above(low: float, kind: type[int] | type[float], *,
-                 inclusive: bool = False) -> Callable[[str], float]:
-    """An argparse type: a number (``kind``) above ``low`` (or equal, with ``inclusive``)."""
-    def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
-        if value < low or (value == low and not inclusive):
-            raise argparse.ArgumentTypeError(
-                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
-        return value
-    return parse
 
 
 def _port(text: str) -> int:
@@ -86,7 +69,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         print("error: --connect: a run on another host's router needs its --run-id and "
               "--secrets or --certs", file=sys.stderr)
         return 1
-    opts = UpOptions(config_path=Path(args.config), out_dir=args.out, run_id=args.run_id,
+    rid = args.run_id or new_run_id()
+    out = args.out or Path("runs") / f"{Path(args.config).stem}-{rid}"
+    problem = _run_dir_problem(out, args)
+    if problem is not None:
+        print(f"error: --out {problem}", file=sys.stderr)
+        return 1
+    opts = UpOptions(config_path=Path(args.config), out_dir=out, run_id=rid,
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
@@ -96,6 +85,27 @@ def cmd_up(args: argparse.Namespace) -> int:
     except (SessionError, LaunchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+
+
+def _run_dir_problem(out: Path, args: argparse.Namespace) -> str | None:
+    """Why ``swarm up`` may not write its run into ``out`` (None if it may): an existing run
+    is replaced only with ``--overwrite``, and never when the directory holds an input (the
+    run's files in it are replaced, its secrets removed); an explicit ``--out``'s parent must
+    exist (only the default ``runs/`` is made)."""
+    inputs = {"config": args.config, "--zenoh-config": args.zenoh_config,
+              "--secrets": args.secrets, "--certs": args.certs}
+    if out.exists() and not out.is_dir():
+        return f"{out}: exists and is not a directory"
+    if out.is_dir() and any(out.iterdir()):
+        if not args.overwrite:
+            return f"{out}: exists (a previous run?); --overwrite replaces its run"
+        held = [str(p) for p in inputs.values()
+                if p is not None and Path(p).resolve().is_relative_to(out.resolve())]
+        if held:
+            return f"{out}: holds an input ({', '.join(held)}); give another --out"
+    if args.out is not None and not out.parent.is_dir():
+        return f"{out}: its directory {out.parent} does not exist"
+    return None
 
 
 def cmd_acl(args: argparse.Namespace) -> int:
@@ -191,7 +201,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
     """What ``swarm secrets`` and ``swarm certs`` take."""
     sp.add_argument("config")
-    sp.add_argument("--run-id", required=True)
+    sp.add_argument("--run-id", required=True, type=run_id,
+                    help="the run's id (its keys under swarm/<run-id>/)")
     sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
 
 
@@ -199,7 +210,12 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config")
     sp.add_argument("--out", type=Path, help="run directory (default runs/<config>-<run id>)")
-    sp.add_argument("--run-id", help="default: a fresh random id")
+    sp.add_argument("--run-id", type=run_id,
+                    help="the run's id, its keys under swarm/<run-id>/ (default: a fresh "
+                         "random one)")
+    sp.add_argument("--overwrite", action="store_true",
+                    help="replace the run in an existing --out directory (its log, trajectory "
+                         "and role logs)")
     sp.add_argument("--zenoh-config", help="a Zenoh config file for every session")
     sp.add_argument("--startup-timeout", type=number_above(0, float), default=60.0,
                     help="seconds to wait for every role to be live")
@@ -234,7 +250,8 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
     sp.add_argument("config")
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
-    sp.add_argument("--run-id", required=True)
+    sp.add_argument("--run-id", required=True, type=run_id,
+                    help="the run's id (its keys under swarm/<run-id>/)")
     who = sp.add_mutually_exclusive_group(required=True)
     who.add_argument("--secrets", type=Path, metavar="DIR",
                      help="the run's secrets (`swarm secrets`): the router needs its dictionary")
@@ -243,7 +260,8 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--zenoh-config", help="a Zenoh config file for the router")
     sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
     sp.add_argument("config")
-    sp.add_argument("--run-id", required=True, help="the rules hold for swarm/<run-id>/ only")
+    sp.add_argument("--run-id", required=True, type=run_id,
+                    help="the rules hold for swarm/<run-id>/ only")
 
     for spec in ROLES:
         # Listed for `swarm --help`; `swarm.cli.main` hands the arguments to the module.

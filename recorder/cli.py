@@ -7,6 +7,8 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from bus.args import number_above, run_id
+
 from .logfile import LogError
 
 __all__ = ["register_log_commands"]
@@ -121,13 +123,13 @@ def register_log_commands(add: Callable[..., Any]) -> None:
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")
     sp.add_argument("log")
-    sp.add_argument("--speed", type=float, default=1.0,
+    sp.add_argument("--speed", type=number_above(0, float, inclusive=True), default=1.0,
                     help="playback speed factor; 0 = as fast as possible")
-    sp.add_argument("--run-id", help="run id to publish under (default: the log's)")
+    sp.add_argument("--run-id", type=run_id, help="run id to publish under (default: the log's)")
     sp.add_argument("--connect", metavar="ENDPOINT",
                     help="connect to this Zenoh endpoint (default: open a loopback router)")
-    sp.add_argument("--wait-for", type=int, default=0, metavar="N",
+    sp.add_argument("--wait-for", type=number_above(0, int, inclusive=True), default=0, metavar="N",
                     help="first wait for N recorders of the run id (liveliness tokens)")
-    sp.add_argument("--wait-timeout", type=float, default=60.0, metavar="S")
+    sp.add_argument("--wait-timeout", type=number_above(0, float), default=60.0, metavar="S")
     sp.add_argument("--verify", action="store_true",
                     help="recompute every WheelCommand from the logged inputs and compare")

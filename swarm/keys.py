@@ -50,6 +50,7 @@ __all__ = [
     "model_for",
     "new_run_id",
     "parse",
+    "run_id_problem",
 ]
 
 Cell = tuple[int, int]
@@ -57,6 +58,18 @@ Cell = tuple[int, int]
 
 def new_run_id() -> str:
     return secrets.token_hex(4)
+
+
+_RUN_ID = re.compile(r"[^/*$?#]+")
+
+
+def run_id_problem(run_id: str) -> str | None:
+    """Why ``run_id`` cannot name a run (None if it can): it must be one key chunk with no
+    wildcard, so ``swarm/<run_id>/**`` and the access rules stay inside the run, and it names
+    a directory (``runs/<config>-<run_id>``)."""
+    if _RUN_ID.fullmatch(run_id):
+        return None
+    return f"run id {run_id!r}: must be one key chunk (not empty; no '/', '*', '$', '?', '#')"
 
 
 def cell_of(x: float, y: float, size: float) -> Cell:

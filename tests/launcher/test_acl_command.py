@@ -40,4 +40,6 @@ def test_swarm_acl_prints_the_routers_rules_for_every_role_of_the_config():
 def test_swarm_acl_refuses_a_run_id_that_would_escape_the_run():
     out = subprocess.run([*SWARM, "acl", str(CONFIG), "--run-id", "*"], capture_output=True,
                          text=True)
-    assert out.returncode == 1 and out.stderr.count("\n") == 1 and "run id" in out.stderr
+    # A usage error at the argument's edge, as for every command taking --run-id.
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "argument --run-id: run id '*': must be one key chunk" in out.stderr.splitlines()[-1]
