@@ -124,15 +124,16 @@ def _signal(name: str) -> signal.Signals:
         raise argparse.ArgumentTypeError(f"unknown signal {name!r}") from None
 
 
-def _parser(name: str, description: str) -> argparse.ArgumentParser:
+def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    p.add_argument("config")
+    p.add_argument("config", help="the run's TOML config (swarm check validates it)")
     p.add_argument("--connect", required=True, metavar="ENDPOINT",
                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--run-id", required=True, type=run_id,
                    help="the run's id: its keys live under swarm/<run-id>/")
-    p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
-    p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    p.add_argument("--id", type=int, default=0, help=id_help)
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="a Zenoh config file (json5), the config's [zenoh] table applied on top")
     p.add_argument("--certs", metavar="DIR",
                    help="the run's certificates (`swarm certs`): mutual TLS with the router")
     p.add_argument("--credentials", metavar="FILE",
@@ -155,6 +156,7 @@ def role_main(
     argv: Sequence[str] | None,
     *,
     description: str = "",
+    id_help: str = "this instance's id (0: a run has one)",
     add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
     prepare: Callable[[Config, argparse.Namespace, ExitStack], str | None] | None = None,
 ) -> int:
@@ -164,7 +166,7 @@ def role_main(
     and may open what the role writes (kept on ``args``, its cleanup pushed on ``stack``,
     which unwinds when the role ends or cannot start); it returns a one-line problem or None.
     """
-    parser = _parser(name, description)
+    parser = _parser(name, description, id_help)
     if add_arguments is not None:
         add_arguments(parser)
     args = parser.parse_args(argv)

@@ -20,6 +20,12 @@ __all__ = ["main"]
 
 EXIT_USAGE = 2
 
+DESCRIPTION = (
+    "A robot swarm's formation control and trajectory tracking with potential functions "
+    "(unicycle robots, the paper's §6): every robot is its own process over Zenoh. Validate "
+    "a config (check), simulate it in one process (sim), run it as processes (up), inspect "
+    "and replay its log (log, replay). `swarm COMMAND --help` for each command.")
+
 
 _BIG_TRAJECTORY = 1 << 30
 """Bytes of trajectory above which ``swarm check`` warns (memory, and the .npz file)."""
@@ -107,7 +113,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm", description=__doc__)
+    p = argparse.ArgumentParser(prog="swarm", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(
@@ -118,11 +124,13 @@ def _parser() -> argparse.ArgumentParser:
         return sp
 
     sp = add("check", cmd_check, "validate a config; one line per problem")
-    sp.add_argument("config")
+    sp.add_argument("config", help="the TOML config to check")
 
     sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
-    sp.add_argument("config")
-    sp.add_argument("-o", "--output", help="trajectory file (.npz); default <config>.sim.npz")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("-o", "--output", metavar="FILE.npz",
+                    help="trajectory file, in an existing directory (default: <config>.sim.npz "
+                         "here)")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show a progress bar (default: when stderr is a terminal)")
     sp.add_argument("--exact", action="store_true",
@@ -130,15 +138,20 @@ def _parser() -> argparse.ArgumentParser:
                          "what a lockstep run equals bit for bit) instead of the vectorized one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
-    sp.add_argument("n", type=number_above(1, int, inclusive=True))
-    sp.add_argument("-o", "--output", required=True)
-    sp.add_argument("--seed", type=number_above(0, int, inclusive=True), default=0)
-    sp.add_argument("--spacing", type=number_above(0, float), default=200.0,
-                    help="cm of square side per robot")
-    sp.add_argument("--groups", type=number_above(1, int, inclusive=True), default=1)
+    sp.add_argument("n", type=number_above(1, int, inclusive=True),
+                    help="number of robots")
+    sp.add_argument("-o", "--output", required=True, metavar="FILE.toml",
+                    help="the config file to write")
+    sp.add_argument("--seed", type=number_above(0, int, inclusive=True), default=0,
+                    help="seed of the random starts (and the config's run.seed; default 0)")
+    sp.add_argument("--spacing", type=number_above(0, float), default=200.0, metavar="CM",
+                    help="side of the square per robot, in cm: the density (default 200)")
+    sp.add_argument("--groups", type=number_above(1, int, inclusive=True), default=1,
+                    help="number of groups of robots, side by side (default 1)")
     sp.add_argument("--gap", type=number_above(0, float, inclusive=True), default=2000.0,
-                    help="cm between groups")
-    sp.add_argument("--duration", type=number_above(0, float), default=60.0)
+                    metavar="CM", help="distance between groups, in cm (default 2000)")
+    sp.add_argument("--duration", type=number_above(0, float), default=60.0, metavar="S",
+                    help="the run's length, in simulated seconds (default 60)")
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
     from launcher.runtime_cli import register_runtime_commands

@@ -200,25 +200,30 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
     """What ``swarm secrets`` and ``swarm certs`` take."""
-    sp.add_argument("config")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
     sp.add_argument("--run-id", required=True, type=run_id,
                     help="the run's id (its keys under swarm/<run-id>/)")
-    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
+                    help="the directory to make (it must not exist yet)")
 
 
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
-    sp.add_argument("config")
-    sp.add_argument("--out", type=Path, help="run directory (default runs/<config>-<run id>)")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("--out", type=Path, metavar="DIR",
+                    help="the run's directory, new or empty, in an existing directory "
+                         "(default runs/<config>-<run id>)")
     sp.add_argument("--run-id", type=run_id,
                     help="the run's id, its keys under swarm/<run-id>/ (default: a fresh "
                          "random one)")
     sp.add_argument("--overwrite", action="store_true",
                     help="replace the run in an existing --out directory (its log, trajectory "
                          "and role logs)")
-    sp.add_argument("--zenoh-config", help="a Zenoh config file for every session")
+    sp.add_argument("--zenoh-config", metavar="FILE",
+                    help="a Zenoh config file (json5) for every session")
     sp.add_argument("--startup-timeout", type=number_above(0, float), default=60.0,
-                    help="seconds to wait for every role to be live")
+                    metavar="S", help="seconds to wait for every role to be live "
+                                      "(default 60)")
     sp.add_argument("--no-record", action="store_true", help="do not start the recorder")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show live progress (default: when stderr is a terminal)")
@@ -248,7 +253,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     _run_files_arguments(sp)
 
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
-    sp.add_argument("config")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     sp.add_argument("--run-id", required=True, type=run_id,
                     help="the run's id (its keys under swarm/<run-id>/)")
@@ -257,9 +262,10 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
                      help="the run's secrets (`swarm secrets`): the router needs its dictionary")
     who.add_argument("--certs", type=Path, metavar="DIR",
                      help="the run's certificates (`swarm certs`): mutual TLS, tls/ endpoint")
-    sp.add_argument("--zenoh-config", help="a Zenoh config file for the router")
+    sp.add_argument("--zenoh-config", metavar="FILE",
+                    help="a Zenoh config file (json5) for the router")
     sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
-    sp.add_argument("config")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
     sp.add_argument("--run-id", required=True, type=run_id,
                     help="the rules hold for swarm/<run-id>/ only")
 

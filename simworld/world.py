@@ -23,7 +23,8 @@ def add_clock_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--await", dest="await_members", type=parse_members, default=[],
                    metavar="ROLE:IDS,...",
                    help="other members to wait for before tick 0, e.g. recorder:0,leader:0")
-    p.add_argument("--startup-timeout", type=float, default=60.0)
+    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+                   help="seconds to wait for every member before tick 0 (default 60)")
     p.add_argument("--trajectory", type=Path, metavar="PATH.npz",
                    help="keep the run (the states published, the commands taken, the "
                         "leaders' references heard) and save its trajectory here at the end: "
