@@ -50,13 +50,16 @@ class _Inbox:
         self.ref: LeaderRef | None = None
         self.received: Counter[int] = Counter()
         self.lost: set[int] = set()
+        self.leader_gone = False
+        """The leader's token went: no reference will come, the last one is held."""
         self.await_tick = -1
         self.awaiting: set[int] = set()
         self.wake_from = 0
         """The first tick whose state wakes the loop (realtime skips the ticks between)."""
 
     def _complete(self) -> bool:
-        ref_ok = self.leader is None or (self.ref is not None and self.ref.tick >= self.await_tick)
+        ref_ok = (self.leader is None or self.leader_gone
+                  or (self.ref is not None and self.ref.tick >= self.await_tick))
         return not self.awaiting and ref_ok
 
     def on_state(self, msg: RobotState) -> None:
@@ -92,6 +95,13 @@ class _Inbox:
             else:
                 self.lost.discard(peer)
 
+    def on_leader(self, _: int, alive: bool) -> None:
+        """The leader role's token (a vital role: the launcher stops the run without it)."""
+        with self.cond:
+            self.leader_gone = not alive
+            if self._complete():
+                self.cond.notify()
+
 
 class _Agent:
     def __init__(self, role: Role) -> None:
@@ -111,7 +121,8 @@ class _Agent:
             role.watch("agent", self.inbox.on_alive),
         ]
         if lv is not None:
-            self._keep.append(role.subscribe(keys.ref(lv.id), LeaderRef, self.inbox.on_ref))
+            self._keep += [role.subscribe(keys.ref(lv.id), LeaderRef, self.inbox.on_ref),
+                           role.watch("leader", self.inbox.on_leader)]
         self.cmd_pub: Publisher[WheelCommand] = role.publisher(keys.cmd(me))
         self.status_pub: Publisher[AgentStatus] = role.publisher(keys.status(me),
                                                                  tick_path=False)

@@ -11,7 +11,7 @@ checked by the router per user name, built by :func:`acl`):
 
 - agent *i* publishes its poses ``pose/*/*/i``, its command ``robot/i/cmd``, its status and
   its events; it hears every pose (cell by cell), its own state, the reference of the leader
-  it follows (if any), and the agents' liveliness tokens;
+  it follows (if any), and the agents' liveliness tokens (a follower, the leader's too);
 - the world publishes the states of the config's robots and the clock, and hears every
   command and every token;
 - the leader publishes the references of the config's leaders and hears the clock;
@@ -225,7 +225,8 @@ def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
     return _Grants(
         put=[f"{keys.root}/pose/*/*/{i}", keys.cmd(i), keys.status(i)],
         hear=[keys.all_poses, keys.state(i)] + ([] if lv is None else [keys.ref(lv.id)]),
-        watch=[keys.alive_all("agent")],
+        # A follower watches the leader's token: it does not wait for a gone leader.
+        watch=[keys.alive_all("agent")] + ([] if lv is None else [keys.alive_all("leader")]),
     )
 
 

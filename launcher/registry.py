@@ -66,7 +66,10 @@ ROLES: tuple[RoleSpec, ...] = (
              vital=True, recorder=True),
     RoleSpec("live", "recorder.live", death_signal=signal.SIGTERM, exits_at_end=True,
              live=True, rights="recorder"),
-    RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else []),
+    # Vital: without its references the followers would no longer run the config's
+    # experiment (and a lockstep run would no longer equal `swarm sim`). Until the launcher
+    # has stopped the run, they hold the last reference, never waiting for a gone leader.
+    RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else [], vital=True),
     RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids), restartable=True),
     RoleSpec("world", "simworld", clock=True, rights="world"),
 )

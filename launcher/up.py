@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -100,6 +101,24 @@ def _describe_exit(code: int) -> str:
     if code < 0:
         return f"was killed by {signal.Signals(-code).name}"
     return f"exited with code {code}"
+
+
+_ERROR_LINE = re.compile(r"^(error: |[\w.]*(Error|Exception)\b)")
+_TAIL = 8192
+"""Bytes read from the end of a role's log to find its last error line."""
+
+
+def _last_error(log: Path) -> str | None:
+    """A role's own account of why it ended: the last ``error:`` line or exception line of
+    its log (``error:`` dropped), or None if it wrote none."""
+    try:
+        with log.open("rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - _TAIL))
+            lines = f.read().decode("utf-8", "replace").splitlines()
+    except OSError:
+        return None
+    found = next((ln.strip() for ln in reversed(lines) if _ERROR_LINE.match(ln.strip())), None)
+    return None if found is None else found.removeprefix("error: ")
 
 
 class _Observer:
@@ -284,7 +303,8 @@ class _Launch:
                 c.reported = True
                 if code == 0 and (c.spec.clock or c.spec.exits_at_end):
                     continue
-                msg = f"{c.label} {_describe_exit(code)}"
+                why = _last_error(Path(c.log.name)) if code > 0 else None
+                msg = f"{c.label} {_describe_exit(code)}" + (f": {why}" if why else "")
                 if (self.restarting and c.spec.restartable and policy.restart is Restart.ON_FAILURE
                         and c.restarts < policy.max_restarts):
                     self.restarts.append((time.monotonic() + policy.backoff, c))

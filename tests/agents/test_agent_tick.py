@@ -155,3 +155,33 @@ def test_payloads_that_do_not_match_their_key_are_refused_and_reported(
     assert "not a RobotState" in details[0]
     assert "Pose of id 2 on the key of id 3" in details[1]
     assert "id 9 is not in the run's config" in details[2]
+
+
+def test_a_follower_whose_leader_is_gone_holds_its_last_reference_without_waiting(
+        paper_dict: dict[str, Any], runs: list[_Run]):
+    """The leader's token goes (the process died): the follower computes every later tick at
+    once, with the last reference it heard, instead of waiting out the deadline each tick
+    (the launcher stops the run: the leader is vital)."""
+    cfg = _config(paper_dict, leader=True, deadline=30.0)
+    lv = cfg.leaders[0]
+    run = _Run(cfg)
+    runs.append(run)
+    leader_token = KEYS.alive("leader", 0)
+    run.bus.declare(leader_token)
+    ref = LeaderRef(id=lv.id, follower=1, tick=0, t=0.0, x=10.0, y=20.0, theta=0.1, u=lv.u,
+                    omega=lv.omega)
+    run.put(KEYS.ref(lv.id), ref)
+    run.pose(2, 0, 100.0, 0.0)
+    run.state(0, 0.0, 0.0, 0.0)
+    n, _ = run.cmd()
+    run.bus.withdraw(leader_token)
+    dt = cfg.run.dt
+    for k in (1, 2):
+        run.pose(2, k, 100.0, 0.0)
+        run.state(k, 0.0, 0.0, 0.0)
+        # Within a tenth of the 30 s deadline: it did not wait for ref(k).
+        n, payload = run.bus.expect(KEYS.cmd(1), after=n + 1, timeout=3.0)
+        cmd = codec.decode(WheelCommand, payload, "cmd")
+        assert cmd == control_step(1, k, k * dt, (0.0, 0.0, 0.0), [2], [(100.0, 0.0)],
+                                   Reference.of(ref), cfg)
+    assert not [e for e in run.events() if e.kind is EventKind.MISSED_DEADLINE]

@@ -1,0 +1,51 @@
+"""A run that loses a role ends or goes on, never crawls; a role that fails says why.
+
+Real `swarm up` process trees. The leader is vital (launcher.registry): when it is killed,
+the run stops at once with exit 1, instead of the agents waiting one `[lockstep] deadline`
+per tick for a reference that never comes.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .conftest import CONFIGS, ROOT, UpRun, variant
+
+
+def test_a_killed_leader_stops_the_run_at_once(tmp_path: Path, up_runs: list[UpRun]):
+    # 20 s at 100 ticks/s; the leader is killed at 1 s. Crawling at one tick per deadline,
+    # the 1900 ticks left would take over an hour; the run must end within seconds.
+    cfg = variant(CONFIGS / "two_leaders.toml", tmp_path / "k.toml", run={"duration": 20.0},
+                  tables='[[faults]]\nat = 1.0\nkind = "kill"\ntarget = "leader:0"\n')
+    run = UpRun(cfg, tmp_path / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_for(r"^error: leader \(pid \d+\) was killed by SIGKILL")
+    killed = time.monotonic()
+    assert run.finish(timeout=60) == 1, run.output
+    assert time.monotonic() - killed < 30, run.output
+    assert "error: the leader failed: run stopped" in run.output, run.output
+    ended = re.search(r"run ended at tick (\d+) of 2000", run.output)
+    assert ended and int(ended.group(1)) < 2000, run.output
+
+
+def test_a_role_that_fails_to_start_says_why_in_swarm_ups_output(tmp_path: Path,
+                                                                 up_runs: list[UpRun]):
+    """The recorder cannot open its log (a directory is in the way, as a full disk or a
+    read-only mount would stop it): its own last error line is in what `swarm up` prints."""
+    cfg = variant(CONFIGS / "two_leaders.toml", tmp_path / "k.toml", run={"duration": 1.0})
+    out = tmp_path / "run"
+    (out / "log.mcap").mkdir(parents=True)
+    done = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg), "--out",
+                           str(out), "--overwrite", "--no-progress"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stdout + done.stderr
+    why = (out / "roles" / "recorder.log").read_text().strip().splitlines()[-1]
+    assert why.startswith("error: ") and "log.mcap" in why, why
+    reported = [ln for ln in done.stderr.splitlines() if ln.startswith("error: recorder (pid")]
+    assert reported and f": {why.removeprefix('error: ')} (its output: " in reported[0], (
+        done.stderr)
