@@ -11,7 +11,7 @@ checked by the router per user name, built by :func:`acl`):
 
 - agent *i* publishes its poses ``pose/*/*/i``, its command ``robot/i/cmd``, its status and
   its events; it hears every pose (cell by cell), its own state, the reference of the leader
-  it follows (if any), and the agents' liveliness tokens;
+  it follows (if any), and the agents' liveliness tokens (a follower, the leader's too);
 - the world publishes the states of the config's robots and the clock, and hears every
   command and every token;
 - the leader publishes the references of the config's leaders and hears the clock;
@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from swarm.config import Config
-from swarm.keys import Keys
+from swarm.keys import Keys, run_id_problem
 
 if TYPE_CHECKING:
     from .args import Member
@@ -79,7 +79,6 @@ __all__ = [
 ]
 
 _ROLE_NAME = re.compile(r"[A-Za-z0-9_]+")
-_RUN_ID = re.compile(r"[^/*$?#]+")  # one key chunk, no wildcard: rules stay inside the run
 _USRPWD = "transport/auth/usrpwd"
 DICTIONARY_FILE = "usrpwd.txt"
 """The router's user/password dictionary, in the directory given to :func:`router_auth`."""
@@ -226,7 +225,8 @@ def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
     return _Grants(
         put=[keys.poses_of(i), keys.cmd(i), keys.status(i)],
         hear=[keys.all_poses, keys.state(i)] + ([] if lv is None else [keys.ref(lv.id)]),
-        watch=[keys.alive_all("agent")],
+        # A follower watches the leader's token: it does not wait for a gone leader.
+        watch=[keys.alive_all("agent")] + ([] if lv is None else [keys.alive_all("leader")]),
     )
 
 
@@ -275,8 +275,8 @@ def acl(cfg: Config, run_id: str, members: Iterable[Member],
     (a subject by its user name, or with ``tls`` by its certificate's common name, the same
     string) only what its role owns in this run. ``profiles`` maps a role name to the
     :data:`PROFILES` entry it takes (default: its own name)."""
-    if not _RUN_ID.fullmatch(run_id):
-        raise AccessError(f"run id {run_id!r}: must be one key chunk (no '/', '*', '$', '?', '#')")
+    if (problem := run_id_problem(run_id)) is not None:
+        raise AccessError(problem)
     keys = Keys(run_id)
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []

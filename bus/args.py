@@ -9,33 +9,90 @@ role's body with it. A user mistake is one line and exit code 1, never a traceba
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
+from pathlib import Path
 
 from swarm.config import Config, ConfigError, load_config
+from swarm.keys import run_id_problem
 
 from .access import AccessError
 from .process import add_role_arguments
 from .role import Role, RoleArgs
-from .session import SessionError
+from .session import SessionError, zenoh_table_problems
 
-__all__ = ["Member", "config_or_report", "format_members", "parse_members", "role_main"]
+__all__ = ["Member", "config_or_report", "format_members", "number_above", "output_problem",
+           "parse_members", "role_main", "run_id"]
 
 Member = tuple[str, int]
 """A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
 
 RoleBody = Callable[[Role, argparse.Namespace], int]
 
+_OUTPUTS = ("output", "trajectory")
+"""The arguments naming a file a role writes (the recorder's log, a trajectory): checked
+against its inputs before anything opens."""
+
 
 def config_or_report(path: str) -> Config | None:
-    """The validated config, or None after printing each problem as one `error:` line."""
+    """The validated config, or None after printing each problem as one `error:` line; its
+    ``[zenoh]`` table too, as Zenoh reads it (the core does not import Zenoh)."""
     try:
-        return load_config(path)
+        cfg = load_config(path)
     except ConfigError as err:
         for line in err.problems:
             print(f"error: {line}", file=sys.stderr)
         return None
+    problems = zenoh_table_problems(cfg.zenoh)
+    for line in problems:
+        print(f"error: {path}: {line}", file=sys.stderr)
+    return None if problems else cfg
+
+
+def number_above(low: float, kind: type[int] | type[float], *,
+                 inclusive: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number (``kind``) above ``low`` (or equal, with
+    ``inclusive``)."""
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+        if value < low or (value == low and not inclusive):
+            raise argparse.ArgumentTypeError(
+                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
+        return value
+    return parse
+
+
+def run_id(text: str) -> str:
+    """An argparse type: a run id (:func:`swarm.keys.run_id_problem`)."""
+    if (problem := run_id_problem(text)) is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return text
+
+
+def _same(a: Path, b: Path) -> bool:
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
+def output_problem(path: Path, inputs: dict[str, str | Path | None]) -> str | None:
+    """Why a command may not write ``path`` (None if it may): it is one of its ``inputs``
+    (what -> path; None: not given), or its directory does not exist (it is not made)."""
+    for what, given in inputs.items():
+        if given is not None and _same(path, Path(given)):
+            return f"{path}: is the {what} ({given}); write the output elsewhere"
+    parent = path.parent
+    if not parent.is_dir():
+        return f"{path}: its directory {parent} does not exist"
+    return None
 
 
 def parse_members(text: str) -> list[Member]:
@@ -60,10 +117,12 @@ def format_members(members: Iterable[Member]) -> str:
     return ",".join(f"{name}:{i}" for name, i in members)
 
 
-def _parser(name: str, description: str) -> argparse.ArgumentParser:
+def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    add_role_arguments(p)
-    p.add_argument("--zenoh-config", help="a Zenoh config file applied under the [zenoh] table")
+    add_role_arguments(p, first_help="the run's TOML config (swarm check validates it)",
+                       id_help=id_help, run_id_type=run_id)
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="a Zenoh config file (json5), the config's [zenoh] table applied on top")
     p.add_argument("--certs", metavar="DIR",
                    help="the run's certificates (`swarm certs`): mutual TLS with the router")
     p.add_argument("--credentials", metavar="FILE",
@@ -83,6 +142,7 @@ def role_main(
     argv: Sequence[str] | None,
     *,
     description: str = "",
+    id_help: str = "this instance's id (0: a run has one)",
     add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
     prepare: Callable[[Config, argparse.Namespace, ExitStack], str | None] | None = None,
 ) -> int:
@@ -92,10 +152,17 @@ def role_main(
     and may open what the role writes (kept on ``args``, its cleanup pushed on ``stack``,
     which unwinds when the role ends or cannot start); it returns a one-line problem or None.
     """
-    parser = _parser(name, description)
+    parser = _parser(name, description, id_help)
     if add_arguments is not None:
         add_arguments(parser)
     args = parser.parse_args(argv)
+    inputs = {"config": args.config, "--zenoh-config": args.zenoh_config,
+              "--credentials": args.credentials, "--router": args.router}
+    for dest in _OUTPUTS:
+        path = getattr(args, dest, None)
+        if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
+            print(f"error: --{dest} {problem}", file=sys.stderr)
+            return 1
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1

@@ -44,14 +44,17 @@ def _signal(name: str) -> signal.Signals:
 
 def add_role_arguments(p: argparse.ArgumentParser, *, first: str = "config",
                        first_help: str | None = None,
+                       id_help: str = "this instance's id (0: a run has one)",
+                       run_id_type: Callable[[str], str] = str,
                        death_signal: signal.Signals = signal.SIGKILL) -> None:
     """The arguments every role process takes: its input (``first``), where the run is, which
     instance it is, and (hidden: the launcher's) whom to die with and by which signal."""
     p.add_argument(first, help=first_help)
     p.add_argument("--connect", required=True, metavar="ENDPOINT",
                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, help="keys live under swarm/<run-id>/")
-    p.add_argument("--id", type=int, default=0, help="instance id (a robot's id for an agent)")
+    p.add_argument("--run-id", required=True, type=run_id_type,
+                   help="the run's id: its keys live under swarm/<run-id>/")
+    p.add_argument("--id", type=int, default=0, help=id_help)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--death-signal", type=_signal, default=death_signal, help=argparse.SUPPRESS)
 

@@ -10,24 +10,45 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import config_or_report
+from bus.args import config_or_report, number_above, output_problem
 from runlog.cli import register_log_commands
 
 from .registry import role_named
-from .runtime_cli import number_above, run_role_command
+from .runtime_cli import run_role_command
 
 __all__ = ["main"]
 
 EXIT_USAGE = 2
 
+DESCRIPTION = (
+    "A robot swarm's formation control and trajectory tracking with potential functions "
+    "(unicycle robots, the paper's §6): every robot is its own process over Zenoh. Validate "
+    "a config (check), simulate it in one process (sim), run it as processes (up), inspect "
+    "and replay its log (log, replay). `swarm COMMAND --help` for each command.")
+
+
+_BIG_TRAJECTORY = 1 << 30
+"""Bytes of trajectory above which ``swarm check`` warns (memory, and the .npz file)."""
+
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from swarm.trajectory import trajectory_bytes
+
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    size = trajectory_bytes(cfg)
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
-          f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value})")
+          f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
+          f"{_megabytes(size)})")
+    if size > _BIG_TRAJECTORY:
+        print(f"warning: {args.config}: the run's trajectory takes {_megabytes(size)} of memory "
+              "and as much in trajectory.npz", file=sys.stderr)
     return 0
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e6:,.1f} MB"
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -40,11 +61,14 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if cfg is None:
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
+    problem = output_problem(out, {"config": args.config})
+    if problem is not None:
+        print(f"error: -o {problem}", file=sys.stderr)
+        return 1
     try:  # fail before the run, not after it: is the directory writable?
-        out.parent.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=out.parent).close()
     except OSError as err:
-        print(f"error: {out}: cannot write ({err.strerror})", file=sys.stderr)
+        print(f"error: -o {out}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
     t0 = time.perf_counter()
     traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress,
@@ -88,7 +112,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm", description=__doc__)
+    p = argparse.ArgumentParser(prog="swarm", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(
@@ -99,11 +123,13 @@ def _parser() -> argparse.ArgumentParser:
         return sp
 
     sp = add("check", cmd_check, "validate a config; one line per problem")
-    sp.add_argument("config")
+    sp.add_argument("config", help="the TOML config to check")
 
     sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
-    sp.add_argument("config")
-    sp.add_argument("-o", "--output", help="trajectory file (.npz); default <config>.sim.npz")
+    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("-o", "--output", metavar="FILE.npz",
+                    help="trajectory file, in an existing directory (default: <config>.sim.npz "
+                         "here)")
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show a progress bar (default: when stderr is a terminal)")
     sp.add_argument("--exact", action="store_true",
@@ -111,15 +137,20 @@ def _parser() -> argparse.ArgumentParser:
                          "what a lockstep run equals bit for bit) instead of the vectorized one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
-    sp.add_argument("n", type=number_above(1, int, inclusive=True))
-    sp.add_argument("-o", "--output", required=True)
-    sp.add_argument("--seed", type=number_above(0, int, inclusive=True), default=0)
-    sp.add_argument("--spacing", type=number_above(0, float), default=200.0,
-                    help="cm of square side per robot")
-    sp.add_argument("--groups", type=number_above(1, int, inclusive=True), default=1)
+    sp.add_argument("n", type=number_above(1, int, inclusive=True),
+                    help="number of robots")
+    sp.add_argument("-o", "--output", required=True, metavar="FILE.toml",
+                    help="the config file to write")
+    sp.add_argument("--seed", type=number_above(0, int, inclusive=True), default=0,
+                    help="seed of the random starts (and the config's run.seed; default 0)")
+    sp.add_argument("--spacing", type=number_above(0, float), default=200.0, metavar="CM",
+                    help="side of the square per robot, in cm: the density (default 200)")
+    sp.add_argument("--groups", type=number_above(1, int, inclusive=True), default=1,
+                    help="number of groups of robots, side by side (default 1)")
     sp.add_argument("--gap", type=number_above(0, float, inclusive=True), default=2000.0,
-                    help="cm between groups")
-    sp.add_argument("--duration", type=number_above(0, float), default=60.0)
+                    metavar="CM", help="distance between groups, in cm (default 2000)")
+    sp.add_argument("--duration", type=number_above(0, float), default=60.0, metavar="S",
+                    help="the run's length, in simulated seconds (default 60)")
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
 
     from launcher.runtime_cli import register_runtime_commands
