@@ -22,6 +22,7 @@ from swarm.cells import CellTracker, cell_size, must_wait
 from swarm.config import Config, Mode
 from swarm.control import Reference, control_step
 from swarm.messages import (
+    NO_PEER,
     AgentStatus,
     EventKind,
     LeaderRef,
@@ -192,7 +193,9 @@ class _Agent:
         self.role.report_malformed(st.tick, st.t)
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
                            [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
-                           None if ref is None else Reference.of(ref), self.cfg)
+                           None if ref is None else Reference.of(ref), self.cfg,
+                           peer_ticks=[p.tick for _, p in peers],
+                           ref_tick=NO_PEER if ref is None else ref.tick)
         self.cmd_pub.put(cmd)
         self._topology_events(st, cmd.neighbours, cmd.collision)
 

@@ -100,9 +100,6 @@ def _verify(path: str) -> int:
         cfg = config_of(log)
     except LogError as err:
         return _error(str(err))
-    if cfg.run.mode != Mode.LOCKSTEP:
-        return _error(f"{path}: a {cfg.run.mode.value} log; --verify needs a lockstep log, "
-                      "where each command comes from one tick's inputs")
     res = verify_log(log, cfg)
     if res.checked == 0 and not res.divergences:
         return _error(f"{path}: no WheelCommand messages to verify")
@@ -113,12 +110,19 @@ def _verify(path: str) -> int:
         print(f"{len(res.divergences)} divergences in {span} ({res.checked} commands "
               "recomputed): " + ", ".join(f"{n} {k}" for k, n in kinds.most_common()))
         return 1
-    if not log.finished or res.last_tick != cfg.steps - 1:
+    if res.unverifiable:
+        print(f"UNVERIFIABLE: {len(res.unverifiable)} commands' inputs are not all in the log "
+              f"(first: {res.unverifiable[0].describe()}); the {res.checked} others of {span} "
+              "match")
+        return EXIT_INCOMPLETE
+    if not log.finished or (res.last_tick != cfg.steps - 1 and cfg.run.mode is Mode.LOCKSTEP):
         why = log.truncated or "the log ends early"
         print(f"INCOMPLETE: the log is not finished ({why}); the {res.checked} commands of "
               f"{span} match, the rest of the run is not in it")
         return EXIT_INCOMPLETE
-    print(f"all {res.checked} commands of {span} present once and match in every field "
+    whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
+             "(realtime: each from the inputs it records) match")
+    print(f"all {res.checked} commands of {span} {whole} in every field "
           "(recomputed with swarm.control.control_step from the logged inputs)")
     return 0
 

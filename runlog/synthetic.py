@@ -57,4 +57,4 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],
-                q[others, :2].tolist(), ref, cfg)
+                q[others, :2].tolist(), ref, cfg, peer_ticks=[k] * len(others), ref_tick=k)

@@ -1,19 +1,24 @@
-"""``swarm replay --verify``: every command a lockstep log should hold, recomputed from its inputs.
+"""``swarm replay --verify``: every command of a log recomputed from its inputs.
 
-For robot i at tick k: its own RobotState of tick k, the Pose messages of tick k of every
-other robot (the control law itself keeps only those within R_s), and, if it follows a
+Lockstep: for robot i at tick k, its own RobotState of tick k, the Pose messages of tick k of
+every other robot (the control law itself keeps only those within R_s), and, if it follows a
 virtual leader, that leader's LeaderRef of tick k; then :func:`swarm.control.control_step`,
 exactly as the agent calls it. JSON floats round-trip exactly, so the recomputed command must
-equal the logged one in every field, bit for bit.
+equal the logged one in every field, bit for bit. Complete, not just consistent: every
+RobotState the world sent must be answered by exactly one command (unless the world logged
+that robot's missed deadline at that tick, or had given it up as unresponsive or lost); a
+command that is missing, duplicated, malformed (does not decode), or answers no state is a
+divergence, named by robot and tick.
 
-Complete, not just consistent: every RobotState the world sent must be answered by exactly one
-command (unless the world logged that robot's missed deadline at that tick, or had given it up
-as unresponsive or lost); a command that is missing, duplicated, malformed (does not decode),
-or answers no state is a divergence, named by robot and tick. A log that is not finished says
-which ticks it covers, and is not called a match.
+Realtime: an agent computes from the latest data it has, so each command records its inputs
+(its state's tick, each neighbour's pose tick, the reference's tick); the same
+:func:`~swarm.control.control_step` on exactly those logged messages must give the logged
+command. A command whose inputs the recorder did not get (a realtime publisher drops rather
+than block) is counted as unverifiable, never as a match. Which commands should exist is not
+checkable in realtime (an agent controls at its rate, on its clock); duplicates and
+malformed commands still are.
 
-This checks lockstep logs: in realtime an agent computes from the latest data it has, not
-from one tick's.
+A log that is not finished says which ticks it covers, and is not called a match.
 """
 
 from __future__ import annotations
@@ -22,10 +27,11 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 
 from swarm.codec import decode
-from swarm.config import Config
+from swarm.config import Config, Mode
 from swarm.control import Reference, control_step
 from swarm.keys import Kind, parse
 from swarm.messages import (
+    NO_PEER,
     Event,
     EventKind,
     LeaderRef,
@@ -37,23 +43,30 @@ from swarm.messages import (
 
 from .logfile import LogMessage, LogReadout
 
-__all__ = ["Divergence", "VerifyResult", "verify_log"]
+__all__ = ["UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
 
 _WORLD_GAVE_UP = frozenset({EventKind.UNRESPONSIVE, EventKind.ROBOT_LOST})
 _WORLD_TOOK_BACK = frozenset({EventKind.RESPONSIVE, EventKind.ROBOT_REJOINED})
+
+
+UNVERIFIABLE = "unverifiable"
+"""A realtime command whose inputs are not all in the log: neither a match nor a divergence."""
 
 
 @dataclass(frozen=True)
 class Divergence:
     robot: int
     tick: int
+    """-1 where unknown (a malformed realtime command: log times are wall times)."""
     kind: str
-    """"differs", "missing", "duplicated", "malformed", "unasked" or "no inputs"."""
+    """"differs", "missing", "duplicated", "malformed", "unasked", "no inputs" or
+    :data:`UNVERIFIABLE`."""
     detail: str = ""
 
     def describe(self) -> str:
         what = f"{self.kind}: {self.detail}" if self.detail else self.kind
-        return f"robot {self.robot}, tick {self.tick}: command {what}"
+        tick = "?" if self.tick < 0 else self.tick
+        return f"robot {self.robot}, tick {tick}: command {what}"
 
 
 @dataclass
@@ -64,6 +77,9 @@ class VerifyResult:
     first_tick: int | None = None
     last_tick: int | None = None
     """The ticks the log's states cover."""
+
+    unverifiable: list[Divergence] = field(default_factory=list)
+    """Realtime commands whose inputs are not all in the log."""
 
     @property
     def first(self) -> Divergence | None:
@@ -97,7 +113,33 @@ def _expected(cmd_id: int, tick: _Inputs, cfg: Config) -> WheelCommand | str:
             return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
     return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
-                        ref, cfg)
+                        ref, cfg, peer_ticks=[own.tick] * len(peer_ids),
+                        ref_tick=own.tick if ref is not None else NO_PEER)
+
+
+def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config
+                   ) -> WheelCommand | str:
+    """A realtime command recomputed from the inputs it records, or which is not logged."""
+    own = by_tick[cmd.tick].states.get(cmd.id) if cmd.tick in by_tick else None
+    if own is None:
+        return f"its state (tick {cmd.tick}) is not in the log"
+    if len(cmd.neighbour_ticks) != len(cmd.neighbours):
+        return "it does not record its inputs' ticks (a log of an older swarm)"
+    peers = []
+    for j, tj in zip(cmd.neighbours, cmd.neighbour_ticks, strict=True):
+        pose = by_tick[tj].poses.get(j) if tj in by_tick else None
+        if pose is None:
+            return f"the pose of robot {j} at tick {tj} is not in the log"
+        peers.append((pose.x, pose.y))
+    ref = None
+    lv = cfg.leader_of(cmd.id)
+    if lv is not None and cmd.ref_tick >= 0:
+        r = by_tick[cmd.ref_tick].refs.get(lv.id) if cmd.ref_tick in by_tick else None
+        if r is None:
+            return f"the LeaderRef of leader {lv.id} at tick {cmd.ref_tick} is not in the log"
+        ref = Reference.of(r)
+    return control_step(cmd.id, own.tick, own.t, (own.x, own.y, own.theta), cmd.neighbours,
+                        peers, ref, cfg, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
 
 
 def _differences(want: WheelCommand, got: WheelCommand) -> str:
@@ -120,8 +162,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
             msg = decode(key.model, m.data, m.topic)
         except MessageError as err:
             if key.kind is Kind.CMD and key.id is not None:
-                res.divergences.append(Divergence(
-                    key.id, _tick_of(m, base, cfg.run.dt), "malformed", str(err)))
+                at = _tick_of(m, base, cfg.run.dt) if cfg.run.mode is Mode.LOCKSTEP else -1
+                res.divergences.append(Divergence(key.id, at, "malformed", str(err)))
             continue
         if isinstance(msg, RobotState):
             by_tick[msg.tick].states[msg.id] = msg
@@ -133,7 +175,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
             by_tick[msg.tick].cmds[msg.id].append(msg)
         elif isinstance(msg, Event) and msg.role == "world":
             events.append(msg)
-    _excuse(by_tick, events)
+    if cfg.run.mode is Mode.LOCKSTEP:
+        _excuse(by_tick, events)
     # The states of tick cfg.steps are the run's last poses: nothing answers them.
     ticks = {k: t for k, t in by_tick.items() if k < cfg.steps}
     state_ticks = [k for k, t in ticks.items() if t.states]
@@ -143,24 +186,34 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
         tick = ticks[k]
         for i in sorted(tick.states.keys() | tick.cmds.keys()):
             cmds = tick.cmds.get(i, [])
-            if i not in tick.states:
-                res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
-                continue
-            if not cmds:
-                if i not in tick.excused:
-                    res.divergences.append(Divergence(i, k, "missing"))
-                continue
             if len(cmds) > 1:
                 same = sum(c == cmds[0] for c in cmds)
                 res.divergences.append(Divergence(
                     i, k, "duplicated", f"{len(cmds)} commands, {same} identical"))
-            want = _expected(i, tick, cfg)
-            res.checked += 1
-            if isinstance(want, str):
-                res.divergences.append(Divergence(i, k, "no inputs", want))
-            elif want != cmds[0]:
-                res.divergences.append(Divergence(i, k, "differs", _differences(want, cmds[0])))
+            if cfg.run.mode is Mode.REALTIME:
+                if cmds:
+                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg), UNVERIFIABLE)
+                continue
+            if i not in tick.states:
+                res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
+            elif not cmds:
+                if i not in tick.excused:
+                    res.divergences.append(Divergence(i, k, "missing"))
+            else:
+                _compare(res, cmds[0], _expected(i, tick, cfg), "no inputs")
     return res
+
+
+def _compare(res: VerifyResult, logged: WheelCommand, want: WheelCommand | str,
+             no_inputs: str) -> None:
+    if isinstance(want, str):
+        d = Divergence(logged.id, logged.tick, no_inputs, want)
+        (res.unverifiable if no_inputs == UNVERIFIABLE else res.divergences).append(d)
+        return
+    res.checked += 1
+    if want != logged:
+        res.divergences.append(Divergence(logged.id, logged.tick, "differs",
+                                          _differences(want, logged)))
 
 
 def _excuse(ticks: dict[int, _Inputs], events: list[Event]) -> None:

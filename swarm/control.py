@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 from .config import Config
 from .gradient import gradient
-from .messages import LeaderRef, WheelCommand
+from .messages import NO_PEER, LeaderRef, WheelCommand
 from .wheels import unicycle_to_wheels
 
 __all__ = ["NO_REFERENCE", "Command", "Gains", "Reference", "control_step", "gains",
@@ -132,16 +132,23 @@ def control_step(
     peers_xy: Iterable[tuple[float, float]],
     ref: Reference | None,
     cfg: Config,
+    *,
+    peer_ticks: Sequence[int] = (),
+    ref_tick: int = NO_PEER,
 ) -> WheelCommand:
     """Robot ``me``'s command at tick k: :func:`robot_command`, then :func:`wheel_command`,
     with N_i (the peers given that were within R_s) in the order given.
 
     The one control step: the agent process publishes it, ``swarm sim`` applies it, the
     synthetic logs and ``swarm replay --verify`` recompute it. Peers go in id order, so
-    every caller sums the neighbours identically.
+    every caller sums the neighbours identically. ``peer_ticks`` (as ``peer_ids``) and
+    ``ref_tick`` say which inputs it used; the command records those of its neighbours.
     """
     cmd = robot_command(pose, peers_xy, ref, cfg)
     wl, wr = wheel_command(cmd.u, cmd.omega, cfg)
-    nbrs = [j for j, near in zip(peer_ids, cmd.neighbours, strict=True) if near]
+    near = [n for n, inside in enumerate(cmd.neighbours) if inside]
     return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
-                        theta_d=cmd.theta_d, neighbours=nbrs, collision=cmd.collision)
+                        theta_d=cmd.theta_d, neighbours=[peer_ids[n] for n in near],
+                        collision=cmd.collision,
+                        neighbour_ticks=[peer_ticks[n] for n in near] if peer_ticks else [],
+                        ref_tick=ref_tick if ref is not None else NO_PEER)

@@ -55,6 +55,11 @@ Tick = Annotated[int, Meta(ge=0)]
 Time = Annotated[float, Meta(ge=0.0, le=LIMIT)]
 
 
+NO_PEER = -1
+"""``Event.peer`` of an event about no peer in particular (and ``WheelCommand.ref_tick``
+of a command that used no reference)."""
+
+
 class Message(Struct, frozen=True, forbid_unknown_fields=True):
     """A wire message: unknown fields, non-finite and out-of-range numbers are errors when
     it is decoded; :mod:`swarm.codec` encodes and decodes it."""
@@ -91,6 +96,11 @@ class WheelCommand(Message, frozen=True):
     neighbours: list[int]
     """N_i at tick k: the peers within R_s the command was computed from, in id order."""
     collision: bool = False
+    neighbour_ticks: list[Tick] = []
+    """The tick of each neighbour's pose it used, as ``neighbours``: in lockstep all k; in
+    realtime the latest pose the agent had (so ``swarm replay --verify`` can recompute it)."""
+    ref_tick: Annotated[int, Meta(ge=NO_PEER)] = NO_PEER
+    """The tick of the leader reference it used; -1: none (not a follower, or none yet)."""
 
 
 class LeaderRef(Message, frozen=True):
@@ -169,10 +179,6 @@ class EventKind(StrEnum):
     COLLISION = "collision"
     FAULT = "fault"
     """A fault declared in the config ([[faults]]) starts or ends."""
-
-
-NO_PEER = -1
-"""``Event.peer`` of an event about no peer in particular."""
 
 
 class Event(Message, frozen=True):
