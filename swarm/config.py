@@ -19,6 +19,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .ros2_config import PlantConfig, Ros2Config, ros2_problems
+
 __all__ = [
     "Config",
     "ConfigError",
@@ -219,6 +221,9 @@ class Config(_Model):
     faults: list[FaultConfig] = []
     zenoh: dict[str, Any] = {}
     """Passed unchanged to Zenoh (json5 keys), for runs across several hosts."""
+    plant: PlantConfig = PlantConfig()
+    """What the world drives: the simulated robots, or ROS 2 robots (``[ros2]``)."""
+    ros2: Ros2Config = Ros2Config()
 
     @property
     def robot_ids(self) -> list[int]:
@@ -264,6 +269,8 @@ def _physics_problems(cfg: Config) -> list[str]:
             followers[lv.follower] = lv.id
 
     problems += _fault_problems(cfg)
+    problems += ros2_problems(cfg.plant, cfg.ros2, realtime=cfg.run.mode is Mode.REALTIME,
+                              time_scale=cfg.realtime.time_scale, robot_ids=cfg.robot_ids)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):
