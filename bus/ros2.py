@@ -1,0 +1,279 @@
+"""ROS 2 over Zenoh, as rmw_zenoh speaks it: the bridge's session on the robots' router.
+
+The wire (rmw_zenoh's ``docs/design.md`` and ``rmw_zenoh_cpp/src/detail/liveliness_utils.cpp``
+are the spec):
+
+- data key ``<domain_id>/<topic without leading slash>/<DDS type name>/<RIHS01 type hash>``,
+  e.g. ``0/robot1/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16…``;
+- payload: CDR (little-endian, with its 4-byte encapsulation header), by rosbags' Jazzy
+  typestore, which also gives the type hashes (``hash_rihs01``) — neither is written here;
+- a publication's attachment: ``i64 sequence number | i64 source timestamp (ns) | u8 gid
+  length | gid`` (little-endian, Zenoh's serializer);
+- graph discovery by liveliness tokens ``@ros2_lv/<domain>/<zid>/<node id>/<entity id>/
+  <NN|MP|MS>/<enclave>/<namespace>/<node>[/<topic>/<DDS type>/<hash>/<qos>]``, each ``/``
+  inside a component written ``%``, so ``ros2 node list`` / ``ros2 topic list`` on the
+  robots' side show the bridge, its publishers and its subscriptions.
+
+A :class:`Ros2Node` is one Zenoh session (a client of the robots' router: nothing else of the
+run is on it) holding one ROS 2 node. Its callbacks only decode and store, as every Zenoh
+callback here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import struct
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import zenoh
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_typestore
+
+from .session import SessionError, open_session
+
+__all__ = [
+    "ADMIN_SPACE",
+    "QOS_BEST_EFFORT",
+    "QOS_RELIABLE",
+    "Attachment",
+    "PlanarPose",
+    "Ros2Node",
+    "Ros2Publisher",
+    "dds_type_name",
+    "decode",
+    "encode",
+    "endpoint_token",
+    "node_token",
+    "planar_pose",
+    "topic_key",
+    "twist",
+    "type_hash",
+]
+
+ADMIN_SPACE = "@ros2_lv"
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+"""The message definitions of ROS 2 Jazzy (rosbags): types, CDR, RIHS01 hashes."""
+
+QOS_RELIABLE = "1:2:1,10:,:,:,,"
+"""A token's QoS (rmw_zenoh's ``qos_to_keyexpr``, every set policy written out rather than
+left to a default that has changed between releases): reliable, volatile, keep last 10,
+deadline, lifespan and liveliness at their defaults. The bridge's command publishers."""
+QOS_BEST_EFFORT = "2:2:1,10:,:,:,,"
+"""Best effort, volatile, keep last 10: the pose subscriptions (a best-effort reader matches
+a sensor's best-effort and a base's reliable writer alike)."""
+
+
+def dds_type_name(ros_type: str) -> str:
+    """``geometry_msgs/msg/Twist`` -> ``geometry_msgs::msg::dds_::Twist_``."""
+    package, kind, name = ros_type.split("/")
+    return f"{package}::{kind}::dds_::{name}_"
+
+
+def type_hash(ros_type: str) -> str:
+    """The RIHS01 hash of the Jazzy type description (what ``ros2 topic info -v`` prints)."""
+    return str(TYPESTORE.hash_rihs01(ros_type))
+
+
+def topic_key(domain_id: int, topic: str, ros_type: str) -> str:
+    """The Zenoh key of a topic's data."""
+    return f"{domain_id}/{topic.strip('/')}/{dds_type_name(ros_type)}/{type_hash(ros_type)}"
+
+
+def _mangle(name: str) -> str:
+    return name.replace("/", "%")
+
+
+def node_token(domain_id: int, zid: str, node_id: int, namespace: str, node: str,
+               enclave: str = "/") -> str:
+    """The liveliness token of a node (``NN``)."""
+    return (f"{ADMIN_SPACE}/{domain_id}/{zid}/{node_id}/{node_id}/NN/{_mangle(enclave)}/"
+            f"{_mangle(namespace)}/{_mangle(node)}")
+
+
+def endpoint_token(kind: str, domain_id: int, zid: str, node_id: int, entity_id: int,
+                   namespace: str, node: str, topic: str, ros_type: str, qos: str,
+                   enclave: str = "/") -> str:
+    """The liveliness token of a publisher (``MP``) or subscription (``MS``) of a node."""
+    if kind not in ("MP", "MS"):
+        raise ValueError(f"entity kind {kind!r}: a topic endpoint is MP or MS")
+    return (f"{ADMIN_SPACE}/{domain_id}/{zid}/{node_id}/{entity_id}/{kind}/{_mangle(enclave)}/"
+            f"{_mangle(namespace)}/{_mangle(node)}/{_mangle(topic)}/{dds_type_name(ros_type)}/"
+            f"{type_hash(ros_type)}/{qos}")
+
+
+def gid_of(token: str) -> bytes:
+    """An entity's 16-byte GID, from its token key as rmw_zenoh derives it (it uses XXH3-128
+    of the key; any stable 16-byte digest serves, since nothing recomputes another's GID)."""
+    return hashlib.blake2b(token.encode(), digest_size=16).digest()
+
+
+class Attachment(NamedTuple):
+    """What rmw_zenoh attaches to each publication."""
+
+    sequence: int
+    timestamp_ns: int
+    gid: bytes
+
+    def encode(self) -> bytes:
+        return struct.pack("<qqB", self.sequence, self.timestamp_ns, len(self.gid)) + self.gid
+
+    @classmethod
+    def decode(cls, data: bytes) -> Attachment:
+        """Raises ValueError on a short or inconsistent attachment."""
+        if len(data) < 17:
+            raise ValueError(f"attachment of {len(data)} bytes: needs at least 17")
+        seq, ts, n = struct.unpack_from("<qqB", data)
+        if len(data) != 17 + n:
+            raise ValueError(f"attachment of {len(data)} bytes: its gid length says {17 + n}")
+        return cls(seq, ts, bytes(data[17:]))
+
+
+def encode(msg: Any, ros_type: str) -> bytes:
+    """A message of the Jazzy typestore as CDR bytes (zenoh's put wants bytes)."""
+    return bytes(TYPESTORE.serialize_cdr(msg, ros_type))
+
+
+def decode(data: bytes, ros_type: str) -> Any:
+    """CDR bytes as a message of the Jazzy typestore; raises rosbags' ``SerdeError`` on a
+    malformed payload."""
+    return TYPESTORE.deserialize_cdr(data, ros_type)
+
+
+def _stamp(ns: int) -> Any:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return TYPESTORE.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+
+
+def twist(v: float, omega: float, ros_type: str, *, frame_id: str = "",
+          stamp_ns: int = 0) -> Any:
+    """A ``geometry_msgs/msg/Twist`` (or ``TwistStamped``) of forward speed ``v`` (m/s) and
+    yaw rate ``omega`` (rad/s): a planar base's velocity command."""
+    t = TYPESTORE.types
+    vec = t["geometry_msgs/msg/Vector3"]
+    msg = t["geometry_msgs/msg/Twist"](linear=vec(x=v, y=0.0, z=0.0),
+                                        angular=vec(x=0.0, y=0.0, z=omega))
+    if ros_type == "geometry_msgs/msg/Twist":
+        return msg
+    header = t["std_msgs/msg/Header"](stamp=_stamp(stamp_ns), frame_id=frame_id)
+    return t["geometry_msgs/msg/TwistStamped"](header=header, twist=msg)
+
+
+class PlanarPose(NamedTuple):
+    """A robot's pose in its ROS 2 frame: metres, yaw in rad from +x (REP 103)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def planar_pose(msg: Any) -> PlanarPose:
+    """The planar pose of an ``Odometry`` or ``PoseStamped`` (its quaternion's yaw)."""
+    pose = msg.pose.pose if hasattr(msg, "child_frame_id") else msg.pose
+    q = pose.orientation
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return PlanarPose(float(pose.position.x), float(pose.position.y), yaw)
+
+
+@dataclass
+class Ros2Publisher:
+    """One ROS 2 publisher: CDR payload and rmw_zenoh's attachment on each put."""
+
+    ros_type: str
+    _pub: zenoh.Publisher
+    _gid: bytes
+    _token: zenoh.LivelinessToken
+    _seq: itertools.count[int]
+
+    def put(self, msg: Any) -> None:
+        att = Attachment(next(self._seq), time.time_ns(), self._gid)
+        self._pub.put(encode(msg, self.ros_type), attachment=att.encode())
+
+    def undeclare(self) -> None:
+        self._token.undeclare()
+        self._pub.undeclare()
+
+
+OnRos2 = Callable[[Any], None]
+"""A subscription's callback: the decoded message (called on a Zenoh thread: store only)."""
+
+
+class Ros2Node:
+    """A ROS 2 node on its own Zenoh session (a client of the robots' router)."""
+
+    def __init__(self, session: zenoh.Session, domain_id: int, name: str,
+                 namespace: str = "/") -> None:
+        self._session, self.domain_id, self.name, self.namespace = (
+            session, domain_id, name, namespace)
+        self.zid = str(session.info.zid())
+        self.node_id = 0
+        self._entities = itertools.count(1)
+        self._lock = threading.Lock()
+        self.malformed = 0
+        """Payloads on a subscribed key that were not the topic's CDR (dropped, counted)."""
+        self.tokens: list[str] = [node_token(domain_id, self.zid, self.node_id, namespace,
+                                             name)]
+        self._keep: list[Any] = [session.liveliness().declare_token(self.tokens[0])]
+
+    @classmethod
+    def open(cls, connect: Sequence[str], domain_id: int, name: str, *,
+             settings: dict[str, Any] | None = None) -> Ros2Node:
+        """A client session on the robots' router (multicast scouting off, so only the
+        given endpoints are reached). Raises :class:`bus.session.SessionError`."""
+        try:
+            conf = zenoh.Config()
+            conf.insert_json5("mode", '"client"')
+            conf.insert_json5("scouting/multicast/enabled", "false")
+            conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+            for key, value in (settings or {}).items():
+                conf.insert_json5(key, json.dumps(value))
+        except (zenoh.ZError, ValueError) as err:
+            raise SessionError(f"zenoh config of the robots' router: {err}") from None
+        return cls(open_session(conf), domain_id, name)
+
+    def _token(self, kind: str, topic: str, ros_type: str, qos: str) -> str:
+        token = endpoint_token(kind, self.domain_id, self.zid, self.node_id,
+                               next(self._entities), self.namespace, self.name, topic,
+                               ros_type, qos)
+        self.tokens.append(token)
+        return token
+
+    def publisher(self, topic: str, ros_type: str, qos: str = QOS_RELIABLE) -> Ros2Publisher:
+        token = self._token("MP", topic, ros_type, qos)
+        pub = self._session.declare_publisher(topic_key(self.domain_id, topic, ros_type))
+        return Ros2Publisher(ros_type, pub, gid_of(token),
+                             self._session.liveliness().declare_token(token), itertools.count(1))
+
+    def subscribe(self, topic: str, ros_type: str, on_message: OnRos2,
+                  qos: str = QOS_BEST_EFFORT) -> None:
+        """Decode each sample of the topic and hand it on; a malformed one is counted."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                msg = decode(sample.payload.to_bytes(), ros_type)
+            except SerdeError:
+                with self._lock:
+                    self.malformed += 1
+                return
+            on_message(msg)
+
+        token = self._token("MS", topic, ros_type, qos)
+        self._keep += [
+            self._session.declare_subscriber(topic_key(self.domain_id, topic, ros_type),
+                                             on_sample),
+            self._session.liveliness().declare_token(token)]
+
+    def close(self) -> None:
+        self._session.close()
+
+    def __enter__(self) -> Ros2Node:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
