@@ -18,12 +18,21 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from swarm.config import Config
+from swarm.ros2_config import PlantKind
 
 __all__ = ["ROLES", "RoleSpec", "role_named"]
 
 
 def _single(cfg: Config) -> list[int]:
     return [0]
+
+
+def _sim_world(cfg: Config) -> list[int]:
+    return [0] if cfg.plant.kind is PlantKind.SIM else []
+
+
+def _ros2_world(cfg: Config) -> list[int]:
+    return [0] if cfg.plant.kind is PlantKind.ROS2 else []
 
 
 @dataclass(frozen=True)
@@ -68,7 +77,11 @@ ROLES: tuple[RoleSpec, ...] = (
              live=True, rights="recorder"),
     RoleSpec("leader", "leader", ids=lambda cfg: [0] if cfg.leaders else []),
     RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids), restartable=True),
-    RoleSpec("world", "simworld", clock=True, rights="world"),
+    RoleSpec("world", "simworld", clock=True, rights="world", ids=_sim_world),
+    # Driving ROS 2 robots, the world's death signal is SIGTERM: its puts never block in
+    # realtime, so it still sends every robot zero velocity (simworld.ros2_plant).
+    RoleSpec("world", "simworld", clock=True, rights="world", ids=_ros2_world,
+             death_signal=signal.SIGTERM),
 )
 """The roles of a run, in start order."""
 

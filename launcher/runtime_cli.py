@@ -245,7 +245,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("config")
     sp.add_argument("--run-id", required=True, help="the rules hold for swarm/<run-id>/ only")
 
-    for spec in ROLES:
+    for spec in {s.name: s for s in ROLES}.values():  # the world has one entry per plant
         # Listed for `swarm --help`; `swarm.cli.main` hands the arguments to the module.
         add(spec.name, None, f"one {spec.name} process (python -m {spec.module}; --help there)",
             add_help=False)

@@ -1,4 +1,6 @@
-"""The world role: the tick protocol (:mod:`simworld.tick`) around the simulated plant."""
+"""The world role: the tick protocol (:mod:`simworld.tick`) around the config's plant: the
+simulated robots (:class:`simworld.plant.SimPlant`) or ROS 2 robots
+(:class:`simworld.ros2_plant.Ros2Plant`)."""
 
 from __future__ import annotations
 
@@ -9,10 +11,13 @@ from pathlib import Path
 
 from bus.args import parse_members, role_main
 from bus.role import Role
+from bus.session import SessionError
 from swarm.config import Mode
+from swarm.ros2_config import PlantKind
 from swarm.trajectory import NoStates, TrajectoryBuilder
 
 from .plant import Plant, SimPlant
+from .ros2_plant import Ros2Plant
 from .tick import TickServer
 
 __all__ = ["add_clock_arguments", "main", "run_clock", "run_world"]
@@ -61,7 +66,24 @@ def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:
 
 
 def run_world(role: Role, args: argparse.Namespace) -> int:
-    return run_clock(role, args, SimPlant(role.cfg))
+    """The config's plant under the tick protocol: the simulated robots, or ROS 2 robots
+    (whose every first pose must arrive before the run may start)."""
+    if role.cfg.plant.kind is PlantKind.SIM:
+        return run_clock(role, args, SimPlant(role.cfg))
+    try:
+        plant = Ros2Plant.open(role)
+    except SessionError as err:
+        print(f"error: {role.name}: the robots' router: {err}", file=sys.stderr)
+        return 1
+    with plant:
+        missing = plant.missing_poses(role.cfg.ros2.pose_timeout, role.stopping.is_set)
+        if role.stopping.is_set():
+            return 0
+        for robot in missing:
+            print(f"error: {role.name}: {plant.missing_line(robot)}", file=sys.stderr)
+        if missing:
+            return 1
+        return run_clock(role, args, plant)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

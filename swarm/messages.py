@@ -169,6 +169,12 @@ class EventKind(StrEnum):
     COLLISION = "collision"
     FAULT = "fault"
     """A fault declared in the config ([[faults]]) starts or ends."""
+    PLANT = "plant"
+    """What the world drives a robot through (a ROS 2 plant: its router and topics)."""
+    STALE_POSE = "stale_pose"
+    """A ROS 2 robot's pose is older than ``realtime.cmd_timeout``: it is sent zero velocity."""
+    POSE_JUMP = "pose_jump"
+    """A ROS 2 robot's pose moved beyond what its wheels allow: stopped for the rest of the run."""
 
 
 NO_PEER = -1

@@ -29,10 +29,10 @@ def test_a_bridge_role_stands_in_for_the_world(tmp_path: Path, monkeypatch: pyte
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the bridge package lives under tests/
     cfg_path = variant(CONFIGS / "one_leader.toml", tmp_path / "b.toml", run={"duration": 2.0})
     cfg = load_config(cfg_path)
-    world = next(r for r in ROLES if r.clock)
-    roles = [replace(world, name="bridge", module="tests.simworld.bridge") if r is world else r
+    # The world has one entry per plant (its death signal differs); this config's is the sim's.
+    roles = [replace(r, name="bridge", module="tests.simworld.bridge") if r.clock else r
              for r in ROLES]
-    assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge"]
+    assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge", "bridge"]
     code = up(cfg, UpOptions(config_path=cfg_path, out_dir=tmp_path / "run", progress=False),
               roles)
     out = capsys.readouterr()

@@ -1,0 +1,103 @@
+"""The ROS 2 plant's guard: zero velocity to every robot once the bridge is gone, however.
+
+A process that drives hardware can be SIGKILLed, and then no code of it runs: nothing it
+does on exit can stop the robots it was driving. So the bridge starts this small process
+and keeps a pipe to it open: the guard declares its own publishers on every robot's command
+topic (its own session on the robots' router, a node ``<node>_guard``), says ``ready``, and
+blocks reading the pipe. When the pipe closes — the bridge released it at its end, or the
+kernel closed it as the bridge died — it sends every robot one zero velocity and exits.
+SIGINT and SIGTERM (sent to the bridge's whole process group by ``swarm up``) are ignored:
+its job is precisely what is left to do after them. What stays uncovered: SIGKILL of the
+guard and the bridge together (the kill of a whole process group); a robot's own command
+timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there.
+
+``python -m bus.ros2_guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
+it); the pipe's end is the rest of stdin.
+"""
+
+from __future__ import annotations
+
+import json
+import select
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from .ros2 import Ros2Node, twist
+from .session import SessionError
+
+__all__ = ["Guard", "GuardTask", "main"]
+
+
+@dataclass(frozen=True)
+class GuardTask:
+    connect: list[str]
+    domain_id: int
+    node: str
+    commands: list[tuple[str, str]]
+    """(topic, ROS 2 type) of every robot's velocity command."""
+    frame_id: str = ""
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+class Guard:
+    """The bridge's handle on its guard process."""
+
+    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+        self._proc = proc
+
+    @classmethod
+    def start(cls, task: GuardTask, timeout: float) -> Guard:
+        """Start the guard and wait until its publishers are declared; raises
+        :class:`bus.session.SessionError` if it is not ready within ``timeout`` s."""
+        proc = subprocess.Popen([sys.executable, "-m", "bus.ros2_guard"],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        assert proc.stdin is not None and proc.stdout is not None
+        proc.stdin.write(json.dumps(asdict(task)).encode() + b"\n")
+        proc.stdin.flush()
+        ready, _, _ = select.select([proc.stdout], [], [], timeout)
+        line = proc.stdout.readline() if ready else b""
+        if line.strip() != b"ready":
+            proc.kill()
+            proc.wait()
+            raise SessionError(f"the ROS 2 guard did not start within {timeout:g} s "
+                               f"({line.decode(errors='replace').strip() or 'no answer'})")
+        return cls(proc)
+
+    def release(self, timeout: float = 5.0) -> None:
+        """Close the pipe (the guard sends its zeros) and wait for it to end."""
+        assert self._proc.stdin is not None
+        self._proc.stdin.close()
+        try:
+            self._proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    task = GuardTask(**json.loads(sys.stdin.buffer.readline()))
+    try:
+        node = Ros2Node.open(task.connect, task.domain_id, f"{task.node}_guard",
+                             settings=task.settings)
+    except SessionError as err:
+        print(f"error: {err}", flush=True)
+        return 1
+    with node:
+        pubs = [(node.publisher(topic, ros_type), ros_type) for topic, ros_type in task.commands]
+        print("ready", flush=True)
+        while sys.stdin.buffer.read(4096):
+            pass  # nothing else is ever written: this waits for the pipe's end
+        for pub, ros_type in pubs:
+            pub.put(twist(0.0, 0.0, ros_type, frame_id=task.frame_id, stamp_ns=time.time_ns()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,234 @@
+"""The ROS 2 plant: real robots (or any ROS 2 base) over rmw_zenoh, behind :class:`Plant`.
+
+Each robot's pose (``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``) becomes
+its state through :class:`swarm.ros2_frame.FrameMap`; each wheel command, saturated at
+``max_wheel_speed``, becomes (u, ω) by eq. (2) and a ``Twist`` (or ``TwistStamped``) of
+forward speed u·metres_per_unit and yaw rate ω. The world's tick protocol paces it at the
+wall clock and zeroes the wheels of a robot whose agent is lost or whose command is stale.
+
+Two trust domains: the plant's :class:`bus.ros2.Ros2Node` is a second Zenoh session, on the
+robots' router. Nothing of the run (keys, credentials, access rules) is declared there, and
+the only things taken from it are the poses made states here.
+
+It never leaves a robot driving when it cannot be sure of the command:
+
+- a robot whose pose is older than ``realtime.cmd_timeout`` is sent zero velocity until a
+  fresh pose arrives (``stale_pose`` event);
+- a pose that moved farther, or turned more, than the wheel limit allows in the time since
+  the last one (plus ``ros2.jump_slack``) stops that robot for the rest of the run
+  (``pose_jump``): a motion-capture swap or glitch;
+- :meth:`close` (the run's end, SIGINT/SIGTERM, the launcher's death: the world's death
+  signal is SIGTERM for this plant) sends every robot zero velocity;
+- if the world process itself is SIGKILLed, :mod:`bus.ros2_guard` (a small process of its
+  own, started here) sees its pipe close and sends the zeros.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bus.role import Role
+from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key, twist
+from bus.ros2_guard import Guard, GuardTask
+from bus.session import SessionError
+from swarm.config import Config
+from swarm.control import wrap
+from swarm.kinematics import saturate_wheels
+from swarm.messages import EventKind
+from swarm.ros2_frame import FrameMap
+from swarm.wheels import wheels_to_unicycle
+
+__all__ = ["Ros2Plant", "frame_maps", "velocities"]
+
+F64 = NDArray[np.float64]
+
+
+def frame_maps(cfg: Config) -> dict[int, FrameMap]:
+    """Each robot's map between the config's frame and its pose's frame."""
+    r = cfg.ros2
+    if r.pose_frame == "start":
+        return {rc.id: FrameMap.at_start(rc.start, r.metres_per_unit) for rc in cfg.robots}
+    shared = FrameMap(*r.origin, r.metres_per_unit)
+    return {i: shared for i in cfg.robot_ids}
+
+
+def velocities(wheels: F64, cfg: Config) -> tuple[F64, F64]:
+    """Eq. (2) of the saturated wheel speeds: forward speed (m/s) and yaw rate (rad/s)."""
+    m = cfg.robot
+    wl, wr = saturate_wheels(wheels[:, 0], wheels[:, 1], m.max_wheel_speed)
+    u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+    return u * cfg.ros2.metres_per_unit, omega
+
+
+class _Latest:
+    """The newest pose of each robot and when it arrived (monotonic s); the callbacks
+    store here, under one lock."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.pose: dict[int, tuple[PlanarPose, float]] = {}
+        self.arrived = threading.Condition(self.lock)
+
+    def on_pose(self, robot: int) -> Callable[[Any], None]:
+        def store(msg: Any) -> None:
+            p = planar_pose(msg)
+            if not all(map(math.isfinite, p)):
+                return  # never a state
+            with self.lock:
+                self.pose[robot] = (p, time.monotonic())
+                self.arrived.notify_all()
+
+        return store
+
+
+class Ros2Plant:
+    """ROS 2 robots as the world's plant (realtime only: the config refuses lockstep)."""
+
+    @classmethod
+    def open(cls, role: Role) -> Ros2Plant:
+        """The session on the robots' router and the guard; raises
+        :class:`bus.session.SessionError` naming what could not be reached."""
+        r = role.cfg.ros2
+        node = Ros2Node.open(r.connect, r.domain_id, r.node, settings=r.zenoh)
+        task = GuardTask(list(r.connect), r.domain_id, r.node,
+                         [(r.cmd_topic_of(i), r.cmd_type.value) for i in role.cfg.robot_ids],
+                         r.cmd_frame_id, dict(r.zenoh))
+        try:
+            guard = Guard.start(task, timeout=r.pose_timeout)
+        except SessionError:
+            node.close()
+            raise
+        return cls(role, node, guard)
+
+    def __init__(self, role: Role, node: Ros2Node, guard: Guard | None = None) -> None:
+        self.role, self.cfg, self.node, self.guard = role, role.cfg, node, guard
+        cfg, r = role.cfg, role.cfg.ros2
+        self.ids = cfg.robot_ids
+        self.maps = frame_maps(cfg)
+        self.latest = _Latest()
+        self._pubs: dict[int, Ros2Publisher] = {}
+        for i in self.ids:
+            node.subscribe(r.pose_topic_of(i), r.pose.ros_type, self.latest.on_pose(i))
+            self._pubs[i] = node.publisher(r.cmd_topic_of(i), r.cmd_type.value)
+        self._poses = np.zeros((len(self.ids), 3))
+        self._taken: dict[int, float] = {}
+        """When the pose in the states arrived, per robot (monotonic s)."""
+        self.stale: set[int] = set()
+        self.jumped: set[int] = set()
+        self.tick = 0
+        m = cfg.robot
+        self._v_max = m.max_speed
+        self._w_max = 2 * m.max_speed / m.axle_length
+        self._closed = False
+        self._announced = False
+
+    def describe(self, robot: int) -> str:
+        """Where robot ``robot`` is read and driven (the ``plant`` event's detail)."""
+        r = self.cfg.ros2
+        return (f"ros2 router {','.join(r.connect)} domain {r.domain_id}: pose "
+                f"{r.pose_topic_of(robot)} ({r.pose.ros_type}), cmd {r.cmd_topic_of(robot)} "
+                f"({r.cmd_type.value}), {r.pose_frame} frame, {r.metres_per_unit:g} m/unit")
+
+    def missing_poses(self, timeout: float, cancelled: Callable[[], bool]) -> list[int]:
+        """Wait up to ``timeout`` wall s for every robot's first pose; those still missing."""
+        until = time.monotonic() + timeout
+        with self.latest.lock:
+            while True:
+                missing = [i for i in self.ids if i not in self.latest.pose]
+                left = until - time.monotonic()
+                if not missing or left <= 0 or cancelled():
+                    return missing
+                self.latest.arrived.wait(min(left, 0.2))
+
+    def missing_line(self, robot: int) -> str:
+        r = self.cfg.ros2
+        topic = r.pose_topic_of(robot)
+        return (f"robot {robot}: no pose on {topic} ({r.pose.ros_type}, Zenoh key "
+                f"{topic_key(r.domain_id, topic, r.pose.ros_type)}) from "
+                f"{','.join(r.connect)} within {r.pose_timeout:g} s")
+
+    def _event(self, kind: EventKind, robot: int, detail: str) -> None:
+        self.role.event(kind, self.tick, self.tick * self.cfg.run.dt, peer=robot, detail=detail)
+
+    def poses(self) -> F64:
+        """The newest plausible pose of every robot, in the config's frame."""
+        if not self._announced:
+            self._announced = True
+            for i in self.ids:
+                self._event(EventKind.PLANT, i, self.describe(i))
+        now = time.monotonic()
+        with self.latest.lock:
+            latest = dict(self.latest.pose)
+        timeout = self.cfg.realtime.cmd_timeout
+        for row, i in enumerate(self.ids):
+            if i not in latest:
+                continue
+            ros, arrived = latest[i]
+            if arrived != self._taken.get(i) and i not in self.jumped:
+                self._take(row, i, self.maps[i].to_config(*ros), arrived)
+            age = now - arrived
+            if age > timeout and i not in self.stale:
+                self.stale.add(i)
+                self._event(EventKind.STALE_POSE, i, f"no pose for {age:.3f} s (more than "
+                            f"cmd_timeout {timeout:g} s); robot sent zero velocity")
+            elif age <= timeout:
+                self.stale.discard(i)
+        return self._poses
+
+    def _take(self, row: int, i: int, pose: tuple[float, float, float], arrived: float) -> None:
+        """Accept a new pose unless it is implausible after the one before."""
+        before = self._taken.get(i)
+        if before is not None:
+            span = arrived - before + self.cfg.ros2.jump_slack
+            px, py, pth = self._poses[row].tolist()
+            moved = math.hypot(pose[0] - px, pose[1] - py)
+            turned = abs(wrap(pose[2] - pth))
+            if moved > self._v_max * span or turned > self._w_max * span:
+                self.jumped.add(i)
+                self._event(EventKind.POSE_JUMP, i, (
+                    f"moved {moved:g} {self.cfg.run.length_unit} and turned {turned:.3f} rad "
+                    f"in {arrived - before:.3f} s (the wheels allow {self._v_max * span:g} "
+                    f"and {self._w_max * span:.3f}); robot stopped for the rest of the run"))
+                return
+        self._poses[row] = pose
+        self._taken[i] = arrived
+
+    def step(self, wheels: F64) -> None:
+        """Send each robot its velocity for the next dt (zero where the plant is unsure)."""
+        v, omega = velocities(wheels, self.cfg)
+        for row, i in enumerate(self.ids):
+            if i in self.stale or i in self.jumped or i not in self._taken:
+                self._send(i, 0.0, 0.0)
+            else:
+                self._send(i, float(v[row]), float(omega[row]))
+        self.tick += 1
+
+    def _send(self, robot: int, v: float, omega: float) -> None:
+        r = self.cfg.ros2
+        self._pubs[robot].put(twist(v, omega, r.cmd_type.value, frame_id=r.cmd_frame_id,
+                                    stamp_ns=time.time_ns()))
+
+    def close(self) -> None:
+        """Zero velocity to every robot, then the guard (which sends its zeros too) and the
+        robots' session."""
+        if self._closed:
+            return
+        self._closed = True
+        for i in self.ids:
+            self._send(i, 0.0, 0.0)
+        if self.guard is not None:
+            self.guard.release()
+        self.node.close()
+
+    def __enter__(self) -> Ros2Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
