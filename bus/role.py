@@ -137,6 +137,12 @@ class Role:
         role = cls(name, rid, cfg, Keys(args.run_id), link)
 
         def on_signal(signum: int, frame: FrameType | None) -> None:
+            # A second signal would run this handler inside the first one, and block for
+            # good on the lock Event.set holds: block both before touching it (stopping is
+            # for good; SIGKILL still ends the process).
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+            if role.stopping.is_set():
+                return
             role.stopped_by = role.stopped_by or signal.Signals(signum).name
             role.stopping.set()
 

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from .ros2 import Ros2Node, twist
+from .ros2 import Ros2Node, encode, twist
 from .session import SessionError
 
 __all__ = ["Guard", "GuardTask", "main"]
@@ -91,6 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     with node:
         pubs = [(node.publisher(topic, ros_type), ros_type) for topic, ros_type in task.commands]
+        for ros_type in {t for _, t in task.commands}:
+            # rosbags generates a type's serializer at its first use (half a second): not
+            # when the robots are waiting for their zeros.
+            encode(twist(0.0, 0.0, ros_type), ros_type)
         print("ready", flush=True)
         while sys.stdin.buffer.read(4096):
             pass  # nothing else is ever written: this waits for the pipe's end

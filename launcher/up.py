@@ -95,6 +95,14 @@ class _Child:
     def label(self) -> str:
         return f"{self.name} (pid {self.proc.pid})"
 
+    def errors(self, at_most: int = 5) -> list[str]:
+        """The ``error:`` lines its output ends with (a role's one line per problem)."""
+        try:
+            lines = Path(self.log.name).read_text(errors="replace").splitlines()
+        except OSError:
+            return []
+        return [ln for ln in lines if ln.startswith("error:")][-at_most:]
+
 
 def _describe_exit(code: int) -> str:
     if code < 0:
@@ -294,6 +302,8 @@ class _Launch:
                     continue
                 self.failures.append(msg)
                 tqdm.write(f"error: {msg} (its output: {self.out / 'roles'})", file=sys.stderr)
+                for line in c.errors():  # what it said went wrong, e.g. a robot without pose
+                    tqdm.write(f"  {line}", file=sys.stderr)
 
     def inject(self, now: float, report: Callable[[str, float], None]) -> None:
         """The process faults due at sim time ``now`` on this host's members: SIGKILL, or

@@ -11,7 +11,8 @@ It places each robot at its config start (mapped to metres by ``[ros2]``: ``orig
 shared frame; odometry from each robot's start for ``frame = "start"``). Lines on stdin
 inject faults: ``stop ID`` (no more poses of robot ID), ``jump ID DX`` (its published pose
 shifted by DX metres along x from now on); each is acknowledged on stdout with the
-monotonic time it took effect. On SIGINT or SIGTERM it prints the last command of every
+monotonic time it took effect; ``zero ID`` is answered when robot ID is next sent zero
+velocity. On SIGINT or SIGTERM it prints the last command of every
 robot and the final distances, and writes them, with every command received, to
 ``--report``.
 """

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import zenoh
 from rosbags.typesys import Stores, get_typestore
-from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
+from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber, ZenohSession
 
 from swarm.config import Config, load_config
 
@@ -75,6 +75,7 @@ class Fleet:
             yaw = th + math.pi / 2 + phi0
             self.robots[rc.id] = Robot(rc.id, p, yaw, (p, yaw))
         self.lock = threading.Lock()
+        self.commanded = threading.Condition(self.lock)
         self.min_distance = math.inf
         self.stopping = threading.Event()
         self._subs = [
@@ -96,6 +97,7 @@ class Fleet:
                 r = self.robots[robot]
                 r.cmd = (float(t.linear.x), float(t.angular.z))
                 r.commands.append((time.monotonic(), *r.cmd))
+                self.commanded.notify_all()
 
         return on_cmd
 
@@ -151,11 +153,24 @@ class Fleet:
                 "twist": t["geometry_msgs/msg/TwistWithCovariance"](twist=twist,
                                                                     covariance=np.zeros(36))}
 
+    def _await_zero(self, robot: Robot) -> None:
+        with self.lock:
+            seen = len(robot.commands)
+            while not any(v == w == 0.0 for _, v, w in robot.commands[seen:]):
+                self.commanded.wait()
+            t = next(t for t, v, w in robot.commands[seen:] if v == w == 0.0)
+        print(f"fleet: robot {robot.id} zero at {t:.6f}", flush=True)
+
     def control(self) -> None:
-        """Fault injection from stdin: ``stop ID``, ``jump ID DX``."""
+        """From stdin: ``stop ID``, ``jump ID DX`` (faults), ``zero ID`` (say when robot ID
+        is next sent zero velocity)."""
         for line in sys.stdin:
             words = line.split()
             if not words:
+                continue
+            if words[0] == "zero":
+                threading.Thread(target=self._await_zero, args=(self.robots[int(words[1])],),
+                                 daemon=True).start()
                 continue
             with self.lock:
                 robot = self.robots[int(words[1])]
@@ -175,6 +190,12 @@ class Fleet:
             final = {f"{a.id}-{b.id}": abs(a.where - b.where) / m
                      for a, b in itertools.combinations(self.robots.values(), 2)}
         return {"robots": robots, "final_distances": final, "min_distance": self.min_distance}
+
+    def close(self) -> None:
+        """The SDK's entities, then its (shared) session."""
+        for e in [*self._subs, *self._pubs.values()]:
+            e.close()
+        ZenohSession.get_instance().close()
 
 
 def _router(endpoint: str) -> zenoh.Session:
@@ -219,5 +240,6 @@ def main(argv: Sequence[str] | None = None) -> int:
           + f" (min over the run {rep['min_distance']:.2f}) {cfg.run.length_unit}", flush=True)
     if args.report is not None:
         args.report.write_text(json.dumps(rep))
+    fleet.close()
     router.close()
     return 0
