@@ -71,7 +71,8 @@ class _Latest:
     """The newest pose of each robot and when it arrived (monotonic s); the callbacks
     store here, under one lock."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float]) -> None:
+        self.clock = clock
         self.lock = threading.Lock()
         self.pose: dict[int, tuple[PlanarPose, float]] = {}
         self.arrived = threading.Condition(self.lock)
@@ -82,7 +83,7 @@ class _Latest:
             if not all(map(math.isfinite, p)):
                 return  # never a state
             with self.lock:
-                self.pose[robot] = (p, time.monotonic())
+                self.pose[robot] = (p, self.clock())
                 self.arrived.notify_all()
 
         return store
@@ -107,12 +108,15 @@ class Ros2Plant:
             raise
         return cls(role, node, guard)
 
-    def __init__(self, role: Role, node: Ros2Node, guard: Guard | None = None) -> None:
+    def __init__(self, role: Role, node: Ros2Node, guard: Guard | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """``clock``: when a pose arrived and how old it is (seconds; the wall clock's)."""
         self.role, self.cfg, self.node, self.guard = role, role.cfg, node, guard
+        self.clock = clock
         cfg, r = role.cfg, role.cfg.ros2
         self.ids = cfg.robot_ids
         self.maps = frame_maps(cfg)
-        self.latest = _Latest()
+        self.latest = _Latest(clock)
         self._pubs: dict[int, Ros2Publisher] = {}
         for i in self.ids:
             node.subscribe(r.pose_topic_of(i), r.pose.ros_type, self.latest.on_pose(i))
@@ -138,11 +142,11 @@ class Ros2Plant:
 
     def missing_poses(self, timeout: float, cancelled: Callable[[], bool]) -> list[int]:
         """Wait up to ``timeout`` wall s for every robot's first pose; those still missing."""
-        until = time.monotonic() + timeout
+        until = self.clock() + timeout
         with self.latest.lock:
             while True:
                 missing = [i for i in self.ids if i not in self.latest.pose]
-                left = until - time.monotonic()
+                left = until - self.clock()
                 if not missing or left <= 0 or cancelled():
                     return missing
                 self.latest.arrived.wait(min(left, 0.2))
@@ -163,7 +167,7 @@ class Ros2Plant:
             self._announced = True
             for i in self.ids:
                 self._event(EventKind.PLANT, i, self.describe(i))
-        now = time.monotonic()
+        now = self.clock()
         with self.latest.lock:
             latest = dict(self.latest.pose)
         timeout = self.cfg.realtime.cmd_timeout

@@ -1,0 +1,152 @@
+"""The ROS 2 plant's per-tick logic, on a real Role over the loopback bus and a stand-in for
+the robots' node (CDR messages from rosbags' Jazzy typestore), with a clock the test moves:
+poses become states through the frame map, commands become Twists by eq. (2), and the plant
+sends zero velocity on a stale pose, after a pose jump (for good) and at its close."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from bus.role import Role
+from bus.ros2 import decode, encode
+from bus.testing import LoopbackBus
+from simworld.ros2_plant import Ros2Plant
+from swarm.config import Config, load_config
+from swarm.keys import Keys
+
+TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
+JAZZY = get_typestore(Stores.ROS2_JAZZY)
+ODOM = "nav_msgs/msg/Odometry"
+
+
+class _Publisher:
+    def __init__(self, sent: list[tuple[str, float, float]], topic: str, ros_type: str) -> None:
+        self.sent, self.topic, self.ros_type = sent, topic, ros_type
+
+    def put(self, msg: Any) -> None:
+        back = decode(encode(msg, self.ros_type), self.ros_type)  # what goes on the wire
+        self.sent.append((self.topic, back.linear.x, back.angular.z))
+
+
+class _Node:
+    """What the plant uses of :class:`bus.ros2.Ros2Node`: subscribe, publisher, close."""
+
+    def __init__(self) -> None:
+        self.subs: dict[str, Callable[[Any], None]] = {}
+        self.sent: list[tuple[str, float, float]] = []
+        self.closed = False
+
+    def subscribe(self, topic: str, ros_type: str, on_message: Callable[[Any], None]) -> None:
+        assert ros_type == ODOM
+        self.subs[topic] = on_message
+
+    def publisher(self, topic: str, ros_type: str) -> _Publisher:
+        return _Publisher(self.sent, topic, ros_type)
+
+    def close(self) -> None:
+        self.closed = True
+
+    def odom(self, robot: int, x: float, y: float, yaw: float) -> None:
+        t = JAZZY.types
+        pose = t["geometry_msgs/msg/Pose"](
+            position=t["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+            orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                                          w=math.cos(yaw / 2)))
+        zero = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        msg = t[ODOM](
+            header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](
+                sec=0, nanosec=0), frame_id="odom"),
+            child_frame_id="base_footprint",
+            pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+            twist=t["geometry_msgs/msg/TwistWithCovariance"](
+                twist=t["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
+                covariance=np.zeros(36)))
+        self.subs[f"/robot{robot}/odom"](decode(encode(msg, ODOM), ODOM))
+
+    def last(self, robot: int) -> tuple[float, float]:
+        _, v, w = next(s for s in reversed(self.sent) if s[0] == f"/robot{robot}/cmd_vel")
+        return v, w
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def rig() -> tuple[Ros2Plant, _Node, _Clock, Config]:
+    cfg = load_config(TURTLEBOTS)
+    node, clock = _Node(), _Clock()
+    role = Role("world", 0, cfg, Keys("t"), LoopbackBus().link("world"))
+    plant = Ros2Plant(role, node, clock=clock)  # type: ignore[arg-type]
+    for i in cfg.robot_ids:
+        node.odom(i, 0.0, 0.0, 0.0)  # each odometry begins at its start (frame = "start")
+    return plant, node, clock, cfg
+
+
+def test_odometry_at_start_is_the_start_and_wheels_drive_by_eq_2(rig: Any) -> None:
+    plant, node, clock, cfg = rig
+    np.testing.assert_allclose(plant.poses(), [rc.start for rc in cfg.robots], atol=1e-12)
+    clock.now += 0.5
+    node.odom(1, 0.1, 0.0, 0.0)  # 10 cm straight ahead: robot 1 faces +y at (0, 125)
+    node.odom(2, 0.0, 0.0, 0.0)
+    node.odom(3, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(plant.poses()[0], [0.0, 135.0, 0.0], atol=1e-9)
+    plant.step(np.array([[2.0, -2.0], [1.0, 1.0], [0.0, 0.0]]))
+    r, L = cfg.robot.wheel_radius, cfg.robot.axle_length
+    assert node.last(1) == pytest.approx((0.01 * r * 2.0, 0.0))
+    assert node.last(2) == pytest.approx((0.0, -r / L * 2.0))
+
+
+def test_stale_pose_stops_the_robot_until_a_fresh_one(rig: Any) -> None:
+    plant, node, clock, cfg = rig
+    go = np.full((3, 2), [2.0, -2.0])
+    plant.poses()
+    clock.now += cfg.realtime.cmd_timeout + 0.01
+    node.odom(1, 0.0, 0.0, 0.0)
+    node.odom(2, 0.0, 0.0, 0.0)  # robot 3 says nothing
+    plant.poses()
+    plant.step(go)
+    assert plant.stale == {3}
+    assert node.last(3) == (0.0, 0.0) and node.last(1)[0] > 0
+    node.odom(3, 0.0, 0.0, 0.0)
+    plant.poses()
+    plant.step(go)
+    assert node.last(3)[0] > 0
+
+
+def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Any) -> None:
+    plant, node, clock, _ = rig
+    go = np.full((3, 2), [2.0, -2.0])
+    plant.poses()
+    clock.now += 0.02
+    node.odom(2, 0.5, 0.0, 0.0)  # 50 cm in 20 ms: a mocap swap, not a Burger
+    node.odom(1, 0.004, 0.0, 0.0)  # 4 mm in 20 ms: what its wheels allow
+    before = plant.poses()[1].copy()
+    plant.step(go)
+    assert plant.jumped == {2}
+    assert node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
+    np.testing.assert_allclose(before, [125.0, 125.0, 0.0], atol=1e-9)  # its last plausible
+    clock.now += 0.02
+    node.odom(2, 0.0, 0.0, 0.0)  # back where it was: still stopped
+    plant.poses()
+    plant.step(go)
+    assert node.last(2) == (0.0, 0.0)
+
+
+def test_close_sends_every_robot_zero(rig: Any) -> None:
+    plant, node, _, cfg = rig
+    plant.poses()
+    plant.step(np.full((3, 2), [2.0, -2.0]))
+    plant.close()
+    assert all(node.last(i) == (0.0, 0.0) for i in cfg.robot_ids) and node.closed
