@@ -79,6 +79,12 @@ def stop_on_signals(stop: threading.Event,
     ``stop``. A loop that checks it ends cleanly where a KeyboardInterrupt could not."""
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
+        # A second signal would run this handler inside the first one, and block for good on
+        # the lock Event.set holds: block both before touching it (stopping is for good;
+        # SIGKILL still ends the process).
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        if stop.is_set():
+            return
         if on_stop is not None:
             on_stop(signal.Signals(signum))
         stop.set()

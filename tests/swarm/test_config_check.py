@@ -119,7 +119,7 @@ def _check(paths: list[Path]) -> list[Result]:
              for p in paths]
     results = []
     for p, proc in zip(paths, procs, strict=True):
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=300)  # ~30 at once on a busy 2-core machine
         results.append(Result(p, proc.returncode, out, err))
     return results
 
