@@ -10,12 +10,13 @@ commands the agents sent, not the simulated world's arcs.
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from launcher.registry import ROLES, RoleSpec
+from launcher.registry import ROLES
 from launcher.up import UpOptions, up
 from swarm.config import load_config
 from swarm.sim import simulate
@@ -29,10 +30,11 @@ def test_a_bridge_role_stands_in_for_the_world(tmp_path: Path, monkeypatch: pyte
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the bridge package lives under tests/
     cfg_path = variant(CONFIGS / "one_leader.toml", tmp_path / "b.toml", run={"duration": 2.0})
     cfg = load_config(cfg_path)
-    # The bridge's whole entry, its rights stated: it publishes what the world publishes.
-    bridge = RoleSpec("bridge", "tests.simworld.bridge", clock=True, rights="world")
-    roles = [bridge if r.clock else r for r in ROLES]
-    assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge"]
+    # The bridge's entry, its rights stated: it publishes what the world publishes. (The world
+    # has one entry per plant, for the config's plant kind; both become the bridge.)
+    roles = [replace(r, name="bridge", module="tests.simworld.bridge", rights="world")
+             if r.clock else r for r in ROLES]
+    assert [r.name for r in roles] == ["recorder", "live", "leader", "agent", "bridge", "bridge"]
     code = up(cfg, UpOptions(config_path=cfg_path, out_dir=tmp_path / "run", progress=False),
               roles)
     out = capsys.readouterr()
