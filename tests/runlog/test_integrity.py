@@ -9,7 +9,9 @@ the wheel speeds.
 from __future__ import annotations
 
 import random
+import re
 import subprocess
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -20,10 +22,13 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from runlog.logfile import LogMessage, LogWriter, read_log
+from runlog.synthetic import runtime_messages
 from runlog.verify import verify_log
+from swarm.config import parse_config
 from swarm.messages import WheelCommand
+from swarm.sim import simulate
 
-from .conftest import ROOT, Scenario
+from .conftest import ROOT, Scenario, short_config, write_log
 
 SWARM = ["swarm"]
 
@@ -231,3 +236,62 @@ def test_verify_of_a_cut_log_says_what_it_checked_and_fails(good_log: Path, tmp_
     assert out.stdout.startswith("INCOMPLETE: the log is not finished")
     assert f"of {scenario.cfg.steps}" in out.stdout and "match" in out.stdout
     assert "all " not in out.stdout
+
+
+# -- realtime verify ------------------------------------------------------------------------
+
+def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_path: Path):
+    """`swarm up` in realtime (real processes, real Zenoh), then --verify of its log: every
+    command recomputed from the state, poses and reference it says it used."""
+    cfg = short_config(tmp_path / "rt.toml", duration=4.0, mode="realtime")
+    up = subprocess.run([*SWARM, "up", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"],
+                        capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert up.returncode == 0, up.stdout[-2000:] + up.stderr[-2000:]
+    log = tmp_path / "run" / "log.mcap"
+    cmds = [m for m in read_log(log).messages if m.topic.endswith("/cmd")]
+    assert len(cmds) > 100
+    stale = [c for c in (msgspec.json.decode(m.data, type=WheelCommand) for m in cmds)
+             if c.neighbour_ticks and min(c.neighbour_ticks) < c.tick]
+    assert stale, "realtime commands use the latest poses, not all of their own tick"
+    out = _verify(log)
+    assert out.returncode in (0, 3), out.stdout + out.stderr
+    if out.returncode == 3:  # the recorder may have lost a realtime input: said, not hidden
+        assert out.stdout.startswith("UNVERIFIABLE: ")
+    assert " match" in out.stdout and "DIVERGENCE" not in out.stdout
+    checked = int(re.search(r"(\d+) (commands|others)", out.stdout).group(1))  # type: ignore
+    assert checked >= 0.95 * len(cmds)
+
+    # One field of one command changed: found, as in lockstep.
+    def change(msgs: list[LogMessage]) -> list[LogMessage]:
+        n = [k for k, m in enumerate(msgs) if m.topic == "robot/2/cmd"][20]
+        m = msgs[n]
+        cmd = msgspec.json.decode(m.data, type=WheelCommand)
+        data = msgspec.json.encode(msgspec.structs.replace(cmd, u=cmd.u + 1.0))
+        msgs[n] = LogMessage(m.topic, m.schema_name, m.log_time, m.publish_time, m.sequence,
+                             data)
+        return msgs
+
+    bad = _verify(_rewrite(log, tmp_path / "changed.mcap", change))
+    assert bad.returncode == 1 and "command differs: u recomputed" in bad.stdout
+
+
+def test_realtime_verify_calls_a_command_with_unlogged_inputs_unverifiable(tmp_path: Path):
+    """The inputs a command names are gone from the log: never a match, exit 3."""
+    cfg_path = short_config(tmp_path / "rt.toml", duration=1.5, mode="realtime")
+    cfg = parse_config(tomllib.loads(cfg_path.read_text()))
+    traj = simulate(cfg)
+    sc = Scenario(cfg_path, cfg, traj, list(runtime_messages(traj)))
+    good = write_log(tmp_path / "rt.mcap", sc)
+    ok = _verify(good)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "realtime: each from the inputs it records" in ok.stdout
+
+    def drop_a_pose(msgs: list[LogMessage]) -> list[LogMessage]:
+        n = [k for k, m in enumerate(msgs) if m.topic.startswith("pose/")
+             and m.topic.endswith("/3")][50]
+        return msgs[:n] + msgs[n + 1:]
+
+    out = _verify(_rewrite(good, tmp_path / "gone.mcap", drop_a_pose))
+    assert out.returncode == 3, out.stdout + out.stderr
+    assert out.stdout.startswith("UNVERIFIABLE: 2 commands' inputs are not all in the log")
+    assert "the pose of robot 3 at tick 50 is not in the log" in out.stdout
