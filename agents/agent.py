@@ -32,6 +32,7 @@ from swarm.messages import (
     StatusCell,
     WheelCommand,
 )
+from swarm.timing import control_period_ticks
 
 __all__ = ["main", "run_agent"]
 
@@ -247,8 +248,8 @@ class _Agent:
         """Control at ``realtime.control_rate`` on the latest data. The agents' ticks are
         staggered (robot i's phase is its index modulo the world ticks per control period),
         so they do not all wake on the same world tick and queue behind each other."""
-        rt, dt = self.cfg.realtime, self.cfg.run.dt
-        every = max(1, round(1.0 / (rt.control_rate * dt)))
+        rt = self.cfg.realtime
+        every = control_period_ticks(self.cfg)
         phase = self.cfg.robot_ids.index(self.me) % every
         self.inbox.wake_from = (-phase) % every
         tick = -1

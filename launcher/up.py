@@ -39,12 +39,13 @@ from bus.args import Member, format_members
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import SessionError, connect_retry, free_port
-from runlog.logfile import LogError
+from runlog.logfile import LogError, read_metadata
 from swarm.codec import decode, encode
 from swarm.config import Config, FaultConfig, FaultKind, Mode, Restart
 from swarm.keys import Keys, new_run_id
 from swarm.messages import Event, EventKind, MessageError, WorldClock
 from swarm.metrics import format_summary, summarize
+from swarm.timing import format_timing, late_warning
 from swarm.trajectory import Trajectory
 
 from .registry import ROLES, RoleSpec
@@ -435,6 +436,18 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
     launch.check_children()
 
 
+def _report_timing(log_path: Path, cfg: Config) -> None:
+    """A realtime run's control timing, from the recorder's ``swarm.timing``, and a warning
+    when more commands than ``[realtime] late_warning`` came later than one period."""
+    timing = read_metadata(log_path, "swarm.timing")
+    if not timing:
+        return
+    for line in format_timing(timing):
+        print(line)
+    if (warning := late_warning(timing, cfg.realtime.late_warning)) is not None:
+        print(warning, file=sys.stderr)
+
+
 def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
     """The run as its log holds it — saved by the recorder once it finished the log, or else
     read back from the log (as `swarm log info` does) — or, when nothing records, as the
@@ -586,6 +599,8 @@ def _up(launch: _Launch, link: Link | None) -> int:
         print("events: " + ", ".join(f"{k.value} {n}" for k, n in sorted(counts.items())))
     if cfg.run.mode is Mode.LOCKSTEP and last < cfg.steps:
         print(f"run ended at tick {last} of {cfg.steps}")
+    if launch.records and cfg.run.mode is Mode.REALTIME:
+        _report_timing(launch.log_path, cfg)
     if launch.records:
         print(f"log: {launch.log_path}")
     if traj_path.exists():

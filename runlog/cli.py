@@ -52,16 +52,26 @@ def cmd_recover(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    from swarm.codec import decode
+    from swarm.messages import MessageError
+
     from .analysis import config_of, trajectory_of
     from .logfile import read_log
-    from .plot import plot_trajectory
-    from .topics import trajectory_topic
+    from .plot import plot_timing, plot_trajectory
+    from .topics import TIMING_TOPIC, CommandTiming, trajectory_topic
 
     try:
-        log = read_log(args.log, keep=trajectory_topic)
+        log = read_log(args.log, keep=lambda t: trajectory_topic(t) or t == TIMING_TOPIC)
         log.require_undamaged()
         traj = trajectory_of(log, config_of(log))
         files = plot_trajectory(traj, args.output, unit=args.unit)
+        timing = log.metadata.get("swarm.timing")
+        samples = [decode(CommandTiming, m.data, m.topic) for m in log.messages
+                   if m.topic == TIMING_TOPIC]
+        if timing and samples:
+            files.append(plot_timing(samples, float(timing["period_ms"]), args.output))
+    except MessageError as err:
+        return _error(f"{args.log}: {err}")
     except LogError as err:
         return _error(str(err))
     except OSError as err:

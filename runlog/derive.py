@@ -39,9 +39,10 @@ from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.config import Config, Mode
 from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 from swarm.potential import potential_of_distances
+from swarm.timing import Timing
 
 from . import foxglove as fg
-from .topics import NeighbourSet
+from .topics import TIMING_TOPIC, CommandTiming, NeighbourSet
 
 __all__ = ["METRIC_TOPICS", "Deriver", "Record", "metres_per_unit", "plot_schema",
            "plot_schemas"]
@@ -141,6 +142,9 @@ class Deriver:
         self._done = -1
         self._latest_ref: dict[int, LeaderRef] = {}
         self._neighbours: dict[int, tuple[int, ...]] = {}
+        self.timing = None if self.lockstep else Timing(cfg)
+        """Realtime: each command's latency from its state (:mod:`swarm.timing`)."""
+        self._state_wall: dict[tuple[int, int], int] = {}
         self.late = 0
         """Messages of a tick already derived (still written raw, not derived again)."""
 
@@ -150,6 +154,8 @@ class Deriver:
         """Records derived because ``msg`` arrived (log time as the raw message's)."""
         out: list[Record] = []
         if isinstance(msg, RobotState):
+            if self.timing is not None:
+                self._state_wall[(msg.id, msg.tick)] = wall
             out += self._complete(msg.tick - _LAG)
             tick = self._tick(msg.tick, msg.t, wall)
             if tick is not None:
@@ -163,6 +169,8 @@ class Deriver:
                     tick.refs[msg.id] = msg
         elif isinstance(msg, WheelCommand):
             out += self._topology(msg, log_time)
+            if self.timing is not None:
+                out.append(self._command_timing(msg, log_time, wall))
         elif isinstance(msg, Event):
             out.append(self._record(f"/events/{msg.kind.value}", msg, log_time))
         return out
@@ -283,6 +291,18 @@ class Deriver:
                        detail="derived by the recorder from consecutive WheelCommand.neighbours")
             out.append(self._record("/topology/changes", ev, log_time))
         return out
+
+    def _command_timing(self, cmd: WheelCommand, log_time: int, wall: int) -> Record:
+        assert self.timing is not None
+        state_wall = self._state_wall.pop((cmd.id, cmd.tick), None)
+        if len(self._state_wall) > 4096:  # states no command answered (the robot skipped them)
+            oldest = cmd.tick - 8 * self.timing.period_ticks
+            self._state_wall = {k: v for k, v in self._state_wall.items() if k[1] >= oldest}
+        latency, late, stale = self.timing.add(cmd.id, cmd.tick, wall, state_wall,
+                                               cmd.neighbour_ticks)
+        return self._record(TIMING_TOPIC, CommandTiming(
+            id=cmd.id, tick=cmd.tick, t=cmd.t, latency_ms=-1.0 if latency is None else latency,
+            late=late, stale_peers=stale), log_time)
 
     # -- records ----------------------------------------------------------------------------
 

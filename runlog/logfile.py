@@ -28,6 +28,7 @@ from typing import IO, Any
 
 import zstandard
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from mcap.records import (
     Attachment,
     Channel,
@@ -47,7 +48,8 @@ from mcap.writer import CompressionType, Writer
 import swarm
 from swarm.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
 
-__all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log"]
+__all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log",
+           "read_metadata"]
 
 LIBRARY = f"swarm-recorder/{swarm.__version__}"
 
@@ -382,3 +384,16 @@ def read_log(
                 f"the summary counts {statistics.message_count:,} messages, the file holds "
                 f"{out.message_count:,}", 0))
     return out
+
+
+def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
+    """One metadata record of a finished log, through its summary's index (without reading
+    the messages); None if the log has none of that name or no readable summary."""
+    try:
+        with open(path, "rb") as f:
+            for rec in make_reader(f).iter_metadata():
+                if rec.name == name:
+                    return dict(rec.metadata)
+    except (OSError, *_TAIL_ERRORS):
+        return None
+    return None

@@ -10,6 +10,7 @@ from swarm.codec import decode, decode_any
 from swarm.config import Config
 from swarm.messages import Event, EventKind, MessageError
 from swarm.metrics import format_summary, summarize
+from swarm.timing import format_timing
 
 from .analysis import config_of, trajectory_of
 from .layout import fits_shipped, shipped_layout_path
@@ -95,6 +96,9 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
                      f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
+    timing = log.metadata.get("swarm.timing")
+    if timing:
+        lines += format_timing(timing)
     if end:
         lines.append(f"recorder counts: {end.get('samples', '?')} wire messages, "
                      f"{end.get('malformed', '?')} malformed, {end.get('unknown_key', '?')} on "

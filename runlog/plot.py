@@ -27,6 +27,8 @@ from swarm.metrics import BOND_FACTOR, orientation_error, tracking_errors
 from swarm.potential import total_potential
 from swarm.trajectory import Trajectory
 
+from .topics import CommandTiming
+
 __all__ = ["plot_trajectory"]
 
 _ALL_PAIRS_UP_TO = 6
@@ -173,3 +175,24 @@ def plot_trajectory(
     if err is not None:
         files.append(_orientation(traj, err, out))
     return files
+
+
+def plot_timing(samples: list[CommandTiming], period_ms: float, out_dir: str | Path) -> Path:
+    """A realtime run's state -> command latency per robot over sim time, with one control
+    period marked (a command above it came after the robot had driven a whole period on the
+    previous one)."""
+    out = Path(out_dir)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i in sorted({s.id for s in samples}):
+        mine = [s for s in samples if s.id == i and s.latency_ms >= 0]
+        ax.plot([s.t for s in mine], [s.latency_ms for s in mine], ".", ms=2.5,
+                label=f"robot {i}")
+    ax.axhline(period_ms, color="tab:red", ls="--", lw=0.8,
+               label=f"one control period ({period_ms:g} ms)")
+    ax.set_yscale("log")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("state → command (ms, wall)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("Realtime control: each command's latency from its state")
+    return _save(fig, out / "timing.png")

@@ -271,4 +271,6 @@ class Recording:
             "refused": encode(dict(sorted((refused or {}).items()))).decode(),
             "finished_wall_ns": str(wall),
         })
+        if self.deriver.timing is not None:
+            self.writer.metadata("swarm.timing", self.deriver.timing.metadata())
         self.writer.finish()

@@ -21,6 +21,8 @@ from swarm.keys import TICK_KINDS, Kind, parse
 
 __all__ = [
     "DERIVED_PREFIX",
+    "TIMING_TOPIC",
+    "CommandTiming",
     "Malformed",
     "Membership",
     "NeighbourSet",
@@ -32,6 +34,8 @@ __all__ = [
 ]
 
 DERIVED_PREFIX = "/"
+TIMING_TOPIC = "/timing/commands"
+"""The realtime commands' timing (:class:`CommandTiming`), derived by the recorder."""
 
 
 def is_derived(topic: str) -> bool:
@@ -69,6 +73,20 @@ class NeighbourSet(_Record, frozen=True):
     t: float
     neighbours: list[int]
     count: int
+
+
+class CommandTiming(_Record, frozen=True):
+    """A realtime command's timing as the recorder saw it (:mod:`swarm.timing`)."""
+
+    id: int
+    tick: int
+    t: float
+    latency_ms: float
+    """Wall time from its state's arrival to its own (ms); -1: the state was not heard."""
+    late: bool
+    """Later than one control period."""
+    stale_peers: int
+    """Neighbours whose pose was more than one control period older than its state."""
 
 
 class Malformed(_Record, frozen=True):

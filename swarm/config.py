@@ -161,6 +161,9 @@ class RealtimeConfig(_Model):
     """A peer pose older than this (simulated s) is dropped."""
     cmd_timeout: Positive = 0.25
     """The world stops a robot whose latest command is older than this (simulated s)."""
+    late_warning: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.01
+    """``swarm up`` warns when more than this fraction of the commands came later than one
+    control period (their state's arrival to theirs, as the recorder saw them)."""
 
 
 class Restart(StrEnum):

@@ -248,8 +248,20 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
                         capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert up.returncode == 0, up.stdout[-2000:] + up.stderr[-2000:]
     log = tmp_path / "run" / "log.mcap"
-    cmds = [m for m in read_log(log).messages if m.topic.endswith("/cmd")]
+    readout = read_log(log)
+    cmds = [m for m in readout.messages if m.topic.endswith("/cmd")]
     assert len(cmds) > 100
+    # Its timing: in swarm up's output, in the log (a channel, the end metadata), in log info
+    # and as a plot.
+    timing = re.search(r"^realtime timing: (\d+) commands, state -> command p50 [\d.]+ ms, "
+                       r"p99 [\d.]+ ms", up.stdout, re.M)
+    assert timing is not None and int(timing.group(1)) == len(cmds), up.stdout
+    assert len(re.findall(r"^  robot \d: \d+ commands at [\d.]+ Hz", up.stdout, re.M)) == 3
+    assert readout.counts["/timing/commands"] == len(cmds)
+    assert readout.metadata["swarm.timing"]["commands"] == str(len(cmds))
+    assert timing.group(0) in _swarm("log", "info", str(log)).stdout
+    plots = _swarm("log", "plot", str(log), "-o", str(tmp_path / "plots"))
+    assert plots.returncode == 0 and (tmp_path / "plots" / "timing.png").stat().st_size > 0
     stale = [c for c in (msgspec.json.decode(m.data, type=WheelCommand) for m in cmds)
              if c.neighbour_ticks and min(c.neighbour_ticks) < c.tick]
     assert stale, "realtime commands use the latest poses, not all of their own tick"
