@@ -7,8 +7,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from swarm.codec import decode, decode_any
-from swarm.config import Config
-from swarm.messages import Event, EventKind, MessageError
+from swarm.config import Config, Mode
+from swarm.messages import NO_PEER, Event, EventKind, MessageError
 from swarm.metrics import format_summary, summarize
 from swarm.timing import format_timing
 
@@ -132,6 +132,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"summary: {err}")
         return "\n".join(lines)
     lines += _incidents(log)
+    lines += _fault_effects(log, cfg)
     lines.append("summary:")
     lines += ["  " + ln for ln in format_summary(summarize(traj)).splitlines()]
     return "\n".join(lines)
@@ -139,21 +140,60 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
 
 _INCIDENTS = (EventKind.FAULT, EventKind.ROBOT_LOST, EventKind.ROBOT_REJOINED,
               EventKind.UNRESPONSIVE, EventKind.RESPONSIVE)
-_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS)
+_EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_LOST,
+            EventKind.UNRESPONSIVE, EventKind.COLLISION, EventKind.PEER_LEAVE)
+"""What a fault can do to the run, as the world and the agents log it."""
+_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS + _EFFECTS)
+
+
+def _events(log: LogReadout, kinds: tuple[EventKind, ...]) -> tuple[list[Event], int]:
+    """The logged events of these kinds in sim-time order, and how many did not decode."""
+    topics = {f"/events/{k.value}" for k in kinds}
+    events: list[Event] = []
+    unread = 0
+    for m in log.messages:
+        if m.topic in topics:
+            try:
+                events.append(decode(Event, m.data, m.topic))
+            except MessageError:
+                unread += 1
+    return sorted(events, key=lambda e: e.t), unread
+
+
+def _fault_effects(log: LogReadout, cfg: Config) -> list[str]:
+    """Each configured fault beside what followed it: the stops for stale commands, missed
+    deadlines, losses, collisions and neighbours lost, logged from its start until a command
+    timeout (realtime) or a tick (lockstep) after its end, by kind and the robots involved."""
+    if not cfg.faults:
+        return []
+    events, _ = _events(log, _EFFECTS)
+    settle = cfg.realtime.cmd_timeout if cfg.run.mode is Mode.REALTIME else cfg.run.dt
+    lines = ["fault effects:"]
+    for k, f in enumerate(cfg.faults):
+        until = f.until + settle
+        hit = [e for e in events if f.at <= e.t <= until]
+        span = f"t = {f.at:g} to {f.until:g} s" if f.duration else f"t = {f.at:g} s"
+        head = f"  faults[{k}] {f.kind.value} {f.target or ''} ({span}): ".replace("  (", " (")
+        if not hit:
+            lines.append(head + "no stops, misses, losses, collisions or neighbours lost logged")
+            continue
+        by_kind: dict[EventKind, set[int]] = {}
+        counts: dict[EventKind, int] = {}
+        for e in hit:
+            counts[e.kind] = counts.get(e.kind, 0) + 1
+            robots = {e.peer} if e.role == "world" else {e.id, e.peer} - {NO_PEER}
+            by_kind.setdefault(e.kind, set()).update(robots)
+        lines.append(head + ", ".join(
+            f"{n} {kind.value} (robot{'s' if len(by_kind[kind]) > 1 else ''} "
+            f"{', '.join(map(str, sorted(by_kind[kind])))})"
+            for kind, n in sorted(counts.items(), key=lambda kv: -kv[1])))
+    return lines
 
 
 def _incidents(log: LogReadout) -> list[str]:
     """Faults injected, robots lost and back (with how long they were gone), in sim time.
     An event that is not an Event now (a log of an older schema) is counted, not read."""
-    events: list[Event] = []
-    unread = 0
-    for m in log.messages:
-        if m.topic in _INCIDENT_TOPICS:
-            try:
-                events.append(decode(Event, m.data, m.topic))
-            except MessageError:
-                unread += 1
-    events.sort(key=lambda e: e.t)
+    events, unread = _events(log, _INCIDENTS)
     if not events and not unread:
         return []
     lines = [f"faults, losses and rejoins: {len(events)}"

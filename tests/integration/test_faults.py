@@ -3,6 +3,7 @@ visible in the log (a partition: no neighbour across it while it lasts)."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -52,6 +53,9 @@ def test_declared_faults_are_injected_logged_and_have_their_effect(
                  "agent 1: fault 1 partition starts: 1,2 | 3, t = 4 to 7 s",
                  "agent 3: fault 1 partition ends", "agent 3: fault 2 drop starts: 1 of pose"):
         assert line in info.stdout, info.stdout
+    # Each fault beside its effect: the paused agent's robot stopped for stale commands.
+    assert re.search(r"^  faults\[0\] pause agent:2 \(t = 1 to 2 s\): .*\d+ stale_command "
+                     r"\(robot 2\)", info.stdout, re.M), info.stdout
     log = read_log(run.out / "log.mcap", keep=lambda t: t.endswith("/cmd"))
     cmds = [m for m in logged_messages(log) if isinstance(m, WheelCommand)]
 
