@@ -43,7 +43,7 @@ import zenoh
 
 from swarm.config import load_config
 
-from .harness import ROOT, Quiet
+from .harness import ROOT, Quiet, busy_load
 from .micro import import_memory, micro
 from .report import print_report, print_targets, write_json
 from .results import Report
@@ -91,6 +91,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--quiet-wait", type=float, default=60.0,
                     help="before each run, wait up to this many s for other load to drop")
     ap.add_argument("--quiet-threshold", type=float, default=0.3, help="cores")
+    ap.add_argument("--load", type=int, default=0, metavar="N",
+                    help="run N CPU-bound processes throughout (a busy machine, reproducibly); "
+                         "the quiet wait discounts them")
     return ap
 
 
@@ -193,8 +196,11 @@ def main(argv: list[str] | None = None) -> int:
         only.discard("profile")
     work = args.out.parent / "work"
     work.mkdir(parents=True, exist_ok=True)
+    if args.load < 0:
+        ap.error("--load must be >= 0")
     ctx = Context(work=work, results=args.out.parent,
-                  quiet=Quiet(max_wait=args.quiet_wait, threshold=args.quiet_threshold))
+                  quiet=Quiet(max_wait=args.quiet_wait,
+                              threshold=args.quiet_threshold + args.load))
     # sim seconds per run: enough ticks for a steady rate, bounded wall time on 2 cores
     if args.quick:
         dur = {3: 3.0, 12: 2.0, 25: 1.0, 50: 1.0}
@@ -211,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
               "note": "the venv installs the repo editable: each run uses the working tree "
                       "as it is when its processes start"},
         machine={"cpus": os.cpu_count(), "python": sys.version.split()[0],
-                 "zenoh": getattr(zenoh, "__version__", "?"), "quick": args.quick},
+                 "zenoh": getattr(zenoh, "__version__", "?"), "quick": args.quick,
+                 "load_processes": args.load},
         commands={"this": " ".join([sys.executable, "-m", "bench", *sys.argv[1:]]),
                   "runtime": "swarm up CFG --no-record --out DIR --run-id ID --no-progress",
                   "baseline": f"{sys.executable} -m bench.bare world|agent PLAN --connect EP "
@@ -220,9 +227,10 @@ def main(argv: list[str] | None = None) -> int:
     sections: dict[str, Callable[[], None]] = {
         "main": run.main, "micro": run.micro, "lockstep": run.lockstep, "realtime": run.realtime,
         "density": run.density, "memory": run.memory, "sim": run.sim, "profile": run.profile}
-    for name in SECTIONS:
-        if name in only:
-            run.attempt(name, sections[name])
+    with busy_load(args.load):
+        for name in SECTIONS:
+            if name in only:
+                run.attempt(name, sections[name])
     report.elapsed_s = time.perf_counter() - run.t0
     report.foreign_cores_before_each_run = ctx.quiet.log
     write_json(report, args.out)  # kept should the report below fail

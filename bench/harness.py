@@ -26,7 +26,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -179,6 +179,18 @@ class Quiet:
             if busy < self.threshold or time.monotonic() > until:
                 self.log.append(round(busy, 2))
                 return busy
+
+
+@contextlib.contextmanager
+def busy_load(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """``n`` CPU-bound processes for as long as the block runs: a machine made busy in a way
+    anyone can reproduce (``python -m bench --load N``), as a lab laptop or a robot's onboard
+    computer is while other work runs."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        stop_escalating(procs)
 
 
 # ----------------------------------------------------------------------------- observer

@@ -212,6 +212,8 @@ def _sim(r: Report) -> None:
 
 
 def print_report(r: Report) -> None:
+    if load := r.machine.get("load_processes"):
+        print(f"machine made busy: {load} CPU-bound processes ran throughout (--load)")
     _main(r)
     _micro(r)
     if r.lockstep:

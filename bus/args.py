@@ -9,6 +9,7 @@ role's body with it. A user mistake is one line and exit code 1, never a traceba
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import sys
@@ -184,4 +185,9 @@ def role_main(
         except SessionError as err:
             print(f"error: {name}: {err}", file=sys.stderr)
             return 1
+        # What start-up built (modules, the config, Zenoh's objects) lives as long as the
+        # process: out of the collector's sight, a full collection mid-run no longer walks
+        # it (measured: the recorder's one in-run gen2 collection took 0.3 s on a busy machine)
+        gc.collect()
+        gc.freeze()
         return body(role, args)
