@@ -49,6 +49,10 @@ __all__ = ["Ros2Plant", "frame_maps", "velocities"]
 
 F64 = NDArray[np.float64]
 
+GUARD_START_TIMEOUT = 30.0
+"""Wall seconds for the guard process to start and declare its publishers (a Python process
+importing Zenoh and rosbags: a second or two, more on a loaded machine)."""
+
 
 def frame_maps(cfg: Config) -> dict[int, FrameMap]:
     """Each robot's map between the config's frame and its pose's frame."""
@@ -102,7 +106,7 @@ class Ros2Plant:
                          [(r.cmd_topic_of(i), r.cmd_type.value) for i in role.cfg.robot_ids],
                          r.cmd_frame_id, dict(r.zenoh))
         try:
-            guard = Guard.start(task, timeout=r.pose_timeout)
+            guard = Guard.start(task, timeout=GUARD_START_TIMEOUT)
         except SessionError:
             node.close()
             raise
