@@ -41,7 +41,7 @@ from bus.session import SessionError
 from swarm.config import Config
 from swarm.control import wrap
 from swarm.kinematics import saturate_wheels
-from swarm.messages import EventKind
+from swarm.messages import NO_PEER, EventKind
 from swarm.ros2_frame import FrameMap
 from swarm.wheels import wheels_to_unicycle
 
@@ -136,6 +136,8 @@ class Ros2Plant:
         self._w_max = 2 * m.max_speed / m.axle_length
         self._closed = False
         self._announced = False
+        self._malformed = 0
+        """Malformed pose payloads reported so far (``Ros2Node.malformed``)."""
 
     def describe(self, robot: int) -> str:
         """Where robot ``robot`` is read and driven (the ``plant`` event's detail)."""
@@ -171,6 +173,10 @@ class Ros2Plant:
             self._announced = True
             for i in self.ids:
                 self._event(EventKind.PLANT, i, self.describe(i))
+        if self.node.malformed > self._malformed:
+            self._event(EventKind.MALFORMED, NO_PEER, f"{self.node.malformed - self._malformed} "
+                        "payloads on the robots' pose topics were not their CDR; dropped")
+            self._malformed = self.node.malformed
         now = self.clock()
         with self.latest.lock:
             latest = dict(self.latest.pose)

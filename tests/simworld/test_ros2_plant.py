@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +19,10 @@ from bus.role import Role
 from bus.ros2 import decode, encode
 from bus.testing import LoopbackBus
 from simworld.ros2_plant import Ros2Plant
+from swarm.codec import decode as decode_msg
 from swarm.config import Config, load_config
 from swarm.keys import Keys
+from swarm.messages import Event, EventKind
 
 TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
@@ -42,6 +45,7 @@ class _Node:
         self.subs: dict[str, Callable[[Any], None]] = {}
         self.sent: list[tuple[str, float, float]] = []
         self.closed = False
+        self.malformed = 0
 
     def subscribe(self, topic: str, ros_type: str, on_message: Callable[[Any], None]) -> None:
         assert ros_type == ODOM
@@ -83,19 +87,34 @@ class _Clock:
         return self.now
 
 
+@dataclass
+class Rig:
+    plant: Ros2Plant
+    node: _Node
+    clock: _Clock
+    cfg: Config
+    bus: LoopbackBus
+
+    def events(self, kind: EventKind) -> list[Event]:
+        """The world's events of one kind, as published on its event key."""
+        key = Keys("t").event("world", 0)
+        out = [decode_msg(Event, p, k) for k, p in self.bus.puts if k == key]
+        return [e for e in out if e.kind is kind]
+
+
 @pytest.fixture
-def rig() -> tuple[Ros2Plant, _Node, _Clock, Config]:
+def rig() -> Rig:
     cfg = load_config(TURTLEBOTS)
-    node, clock = _Node(), _Clock()
-    role = Role("world", 0, cfg, Keys("t"), LoopbackBus().link("world"))
+    node, clock, bus = _Node(), _Clock(), LoopbackBus()
+    role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
     plant = Ros2Plant(role, node, clock=clock)  # type: ignore[arg-type]
     for i in cfg.robot_ids:
         node.odom(i, 0.0, 0.0, 0.0)  # each odometry begins at its start (frame = "start")
-    return plant, node, clock, cfg
+    return Rig(plant, node, clock, cfg, bus)
 
 
-def test_odometry_at_start_is_the_start_and_wheels_drive_by_eq_2(rig: Any) -> None:
-    plant, node, clock, cfg = rig
+def test_odometry_at_start_is_the_start_and_wheels_drive_by_eq_2(rig: Rig) -> None:
+    plant, node, clock, cfg = rig.plant, rig.node, rig.clock, rig.cfg
     np.testing.assert_allclose(plant.poses(), [rc.start for rc in cfg.robots], atol=1e-12)
     clock.now += 0.5
     node.odom(1, 0.1, 0.0, 0.0)  # 10 cm straight ahead: robot 1 faces +y at (0, 125)
@@ -108,8 +127,8 @@ def test_odometry_at_start_is_the_start_and_wheels_drive_by_eq_2(rig: Any) -> No
     assert node.last(2) == pytest.approx((0.0, -r / L * 2.0))
 
 
-def test_stale_pose_stops_the_robot_until_a_fresh_one(rig: Any) -> None:
-    plant, node, clock, cfg = rig
+def test_stale_pose_stops_the_robot_until_a_fresh_one(rig: Rig) -> None:
+    plant, node, clock, cfg = rig.plant, rig.node, rig.clock, rig.cfg
     go = np.full((3, 2), [2.0, -2.0])
     plant.poses()
     clock.now += cfg.realtime.cmd_timeout + 0.01
@@ -119,14 +138,15 @@ def test_stale_pose_stops_the_robot_until_a_fresh_one(rig: Any) -> None:
     plant.step(go)
     assert plant.stale == {3}
     assert node.last(3) == (0.0, 0.0) and node.last(1)[0] > 0
+    assert [e.peer for e in rig.events(EventKind.STALE_POSE)] == [3]
     node.odom(3, 0.0, 0.0, 0.0)
     plant.poses()
     plant.step(go)
     assert node.last(3)[0] > 0
 
 
-def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Any) -> None:
-    plant, node, clock, _ = rig
+def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Rig) -> None:
+    plant, node, clock = rig.plant, rig.node, rig.clock
     go = np.full((3, 2), [2.0, -2.0])
     plant.poses()
     clock.now += 0.02
@@ -136,6 +156,8 @@ def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Any) -> None:
     plant.step(go)
     assert plant.jumped == {2}
     assert node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
+    (jump,) = rig.events(EventKind.POSE_JUMP)
+    assert jump.peer == 2 and jump.detail.startswith("moved 50 cm")
     np.testing.assert_allclose(before, [125.0, 125.0, 0.0], atol=1e-9)  # its last plausible
     clock.now += 0.02
     node.odom(2, 0.0, 0.0, 0.0)  # back where it was: still stopped
@@ -144,9 +166,21 @@ def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Any) -> None:
     assert node.last(2) == (0.0, 0.0)
 
 
-def test_close_sends_every_robot_zero(rig: Any) -> None:
-    plant, node, _, cfg = rig
+def test_close_sends_every_robot_zero(rig: Rig) -> None:
+    plant, node, cfg = rig.plant, rig.node, rig.cfg
     plant.poses()
     plant.step(np.full((3, 2), [2.0, -2.0]))
     plant.close()
     assert all(node.last(i) == (0.0, 0.0) for i in cfg.robot_ids) and node.closed
+
+
+def test_the_log_names_the_plant_and_counts_malformed_poses(rig: Rig) -> None:
+    plant, node, cfg = rig.plant, rig.node, rig.cfg
+    node.malformed = 2  # what Ros2Node counts when a pose payload is not its CDR
+    plant.poses()
+    plants = rig.events(EventKind.PLANT)
+    assert [e.peer for e in plants] == cfg.robot_ids
+    assert plants[0].detail.startswith("ros2 router tcp/127.0.0.1:7447 domain 0: pose "
+                                       "/robot1/odom (nav_msgs/msg/Odometry), cmd /robot1/cmd_vel")
+    (bad,) = rig.events(EventKind.MALFORMED)
+    assert bad.detail.startswith("2 payloads")
