@@ -136,6 +136,8 @@ class _Agent:
         self.neighbours: list[int] = []
         self.missed = 0
         self.next_status = 0.0
+        self.status_tick = -1
+        """The tick of the last status published (the last tick's goes out with it)."""
 
     def _resubscribe(self, wanted: frozenset[tuple[int, int]]) -> None:
         """Declare the new cells first, then drop the old: coverage never has a hole."""
@@ -195,8 +197,10 @@ class _Agent:
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
                            [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
                            None if ref is None else Reference.of(ref), self.cfg)
-        self.cmd_pub.put(cmd)
+        # Events and status before the command: the world's final clock follows the last
+        # commands, so nothing of the run's last tick comes after it on the wire.
         self._topology_events(st, cmd.neighbours, cmd.collision)
+        self.cmd_pub.put(cmd)
 
     def _topology_events(self, st: RobotState, nbrs: list[int], collision: bool) -> None:
         old, new = set(self.neighbours), set(nbrs)
@@ -207,11 +211,12 @@ class _Agent:
         if collision:
             self.role.event(EventKind.COLLISION, st.tick, st.t)
         self.neighbours = nbrs
-        if st.t >= self.next_status:
+        if st.t >= self.next_status or st.tick == self.cfg.steps:
             self.next_status = st.t + _STATUS_EVERY
             self.publish_status(st)
 
     def publish_status(self, st: RobotState) -> None:
+        self.status_tick = st.tick
         with self.inbox.cond:
             received = dict(self.inbox.received)
         self.status_pub.put(AgentStatus(
@@ -239,8 +244,9 @@ class _Agent:
                 self.role.event(EventKind.MISSED_DEADLINE, st.tick, st.t,
                                 detail=f"no pose from {late}" if late else "no leader reference")
             self._control(st, lambda p: p.tick == st.tick)
-        if tick >= 0 and self.inbox.state is not None:
-            self.publish_status(self.inbox.state)
+        last = self.inbox.state
+        if tick >= 0 and last is not None and last.tick != self.status_tick:  # stopped early
+            self.publish_status(last)
 
     def run_realtime(self) -> None:
         """Control at ``realtime.control_rate`` on the latest data. The agents' ticks are

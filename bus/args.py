@@ -91,7 +91,7 @@ def output_problem(path: Path, inputs: dict[str, str | Path | None]) -> str | No
             return f"{path}: is the {what} ({given}); write the output elsewhere"
     parent = path.parent
     if not parent.is_dir():
-        return f"{path}: its directory {parent} does not exist"
+        return f"{path}: cannot write: its directory {parent} does not exist"
     return None
 
 

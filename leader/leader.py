@@ -2,7 +2,8 @@
 
 Driven by the world's clock in both time modes: on WorldClock(k) it advances every leader
 to tick k (the same :func:`swarm.kinematics.integrate` call per tick as ``swarm sim``) and
-publishes each one's LeaderRef(k) to the robot that tracks it.
+publishes each one's LeaderRef(k) to the robot that tracks it. The world's final clock is
+its end marker, not a tick: nothing answers it, so nothing of the run follows it on the wire.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ def run_leader(role: Role, args: argparse.Namespace) -> int:
         except queue.Empty:
             continue
         role.report_malformed(tick, tick * cfg.run.dt)
-        if msg.tick < tick:
-            continue
+        if msg.tick < tick or msg.final:
+            continue  # the final clock marks the run's end; its tick was answered already
         while tick < msg.tick:
             poses = integrate(poses, lu, lw, cfg.run.dt)
             tick += 1

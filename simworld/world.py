@@ -17,6 +17,9 @@ from .tick import TickServer
 
 __all__ = ["add_clock_arguments", "main", "run_clock", "run_world"]
 
+_RECORDER_FINISH = 30.0
+"""Seconds a clock waits at the end for the run's recorders to finish their logs."""
+
 
 def add_clock_arguments(p: argparse.ArgumentParser) -> None:
     """What the role that drives the run (the world, or a bridge standing in for it) takes."""
@@ -46,7 +49,20 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
         server.run_lockstep()
     else:
         server.run_realtime()
+    _await_recorders(role, {i for name, i in args.await_members if name == "recorder"})
     return 0 if record is None else _save(record, role, args.trajectory)
+
+
+def _await_recorders(role: Role, ids: set[int]) -> None:
+    """After the final clock, until the run's recorders have finished their logs (their
+    tokens gone; at most ``_RECORDER_FINISH`` s): on one host this session is the run's
+    router, and closing it would cut a recorder off while the run's last messages are still
+    on their way to it, every member seemingly leaving the run in its log."""
+    if not ids or role.stopping.is_set():
+        return
+    tokens = {role.keys.alive("recorder", i) for i in ids}
+    role.link.await_tokens(role.keys.alive_all("recorder"), lambda alive: not alive & tokens,
+                           _RECORDER_FINISH, role.stopping.is_set)
 
 
 def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:

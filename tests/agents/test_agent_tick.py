@@ -21,15 +21,25 @@ from swarm import codec
 from swarm.config import Config, parse_config
 from swarm.control import Reference, control_step
 from swarm.keys import Keys, cell_of, cell_size
-from swarm.messages import Event, EventKind, LeaderRef, Pose, RobotState, WheelCommand
+from swarm.messages import (
+    AgentStatus,
+    Event,
+    EventKind,
+    LeaderRef,
+    Pose,
+    RobotState,
+    WheelCommand,
+)
 
 KEYS = Keys("t")
 
 
-def _config(paper_dict: dict[str, Any], *, leader: bool = False, deadline: float = 5.0
-            ) -> Config:
+def _config(paper_dict: dict[str, Any], *, leader: bool = False, deadline: float = 5.0,
+            duration: float | None = None) -> Config:
     """Robot 1 at the origin, robot 2 within R_s, robot 3 far beyond it."""
     data = copy.deepcopy(paper_dict)
+    if duration is not None:
+        data["run"]["duration"] = duration
     data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]},
                       {"id": 3, "start": [5000.0, 0.0, 0.0]}]
     data["leaders"] = data["leaders"] if leader else []
@@ -185,3 +195,27 @@ def test_a_follower_whose_leader_is_gone_holds_its_last_reference_without_waitin
         assert cmd == control_step(1, k, k * dt, (0.0, 0.0, 0.0), [2], [(100.0, 0.0)],
                                    Reference.of(ref), cfg)
     assert not [e for e in run.events() if e.kind is EventKind.MISSED_DEADLINE]
+
+
+def test_everything_of_the_last_tick_is_out_before_its_command(paper_dict: dict[str, Any],
+                                                                runs: list[_Run]):
+    """The world's final clock follows the last commands: what an agent publishes after its
+    last command would race the end of the log. Its last status (and any event) goes first,
+    and stopping it publishes nothing more."""
+    cfg = _config(paper_dict, duration=0.03)
+    run = _Run(cfg)
+    runs.append(run)
+    n = 0
+    for k in range(cfg.steps + 1):
+        run.pose(2, k, 100.0, 0.0)
+        run.state(k, 0.0, 0.0, 0.0)
+        n, _ = run.cmd(after=n)
+        n += 1
+    run.stop()
+    runs.remove(run)
+    last_cmd = n - 1
+    status = [(m, codec.decode(AgentStatus, p, k)) for m, (k, p) in enumerate(run.bus.puts)
+              if k == KEYS.status(1)]
+    assert status[-1][1].tick == cfg.steps and status[-1][0] < last_cmd, status
+    assert all(k not in (KEYS.status(1), KEYS.event("agent", 1))
+               for k, _ in run.bus.puts[last_cmd:]), run.bus.puts[last_cmd:]
