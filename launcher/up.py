@@ -356,6 +356,16 @@ class _Launch:
         return next((c for c in self.children
                      if c.spec.vital and c.proc.poll() not in (None, 0)), None)
 
+    def vital_gone(self, obs: _Observer) -> str | None:
+        """A vital member on another host (one that does not end by itself) whose token has
+        gone while the run goes: its launcher stops only its own host's part of the run."""
+        if obs.final.is_set():
+            return None
+        with obs.lock:
+            return next((self._name(s, i) for s, i in self.plan
+                         if s.vital and not s.exits_at_end and (s, i) not in self.local
+                         and self.keys.alive(s.name, i) not in obs.alive), None)
+
     def recorder(self) -> _Child | None:
         return next((c for c in self.children if c.spec.recorder), None)
 
@@ -431,6 +441,10 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
                     f"the {failed.name} failed: run stopped"
                     + (", the log is readable up to its last flushed chunk"
                        if failed.spec.recorder else ""))
+                break
+            if (gone := launch.vital_gone(obs)) is not None:
+                launch.failures.append(f"the {gone} left the run (its host's launcher reports "
+                                       "why): run stopped")
                 break
     launch.restarting = False
     launch.check_children()

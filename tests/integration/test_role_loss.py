@@ -13,6 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+from bus.session import free_port
+from swarm.keys import new_run_id
+
 from .conftest import CONFIGS, ROOT, UpRun, variant
 
 
@@ -49,3 +52,37 @@ def test_a_role_that_fails_to_start_says_why_in_swarm_ups_output(tmp_path: Path,
     reported = [ln for ln in done.stderr.splitlines() if ln.startswith("error: recorder (pid")]
     assert reported and f": {why.removeprefix('error: ')} (its output: " in reported[0], (
         done.stderr)
+
+
+def test_a_leader_lost_on_another_host_stops_the_run_there_too(tmp_path: Path):
+    """Two launchers on a standalone router, as on two hosts: the leader (with the agents)
+    on one, the world and the recorder on the other. The leader's own launcher sees it die;
+    the world's sees its liveliness token go, and stops its part of the run with exit 1."""
+    cfg = variant(CONFIGS / "two_leaders.toml", tmp_path / "k.toml", run={"duration": 20.0},
+                  tables='[[faults]]\nat = 1.0\nkind = "kill"\ntarget = "leader:0"\n')
+    rid, secrets, endpoint = new_run_id(), tmp_path / "secrets", f"tcp/127.0.0.1:{free_port()}"
+    swarm = [sys.executable, "-m", "launcher.cli"]
+    subprocess.run([*swarm, "secrets", str(cfg), "--run-id", rid, "-o", str(secrets)],
+                   check=True, capture_output=True, cwd=ROOT, timeout=60)
+    common = ["--connect", endpoint, "--run-id", rid, "--secrets", str(secrets),
+              "--no-progress"]
+    procs = [subprocess.Popen([*swarm, "router", str(cfg), "--listen", endpoint, "--run-id", rid,
+                               "--secrets", str(secrets)], stdout=subprocess.PIPE, text=True,
+                              cwd=ROOT)]
+    try:
+        assert procs[0].stdout is not None
+        assert procs[0].stdout.readline().startswith(f"router: run {rid}")
+        for host, roles in (("robots", "leader,agent:1-3"), ("base", "world,recorder")):
+            procs.append(subprocess.Popen(
+                [*swarm, "up", str(cfg), "--roles", roles, *common, "--out", str(tmp_path / host)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT))
+        out, err = procs[2].communicate(timeout=120)
+        assert procs[2].returncode == 1, out + err
+        assert "error: the leader left the run" in err, out + err
+        ended = re.search(r"run ended at tick (\d+) of 2000", out)
+        assert ended and int(ended.group(1)) < 2000, out + err
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+                p.wait(timeout=30)
