@@ -8,8 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from recorder.logfile import read_log
-
+from runlog.logfile import read_log
 from swarm.config import load_config
 
 from .conftest import CONFIGS, ROOT, variant

@@ -8,12 +8,11 @@ import argparse
 import threading
 from pathlib import Path
 
-from recorder.logfile import LogWriter, read_log
-from recorder.recording import Recording
-
 from bus.role import Role
 from bus.testing import LoopbackBus
 from recorder.process import record
+from runlog.logfile import LogWriter, read_log
+from runlog.recording import Recording
 from swarm.codec import encode
 from swarm.keys import Keys
 from swarm.messages import WorldClock
