@@ -24,8 +24,11 @@ from .access import AccessError
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["Member", "config_or_report", "format_members", "number_above", "output_problem",
-           "parse_members", "role_main", "run_id"]
+__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "Member", "config_or_report", "format_members",
+           "number_above", "output_problem", "parse_members", "role_main", "run_id"]
+
+CONFIG_HELP = "the run's TOML config (swarm check validates it)"
+RUN_ID_HELP = "the run's id: its keys live under swarm/<run-id>/"
 
 Member = tuple[str, int]
 """A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
@@ -126,11 +129,10 @@ def _signal(name: str) -> signal.Signals:
 
 def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    p.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    p.add_argument("config", help=CONFIG_HELP)
     p.add_argument("--connect", required=True, metavar="ENDPOINT",
                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, type=run_id,
-                   help="the run's id: its keys live under swarm/<run-id>/")
+    p.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     p.add_argument("--id", type=int, default=0, help=id_help)
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="a Zenoh config file (json5), the config's [zenoh] table applied on top")

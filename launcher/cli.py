@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import config_or_report, number_above, output_problem
+from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
 from recorder.cli import register_log_commands
 
 from .registry import role_named
@@ -127,7 +127,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("config", help="the TOML config to check")
 
     sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
-    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("config", help=CONFIG_HELP)
     sp.add_argument("-o", "--output", metavar="FILE.npz",
                     help="trajectory file, in an existing directory (default: <config>.sim.npz "
                          "here)")

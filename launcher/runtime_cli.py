@@ -17,7 +17,15 @@ from pathlib import Path
 from typing import Any
 
 from bus.access import AccessError
-from bus.args import config_or_report, number_above, parse_members, run_id
+from bus.args import (
+    CONFIG_HELP,
+    RUN_ID_HELP,
+    config_or_report,
+    number_above,
+    output_problem,
+    parse_members,
+    run_id,
+)
 from bus.session import SessionError, zenoh_config
 from swarm.keys import new_run_id
 
@@ -94,6 +102,8 @@ def _run_dir_problem(out: Path, args: argparse.Namespace) -> str | None:
     exist (only the default ``runs/`` is made)."""
     inputs = {"config": args.config, "--zenoh-config": args.zenoh_config,
               "--secrets": args.secrets, "--certs": args.certs}
+    if args.out is not None and (problem := output_problem(out, inputs)) is not None:
+        return problem
     if out.exists() and not out.is_dir():
         return f"{out}: exists and is not a directory"
     if out.is_dir() and any(out.iterdir()):
@@ -103,8 +113,6 @@ def _run_dir_problem(out: Path, args: argparse.Namespace) -> str | None:
                 if p is not None and Path(p).resolve().is_relative_to(out.resolve())]
         if held:
             return f"{out}: holds an input ({', '.join(held)}); give another --out"
-    if args.out is not None and not out.parent.is_dir():
-        return f"{out}: its directory {out.parent} does not exist"
     return None
 
 
@@ -200,22 +208,20 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
     """What ``swarm secrets`` and ``swarm certs`` take."""
-    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
-    sp.add_argument("--run-id", required=True, type=run_id,
-                    help="the run's id (its keys under swarm/<run-id>/)")
+    sp.add_argument("config", help=CONFIG_HELP)
+    sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
                     help="the directory to make (it must not exist yet)")
 
 
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
-    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("config", help=CONFIG_HELP)
     sp.add_argument("--out", type=Path, metavar="DIR",
                     help="the run's directory, new or empty, in an existing directory "
                          "(default runs/<config>-<run id>)")
     sp.add_argument("--run-id", type=run_id,
-                    help="the run's id, its keys under swarm/<run-id>/ (default: a fresh "
-                         "random one)")
+                    help=f"{RUN_ID_HELP} (default: a fresh random one)")
     sp.add_argument("--overwrite", action="store_true",
                     help="replace the run in an existing --out directory (its log, trajectory "
                          "and role logs)")
@@ -253,10 +259,9 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     _run_files_arguments(sp)
 
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
-    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("config", help=CONFIG_HELP)
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
-    sp.add_argument("--run-id", required=True, type=run_id,
-                    help="the run's id (its keys under swarm/<run-id>/)")
+    sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     who = sp.add_mutually_exclusive_group(required=True)
     who.add_argument("--secrets", type=Path, metavar="DIR",
                      help="the run's secrets (`swarm secrets`): the router needs its dictionary")
@@ -265,7 +270,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp.add_argument("--zenoh-config", metavar="FILE",
                     help="a Zenoh config file (json5) for the router")
     sp = add("acl", cmd_acl, "print the run's Zenoh access rules as a router config (zenohd -c)")
-    sp.add_argument("config", help="the run's TOML config (swarm check validates it)")
+    sp.add_argument("config", help=CONFIG_HELP)
     sp.add_argument("--run-id", required=True, type=run_id,
                     help="the rules hold for swarm/<run-id>/ only")
 
