@@ -132,7 +132,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
             _drain(inbox, rec)
         data_sub.undeclare()
         live_sub.undeclare()
-        while stopped_by != "end of run":  # after the final clock: not of the run
+        while True:
             try:
                 rec.add(_decoded(inbox.get_nowait()))
             except queue.Empty:

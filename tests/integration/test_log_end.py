@@ -36,4 +36,6 @@ def test_identical_runs_give_logs_of_identical_counts(tmp_path: Path):
         assert counts["/diagnostics/liveliness"] == members, counts  # each joining, once
         assert all(counts[f"leader/{lv.id}/ref"] == cfg.steps + 1 for lv in cfg.leaders), counts
         assert counts["world/clock"] == cfg.steps + 2, counts  # every tick's, and the final
+        # The last tick's commands too (routed to the recorder around the final clock).
+        assert all(counts[f"robot/{i}/cmd"] == cfg.steps + 1 for i in cfg.robot_ids), counts
     assert runs[1:] == runs[:-1], runs
