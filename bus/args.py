@@ -21,12 +21,13 @@ from swarm.config import Config, ConfigError, load_config
 from swarm.keys import run_id_problem
 
 from .access import AccessError
-from .process import add_role_arguments
+from .process import CONFIG_HELP, RUN_ID_HELP, add_role_arguments
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["Member", "config_or_report", "format_members", "number_above", "output_problem",
-           "parse_members", "role_main", "run_id"]
+__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "Member", "config_or_report", "format_members",
+           "number_above", "output_problem", "parse_members", "role_main", "run_id"]
+
 
 Member = tuple[str, int]
 """A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
@@ -120,8 +121,7 @@ def format_members(members: Iterable[Member]) -> str:
 
 def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    add_role_arguments(p, first_help="the run's TOML config (swarm check validates it)",
-                       id_help=id_help, run_id_type=run_id)
+    add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id)
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="a Zenoh config file (json5), the config's [zenoh] table applied on top")
     p.add_argument("--certs", metavar="DIR",

@@ -26,8 +26,8 @@ import time
 from collections.abc import Callable, Sequence
 from types import FrameType
 
-__all__ = ["STOP_STEPS", "add_role_arguments", "die_with_parent", "stop_escalating",
-           "stop_on_signals"]
+__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "STOP_STEPS", "add_role_arguments", "die_with_parent",
+           "stop_escalating", "stop_on_signals"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -42,6 +42,10 @@ def _signal(name: str) -> signal.Signals:
         raise argparse.ArgumentTypeError(f"unknown signal {name!r}") from None
 
 
+CONFIG_HELP = "the run's TOML config (swarm check validates it)"
+RUN_ID_HELP = "the run's id: its keys live under swarm/<run-id>/"
+
+
 def add_role_arguments(p: argparse.ArgumentParser, *, first: str = "config",
                        first_help: str | None = None,
                        id_help: str = "this instance's id (0: a run has one)",
@@ -52,8 +56,7 @@ def add_role_arguments(p: argparse.ArgumentParser, *, first: str = "config",
     p.add_argument(first, help=first_help)
     p.add_argument("--connect", required=True, metavar="ENDPOINT",
                    help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, type=run_id_type,
-                   help="the run's id: its keys live under swarm/<run-id>/")
+    p.add_argument("--run-id", required=True, type=run_id_type, help=RUN_ID_HELP)
     p.add_argument("--id", type=int, default=0, help=id_help)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--death-signal", type=_signal, default=death_signal, help=argparse.SUPPRESS)
