@@ -142,24 +142,30 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     sp = add("log", None, "inspect, recover and plot MCAP logs written by `swarm recorder`")
     sub = sp.add_subparsers(dest="log_command", required=True)
 
-    p = sub.add_parser("info", help="channels, counts, duration, config, summary metrics")
-    p.add_argument("log")
+    def tool(name: str, line: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=line, description=line)
+
+    p = tool("info", "what a log holds: whether it is finished and whole, channels and counts, "
+                     "duration, config, faults and their effects, realtime timing, the summary")
+    p.add_argument("log", help="the MCAP log (a run's runs/<config>-<run id>/log.mcap)")
     p.add_argument("--config", action="store_true", help="print the config TOML verbatim")
     p.set_defaults(fn=cmd_info)
 
-    p = sub.add_parser("recover", help="write a finished copy of a log whose writer died")
-    p.add_argument("input")
-    p.add_argument("output")
+    p = tool("recover", "write a finished copy of a log whose writer died or that is damaged, "
+                        "keeping every intact record and saying what was dropped")
+    p.add_argument("input", help="the unfinished or damaged MCAP log")
+    p.add_argument("output", help="the finished copy to write (not the input)")
     p.set_defaults(fn=cmd_recover)
 
-    p = sub.add_parser("plot", help="PNG figures like the paper's Figs. 6-9")
-    p.add_argument("log")
-    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p = tool("plot", "PNG figures like the paper's Figs. 6-9 (and a realtime run's timing)")
+    p.add_argument("log", help="the MCAP log")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="the directory the PNG files go into")
     p.add_argument("--unit", help="axis length unit (default: the config's run.length_unit)")
     p.set_defaults(fn=cmd_plot)
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")
-    sp.add_argument("log")
+    sp.add_argument("log", help="the MCAP log")
     sp.add_argument("--speed", type=number_above(0, float, inclusive=True), default=1.0,
                     help="playback speed factor; 0 = as fast as possible")
     sp.add_argument("--run-id", type=run_id, help="run id to publish under (default: the log's)")
@@ -167,6 +173,8 @@ def register_log_commands(add: Callable[..., Any]) -> None:
                     help="connect to this Zenoh endpoint (default: open a loopback router)")
     sp.add_argument("--wait-for", type=number_above(0, int, inclusive=True), default=0, metavar="N",
                     help="first wait for N recorders of the run id (liveliness tokens)")
-    sp.add_argument("--wait-timeout", type=number_above(0, float), default=60.0, metavar="S")
+    sp.add_argument("--wait-timeout", type=number_above(0, float), default=60.0, metavar="S",
+                    help="how long --wait-for waits, in seconds (default 60)")
     sp.add_argument("--verify", action="store_true",
-                    help="recompute every WheelCommand from the logged inputs and compare")
+                    help="recompute every WheelCommand from the logged inputs and compare every "
+                         "field (exit 0 all match, 1 a divergence, 3 the log is not whole)")

@@ -3,8 +3,8 @@ argument and option says what it takes (a quantity with its unit), and no develo
 docstring shows.
 
 The parsers are the real ones: the `swarm` parser itself, and for the roles' commands the
-parser each role's ``main`` builds (caught as it parses ``--help``). The log tools (`swarm
-log ...`, `swarm replay`) are the recorder package's and not checked here.
+parser each role's ``main`` builds (caught as it parses ``--help``); the log tools' (`swarm
+log info|recover|plot`) are checked one by one.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import leader.leader
 import simworld.world
 from launcher.cli import _parser
 
-_LOG_TOOLS = {"log", "replay"}
 _ROLE_MAINS: dict[str, Callable[[Sequence[str] | None], int]] = {
     "world": simworld.world.main, "leader": leader.leader.main, "agent": agents.agent.main}
 
@@ -31,6 +30,7 @@ _UNITS = {
     ("world", "--startup-timeout"): "seconds",
     ("world", "--connect-timeout"): "seconds",
     ("agent", "--connect-timeout"): "seconds",
+    ("replay", "--wait-timeout"): "seconds",
 }
 """Options taking a quantity, and the unit their help must name."""
 
@@ -59,7 +59,10 @@ def _parsers(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[str, argparse.Ar
     for name, sp in _subcommands().items():
         if name in _ROLE_MAINS:
             yield name, _role_parser(name, monkeypatch)
-        elif name not in _LOG_TOOLS:
+        elif name == "log":
+            (tools,) = [a for a in sp._actions if isinstance(a, argparse._SubParsersAction)]
+            yield from ((f"log {tool}", p) for tool, p in tools.choices.items())
+        else:
             yield name, sp
 
 
