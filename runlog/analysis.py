@@ -9,21 +9,17 @@ the world applies them (saturation, then eq. (2)).
 from __future__ import annotations
 
 import tomllib
-from collections import defaultdict
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
 
 from swarm.codec import decode
 from swarm.config import Config, ConfigError, parse_config
 from swarm.keys import model_for
-from swarm.messages import LeaderRef, Message, MessageError, Pose, RobotState, WheelCommand
+from swarm.messages import Message, MessageError
 from swarm.trajectory import NoStates, Trajectory, TrajectoryBuilder
 
 from .logfile import LogError, LogMessage, LogReadout
 
 __all__ = [
-    "TickInputs",
-    "by_tick",
     "config_of",
     "logged_messages",
     "trajectory_from",
@@ -55,34 +51,6 @@ def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:
             yield m, decode(model, m.data, m.topic)
         except MessageError:
             continue
-
-
-@dataclass
-class TickInputs:
-    """Everything logged for one tick k."""
-
-    states: dict[int, RobotState] = field(default_factory=dict)
-    poses: dict[int, Pose] = field(default_factory=dict)
-    refs: dict[int, LeaderRef] = field(default_factory=dict)
-    """By leader id."""
-    cmds: dict[int, WheelCommand] = field(default_factory=dict)
-
-
-def by_tick(messages: Iterable[Message]) -> tuple[dict[int, TickInputs], list[WheelCommand]]:
-    """The messages grouped by tick, and every WheelCommand in the order given."""
-    ticks: dict[int, TickInputs] = defaultdict(TickInputs)
-    cmds: list[WheelCommand] = []
-    for msg in messages:
-        if isinstance(msg, RobotState):
-            ticks[msg.tick].states[msg.id] = msg
-        elif isinstance(msg, Pose):
-            ticks[msg.tick].poses[msg.id] = msg
-        elif isinstance(msg, LeaderRef):
-            ticks[msg.tick].refs[msg.id] = msg
-        elif isinstance(msg, WheelCommand):
-            ticks[msg.tick].cmds[msg.id] = msg
-            cmds.append(msg)
-    return dict(ticks), cmds
 
 
 def logged_messages(log: LogReadout) -> Iterator[Message]:
