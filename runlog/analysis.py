@@ -1,4 +1,4 @@
-"""A log back into the project's own types: its Config, a Trajectory, per-tick inputs.
+"""A log back into the project's own types: its Config and a Trajectory.
 
 The Trajectory is rebuilt from the wire messages alone (``robot/<i>/state``,
 ``robot/<i>/cmd``, ``leader/<l>/ref``), so ``swarm log info`` prints the same summary as the
