@@ -131,7 +131,8 @@ class Role:
         self._last_detail: dict[tuple[str, Refusal], str] = {}
         self._logged: Counter[tuple[str, Refusal]] = Counter()
         self._logged_at = -REFUSALS_EVERY
-        self._bad: list[str] = []
+        self._reported: Counter[tuple[str, Refusal]] = Counter()
+        self._reported_at = -REFUSALS_EVERY
         self._bad_lock = threading.Lock()
         self.faults = Faults(cfg, name, rid)
         """The config's faults this role injects (drop, delay, partition)."""
@@ -219,9 +220,7 @@ class Role:
             topic = self.keys.topic(full_key)
             try:
                 msg = self.admit(topic, payload, model)
-            except _Refused as err:
-                with self._bad_lock:
-                    self._bad.append(err.detail)
+            except _Refused:
                 return None
             if not self._blocked(topic, msg):
                 on_message(msg)
@@ -297,11 +296,23 @@ class Role:
                                       self.stopping.is_set)
 
     def report_malformed(self, tick: int, t: float) -> None:
-        """Publish a ``malformed`` event for each payload refused since the last call."""
+        """Publish one ``malformed`` event per (key, reason) refused since the last report,
+        with how many and the latest one's detail, at most every :data:`REFUSALS_EVERY`
+        seconds: a flood of forgeries is a few events a second, not one per payload."""
+        now = time.monotonic()
         with self._bad_lock:
-            bad, self._bad = self._bad, []
-        for why in bad:
-            self.event(EventKind.MALFORMED, tick, t, detail=why)
+            if now - self._reported_at < REFUSALS_EVERY:
+                return
+            new = self.refusals - self._reported
+            if not new:
+                return
+            self._reported = self.refusals.copy()
+            details = [(n, self._last_detail[key]) for key in self.refusals
+                       if (n := new[key])]  # in the order they were first refused
+        self._reported_at = now
+        for n, detail in details:
+            self.event(EventKind.MALFORMED, tick, t,
+                       detail=detail if n == 1 else f"{n} refused like this: {detail}")
 
     # -- sending ----------------------------------------------------------------------------
 

@@ -45,4 +45,4 @@ def test_lockstep_run_log_is_finished_complete_and_verifies(tmp_path: Path,
     verify = subprocess.run([*SWARM, "replay", str(log_path), "--verify"], capture_output=True,
                             text=True, cwd=ROOT, timeout=300)
     assert verify.returncode == 0, verify.stdout + verify.stderr
-    assert "commands match" in verify.stdout
+    assert "match in every field" in verify.stdout

@@ -7,6 +7,7 @@ same config, whole length, bit for bit (to 1e-9), with a finished log.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -20,9 +21,9 @@ from bus.session import SessionError, open_session, zenoh_config
 from runlog.analysis import config_of, trajectory_of
 from runlog.logfile import read_log
 from runlog.topics import trajectory_topic
-from swarm.codec import encode
+from swarm.codec import decode, encode
 from swarm.config import load_config
-from swarm.messages import Pose, WheelCommand, WorldClock
+from swarm.messages import Event, Pose, WheelCommand, WorldClock
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory
 
@@ -97,14 +98,28 @@ def test_a_wrong_insider_changes_nothing(tmp_path: Path, up_runs: list[UpRun]):
         for tick, w in (("300", "NaN"), ("300", "Infinity"), ("300", "1e308"), ("-5", "1.0")):
             s.put(k.cmd(2), _raw_cmd(2, tick, w))  # its own key: the world refuses each
     assert run.finish() == 0, run.output
-    assert _events(run.output)["malformed"] == 4, run.output
+    # The world refused each of the four, and said so in malformed events (a few, not one per
+    # payload: one per key and reason a second, with the count).
+    assert 1 <= _events(run.output)["malformed"] <= 4, run.output
+    assert _refused_in_events(run.out / "log.mcap") == 4
     _assert_untouched(run, cfg_path)
     log = read_log(run.out / "log.mcap", keep="/diagnostics/malformed".__eq__)
     assert k.topic(far) not in log.counts
     assert sum(b.json()["key"] == "pose/10000/10000/2" for b in log.messages) == 61
     verify = subprocess.run([*SWARM, "replay", str(run.out / "log.mcap"), "--verify"],
                             capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert verify.returncode == 0 and "commands match" in verify.stdout, verify.stdout
+    assert verify.returncode == 0 and "match in every field" in verify.stdout, verify.stdout
+
+
+def _refused_in_events(log_path: Path) -> int:
+    """How many refused payloads the logged ``malformed`` events count."""
+    log = read_log(log_path, keep="/events/malformed".__eq__)
+    total = 0
+    for m in log.messages:
+        detail = decode(Event, m.data, m.topic).detail
+        many = re.match(r"(\d+) refused like this: ", detail)
+        total += int(many.group(1)) if many else 1
+    return total
 
 
 def test_a_hung_agent_does_not_stall_lockstep_and_is_taken_back(
