@@ -141,6 +141,9 @@ def _make_run_files(args: argparse.Namespace, what: str,
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    if (problem := output_problem(args.output, {"config": args.config})) is not None:
+        print(f"error: -o {problem}", file=sys.stderr)
+        return 1
     plan = plan_of(cfg, ROLES, live=True)
     try:
         router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id

@@ -119,3 +119,12 @@ def test_a_role_may_not_write_over_its_config(tmp_path: Path, config: Path) -> N
     _one_line(_swarm(tmp_path, "recorder", str(config), "--connect", "tcp/127.0.0.1:9",
                      "--run-id", "x", "-o", str(config)), 1, "--output", "is the config")
     assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("command", ["secrets", "certs"])
+def test_run_files_in_a_missing_directory_are_refused(tmp_path: Path, config: Path,
+                                                      command: str) -> None:
+    before = _tree(tmp_path)
+    _one_line(_swarm(tmp_path, command, str(config), "--run-id", "r1", "-o", "no/such/dir"), 1,
+              "-o no/such/dir", "its directory no/such does not exist")
+    assert _tree(tmp_path) == before
