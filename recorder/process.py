@@ -158,7 +158,8 @@ def _save_trajectory(rec: Recording, path: Path | None) -> int:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("-o", "--output", required=True, metavar="PATH.mcap")
+    p.add_argument("-o", "--output", required=True, metavar="PATH.mcap",
+                   help="the MCAP log to write (its directory must exist; not an input)")
     p.add_argument("--trajectory", type=Path, metavar="PATH.npz",
                    help="also save the recorded run's trajectory here, once the log is finished")
 
