@@ -141,22 +141,17 @@ def _numba() -> Any:
     return numba
 
 
-_COMPILED: dict[Callable[..., Any], Any] = {}
-
-
+@functools.cache
 def compiled(fn: Callable[..., Any]) -> Any:
     """``fn`` compiled by numba from its own code, the law functions it calls compiled
     likewise (numba calls only compiled functions, so each callee's name is bound to its
     compiled self for this compilation; the Python functions stay as they are)."""
-    if fn not in _COMPILED:
-        numba = _numba()
-        callees = {name: compiled(g) for name in fn.__code__.co_names
-                   if isinstance(g := fn.__globals__.get(name), types.FunctionType)
-                   and g.__module__ in _LAW | {__name__}}
-        code = fn if not callees else types.FunctionType(
-            fn.__code__, {**fn.__globals__, **callees}, fn.__name__, fn.__defaults__)
-        _COMPILED[fn] = numba.njit(cache=True, nogil=True)(code)
-    return _COMPILED[fn]
+    callees = {name: compiled(g) for name in fn.__code__.co_names
+               if isinstance(g := fn.__globals__.get(name), types.FunctionType)
+               and g.__module__ in _LAW | {__name__}}
+    code = fn if not callees else types.FunctionType(
+        fn.__code__, {**fn.__globals__, **callees}, fn.__name__, fn.__defaults__)
+    return _numba().njit(cache=True, nogil=True)(code)
 
 
 def kernel() -> Callable[..., int]:
