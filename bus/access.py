@@ -232,7 +232,8 @@ def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
 
 def _world(cfg: Config, keys: Keys, rid: int) -> _Grants:
     # The leaders' references too: a run nothing records is kept by its clock.
-    return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + [keys.clock],
+    truth = [keys.truth(i) for i in cfg.robot_ids] if cfg.realism.plant else []
+    return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + truth + [keys.clock],
                    hear=[keys.cmd("*")] + [keys.ref(lv.id) for lv in cfg.leaders],
                    watch=[keys.all_alive])
 

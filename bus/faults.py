@@ -8,12 +8,15 @@ No kernel support is needed (this machine's kernel has no netem).
 
 - ``drop``: a publication of the target of one of the fault's key kinds is not sent, with
   probability ``fraction``;
-- ``delay``: each publication of the target leaves ``ms`` late (the role's loop waits);
+- ``delay``: each publication of the target (of the fault's key kinds) leaves ``ms`` late
+  (the role's loop waits);
 - ``partition``: an agent does not take in a message from a robot on another side (its pose,
   for the neighbours; the world and the leader are on every side).
 
 A fault's start and end are reported as ``fault`` events by the role it acts in (kill and
-pause are the launcher's, and it reports them).
+pause are the launcher's, and it reports them). The ``[realism]`` network terms are such
+faults too, over the whole run (:meth:`swarm.config.Config.seam_faults`), reported as
+``fault realism …``.
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ _SEAM = (FaultKind.DROP, FaultKind.DELAY, FaultKind.PARTITION)
 
 @dataclass
 class _Active:
-    index: int
+    label: str
+    """How its events name it: its index in ``[[faults]]``, or ``realism``."""
     fault: FaultConfig
     rng: random.Random
     started: bool = False
@@ -55,13 +59,15 @@ class Faults:
 
     def __post_init__(self) -> None:
         me = (self.name, self.rid)
-        for k, f in enumerate(self.cfg.faults):
+        declared = len(self.cfg.faults)
+        for k, f in enumerate(self.cfg.seam_faults()):
             mine = (f.kind is FaultKind.PARTITION and self.name == "agent"
                     and any(self.rid in g for g in f.groups)) or (
                     f.kind in _SEAM and f.member() == me)
             if mine:
                 seed = f"{self.cfg.run.seed}/{k}/{self.name}/{self.rid}"  # by its sha512
-                self._faults.append(_Active(k, f, random.Random(seed)))
+                label = str(k) if k < declared else "realism"
+                self._faults.append(_Active(label, f, random.Random(seed)))
 
     def __bool__(self) -> bool:
         return bool(self._faults)
@@ -83,10 +89,11 @@ class Faults:
                 if not self._on(a):
                     continue
                 f = a.fault
+                if f.keys is not None and (kind is None or kind.value not in f.keys):
+                    continue
                 if f.kind is FaultKind.DELAY and f.ms is not None:
                     delay += f.ms / 1000.0
                 elif (f.kind is FaultKind.DROP and kind is not None
-                      and (f.keys is None or kind.value in f.keys)
                       and a.rng.random() < f.fraction):
                     a.dropped += 1
                     send = False
@@ -118,11 +125,11 @@ class Faults:
                     continue
                 if not a.started and self.now >= f.at:
                     a.started = True
-                    out.append(f"fault {a.index} {f.kind.value} starts: {_describe(f)}")
+                    out.append(f"fault {a.label} {f.kind.value} starts: {_describe(f)}")
                 if a.started and not a.ended and self.now >= f.until:
                     a.ended = True
                     dropped = "" if f.kind is FaultKind.DELAY else f" ({a.dropped} dropped)"
-                    out.append(f"fault {a.index} {f.kind.value} ends{dropped}")
+                    out.append(f"fault {a.label} {f.kind.value} ends{dropped}")
         return out
 
 
@@ -130,7 +137,7 @@ def _describe(f: FaultConfig) -> str:
     if f.kind is FaultKind.DROP:
         what = f"{f.fraction:g} of {','.join(f.keys or ['all'])} of {f.target}"
     elif f.kind is FaultKind.DELAY:
-        what = f"{f.ms or 0:g} ms on {f.target}"
+        what = f"{f.ms or 0:g} ms on {','.join(f.keys or ['all'])} of {f.target}"
     else:
         what = " | ".join(",".join(map(str, g)) for g in f.groups)
     return f"{what}, t = {f.at:g} to {f.until:g} s"

@@ -82,7 +82,7 @@ class Publisher(Generic[M]):
         self._raw.undeclare()
 
 
-_ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.STATUS})
+_ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.TRUTH, Kind.POSE, Kind.STATUS})
 _ID_KEYED = _ROBOT_KEYED | {Kind.REF}
 
 REFUSALS_EVERY = 1.0

@@ -57,8 +57,8 @@ def of_kinds(kinds: Collection[Kind]) -> Callable[[str], bool]:
     return keep
 
 
-trajectory_topic = of_kinds({Kind.STATE, Kind.CMD, Kind.REF})
-"""What a Trajectory is rebuilt from: states, commands, leader references."""
+trajectory_topic = of_kinds({Kind.STATE, Kind.CMD, Kind.TRUTH, Kind.REF})
+"""What a Trajectory is rebuilt from: states, commands, true poses, leader references."""
 tick_topic = of_kinds(TICK_KINDS)
 """What one lockstep tick exchanges (``swarm replay --verify`` reads these)."""
 class _Record(Struct, frozen=True, forbid_unknown_fields=True):

@@ -1,10 +1,11 @@
 """What the world's tick protocol drives: a :class:`Plant`, simulated or real.
 
 The tick protocol (:mod:`simworld.tick`) owns time, membership, command intake and the
-watchdog; a plant owns only the robots' motion. :class:`SimPlant` integrates eq. (1) exactly
-(:func:`swarm.physics.step_robots`, the same call as ``swarm sim``). A robot owner replaces it
-with a bridge whose ``poses`` reads motion capture and whose ``step`` sends the wheel speeds
-and returns once they have been applied for one dt — the keys and messages stay the same.
+watchdog; a plant owns only the robots' motion. :class:`SimPlant` is the simulated robots
+(:class:`swarm.robots.Robots`, the same model as ``swarm sim``: exact arcs of eq. (1), and the
+config's ``[realism]``). A robot owner replaces it with a bridge whose ``poses`` reads motion
+capture and whose ``step`` sends the wheel speeds and returns once they have been applied for
+one dt — the keys and messages stay the same.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm.config import Config
-from swarm.physics import step_robots
-from swarm.starts import initial_poses
+from swarm.messages import TruePose
+from swarm.robots import Robots
 
 __all__ = ["Plant", "SimPlant"]
 
@@ -25,7 +26,8 @@ F64 = NDArray[np.float64]
 
 class Plant(Protocol):
     def poses(self) -> F64:
-        """(N, 3) pose (x, y, θ) of every robot now, in the config's robot-id order."""
+        """(N, 3) pose (x, y, θ) of every robot now as it is told, in the config's robot-id
+        order."""
         ...
 
     def step(self, wheels: F64) -> None:
@@ -34,14 +36,20 @@ class Plant(Protocol):
 
 
 class SimPlant:
-    """The simulated robots: saturation, eq. (2), exact arc integration of eq. (1)."""
+    """The simulated robots: actuation, eq. (2), exact arc integration of eq. (1), and the
+    readings of ``[realism]``."""
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
-        self._poses = initial_poses(cfg)
+        self.robots = Robots(cfg)
 
     def poses(self) -> F64:
-        return self._poses
+        return self.robots.sensed()
 
     def step(self, wheels: F64) -> None:
-        self._poses, _, _ = step_robots(self._poses, wheels[:, 0], wheels[:, 1], self.cfg)
+        self.robots.step(wheels[:, 0], wheels[:, 1])
+
+    def truth(self) -> list[TruePose]:
+        """What the world logs of the robots now besides what they are told, with
+        ``[realism]``: their true poses (a real robot's truth is its reading)."""
+        return self.robots.true_poses()

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
 from bus.role import Publisher, Role
-from swarm.messages import EventKind, LeaderRef, RobotState, WheelCommand, WorldClock
+from swarm.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
 from swarm.trajectory import TrajectoryBuilder
 
 from .plant import Plant
@@ -82,10 +82,13 @@ class TickServer:
     ``awaited``: the liveliness tokens (besides every robot's agent) to wait for before
     tick 0, e.g. the recorder's and the leader's. ``record``: keep the run's states, the
     commands taken and the leaders' references heard (when no recorder keeps them).
+    ``truth``: what the plant logs of each tick besides the readings (the true poses of a
+    ``[realism]`` run).
     """
 
     def __init__(self, role: Role, plant: Plant, awaited: set[str],
-                 record: TrajectoryBuilder | None = None) -> None:
+                 record: TrajectoryBuilder | None = None,
+                 truth: Callable[[], list[TruePose]] | None = None) -> None:
         self.role, self.cfg, self.keys, self.plant = role, role.cfg, role.keys, plant
         self.ids = role.cfg.robot_ids
         self.row = {rid: k for k, rid in enumerate(self.ids)}
@@ -100,6 +103,9 @@ class TickServer:
         self.record = record
         self.state_pubs: dict[int, Publisher[RobotState]] = {
             i: role.publisher(self.keys.state(i)) for i in self.ids}
+        self.truth = truth
+        self.truth_pubs: dict[int, Publisher[TruePose]] = {} if truth is None else {
+            i: role.publisher(self.keys.truth(i)) for i in self.ids}
         self.clock_pub: Publisher[WorldClock] = role.publisher(self.keys.clock)
         # Tokens lost while starting up are stored too, and handled at tick 0.
         self._keep = [
@@ -129,6 +135,11 @@ class TickServer:
             self.state_pubs[i].put(state)
             if self.record is not None:
                 self.record.add(state)
+        for truth in [] if self.truth is None else self.truth():
+            if truth.id in self.live:
+                self.truth_pubs[truth.id].put(truth)
+                if self.record is not None:
+                    self.record.add(truth)
 
     def _publish_final(self) -> None:
         """The end marker: a recorder that sees it knows it has heard the whole run."""

@@ -43,7 +43,8 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
     """Wait for every member, then run the plant under the tick protocol to the end."""
     awaited = {role.keys.alive(name, i) for name, i in args.await_members}
     record = None if args.trajectory is None else TrajectoryBuilder()
-    server = TickServer(role, plant, awaited, record)
+    truth = plant.truth if isinstance(plant, SimPlant) and role.cfg.realism.plant else None
+    server = TickServer(role, plant, awaited, record, truth)
     role.announce()
     if not server.wait_for_members(args.startup_timeout):
         if role.stopping.is_set():

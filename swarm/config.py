@@ -20,7 +20,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .messages import LIMIT
-from .ros2_config import PlantConfig, Ros2Config, ros2_problems
+from .realism_config import NetKind, RealismConfig, realism_problems
+from .ros2_config import PlantConfig, PlantKind, Ros2Config, ros2_problems
 
 __all__ = [
     "MAX_CONFIG_BYTES",
@@ -209,7 +210,7 @@ class FaultConfig(_Model):
     fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 1.0
     """drop: the share of publications dropped."""
     keys: list[Literal["state", "cmd", "pose", "ref", "clock", "status", "event"]] | None = None
-    """drop: the kinds of key dropped (default: all of them)."""
+    """drop, delay: the kinds of key dropped or held (default: all of them)."""
     ms: Positive | None = None
     """delay: milliseconds."""
     groups: list[list[int]] = []
@@ -242,6 +243,8 @@ class Config(_Model):
     plant: PlantConfig = PlantConfig()
     """What the world drives: the simulated robots, or ROS 2 robots (``[ros2]``)."""
     ros2: Ros2Config = Ros2Config()
+    realism: RealismConfig = RealismConfig()
+    """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
 
     @property
     def robot_ids(self) -> list[int]:
@@ -253,6 +256,27 @@ class Config(_Model):
 
     def leader_of(self, robot_id: int) -> LeaderConfig | None:
         return next((lv for lv in self.leaders if lv.follower == robot_id), None)
+
+    def seam_faults(self) -> list[FaultConfig]:
+        """``faults``, then the realism's network terms as whole-run faults of the roles
+        that publish each kind: a ``drop`` per lossy kind, a ``delay`` per delayed one."""
+        r, whole = self.realism, self.run.duration
+        out = list(self.faults)
+        for kind, fraction in sorted(r.loss.items()):
+            if fraction > 0:
+                out += [FaultConfig(at=0.0, duration=whole, kind=FaultKind.DROP, target=m,
+                                    fraction=fraction, keys=[kind])
+                        for m in self._publishers(kind)]
+        for kind, ms in sorted(r.delay_ms.items()):
+            out += [FaultConfig(at=0.0, duration=whole, kind=FaultKind.DELAY, target=m, ms=ms,
+                                keys=[kind]) for m in self._publishers(kind)]
+        return out
+
+    def _publishers(self, kind: NetKind) -> list[str]:
+        """The role instances (``ROLE:ID``) that publish messages of ``kind``."""
+        if kind in ("pose", "cmd", "status"):
+            return [f"agent:{i}" for i in self.robot_ids]
+        return ["leader:0"] if kind == "ref" else ["world:0"]
 
 
 def _physics_problems(cfg: Config) -> list[str]:
@@ -293,6 +317,8 @@ def _physics_problems(cfg: Config) -> list[str]:
             followers[lv.follower] = lv.id
 
     problems += _fault_problems(cfg)
+    problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
+                                 sim_plant=cfg.plant.kind is PlantKind.SIM, dt=cfg.run.dt)
     problems += ros2_problems(cfg.plant, cfg.ros2, realtime=cfg.run.mode is Mode.REALTIME,
                               time_scale=cfg.realtime.time_scale, robot_ids=cfg.robot_ids)
     if not pot.c < pot.r_d:

@@ -10,6 +10,7 @@ topic                   message            published by
 ======================  =================  ==========================================
 robot/<i>/state         RobotState         world -> agent i
 robot/<i>/cmd           WheelCommand       agent i -> world
+robot/<i>/truth         TruePose           world -> the log ([realism] runs)
 pose/<cx>/<cy>/<i>      Pose               agent i -> peers, under its spatial cell
 leader/<l>/ref          LeaderRef          leader -> the follower of leader l
 world/clock             WorldClock         world -> everyone
@@ -34,6 +35,7 @@ from .messages import (
     Message,
     Pose,
     RobotState,
+    TruePose,
     WheelCommand,
     WorldClock,
 )
@@ -75,6 +77,7 @@ class Kind(StrEnum):
 
     STATE = "state"
     CMD = "cmd"
+    TRUTH = "truth"
     POSE = "pose"
     REF = "ref"
     CLOCK = "clock"
@@ -87,6 +90,7 @@ _INT = r"(-?\d+)"
 _SHAPES: dict[Kind, re.Pattern[str]] = {
     Kind.STATE: re.compile(rf"robot/{_INT}/state"),
     Kind.CMD: re.compile(rf"robot/{_INT}/cmd"),
+    Kind.TRUTH: re.compile(rf"robot/{_INT}/truth"),
     Kind.POSE: re.compile(rf"pose/{_INT}/{_INT}/{_INT}"),
     Kind.REF: re.compile(rf"leader/{_INT}/ref"),
     Kind.CLOCK: re.compile(r"world/clock"),
@@ -97,6 +101,7 @@ _SHAPES: dict[Kind, re.Pattern[str]] = {
 _MODELS: dict[Kind, type[Message]] = {
     Kind.STATE: RobotState,
     Kind.CMD: WheelCommand,
+    Kind.TRUTH: TruePose,
     Kind.POSE: Pose,
     Kind.REF: LeaderRef,
     Kind.CLOCK: WorldClock,
@@ -104,7 +109,7 @@ _MODELS: dict[Kind, type[Message]] = {
     Kind.EVENT: Event,
 }
 
-TICK_KINDS = frozenset({Kind.STATE, Kind.CMD, Kind.POSE, Kind.REF, Kind.CLOCK})
+TICK_KINDS = frozenset({Kind.STATE, Kind.CMD, Kind.TRUTH, Kind.POSE, Kind.REF, Kind.CLOCK})
 """The kinds one lockstep tick exchanges (what ``swarm replay --verify`` reads)."""
 
 
@@ -180,6 +185,9 @@ class Keys:
 
     def cmd(self, i: int | str) -> str:
         return self._k(f"robot/{i}/cmd")
+
+    def truth(self, i: int | str) -> str:
+        return self._k(f"robot/{i}/truth")
 
     def pose(self, cell: Cell | tuple[str, str], i: int | str) -> str:
         return self._k(f"pose/{cell[0]}/{cell[1]}/{i}")

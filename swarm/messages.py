@@ -37,6 +37,7 @@ __all__ = [
     "Pose",
     "RobotState",
     "StatusCell",
+    "TruePose",
     "WheelCommand",
     "WorldClock",
 ]
@@ -76,6 +77,16 @@ class _PoseSample(Message, frozen=True):
 
 class RobotState(_PoseSample, frozen=True):
     """world → agent i: its own pose at tick k (its motion-capture reading)."""
+
+
+class TruePose(_PoseSample, frozen=True):
+    """world → the log, with ``[realism]``: robot i's true pose at tick k (its RobotState is
+    then the reading it was told), the (u, ω) its wheels applied from tick k-1 to k (0 at
+    tick 0), and the tick whose true pose tick k's reading shows (:mod:`swarm.sensing`)."""
+
+    u: Real
+    omega: Real
+    source: Tick
 
 
 class Pose(_PoseSample, frozen=True):

@@ -1,8 +1,9 @@
-"""What the world does to a commanded pair of wheel speeds: saturate, eq. (2), eq. (1).
+"""What the world does to a commanded pair of wheel speeds: the wheels' actuation
+(:mod:`swarm.actuation`: saturation, and the ``[realism]`` terms), eq. (2), eq. (1).
 
-:func:`wheel_step` is the one spelling, for one robot in floats: the world process (through
-:func:`step_robots`), ``swarm sim --exact`` and the compiled fast sim all call it, so all
-integrate identically.
+:func:`robot_step` (and :func:`wheel_step` within it) is the one spelling, for one robot in
+floats: the world process (through :func:`step_robots`), ``swarm sim --exact`` and the
+compiled fast sim all call it, so all integrate identically.
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from swarm.actuation import NO_ACTUATION, Actuation, actuate
 from swarm.config import Config
 from swarm.kinematics import arc, saturate
 from swarm.wheels import wheels_to_unicycle
 
-__all__ = ["Body", "body", "step_robots", "wheel_step"]
+__all__ = ["Body", "body", "robot_step", "step_robots", "wheel_step"]
 
 F64 = NDArray[np.float64]
 
@@ -47,12 +49,33 @@ def wheel_step(x: float, y: float, th: float, w_left: float, w_right: float, b: 
     return x, y, th, u, omega
 
 
-def step_robots(
-    poses: F64, w_left: F64, w_right: F64, cfg: Config
-) -> tuple[F64, F64, F64]:
-    """:func:`wheel_step` for every robot: poses one dt later and the applied (u, ω)."""
+def robot_step(x: float, y: float, th: float, c_left: float, c_right: float,
+               lag_left: float, lag_right: float, s_left: float, s_right: float, b: Body,
+               a: Actuation) -> tuple[float, float, float, float, float, float, float]:
+    """One robot one dt later from its commanded wheel speeds: each wheel through
+    :func:`swarm.actuation.actuate` (from its lagged speed and slip draw), then
+    :func:`wheel_step`. Returns (x, y, θ, u, ω, the wheels' lagged speeds at the tick's end)."""
+    end_l, ground_l = actuate(c_left, lag_left, s_left, b.max_wheel_speed, a)
+    end_r, ground_r = actuate(c_right, lag_right, s_right, b.max_wheel_speed, a)
+    x, y, th, u, omega = wheel_step(x, y, th, ground_l, ground_r, b)
+    return x, y, th, u, omega, end_l, end_r
+
+
+def step_robots(poses: F64, w_left: F64, w_right: F64, cfg: Config, *,
+                actuation: Actuation = NO_ACTUATION, lagged: F64 | None = None,
+                slip: F64 | None = None) -> tuple[F64, F64, F64]:
+    """:func:`robot_step` for every robot: poses one dt later and the applied (u, ω).
+
+    ``lagged`` (N, 2), the wheels' lagged speeds, is advanced in place; ``slip`` (N, 2) is
+    this tick's slip draws (both only with an ``actuation`` that lags or slips)."""
     b = body(cfg)
     out = np.empty((len(poses), 5))
     for a, (x, y, th) in enumerate(np.asarray(poses, dtype=float).tolist()):
-        out[a] = wheel_step(x, y, th, float(w_left[a]), float(w_right[a]), b)
+        lag_l, lag_r = (0.0, 0.0) if lagged is None else lagged[a].tolist()
+        s_l, s_r = (0.0, 0.0) if slip is None else slip[a].tolist()
+        step = robot_step(x, y, th, float(w_left[a]), float(w_right[a]), lag_l, lag_r, s_l,
+                          s_r, b, actuation)
+        out[a] = step[:5]
+        if lagged is not None:
+            lagged[a] = step[5:]
     return np.ascontiguousarray(out[:, :3]), out[:, 3], out[:, 4]

@@ -2,7 +2,7 @@
 
 Two paths, one law. The exact path (``simulate(cfg, exact=True)``, ``swarm sim --exact``)
 calls the same functions as the distributed roles — :func:`swarm.control.control_step` per
-robot (peers in id order), :func:`swarm.physics.step_robots` for the robots and
+robot (peers in id order), the world's :class:`swarm.robots.Robots` for the robots and
 :func:`swarm.kinematics.integrate` for the virtual leaders — so a lockstep run of the
 processes reproduces it bit for bit: it is the reference. The default path,
 :func:`swarm.vsim.simulate_vectorized`, runs those same functions compiled, over a spatial
@@ -18,7 +18,7 @@ from tqdm import tqdm
 from .config import Config
 from .control import Reference, control_step
 from .kinematics import integrate
-from .physics import step_robots
+from .robots import Robots
 from .starts import initial_leaders, initial_poses
 from .trajectory import Trajectory
 from .vsim import simulate_vectorized
@@ -44,8 +44,10 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     follower_row = {ids.index(lv.follower): k for k, lv in enumerate(lvs)}
 
+    robots = Robots(cfg)
     poses = np.empty((steps + 1, n, 3))
-    poses[0] = initial_poses(cfg)
+    sensed = np.empty((steps + 1, n, 3))
+    poses[0], sensed[0] = robots.truth, robots.sensed()
     leaders = np.empty((steps + 1, len(lvs), 3))
     leaders[0], lu, lw = initial_leaders(cfg)
     u_applied = np.empty((steps, n))
@@ -56,7 +58,7 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
     id_arr = np.array(ids)
 
     for k in tqdm(range(steps), desc="sim", unit="tick", disable=not progress, leave=False):
-        q = poses[k]
+        q = sensed[k]
         xy = q[:, :2]
         d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
         np.fill_diagonal(d2, np.inf)
@@ -72,7 +74,9 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
             cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
                                xy[near].tolist(), ref, cfg)
             wl[i], wr[i] = cmd.w_left, cmd.w_right
-        poses[k + 1], u_applied[k], w_applied[k] = step_robots(q, wl, wr, cfg)
+        robots.step(wl, wr)
+        poses[k + 1], sensed[k + 1] = robots.truth, robots.sensed()
+        u_applied[k], w_applied[k] = robots.applied.T
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 
-    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders)
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)

@@ -11,6 +11,8 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 ``followers``         (M,)            id of the robot that tracks each leader
 ``leaders``           (K+1, M, 3)     x, y, θ of each virtual leader
 ``config_json``       ()              the validated config, as JSON text
+``sensed``            (K+1, N, 3)     with ``[realism]`` sensing only: the pose each robot
+                                      was told (``poses`` is then the true one)
 ====================  ==============  =====================================================
 """
 
@@ -19,13 +21,14 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .config import Config
 from .kinematics import saturate_wheels
-from .messages import LeaderRef, Message, RobotState, WheelCommand
+from .messages import LeaderRef, Message, RobotState, TruePose, WheelCommand
 from .wheels import wheels_to_unicycle
 
 __all__ = ["NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes"]
@@ -52,6 +55,7 @@ class Trajectory:
     followers: I64
     leaders: F64
     config: Config
+    sensed: F64 | None = None
 
     def save(self, path: str | Path) -> None:
         """Write the file whole or not at all: into a temporary file, then renamed.
@@ -70,21 +74,17 @@ class Trajectory:
     def _write(self, path: Path) -> None:
         """Uncompressed: simulated doubles barely compress (1000 robots, 20 s: 74 MB against
         80), and deflating them took 3.5 s against 0.07."""
-        np.savez(
-            path,
-            t=self.t,
-            robot_ids=self.robot_ids,
-            poses=self.poses,
-            u=self.u,
-            omega=self.omega,
-            leader_ids=self.leader_ids,
-            followers=self.followers,
-            leaders=self.leaders,
-            config_json=np.array(self.config.model_dump_json()),
-        )
+        arrays: dict[str, Any] = {
+            "t": self.t, "robot_ids": self.robot_ids, "poses": self.poses, "u": self.u,
+            "omega": self.omega, "leader_ids": self.leader_ids, "followers": self.followers,
+            "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json())}
+        if self.sensed is not None:
+            arrays["sensed"] = self.sensed
+        np.savez(path, **arrays)
 
     @classmethod
-    def of_run(cls, cfg: Config, poses: F64, u: F64, omega: F64, leaders: F64) -> Trajectory:
+    def of_run(cls, cfg: Config, poses: F64, u: F64, omega: F64, leaders: F64,
+               sensed: F64 | None = None) -> Trajectory:
         """A simulated run of ``cfg``: every tick of dt, robots and leaders in id order."""
         lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
         return cls(
@@ -93,29 +93,36 @@ class Trajectory:
             poses=poses, u=u, omega=omega,
             leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
             followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
-            leaders=leaders, config=cfg,
+            leaders=leaders, config=cfg, sensed=sensed if cfg.realism.senses else None,
         )
 
     @classmethod
     def from_samples(
         cls, cfg: Config, t: F64, robot_ids: list[int], poses: F64, w_left: F64, w_right: F64,
-        leader_ids: list[int], leaders: F64,
+        leader_ids: list[int], leaders: F64, truth: tuple[F64, F64, F64] | None = None,
     ) -> Trajectory:
         """A Trajectory from what was heard on the wire (NaN where a sample was not).
 
         A missing pose keeps the last one before it (the first after it at the start): the
         world holds a robot whose agent is gone where it stopped and stops publishing it.
-        (u, ω) are the wheel speeds as the world applies them: saturated, then eq. (2).
+        (u, ω) are the wheel speeds as the world applies them: saturated, then eq. (2) —
+        or, with ``truth`` (the true poses and the applied u, ω the world logged with
+        ``[realism]``), those; ``poses`` are then the readings (``sensed``).
         """
-        m = cfg.robot
-        wl, wr = saturate_wheels(w_left, w_right, m.max_wheel_speed)
-        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+        if truth is None:
+            m = cfg.robot
+            wl, wr = saturate_wheels(w_left, w_right, m.max_wheel_speed)
+            u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+            true_poses, sensed = poses, None
+        else:
+            true_poses, u, omega = truth
+            sensed = _ffill(poses) if cfg.realism.senses else None
         follower = {lv.id: lv.follower for lv in cfg.leaders}
         return cls(
-            t=t, robot_ids=np.array(robot_ids, dtype=np.int64), poses=_ffill(poses), u=u,
+            t=t, robot_ids=np.array(robot_ids, dtype=np.int64), poses=_ffill(true_poses), u=u,
             omega=omega, leader_ids=np.array(leader_ids, dtype=np.int64),
             followers=np.array([follower[i] for i in leader_ids], dtype=np.int64),
-            leaders=_ffill(leaders), config=cfg,
+            leaders=_ffill(leaders), config=cfg, sensed=sensed,
         )
 
     @classmethod
@@ -131,6 +138,7 @@ class Trajectory:
                 followers=z["followers"],
                 leaders=z["leaders"],
                 config=Config.model_validate_json(str(z["config_json"])),
+                sensed=z["sensed"] if "sensed" in z.files else None,
             )
 
 
@@ -163,6 +171,9 @@ class TrajectoryBuilder:
         """tick -> robot -> (t, x, y, θ)."""
         self.cmds: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
         self.refs: dict[int, dict[int, tuple[float, float, float]]] = defaultdict(dict)
+        self.truth: dict[int, dict[int, tuple[float, float, float, float, float]]] = (
+            defaultdict(dict))
+        """tick -> robot -> (x, y, θ, u, ω), the true pose and the (u, ω) that led to it."""
 
     def add(self, msg: Message) -> None:
         if isinstance(msg, RobotState):
@@ -171,6 +182,8 @@ class TrajectoryBuilder:
             self.cmds[msg.tick][msg.id] = (msg.w_left, msg.w_right)
         elif isinstance(msg, LeaderRef):
             self.refs[msg.tick][msg.id] = (msg.x, msg.y, msg.theta)
+        elif isinstance(msg, TruePose):
+            self.truth[msg.tick][msg.id] = (msg.x, msg.y, msg.theta, msg.u, msg.omega)
 
     def build(self, cfg: Config) -> Trajectory:
         """Samples are the ticks with a state of some robot (a last tick with fewer states
@@ -191,6 +204,7 @@ class TrajectoryBuilder:
         wl = np.full((max(kk - 1, 0), n), np.nan)
         wr = np.full_like(wl, np.nan)
         t = np.empty(kk)
+        truth = self._truth(ks, robot_ids) if self.truth else None
         for row, k in enumerate(ks):
             tk, cmds, refs = states[k], self.cmds.get(k, {}), self.refs.get(k, {})
             t[row] = next(iter(tk.values()))[0]
@@ -206,4 +220,15 @@ class TrajectoryBuilder:
                 if r is not None:
                     leaders[row, col] = r
         return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
-                                       [lv.id for lv in lvs], leaders.reshape(kk, m, 3))
+                                       [lv.id for lv in lvs], leaders.reshape(kk, m, 3), truth)
+
+    def _truth(self, ks: list[int], robot_ids: list[int]) -> tuple[F64, F64, F64]:
+        """The true poses at ticks ``ks`` and the (u, ω) applied from each to the next."""
+        true = np.full((len(ks), len(robot_ids), 5), np.nan)
+        for row, k in enumerate(ks):
+            tk = self.truth.get(k, {})
+            for col, i in enumerate(robot_ids):
+                if (s := tk.get(i)) is not None:
+                    true[row, col] = s
+        # A sample's (u, ω) led to it: the tick before's, as u[k] is tick k's.
+        return true[..., :3], true[1:, :, 3], true[1:, :, 4]

@@ -18,11 +18,13 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from . import vsim_jit
+from .actuation import actuation, slip_draws
 from .config import Config
 from .control import gains
 from .gradient import field
 from .neighbours import VerletList
 from .physics import body
+from .sensing import Readings, readings, sensed_pose
 from .trajectory import Trajectory
 
 __all__ = ["SKIN", "simulate_vectorized"]
@@ -34,6 +36,13 @@ I64 = NDArray[np.int64]
 # the neighbours themselves), rebuilt after a robot has moved 0.045 R_s (22.5 cm of the paper
 # configs, 32 ticks at their top speed).
 SKIN = 0.1
+
+
+def _readings(poses: F64, seen: Readings, k: int) -> list[tuple[float, float, float]]:
+    """Tick k's readings of the true ``poses`` (the kernel's :func:`sensed_pose` loop)."""
+    noise = seen.noise[seen.frame[k]].tolist()
+    return [sensed_pose(*q, *e) for q, e in zip(poses[seen.source[k]].tolist(), noise,
+                                                  strict=True)]
 
 
 def simulate_vectorized(
@@ -55,14 +64,21 @@ def simulate_vectorized(
     u_applied = np.empty((steps, n))
     w_applied = np.empty((steps, n))
     near = VerletList(cfg.potential.R_s, SKIN * cfg.potential.R_s)
-    law = (field(cfg.potential), gains(cfg), body(cfg))
+    law = (field(cfg.potential), gains(cfg), body(cfg), actuation(cfg))
+    senses, seen = cfg.realism.senses, readings(cfg)
+    sensed = poses
+    if senses:  # the readings, as the kernel makes them; tick 0's for the first list
+        sensed = np.empty_like(poses)
+        sensed[0] = _readings(poses, seen, 0)
+    realism = (sensed, senses, seen.source, seen.frame, seen.noise, np.zeros((n, 2)),
+               slip_draws(cfg))
     leader_of = np.full(n, -1, dtype=np.int64)
     leader_of[follower_rows] = np.arange(len(follower_rows))
     robots = np.arange(n + 1)
     with tqdm(total=steps, desc="sim", unit="tick", disable=not progress, leave=False) as bar:
         k = 0
         while k < steps:
-            i, j = near.rebuild(poses[k, :, :2])
+            i, j = near.rebuild(sensed[k, :, :2])
             anchor = near.anchor
             assert anchor is not None
             by_j = np.argsort(j, kind="stable")
@@ -70,7 +86,9 @@ def simulate_vectorized(
             j_ptr = np.searchsorted(j[by_j], robots)
             done = run(poses, leaders, u_applied, w_applied, k, steps, i, j, i_ptr, j_ptr, by_j,
                        anchor, near.limit2, leader_of, np.asarray(lu, dtype=float),
-                       np.asarray(lw, dtype=float), *law)
+                       np.asarray(lw, dtype=float), *realism, *law)
             bar.update(done - k)
             k = done
-    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders)
+    if senses:  # the last tick's readings (the loop reads them up to the tick before)
+        sensed[steps] = _readings(poses, seen, steps)
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)

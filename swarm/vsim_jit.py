@@ -3,8 +3,9 @@
 There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
 :func:`swarm.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
 :func:`swarm.control.steer` (eqs. (5)-(7), (17)-(22)), :func:`swarm.wheels.unicycle_to_wheels`
-(the inverse of eq. (2)), :func:`swarm.physics.wheel_step` (saturation, eq. (2), the exact arc
-of eq. (1)), and per virtual leader :func:`swarm.kinematics.arc` — the very functions the
+(the inverse of eq. (2)), :func:`swarm.physics.robot_step` (the wheels' actuation, eq. (2),
+the exact arc of eq. (1)), :func:`swarm.sensing.sensed_pose` (the readings), and per virtual
+leader :func:`swarm.kinematics.arc` — the very functions the
 agent process and ``swarm sim --exact`` run, compiled by :func:`compiled` from their own code.
 Each robot's Σ_j is :mod:`swarm.sums`' exactly-``math.fsum`` sum.
 
@@ -38,11 +39,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import control, gradient, kinematics, physics, sums, wheels
+from . import actuation, control, gradient, kinematics, physics, sensing, sums, wheels
+from .actuation import Actuation
 from .control import NO_REFERENCE, Gains, Reference, steer
 from .gradient import Field, pair_force
 from .kinematics import arc
-from .physics import Body, wheel_step
+from .physics import Body, robot_step
+from .sensing import sensed_pose
 from .sums import exact_sum, rounded, sum2
 from .wheels import unicycle_to_wheels
 
@@ -52,7 +55,8 @@ F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
 _NO_SVML = "NUMBA_DISABLE_INTEL_SVML"
-_LAW = frozenset(m.__name__ for m in (control, gradient, kinematics, physics, sums, wheels))
+_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, physics,
+                                      sensing, sums, wheels))
 
 
 def _law_digest() -> str:
@@ -65,10 +69,18 @@ def _law_digest() -> str:
 
 def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
          first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64, anchor: F64, limit2: float,
-         leader_of: I64, lu: F64, lw: F64, f: Field, gains: Gains, b: Body) -> int:
+         leader_of: I64, lu: F64, lw: F64, sensed: F64, senses: bool, source: I64, frame: I64,
+         noise: F64, lagged: F64, slip: F64, f: Field, gains: Gains, b: Body, act: Actuation
+         ) -> int:
     """Advance ``poses``/``leaders`` from tick k up to ``k_end``, filling ``u_out``/``w_out``
-    (applied u, ω); stop early, returning the tick, when a robot has moved farther than
-    √limit2 from ``anchor`` (the Verlet list is then stale).
+    (applied u, ω) and, when it ``senses``, ``sensed`` (the readings); stop early, returning
+    the tick, when a robot's reading has moved farther than √limit2 from ``anchor`` (the
+    Verlet list, of the readings, is then stale).
+
+    Realism (:mod:`swarm.sensing`, :mod:`swarm.actuation`): tick k's readings are the true
+    poses of tick ``source[k]`` plus frame ``frame[k]``'s ``noise``; ``lagged`` (N, 2) holds
+    the wheels' lagged speeds, ``slip`` (steps, N, 2) the slip draws (read only when ``act``
+    slips). The law is evaluated at the readings and moves the true poses.
 
     The list: unordered candidate pairs (first[p], second[p]) sorted by first, robot a's
     pairs as the first member at p in [i_ptr[a], i_ptr[a + 1]), as the second at by_j[t] for
@@ -78,7 +90,14 @@ def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
     fx_p, fy_p = np.empty(npairs), np.empty(npairs)
     partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
     while k < k_end:
-        q = poses[k]
+        truth = poses[k]
+        q = truth
+        if senses:
+            q = sensed[k]
+            seen, e = poses[source[k]], noise[frame[k]]
+            for a in range(n):
+                q[a, 0], q[a, 1], q[a, 2] = sensed_pose(seen[a, 0], seen[a, 1], seen[a, 2],
+                                                        e[a, 0], e[a, 1], e[a, 2])
         for a in range(n):
             ex, ey = q[a, 0] - anchor[a, 0], q[a, 1] - anchor[a, 1]
             if ex * ex + ey * ey > limit2:
@@ -108,8 +127,10 @@ def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
                                 lu[lv], lw[lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
             wl, wr = unicycle_to_wheels(u, omega, b.r, b.L)
-            nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a] = wheel_step(
-                x, y, th, wl, wr, b)
+            s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
+            (nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a], lagged[a, 0],
+             lagged[a, 1]) = robot_step(truth[a, 0], truth[a, 1], truth[a, 2], wl, wr,
+                                        lagged[a, 0], lagged[a, 1], s_l, s_r, b, act)
         for lv in range(m):
             leaders[k + 1, lv, 0], leaders[k + 1, lv, 1], leaders[k + 1, lv, 2] = arc(
                 leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2], lu[lv], lw[lv], b.dt)
