@@ -65,11 +65,17 @@ two = load_config(sys.argv[1])
 two = two.model_copy(update={{"run": two.run.model_copy(update={{"duration": 5.0}})}})
 many = parse_config(tomllib.loads(generate_config(
     30, seed=3, spacing=150.0, groups=1, gap=2000.0, duration=5.0, leader=True, argv="test")))
-for cfg in (two, many):
+data = many.model_dump(mode="json")
+data["realism"] = dict(pose_sigma=5.0, heading_sigma=0.02, pose_rate=30.0, pose_latency=0.05,
+                       outlier_rate=0.02, outlier_sigma=10.0, wheel_lag=0.1,
+                       wheel_quantum=0.05, slip=0.1)
+real = parse_config(data)
+for cfg in (two, many, real):
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
-    for name in ("poses", "leaders", "u", "omega"):
+    for name in ("poses", "leaders", "u", "omega", "sensed"):
         assert np.array_equal(getattr(fast, name), getattr(exact, name)), name
-    print(len(cfg.robots), "robots,", cfg.steps, "ticks: equal")
+    print(len(cfg.robots), "robots,", cfg.steps, "ticks" + (", realism" if cfg.realism.plant
+                                                          else "") + ": equal")
 """
 
 
@@ -81,8 +87,9 @@ def test_exact_and_fast_paths_call_no_numpy_transcendental(tmp_path: Path) -> No
                           str(ROOT / "configs" / "two_leaders.toml")],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[:2] == ["3 robots, 500 ticks: equal",
-                                          "30 robots, 500 ticks: equal"]
+    assert out.stdout.split("\n")[:3] == ["3 robots, 500 ticks: equal",
+                                          "30 robots, 500 ticks: equal",
+                                          "30 robots, 500 ticks, realism: equal"]
 
 
 def _levels() -> list[tuple[str, ...]]:
