@@ -85,6 +85,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     path = "exact per-robot path" if args.exact else "compiled path (numba)"
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
     print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
+    if cfg.realism.network:
+        print("note: realism.loss and realism.delay_ms act on the messages between processes "
+              "(swarm up); swarm sim has none, so they were not applied")
     return 0
 
 

@@ -12,9 +12,10 @@ from swarm.messages import NO_PEER, Event, EventKind, MessageError
 from swarm.metrics import format_summary, summarize
 from swarm.timing import format_timing
 
-from .analysis import config_of, trajectory_of
+from .analysis import config_of, logged_messages, trajectory_of
 from .layout import fits_shipped, shipped_layout_path
 from .logfile import LogError, LogReadout, LogWriter, read_log
+from .realism import format_sensed, sensed_errors
 from .topics import is_wire, trajectory_topic
 
 __all__ = ["describe", "foxglove_hint", "recover"]
@@ -133,6 +134,9 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         return "\n".join(lines)
     lines += _incidents(log)
     lines += _fault_effects(log, cfg)
+    sensed = sensed_errors(logged_messages(log)) if cfg.realism.senses else None
+    if sensed is not None:
+        lines += format_sensed(sensed, cfg.run.dt, cfg.run.length_unit)
     lines.append("summary:")
     lines += ["  " + ln for ln in format_summary(summarize(traj)).splitlines()]
     return "\n".join(lines)

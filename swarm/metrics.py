@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .neighbours import VerletList, pairs_within
+from .residuals import Residuals, residuals
 from .trajectory import Trajectory
 
 __all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
@@ -45,6 +46,11 @@ class Summary:
     first two followers' baseline and their leaders' baseline (rad)."""
     duration: float
     robots: int
+    residuals: Residuals
+    """Theorem 1's: ‖∇V‖, |e_1|, |e_3| over the last quarter (:mod:`swarm.residuals`)."""
+    tail_band: tuple[float, float] | None
+    """The smallest and largest bonded distance over the last quarter: the residual band the
+    distances chatter in (None: no bonded pair)."""
 
 
 def _rows(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,6 +203,17 @@ def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray,
     return float(t[0])
 
 
+def _extent(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """The smallest and largest distance of the pairs (a, b) over the ticks of ``poses``,
+    :data:`_CHUNK` positions at a time."""
+    lo, hi = math.inf, -math.inf
+    chunk = max(1, _CHUNK // max(1, len(a)))
+    for start in range(0, len(poses), chunk):
+        d = _pair_distances(poses[start : start + chunk], a, b)
+        lo, hi = min(lo, float(d.min())), max(hi, float(d.max()))
+    return lo, hi
+
+
 def _angle(v: np.ndarray) -> np.ndarray:
     return np.arctan2(v[..., 1], v[..., 0])
 
@@ -237,6 +254,7 @@ def summarize(traj: Trajectory) -> Summary:
     pairs = [(ids[i], ids[j], d)
              for i, j, d in zip(a.tolist(), b.tolist(), final.tolist(), strict=True)]
     settle = _settle_time(t, poses, a, b, pot.r_d, pot.band_halfwidth) if len(a) else None
+    tail_band = _extent(poses[tail], a, b) if len(a) else None
 
     dmin, kmin, amin, bmin = _min_distance(poses, pot.R_s)
 
@@ -249,7 +267,7 @@ def summarize(traj: Trajectory) -> Summary:
         r_d=pot.r_d, c=pot.c, band=pot.band_halfwidth, pairs=pairs, settle_time=settle,
         min_distance=dmin, min_pair=(ids[amin], ids[bmin]) if n > 1 else (ids[0], ids[0]),
         min_time=float(t[kmin]), tracking=tracking, orientation_error=orientation,
-        duration=float(t[-1]), robots=n,
+        duration=float(t[-1]), robots=n, residuals=residuals(traj), tail_band=tail_band,
     )
 
 
@@ -263,6 +281,10 @@ def format_summary(s: Summary) -> str:
             lines.append(f"final distances (bonded pairs): {listed}")
         lines.append(f"final bonded distance - r_d: min {dist.min() - s.r_d:+.2f}, "
                      f"max {dist.max() - s.r_d:+.2f} over {len(s.pairs)} pairs")
+        if s.tail_band is not None:
+            lo, hi = s.tail_band
+            lines.append(f"bonded distances over last quarter: {lo:.2f} to {hi:.2f} "
+                         f"(r_d {lo - s.r_d:+.2f} to {hi - s.r_d:+.2f})")
     else:
         lines.append("final distances: no pair within 1.5 r_d")
     lines.append("settled into the band at t = "
@@ -278,4 +300,9 @@ def format_summary(s: Summary) -> str:
         fin, worst = s.orientation_error
         lines.append(f"formation orientation error: final {math.degrees(fin):.2f} deg, "
                      f"max over last quarter {math.degrees(worst):.2f} deg")
+    r = s.residuals
+    figures = ([] if r.gradient is None else [f"|grad V| {r.gradient:.3g}"]) + (
+        [] if r.e1 is None or r.e3 is None else [f"|e_1| {r.e1:.3g}", f"|e_3| {r.e3:.3g} rad"])
+    if figures:
+        lines.append("Theorem 1 residuals (max over last quarter): " + ", ".join(figures))
     return "\n".join(lines)

@@ -11,8 +11,9 @@ import numpy as np
 
 from runlog.analysis import logged_messages
 from runlog.logfile import read_log
+from runlog.realism import sensed_errors
 from swarm.config import Config, load_config
-from swarm.messages import Message, Pose, RobotState, TruePose, WheelCommand
+from swarm.messages import Message, Pose, TruePose, WheelCommand
 from swarm.sim import simulate
 from swarm.trajectory import Trajectory
 from swarm.wheels import unicycle_to_wheels
@@ -56,24 +57,19 @@ def _assert_equals_sim(cfg: Config, traj: Trajectory) -> None:
 def test_sensing_and_slip_statistics_from_the_log(tmp_path: Path, up_runs: list[UpRun]):
     cfg, msgs, traj = _run(tmp_path, up_runs, SENSING, duration=10.0)
     r, dt = cfg.realism, cfg.run.dt
-    states, truth = _by(msgs, RobotState), _by(msgs, TruePose)
-    assert len(states) == len(truth) == 3 * (cfg.steps + 1)
+    truth = _by(msgs, TruePose)
+    assert len(truth) == 3 * (cfg.steps + 1)
 
-    # Each frame once (robot, the tick it shows): its noise is reading - truth of that tick.
-    noise: dict[tuple[int, int], tuple[float, float, float]] = {}
-    ages = []
-    for (i, k), st in states.items():
-        src = truth[(i, k)].source  # type: ignore[attr-defined]
-        seen = truth[(i, src)]
-        noise[(i, src)] = (st.x - seen.x, st.y - seen.y,  # type: ignore[attr-defined]
-                           st.theta - seen.theta)  # type: ignore[attr-defined]
-        if k * dt >= r.pose_latency + 1 / r.pose_rate:
-            ages.append((k - src) * dt)
-    e = np.array(list(noise.values()))
-    frames = len(noise) / 3
+    sensed = sensed_errors(msgs)
+    assert sensed is not None
+    e = sensed.errors  # each frame once: the reading - the truth of the tick it shows
+    frames = len(e) / 3
     assert abs(frames - r.pose_rate * (cfg.run.duration - r.pose_latency)) <= 2, frames
-    assert min(ages) >= r.pose_latency - 1e-9
-    assert max(ages) <= r.pose_latency + 1 / r.pose_rate + dt + 1e-9
+    # Once the first frame has arrived, a reading is at least the latency old and at most
+    # one frame and one tick more.
+    ages = sensed.ages[sensed.ticks * dt >= r.pose_latency + 1 / r.pose_rate] * dt
+    assert ages.min() >= r.pose_latency - 1e-9
+    assert ages.max() <= r.pose_latency + 1 / r.pose_rate + dt + 1e-9
 
     # Inliers: σ within 4 standard errors (sd of a sample sd: σ / sqrt(2n)).
     assert r.pose_sigma is not None
