@@ -205,11 +205,11 @@ def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray,
 
 def _extent(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """The smallest and largest distance of the pairs (a, b) over the ticks of ``poses``,
-    :data:`_CHUNK` positions at a time."""
+    :data:`_PAIR_BLOCK` pairs at a time."""
+    x, y = _rows(poses)
     lo, hi = math.inf, -math.inf
-    chunk = max(1, _CHUNK // max(1, len(a)))
-    for start in range(0, len(poses), chunk):
-        d = _pair_distances(poses[start : start + chunk], a, b)
+    for p in range(0, len(a), _PAIR_BLOCK):
+        d = _row_distances(x, y, a[p : p + _PAIR_BLOCK], b[p : p + _PAIR_BLOCK])
         lo, hi = min(lo, float(d.min())), max(hi, float(d.max()))
     return lo, hi
 

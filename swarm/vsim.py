@@ -70,8 +70,8 @@ def simulate_vectorized(
     if senses:  # the readings, as the kernel makes them; tick 0's for the first list
         sensed = np.empty_like(poses)
         sensed[0] = _readings(poses, seen, 0)
-    realism = (sensed, senses, seen.source, seen.frame, seen.noise, np.zeros((n, 2)),
-               slip_draws(cfg))
+    realism = (sensed, senses, seen.source, seen.frame, seen.noise, cfg.realism.actuates,
+               np.zeros((n, 2)), slip_draws(cfg))
     leader_of = np.full(n, -1, dtype=np.int64)
     leader_of[follower_rows] = np.arange(len(follower_rows))
     robots = np.arange(n + 1)

@@ -44,7 +44,7 @@ from .actuation import Actuation
 from .control import NO_REFERENCE, Gains, Reference, steer
 from .gradient import Field, pair_force
 from .kinematics import arc
-from .physics import Body, robot_step
+from .physics import Body, robot_step, wheel_step
 from .sensing import sensed_pose
 from .sums import exact_sum, rounded, sum2
 from .wheels import unicycle_to_wheels
@@ -70,17 +70,19 @@ def _law_digest() -> str:
 def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
          first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64, anchor: F64, limit2: float,
          leader_of: I64, lu: F64, lw: F64, sensed: F64, senses: bool, source: I64, frame: I64,
-         noise: F64, lagged: F64, slip: F64, f: Field, gains: Gains, b: Body, act: Actuation
-         ) -> int:
+         noise: F64, actuates: bool, lagged: F64, slip: F64, f: Field, gains: Gains, b: Body,
+         act: Actuation) -> int:
     """Advance ``poses``/``leaders`` from tick k up to ``k_end``, filling ``u_out``/``w_out``
     (applied u, ω) and, when it ``senses``, ``sensed`` (the readings); stop early, returning
     the tick, when a robot's reading has moved farther than √limit2 from ``anchor`` (the
     Verlet list, of the readings, is then stale).
 
     Realism (:mod:`swarm.sensing`, :mod:`swarm.actuation`): tick k's readings are the true
-    poses of tick ``source[k]`` plus frame ``frame[k]``'s ``noise``; ``lagged`` (N, 2) holds
-    the wheels' lagged speeds, ``slip`` (steps, N, 2) the slip draws (read only when ``act``
-    slips). The law is evaluated at the readings and moves the true poses.
+    poses of tick ``source[k]`` plus frame ``frame[k]``'s ``noise``; when it ``actuates``,
+    :func:`robot_step` with ``lagged`` (N, 2), the wheels' lagged speeds, and ``slip``
+    (steps, N, 2), the slip draws (read only when ``act`` slips), else :func:`wheel_step`
+    (what robot_step is without a term, one call fewer). The law is evaluated at the readings
+    and moves the true poses.
 
     The list: unordered candidate pairs (first[p], second[p]) sorted by first, robot a's
     pairs as the first member at p in [i_ptr[a], i_ptr[a + 1]), as the second at by_j[t] for
@@ -127,10 +129,14 @@ def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
                                 lu[lv], lw[lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
             wl, wr = unicycle_to_wheels(u, omega, b.r, b.L)
-            s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
-            (nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a], lagged[a, 0],
-             lagged[a, 1]) = robot_step(truth[a, 0], truth[a, 1], truth[a, 2], wl, wr,
-                                        lagged[a, 0], lagged[a, 1], s_l, s_r, b, act)
+            if actuates:
+                s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
+                (nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a], lagged[a, 0],
+                 lagged[a, 1]) = robot_step(truth[a, 0], truth[a, 1], truth[a, 2], wl, wr,
+                                            lagged[a, 0], lagged[a, 1], s_l, s_r, b, act)
+            else:  # robot_step without a term: the saturated command, exactly
+                nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a] = wheel_step(
+                    truth[a, 0], truth[a, 1], truth[a, 2], wl, wr, b)
         for lv in range(m):
             leaders[k + 1, lv, 0], leaders[k + 1, lv, 1], leaders[k + 1, lv, 2] = arc(
                 leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2], lu[lv], lw[lv], b.dt)
