@@ -24,6 +24,7 @@ from swarm.messages import (
     Message,
     PeerCount,
     StatusCell,
+    TruePose,
 )
 
 from .conftest import ROOT, Scenario
@@ -31,9 +32,11 @@ from .schema_rules import foxglove_problems, validate
 
 
 def _extras(sc: Scenario) -> list[tuple[str, Message]]:
-    """What the synthetic run lacks: agent statuses and an event of every kind."""
+    """What the synthetic run lacks: agent statuses, an event of every kind, and a true pose
+    (a [realism] run's)."""
     keys = Keys("x")
-    out: list[tuple[str, Message]] = []
+    out: list[tuple[str, Message]] = [(keys.topic(keys.truth(1)), TruePose(
+        id=1, tick=3, t=0.03, x=1.0, y=2.0, theta=0.5, u=10.0, omega=-0.1, source=1))]
     for i in sc.cfg.robot_ids:
         out.append((keys.topic(keys.status(i)), AgentStatus(
             id=i, zid="0123abcd", tick=10, t=0.1,
