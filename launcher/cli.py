@@ -13,6 +13,7 @@ from typing import Any
 
 from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
 from runlog.cli import register_log_commands
+from sweep.cli import register_sweep_command
 
 from .registry import role_named
 from .runtime_cli import run_role_command
@@ -158,6 +159,7 @@ def _parser() -> argparse.ArgumentParser:
 
     register_runtime_commands(add)
     register_log_commands(add)
+    register_sweep_command(add)
     return p
 
 

@@ -1,0 +1,236 @@
+"""A sweep's points: config fields set by dotted paths, over a grid, a list and seeds.
+
+A *field* is a dotted path into the config's TOML document — ``formation.k_a``,
+``realism.pose_sigma``, ``robots[0].start``, ``robots[0].start[2]`` — and the values it takes.
+``--set PATH=V1,V2,...`` gives one field over a grid (the points are the cartesian product of
+every ``--set``, in the order given, the last varying fastest); ``--points FILE.csv`` gives a
+list (a header of paths, one point per row). Both together: every listed point times the grid.
+``--seeds S`` sets ``run.seed`` to 0..S-1 for each (innermost). Values are TOML (``0.5``,
+``[0, 125, 0]``, ``"lockstep"``; a bare word is a string).
+
+Nothing here knows a config's tables: a path is applied to the document as it is, and the
+point is then validated by :func:`swarm.config.parse_config`, so a table another change adds
+(``[realism]``) is sweepable the moment the config accepts it. Every problem is one line, a
+:class:`SweepError`, before anything runs or is written.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import math
+import re
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from swarm.config import ConfigError, parse_config
+
+__all__ = ["Field", "Point", "SweepError", "cell_text", "parse_set", "points_of", "read_points"]
+
+_KEY = r"[A-Za-z_][A-Za-z0-9_-]*"
+_SEGMENT = re.compile(rf"({_KEY})((?:\[\d+\])*)")
+_INDEX = re.compile(r"\[(\d+)\]")
+_BARE_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
+
+
+class SweepError(Exception):
+    """A sweep that cannot be run: one line per problem, each naming what is wrong."""
+
+
+Value = Any
+"""A TOML value: bool, int, float, str, a list of them, an inline table."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """A dotted path and the values a sweep gives it, in order."""
+
+    path: str
+    values: tuple[Value, ...]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a sweep: a value for every swept field (in the table's column order) and the
+    seed (``None``: the config's own ``run.seed``)."""
+
+    values: tuple[Value, ...]
+    seed: int | None
+
+    def label(self, paths: Sequence[str]) -> str:
+        parts = [f"{p}={cell_text(v)}" for p, v in zip(paths, self.values, strict=True)]
+        return ", ".join([*parts, *([] if self.seed is None else [f"seed {self.seed}"])])
+
+
+def cell_text(value: Value) -> str:
+    """A value as the table writes it: TOML's spelling (``0.5``, ``true``, ``[0, 125, 0]``),
+    floats in Python's shortest round-trip form, a string bare at the top level."""
+    if isinstance(value, str):
+        return value
+    return _toml(value)
+
+
+def _toml(value: Value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    return str(value)  # dates and times: TOML's own text
+
+
+def _path_parts(path: str) -> list[str | int]:
+    """``robots[0].start`` -> ["robots", 0, "start"]; SweepError for anything else."""
+    parts: list[str | int] = []
+    for segment in path.split("."):
+        m = _SEGMENT.fullmatch(segment)
+        if m is None:
+            raise SweepError(f"{path!r}: not a dotted path (like formation.k_a or "
+                             "robots[0].start)")
+        parts.append(m.group(1))
+        parts += [int(i) for i in _INDEX.findall(m.group(2))]
+    return parts
+
+
+def _value(text: str, where: str) -> Value:
+    """One TOML value, or a bare word as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if _BARE_WORD.fullmatch(text.strip()):
+            return text.strip()
+        raise SweepError(f"{where}: {text.strip()!r} is not a TOML value") from None
+
+
+def _values(text: str, where: str) -> list[Value]:
+    """``0.5,1`` or ``[0, 125, 0],[10, 125, 0]``: as a TOML array's items, else comma by
+    comma (bare words allowed)."""
+    try:
+        values: list[Value] = tomllib.loads(f"v = [{text}]")["v"]
+    except tomllib.TOMLDecodeError:
+        values = [_value(item, where) for item in text.split(",")]
+    return values
+
+
+def _checked(path: str, values: Sequence[Value], where: str) -> Field:
+    _path_parts(path)
+    if not values:
+        raise SweepError(f"{where}: no values")
+    texts = [cell_text(v) for v in values]
+    if twice := sorted({t for t in texts if texts.count(t) > 1}):
+        raise SweepError(f"{where}: {twice[0]} is listed twice")
+    return Field(path, tuple(values))
+
+
+def parse_set(text: str) -> Field:
+    """``--set PATH=V1,V2,...`` -> the field."""
+    path, sep, rhs = text.partition("=")
+    path = path.strip()
+    where = f"--set {text}"
+    if not sep or not path:
+        raise SweepError(f"--set {text!r}: expected PATH=V1,V2,... (like formation.k_a=0.5,1)")
+    return _checked(path, _values(rhs, where), where)
+
+
+def read_points(path: Path) -> tuple[list[str], list[tuple[Value, ...]]]:
+    """``--points FILE.csv``: the header's paths and one tuple of values per row."""
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(f) if any(c.strip() for c in r)]
+    except OSError as err:
+        raise SweepError(f"--points {path}: cannot read ({err.strerror})") from None
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise SweepError(f"--points {path}: not a CSV file ({err})") from None
+    if len(rows) < 2:
+        raise SweepError(f"--points {path}: expected a header of paths and at least one row")
+    header = [h.strip() for h in rows[0]]
+    for h in header:
+        _path_parts(h)
+    if len(set(header)) < len(header):
+        raise SweepError(f"--points {path}: a path is in the header twice")
+    points = []
+    for line, row in enumerate(rows[1:], start=2):
+        where = f"--points {path}, line {line}"
+        if len(row) != len(header):
+            raise SweepError(f"{where}: {len(row)} cells for {len(header)} paths")
+        points.append(tuple(_value(c, where) for c in row))
+    if len({tuple(cell_text(v) for v in p) for p in points}) < len(points):
+        raise SweepError(f"--points {path}: a point is listed twice")
+    return header, points
+
+
+def _assign(doc: dict[str, Any], path: str, value: Value) -> None:
+    """Set ``path`` in the TOML document ``doc`` (in place). A missing table or key is made
+    (``realism.pose_sigma`` with no ``[realism]`` yet); a list entry must exist."""
+    parts = _path_parts(path)
+    node: Any = doc
+    walked = ""
+    for part, nxt in zip(parts, [*parts[1:], None], strict=True):
+        if isinstance(part, int):
+            if not isinstance(node, list):
+                raise SweepError(f"{path}: {walked} is not a list")
+            if part >= len(node):
+                raise SweepError(f"{path}: {walked}[{part}] does not exist ({walked} has "
+                                 f"{len(node)} entries)")
+            where = f"{walked}[{part}]"
+        else:
+            if not isinstance(node, dict):
+                raise SweepError(f"{path}: {walked} is not a table")
+            where = f"{walked}.{part}" if walked else part
+        if nxt is None:
+            node[part] = value
+        else:
+            if isinstance(part, str) and part not in node:
+                if isinstance(nxt, int):
+                    raise SweepError(f"{path}: {where} does not exist")
+                node[part] = {}
+            node = node[part]
+        walked = where
+
+
+def points_of(base: dict[str, Any], listed: tuple[list[str], list[tuple[Value, ...]]] | None,
+              grid: Sequence[Field], seeds: int | None
+              ) -> tuple[list[str], list[Point], list[dict[str, Any]]]:
+    """Every point of the sweep, in the table's order, and its validated TOML document.
+
+    The columns are the listed paths then the grid's; the order is the list's rows, then the
+    grid's product, then the seeds. Raises SweepError naming the first point with each
+    distinct problem (a bad value in one field is one line, not one per point)."""
+    list_paths, list_rows = listed if listed is not None else ([], [()])
+    paths = [*list_paths, *(f.path for f in grid)]
+    if twice := sorted({p for p in paths if paths.count(p) > 1}):
+        raise SweepError(f"{twice[0]}: swept twice (by --points and --set, or two --set)")
+    if seeds is not None and "run.seed" in paths:
+        raise SweepError("run.seed: swept by --set or --points and by --seeds; give one")
+    points = [Point((*row, *combo), seed)
+              for row in list_rows
+              for combo in itertools.product(*(f.values for f in grid))
+              for seed in (range(seeds) if seeds is not None else [None])]
+    docs: list[dict[str, Any]] = []
+    problems: dict[str, str] = {}
+    for point in points:
+        doc = copy.deepcopy(base)
+        for path, value in zip(paths, point.values, strict=True):
+            _assign(doc, path, value)
+        if point.seed is not None:
+            _assign(doc, "run.seed", point.seed)
+        try:
+            parse_config(doc)
+        except ConfigError as err:
+            for line in err.problems:
+                problems.setdefault(line, point.label(paths))
+        docs.append(doc)
+    if problems:
+        raise SweepError("\n".join(f"{where}: {line}" for line, where in problems.items()))
+    return paths, points, docs
