@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bus.args import CONFIG_HELP, number_above
+from bus.args import number_above
 
 from .grid import Field, SweepError, parse_set
 
@@ -49,7 +49,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"interrupted: the finished points are kept in {args.output / 'sweep.csv'}; "
               "the same command resumes the sweep", file=sys.stderr)
         return 130
-    where = f"on the cluster {args.cluster}" if args.cluster else f"on {jobs} processes"
+    where = (f"on the cluster {args.cluster}" if args.cluster
+             else f"on {jobs} process{'es' if jobs > 1 else ''}")
     rate = f", {60 * done.ran / done.wall:,.0f} points/min" if done.ran and done.wall else ""
     print(f"{done.points} points: {done.ran} run now {where} in {done.wall:.1f} s{rate}, "
           f"{done.points - done.ran} done before")
@@ -63,7 +64,8 @@ def register_sweep_command(add: Callable[..., Any]) -> None:
     sp = add("sweep", cmd_sweep,
              "run the fast sim over a grid or list of config values and seeds, on every core "
              "or a Dask cluster; a table of every summary figure and a plot per field")
-    sp.add_argument("config", help=CONFIG_HELP)
+    sp.add_argument("config", help="the TOML config every point starts from (swarm check "
+                                    "validates it)")
     sp.add_argument("--set", action="append", type=_field, default=[], metavar="PATH=V1,V2,...",
                     help="a config field by its dotted path (formation.k_a, robots[0].start) "
                          "and its values, TOML (0.5,1 or [0,125,0],[10,125,0]); repeat it: the "
