@@ -1,14 +1,15 @@
 """``swarm sweep`` speed: points per minute on 1 process and on every core.
 
 The whole command in a fresh process, into a new directory each time: the paper's §6.2 config
-at its full 120 s, ``formation.k_a`` x ``tracking.k1`` (4 x 4 values) x 4 seeds = 64 points.
+at its full 120 s, ``formation.k_a`` x ``tracking.k1`` (4 x 4 values) x S seeds (64 points
+at the default 4; two sizes give the cost of one more point, the start-up aside).
 Three figures per run: the sweep's own rate as it prints it (first submission to last row:
 the workers' start, numba's cache load in each, and every point); the command's wall time
 (Python start, imports, the points' validation, the runs, the table, the plots); and the CPU
 time of the command and its workers (on a shared machine the least load-dependent of the
 three). Writes ``bench/results/sweep_speed.json``.
 
-    python bench/sweep_speed.py [--jobs 1,2] [--duration 120]
+    python bench/sweep_speed.py [--jobs 1,2] [--seeds 4,16] [--duration 120]
 """
 
 from __future__ import annotations
@@ -26,16 +27,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results" / "sweep_speed.json"
-GRID = ["--set", "formation.k_a=0.5,0.75,1,1.5", "--set", "tracking.k1=0.5,1,1.5,2",
-        "--seeds", "4"]
+GRID = ["--set", "formation.k_a=0.5,0.75,1,1.5", "--set", "tracking.k1=0.5,1,1.5,2"]
 _LINE = re.compile(r"^(\d+) points: (\d+) run now on .* in ([\d.]+) s", re.M)
 
 
-def measure(jobs: int, duration: float) -> dict[str, float]:
+def measure(jobs: int, duration: float, seeds: int) -> dict[str, float]:
     """One sweep on ``jobs`` processes: points, the sweep's seconds, the command's."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "launcher.cli", "sweep",
-               str(ROOT / "configs" / "two_leaders.toml"), *GRID, "--set",
+               str(ROOT / "configs" / "two_leaders.toml"), *GRID, "--seeds", str(seeds), "--set",
                f"run.duration={duration:g}", "--jobs", str(jobs), "--no-progress", "-o",
                str(Path(tmp) / "s")]
         cpu0 = _children_cpu()
@@ -64,10 +64,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", default=f"1,{len(os.sched_getaffinity(0))}",
                     help="worker counts to measure, comma-separated")
     ap.add_argument("--duration", type=float, default=120.0, help="simulated seconds a point")
+    ap.add_argument("--seeds", default="4",
+                    help="seeds per point, comma-separated: one sweep of 16 x S points each")
     ap.add_argument("-o", "--output", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
-    rows = [measure(int(j), args.duration) for j in args.jobs.split(",")]
+    rows = [measure(int(j), args.duration, int(s))
+            for s in args.seeds.split(",") for j in args.jobs.split(",")]
     for r in rows:
         print(f"{r['jobs']} processes: {r['points']:.0f} points, sweep {r['sweep_s']:.1f} s "
               f"({r['points_per_min_sweep']:,.0f} points/min), command {r['command_s']:.1f} s "
