@@ -45,6 +45,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         for line in str(err).splitlines():
             print(f"error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as err:
+        print(f"error: -o {args.output}: cannot write ({err.strerror or err})", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"interrupted: the finished points are kept in {args.output / 'sweep.csv'}; "
               "the same command resumes the sweep", file=sys.stderr)
