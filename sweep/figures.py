@@ -40,12 +40,19 @@ FIGURES: dict[str, str] = {
     "tracking": "every leader's |E_p|: 'leader->robot final/tail; ...'",
     "orientation_final_deg": "formation orientation error at the end (two or more leaders)",
     "orientation_tail_deg": "its max over the last quarter (deg)",
+    "tail_min": "smallest bonded distance over the last quarter (the residual band's floor)",
+    "tail_max": "largest bonded distance over the last quarter (its ceiling)",
+    "grad_v_tail": "Theorem 1: max |grad V_i| over the robots and the last quarter",
+    "e1_tail": "Theorem 1: max |e_1| (eq. (24)) over the followers and the last quarter",
+    "e3_tail": "Theorem 1: max |e_3| (rad) over the followers and the last quarter",
 }
 """The row's summary columns and what each holds."""
 
 PLOTTED = {"band_width": "band width: max |d - r_d| at the end ({unit})",
            "settle_time": "settle time (s)", "min_distance": "minimum distance ({unit})",
-           "ep_tail": "|E_p|: max over the last quarter ({unit})"}
+           "ep_tail": "|E_p|: max over the last quarter ({unit})",
+           "grad_v_tail": "Theorem 1: max |grad V| over the last quarter",
+           "e3_tail": "Theorem 1: max |e_3| over the last quarter (rad)"}
 """The figures a sweep plots against each field, and their axis labels ({unit}: the
 config's length unit)."""
 
@@ -77,6 +84,11 @@ def figures_of(s: Summary) -> list[str]:
                               for lid, fid, fin, tail in s.tracking),
         "orientation_final_deg": "" if orient is None else _num(math.degrees(orient[0])),
         "orientation_tail_deg": "" if orient is None else _num(math.degrees(orient[1])),
+        "tail_min": "" if s.tail_band is None else _num(s.tail_band[0]),
+        "tail_max": "" if s.tail_band is None else _num(s.tail_band[1]),
+        "grad_v_tail": _num(s.residuals.gradient),
+        "e1_tail": _num(s.residuals.e1),
+        "e3_tail": _num(s.residuals.e3),
     }
     return [cells[name] for name in FIGURES]
 

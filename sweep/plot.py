@@ -1,11 +1,11 @@
 """A sweep's figures: one PNG per swept field (matplotlib, Agg backend).
 
-Four panels (:data:`sweep.figures.PLOTTED`: band width, settle time, minimum distance,
-|E_p|) against the field's values. Each combination of the other fields' values is one line:
-the median over the seeds, with the band from their minimum to their maximum shaded. A
-field whose values are not all numbers (a start pose, a mode) is drawn at evenly spaced
-positions labelled with its values. A point whose figure is empty (settle time: never) is
-left out of that panel's median and band.
+Six panels (:data:`sweep.figures.PLOTTED`: band width, settle time, minimum distance,
+|E_p|, and Theorem 1's residuals ‖∇V‖ and |e_3|) against the field's values. Each
+combination of the other fields' values is one line: the median over the seeds, with the
+band from their minimum to their maximum shaded. A field whose values are not all numbers
+(a start pose, a mode) is drawn at evenly spaced positions labelled with its values. A point
+whose figure is empty (settle time: never) is left out of that panel's median and band.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def _numeric(values: Sequence[Value]) -> bool:
 
 def _panel(ax: Axes, xs: list[float], groups: dict[str, list[list[float]]], label: str) -> None:
     for name, per_x in groups.items():
-        keep = [(x, ys) for x, ys in zip(xs, per_x, strict=True) if ys]
+        keep = sorted((x, ys) for x, ys in zip(xs, per_x, strict=True) if ys)  # by x: a list
+        # may give a field's values in any order
         if not keep:
             continue
         x = [k[0] for k in keep]
@@ -70,7 +71,7 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
         xs = ([float(v) for v in values[j]] if numeric
               else [float(k) for k in range(len(values[j]))])
         others = [k for k in swept if k != j]
-        fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
+        fig, axes = plt.subplots(3, 2, figsize=(11, 10.5), sharex=True)
         for ax, (column, label) in zip(axes.flat, PLOTTED.items(), strict=True):
             groups: dict[str, list[list[float]]] = {}
             for p, row in zip(points, figures, strict=True):
@@ -81,7 +82,7 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
             _panel(ax, xs, groups, label.format(unit=unit))
             if not numeric:
                 ax.set_xticks(xs, [cell_text(v) for v in values[j]], rotation=20)
-        for ax in axes[1]:
+        for ax in axes[-1]:
             ax.set_xlabel(path)
         if len(groups) <= _MOST_LINES:
             axes[0, 0].legend(fontsize=8)
