@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -68,18 +67,18 @@ def test_list_entries_and_new_tables_are_paths(base: dict[str, Any]) -> None:
     assert docs[0]["robots"][0]["start"] == [0.0, 130.0, 0.0]
     assert docs[1]["potential"]["band"] == 30
     # a table the config does not have is made, and the config's own check refuses it
-    with pytest.raises(SweepError, match=r"^realism.pose_sigma=0: realism: unknown key"):
-        points_of(base, None, [parse_set("realism.pose_sigma=0,0.5")], seeds=None)
+    with pytest.raises(SweepError, match=r"^weather.wind=0: weather: unknown key"):
+        points_of(base, None, [parse_set("weather.wind=0,0.5")], seeds=None)
 
 
-def test_a_future_table_is_swept_once_the_config_accepts_it(base: dict[str, Any]) -> None:
-    """Nothing in the sweep names a config table: a key the config accepts is sweepable.
-    ``potential.band`` stands in for ``[realism]``: absent from the document, made by the
-    path, checked by parse_config."""
-    doc = copy.deepcopy(base)
-    del doc["potential"]["band"]
-    _, _, docs = points_of(doc, None, [parse_set("potential.band=5,15")], seeds=None)
-    assert [d["potential"]["band"] for d in docs] == [5, 15]
+def test_a_table_the_document_lacks_is_swept_once_the_config_accepts_it(
+        base: dict[str, Any]) -> None:
+    """Nothing in the sweep names a config table: a key the config accepts is sweepable,
+    the ``[realism]`` table (absent from the paper config) made by the path, checked by
+    parse_config."""
+    assert "realism" not in base
+    _, _, docs = points_of(base, None, [parse_set("realism.pose_sigma=0,1.5")], seeds=None)
+    assert [d["realism"]["pose_sigma"] for d in docs] == [0, 1.5]
 
 
 @pytest.mark.parametrize(("arg", "line"), [
