@@ -289,4 +289,5 @@ def _check_id(cfg: Config, args: argparse.Namespace, _: ExitStack) -> str | None
 def main(argv: Sequence[str] | None = None) -> int:
     return role_main("agent", run_agent, argv, prepare=_check_id,
                      description="the agent role of one robot (--id)",
-                     id_help="the robot this agent drives (an id of the config's [[robots]])")
+                     id_help="the robot this agent drives (an id of the config's [[robots]])",
+                     tick_path=True)

@@ -10,7 +10,9 @@ default):
 - **lockstep** — ticks/s for N = 3, 12, 50 robot processes (``swarm gen`` configs, spacing
   200 cm as in ``configs/swarm50.toml``), each beside the bare-Zenoh baseline, with CPU per
   tick per role, and the variants (:mod:`bench.sections`);
-- **realtime** — N = 12, 50 Hz control: state(i, k) -> cmd(i, k) latency;
+- **realtime** — N = 12 and the paper's N = 3 (``--rt-sizes``), 50 Hz control:
+  state(i, k) -> cmd(i, k) latency, p99 and worst against the baseline's of the same run
+  (idle, or on a machine made busy with ``--load N``);
 - **density** — N = 3, 12, 25, 50 at a constant, sparser spacing (400 cm): pose messages
   received per agent per tick against the neighbourhood;
 - **memory** — RSS / USS / PSS of every role process by role, sampled mid-run in the
@@ -86,6 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--density-spacing", type=float, default=400.0)
     ap.add_argument("--sizes", default="3,12,50")
     ap.add_argument("--density-sizes", default="3,12,25,50")
+    ap.add_argument("--rt-sizes", default="12,3", help="realtime runs")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, default=RESULTS / "runtime.json")
     ap.add_argument("--quiet-wait", type=float, default=60.0,
@@ -149,11 +152,13 @@ class _Sections:
 
     def realtime(self) -> None:
         a, r = self.args, self.report
-        rt = realtime_pair(self.ctx, 12, a.spacing, self.rt_dur, a.seed + 12)
-        r.realtime = rt
-        r.memory["realtime N=12"] = rt.memory_runtime
-        r.memory["realtime N=12 baseline"] = rt.memory_baseline
-        self.progress(f"realtime: p99 {rt.runtime.router.p99_ms or 0:.2f} ms")
+        for n in _sizes(a.rt_sizes):
+            rt = realtime_pair(self.ctx, n, a.spacing, self.rt_dur, a.seed + n)
+            r.realtime.append(rt)
+            r.memory[f"realtime N={n}"] = rt.memory_runtime
+            r.memory[f"realtime N={n} baseline"] = rt.memory_baseline
+            self.progress(f"realtime N={n}: p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
+                          f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
 
     def density(self) -> None:
         a = self.args

@@ -12,7 +12,8 @@ session the benchmark opens (loopback, multicast scouting off), as ``swarm up`` 
 
 Variants that measure what a suggested change would buy (:class:`Variant`): ``--direct``,
 ``--world-poses``, ``--world-batches``, ``--lowlatency``, ``--express`` (both roles),
-``--stagger`` (realtime agents) and ``--listen`` (world).
+``--stagger`` (realtime agents), ``--listen`` (world) and ``--priority`` (both: the
+runtime's ``SCHED_FIFO``, :mod:`bus.priority`).
 
 The pattern per tick k, on the same keys as the runtime (``swarm/<run>/...``):
 
@@ -63,6 +64,7 @@ import zenoh
 
 from bench.plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS, LOWLATENCY, BarePlan
 from bus.link import Link
+from bus.priority import realtime_priority
 from bus.process import add_role_arguments, die_with_parent, stop_on_signals
 from bus.session import open_session, zenoh_config
 from swarm.cells import CellTracker, cell_of, must_wait
@@ -411,7 +413,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peers", action="store_true",
                     help="agent: a Zenoh peer (listening on loopback, meeting the other peers "
                          "through the router's gossip), so poses go agent to agent, one hop")
+    ap.add_argument("--priority", type=int, default=0, metavar="P",
+                    help="variant: run under SCHED_FIFO at P, as the runtime's tick path does "
+                         "in realtime ([realtime] priority)")
     args = ap.parse_args(argv)
+    if (note := realtime_priority(args.priority)) is not None:
+        print(f"note: {note}", file=sys.stderr, flush=True)
     die_with_parent(os.getppid() if args.parent_pid is None else args.parent_pid,
                     args.death_signal)  # SIGTERM when the benchmark dies, as roles get theirs
     stop = stop_on_signals(threading.Event())

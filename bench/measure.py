@@ -327,6 +327,8 @@ class LatencyStats:
     max_ms: float | None
     first_of_tick_p50_ms: float | None
     first_of_tick_p99_ms: float | None
+    over_period: int | None = None
+    """Commands later than one control period (wall ms), when the period was given."""
 
 
 @dataclass(frozen=True)
@@ -337,7 +339,8 @@ class Latency:
     """The same pairs timed at the observer's callbacks."""
 
 
-def _latency(state: Heard, cmd: Heard, stamp: Stamp, lo: int, hi: int | None) -> LatencyStats:
+def _latency(state: Heard, cmd: Heard, stamp: Stamp, lo: int, hi: int | None,
+             period_ms: float | None) -> LatencyStats:
     sent = {(m["id"], m["tick"]): t for t, m in state.messages(stamp)}
     lat: list[float] = []
     per_tick: dict[int, list[float]] = defaultdict(list)
@@ -349,11 +352,13 @@ def _latency(state: Heard, cmd: Heard, stamp: Stamp, lo: int, hi: int | None) ->
     first = [min(v) for v in per_tick.values()]
     return LatencyStats(pairs=len(lat), p50_ms=pct(lat, 50), p90_ms=pct(lat, 90),
                         p99_ms=pct(lat, 99), max_ms=max(lat) if lat else None,
-                        first_of_tick_p50_ms=pct(first, 50), first_of_tick_p99_ms=pct(first, 99))
+                        first_of_tick_p50_ms=pct(first, 50), first_of_tick_p99_ms=pct(first, 99),
+                        over_period=None if period_ms is None else sum(x > period_ms for x in lat))
 
 
-def latency(state: Heard, cmd: Heard, lo: int = 10, hi: int | None = None) -> Latency:
+def latency(state: Heard, cmd: Heard, lo: int = 10, hi: int | None = None,
+            period_ms: float | None = None) -> Latency:
     """state(i, k) -> cmd(i, k) (``WheelCommand.tick`` is the tick of the state it answers),
-    for ticks in [lo, hi)."""
-    return Latency(router=_latency(state, cmd, "router", lo, hi),
-                   arrival=_latency(state, cmd, "arrival", lo, hi))
+    for ticks in [lo, hi); ``period_ms``: also count the commands later than it."""
+    return Latency(router=_latency(state, cmd, "router", lo, hi, period_ms),
+                   arrival=_latency(state, cmd, "arrival", lo, hi, period_ms))

@@ -11,7 +11,7 @@ from typing import Any
 
 from .measure import LatencyStats
 from .pyspy import Profiled
-from .results import LockstepRow, Report
+from .results import LockstepRow, RealtimeResult, Report
 from .sim_speed import table_of
 from .targets import verdicts
 
@@ -86,18 +86,21 @@ def _lockstep(r: Report, title: str, rows: list[LockstepRow], section: str) -> N
 def _latency_line(name: str, label: str, x: LatencyStats, tps: float | None) -> str:
     return (f"  {name:8} {label:>13} {x.pairs:>6} {f(x.p50_ms, 2):>6} {f(x.p90_ms, 2):>6} "
             f"{f(x.p99_ms, 2):>6} {f(x.max_ms, 2):>6} {f(x.first_of_tick_p50_ms, 2):>12} "
-            f"{f(x.first_of_tick_p99_ms, 2):>6}  {f(tps)}")
+            f"{f(x.first_of_tick_p99_ms, 2):>6}  {f(tps):>9}  {x.over_period}")
 
 
 def _realtime(r: Report) -> None:
-    rt = r.realtime
-    if rt is None:
-        return
-    print(f"\n== 2. realtime N={rt.N}, control {rt.control_rate_hz:g} Hz: "
+    for rt in r.realtime:
+        _realtime_pair(r, rt)
+
+
+def _realtime_pair(r: Report, rt: RealtimeResult) -> None:
+    print(f"\n== 2. realtime N={rt.N}, control {rt.control_rate_hz:g} Hz "
+          f"(period {rt.period_ms:g} ms), tick path at SCHED_FIFO {rt.priority or 'off'}: "
           "state(i,k) -> cmd(i,k) latency (ms) ==")
     print(f"  method: {rt.method}")
     print(f"  {'':22} {'pairs':>6} {'p50':>6} {'p90':>6} {'p99':>6} {'max':>6} "
-          f"{'1st/tick p50':>12} {'p99':>6}  world t/s")
+          f"{'1st/tick p50':>12} {'p99':>6}  world t/s  late")
     for name, lat, tps in (("runtime", rt.runtime, rt.runtime_world_ticks_per_s),
                            ("baseline", rt.baseline, rt.baseline_world_ticks_per_s)):
         print(_latency_line(name, "router stamps", lat.router, tps))
@@ -106,8 +109,9 @@ def _realtime(r: Report) -> None:
         for vname, v in variants.items():
             x = v.router
             print(f"  {prefix} + {vname}: p50 {f(x.p50_ms, 2)}, p90 {f(x.p90_ms, 2)}, "
-                  f"p99 {f(x.p99_ms, 2)}, max {f(x.max_ms, 2)} ms (router stamps)")
-    _print_verdicts(r, "realtime")
+                  f"p99 {f(x.p99_ms, 2)}, max {f(x.max_ms, 2)} ms, late {x.over_period} "
+                  "(router stamps)")
+    _print_verdicts(r, f"realtime N={rt.N}")
 
 
 def _density(r: Report) -> None:

@@ -99,6 +99,10 @@ class RealtimeResult:
     control_rate_hz: float
     dt: float
     duration_s: float
+    period_ms: float
+    """One control period, wall ms: a command later than it came too late."""
+    priority: int
+    """The runtime's ``[realtime] priority`` (its tick path's SCHED_FIFO; 0: normal)."""
     method: str
     runtime: Latency
     baseline: Latency
@@ -152,7 +156,8 @@ class Report:
     micro: dict[str, float] | None = None
     import_memory: dict[str, ImportMemory] | None = None
     lockstep: list[LockstepRow] = field(default_factory=list)
-    realtime: RealtimeResult | None = None
+    realtime: list[RealtimeResult] = field(default_factory=list)
+    """One per robot count (N = 12, and the paper's N = 3)."""
     main: MainJobResult | None = None
     density: list[LockstepRow] = field(default_factory=list)
     memory: dict[str, dict[str, RoleMemory]] = field(default_factory=dict)

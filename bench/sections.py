@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 from .analysis import (
     anatomy,
@@ -37,6 +38,7 @@ from .analysis import (
 from .harness import (
     LOWLATENCY,
     SWARM,
+    BenchConfig,
     Hooks,
     Quiet,
     RunResult,
@@ -44,7 +46,7 @@ from .harness import (
     run_swarm_up,
     write_config,
 )
-from .measure import Topic, latency, memory_by_role
+from .measure import Latency, Topic, latency, memory_by_role
 from .pyspy import PySpyProfiler
 from .results import LockstepRow, MainJobResult, ProfileResult, RealtimeResult, RunSummary
 
@@ -82,6 +84,8 @@ REALTIME_VARIANTS: Mapping[str, tuple[str, ...]] = MappingProxyType({
 RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
 RUNTIME_OWN_ROUTER = "router of its own (swarm router, as across hosts)"
 RUNTIME_INSECURE = "--insecure (no credentials, no access rules)"
+RUNTIME_NORMAL = "normal scheduling ([realtime] priority = 0)"
+BARE_PRIORITY = "at the runtime's SCHED_FIFO priority (--priority)"
 
 
 @dataclass(frozen=True)
@@ -178,30 +182,49 @@ def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
 
 def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: int,
                   timeout: float = 200) -> RealtimeResult:
-    """state(i, k) -> cmd(i, k) latency of ``swarm up`` in realtime mode, and of the baseline."""
+    """state(i, k) -> cmd(i, k) latency of ``swarm up`` in realtime mode, and of the baseline,
+    each with its variants (the runtime at normal scheduling among them: what the tick path's
+    ``[realtime] priority`` buys; the baseline at that priority: what is left of the
+    runtime's own cost)."""
     rtc = {"control_rate": 50.0}
     bc = write_config(ctx.work / f"rt_n{n}.toml", n, spacing=spacing, duration=duration,
                       seed=seed, realtime=rtc)
+    priority = bc.cfg.realtime.priority
+    period_ms = 1e3 / bc.cfg.realtime.control_rate / bc.cfg.realtime.time_scale
     topics = (Topic.STATE, Topic.CMD)
     lo, hi = 10, int(0.95 * bc.steps)
+
+    def lat(run: RunResult) -> Latency:
+        return latency(run.heard[Topic.STATE], run.heard[Topic.CMD], lo, hi, period_ms)
+
     # Memory is sampled at 97 % (reading smaps takes the observer's GIL), after the ticks
     # whose latency counts.
     rt = run_swarm_up(bc, ctx.work / f"rt_n{n}_up", topics, Hooks(0.97), timeout, ctx.quiet)
     bare = run_bare(bc, None, topics, Hooks(0.97), timeout, ctx.quiet, BASELINE)
-    bc_ll = write_config(ctx.work / f"rt_n{n}_lowlatency.toml", n, spacing=spacing,
-                         duration=duration, seed=seed, realtime=rtc, zenoh_table=LOWLATENCY)
-    v = run_swarm_up(bc_ll, ctx.work / f"rt_n{n}_up_ll", topics, Hooks(None), timeout,
-                     ctx.quiet, LOWLATENCY)
-    own = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_router", topics, Hooks(None), timeout,
-                       ctx.quiet, router_of_its_own=True)
-    open_ = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_insecure", topics, Hooks(None), timeout,
-                         ctx.quiet, insecure=True)
-    variants = {}
-    for name, flags in REALTIME_VARIANTS.items():
-        vb = run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags)
-        variants[name] = latency(vb.heard[Topic.STATE], vb.heard[Topic.CMD], lo, hi)
+
+    def up(c: BenchConfig, tag: str, overrides: dict[str, Any] | None = None, *,
+           router_of_its_own: bool = False, insecure: bool = False) -> Latency:
+        return lat(run_swarm_up(c, ctx.work / f"rt_n{n}_up_{tag}", topics, Hooks(None),
+                                timeout, ctx.quiet, overrides,
+                                router_of_its_own=router_of_its_own, insecure=insecure))
+
+    def config(tag: str, **kw: Any) -> BenchConfig:
+        return write_config(ctx.work / f"rt_n{n}_{tag}.toml", n, spacing=spacing,
+                            duration=duration, seed=seed, **kw)
+
+    runtime_variants = {
+        RUNTIME_NORMAL: up(config("normal", realtime=rtc | {"priority": 0}), "normal"),
+        RUNTIME_LOWLATENCY: up(config("lowlatency", realtime=rtc, zenoh_table=LOWLATENCY),
+                               "ll", LOWLATENCY),
+        RUNTIME_OWN_ROUTER: up(bc, "router", router_of_its_own=True),
+        RUNTIME_INSECURE: up(bc, "insecure", insecure=True)}
+    variants = {name: lat(run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags))
+                for name, flags in {**REALTIME_VARIANTS,
+                                    BARE_PRIORITY: (*BASELINE, "--priority", str(priority))
+                                    }.items()}
     return RealtimeResult(
         N=n, control_rate_hz=bc.cfg.realtime.control_rate, dt=bc.dt, duration_s=duration,
+        period_ms=period_ms, priority=priority,
         method="observer client session on the run's router (the world's session, in "
                "both) hears robot/*/state and robot/*/cmd; latency = router stamp of "
                "cmd(i,k) - router stamp of state(i,k) (Zenoh routers HLC-stamp what they "
@@ -209,17 +232,12 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                "world->agent delivery + agent + agent->world. Bias: low by the world's "
                "callback; no observer jitter. 'arrival' figures: same pairs timed at the "
                "observer's callbacks",
-        runtime=latency(rt.heard[Topic.STATE], rt.heard[Topic.CMD], lo, hi),
-        baseline=latency(bare.heard[Topic.STATE], bare.heard[Topic.CMD], lo, hi),
+        runtime=lat(rt), baseline=lat(bare),
         runtime_world_ticks_per_s=rt.clock.ticks_per_s,
         baseline_world_ticks_per_s=bare.clock.ticks_per_s,
         runtime_events=rt.events, runtime_rc=rt.rc,
         memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
-        runtime_variants={
-            RUNTIME_LOWLATENCY: latency(v.heard[Topic.STATE], v.heard[Topic.CMD], lo, hi),
-            RUNTIME_OWN_ROUTER: latency(own.heard[Topic.STATE], own.heard[Topic.CMD], lo, hi),
-            RUNTIME_INSECURE: latency(open_.heard[Topic.STATE], open_.heard[Topic.CMD], lo, hi)},
-        variants=variants)
+        runtime_variants=runtime_variants, variants=variants)
 
 
 _WROTE = re.compile(r"recorder: wrote (\d+) messages")

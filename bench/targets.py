@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from .results import LockstepRow, Report, SimRow, TargetResult
+from .results import LockstepRow, RealtimeResult, Report, SimRow, TargetResult
 from .sections import PEERS
 from .sim_speed import TARGET as SIM_TARGET
 
@@ -63,7 +63,7 @@ def _measured(t: Target, r: Report) -> bool:
     if section == "lockstep":
         return _row(r, t.where) is not None
     if section == "realtime":
-        return r.realtime is not None
+        return _rt(r, t.where) is not None
     if section == "density":
         return len(r.density) >= 2
     if section == "memory":
@@ -169,11 +169,50 @@ def _recorder_overhead(r: Report) -> float | None:
     return None if r.main is None else r.main.recorder_overhead
 
 
-def _p99(side: Literal["runtime", "baseline"]) -> Figure:
+def _rt(r: Report, where: str) -> RealtimeResult | None:
+    n = int(where.rpartition("=")[2])
+    return next((rt for rt in r.realtime if n == rt.N), None)
+
+
+_Stat = Literal["p99_ms", "max_ms"]
+_RATIOS: tuple[tuple[str, _Stat], ...] = (("p99", "p99_ms"), ("worst", "max_ms"))
+"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
+
+
+def _latency(where: str, side: Literal["runtime", "baseline"], stat: _Stat = "p99_ms"
+             ) -> Figure:
+    """A realtime run's state -> cmd figure (router stamps), ms."""
     def figure(r: Report) -> float | None:
-        return None if r.realtime is None else getattr(r.realtime, side).router.p99_ms
+        rt = _rt(r, where)
+        return None if rt is None else getattr(getattr(rt, side).router, stat)
 
     return figure
+
+
+def _latency_ratio(where: str, stat: _Stat) -> Figure:
+    """The runtime's figure over the baseline's of the same run."""
+    def figure(r: Report) -> float | None:
+        mine, bare = _latency(where, "runtime", stat)(r), _latency(where, "baseline", stat)(r)
+        return mine / bare if mine is not None and bare else None
+
+    return figure
+
+
+def _late_detail(where: str) -> Callable[[Report], str]:
+    def detail(r: Report) -> str:
+        rt = _rt(r, where)
+        if rt is None:
+            return ""
+        mine, bare = rt.runtime.router, rt.baseline.router
+        return (f"{_f(mine.p99_ms)} / {_f(bare.p99_ms)} ms p99, worst {_f(mine.max_ms)} / "
+                f"{_f(bare.max_ms)} ms; later than one period ({rt.period_ms:g} ms): "
+                f"{mine.over_period} / {bare.over_period} of {mine.pairs} / {bare.pairs}")
+
+    return detail
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.1f}"
 
 
 def _density_ends(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
@@ -264,7 +303,14 @@ TARGETS: tuple[Target, ...] = (
            where="lockstep N=50"),
     Target("realtime N=12 state->cmd p99 < 5 ms",
            "p99 of router stamp of cmd(i,k) - router stamp of state(i,k), N=12, realtime",
-           "<", 5.0, _p99("runtime"), " ms", baseline=_p99("baseline"), where="realtime"),
+           "<", 5.0, _latency("realtime N=12", "runtime"), " ms",
+           baseline=_latency("realtime N=12", "baseline"), where="realtime N=12"),
+    *(Target(f"realtime N={n} state->cmd {what} <= 1.3x baseline",
+             f"{what} of router stamp of cmd(i,k) - router stamp of state(i,k) of swarm up / "
+             f"the bare baseline's of the same run, N={n}, 50 Hz",
+             "<=", 1.3, _latency_ratio(f"realtime N={n}", stat), ratio_vs_baseline=True,
+             where=f"realtime N={n}", detail=_late_detail(f"realtime N={n}"))
+      for n in (12, 3) for what, stat in _RATIOS),
     Target("pose rx/tick follows the 3x3 block",
            "|pose msgs received per agent per tick - peers in its 3x3 block| / (block + 1), "
            "largest N of the density runs",

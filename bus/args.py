@@ -17,16 +17,18 @@ from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
-from swarm.config import Config, ConfigError, load_config
+from swarm.config import Config, ConfigError, Mode, load_config
 from swarm.keys import run_id_problem
 
 from .access import AccessError
+from .priority import realtime_priority
 from .process import CONFIG_HELP, RUN_ID_HELP, add_role_arguments
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
 __all__ = ["CONFIG_HELP", "RUN_ID_HELP", "Member", "config_or_report", "format_members",
-           "number_above", "output_problem", "parse_members", "role_main", "run_id"]
+           "number_above", "output_problem", "parse_members", "role_main", "run_id",
+           "tick_path_priority"]
 
 
 Member = tuple[str, int]
@@ -119,6 +121,16 @@ def format_members(members: Iterable[Member]) -> str:
     return ",".join(f"{name}:{i}" for name, i in members)
 
 
+def tick_path_priority(cfg: Config, who: str) -> None:
+    """In a realtime run, ``SCHED_FIFO`` at ``[realtime] priority`` for a process on the tick
+    path (a world, an agent, the leader, a standalone router: :mod:`bus.priority`), ``who``
+    naming it in the one line printed to stderr should the OS refuse."""
+    if cfg.run.mode is Mode.REALTIME:
+        note = realtime_priority(cfg.realtime.priority)
+        if note is not None:
+            print(f"note: {who}: {note}", file=sys.stderr, flush=True)
+
+
 def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
     add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id)
@@ -146,12 +158,15 @@ def role_main(
     id_help: str = "this instance's id (0: a run has one)",
     add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
     prepare: Callable[[Config, argparse.Namespace, ExitStack], str | None] | None = None,
+    tick_path: bool = False,
 ) -> int:
     """Parse, load the config, ``prepare``, open the Role, run ``body``; the exit code.
 
     ``prepare(cfg, args, stack)`` runs before any session opens: it checks the arguments
     and may open what the role writes (kept on ``args``, its cleanup pushed on ``stack``,
     which unwinds when the role ends or cannot start); it returns a one-line problem or None.
+    A ``tick_path`` role (the world, an agent, the leader) of a realtime run takes
+    ``[realtime] priority`` before its session opens, so Zenoh's threads have it too.
     """
     parser = _parser(name, description, id_help)
     if add_arguments is not None:
@@ -172,6 +187,8 @@ def role_main(
                          certs=args.certs, router=args.router,
                          connect_timeout=args.connect_timeout,
                          parent_pid=args.parent_pid, death_signal=args.death_signal)
+    if tick_path:
+        tick_path_priority(cfg, f"{name} {args.id}")
     with ExitStack() as stack:
         problem = None if prepare is None else prepare(cfg, args, stack)
         if problem is not None:

@@ -25,6 +25,7 @@ from bus.args import (
     output_problem,
     parse_members,
     run_id,
+    tick_path_priority,
 )
 from bus.session import SessionError, zenoh_config
 from swarm.keys import new_run_id
@@ -192,6 +193,7 @@ def cmd_router(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    tick_path_priority(cfg, "router")  # it routes every state and command of the run
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

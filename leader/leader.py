@@ -51,4 +51,4 @@ def run_leader(role: Role, args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     return role_main("leader", run_leader, argv, description=(
-        "the leader role: publishes every virtual leader's reference"))
+        "the leader role: publishes every virtual leader's reference"), tick_path=True)

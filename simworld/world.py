@@ -105,4 +105,5 @@ def run_world(role: Role, args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     return role_main("world", run_world, argv, add_arguments=add_clock_arguments,
-                     description="the world role: integrates every robot (ground truth)")
+                     description="the world role: integrates every robot (ground truth)",
+                     tick_path=True)

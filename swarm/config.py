@@ -164,6 +164,10 @@ class RealtimeConfig(_Model):
     late_warning: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.01
     """``swarm up`` warns when more than this fraction of the commands came later than one
     control period (their state's arrival to theirs, as the recorder saw them)."""
+    priority: Annotated[int, Field(ge=0, le=99, strict=True)] = 10
+    """``SCHED_FIFO`` priority (1-99) of the tick path's processes (the world, the agents, the
+    leader), so a busy machine's other work does not delay a command; 0: the OS's normal
+    scheduling. Where not permitted, they run at normal scheduling (``bus.priority``)."""
 
 
 class Restart(StrEnum):
