@@ -7,7 +7,8 @@ the OS's normal time-sharing each wake-up may wait behind whatever else is runna
 product's tail was the state waiting to be delivered to the agent (p99 44 ms against 10 ms
 bare) and the command waiting to reach the world's router (43 against 7 ms), not its Python
 work; with the world and the agents under ``SCHED_FIFO`` every wake-up on the tick path runs
-before any time-shared process, and the tail falls below the bare baseline's.
+before any time-shared process, and the tail falls below the bare baseline's (p99 116-200 ms
+at normal scheduling -> 4.7-6.3 ms, bare 14.6-18.2 ms; README, "Realtime on a busy machine").
 
 A process calls :func:`realtime_priority` before it opens its session: the policy is set on
 each of its threads (one may have started at import: numpy's BLAS), and every thread started
