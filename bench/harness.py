@@ -185,8 +185,12 @@ class Quiet:
 def busy_load(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
     """``n`` CPU-bound processes for as long as the block runs: a machine made busy in a way
     anyone can reproduce (``python -m bench --load N``), as a lab laptop or a robot's onboard
-    computer is while other work runs."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    computer is while other work runs. Each dies with the bench, however the bench ends
+    (a SIGTERM runs no ``finally``)."""
+    burn = ("from bus.process import die_with_parent\n"
+            f"die_with_parent({os.getpid()})\n"
+            "while True: pass")
+    procs = [subprocess.Popen([sys.executable, "-c", burn]) for _ in range(n)]
     try:
         yield procs
     finally:

@@ -23,10 +23,17 @@ import zenoh
 
 from .session import open_session, zenoh_config
 
-__all__ = ["Link", "OnBytes", "OnToken", "RawPublisher", "Subscription", "Transport"]
+__all__ = ["Link", "OnBytes", "OnStamped", "OnToken", "RawPublisher", "Subscription",
+           "Transport"]
 
 OnBytes = Callable[[str, bytes], None]
 """A data callback: (full key, payload)."""
+OnStamped = Callable[[str, bytes, int | None], None]
+"""A data callback with the sample's timestamp: (full key, payload, ns since the Unix epoch
+or None). Zenoh routers stamp every sample they route that has no stamp yet (their
+``timestamping`` is on by default), so it is when the run's router took the message in, on
+the router's clock: one clock for every message of a one-router run, free of the
+receiver's own scheduling delays."""
 OnToken = Callable[[str, bool], None]
 """A liveliness callback: (full token key, alive)."""
 
@@ -55,6 +62,8 @@ class Transport(Protocol):
     def publisher(self, key: str, *, block: bool) -> RawPublisher: ...
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription: ...
+
+    def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription: ...
 
     def declare_token(self, key: str) -> Subscription: ...
 
@@ -104,6 +113,14 @@ class Link:
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
         def on_sample(sample: zenoh.Sample) -> None:
             on_bytes(str(sample.key_expr), sample.payload.to_bytes())
+
+        return self._session.declare_subscriber(key, on_sample)
+
+    def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription:
+        def on_sample(sample: zenoh.Sample) -> None:
+            ts = sample.timestamp
+            on_stamped(str(sample.key_expr), sample.payload.to_bytes(),
+                       None if ts is None else ts.get_time_as_ntp64().as_nanos())
 
         return self._session.declare_subscriber(key, on_sample)
 

@@ -110,10 +110,11 @@ class _Refused(Exception):
         self.reason, self.detail = reason, detail
 
 
-OnRaw = Callable[[str, bytes, Message | None, str | None], None]
-"""``on_raw(topic, payload, message, refused)`` of :meth:`Role.subscribe_raw`: ``message``
-when the payload passed, else ``refused`` (one line: the key and why) — both None for a key
-of no known shape (no message to check it against)."""
+OnRaw = Callable[[str, bytes, Message | None, str | None, int | None], None]
+"""``on_raw(topic, payload, message, refused, stamp)`` of :meth:`Role.subscribe_raw`:
+``message`` when the payload passed, else ``refused`` (one line: the key and why) — both None
+for a key of no known shape (no message to check it against); ``stamp``: the router's
+(:data:`bus.link.OnStamped`)."""
 
 
 class Role:
@@ -233,20 +234,20 @@ class Role:
         :meth:`subscribe`: for the roles that keep the bytes (the recorder's log). A refused
         payload is handed on with why (and counted), not queued as an event."""
 
-        def on_bytes(full_key: str, payload: bytes) -> None:
+        def on_stamped(full_key: str, payload: bytes, stamp: int | None) -> None:
             topic = self.keys.topic(full_key)
             model = model_for(topic)
             if model is None:
-                return on_raw(topic, payload, None, None)
+                return on_raw(topic, payload, None, None, stamp)
             try:
                 msg = self.admit(topic, payload, model)
             except _Refused as err:
-                return on_raw(topic, payload, None, err.detail)
+                return on_raw(topic, payload, None, err.detail, stamp)
             if not self._blocked(topic, msg):
-                on_raw(topic, payload, msg, None)
+                on_raw(topic, payload, msg, None, stamp)
             return None
 
-        return self.link.subscribe(key, on_bytes)
+        return self.link.subscribe_stamped(key, on_stamped)
 
     def log_refusals(self, out: IO[str] | None = None, *, force: bool = False) -> None:
         """Print the refusals since the last report, one line per (topic, reason) with its

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from .link import OnBytes, OnToken, Subscription, await_tokens
+from .link import OnBytes, OnStamped, OnToken, Subscription, await_tokens
 
 __all__ = ["LoopbackBus", "LoopbackLink"]
 
@@ -143,6 +143,10 @@ class LoopbackLink:
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
         return self.bus._declare(self.bus.subs, key, on_bytes)
+
+    def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription:
+        """No router on a loopback bus: no stamp."""
+        return self.subscribe(key, lambda k, b: on_stamped(k, b, None))
 
     def declare_token(self, key: str) -> Subscription:
         self.bus.declare(key)

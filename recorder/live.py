@@ -201,7 +201,8 @@ class LiveFeed:
             return []
         if isinstance(msg, WorldClock) and msg.final:
             self.final = True
-        return self.deriver.feed(msg, self._log_time(msg, sample.wall), sample.wall)
+        return self.deriver.feed(msg, self._log_time(msg, sample.wall), sample.wall,
+                                 sample.published)
 
     def finish(self) -> list[Record]:
         return self.deriver.finish()
@@ -226,9 +227,10 @@ def serve_live(role: Role, args: argparse.Namespace) -> int:
         return 1
     inbox: queue.SimpleQueue[Sample] = queue.SimpleQueue()
 
-    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None) -> None:
+    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None,
+               stamp: int | None) -> None:
         if msg is not None:  # only what every role would take (Role.admit); the loop derives
-            inbox.put(Sample(topic, payload, time.time_ns(), msg, None))
+            inbox.put(Sample(topic, payload, time.time_ns(), msg, None, stamp))
 
     sub = role.subscribe_raw(keys.everything, on_raw)
     role.announce()

@@ -94,8 +94,9 @@ def record(role: Role, args: argparse.Namespace) -> int:
     writer = rec.writer
     inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
 
-    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None) -> None:
-        inbox.put(Sample(topic, payload, time.time_ns(), msg, refused))
+    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None,
+               stamp: int | None) -> None:
+        inbox.put(Sample(topic, payload, time.time_ns(), msg, refused, stamp))
 
     def on_token(topic: str, alive: bool) -> None:
         inbox.put(Liveliness(topic, alive, time.time_ns()))

@@ -150,12 +150,16 @@ class Deriver:
 
     # -- input ------------------------------------------------------------------------------
 
-    def feed(self, msg: Message, log_time: int, wall: int) -> list[Record]:
-        """Records derived because ``msg`` arrived (log time as the raw message's)."""
+    def feed(self, msg: Message, log_time: int, wall: int, published: int | None = None
+             ) -> list[Record]:
+        """Records derived because ``msg`` arrived (log time as the raw message's) at
+        ``wall``; ``published``: when the run's router took it in (the clock the commands'
+        timing is on; ``wall`` where not given)."""
         out: list[Record] = []
+        published = wall if published is None else published
         if isinstance(msg, RobotState):
             if self.timing is not None:
-                self._state_wall[(msg.id, msg.tick)] = wall
+                self._state_wall[(msg.id, msg.tick)] = published
             out += self._complete(msg.tick - _LAG)
             tick = self._tick(msg.tick, msg.t, wall)
             if tick is not None:
@@ -170,7 +174,7 @@ class Deriver:
         elif isinstance(msg, WheelCommand):
             out += self._topology(msg, log_time)
             if self.timing is not None:
-                out.append(self._command_timing(msg, log_time, wall))
+                out.append(self._command_timing(msg, log_time, published))
         elif isinstance(msg, Event):
             out.append(self._record(f"/events/{msg.kind.value}", msg, log_time))
         return out
@@ -292,13 +296,13 @@ class Deriver:
             out.append(self._record("/topology/changes", ev, log_time))
         return out
 
-    def _command_timing(self, cmd: WheelCommand, log_time: int, wall: int) -> Record:
+    def _command_timing(self, cmd: WheelCommand, log_time: int, published: int) -> Record:
         assert self.timing is not None
         state_wall = self._state_wall.pop((cmd.id, cmd.tick), None)
         if len(self._state_wall) > 4096:  # states no command answered (the robot skipped them)
             oldest = cmd.tick - 8 * self.timing.period_ticks
             self._state_wall = {k: v for k, v in self._state_wall.items() if k[1] >= oldest}
-        latency, late, stale = self.timing.add(cmd.id, cmd.tick, wall, state_wall,
+        latency, late, stale = self.timing.add(cmd.id, cmd.tick, published, state_wall,
                                                cmd.neighbour_ticks)
         return self._record(TIMING_TOPIC, CommandTiming(
             id=cmd.id, tick=cmd.tick, t=cmd.t, latency_ms=-1.0 if latency is None else latency,

@@ -10,8 +10,12 @@ directly. Log time (``log_time`` of every MCAP message):
   (malformed, liveliness) gets the latest sim time seen;
 - realtime: the wall clock at receipt, in ns since the Unix epoch.
 
-``publish_time`` is always the wall clock at receipt. The file's ``swarm.recording``
-metadata says which is which, and which channels are in metres (the 3D ones) and which in
+``publish_time`` of a wire message is when the run's router took it in (the Zenoh timestamp
+it stamped the sample with, :data:`bus.link.OnStamped`), else the wall clock at receipt;
+of a derived record, the wall clock at receipt of what it was derived from. The realtime
+commands' timing is computed on the router's stamps too, so the recorder's own scheduling
+delays do not count as the robots'. The file's ``swarm.recording`` metadata says which is
+which, and which channels are in metres (the 3D ones) and which in
 the config's length unit (the wire and the plots).
 """
 
@@ -33,8 +37,7 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["FLUSH_INTERVAL", "Liveliness", "Received", "Recording", "Sample",
-           "decode_sample"]
+__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
 
 FLUSH_INTERVAL = 0.5
 """Wall seconds between chunk flushes at most (the promise is: at least every second)."""
@@ -54,6 +57,14 @@ class Sample(NamedTuple):
     error: str | None
     """Why the payload is not the message the key promises (None when it is, or when the
     key's shape is unknown)."""
+    stamp: int | None = None
+    """The router's timestamp of the sample (ns since the Unix epoch), if it has one."""
+
+    @property
+    def published(self) -> int:
+        """When it was published as far as the run can tell: the router's stamp, else the
+        wall clock at receipt."""
+        return self.wall if self.stamp is None else self.stamp
 
 
 class Liveliness(NamedTuple):
@@ -69,21 +80,16 @@ def _zenoh_version() -> str:
         return ""
 
 
-Received = tuple[str, bytes, int]
-"""A data sample as a role's Zenoh callback stores it: (topic, payload, wall clock at
-receipt); ``decode_sample(*received)`` makes the :class:`Sample`."""
-
-
-def decode_sample(topic: str, payload: bytes, wall: int) -> Sample:
+def decode_sample(topic: str, payload: bytes, wall: int, stamp: int | None = None) -> Sample:
     """A received payload decoded by the shape of its key (the roles' loops call it; their
     Zenoh callbacks only store the payload)."""
     model = model_for(topic)
     if model is None:
-        return Sample(topic, payload, wall, None, None)
+        return Sample(topic, payload, wall, None, None, stamp)
     try:
-        return Sample(topic, payload, wall, decode(model, payload, topic), None)
+        return Sample(topic, payload, wall, decode(model, payload, topic), None, stamp)
     except MessageError as err:
-        return Sample(topic, payload, wall, None, str(err))
+        return Sample(topic, payload, wall, None, str(err), stamp)
 
 
 def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
@@ -140,7 +146,9 @@ class Recording:
                 "recording start (wall clock, whole second: log_time_base_ns) + message sim "
                 "time t, in ns (lockstep); t is in every message" if self.lockstep
                 else "wall clock at receipt, ns since the Unix epoch (realtime)"),
-            "publish_time": "wall clock at receipt, ns since the Unix epoch",
+            "publish_time": ("wire messages: the run's router's timestamp (when it took the "
+                             "message in), else the wall clock at receipt; derived records: "
+                             "the wall clock at receipt; ns since the Unix epoch"),
             "length_unit": unit,
             "units_raw": f"every other channel (the wire's, /plot/*): {unit}",
             "units_3d": (f"{', '.join(METRIC_TOPICS)}: m (converted from {unit})" if metric
@@ -202,8 +210,8 @@ class Recording:
         model = type(msg)
         ns = self._log_time(getattr(msg, "t", None), s.wall)
         self._write(s.topic, schema_name(model), model_schema_bytes(model), ns, s.payload,
-                    s.wall)
-        for rec in self.deriver.feed(msg, ns, s.wall):
+                    s.published)
+        for rec in self.deriver.feed(msg, ns, s.wall, s.published):
             self._write_record(rec, s.wall)
         if self.trajectory is not None:
             self.trajectory.add(msg)
@@ -226,7 +234,7 @@ class Recording:
             self._malformed(s, f"{s.topic}: unknown key, and the payload is not JSON")
             return
         self.counts["unknown_key"] += 1
-        self._write(s.topic, "", None, self._log_time(None, s.wall), s.payload, s.wall)
+        self._write(s.topic, "", None, self._log_time(None, s.wall), s.payload, s.published)
 
     def _liveliness(self, item: Liveliness) -> None:
         self.counts["liveliness"] += 1

@@ -12,12 +12,11 @@ further apart inside R_s settle wherever the whole formation's minimum puts them
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-from .neighbours import VerletList, pairs_within
+from .neighbours import doubling_spans, pairs_within, verlet_spans
 from .residuals import Residuals, residuals
 from .trajectory import Trajectory
 
@@ -116,56 +115,16 @@ def _min_distance(poses: np.ndarray, radius: float) -> Closest:
 
 
 def _min_closer(poses: np.ndarray, reach: float) -> Closest:
-    """The run's closest pair if it is closer than ``reach``, else :data:`_NONE`.
-
-    A Verlet list for ``reach`` (skin ``reach``) holds, while no robot has moved 0.45 skin
-    from where it was built, every pair closer than ``reach``: its candidates' distances are
-    computed for the whole span of ticks it is valid for at once, then it is built anew."""
-    verlet = VerletList(reach, skin=reach)
-    best, k, steps = _NONE, 0, len(poses)
-    while k < steps:
-        i, j = verlet.rebuild(poses[k, :, :2])
-        end = _valid_until(poses, k, verlet)
+    """The run's closest pair if it is closer than ``reach``, else :data:`_NONE`: the
+    candidates of each span of :func:`verlet_spans` (skin ``reach``), their distances over
+    the whole span at once."""
+    best = _NONE
+    for k, end, i, j in verlet_spans(poses, reach, reach, _CHUNK):
         if len(i):
             a, b = np.minimum(i, j), np.maximum(i, j)
             order = np.lexsort((b, a))
             best = _first_min(poses, a[order], b[order], k, end, best)
-        k = end
     return best if best[0] < reach else _NONE
-
-
-def _valid_until(poses: np.ndarray, k: int, verlet: VerletList) -> int:
-    """The first tick after ``k`` at which some robot has moved too far from ``verlet``'s
-    anchor (the run's length if none). Looked at in spans doubling from 8 ticks, so a list
-    valid for a few ticks costs a few ticks' look."""
-    anchor = verlet.anchor
-    assert anchor is not None
-    most = max(8, _CHUNK // max(1, poses.shape[1]))
-    for lo, hi in _doubling_spans(k + 1, len(poses), 8, most):
-        dx = poses[lo:hi, :, 0] - anchor[:, 0]
-        dy = poses[lo:hi, :, 1] - anchor[:, 1]
-        far = (dx * dx + dy * dy).max(axis=-1) > verlet.limit2
-        if far.any():
-            return lo + int(np.argmax(far))
-    return len(poses)
-
-
-def _doubling_spans(lo: int, hi: int, first: int, most: int, *, backward: bool = False
-                    ) -> Iterator[tuple[int, int]]:
-    """Consecutive spans [a, b) covering lo..hi, ``first`` long and doubling up to ``most``:
-    from lo upward, or with ``backward`` from hi downward (a search that expects its answer
-    near where it starts reads little more than that far)."""
-    span = first
-    while lo < hi:
-        if backward:
-            start = max(lo, hi - span)
-            yield start, hi
-            hi = start
-        else:
-            stop = min(hi, lo + span)
-            yield lo, stop
-            lo = stop
-        span = min(2 * span, most)
 
 
 _CELL_SEARCH_FROM = 64
@@ -196,7 +155,7 @@ def _settle_time(t: np.ndarray, poses: np.ndarray, a: np.ndarray, b: np.ndarray,
     if not inside(end - 1, end)[0]:
         return None
     most = max(64, _CHUNK // max(1, poses.shape[1]))
-    for lo, hi in _doubling_spans(0, end - 1, 64, most, backward=True):
+    for lo, hi in doubling_spans(0, end - 1, 64, most, backward=True):
         outside = np.flatnonzero(~inside(lo, hi))
         if len(outside):
             return float(t[lo + outside[-1] + 1])

@@ -20,10 +20,12 @@ excluded.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["VerletList", "candidate_pairs", "pairs_within"]
+__all__ = ["VerletList", "candidate_pairs", "doubling_spans", "pairs_within", "verlet_spans"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -141,3 +143,47 @@ class VerletList:
         self._anchor = xy.copy()
         self.rebuilds += 1
         return self._i, self._j
+
+
+def verlet_spans(poses: F64, radius: float, skin: float, positions: int
+                 ) -> Iterator[tuple[int, int, I64, I64]]:
+    """(k, end, i, j) covering the ticks of ``poses`` (ticks, n, >= 2): a
+    :class:`VerletList` built at tick k holds, for every tick of k..end-1, each pair then
+    closer than ``radius`` among its candidates (i, j). A run's pairs are read a span at a
+    time, the list built anew only where it went stale; where that is is looked for in
+    spans doubling from 8 ticks up to ``positions`` robot positions, so a list valid for a
+    few ticks costs a few ticks' look."""
+    verlet = VerletList(radius, skin)
+    k, steps = 0, len(poses)
+    most = max(8, positions // max(1, poses.shape[1]))
+    while k < steps:
+        i, j = verlet.rebuild(poses[k, :, :2])
+        anchor, end = verlet.anchor, steps
+        assert anchor is not None
+        for lo, hi in doubling_spans(k + 1, steps, 8, most):
+            dx = poses[lo:hi, :, 0] - anchor[:, 0]
+            dy = poses[lo:hi, :, 1] - anchor[:, 1]
+            far = (dx * dx + dy * dy).max(axis=-1) > verlet.limit2
+            if far.any():
+                end = lo + int(np.argmax(far))
+                break
+        yield k, end, i, j
+        k = end
+
+
+def doubling_spans(lo: int, hi: int, first: int, most: int, *, backward: bool = False
+                   ) -> Iterator[tuple[int, int]]:
+    """Consecutive spans [a, b) covering lo..hi, ``first`` long and doubling up to ``most``:
+    from lo upward, or with ``backward`` from hi downward (a search that expects its answer
+    near where it starts reads little more than that far)."""
+    span = first
+    while lo < hi:
+        if backward:
+            start = max(lo, hi - span)
+            yield start, hi
+            hi = start
+        else:
+            stop = min(hi, lo + span)
+            yield lo, stop
+            lo = stop
+        span = min(2 * span, most)

@@ -8,26 +8,38 @@ of (27) and the cross terms to be dominated, which the proof asserts via Schur's
 without a value, and L_a, L_1i, L_2ij of (26)-(27) are not defined in terms of the config.
 So no bound is printed beside the measurement; what is checked instead are the trends the
 theorem predicts (``tests/swarm/test_theorem.py`` and the shipped sweep
-``configs/sweeps/theorem1.toml``): the residual of each error falls as its gain rises, and
+``configs/sweeps/theorem1.csv``): the residual of each error falls as its gain rises, and
 grows with the leaders' velocities, the bounded terms (u_rlv, ω_rlv ≤ l_r) of (26)-(27)
 that the O(α) residual answers. A figure is the largest over the run's last quarter.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from .gradient import gradient
+from .config import PotentialConfig
+from .neighbours import verlet_spans
+from .potential import J_prime
 from .trajectory import Trajectory
 
-__all__ = ["GRADIENT_UP_TO", "Residuals", "residuals"]
+__all__ = ["GRADIENT_UP_TO", "Residuals", "max_gradient", "residuals"]
 
-GRADIENT_UP_TO = 100
-"""Robots up to which ‖∇V‖ is measured (each robot against every other, every tick of the
-last quarter: quadratic in the robots)."""
+GRADIENT_UP_TO = 200
+"""Robots up to which ‖∇V‖ is measured: its cost grows with the robots' pairs within R_s,
+0.13 s for a 50-robot swarm's minute, 0.2 s for 100 robots', but 1.1 s for 1000 robots' 20 s
+(half the fast sim's own time), so larger swarms go without it."""
+
+_TERMS = 50_000
+"""Pair terms (ticks x pairs) computed at once: temporary arrays that stay in the cache
+(20 times faster than a block of 2,000,000 for a 50-robot swarm, measured)."""
+_SKIN = 0.25
+"""The Verlet list's skin, relative to R_s: candidates within 1.25 R_s (the list's rebuilds
+are cheap beside the terms of candidates beyond R_s that a wider skin keeps)."""
+_SPAN_LOOK = 2_000_000
+"""Robot positions read at once when looking for where a Verlet list goes stale."""
 
 
 @dataclass(frozen=True)
@@ -40,18 +52,39 @@ class Residuals:
     """max |e_3i|, the heading error θ_rlv - θ_i wrapped to (-π, π] (rad)."""
 
 
+def max_gradient(poses: NDArray[np.float64], p: PotentialConfig) -> float:
+    """The largest ‖∇_{r_i} V_i‖ = ‖Σ_{j ∈ N_i} J'(d_ij) (r_i - r_j) / d_ij‖ (eq. (4)
+    differentiated, J' of eqs. (28)-(29) as :func:`swarm.potential.J_prime`) over every robot
+    and tick of ``poses`` (ticks, n, >= 2).
+
+    Each tick's pairs within R_s come from :func:`swarm.neighbours.verlet_spans`, their terms
+    for a block of ticks at once; each robot's terms are summed in pair order (``bincount``:
+    the same float on every CPU, within rounding of the agents' correctly rounded sum)."""
+    n, best = poses.shape[1], 0.0
+    for k, end, i, j in verlet_spans(poses, p.R_s, _SKIN * p.R_s, _SPAN_LOOK):
+        if not len(i):
+            continue
+        block = max(1, _TERMS // len(i))
+        for lo in range(k, end, block):
+            q = poses[lo : min(end, lo + block)]
+            dx, dy = (q[:, i, 0] - q[:, j, 0]).ravel(), (q[:, i, 1] - q[:, j, 1]).ravel()
+            d = np.sqrt(dx * dx + dy * dy)
+            near = np.flatnonzero((d < p.R_s) & (d > 0))  # the rest add exactly nothing
+            row = (np.arange(len(q))[:, None] * n).repeat(len(i), axis=1).ravel()[near]
+            at_i, at_j, size = row + i[near % len(i)], row + j[near % len(i)], len(q) * n
+            w = J_prime(d[near], p) / d[near]
+            gx, gy = (np.bincount(at_i, t, size) - np.bincount(at_j, t, size)
+                      for t in (w * dx[near], w * dy[near]))
+            best = max(best, float(np.sqrt(gx * gx + gy * gy).max()))
+    return best
+
+
 def residuals(traj: Trajectory) -> Residuals:
     """The largest of each error over the last quarter of the run."""
     tail = slice(len(traj.t) - max(1, len(traj.t) // 4), None)
     poses, leaders = traj.poses[tail], traj.leaders[tail]
-    pot = traj.config.potential
-    grad: float | None = None
-    if poses.shape[1] <= GRADIENT_UP_TO:
-        grad = 0.0
-        for xy in poses[:, :, :2].tolist():
-            for i, (x, y) in enumerate(xy):
-                g = gradient(x, y, xy[:i] + xy[i + 1:], pot)
-                grad = max(grad, math.hypot(g.gx, g.gy))
+    grad = (max_gradient(poses, traj.config.potential) if poses.shape[1] <= GRADIENT_UP_TO
+            else None)
     ids = traj.robot_ids.tolist()
     e1: float | None = None
     e3: float | None = None

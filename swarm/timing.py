@@ -1,7 +1,9 @@
 """Realtime timing of the control loop, per robot: what a real robot would have felt.
 
-For each command: its latency, the wall time from its state's arrival to the command's
-(both seen by the same observer, the recorder, so one clock), whether it came later than one
+For each command: its latency, the wall time from its state to the command, both as the
+run's router stamped them when it took them in (one clock, and not the recorder's arrivals:
+the recorder is not on the tick path, and its own scheduling delays are not the robots'; a
+sample without a stamp is timed at its arrival), whether it came later than one
 control period (a robot would have driven a whole period on the previous command), and
 whether it was computed on a stale neighbour (a pose more than one control period older than
 its state). From them: each robot's achieved control rate, latency p50 / p99 / max, and the

@@ -39,8 +39,8 @@ class _Heard:
     def __init__(self, role: Role) -> None:
         self.raw: list[tuple[str, Message | None, str | None]] = []
         self.typed: list[Pose] = []
-        role.subscribe_raw(KEYS.everything,
-                           lambda topic, payload, msg, why: self.raw.append((topic, msg, why)))
+        role.subscribe_raw(KEYS.everything, lambda topic, _payload, msg, why, _stamp:
+                           self.raw.append((topic, msg, why)))
         role.subscribe(KEYS.all_poses, Pose, self.typed.append)
 
 

@@ -260,6 +260,22 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     assert readout.counts["/timing/commands"] == len(cmds)
     assert readout.metadata["swarm.timing"]["commands"] == str(len(cmds))
     assert timing.group(0) in _swarm("log", "info", str(log)).stdout
+    # ... timed on the router's stamps (each wire message's publish_time), not on when the
+    # recorder got round to them (log_time): every command's latency is its publish_time
+    # less its state's.
+    wire = [m for m in readout.messages if m.topic.startswith("robot/")]
+    assert all(m.publish_time != m.log_time for m in wire)
+    state_at = {(int(m.topic.split("/")[1]), msgspec.json.decode(m.data)["tick"]): m.publish_time
+                for m in readout.messages if m.topic.endswith("/state")}
+    cmd_at = {(int(m.topic.split("/")[1]), msgspec.json.decode(m.data)["tick"]): m.publish_time
+              for m in cmds}
+    timed = [msgspec.json.decode(m.data) for m in readout.messages
+             if m.topic == "/timing/commands"]
+    answered = [tm for tm in timed if tm["latency_ms"] >= 0]
+    assert len(answered) >= 0.95 * len(cmds)
+    for tm in answered:
+        key = (tm["id"], tm["tick"])
+        assert tm["latency_ms"] == pytest.approx((cmd_at[key] - state_at[key]) / 1e6, abs=1e-9)
     plots = _swarm("log", "plot", str(log), "-o", str(tmp_path / "plots"))
     assert plots.returncode == 0 and (tmp_path / "plots" / "timing.png").stat().st_size > 0
     stale = [c for c in (msgspec.json.decode(m.data, type=WheelCommand) for m in cmds)

@@ -4,14 +4,17 @@ residual falls as its gain rises and grows with the leaders' velocities."""
 from __future__ import annotations
 
 import itertools
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from swarm.config import load_config, parse_config
+from swarm.gradient import gradient
 from swarm.metrics import format_summary, summarize
-from swarm.residuals import Residuals, residuals
+from swarm.residuals import Residuals, max_gradient, residuals
 from swarm.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,3 +75,27 @@ def test_the_summary_prints_the_residuals() -> None:
         "run": cfg.run.model_copy(update={"duration": 20.0})}))))
     assert "Theorem 1 residuals (max over last quarter): |grad V| " in text
     assert "|e_1| " in text and "|e_3| " in text
+
+
+def test_the_gradient_residual_is_the_agents_gradient() -> None:
+    """max_gradient (array terms, pairs from a Verlet list) against the law's own per-robot
+    sum (swarm.gradient.gradient, as an agent computes it) at every tick of a moving swarm
+    whose pairs cross R_s, include a collision and a coincident pair: equal within the
+    rounding of the two sums."""
+    cfg = load_config(ROOT / "configs" / "two_leaders.toml")
+    pot = cfg.potential
+    rng = np.random.default_rng(3)
+    start = rng.uniform(0, 3 * pot.R_s, (30, 2))
+    drift = rng.normal(0, 0.05 * pot.R_s, (40, 30, 2)).cumsum(axis=0)
+    poses = np.zeros((40, 30, 3))
+    poses[:, :, :2] = start + drift
+    poses[5, 1, :2] = poses[5, 0, :2]  # coincident: no direction, adds nothing
+    poses[7, 3, :2] = poses[7, 2, :2] + [0.5 * pot.c, 0.0]  # inside the barrier
+    expected = 0.0
+    for xy in poses[:, :, :2].tolist():
+        for i, (x, y) in enumerate(xy):
+            g = gradient(x, y, xy[:i] + xy[i + 1:], pot)
+            expected = max(expected, math.hypot(g.gx, g.gy))
+    assert max_gradient(poses, pot) == pytest.approx(expected, rel=1e-12)
+    crossing = np.hypot(*(poses[0, :, None, :2] - poses[0, None, :, :2]).transpose(2, 0, 1))
+    assert ((crossing < pot.R_s) & (crossing > 0)).any() and (crossing > pot.R_s).any()
