@@ -391,8 +391,10 @@ def _popen(cmd: Sequence[str]) -> subprocess.Popen[bytes]:
 def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hooks,
                  timeout: float, quiet: Quiet,
                  overrides: dict[str, Any] | None = None, *,
-                 router_of_its_own: bool = False, insecure: bool = False) -> RunResult:
-    """One real ``swarm up --no-record`` run, watched by an observer session. With
+                 router_of_its_own: bool = False, insecure: bool = False, record: bool = False
+                 ) -> RunResult:
+    """One real ``swarm up --no-record`` run (``record``: with its recorder, as ``swarm up``
+    runs by default), watched by an observer session. With
     ``router_of_its_own`` the run joins a ``swarm router`` (the topology across hosts)
     instead of the world's session being the router; the observer joins that router.
     ``insecure``: ``swarm up --insecure`` (no credentials, no access rules), to measure what
@@ -405,8 +407,8 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
         if d.exists():
             shutil.rmtree(d)
     before = quiet.wait()
-    cmd = [SWARM, "up", str(bc.path), "--no-record", "--out", str(out), "--run-id", run_id,
-           "--no-progress"]
+    cmd = [SWARM, "up", str(bc.path), *([] if record else ["--no-record"]), "--out", str(out),
+           "--run-id", run_id, "--no-progress"]
     router: subprocess.Popen[bytes] | None = None
     if router_of_its_own:
         router, endpoint = _standalone_router(bc, run_id, secrets_dir)
@@ -422,7 +424,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
     reader = threading.Thread(target=_read_lines, args=(proc.stdout, lines, box, got),
                               daemon=True)
     reader.start()
-    expected = bc.n + 1  # the agents and the world (no recorder, no leader)
+    expected = bc.n + 1 + record  # the agents, the world, the recorder if any (no leader)
     launcher = {proc.pid: "launcher", os.getpid(): "bench (observer)"}
     obs = None
     try:

@@ -111,6 +111,8 @@ def _realtime_pair(r: Report, rt: RealtimeResult) -> None:
             print(f"  {prefix} + {vname}: p50 {f(x.p50_ms, 2)}, p90 {f(x.p90_ms, 2)}, "
                   f"p99 {f(x.p99_ms, 2)}, max {f(x.max_ms, 2)} ms, late {x.over_period} "
                   "(router stamps)")
+    if rt.self_report:
+        print(f"  the recorded run's own report: {rt.self_report}")
     _print_verdicts(r, f"realtime N={rt.N}")
 
 

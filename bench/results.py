@@ -114,6 +114,9 @@ class RealtimeResult:
     memory_baseline: dict[str, RoleMemory]
     runtime_variants: dict[str, Latency] = field(default_factory=dict)
     variants: dict[str, Latency] = field(default_factory=dict)
+    self_report: str = ""
+    """The recorded run's own timing line (``swarm up``'s "realtime timing: ..."), beside
+    what the observer measured of the same run."""
 
 
 @dataclass

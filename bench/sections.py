@@ -85,6 +85,7 @@ RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
 RUNTIME_OWN_ROUTER = "router of its own (swarm router, as across hosts)"
 RUNTIME_INSECURE = "--insecure (no credentials, no access rules)"
 RUNTIME_NORMAL = "normal scheduling ([realtime] priority = 0)"
+RUNTIME_RECORDED = "its recorder (swarm up's default: the MCAP log and its timing)"
 BARE_PRIORITY = "at the runtime's SCHED_FIFO priority (--priority)"
 
 
@@ -208,6 +209,9 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                                 timeout, ctx.quiet, overrides,
                                 router_of_its_own=router_of_its_own, insecure=insecure))
 
+    recorded = run_swarm_up(bc, ctx.work / f"rt_n{n}_up_recorded", topics, Hooks(None),
+                            timeout, ctx.quiet, record=True)
+
     def config(tag: str, **kw: Any) -> BenchConfig:
         return write_config(ctx.work / f"rt_n{n}_{tag}.toml", n, spacing=spacing,
                             duration=duration, seed=seed, **kw)
@@ -217,7 +221,8 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         RUNTIME_LOWLATENCY: up(config("lowlatency", realtime=rtc, zenoh_table=LOWLATENCY),
                                "ll", LOWLATENCY),
         RUNTIME_OWN_ROUTER: up(bc, "router", router_of_its_own=True),
-        RUNTIME_INSECURE: up(bc, "insecure", insecure=True)}
+        RUNTIME_INSECURE: up(bc, "insecure", insecure=True),
+        RUNTIME_RECORDED: lat(recorded)}
     variants = {name: lat(run_bare(bc, None, topics, Hooks(None), timeout, ctx.quiet, flags))
                 for name, flags in {**REALTIME_VARIANTS,
                                     BARE_PRIORITY: (*BASELINE, "--priority", str(priority))
@@ -237,7 +242,9 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         baseline_world_ticks_per_s=bare.clock.ticks_per_s,
         runtime_events=rt.events, runtime_rc=rt.rc,
         memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
-        runtime_variants=runtime_variants, variants=variants)
+        runtime_variants=runtime_variants, variants=variants,
+        self_report=next((x for x in recorded.stdout if x.startswith("realtime timing:")),
+                         "(swarm up printed no timing)"))
 
 
 _WROTE = re.compile(r"recorder: wrote (\d+) messages")
