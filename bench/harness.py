@@ -181,6 +181,23 @@ class Quiet:
                 return busy
 
 
+class Steal:
+    """The share of the machine's CPU time its host took back (``steal`` in /proc/stat: a
+    virtual machine's vCPU waiting for a physical core) between :meth:`start` and
+    :meth:`share`: a stall no process of the run could have caused shows here."""
+
+    def __init__(self) -> None:
+        self._t0 = psutil.cpu_times()
+
+    def share(self) -> float | None:
+        """Steal over all CPU time since the start (None where the OS does not count it)."""
+        t1 = psutil.cpu_times()
+        total = sum(t1) - sum(self._t0)
+        if not hasattr(t1, "steal") or total <= 0:
+            return None
+        return (t1.steal - self._t0.steal) / total
+
+
 @contextlib.contextmanager
 def busy_load(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
     """``n`` CPU-bound processes for as long as the block runs: a machine made busy in a way
@@ -318,6 +335,8 @@ class RunResult:
     memory: list[MemorySample]
     profile: Profiled | None
     foreign_cores_before: float
+    steal: float | None = None
+    """The host's steal over the run (:class:`Steal`)."""
     rc: int | None = None
     """swarm up's exit code (None: the baseline)."""
     stdout: list[str] = field(default_factory=list)
@@ -416,6 +435,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
     if insecure:
         cmd.append("--insecure")
     t_start = time.perf_counter()
+    steal = Steal()
     proc = _popen(cmd)
     assert proc.stdout is not None
     lines: list[tuple[float, str]] = []
@@ -463,7 +483,7 @@ def run_swarm_up(bc: BenchConfig, out: Path, topics: Iterable[Topic], hooks: Hoo
     return RunResult(
         config=bc.path, run_id=run_id, heard=obs.heard, clock=clock, cpu=hooks.cpu(),
         memory=hooks.memory, profile=hooks.profiled, foreign_cores_before=before,
-        rc=proc.returncode, stdout=stdout,
+        steal=steal.share(), rc=proc.returncode, stdout=stdout,
         startup_s=None if live_t is None else live_t - t_start, wall_ticks_per_s=wall,
         trajectory=out / "trajectory.npz",
         events=next((x for x in stdout if x.startswith("events:")), ""))
@@ -518,6 +538,7 @@ def run_bare(bc: BenchConfig, replay: Path | None, topics: Iterable[Topic], hook
     world: subprocess.Popen[bytes] | None = None
     timed_out = False
     me = "bench (observer)" if world_router else "bench (router + observer)"
+    steal = Steal()
     try:
         if world_router:
             world = _popen(world_cmd)
@@ -555,4 +576,5 @@ def run_bare(bc: BenchConfig, replay: Path | None, topics: Iterable[Topic], hook
     return RunResult(config=bc.path, run_id=run_id, heard=obs.heard,
                      clock=clock_stats(obs.heard[Topic.CLOCK], bc.steps), cpu=hooks.cpu(),
                      memory=hooks.memory, profile=hooks.profiled,
-                     foreign_cores_before=before, results=results, timed_out=timed_out)
+                     foreign_cores_before=before, steal=steal.share(), results=results,
+                     timed_out=timed_out)

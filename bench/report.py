@@ -113,6 +113,9 @@ def _realtime_pair(r: Report, rt: RealtimeResult) -> None:
                   "(router stamps)")
     if rt.self_report:
         print(f"  the recorded run's own report: {rt.self_report}")
+    print("  host steal over the run (CPU time the host took back): "
+          + ", ".join(f"{name} {'n/a' if x is None else f'{100 * x:.2f} %'}"
+                      for name, x in zip(("runtime", "baseline"), rt.steal, strict=True)))
     _print_verdicts(r, f"realtime N={rt.N}")
 
 

@@ -114,6 +114,8 @@ class RealtimeResult:
     memory_baseline: dict[str, RoleMemory]
     runtime_variants: dict[str, Latency] = field(default_factory=dict)
     variants: dict[str, Latency] = field(default_factory=dict)
+    steal: tuple[float | None, float | None] = (None, None)
+    """The host's steal over the runtime's and the baseline's run (a share of CPU time)."""
     self_report: str = ""
     """The recorded run's own timing line (``swarm up``'s "realtime timing: ..."), beside
     what the observer measured of the same run."""

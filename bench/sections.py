@@ -242,7 +242,7 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
         baseline_world_ticks_per_s=bare.clock.ticks_per_s,
         runtime_events=rt.events, runtime_rc=rt.rc,
         memory_runtime=memory_by_role(rt.memory), memory_baseline=memory_by_role(bare.memory),
-        runtime_variants=runtime_variants, variants=variants,
+        runtime_variants=runtime_variants, variants=variants, steal=(rt.steal, bare.steal),
         self_report=next((x for x in recorded.stdout if x.startswith("realtime timing:")),
                          "(swarm up printed no timing)"))
 

@@ -263,8 +263,10 @@ class Config(_Model):
 
     def seam_faults(self) -> list[FaultConfig]:
         """``faults``, then the realism's network terms as whole-run faults of the roles
-        that publish each kind: a ``drop`` per lossy kind, a ``delay`` per delayed one."""
-        r, whole = self.realism, self.run.duration
+        that publish each kind: a ``drop`` per lossy kind, a ``delay`` per delayed one. A
+        fault acts for at <= t < at + duration, so the whole run lasts one tick past the
+        last (whose t is the run's duration)."""
+        r, whole = self.realism, self.run.duration + self.run.dt
         out = list(self.faults)
         for kind, fraction in sorted(r.loss.items()):
             if fraction > 0:

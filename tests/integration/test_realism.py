@@ -7,6 +7,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from runlog.analysis import logged_messages
@@ -150,3 +151,19 @@ def test_network_loss_rate_from_a_realtime_log(tmp_path: Path, up_runs: list[UpR
     assert abs(rate - 0.2) < 4 * math.sqrt(0.2 * 0.8 / sent), (heard, sent)
     assert not any(isinstance(m, TruePose) for m in msgs)  # no plant term: nothing to log
     assert cfg.realism.network and not cfg.realism.plant
+
+
+def test_network_delay_from_a_realtime_log(tmp_path: Path, up_runs: list[UpRun]):
+    """``delay_ms`` of the commands, measured as the recorder times them (each command's
+    router stamp less its state's, ``/timing/commands``): never shorter than the delay (the
+    agent holds each command that long before it leaves), and its median within one control
+    period of it."""
+    cfg, _, _ = _run(tmp_path, up_runs, "[realism]\ndelay_ms = { cmd = 8.0 }\n",
+                     duration=4.0, mode="realtime")
+    timed = [msgspec.json.decode(m.data) for m in read_log(tmp_path / "run" / "log.mcap").messages
+             if m.topic == "/timing/commands"]
+    latency = [tm["latency_ms"] for tm in timed if tm["latency_ms"] >= 0]
+    assert len(latency) > 0.9 * len(timed) > 100
+    period_ms = 1e3 / cfg.realtime.control_rate
+    assert min(latency) >= 8.0
+    assert float(np.median(latency)) < 8.0 + period_ms
