@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .control import wrap
 from .neighbours import doubling_spans, pairs_within, verlet_spans
 from .residuals import Residuals, residuals
 from .trajectory import Trajectory
@@ -173,10 +174,6 @@ def _extent(poses: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, flo
     return lo, hi
 
 
-def _angle(v: np.ndarray) -> np.ndarray:
-    return np.arctan2(v[..., 1], v[..., 0])
-
-
 def tracking_errors(traj: Trajectory) -> list[tuple[int, int, np.ndarray]]:
     """Per virtual leader: (leader id, follower id, |E_p| of eq. (16) at every sample)."""
     ids = traj.robot_ids.tolist()
@@ -193,9 +190,11 @@ def orientation_error(traj: Trajectory) -> np.ndarray | None:
         return None
     ids = traj.robot_ids.tolist()
     r0, r1 = (ids.index(int(f)) for f in traj.followers[:2])
-    err = _angle(traj.poses[:, r1, :2] - traj.poses[:, r0, :2]) - _angle(
-        traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2])
-    return np.angle(np.exp(1j * err))
+    formation = (traj.poses[:, r1, :2] - traj.poses[:, r0, :2]).tolist()
+    leaders = (traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2]).tolist()
+    # math's atan2 and the law's wrap, not numpy's SIMD kernels: the same on every CPU.
+    return np.array([wrap(math.atan2(fy, fx) - math.atan2(ly, lx))
+                     for (fx, fy), (lx, ly) in zip(formation, leaders, strict=True)])
 
 
 def summarize(traj: Trajectory) -> Summary:

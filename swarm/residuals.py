@@ -15,12 +15,14 @@ that the O(α) residual answers. A figure is the largest over the run's last qua
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .config import PotentialConfig
+from .control import wrap
 from .neighbours import verlet_spans
 from .potential import J_prime
 from .trajectory import Trajectory
@@ -89,9 +91,11 @@ def residuals(traj: Trajectory) -> Residuals:
     e1: float | None = None
     e3: float | None = None
     for m, follower in enumerate(traj.followers.tolist()):
-        q, ref = poses[:, ids.index(follower)], leaders[:, m]
-        ex, ey, th = ref[:, 0] - q[:, 0], ref[:, 1] - q[:, 1], q[:, 2]
-        along = float(np.abs(-np.sin(th) * ex + np.cos(th) * ey).max())
-        heading = float(np.abs(np.angle(np.exp(1j * (ref[:, 2] - th)))).max())
+        q, ref = poses[:, ids.index(follower)].tolist(), leaders[:, m].tolist()
+        # math, not numpy's SIMD sin/cos (whose last bits depend on the CPU): the same
+        # figure on every machine, as the trajectory is.
+        along = max(abs(-(rx - x) * math.sin(th) + (ry - y) * math.cos(th))
+                    for (x, y, th), (rx, ry, _) in zip(q, ref, strict=True))
+        heading = max(abs(wrap(rth - th)) for (_, _, th), (_, _, rth) in zip(q, ref, strict=True))
         e1, e3 = max(e1 or 0.0, along), max(e3 or 0.0, heading)
     return Residuals(grad, e1, e3)

@@ -7,7 +7,9 @@ equal another to the bit may call one: the law (:mod:`swarm.control`, :mod:`swar
 the fast sim compiles those same functions. Two checks:
 
 * the exact path and the fast path (compiled afresh, no cache) run with numpy's
-  transcendental functions replaced by stubs that raise, and still equal each other;
+  transcendental functions replaced by stubs that raise, and still equal each other; the
+  runs' summaries (a sweep's rows: every figure of :func:`swarm.metrics.summarize`) are
+  computed with the stubs in place too, so a sweep's table is the same on every CPU;
 * the tests marked ``exactness`` run again at every numpy dispatch level this machine has
   (``NPY_DISABLE_CPU_FEATURES``: a machine can switch kernels off, not on).
 """
@@ -59,8 +61,11 @@ else:
 
 from swarm.config import load_config, parse_config
 from swarm.generate import generate_config
+from swarm.metrics import summarize
 from swarm.sim import simulate
+from sweep.figures import figures_of
 
+rows = []
 two = load_config(sys.argv[1])
 two = two.model_copy(update={{"run": two.run.model_copy(update={{"duration": 5.0}})}})
 many = parse_config(tomllib.loads(generate_config(
@@ -76,6 +81,8 @@ for cfg in (two, many, real):
         assert np.array_equal(getattr(fast, name), getattr(exact, name)), name
     print(len(cfg.robots), "robots,", cfg.steps, "ticks" + (", realism" if cfg.realism.plant
                                                           else "") + ": equal")
+    rows.append(figures_of(summarize(fast)))  # a sweep's row: every summary figure
+print(len(rows), "summaries")
 """
 
 
@@ -87,9 +94,10 @@ def test_exact_and_fast_paths_call_no_numpy_transcendental(tmp_path: Path) -> No
                           str(ROOT / "configs" / "two_leaders.toml")],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[:3] == ["3 robots, 500 ticks: equal",
+    assert out.stdout.split("\n")[:4] == ["3 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks: equal",
-                                          "30 robots, 500 ticks, realism: equal"]
+                                          "30 robots, 500 ticks, realism: equal",
+                                          "3 summaries"]
 
 
 def _levels() -> list[tuple[str, ...]]:
