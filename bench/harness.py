@@ -192,10 +192,16 @@ class Steal:
     def share(self) -> float | None:
         """Steal over all CPU time since the start (None where the OS does not count it)."""
         t1 = psutil.cpu_times()
-        total = sum(t1) - sum(self._t0)
+        # guest time is counted in user (and guest_nice in nice) already: not twice
+        total = sum(_own(t1)) - sum(_own(self._t0))
         if not hasattr(t1, "steal") or total <= 0:
             return None
         return (t1.steal - self._t0.steal) / total
+
+
+def _own(t: Any) -> list[float]:
+    """The fields of ``psutil.cpu_times()`` that do not overlap (guest is inside user)."""
+    return [v for k, v in t._asdict().items() if k not in ("guest", "guest_nice")]
 
 
 @contextlib.contextmanager
@@ -234,8 +240,9 @@ def _connect(endpoint: str, overrides: dict[str, Any] | None, attempts: int = 5)
 class Observer:
     """A Zenoh client session whose callbacks only timestamp and store raw payloads.
 
-    It opens its session with :mod:`bus.session` but subscribes on Zenoh directly: it needs
-    each sample's router timestamp, which :meth:`bus.link.Link.subscribe` does not pass on.
+    It opens its session with :mod:`bus.session` but subscribes on Zenoh directly, so that a
+    callback is a perf-counter read, the router's stamp and an append, and nothing else (no
+    key parsing, no admission checks): the observer must not delay what it measures.
     """
 
     def __init__(self, endpoint: str, keys: Keys, topics: Iterable[Topic],

@@ -13,7 +13,9 @@ No kernel support is needed (this machine's kernel has no netem).
 - ``partition``: an agent does not take in a message from a robot on another side (its pose,
   for the neighbours; the world and the leader are on every side).
 
-A fault's start and end are reported as ``fault`` events by the role it acts in (kill and
+A fault acts while at <= t < at + duration, and one that lasts to the run's end acts at
+its final tick (t = run.duration) too. A fault's start and end are reported as ``fault``
+events by the role it acts in (kill and
 pause are the launcher's, and it reports them). The ``[realism]`` network terms are such
 faults too, over the whole run (:meth:`swarm.config.Config.seam_faults`), reported as
 ``fault realism …``.
@@ -78,7 +80,8 @@ class Faults:
             self.now = max(self.now, t)
 
     def _on(self, a: _Active) -> bool:
-        return a.fault.at <= self.now < a.fault.until
+        f = a.fault
+        return f.at <= self.now and (self.now < f.until or f.until >= self.cfg.run.duration)
 
     def on_publish(self, kind: Kind | None) -> bool:
         """Before a publication of ``kind``: hold it (delay); False to drop it."""

@@ -31,9 +31,11 @@ OnBytes = Callable[[str, bytes], None]
 OnStamped = Callable[[str, bytes, int | None], None]
 """A data callback with the sample's timestamp: (full key, payload, ns since the Unix epoch
 or None). Zenoh routers stamp every sample they route that has no stamp yet (their
-``timestamping`` is on by default), so it is when the run's router took the message in, on
-the router's clock: one clock for every message of a one-router run, free of the
-receiver's own scheduling delays."""
+``timestamping`` is on by default; clients' and peers' is off), so it is when the run's
+router took the message in, on the router's clock: one clock for every message of a
+one-router run, free of the receiver's own scheduling delays. (A ``[zenoh]`` table that
+turns timestamping on for the roles' sessions makes each publisher stamp with its own
+clock instead.)"""
 OnToken = Callable[[str, bool], None]
 """A liveliness callback: (full token key, alive)."""
 

@@ -202,7 +202,7 @@ class LiveFeed:
         if isinstance(msg, WorldClock) and msg.final:
             self.final = True
         return self.deriver.feed(msg, self._log_time(msg, sample.wall), sample.wall,
-                                 sample.published)
+                                 sample.stamp)
 
     def finish(self) -> list[Record]:
         return self.deriver.finish()

@@ -144,22 +144,22 @@ class Deriver:
         self._neighbours: dict[int, tuple[int, ...]] = {}
         self.timing = None if self.lockstep else Timing(cfg)
         """Realtime: each command's latency from its state (:mod:`swarm.timing`)."""
-        self._state_wall: dict[tuple[int, int], int] = {}
+        self._state_seen: dict[tuple[int, int], tuple[int, int | None]] = {}
+        """(robot, tick) -> the state's arrival and router stamp, until its command comes."""
         self.late = 0
         """Messages of a tick already derived (still written raw, not derived again)."""
 
     # -- input ------------------------------------------------------------------------------
 
-    def feed(self, msg: Message, log_time: int, wall: int, published: int | None = None
+    def feed(self, msg: Message, log_time: int, wall: int, stamp: int | None = None
              ) -> list[Record]:
         """Records derived because ``msg`` arrived (log time as the raw message's) at
-        ``wall``; ``published``: when the run's router took it in (the clock the commands'
-        timing is on; ``wall`` where not given)."""
+        ``wall``; ``stamp``: when the run's router took it in, if it says (the clock the
+        commands' timing is on where both the state and the command have one)."""
         out: list[Record] = []
-        published = wall if published is None else published
         if isinstance(msg, RobotState):
             if self.timing is not None:
-                self._state_wall[(msg.id, msg.tick)] = published
+                self._state_seen[(msg.id, msg.tick)] = (wall, stamp)
             out += self._complete(msg.tick - _LAG)
             tick = self._tick(msg.tick, msg.t, wall)
             if tick is not None:
@@ -174,7 +174,7 @@ class Deriver:
         elif isinstance(msg, WheelCommand):
             out += self._topology(msg, log_time)
             if self.timing is not None:
-                out.append(self._command_timing(msg, log_time, published))
+                out.append(self._command_timing(msg, log_time, wall, stamp))
         elif isinstance(msg, Event):
             out.append(self._record(f"/events/{msg.kind.value}", msg, log_time))
         return out
@@ -296,13 +296,19 @@ class Deriver:
             out.append(self._record("/topology/changes", ev, log_time))
         return out
 
-    def _command_timing(self, cmd: WheelCommand, log_time: int, published: int) -> Record:
+    def _command_timing(self, cmd: WheelCommand, log_time: int, wall: int,
+                        stamp: int | None) -> Record:
+        """The command's latency from its state: router stamp to router stamp where both
+        have one, else arrival to arrival (never one clock less the other)."""
         assert self.timing is not None
-        state_wall = self._state_wall.pop((cmd.id, cmd.tick), None)
-        if len(self._state_wall) > 4096:  # states no command answered (the robot skipped them)
+        seen = self._state_seen.pop((cmd.id, cmd.tick), None)
+        if len(self._state_seen) > 4096:  # states no command answered (the robot skipped them)
             oldest = cmd.tick - 8 * self.timing.period_ticks
-            self._state_wall = {k: v for k, v in self._state_wall.items() if k[1] >= oldest}
-        latency, late, stale = self.timing.add(cmd.id, cmd.tick, published, state_wall,
+            self._state_seen = {k: v for k, v in self._state_seen.items() if k[1] >= oldest}
+        cmd_at, state_at = wall, None if seen is None else seen[0]
+        if seen is not None and seen[1] is not None and stamp is not None:
+            cmd_at, state_at = stamp, seen[1]
+        latency, late, stale = self.timing.add(cmd.id, cmd.tick, cmd_at, state_at,
                                                cmd.neighbour_ticks)
         return self._record(TIMING_TOPIC, CommandTiming(
             id=cmd.id, tick=cmd.tick, t=cmd.t, latency_ms=-1.0 if latency is None else latency,

@@ -80,16 +80,17 @@ def _zenoh_version() -> str:
         return ""
 
 
-def decode_sample(topic: str, payload: bytes, wall: int, stamp: int | None = None) -> Sample:
-    """A received payload decoded by the shape of its key (the roles' loops call it; their
-    Zenoh callbacks only store the payload)."""
+def decode_sample(topic: str, payload: bytes, wall: int) -> Sample:
+    """A payload decoded by the shape of its key, for what feeds a :class:`Recording`
+    directly (tests, tools; the recorder's own samples come decoded by
+    :meth:`bus.role.Role.subscribe_raw`)."""
     model = model_for(topic)
     if model is None:
-        return Sample(topic, payload, wall, None, None, stamp)
+        return Sample(topic, payload, wall, None, None)
     try:
-        return Sample(topic, payload, wall, decode(model, payload, topic), None, stamp)
+        return Sample(topic, payload, wall, decode(model, payload, topic), None)
     except MessageError as err:
-        return Sample(topic, payload, wall, None, str(err), stamp)
+        return Sample(topic, payload, wall, None, str(err))
 
 
 def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
@@ -211,7 +212,7 @@ class Recording:
         ns = self._log_time(getattr(msg, "t", None), s.wall)
         self._write(s.topic, schema_name(model), model_schema_bytes(model), ns, s.payload,
                     s.published)
-        for rec in self.deriver.feed(msg, ns, s.wall, s.published):
+        for rec in self.deriver.feed(msg, ns, s.wall, s.stamp):
             self._write_record(rec, s.wall)
         if self.trajectory is not None:
             self.trajectory.add(msg)

@@ -76,13 +76,14 @@ class NeighbourSet(_Record, frozen=True):
 
 
 class CommandTiming(_Record, frozen=True):
-    """A realtime command's timing as the recorder saw it (:mod:`swarm.timing`)."""
+    """A realtime command's timing, on the run's router's stamps (:mod:`swarm.timing`)."""
 
     id: int
     tick: int
     t: float
     latency_ms: float
-    """Wall time from its state's arrival to its own (ms); -1: the state was not heard."""
+    """From its state to it (ms): the router's stamps, else the recorder's arrivals; -1: the
+    state was not heard."""
     late: bool
     """Later than one control period."""
     stale_peers: int

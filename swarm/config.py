@@ -164,7 +164,7 @@ class RealtimeConfig(_Model):
     """The world stops a robot whose latest command is older than this (simulated s)."""
     late_warning: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.01
     """``swarm up`` warns when more than this fraction of the commands came later than one
-    control period (their state's arrival to theirs, as the recorder saw them)."""
+    control period (from their state, on the run's router's stamps: :mod:`swarm.timing`)."""
     priority: Annotated[int, Field(ge=0, le=99, strict=True)] = 10
     """``SCHED_FIFO`` priority (1-99) of the tick path's processes (the world, the agents, the
     leader), so a busy machine's other work does not delay a command; 0: the OS's normal
@@ -263,10 +263,9 @@ class Config(_Model):
 
     def seam_faults(self) -> list[FaultConfig]:
         """``faults``, then the realism's network terms as whole-run faults of the roles
-        that publish each kind: a ``drop`` per lossy kind, a ``delay`` per delayed one. A
-        fault acts for at <= t < at + duration, so the whole run lasts one tick past the
-        last (whose t is the run's duration)."""
-        r, whole = self.realism, self.run.duration + self.run.dt
+        that publish each kind: a ``drop`` per lossy kind, a ``delay`` per delayed one, from
+        t = 0 to the run's end (which a fault lasting to it includes: :mod:`bus.faults`)."""
+        r, whole = self.realism, self.run.duration
         out = list(self.faults)
         for kind, fraction in sorted(r.loss.items()):
             if fraction > 0:

@@ -19,6 +19,7 @@ import numpy as np
 from .control import wrap
 from .neighbours import doubling_spans, pairs_within, verlet_spans
 from .residuals import Residuals, residuals
+from .rowwise import rowwise
 from .trajectory import Trajectory
 
 __all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
@@ -190,11 +191,10 @@ def orientation_error(traj: Trajectory) -> np.ndarray | None:
         return None
     ids = traj.robot_ids.tolist()
     r0, r1 = (ids.index(int(f)) for f in traj.followers[:2])
-    formation = (traj.poses[:, r1, :2] - traj.poses[:, r0, :2]).tolist()
-    leaders = (traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2]).tolist()
-    # math's atan2 and the law's wrap, not numpy's SIMD kernels: the same on every CPU.
-    return np.array([wrap(math.atan2(fy, fx) - math.atan2(ly, lx))
-                     for (fx, fy), (lx, ly) in zip(formation, leaders, strict=True)])
+    f = traj.poses[:, r1, :2] - traj.poses[:, r0, :2]
+    ld = traj.leaders[:, 1, :2] - traj.leaders[:, 0, :2]
+    return rowwise(lambda fx, fy, lx, ly: wrap(math.atan2(fy, fx) - math.atan2(ly, lx)),
+                   f[:, 0], f[:, 1], ld[:, 0], ld[:, 1])
 
 
 def summarize(traj: Trajectory) -> Summary:

@@ -25,9 +25,10 @@ from .config import PotentialConfig
 from .control import wrap
 from .neighbours import verlet_spans
 from .potential import J_prime
+from .rowwise import rowwise
 from .trajectory import Trajectory
 
-__all__ = ["GRADIENT_UP_TO", "Residuals", "max_gradient", "residuals"]
+__all__ = ["GRADIENT_UP_TO", "Residuals", "largest_gradients", "residuals"]
 
 GRADIENT_UP_TO = 200
 """Robots up to which ‖∇V‖ is measured: its cost grows with the robots' pairs within R_s,
@@ -54,15 +55,16 @@ class Residuals:
     """max |e_3i|, the heading error θ_rlv - θ_i wrapped to (-π, π] (rad)."""
 
 
-def max_gradient(poses: NDArray[np.float64], p: PotentialConfig) -> float:
-    """The largest ‖∇_{r_i} V_i‖ = ‖Σ_{j ∈ N_i} J'(d_ij) (r_i - r_j) / d_ij‖ (eq. (4)
-    differentiated, J' of eqs. (28)-(29) as :func:`swarm.potential.J_prime`) over every robot
-    and tick of ``poses`` (ticks, n, >= 2).
+def largest_gradients(poses: NDArray[np.float64], p: PotentialConfig) -> NDArray[np.float64]:
+    """At each tick of ``poses`` (ticks, n, >= 2), the largest over the robots of
+    ‖∇_{r_i} V_i‖ = ‖Σ_{j ∈ N_i} J'(d_ij) (r_i - r_j) / d_ij‖ (eq. (4) differentiated, J' of
+    eqs. (28)-(29) as :func:`swarm.potential.J_prime`).
 
     Each tick's pairs within R_s come from :func:`swarm.neighbours.verlet_spans`, their terms
     for a block of ticks at once; each robot's terms are summed in pair order (``bincount``:
     the same float on every CPU, within rounding of the agents' correctly rounded sum)."""
-    n, best = poses.shape[1], 0.0
+    ticks, n = poses.shape[:2]
+    out = np.zeros(ticks)
     for k, end, i, j in verlet_spans(poses, p.R_s, _SKIN * p.R_s, _SPAN_LOOK):
         if not len(i):
             continue
@@ -77,25 +79,24 @@ def max_gradient(poses: NDArray[np.float64], p: PotentialConfig) -> float:
             w = J_prime(d[near], p) / d[near]
             gx, gy = (np.bincount(at_i, t, size) - np.bincount(at_j, t, size)
                       for t in (w * dx[near], w * dy[near]))
-            best = max(best, float(np.sqrt(gx * gx + gy * gy).max()))
-    return best
+            out[lo : lo + len(q)] = np.sqrt(gx * gx + gy * gy).reshape(len(q), n).max(axis=1)
+    return out
 
 
 def residuals(traj: Trajectory) -> Residuals:
     """The largest of each error over the last quarter of the run."""
     tail = slice(len(traj.t) - max(1, len(traj.t) // 4), None)
     poses, leaders = traj.poses[tail], traj.leaders[tail]
-    grad = (max_gradient(poses, traj.config.potential) if poses.shape[1] <= GRADIENT_UP_TO
-            else None)
+    grad = (float(largest_gradients(poses, traj.config.potential).max())
+            if poses.shape[1] <= GRADIENT_UP_TO else None)
     ids = traj.robot_ids.tolist()
     e1: float | None = None
     e3: float | None = None
     for m, follower in enumerate(traj.followers.tolist()):
-        q, ref = poses[:, ids.index(follower)].tolist(), leaders[:, m].tolist()
-        # math, not numpy's SIMD sin/cos (whose last bits depend on the CPU): the same
-        # figure on every machine, as the trajectory is.
-        along = max(abs(-(rx - x) * math.sin(th) + (ry - y) * math.cos(th))
-                    for (x, y, th), (rx, ry, _) in zip(q, ref, strict=True))
-        heading = max(abs(wrap(rth - th)) for (_, _, th), (_, _, rth) in zip(q, ref, strict=True))
-        e1, e3 = max(e1 or 0.0, along), max(e3 or 0.0, heading)
+        q, ref = poses[:, ids.index(follower)], leaders[:, m]
+        along = rowwise(lambda x, y, th, rx, ry: abs(-(rx - x) * math.sin(th)
+                                                     + (ry - y) * math.cos(th)),
+                        q[:, 0], q[:, 1], q[:, 2], ref[:, 0], ref[:, 1])
+        heading = rowwise(lambda th, rth: abs(wrap(rth - th)), q[:, 2], ref[:, 2])
+        e1, e3 = max(e1 or 0.0, float(along.max())), max(e3 or 0.0, float(heading.max()))
     return Residuals(grad, e1, e3)

@@ -5,10 +5,10 @@ a fixed set of columns (the lists — every bonded pair's distance, every leader
 one text cell each, so a sweep over a field that changes which pairs are bonded still gives
 one rectangular table). Every cell is text in a form that depends only on the run: floats in
 Python's shortest round-trip form, no wall-clock time, so the same point gives the same bytes
-in any process. Across machines the sim is bit-exact on any CPU, but the summary is numpy
-arithmetic over the trajectory, and a CPU with other SIMD kernels may differ in a last digit
-(FACTS: ``np.exp``, used by the orientation error's wrap, on AVX-512): a cluster of mixed
-CPUs gives the same runs, not always the same last digits.
+in any process. Across machines too: the sim is bit-exact on any CPU, and the summary calls
+no numpy transcendental function (whose SIMD kernels differ by CPU; its angles are
+``math``'s), which ``tests/swarm/test_exactness.py`` checks with them made to raise; so a
+cluster of mixed CPUs gives the same table.
 """
 
 from __future__ import annotations

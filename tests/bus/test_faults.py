@@ -80,6 +80,25 @@ def test_each_fault_is_reported_once_when_it_starts_and_ends(paper_dict: dict[st
     assert late.transitions() == []
 
 
+def test_a_fault_to_the_runs_end_acts_at_its_final_tick(paper_dict: dict[str, Any]):
+    """[at, at + duration), but a fault lasting to the run's end includes the final tick
+    (t = run.duration): the realism network terms are such faults, over the whole run."""
+    end = float(paper_dict["run"]["duration"])
+    whole = {"at": 0.0, "kind": "drop", "target": "agent:3", "duration": end, "fraction": 1.0,
+             "keys": ["pose"]}
+    short = whole | {"duration": end / 2}
+    for fault, dropped_at_end in ((whole, True), (short, False)):
+        f = Faults(_config(paper_dict, fault), "agent", 3)
+        f.saw(end)
+        assert f.on_publish(Kind.POSE) is not dropped_at_end
+    f = Faults(_config(paper_dict, whole), "agent", 3)
+    f.saw(0.0)
+    f.transitions()
+    f.saw(end)
+    assert not f.on_publish(Kind.POSE)
+    assert f.transitions() == ["fault 0 drop ends (1 dropped)"]  # its end still reported
+
+
 @pytest.mark.parametrize(("fault", "problem"), [
     ({"at": 1.0, "kind": "drop", "target": "agent:9", "duration": 1.0},
      "faults[0].target: robot 9 is not in the config"),

@@ -74,8 +74,7 @@ def test_the_network_terms_are_whole_run_seam_faults_of_the_publishers() -> None
                      ("agent:3", 0.2, ("pose",)), ("leader:0", 0.1, ("ref",))]
     delays = [(f.target, f.ms, f.keys) for f in faults if f.kind is FaultKind.DELAY]
     assert delays == [("world:0", 30.0, ["state"])]
-    # On at every tick, the last (t = duration) too.
-    assert all(f.at == 0.0 and cfg.run.duration < f.until for f in faults)
+    assert all(f.at == 0.0 and f.until == cfg.run.duration for f in faults)  # the whole run
 
 
 def test_without_a_term_a_wheel_turns_at_its_saturated_command() -> None:

@@ -14,7 +14,7 @@ import pytest
 from swarm.config import load_config, parse_config
 from swarm.gradient import gradient
 from swarm.metrics import format_summary, summarize
-from swarm.residuals import Residuals, max_gradient, residuals
+from swarm.residuals import Residuals, largest_gradients, residuals
 from swarm.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -78,24 +78,28 @@ def test_the_summary_prints_the_residuals() -> None:
 
 
 def test_the_gradient_residual_is_the_agents_gradient() -> None:
-    """max_gradient (array terms, pairs from a Verlet list) against the law's own per-robot
-    sum (swarm.gradient.gradient, as an agent computes it) at every tick of a moving swarm
-    whose pairs cross R_s, include a collision and a coincident pair: equal within the
-    rounding of the two sums."""
-    cfg = load_config(ROOT / "configs" / "two_leaders.toml")
-    pot = cfg.potential
+    """largest_gradients (array terms, pairs from a Verlet list) against the law's own
+    per-robot sum (swarm.gradient.gradient, as an agent computes it), tick by tick, over 30
+    robots drifting so that pairs enter and leave R_s, with a coincident pair at one tick and
+    a pair inside the barrier at another: equal within the rounding of the two sums."""
+    pot = load_config(ROOT / "configs" / "two_leaders.toml").potential
     rng = np.random.default_rng(3)
-    start = rng.uniform(0, 3 * pot.R_s, (30, 2))
-    drift = rng.normal(0, 0.05 * pot.R_s, (40, 30, 2)).cumsum(axis=0)
+    grid = np.stack(np.meshgrid(np.arange(6), np.arange(5)), axis=-1).reshape(30, 2)
     poses = np.zeros((40, 30, 3))
-    poses[:, :, :2] = start + drift
+    poses[:, :, :2] = 0.8 * pot.R_s * grid + rng.normal(0, 0.03 * pot.R_s,
+                                                        (40, 30, 2)).cumsum(axis=0)
     poses[5, 1, :2] = poses[5, 0, :2]  # coincident: no direction, adds nothing
     poses[7, 3, :2] = poses[7, 2, :2] + [0.5 * pot.c, 0.0]  # inside the barrier
-    expected = 0.0
+    expected = []
     for xy in poses[:, :, :2].tolist():
-        for i, (x, y) in enumerate(xy):
-            g = gradient(x, y, xy[:i] + xy[i + 1:], pot)
-            expected = max(expected, math.hypot(g.gx, g.gy))
-    assert max_gradient(poses, pot) == pytest.approx(expected, rel=1e-12)
-    crossing = np.hypot(*(poses[0, :, None, :2] - poses[0, None, :, :2]).transpose(2, 0, 1))
-    assert ((crossing < pot.R_s) & (crossing > 0)).any() and (crossing > pot.R_s).any()
+        norms = [math.hypot(g.gx, g.gy) for g in (
+            gradient(x, y, xy[:i] + xy[i + 1:], pot) for i, (x, y) in enumerate(xy))]
+        expected.append(max(norms))
+    np.testing.assert_allclose(largest_gradients(poses, pot), expected, rtol=1e-12, atol=0)
+    # The scenario is what it says: pairs crossing R_s, the barrier at tick 7 only.
+    d = np.hypot(*(poses[:, :, None, :2] - poses[:, None, :, :2]).transpose(3, 0, 1, 2))
+    off = ~np.eye(30, dtype=bool)
+    inside = (d < pot.R_s) & off
+    assert (inside.any(axis=0) & ~inside.all(axis=0)).sum() >= 20  # entered or left
+    close = ((d <= pot.c) & off & (d > 0)).any(axis=(1, 2))
+    assert close.nonzero()[0].tolist() == [7]
