@@ -74,8 +74,8 @@ def largest_gradients(poses: NDArray[np.float64], p: PotentialConfig) -> NDArray
             dx, dy = (q[:, i, 0] - q[:, j, 0]).ravel(), (q[:, i, 1] - q[:, j, 1]).ravel()
             d = np.sqrt(dx * dx + dy * dy)
             near = np.flatnonzero((d < p.R_s) & (d > 0))  # the rest add exactly nothing
-            row = (np.arange(len(q))[:, None] * n).repeat(len(i), axis=1).ravel()[near]
-            at_i, at_j, size = row + i[near % len(i)], row + j[near % len(i)], len(q) * n
+            tick, pair = np.divmod(near, len(i))  # the flat terms are (tick, pair) row-major
+            at_i, at_j, size = tick * n + i[pair], tick * n + j[pair], len(q) * n
             w = J_prime(d[near], p) / d[near]
             gx, gy = (np.bincount(at_i, t, size) - np.bincount(at_j, t, size)
                       for t in (w * dx[near], w * dy[near]))
