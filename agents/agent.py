@@ -1,7 +1,7 @@
 """The agent process of robot i: pose out under its cell, peers in from its 3×3 block only.
 
 The :class:`~bus.role.Role`'s callbacks hand over validated messages, which :class:`_Inbox`
-only stores; the control loop waits on it, computes with :func:`swarm.control.control_step`
+only stores; the control loop waits on it, computes with :func:`swarm.law.control.control_step`
 and publishes. A pose callback wakes the loop only when the last awaited peer has arrived, so
 a tick costs one thread hand-over, not one per message.
 """
@@ -18,10 +18,11 @@ from contextlib import ExitStack
 from bus.args import role_main
 from bus.link import Subscription
 from bus.role import Publisher, Role
-from swarm.cells import CellTracker, cell_size, must_wait
-from swarm.config import Config, Mode
-from swarm.control import Reference, control_step
-from swarm.messages import (
+from swarm.analysis.timing import control_period_ticks
+from swarm.config.model import Config, Mode
+from swarm.law.control import Reference, control_step
+from swarm.wire.cells import CellTracker, cell_size, must_wait
+from swarm.wire.messages import (
     NO_PEER,
     AgentStatus,
     EventKind,
@@ -32,7 +33,6 @@ from swarm.messages import (
     StatusCell,
     WheelCommand,
 )
-from swarm.timing import control_period_ticks
 
 __all__ = ["main", "run_agent"]
 
@@ -169,7 +169,7 @@ class _Agent:
         return None
 
     def _await_inputs(self, st: RobotState) -> bool:
-        """Lockstep: wait for pose(k) of every peer that could be within R_s (swarm.cells)."""
+        """Lockstep: wait for pose(k) of every peer that could be within R_s (swarm.wire.cells)."""
         ib, k = self.inbox, st.tick
         with ib.cond:
             if k == 0:

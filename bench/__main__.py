@@ -43,7 +43,7 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.config import load_config
+from swarm.config.model import load_config
 
 from .harness import ROOT, Quiet, busy_load
 from .micro import import_memory, micro

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from swarm.codec import decode
-from swarm.messages import AgentStatus
+from swarm.wire.codec import decode
+from swarm.wire.messages import AgentStatus
 
 from .measure import Heard, Stamp, Topic, pct
 

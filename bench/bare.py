@@ -22,12 +22,12 @@ The pattern per tick k, on the same keys as the runtime (``swarm/<run>/...``):
   ``dt / time_scale`` wall seconds and drains whatever commands arrived.
 - agent i: on state(k), moves its cell subscriptions (the runtime's ``CellTracker``: the 3×3
   blocks of this and last tick's cell), publishes ``pose/<cx>/<cy>/<i>`` (k), waits
-  (lockstep) for pose(k) of exactly the peers the runtime waits for (``swarm.cells.must_wait``
+  (lockstep) for pose(k) of exactly the peers the runtime waits for (``swarm.wire.cells.must_wait``
   on the peers' pose(k-1), start poses at k = 0), then publishes ``robot/<i>/cmd`` (k).
   In realtime it decimates to ``control_rate`` and answers at once with the latest peers.
 
 What is *not* here: typed messages (payloads are the codec's encoding of dicts with the same
-fields, so sizes match, decoded unchecked: ``swarm.codec.encode`` and ``decode_any``),
+fields, so sizes match, decoded unchecked: ``swarm.wire.codec.encode`` and ``decode_any``),
 pydantic, numpy, the control law, events,
 status messages, the recorder. The world does not integrate: with ``--replay`` it publishes
 the poses of a recorded runtime trajectory (JSON, converted by the benchmark from the run's
@@ -37,8 +37,8 @@ that run; without it the robots stay at their start poses.
 Threads are as in the runtime: Zenoh callbacks decode and store under one condition; the
 main thread waits, publishes. This is the bare-Zenoh baseline, so it calls Zenoh itself
 (the variants need options :class:`bus.link.Link` does not offer); it takes the token wait
-from ``Link.await_tokens``, the keys from ``swarm.keys``, the cell geometry from
-``swarm.cells``, the payloads' encoding from ``swarm.codec`` and its command line, death
+from ``Link.await_tokens``, the keys from ``swarm.wire.keys``, the cell geometry from
+``swarm.wire.cells``, the payloads' encoding from ``swarm.wire.codec`` and its command line, death
 signal and stop from ``bus.process``, as the roles do; none of them loads pydantic or numpy
 (the ``swarm`` package's ``__init__`` imports nothing), so the baseline's memory is that of
 Python + zenoh + msgspec + this file.
@@ -67,9 +67,9 @@ from bus.link import Link
 from bus.priority import realtime_priority
 from bus.process import add_role_arguments, die_with_parent, stop_on_signals
 from bus.session import open_session, zenoh_config
-from swarm.cells import CellTracker, cell_of, must_wait
-from swarm.codec import decode_any, encode
-from swarm.keys import Keys
+from swarm.wire.cells import CellTracker, cell_of, must_wait
+from swarm.wire.codec import decode_any, encode
+from swarm.wire.keys import Keys
 
 __all__ = ["Variant", "main"]
 

@@ -40,11 +40,11 @@ from bus.process import stop_escalating
 from bus.session import SessionError, free_port, open_session, zenoh_config
 from launcher.registry import ROLES
 from launcher.up import OBSERVER
-from swarm.cells import cell_size
-from swarm.codec import decode_any
-from swarm.config import Config, Mode, load_config
-from swarm.generate import generate_config
-from swarm.keys import Keys
+from swarm.config.generate import generate_config
+from swarm.config.model import Config, Mode, load_config
+from swarm.wire.cells import cell_size
+from swarm.wire.codec import decode_any
+from swarm.wire.keys import Keys
 
 from .measure import (
     CpuSnapshot,
@@ -91,7 +91,7 @@ _ROLE_OF_MODULE = {spec.module: spec.name for spec in ROLES}
 
 @dataclass(frozen=True)
 class BenchConfig:
-    """A generated config on disk and the validated :class:`~swarm.config.Config` it holds."""
+    """A generated config on disk and the validated :class:`~swarm.config.model.Config` it holds."""
 
     path: Path
     cfg: Config

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 import psutil
 
-from swarm.codec import decode_any
+from swarm.wire.codec import decode_any
 
 __all__ = [
     "CpuSnapshot",

@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
-from swarm.cells import must_wait
-from swarm.codec import decode, encode
-from swarm.config import Config
-from swarm.control import control_step, robot_command, wheel_command
-from swarm.messages import Pose, RobotState, WheelCommand
-from swarm.physics import step_robots
+from swarm.config.model import Config
+from swarm.law.control import control_step, robot_command, wheel_command
+from swarm.law.physics import step_robots
+from swarm.wire.cells import must_wait
+from swarm.wire.codec import decode, encode
+from swarm.wire.messages import Pose, RobotState, WheelCommand
 
 from .harness import BARE, PY, ROOT, write_config
 from .measure import pct
@@ -178,8 +178,8 @@ IMPORT_SETS = {
     "+ zenoh, pydantic (one model built)": "import zenoh, pydantic\n"
         "class M(pydantic.BaseModel):\n    a: int",
     "+ zenoh, msgspec": "import zenoh, msgspec",
-    "+ zenoh, swarm.messages (msgspec; pydantic via swarm.config)":
-        "import zenoh, swarm.messages",
+    "+ zenoh, swarm.wire.messages (msgspec; pydantic via swarm.config.model)":
+        "import zenoh, swarm.wire.messages",
     "agent role imports (agents.agent)": "import zenoh, agents.agent",
     "+ an open client session (no router)": "import zenoh, agents.agent; "
         "c = zenoh.Config(); c.insert_json5('mode', '\"peer\"'); "

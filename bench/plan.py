@@ -34,7 +34,7 @@ class BarePlan:
     v_max: float
     """The largest linear speed the wheel limit allows (``cfg.robot.max_speed``)."""
     cell_size: float
-    """``swarm.keys.cell_size(R_s, v_max, dt)``."""
+    """``swarm.wire.keys.cell_size(R_s, v_max, dt)``."""
     deadline: float
     time_scale: float
     control_rate: float

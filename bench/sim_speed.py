@@ -7,7 +7,7 @@ For N = 3 (configs/two_leaders.toml, 120 s), N = 100 and N = 1000 (``swarm gen N
   process (subprocess), start-up included — Python, imports, config, numba's start where it
   is used, the sim, saving the trajectory and the summary. Beside it, the sim's own share
   as the command prints it ("ticks in X s wall", numba's start included).
-* **in-process**: ``swarm.sim.simulate`` alone, warm (best of ``--repeat``), and the other
+* **in-process**: ``swarm.sim.run.simulate`` alone, warm (best of ``--repeat``), and the other
   phases of the command in-process (load, save, summarize) to say where the command's time
   goes.
 
@@ -104,9 +104,9 @@ def _configs(sizes: list[int], tmp: Path, exact_duration: float) -> list[tuple[i
 
 
 def _inprocess(row: Row, cfg_path: Path, tmp: Path, repeat: int, summarize_limit: int) -> None:
-    from swarm.config import load_config
-    from swarm.metrics import summarize
-    from swarm.sim import simulate
+    from swarm.analysis.metrics import summarize
+    from swarm.config.model import load_config
+    from swarm.sim.run import simulate
 
     exact = row.path == "exact"
     t0 = time.perf_counter()
@@ -183,7 +183,7 @@ def measure(sizes: list[int], *, repeat: int = 3, exact_duration: float = 1.0,
             summarize_limit: int = 10**12, command: bool = True) -> list[Row]:
     """Every case of ``sizes``, each path timed in-process and (``command``) as the whole
     command, after one warm-up command (the numba cache)."""
-    from swarm.config import load_config
+    from swarm.config.model import load_config
 
     rows: list[Row] = []
     with tempfile.TemporaryDirectory(prefix="sim_speed_") as d:

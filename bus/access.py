@@ -53,8 +53,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from swarm.config import Config
-from swarm.keys import Keys, run_id_problem
+from swarm.config.model import Config
+from swarm.wire.keys import Keys, run_id_problem
 
 if TYPE_CHECKING:
     from .args import Member

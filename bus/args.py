@@ -17,8 +17,8 @@ from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
-from swarm.config import Config, ConfigError, Mode, load_config
-from swarm.keys import run_id_problem
+from swarm.config.model import Config, ConfigError, Mode, load_config
+from swarm.wire.keys import run_id_problem
 
 from .access import AccessError
 from .priority import realtime_priority
@@ -75,7 +75,7 @@ def number_above(low: float, kind: type[int] | type[float], *,
 
 
 def run_id(text: str) -> str:
-    """An argparse type: a run id (:func:`swarm.keys.run_id_problem`)."""
+    """An argparse type: a run id (:func:`swarm.wire.keys.run_id_problem`)."""
     if (problem := run_id_problem(text)) is not None:
         raise argparse.ArgumentTypeError(problem)
     return text

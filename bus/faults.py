@@ -17,7 +17,7 @@ A fault acts while at <= t < at + duration, and one that lasts to the run's end 
 its final tick (t = run.duration) too. A fault's start and end are reported as ``fault``
 events by the role it acts in (kill and
 pause are the launcher's, and it reports them). The ``[realism]`` network terms are such
-faults too, over the whole run (:meth:`swarm.config.Config.seam_faults`), reported as
+faults too, over the whole run (:meth:`swarm.config.model.Config.seam_faults`), reported as
 ``fault realism …``.
 """
 
@@ -28,8 +28,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from swarm.config import Config, FaultConfig, FaultKind
-from swarm.keys import Key, Kind
+from swarm.config.model import Config, FaultConfig, FaultKind
+from swarm.wire.keys import Key, Kind
 
 __all__ = ["Faults"]
 

@@ -1,7 +1,7 @@
 """What a role process talks through: typed, validated messages on the run's keys.
 
 A :class:`Role` is the one seam between a role's logic and Zenoh. ``subscribe`` decodes every
-payload with :mod:`swarm.codec` (which refuses non-finite and out-of-range numbers), checks
+payload with :mod:`swarm.wire.codec` (which refuses non-finite and out-of-range numbers), checks
 it against its key and the run (the id a key names is the id in the message, and one of the
 run's robots or leaders; no tick beyond the run's last) and hands the callback only messages
 that passed; everything else is counted by key and reason (:attr:`Role.refusals`) and kept
@@ -31,10 +31,10 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import IO, Generic, TypeVar
 
-from swarm import codec
-from swarm.config import Config, Mode
-from swarm.keys import Key, Keys, Kind, model_for, parse
-from swarm.messages import NO_PEER, Event, EventKind, Message, MessageError
+from swarm.config.model import Config, Mode
+from swarm.wire import codec
+from swarm.wire.keys import Key, Keys, Kind, model_for, parse
+from swarm.wire.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
 from .faults import Faults

@@ -34,7 +34,7 @@ _BIG_TRAJECTORY = 1 << 30
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from swarm.trajectory import trajectory_bytes
+    from swarm.sim.trajectory import trajectory_bytes
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -56,8 +56,8 @@ def _megabytes(size: int) -> str:
 def cmd_sim(args: argparse.Namespace) -> int:
     import time
 
-    from swarm.metrics import format_summary, summarize
-    from swarm.sim import simulate
+    from swarm.analysis.metrics import format_summary, summarize
+    from swarm.sim.run import simulate
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -93,7 +93,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
-    from swarm.generate import GenerateError, generate_config
+    from swarm.config.generate import GenerateError, generate_config
 
     if args.groups > args.n:
         print(f"error: --groups {args.groups}: more groups than robots ({args.n})",
@@ -138,7 +138,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="show a progress bar (default: when stderr is a terminal)")
     sp.add_argument("--exact", action="store_true",
-                    help="the per-robot reference path (swarm.control.control_step per robot, "
+                    help="the per-robot reference path (swarm.law.control.control_step per robot, "
                          "what a lockstep run equals bit for bit) instead of the vectorized one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")

@@ -17,8 +17,8 @@ import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from swarm.config import Config
-from swarm.ros2_config import PlantKind
+from swarm.config.model import Config
+from swarm.config.ros2 import PlantKind
 
 __all__ = ["ROLES", "RoleSpec", "role_named"]
 

@@ -28,7 +28,7 @@ from bus.args import (
     tick_path_priority,
 )
 from bus.session import SessionError, zenoh_config
-from swarm.keys import new_run_id
+from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
 from .secrets import Plan

@@ -15,7 +15,7 @@ from typing import Any
 
 from bus.access import acl, dictionary, new_credentials, router_auth, tls_router, username
 from bus.args import Member
-from swarm.config import Config
+from swarm.config.model import Config
 
 from .registry import RoleSpec
 

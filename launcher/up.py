@@ -40,13 +40,13 @@ from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import SessionError, connect_retry, free_port
 from runlog.logfile import LogError, read_metadata
-from swarm.codec import decode, encode
-from swarm.config import Config, FaultConfig, FaultKind, Mode, Restart
-from swarm.keys import Keys, new_run_id
-from swarm.messages import Event, EventKind, MessageError, WorldClock
-from swarm.metrics import format_summary, summarize
-from swarm.timing import format_timing, late_warning
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import format_summary, summarize
+from swarm.analysis.timing import format_timing, late_warning
+from swarm.config.model import Config, FaultConfig, FaultKind, Mode, Restart
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.codec import decode, encode
+from swarm.wire.keys import Keys, new_run_id
+from swarm.wire.messages import Event, EventKind, MessageError, WorldClock
 
 from .registry import ROLES, RoleSpec
 from .secrets import LAUNCHER, OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
@@ -451,9 +451,9 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
 
 
 def _report_timing(log_path: Path, cfg: Config) -> None:
-    """A realtime run's control timing, from the recorder's ``swarm.timing``, and a warning
+    """A realtime run's control timing, from the recorder's ``swarm.analysis.timing``, and a warning
     when more commands than ``[realtime] late_warning`` came later than one period."""
-    timing = read_metadata(log_path, "swarm.timing")
+    timing = read_metadata(log_path, "swarm.analysis.timing")
     if not timing:
         return
     for line in format_timing(timing):
@@ -473,8 +473,8 @@ def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
     elif not launch.records:
         raise _NotHere
     else:
-        from runlog.analysis import trajectory_of
         from runlog.logfile import read_log
+        from runlog.readback import trajectory_of
         from runlog.topics import trajectory_topic
 
         source = "the log"

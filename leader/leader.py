@@ -1,7 +1,7 @@
 """The leader process: integrates every virtual leader, eq. (1) with (u_rlv, ω_rlv).
 
 Driven by the world's clock in both time modes: on WorldClock(k) it advances every leader
-to tick k (the same :func:`swarm.kinematics.integrate` call per tick as ``swarm sim``) and
+to tick k (the same :func:`swarm.law.kinematics.integrate` call per tick as ``swarm sim``) and
 publishes each one's LeaderRef(k) to the robot that tracks it. The world's final clock is
 its end marker, not a tick: nothing answers it, so nothing of the run follows it on the wire.
 """
@@ -14,9 +14,9 @@ from collections.abc import Sequence
 
 from bus.args import role_main
 from bus.role import Publisher, Role
-from swarm.kinematics import integrate
-from swarm.messages import LeaderRef, WorldClock
-from swarm.starts import initial_leaders
+from swarm.config.starts import initial_leaders
+from swarm.law.kinematics import integrate
+from swarm.wire.messages import LeaderRef, WorldClock
 
 __all__ = ["main", "run_leader"]
 

@@ -2,7 +2,7 @@
 self-describing MCAP file; and the live-view role (``python -m recorder.live``): the same
 derived channels served to Foxglove Studio while the run goes.
 
-Modules: :mod:`~recorder.process` (the recorder process), :mod:`~recorder.live` (the live
+Modules: :mod:`~recorder.recorder` (the recorder process), :mod:`~recorder.live` (the live
 view). What they write and serve, and the tools that read a log back, are the library
 :mod:`runlog`.
 """

@@ -1,5 +1,5 @@
 import sys
 
-from .process import main
+from .recorder import main
 
 sys.exit(main())

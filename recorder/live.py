@@ -42,9 +42,9 @@ from bus.args import role_main
 from bus.role import Role
 from runlog.derive import Deriver, Record
 from runlog.recording import Sample
-from swarm.codec import MESSAGE_ENCODING
-from swarm.config import Config, Mode
-from swarm.messages import Message, WorldClock
+from swarm.config.model import Config, Mode
+from swarm.wire.codec import MESSAGE_ENCODING
+from swarm.wire.messages import Message, WorldClock
 
 __all__ = ["PROTOCOL", "LiveFeed", "LiveServer", "main", "serve_live"]
 

@@ -5,7 +5,7 @@ A library, not a role: the recorder and live-view roles (:mod:`recorder`) and th
 use it. Modules: :mod:`~runlog.topics` (what each channel holds), :mod:`~runlog.foxglove`
 (Foxglove well-known schemas), :mod:`~runlog.derive` (per-tick derived channels, pure),
 :mod:`~runlog.recording` (samples -> file, no Zenoh), :mod:`~runlog.logfile` (MCAP writing
-and tolerant reading), :mod:`~runlog.analysis` (a log back into Config and Trajectory),
+and tolerant reading), :mod:`~runlog.readback` (a log back into Config and Trajectory),
 :mod:`~runlog.verify`, :mod:`~runlog.replay`, :mod:`~runlog.plot`, :mod:`~runlog.layout`
 (the Foxglove layout), :mod:`~runlog.synthetic` (a run as the wire messages it makes),
 :mod:`~runlog.cli` (the ``swarm log`` and ``swarm replay`` commands).

@@ -52,12 +52,12 @@ def cmd_recover(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from swarm.codec import decode
-    from swarm.messages import MessageError
+    from swarm.wire.codec import decode
+    from swarm.wire.messages import MessageError
 
-    from .analysis import config_of, trajectory_of
     from .logfile import read_log
     from .plot import plot_timing, plot_trajectory
+    from .readback import config_of, trajectory_of
     from .topics import TIMING_TOPIC, CommandTiming, trajectory_topic
 
     try:
@@ -65,7 +65,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         log.require_undamaged()
         traj = trajectory_of(log, config_of(log))
         files = plot_trajectory(traj, args.output, unit=args.unit)
-        timing = log.metadata.get("swarm.timing")
+        timing = log.metadata.get("swarm.analysis.timing")
         samples = [decode(CommandTiming, m.data, m.topic) for m in log.messages
                    if m.topic == TIMING_TOPIC]
         if timing and samples:
@@ -97,10 +97,10 @@ EXIT_INCOMPLETE = 3
 
 
 def _verify(path: str) -> int:
-    from swarm.config import Mode
+    from swarm.config.model import Mode
 
-    from .analysis import config_of
     from .logfile import read_log
+    from .readback import config_of
     from .topics import tick_topic
     from .verify import verify_log
 
@@ -133,7 +133,7 @@ def _verify(path: str) -> int:
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")
     print(f"all {res.checked} commands of {span} {whole} in every field "
-          "(recomputed with swarm.control.control_step from the logged inputs)")
+          "(recomputed with swarm.law.control.control_step from the logged inputs)")
     return 0
 
 

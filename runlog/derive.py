@@ -35,11 +35,11 @@ from typing import Any, NamedTuple
 
 import msgspec
 
-from swarm.codec import encode, model_schema_bytes, schema_bytes, schema_name
-from swarm.config import Config, Mode
-from swarm.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
-from swarm.potential import potential_of_distances
-from swarm.timing import Timing
+from swarm.analysis.potential import potential_of_distances
+from swarm.analysis.timing import Timing
+from swarm.config.model import Config, Mode
+from swarm.wire.codec import encode, model_schema_bytes, schema_bytes, schema_name
+from swarm.wire.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 
 from . import foxglove as fg
 from .topics import TIMING_TOPIC, CommandTiming, NeighbourSet
@@ -143,7 +143,7 @@ class Deriver:
         self._latest_ref: dict[int, LeaderRef] = {}
         self._neighbours: dict[int, tuple[int, ...]] = {}
         self.timing = None if self.lockstep else Timing(cfg)
-        """Realtime: each command's latency from its state (:mod:`swarm.timing`)."""
+        """Realtime: each command's latency from its state (:mod:`swarm.analysis.timing`)."""
         self._state_seen: dict[tuple[int, int], tuple[int, int | None]] = {}
         """(robot, tick) -> the state's arrival and router stamp, until its command comes."""
         self.late = 0

@@ -21,7 +21,7 @@ import math
 from importlib import resources
 from typing import Any
 
-from swarm.codec import decode_any
+from swarm.wire.codec import decode_any
 
 __all__ = [
     "FRAME_TRANSFORMS",

@@ -27,13 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from swarm.config import Config, ConfigError, load_config
-from swarm.kinematics import integrate
-from swarm.starts import initial_leaders, initial_poses
+from swarm.config.model import Config, ConfigError, load_config
+from swarm.config.starts import initial_leaders, initial_poses
+from swarm.law.kinematics import integrate
 
-from .analysis import config_of
 from .derive import metres_per_unit
 from .logfile import LogError, read_log
+from .readback import config_of
 
 __all__ = ["SHIPPED", "fits_shipped", "layout", "layout_text", "main", "shipped_layout_path",
            "write_layout"]

@@ -46,7 +46,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 import swarm
-from swarm.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
+from swarm.wire.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
 
 __all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log",
            "read_metadata"]
@@ -64,7 +64,7 @@ def _why(err: OSError) -> str:
 
 class LogWriter:
     """An MCAP file being written: channels in the codec's message encoding with schemas in
-    its schema encoding (:mod:`swarm.codec`), zstd chunks."""
+    its schema encoding (:mod:`swarm.wire.codec`), zstd chunks."""
 
     def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20) -> None:
         self.path = Path(path)
@@ -160,7 +160,7 @@ class LogMessage:
     data: bytes
 
     def json(self) -> Any:
-        """The message as plain values (:func:`swarm.codec.decode_any`)."""
+        """The message as plain values (:func:`swarm.wire.codec.decode_any`)."""
         return decode_any(self.data)
 
 

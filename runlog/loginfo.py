@@ -6,15 +6,15 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
-from swarm.codec import decode, decode_any
-from swarm.config import Config, Mode
-from swarm.messages import NO_PEER, Event, EventKind, MessageError
-from swarm.metrics import format_summary, summarize
-from swarm.timing import format_timing
+from swarm.analysis.metrics import format_summary, summarize
+from swarm.analysis.timing import format_timing
+from swarm.config.model import Config, Mode
+from swarm.wire.codec import decode, decode_any
+from swarm.wire.messages import NO_PEER, Event, EventKind, MessageError
 
-from .analysis import config_of, logged_messages, trajectory_of
 from .layout import fits_shipped, shipped_layout_path
 from .logfile import LogError, LogReadout, LogWriter, read_log
+from .readback import config_of, logged_messages, trajectory_of
 from .realism import format_sensed, sensed_errors
 from .topics import is_wire, trajectory_topic
 
@@ -97,7 +97,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
                      f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
-    timing = log.metadata.get("swarm.timing")
+    timing = log.metadata.get("swarm.analysis.timing")
     if timing:
         lines += format_timing(timing)
     if end:

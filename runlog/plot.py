@@ -23,9 +23,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from swarm.metrics import BOND_FACTOR, orientation_error, tracking_errors
-from swarm.potential import total_potential
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import BOND_FACTOR, orientation_error, tracking_errors
+from swarm.analysis.potential import total_potential
+from swarm.sim.trajectory import Trajectory
 
 from .topics import CommandTiming
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.messages import Message, RobotState, TruePose
+from swarm.wire.messages import Message, RobotState, TruePose
 
 __all__ = ["Sensed", "format_sensed", "sensed_errors"]
 

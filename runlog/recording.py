@@ -27,11 +27,11 @@ import time
 from typing import Any, NamedTuple
 
 import swarm
-from swarm.codec import decode, decode_any, encode, model_schema_bytes, schema_name
-from swarm.config import Config, Mode
-from swarm.keys import Keys, Kind, model_for, parse
-from swarm.messages import Message, MessageError, WorldClock
-from swarm.trajectory import TrajectoryBuilder
+from swarm.config.model import Config, Mode
+from swarm.sim.trajectory import TrajectoryBuilder
+from swarm.wire.codec import decode, decode_any, encode, model_schema_bytes, schema_name
+from swarm.wire.keys import Keys, Kind, model_for, parse
+from swarm.wire.messages import Message, MessageError, WorldClock
 
 from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
@@ -162,7 +162,7 @@ class Recording:
             "endpoint": endpoint,
             "started_wall_ns": str(started),
         })
-        writer.metadata("swarm.config", config_metadata(cfg))
+        writer.metadata("swarm.config.model", config_metadata(cfg))
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 
@@ -281,5 +281,5 @@ class Recording:
             "finished_wall_ns": str(wall),
         })
         if self.deriver.timing is not None:
-            self.writer.metadata("swarm.timing", self.deriver.timing.metadata())
+            self.writer.metadata("swarm.analysis.timing", self.deriver.timing.metadata())
         self.writer.finish()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from bus.link import Link, RawPublisher
 from bus.session import SessionError, free_port
-from swarm.keys import Keys, new_run_id
+from swarm.wire.keys import Keys, new_run_id
 
 from .logfile import LogError, read_log
 from .topics import is_wire

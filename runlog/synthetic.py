@@ -2,8 +2,8 @@
 
 For tests and demonstrations of the recorder without the runtime: per tick k, the world's
 clock and states, the leader's references, every agent's pose (under its spatial cell) and
-command. Commands are recomputed with :func:`swarm.control.control_step` on the tick's poses,
-as :func:`swarm.sim.simulate` does, so they are exactly what the agents of a lockstep run of
+command. Commands are recomputed with :func:`swarm.law.control.control_step` on the tick's poses,
+as :func:`swarm.sim.run.simulate` does, so they are exactly what the agents of a lockstep run of
 the same config send.
 """
 
@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from swarm.cells import cell_of, cell_size
-from swarm.control import Reference, control_step
-from swarm.keys import TOPICS
-from swarm.messages import LeaderRef, Message, Pose, RobotState, WorldClock
-from swarm.trajectory import Trajectory
+from swarm.law.control import Reference, control_step
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.cells import cell_of, cell_size
+from swarm.wire.keys import TOPICS
+from swarm.wire.messages import LeaderRef, Message, Pose, RobotState, WorldClock
 
 __all__ = ["runtime_messages"]
 

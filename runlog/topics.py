@@ -2,12 +2,12 @@
 
 Topic names. A wire message is written on the channel named by its topic, the key
 *relative to the run's root* (``robot/1/state`` for ``swarm/<run_id>/robot/1/state``; the
-shapes and their messages are :mod:`swarm.keys`), so a log can be replayed under another run
+shapes and their messages are :mod:`swarm.wire.keys`), so a log can be replayed under another run
 id; the root is in the file's metadata. Channels the recorder derives start with ``/``
 (``/tf``, ``/plot/distances``, ...): a Zenoh key never starts with ``/``, so a derived topic
 can never collide with a wire key, whatever somebody publishes.
 
-Every channel's encoding and schema come from :mod:`swarm.codec` (the wire models' and the
+Every channel's encoding and schema come from :mod:`swarm.wire.codec` (the wire models' and the
 recorder's models' JSON schemas) or :mod:`runlog.foxglove` (Foxglove's well-known ones).
 """
 
@@ -17,7 +17,7 @@ from collections.abc import Callable, Collection
 
 from msgspec import Struct
 
-from swarm.keys import TICK_KINDS, Kind, parse
+from swarm.wire.keys import TICK_KINDS, Kind, parse
 
 __all__ = [
     "DERIVED_PREFIX",
@@ -76,7 +76,7 @@ class NeighbourSet(_Record, frozen=True):
 
 
 class CommandTiming(_Record, frozen=True):
-    """A realtime command's timing, on the run's router's stamps (:mod:`swarm.timing`)."""
+    """A realtime command's timing, on the run's router's stamps (:mod:`swarm.analysis.timing`)."""
 
     id: int
     tick: int

@@ -2,7 +2,7 @@
 
 Lockstep: for robot i at tick k, its own RobotState of tick k, the Pose messages of tick k of
 every other robot (the control law itself keeps only those within R_s), and, if it follows a
-virtual leader, that leader's LeaderRef of tick k; then :func:`swarm.control.control_step`,
+virtual leader, that leader's LeaderRef of tick k; then :func:`swarm.law.control.control_step`,
 exactly as the agent calls it. JSON floats round-trip exactly, so the recomputed command must
 equal the logged one in every field, bit for bit. Complete, not just consistent: every
 RobotState the world sent must be answered by exactly one command (unless the world logged
@@ -12,7 +12,7 @@ divergence, named by robot and tick.
 
 Realtime: an agent computes from the latest data it has, so each command records its inputs
 (its state's tick, each neighbour's pose tick, the reference's tick); the same
-:func:`~swarm.control.control_step` on exactly those logged messages must give the logged
+:func:`~swarm.law.control.control_step` on exactly those logged messages must give the logged
 command. A command whose inputs the recorder did not get (a realtime publisher drops rather
 than block) is counted as unverifiable, never as a match. Which commands should exist is not
 checkable in realtime (an agent controls at its rate, on its clock); duplicates and
@@ -26,11 +26,11 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-from swarm.codec import decode
-from swarm.config import Config, Mode
-from swarm.control import Reference, control_step
-from swarm.keys import Kind, parse
-from swarm.messages import (
+from swarm.config.model import Config, Mode
+from swarm.law.control import Reference, control_step
+from swarm.wire.codec import decode
+from swarm.wire.keys import Kind, parse
+from swarm.wire.messages import (
     NO_PEER,
     Event,
     EventKind,

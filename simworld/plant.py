@@ -2,7 +2,7 @@
 
 The tick protocol (:mod:`simworld.tick`) owns time, membership, command intake and the
 watchdog; a plant owns only the robots' motion. :class:`SimPlant` is the simulated robots
-(:class:`swarm.robots.Robots`, the same model as ``swarm sim``: exact arcs of eq. (1), and the
+(:class:`swarm.sim.robots.Robots`, the same model as ``swarm sim``: exact arcs of eq. (1), and the
 config's ``[realism]``). A robot owner replaces it with a bridge whose ``poses`` reads motion
 capture and whose ``step`` sends the wheel speeds and returns once they have been applied for
 one dt — the keys and messages stay the same.
@@ -15,9 +15,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.config import Config
-from swarm.messages import TruePose
-from swarm.robots import Robots
+from swarm.config.model import Config
+from swarm.sim.robots import Robots
+from swarm.wire.messages import TruePose
 
 __all__ = ["Plant", "SimPlant"]
 

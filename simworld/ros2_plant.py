@@ -1,7 +1,7 @@
 """The ROS 2 plant: real robots (or any ROS 2 base) over rmw_zenoh, behind :class:`Plant`.
 
 Each robot's pose (``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``) becomes
-its state through :class:`swarm.ros2_frame.FrameMap`; each wheel command, saturated at
+its state through :class:`swarm.law.ros2_frame.FrameMap`; each wheel command, saturated at
 ``max_wheel_speed``, becomes (u, ω) by eq. (2) and a ``Twist`` (or ``TwistStamped``) of
 forward speed u·metres_per_unit and yaw rate ω. The world's tick protocol paces it at the
 wall clock and zeroes the wheels of a robot whose agent is lost or whose command is stale.
@@ -38,12 +38,12 @@ from bus.role import Role
 from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key, twist
 from bus.ros2_guard import Guard, GuardTask
 from bus.session import SessionError
-from swarm.config import Config
-from swarm.control import wrap
-from swarm.kinematics import saturate_wheels
-from swarm.messages import NO_PEER, EventKind
-from swarm.ros2_frame import FrameMap
-from swarm.wheels import wheels_to_unicycle
+from swarm.config.model import Config
+from swarm.law.control import wrap
+from swarm.law.kinematics import saturate_wheels
+from swarm.law.ros2_frame import FrameMap
+from swarm.law.wheels import wheels_to_unicycle
+from swarm.wire.messages import NO_PEER, EventKind
 
 __all__ = ["Ros2Plant", "frame_maps", "velocities"]
 

@@ -23,8 +23,8 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from bus.role import Publisher, Role
-from swarm.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
-from swarm.trajectory import TrajectoryBuilder
+from swarm.sim.trajectory import TrajectoryBuilder
+from swarm.wire.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
 
 from .plant import Plant
 

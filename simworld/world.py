@@ -12,9 +12,9 @@ from pathlib import Path
 from bus.args import parse_members, role_main
 from bus.role import Role
 from bus.session import SessionError
-from swarm.config import Mode
-from swarm.ros2_config import PlantKind
-from swarm.trajectory import NoStates, TrajectoryBuilder
+from swarm.config.model import Mode
+from swarm.config.ros2 import PlantKind
+from swarm.sim.trajectory import NoStates, TrajectoryBuilder
 
 from .plant import Plant, SimPlant
 from .ros2_plant import Ros2Plant

@@ -1,13 +1,13 @@
 """One sweep point's run and its row of summary figures: what a worker process computes.
 
-The figures are :class:`swarm.metrics.Summary`'s, what ``swarm sim`` prints, flattened into
+The figures are :class:`swarm.analysis.metrics.Summary`'s, what ``swarm sim`` prints, flattened into
 a fixed set of columns (the lists — every bonded pair's distance, every leader's |E_p| — as
 one text cell each, so a sweep over a field that changes which pairs are bonded still gives
 one rectangular table). Every cell is text in a form that depends only on the run: floats in
 Python's shortest round-trip form, no wall-clock time, so the same point gives the same bytes
 in any process. Across machines too: the sim is bit-exact on any CPU, and the summary calls
 no numpy transcendental function (whose SIMD kernels differ by CPU; its angles are
-``math``'s), which ``tests/swarm/test_exactness.py`` checks with them made to raise; so a
+``math``'s), which ``tests/swarm/sim/test_exactness.py`` checks with them made to raise; so a
 cluster of mixed CPUs gives the same table.
 """
 
@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from swarm.config import parse_config
-from swarm.metrics import Summary, summarize
-from swarm.sim import simulate
+from swarm.analysis.metrics import Summary, summarize
+from swarm.config.model import parse_config
+from swarm.sim.run import simulate
 
 __all__ = ["FIGURES", "PLOTTED", "figures_of", "run_point"]
 

@@ -9,7 +9,7 @@ list (a header of paths, one point per row). Both together: every listed point t
 ``[0, 125, 0]``, ``"lockstep"``; a bare word is a string).
 
 Nothing here knows a config's tables: a path is applied to the document as it is, and the
-point is then validated by :func:`swarm.config.parse_config`, so a table another change adds
+point is then validated by :func:`swarm.config.model.parse_config`, so a table another change adds
 (``[realism]``) is sweepable the moment the config accepts it. Every problem is one line, a
 :class:`SweepError`, before anything runs or is written.
 """
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from swarm.config import ConfigError, parse_config
+from swarm.config.model import ConfigError, parse_config
 
 __all__ = ["Field", "Point", "SweepError", "cell_text", "parse_set", "points_of", "read_points"]
 

@@ -19,7 +19,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from swarm.config import ConfigError, load_config
+from swarm.config.model import ConfigError, load_config
 
 from .engine import executor
 from .figures import FIGURES, run_point

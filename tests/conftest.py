@@ -1,4 +1,6 @@
-"""Fixtures shared by the unit tests: the paper's config files and a config builder."""
+"""Fixtures shared by the unit tests (the paper's config files and a config builder), and the
+fast tier's boundary: every test under ``tests/integration/`` starts a real process tree, so it
+is ``slow``; elsewhere a test says so with ``@pytest.mark.slow`` itself."""
 
 from __future__ import annotations
 
@@ -10,12 +12,19 @@ from typing import Any
 
 import pytest
 
-from swarm.config import Config, parse_config
+from swarm.config.model import Config, parse_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+_PROCESS_TREES = Path(__file__).resolve().parent / "integration"
 
 Pose = Sequence[float]
 ConfigFactory = Callable[..., Config]
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.path.is_relative_to(_PROCESS_TREES):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

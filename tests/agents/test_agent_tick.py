@@ -17,12 +17,12 @@ import pytest
 from agents.agent import run_agent
 from bus.role import Role
 from bus.testing import LoopbackBus
-from swarm import codec
-from swarm.cells import cell_of, cell_size
-from swarm.config import Config, parse_config
-from swarm.control import Reference, control_step
-from swarm.keys import Keys
-from swarm.messages import (
+from swarm.config.model import Config, parse_config
+from swarm.law.control import Reference, control_step
+from swarm.wire import codec
+from swarm.wire.cells import cell_of, cell_size
+from swarm.wire.keys import Keys
+from swarm.wire.messages import (
     AgentStatus,
     Event,
     EventKind,

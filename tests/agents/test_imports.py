@@ -1,5 +1,5 @@
-"""An agent process loads no numpy: its law is plain floats (swarm.control, swarm.gradient,
-swarm.wheels), and numpy alone is about 15 MB of an agent's resident memory (bench memory)."""
+"""An agent process loads no numpy: its law is plain floats (swarm.law.control, swarm.law.gradient,
+swarm.law.wheels), and numpy alone is about 15 MB of an agent's resident memory (bench memory)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ ROOT = Path(__file__).resolve().parents[2]
 AGENT_WORK = """
 import sys
 from agents.agent import main  # what `python -m agents` (agents/__main__.py) imports
-from swarm.config import load_config
-from swarm.control import Reference, control_step
+from swarm.config.model import load_config
+from swarm.law.control import Reference, control_step
 cfg = load_config(sys.argv[1])
 cmd = control_step(2, 0, 0.0, (0.0, 0.0, 0.1), [1, 3], [(60.0, 10.0), (500.0, 0.0)],
                    Reference(5.0, 5.0, 0.0, 15.0, 0.0), cfg)

@@ -15,7 +15,7 @@ from bench.measure import CpuSnapshot, Heard, ProcCpu, clock_stats, cpu_per_tick
 from bench.plan import BarePlan
 from bench.results import LockstepRow, Report, RunSummary
 from bench.targets import TARGETS, evaluate, verdicts
-from swarm.cells import cell_size
+from swarm.wire.cells import cell_size
 
 
 def _clock(ticks: list[int], period: float, stamped: bool = True, final: bool = True) -> Heard:

@@ -38,8 +38,8 @@ from bus.access import (
 )
 from bus.args import Member
 from bus.session import SessionError, free_port, open_session, zenoh_config
-from swarm.config import Config, load_config
-from swarm.keys import Keys
+from swarm.config.model import Config, load_config
+from swarm.wire.keys import Keys
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 RUN = "acl-test"

@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 
 from bus.faults import Faults
-from swarm.config import Config, ConfigError, parse_config
-from swarm.keys import Key, Kind
+from swarm.config.model import Config, ConfigError, parse_config
+from swarm.wire.keys import Key, Kind
 
 
 def _config(paper_dict: dict[str, Any], *faults: dict[str, Any]) -> Config:

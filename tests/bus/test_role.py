@@ -14,10 +14,10 @@ from typing import Any
 
 from bus.role import Refusal, Role
 from bus.testing import LoopbackBus
-from swarm import codec
-from swarm.config import Config, parse_config
-from swarm.keys import Keys
-from swarm.messages import Message, Pose, WorldClock
+from swarm.config.model import Config, parse_config
+from swarm.wire import codec
+from swarm.wire.keys import Keys
+from swarm.wire.messages import Message, Pose, WorldClock
 
 KEYS = Keys("t")
 

@@ -21,7 +21,7 @@ import zenoh
 from rosbags.typesys import Stores, get_typestore
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber, ZenohSession
 
-from swarm.config import Config, load_config
+from swarm.config.model import Config, load_config
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 PHYSICS_HZ = 100.0

@@ -23,7 +23,7 @@ import zenoh
 from bus.access import client_auth, read_credentials, username
 from bus.session import open_session, zenoh_config
 from launcher.up import OBSERVER
-from swarm.keys import Keys, new_run_id
+from swarm.wire.keys import Keys, new_run_id
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"

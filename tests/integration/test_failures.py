@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.config import load_config
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
 
 from .conftest import CONFIGS, UpRun, variant
 from .test_lockstep import _roles_of

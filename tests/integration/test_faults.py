@@ -8,9 +8,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runlog.analysis import logged_messages
 from runlog.logfile import read_log
-from swarm.messages import WheelCommand
+from runlog.readback import logged_messages
+from swarm.wire.messages import WheelCommand
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 

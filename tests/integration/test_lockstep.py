@@ -10,11 +10,11 @@ import psutil
 import pytest
 
 from launcher.registry import ROLES
-from swarm.cells import block, cell_of, cell_size
-from swarm.config import load_config
-from swarm.metrics import summarize
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import summarize
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.cells import block, cell_of, cell_size
 
 from .conftest import CONFIGS, UpRun, variant
 

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from runlog.logfile import read_log
-from swarm.config import load_config
+from swarm.config.model import load_config
 
 from .conftest import CONFIGS, ROOT, variant
 

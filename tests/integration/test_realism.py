@@ -10,14 +10,14 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
-from runlog.analysis import logged_messages
 from runlog.logfile import read_log
+from runlog.readback import logged_messages
 from runlog.realism import sensed_errors
-from swarm.config import Config, load_config
-from swarm.messages import Message, Pose, TruePose, WheelCommand
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
-from swarm.wheels import unicycle_to_wheels
+from swarm.config.model import Config, load_config
+from swarm.law.wheels import unicycle_to_wheels
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.messages import Message, Pose, TruePose, WheelCommand
 
 from .conftest import CONFIGS, UpRun, variant
 

@@ -12,9 +12,9 @@ from pathlib import Path
 import psutil
 
 from launcher.registry import ROLES
-from swarm.config import load_config
-from swarm.metrics import summarize
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import summarize
+from swarm.config.model import load_config
+from swarm.sim.trajectory import Trajectory
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 

@@ -6,11 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runlog.analysis import config_of, trajectory_of
 from runlog.logfile import read_log
+from runlog.readback import config_of, trajectory_of
 from runlog.topics import trajectory_topic
-from swarm.config import load_config
-from swarm.metrics import format_summary, summarize
+from swarm.analysis.metrics import format_summary, summarize
+from swarm.config.model import load_config
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.config import load_config
-from swarm.trajectory import Trajectory
+from swarm.config.model import load_config
+from swarm.sim.trajectory import Trajectory
 
 from .conftest import CONFIGS, UpRun, variant
 from .test_failures import _events

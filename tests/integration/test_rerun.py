@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from swarm.trajectory import Trajectory
+from swarm.sim.trajectory import Trajectory
 
 from .conftest import CONFIGS, ROOT, variant
 

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from bus.session import free_port
-from swarm.keys import new_run_id
+from swarm.wire.keys import new_run_id
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 

@@ -25,11 +25,11 @@ import pytest
 import zenoh
 
 from bus.session import free_port
-from swarm.codec import encode
-from swarm.config import load_config
-from swarm.messages import WheelCommand
-from swarm.metrics import summarize
-from swarm.trajectory import Trajectory
+from swarm.analysis.metrics import summarize
+from swarm.config.model import load_config
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.codec import encode
+from swarm.wire.messages import WheelCommand
 
 from .conftest import CONFIGS, ROOT, UpRun
 

@@ -18,14 +18,14 @@ import pytest
 import zenoh
 
 from bus.session import SessionError, open_session, zenoh_config
-from runlog.analysis import config_of, trajectory_of
 from runlog.logfile import read_log
+from runlog.readback import config_of, trajectory_of
 from runlog.topics import trajectory_topic
-from swarm.codec import decode, encode
-from swarm.config import load_config
-from swarm.messages import Event, Pose, WheelCommand, WorldClock
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.codec import decode, encode
+from swarm.wire.messages import Event, Pose, WheelCommand, WorldClock
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 from .test_failures import _events

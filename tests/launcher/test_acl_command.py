@@ -12,7 +12,7 @@ import zenoh
 from bus.access import acl
 from launcher.registry import ROLES
 from launcher.secrets import LAUNCHER, OBSERVER
-from swarm.config import load_config
+from swarm.config.model import load_config
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 SWARM = [sys.executable, "-m", "launcher.cli"]

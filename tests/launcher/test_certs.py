@@ -15,8 +15,8 @@ from bus.session import SessionError, free_port, open_session, zenoh_config
 from launcher.certs import write_certs
 from launcher.registry import ROLES
 from launcher.secrets import members, plan_of, router_overrides
-from swarm.config import load_config
-from swarm.keys import Keys
+from swarm.config.model import load_config
+from swarm.wire.keys import Keys
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 RUN = "tls-test"

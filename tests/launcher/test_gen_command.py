@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.config import load_config
+from swarm.config.model import load_config
 
 SWARM = [sys.executable, "-m", "launcher.cli"]
 

@@ -17,13 +17,13 @@ import pytest
 import agents.agent
 import leader.leader
 import recorder.live
-import recorder.process
+import recorder.recorder
 import simworld.world
 from launcher.cli import _parser
 
 _ROLE_MAINS: dict[str, Callable[[Sequence[str] | None], int]] = {
     "world": simworld.world.main, "leader": leader.leader.main, "agent": agents.agent.main,
-    "recorder": recorder.process.main, "live": recorder.live.main}
+    "recorder": recorder.recorder.main, "live": recorder.live.main}
 
 _UNITS = {
     ("gen", "--duration"): "simulated seconds",

@@ -9,10 +9,10 @@ from typing import Any
 from bus.role import Role
 from bus.testing import LoopbackBus
 from leader.leader import run_leader
-from swarm import codec
-from swarm.config import parse_config
-from swarm.keys import Keys
-from swarm.messages import LeaderRef, WorldClock
+from swarm.config.model import parse_config
+from swarm.wire import codec
+from swarm.wire.keys import Keys
+from swarm.wire.messages import LeaderRef, WorldClock
 
 KEYS = Keys("t")
 

@@ -24,9 +24,9 @@ import zenoh
 
 from bus.session import free_port, open_session, zenoh_config
 from runlog.logfile import LogError, LogReadout, read_log
-from swarm.codec import encode
-from swarm.keys import Keys, new_run_id
-from swarm.messages import Message, WorldClock
+from swarm.wire.codec import encode
+from swarm.wire.keys import Keys, new_run_id
+from swarm.wire.messages import Message, WorldClock
 from tests.runlog.conftest import (
     ROOT,
     Scenario,

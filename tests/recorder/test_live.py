@@ -28,11 +28,11 @@ from websockets.sync.client import ClientConnection, connect
 from recorder.live import PROTOCOL, LiveFeed, LiveServer
 from runlog.recording import decode_sample
 from runlog.synthetic import runtime_messages
-from swarm.codec import encode
-from swarm.config import parse_config
-from swarm.keys import TOPICS, Keys, new_run_id
-from swarm.messages import Message, WorldClock
-from swarm.sim import simulate
+from swarm.config.model import parse_config
+from swarm.sim.run import simulate
+from swarm.wire.codec import encode
+from swarm.wire.keys import TOPICS, Keys, new_run_id
+from swarm.wire.messages import Message, WorldClock
 from tests.runlog.viewer_harness import (
     LEADER_RGB,
     ROBOT_RGB,
@@ -210,6 +210,7 @@ def test_the_live_role_serves_a_run_and_ends_with_it(scenario: Scenario, router:
         live.kill()
 
 
+@pytest.mark.slow  # a browser (Foxglove Studio in Chromium) on a live run
 def test_foxglove_studio_shows_the_live_run_moving(tmp_path: Path, router: Any,
                                                    viewer_modules: Path):
     cfg_path = short_config(tmp_path / "live.toml", duration=60.0)

@@ -14,9 +14,9 @@ import pytest
 import zenoh
 
 from runlog.logfile import LogReadout, read_log
-from swarm.codec import decode_any, encode
-from swarm.keys import Keys, new_run_id
-from swarm.messages import Pose
+from swarm.wire.codec import decode_any, encode
+from swarm.wire.keys import Keys, new_run_id
+from swarm.wire.messages import Pose
 
 from .conftest import (
     ROOT,

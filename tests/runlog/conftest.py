@@ -18,11 +18,11 @@ import pytest
 from runlog.logfile import LogWriter
 from runlog.recording import Recording, decode_sample
 from runlog.synthetic import runtime_messages
-from swarm.codec import encode
-from swarm.config import Config, parse_config
-from swarm.messages import Message
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from swarm.config.model import Config, parse_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
+from swarm.wire.codec import encode
+from swarm.wire.messages import Message
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"

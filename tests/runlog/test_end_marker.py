@@ -7,9 +7,9 @@ from pathlib import Path
 
 from runlog.logfile import LogWriter, read_log
 from runlog.recording import Recording, decode_sample
-from swarm.codec import encode
-from swarm.keys import TOPICS
-from swarm.messages import WorldClock
+from swarm.wire.codec import encode
+from swarm.wire.keys import TOPICS
+from swarm.wire.messages import WorldClock
 
 from .conftest import Scenario
 

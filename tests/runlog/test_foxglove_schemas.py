@@ -14,9 +14,9 @@ from msgspec import Struct
 from runlog import foxglove as fg
 from runlog.logfile import LogWriter, read_log
 from runlog.recording import Liveliness, Recording, decode_sample
-from swarm.codec import decode, encode, model_schema
-from swarm.keys import _MODELS, Keys
-from swarm.messages import (
+from swarm.wire.codec import decode, encode, model_schema
+from swarm.wire.keys import _MODELS, Keys
+from swarm.wire.messages import (
     NO_PEER,
     AgentStatus,
     Event,

@@ -24,9 +24,9 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from runlog.logfile import LogMessage, LogWriter, read_log
 from runlog.synthetic import runtime_messages
 from runlog.verify import verify_log
-from swarm.config import parse_config
-from swarm.messages import WheelCommand
-from swarm.sim import simulate
+from swarm.config.model import parse_config
+from swarm.sim.run import simulate
+from swarm.wire.messages import WheelCommand
 
 from .conftest import ROOT, Scenario, short_config, write_log
 
@@ -240,6 +240,7 @@ def test_verify_of_a_cut_log_says_what_it_checked_and_fails(good_log: Path, tmp_
 
 # -- realtime verify ------------------------------------------------------------------------
 
+@pytest.mark.slow  # a real `swarm up` process tree
 def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_path: Path):
     """`swarm up` in realtime (real processes, real Zenoh), then --verify of its log: every
     command recomputed from the state, poses and reference it says it used."""
@@ -258,7 +259,7 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     assert timing is not None and int(timing.group(1)) == len(cmds), up.stdout
     assert len(re.findall(r"^  robot \d: \d+ commands at [\d.]+ Hz", up.stdout, re.M)) == 3
     assert readout.counts["/timing/commands"] == len(cmds)
-    assert readout.metadata["swarm.timing"]["commands"] == str(len(cmds))
+    assert readout.metadata["swarm.analysis.timing"]["commands"] == str(len(cmds))
     assert timing.group(0) in _swarm("log", "info", str(log)).stdout
     # ... timed on the router's stamps (each wire message's publish_time), not on when the
     # recorder got round to them (log_time): every command's latency is its publish_time

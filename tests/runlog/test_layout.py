@@ -13,8 +13,8 @@ from runlog.derive import Deriver, metres_per_unit
 from runlog.layout import fits_shipped, layout, layout_text, main, shipped_layout_path
 from runlog.logfile import read_log
 from runlog.loginfo import describe
-from swarm.config import load_config
-from swarm.messages import LeaderRef, RobotState
+from swarm.config.model import load_config
+from swarm.wire.messages import LeaderRef, RobotState
 
 from .conftest import CONFIGS, ROOT, Scenario
 

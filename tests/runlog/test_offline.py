@@ -16,18 +16,18 @@ import numpy as np
 import pytest
 
 from runlog import foxglove as fg
-from runlog.analysis import config_of, trajectory_of
 from runlog.derive import Deriver
 from runlog.logfile import LogError, LogWriter, read_log
 from runlog.loginfo import describe, recover
+from runlog.readback import config_of, trajectory_of
 from runlog.recording import Recording, decode_sample
 from runlog.topics import trajectory_topic
 from runlog.verify import verify_log
-from swarm.codec import decode, encode, model_schema_bytes, schema_name
-from swarm.keys import model_for
-from swarm.messages import Event, WheelCommand
-from swarm.metrics import summarize
-from swarm.potential import total_potential
+from swarm.analysis.metrics import summarize
+from swarm.analysis.potential import total_potential
+from swarm.wire.codec import decode, encode, model_schema_bytes, schema_name
+from swarm.wire.keys import model_for
+from swarm.wire.messages import Event, WheelCommand
 
 from .conftest import ROOT, Scenario, write_log
 from .schema_rules import validate
@@ -66,7 +66,7 @@ def test_file_carries_config_version_run_id_and_mode(good_log: Path, scenario: S
     assert rec["length_unit"] == "cm" and rec["metres_per_length_unit"] == "0.01"
     assert rec["units_3d"].startswith("/tf, /robots/<i>/pose, /leaders/<l>/pose, /scene/links: m")
     assert "cm" in rec["units_raw"]
-    assert log.metadata["swarm.config"]["potential.r_d"] == "80.0"
+    assert log.metadata["swarm.config.model"]["potential.r_d"] == "80.0"
     assert log.metadata["swarm.recording.end"]["stopped_by"] == "test"
     assert config_of(log) == scenario.cfg
 
@@ -329,7 +329,7 @@ def test_realtime_log_time_is_the_wall_clock_at_receipt(tmp_path: Path, scenario
 def config_of_text(path: Path) -> Any:
     import tomllib
 
-    from swarm.config import parse_config
+    from swarm.config.model import parse_config
 
     return parse_config(tomllib.loads(path.read_text()))
 

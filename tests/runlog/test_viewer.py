@@ -12,11 +12,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from runlog.logfile import LogWriter, read_log
 
 from .conftest import ROOT, short_config
 from .schema_rules import foxglove_problems
 from .viewer_harness import LEADER_RGB, ROBOT_RGB, check, count_pixels, rfc3339, shots_dir
+
+pytestmark = pytest.mark.slow  # Foxglove Studio installed from npm, driven in Chromium
 
 
 def test_a_fresh_log_loads_in_foxglove_with_zero_problems(tmp_path: Path,

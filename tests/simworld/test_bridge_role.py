@@ -18,9 +18,9 @@ import pytest
 
 from launcher.registry import ROLES
 from launcher.up import UpOptions, up
-from swarm.config import load_config
-from swarm.sim import simulate
-from swarm.trajectory import Trajectory
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
 
 from ..integration.conftest import CONFIGS, ROOT, variant
 

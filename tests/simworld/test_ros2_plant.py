@@ -19,10 +19,10 @@ from bus.role import Role
 from bus.ros2 import decode, encode
 from bus.testing import LoopbackBus
 from simworld.ros2_plant import Ros2Plant
-from swarm.codec import decode as decode_msg
-from swarm.config import Config, load_config
-from swarm.keys import Keys
-from swarm.messages import Event, EventKind
+from swarm.config.model import Config, load_config
+from swarm.wire.codec import decode as decode_msg
+from swarm.wire.keys import Keys
+from swarm.wire.messages import Event, EventKind
 
 TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
 JAZZY = get_typestore(Stores.ROS2_JAZZY)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from simworld.ros2_plant import velocities
-from swarm.config import load_config
+from swarm.config.model import load_config
 
 TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
 

@@ -21,13 +21,13 @@ from numpy.typing import NDArray
 from bus.role import Role
 from bus.testing import LoopbackBus
 from simworld.world import run_clock
-from swarm import codec
-from swarm.config import Config, parse_config
-from swarm.keys import Keys
-from swarm.kinematics import saturate_wheels
-from swarm.messages import Event, EventKind, RobotState, WheelCommand, WorldClock
-from swarm.trajectory import Trajectory
-from swarm.wheels import wheels_to_unicycle
+from swarm.config.model import Config, parse_config
+from swarm.law.kinematics import saturate_wheels
+from swarm.law.wheels import wheels_to_unicycle
+from swarm.sim.trajectory import Trajectory
+from swarm.wire import codec
+from swarm.wire.keys import Keys
+from swarm.wire.messages import Event, EventKind, RobotState, WheelCommand, WorldClock
 
 KEYS = Keys("t")
 

@@ -22,10 +22,12 @@ import psutil
 import pytest
 
 from launcher.cli import main
-from swarm.config import parse_config
-from swarm.metrics import summarize
-from swarm.sim import simulate
+from swarm.analysis.metrics import summarize
+from swarm.config.model import parse_config
+from swarm.sim.run import simulate
 from sweep.figures import FIGURES, figures_of
+
+pytestmark = pytest.mark.slow  # the real `swarm sweep` on a process pool and a Dask cluster
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 GRID = ["--set", "formation.k_a=0.5,0.75,1", "--set", "tracking.k1=0.1,0.4,1.5", "--seeds", "3"]

@@ -19,10 +19,10 @@ from numpy.typing import NDArray
 from bus.args import role_main
 from bus.role import Role
 from simworld.world import add_clock_arguments, run_clock
-from swarm.config import Config
-from swarm.kinematics import saturate_wheels
-from swarm.starts import initial_poses
-from swarm.wheels import wheels_to_unicycle
+from swarm.config.model import Config
+from swarm.config.starts import initial_poses
+from swarm.law.kinematics import saturate_wheels
+from swarm.law.wheels import wheels_to_unicycle
 
 __all__ = ["EulerPlant", "main"]
 

@@ -1,0 +1,170 @@
+"""The recorder process: a role that writes the run's whole key space to one file.
+
+It hears the run through its Role's raw subscription: every payload passes the same checks
+as in every other role (:meth:`bus.role.Role.admit`: decoded, its id the key's and the run's,
+its tick within the run) and the same fault gates, and arrives with its bytes; a refused one
+is kept on ``/diagnostics/malformed`` with why, counted by key and reason, and reported on
+stderr at most once a second (:meth:`bus.role.Role.log_refusals`). The callbacks only
+enqueue (the Zenoh docs forbid blocking in them); the main thread is the writer loop, which
+derives and writes. Readiness: the liveliness token
+``alive/recorder/<id>`` is declared only after the data and liveliness subscribers, so
+whoever sees the token knows the recorder hears everything published from then on. SIGINT
+and SIGTERM only set the role's stop flag: the loop then undeclares the subscribers, drains
+the queue, derives what is pending and finishes the file (summary and footer). Chunks are
+flushed every FLUSH_INTERVAL, so even SIGKILL leaves a file that ``swarm log recover`` can
+finish.
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import sys
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+from pathlib import Path
+
+from bus.args import role_main
+from bus.role import Role
+from runlog.logfile import LogError, LogWriter
+from runlog.recording import FLUSH_INTERVAL, Liveliness, Recording, Sample
+from swarm.config.model import Config
+from swarm.sim.trajectory import NoStates
+from swarm.wire.messages import Message
+
+__all__ = ["main", "record"]
+
+_QUIET = 0.2
+_GRACE = 2.0
+
+
+def _error(line: str) -> int:
+    print(f"error: {line}", file=sys.stderr, flush=True)
+    return 1
+
+
+def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
+    """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
+    (at most _GRACE): the roles are being stopped at the same moment, and what they sent
+    last is still on its way."""
+    until = time.monotonic() + _GRACE
+    while time.monotonic() < until:
+        try:
+            rec.add(inbox.get(timeout=_QUIET))
+        except queue.Empty:
+            return
+
+
+def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | None:
+    """Before any session: the config text and the log file (its header written), so a bad
+    output path is reported before the run. If the role then cannot start, the file goes."""
+    try:
+        config_text = Path(args.config).read_bytes()
+    except OSError as err:
+        return f"{args.config}: cannot read ({err.strerror})"
+    try:
+        writer = LogWriter(args.output)
+    except LogError as err:
+        return str(err)
+    try:
+        args.recording = Recording(writer, cfg, run_id=args.run_id, config_text=config_text,
+                                   config_path=str(args.config), endpoint=args.connect,
+                                   keep_trajectory=args.trajectory is not None)
+    except LogError as err:
+        writer.close()
+        return str(err)
+    stack.callback(_discard_unrecorded, writer)
+    return None
+
+
+def _discard_unrecorded(writer: LogWriter) -> None:
+    """Nothing was recorded (Zenoh unreachable): leave no empty log behind."""
+    if writer.messages == 0 and not writer.finished:
+        writer.close()
+        if writer.path.is_file():  # never a device such as /dev/null
+            writer.path.unlink()
+
+
+def record(role: Role, args: argparse.Namespace) -> int:
+    """Record until the world's final clock or SIGINT/SIGTERM; 0 once the file is finished,
+    1 on any error."""
+    keys = role.keys
+    rec: Recording = args.recording
+    writer = rec.writer
+    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
+
+    def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None,
+               stamp: int | None) -> None:
+        inbox.put(Sample(topic, payload, time.time_ns(), msg, refused, stamp))
+
+    def on_token(topic: str, alive: bool) -> None:
+        inbox.put(Liveliness(topic, alive, time.time_ns()))
+
+    data_sub = role.subscribe_raw(keys.everything, on_raw)
+    live_sub = role.watch_tokens(on_token)
+    role.announce()
+    print(f"recorder: recording {keys.everything} to {writer.path} "
+          f"({role.cfg.run.mode.value}; log time = {'sim' if rec.lockstep else 'wall'} time)",
+          flush=True)
+    stopped_by = "stop"
+    try:
+        while not role.stopping.is_set():
+            try:
+                item = inbox.get(timeout=FLUSH_INTERVAL / 2)
+            except queue.Empty:
+                rec.maybe_flush()
+                role.log_refusals()
+                continue
+            ended = rec.add(item)
+            rec.maybe_flush()
+            role.log_refusals()
+            if ended:
+                stopped_by = "end of run"
+                break
+        else:
+            stopped_by = role.stopped_by or stopped_by
+            _drain(inbox, rec)
+        data_sub.undeclare()
+        live_sub.undeclare()
+        while True:
+            try:
+                rec.add(inbox.get_nowait())
+            except queue.Empty:
+                break
+        role.log_refusals(force=True)
+        rec.finish(stopped_by, refused={f"{topic} ({why.value})": n
+                                        for (topic, why), n in role.refusals.items()})
+    except LogError as err:
+        writer.close()
+        return _error(str(err))
+    print(f"recorder: wrote {writer.messages} messages to {writer.path} "
+          f"({rec.counts['malformed']} malformed)", flush=True)
+    return _save_trajectory(rec, args.trajectory)
+
+
+def _save_trajectory(rec: Recording, path: Path | None) -> int:
+    """What the finished log's states, commands and references describe (as `swarm log info`
+    reads them back), saved whole or not at all."""
+    if path is None or rec.trajectory is None:
+        return 0
+    try:
+        rec.trajectory.build(rec.cfg).save(path)
+    except NoStates:
+        return _error(f"{rec.writer.path}: no robot/<i>/state messages: no trajectory")
+    except OSError as err:
+        return _error(f"{path}: cannot write ({err.strerror})")
+    print(f"recorder: its trajectory in {path}", flush=True)
+    return 0
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-o", "--output", required=True, metavar="PATH.mcap",
+                   help="the MCAP log to write (its directory must exist; not an input)")
+    p.add_argument("--trajectory", type=Path, metavar="PATH.npz",
+                   help="also save the recorded run's trajectory here, once the log is finished")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return role_main("recorder", record, argv, add_arguments=_add_arguments, prepare=_open_log,
+                     description="record a run's whole key space into one MCAP file")

@@ -1,0 +1,73 @@
+"""A log back into the project's own types: its Config and a Trajectory.
+
+The Trajectory is rebuilt from the wire messages alone (``robot/<i>/state``,
+``robot/<i>/cmd``, ``leader/<l>/ref``), so ``swarm log info`` prints the same summary as the
+run that wrote the log. The applied (u, ω) are recomputed from the logged wheel speeds the way
+the world applies them (saturation, then eq. (2)).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Iterable, Iterator
+
+from swarm.config.model import Config, ConfigError, parse_config
+from swarm.sim.trajectory import NoStates, Trajectory, TrajectoryBuilder
+from swarm.wire.codec import decode
+from swarm.wire.keys import model_for
+from swarm.wire.messages import Message, MessageError
+
+from .logfile import LogError, LogMessage, LogReadout
+
+__all__ = [
+    "config_of",
+    "logged_messages",
+    "trajectory_from",
+    "trajectory_of",
+    "wire_messages",
+]
+
+
+def config_of(log: LogReadout) -> Config:
+    """The run's config, from the verbatim TOML attachment."""
+    text = log.attachment("config.toml")
+    if text is None:
+        raise LogError(f"{log.path}: no config.toml attachment (not written by swarm recorder?)")
+    try:
+        return parse_config(tomllib.loads(text.decode("utf-8")))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise LogError(f"{log.path}: config.toml attachment: {err}") from None
+    except ConfigError as err:
+        raise LogError(f"{log.path}: config.toml attachment: {err.problems[0]}") from None
+
+
+def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:
+    """The kept wire messages that decode as their key's model, in file order."""
+    for m in log.messages:
+        model = model_for(m.topic)
+        if model is None:
+            continue
+        try:
+            yield m, decode(model, m.data, m.topic)
+        except MessageError:
+            continue
+
+
+def logged_messages(log: LogReadout) -> Iterator[Message]:
+    return (msg for _, msg in wire_messages(log))
+
+
+def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
+    """The Trajectory the log's states, commands and leader references describe."""
+    return trajectory_from(logged_messages(log), cfg, str(log.path))
+
+
+def trajectory_from(messages: Iterable[Message], cfg: Config, source: str) -> Trajectory:
+    """The Trajectory that states, commands and leader references describe (a log's)."""
+    b = TrajectoryBuilder()
+    for msg in messages:
+        b.add(msg)
+    try:
+        return b.build(cfg)
+    except NoStates:
+        raise LogError(f"{source}: no robot/<i>/state messages") from None

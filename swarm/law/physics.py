@@ -1,0 +1,81 @@
+"""What the world does to a commanded pair of wheel speeds: the wheels' actuation
+(:mod:`swarm.law.actuation`: saturation, and the ``[realism]`` terms), eq. (2), eq. (1).
+
+:func:`robot_step` (and :func:`wheel_step` within it) is the one spelling, for one robot in
+floats: the world process (through :func:`step_robots`), ``swarm sim --exact`` and the
+compiled fast sim all call it, so all integrate identically.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm.config.model import Config
+from swarm.law.actuation import NO_ACTUATION, Actuation, actuate
+from swarm.law.kinematics import arc, saturate
+from swarm.law.wheels import wheels_to_unicycle
+
+__all__ = ["Body", "body", "robot_step", "step_robots", "wheel_step"]
+
+F64 = NDArray[np.float64]
+
+
+class Body(NamedTuple):
+    """A robot's wheel radius r, axle length L and wheel-speed limit, and the tick dt."""
+
+    r: float
+    L: float
+    max_wheel_speed: float
+    dt: float
+
+
+def body(cfg: Config) -> Body:
+    """:class:`Body` of a config."""
+    m = cfg.robot
+    return Body(m.wheel_radius, m.axle_length, m.max_wheel_speed, cfg.run.dt)
+
+
+def wheel_step(x: float, y: float, th: float, w_left: float, w_right: float, b: Body
+               ) -> tuple[float, float, float, float, float]:
+    """One robot one dt later, holding the wheel speeds: saturation, eq. (2), the exact arc
+    of eq. (1). Returns (x, y, θ, u, ω) with the (u, ω) applied."""
+    wl = saturate(w_left, b.max_wheel_speed)
+    wr = saturate(w_right, b.max_wheel_speed)
+    u, omega = wheels_to_unicycle(wl, wr, b.r, b.L)
+    x, y, th = arc(x, y, th, u, omega, b.dt)
+    return x, y, th, u, omega
+
+
+def robot_step(x: float, y: float, th: float, c_left: float, c_right: float,
+               lag_left: float, lag_right: float, s_left: float, s_right: float, b: Body,
+               a: Actuation) -> tuple[float, float, float, float, float, float, float]:
+    """One robot one dt later from its commanded wheel speeds: each wheel through
+    :func:`swarm.law.actuation.actuate` (from its lagged speed and slip draw), then
+    :func:`wheel_step`. Returns (x, y, θ, u, ω, the wheels' lagged speeds at the tick's end)."""
+    end_l, ground_l = actuate(c_left, lag_left, s_left, b.max_wheel_speed, a)
+    end_r, ground_r = actuate(c_right, lag_right, s_right, b.max_wheel_speed, a)
+    x, y, th, u, omega = wheel_step(x, y, th, ground_l, ground_r, b)
+    return x, y, th, u, omega, end_l, end_r
+
+
+def step_robots(poses: F64, w_left: F64, w_right: F64, cfg: Config, *,
+                actuation: Actuation = NO_ACTUATION, lagged: F64 | None = None,
+                slip: F64 | None = None) -> tuple[F64, F64, F64]:
+    """:func:`robot_step` for every robot: poses one dt later and the applied (u, ω).
+
+    ``lagged`` (N, 2), the wheels' lagged speeds, is advanced in place; ``slip`` (N, 2) is
+    this tick's slip draws (both only with an ``actuation`` that lags or slips)."""
+    b = body(cfg)
+    out = np.empty((len(poses), 5))
+    for a, (x, y, th) in enumerate(np.asarray(poses, dtype=float).tolist()):
+        lag_l, lag_r = (0.0, 0.0) if lagged is None else lagged[a].tolist()
+        s_l, s_r = (0.0, 0.0) if slip is None else slip[a].tolist()
+        step = robot_step(x, y, th, float(w_left[a]), float(w_right[a]), lag_l, lag_r, s_l,
+                          s_r, b, actuation)
+        out[a] = step[:5]
+        if lagged is not None:
+            lagged[a] = step[5:]
+    return np.ascontiguousarray(out[:, :3]), out[:, 3], out[:, 4]

@@ -1,0 +1,188 @@
+"""The fast sim's tick loop, compiled with numba from the law's own plain-float functions.
+
+There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
+:func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
+:func:`swarm.law.control.steer` (eqs. (5)-(7), (17)-(22)),
+:func:`swarm.law.wheels.unicycle_to_wheels`
+(the inverse of eq. (2)), :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2),
+the exact arc of eq. (1)), :func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual
+leader :func:`swarm.law.kinematics.arc` — the very functions the
+agent process and ``swarm sim --exact`` run, compiled by :func:`compiled` from their own code.
+Each robot's Σ_j is :mod:`swarm.sim.sums`' exactly-``math.fsum`` sum.
+
+Why the result is the per-robot path's to the bit, on any CPU: the law uses +, -, *, /,
+sqrt, min, max (correctly rounded everywhere) and ``math``'s sin, cos, atan2, which numba
+compiles to calls of the same C library functions CPython's ``math`` calls; numba compiles
+without fast-math (no reassociation, no fused multiply-add), and with Intel's SVML switched
+off (:data:`_NO_SVML`: SVML's vector sin/cos are not the C library's). ``math.fmod`` (in
+:func:`swarm.law.control.wrap`), which numba lacks, is given to it as ``np.fmod``, exact like
+every fmod. ``tests/swarm/sim/test_exactness.py`` checks the construction, with numpy's
+transcendental functions made to raise.
+
+The compiled code is cached (``swarm/__pycache__/law-<digest>``), so only the first run on
+a machine pays the compilation (a few seconds). numba checks only the file a function is in
+to know its cache is stale, not the files of what it calls; the digest of every law module's
+source in the cache's path makes any change to the law a fresh compilation.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import os
+import sys
+import types
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm.law import actuation, control, gradient, kinematics, physics, sensing, wheels
+from swarm.law.actuation import Actuation
+from swarm.law.control import NO_REFERENCE, Gains, Reference, steer
+from swarm.law.gradient import Field, pair_force
+from swarm.law.kinematics import arc
+from swarm.law.physics import Body, robot_step, wheel_step
+from swarm.law.sensing import sensed_pose
+from swarm.law.wheels import unicycle_to_wheels
+from swarm.sim import sums
+from swarm.sim.sums import exact_sum, force_sums, rounded
+
+__all__ = ["compiled", "kernel"]
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+_NO_SVML = "NUMBA_DISABLE_INTEL_SVML"
+_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, physics,
+                                      sensing, sums, wheels))
+
+
+def _law_digest() -> str:
+    """A digest of the source of every module compiled into the kernel."""
+    h = hashlib.sha256()
+    for name in sorted(_LAW | {__name__}):
+        h.update(Path(str(sys.modules[name].__file__)).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
+         first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64, anchor: F64, limit2: float,
+         leader_of: I64, lu: F64, lw: F64, sensed: F64, senses: bool, source: I64, frame: I64,
+         noise: F64, actuates: bool, lagged: F64, slip: F64, f: Field, gains: Gains, b: Body,
+         act: Actuation) -> int:
+    """Advance ``poses``/``leaders`` from tick k up to ``k_end``, filling ``u_out``/``w_out``
+    (applied u, ω) and, when it ``senses``, ``sensed`` (the readings); stop early, returning
+    the tick, when a robot's reading has moved farther than √limit2 from ``anchor`` (the
+    Verlet list, of the readings, is then stale).
+
+    Realism (:mod:`swarm.law.sensing`, :mod:`swarm.law.actuation`): tick k's readings are the true
+    poses of tick ``source[k]`` plus frame ``frame[k]``'s ``noise``; when it ``actuates``,
+    :func:`robot_step` with ``lagged`` (N, 2), the wheels' lagged speeds, and ``slip``
+    (steps, N, 2), the slip draws (read only when ``act`` slips), else :func:`wheel_step`
+    (what robot_step is without a term, one call fewer). The law is evaluated at the readings
+    and moves the true poses.
+
+    The list: unordered candidate pairs (first[p], second[p]) sorted by first, robot a's
+    pairs as the first member at p in [i_ptr[a], i_ptr[a + 1]), as the second at by_j[t] for
+    t in [j_ptr[a], j_ptr[a + 1]). ``leader_of[a]`` is the leader robot a follows, or -1.
+    """
+    n, m, npairs = poses.shape[1], leaders.shape[1], len(first)
+    fx_p, fy_p = np.empty(npairs), np.empty(npairs)
+    partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
+    while k < k_end:
+        truth = poses[k]
+        q = truth
+        if senses:
+            q = sensed[k]
+            seen, e = poses[source[k]], noise[frame[k]]
+            for a in range(n):
+                q[a, 0], q[a, 1], q[a, 2] = sensed_pose(seen[a, 0], seen[a, 1], seen[a, 2],
+                                                        e[a, 0], e[a, 1], e[a, 2])
+        for a in range(n):
+            ex, ey = q[a, 0] - anchor[a, 0], q[a, 1] - anchor[a, 1]
+            if ex * ex + ey * ey > limit2:
+                return k
+        # Eq. (4)'s term of each candidate pair, once: that of b on a; a's on b is its negation.
+        for p in range(npairs):
+            a, c = first[p], second[p]
+            fx_p[p], fy_p[p], _, _ = pair_force(q[a, 0] - q[c, 0], q[a, 1] - q[c, 1], f)
+        nxt = poses[k + 1]
+        for a in range(n):
+            # Σ_j, exactly math.fsum's result as in the per-robot path: Sum2, certified by
+            # its error bound (4 γ²_{k-1} Σ|v| here) where it can be, else exact_sum.
+            sx, ex, mx, sy, ey, my = force_sums(fx_p, fy_p, a, i_ptr, j_ptr, by_j)
+            terms = i_ptr[a + 1] - i_ptr[a] + j_ptr[a + 1] - j_ptr[a]
+            kk = float(terms) * float(terms) * 2.0**-104
+            gx, ok = rounded(sx, ex, kk * mx)
+            if not ok:
+                gx = exact_sum(fx_p, a, terms, i_ptr, j_ptr, by_j, partials)
+            gy, ok = rounded(sy, ey, kk * my)
+            if not ok:
+                gy = exact_sum(fy_p, a, terms, i_ptr, j_ptr, by_j, partials)
+            x, y, th = q[a, 0], q[a, 1], q[a, 2]
+            lv = leader_of[a]
+            ref = NO_REFERENCE
+            if lv >= 0:
+                ref = Reference(leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2],
+                                lu[lv], lw[lv])
+            u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
+            wl, wr = unicycle_to_wheels(u, omega, b.r, b.L)
+            if actuates:
+                s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
+                (nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a], lagged[a, 0],
+                 lagged[a, 1]) = robot_step(truth[a, 0], truth[a, 1], truth[a, 2], wl, wr,
+                                            lagged[a, 0], lagged[a, 1], s_l, s_r, b, act)
+            else:  # robot_step without a term: the saturated command, exactly
+                nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a] = wheel_step(
+                    truth[a, 0], truth[a, 1], truth[a, 2], wl, wr, b)
+        for lv in range(m):
+            leaders[k + 1, lv, 0], leaders[k + 1, lv, 1], leaders[k + 1, lv, 2] = arc(
+                leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2], lu[lv], lw[lv], b.dt)
+        k += 1
+    return k
+
+
+@functools.cache
+def _numba() -> Any:
+    """numba, imported with SVML off (it reads the setting once, at import)."""
+    os.environ[_NO_SVML] = "1"
+    import numba
+    from numba.extending import overload
+
+    config: Any = numba.config
+    if config.USING_SVML:
+        raise RuntimeError(f"numba was imported before {__name__} with Intel SVML on: its vector "
+                           f"sin/cos are not the C library's; set {_NO_SVML}=1")
+
+    base = config.CACHE_DIR or str(Path(__file__).parent / "__pycache__")
+    config.CACHE_DIR = str(Path(base) / f"law-{_law_digest()}")
+
+    @overload(math.fmod)
+    def _fmod(x: Any, y: Any) -> Callable[[Any, Any], float]:
+        def fmod(x: Any, y: Any) -> float:  # numba wants the typing's parameters, annotations too
+            return np.fmod(x, y)
+        return fmod
+
+    return numba
+
+
+@functools.cache
+def compiled(fn: Callable[..., Any]) -> Any:
+    """``fn`` compiled by numba from its own code, the law functions it calls compiled
+    likewise (numba calls only compiled functions, so each callee's name is bound to its
+    compiled self for this compilation; the Python functions stay as they are)."""
+    callees = {name: compiled(g) for name in fn.__code__.co_names
+               if isinstance(g := fn.__globals__.get(name), types.FunctionType)
+               and g.__module__ in _LAW | {__name__}}
+    code = fn if not callees else types.FunctionType(
+        fn.__code__, {**fn.__globals__, **callees}, fn.__name__, fn.__defaults__)
+    return _numba().njit(cache=True, nogil=True)(code)
+
+
+def kernel() -> Callable[..., int]:
+    """The compiled tick loop, :func:`_run`."""
+    return compiled(_run)

@@ -1,0 +1,82 @@
+"""``swarm sim``: the closed loop of every robot in one process, synchronous.
+
+Two paths, one law. The exact path (``simulate(cfg, exact=True)``, ``swarm sim --exact``)
+calls the same functions as the distributed roles — :func:`swarm.law.control.control_step` per
+robot (peers in id order), the world's :class:`swarm.sim.robots.Robots` for the robots and
+:func:`swarm.law.kinematics.integrate` for the virtual leaders — so a lockstep run of the
+processes reproduces it bit for bit: it is the reference. The default path,
+:func:`swarm.sim.fast.simulate_fast`, runs those same functions compiled, over a spatial
+neighbour search, its neighbour sums exactly ``math.fsum``'s: it equals the exact path to the
+bit on any CPU, tens to hundreds of times faster (``bench/sim_speed.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from swarm.config.model import Config
+from swarm.config.starts import initial_leaders, initial_poses
+from swarm.law.control import Reference, control_step
+from swarm.law.kinematics import integrate
+from swarm.sim.fast import simulate_fast
+from swarm.sim.robots import Robots
+from swarm.sim.trajectory import Trajectory
+
+__all__ = ["simulate", "simulate_exact"]
+
+
+def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Trajectory:
+    """The run of ``cfg``: vectorized by default, the per-robot reference with ``exact``."""
+    if exact:
+        return simulate_exact(cfg, progress=progress)
+    ids = cfg.robot_ids
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    rows = np.array([ids.index(lv.follower) for lv in lvs], dtype=np.int64)
+    return simulate_fast(cfg, initial_poses(cfg), *initial_leaders(cfg), rows,
+                               progress=progress)
+
+
+def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
+    """The reference: :func:`swarm.law.control.control_step` per robot, as every agent runs it."""
+    ids = cfg.robot_ids
+    n, steps, dt = len(ids), cfg.steps, cfg.run.dt
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    follower_row = {ids.index(lv.follower): k for k, lv in enumerate(lvs)}
+
+    robots = Robots(cfg)
+    poses = np.empty((steps + 1, n, 3))
+    sensed = np.empty((steps + 1, n, 3))
+    poses[0], sensed[0] = robots.truth, robots.sensed()
+    leaders = np.empty((steps + 1, len(lvs), 3))
+    leaders[0], lu, lw = initial_leaders(cfg)
+    u_applied = np.empty((steps, n))
+    w_applied = np.empty((steps, n))
+    wl, wr = np.empty(n), np.empty(n)
+    # Candidate peers for the exact d < R_s test inside robot_command: a superset, cheap.
+    reach2 = (cfg.potential.R_s * 1.01) ** 2
+    id_arr = np.array(ids)
+
+    for k in tqdm(range(steps), desc="sim", unit="tick", disable=not progress, leave=False):
+        q = sensed[k]
+        xy = q[:, :2]
+        d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=-1)
+        np.fill_diagonal(d2, np.inf)
+        t = k * dt
+        for i in range(n):
+            row = follower_row.get(i)
+            ref = None
+            if row is not None:
+                x, y, th = leaders[k, row].tolist()
+                ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
+            x, y, th = q[i].tolist()
+            near = d2[i] < reach2
+            cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
+                               xy[near].tolist(), ref, cfg)
+            wl[i], wr[i] = cmd.w_left, cmd.w_right
+        robots.step(wl, wr)
+        poses[k + 1], sensed[k + 1] = robots.truth, robots.sensed()
+        u_applied[k], w_applied[k] = robots.applied.T
+        leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
+
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)

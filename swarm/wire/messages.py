@@ -1,0 +1,213 @@
+"""Every message on the wire, as msgspec structs; JSON encoded.
+
+The only definition of each message: every role imports these, and the recorder writes
+their JSON schemas into the MCAP file (``jsonschema`` encoding), so a log is
+self-describing. Lengths in the config's unit, angles in rad, time in sim seconds.
+
+Nothing on the bus is trusted because it arrived: decoding (:func:`swarm.wire.codec.decode`)
+refuses unknown fields, NaN and ±inf (JSON's ``NaN``/``Infinity`` literals, and ``null`` where
+a number belongs, which is what a sender's NaN encodes to), any float beyond ±:data:`LIMIT`,
+and negative ticks and times, so no such value reaches the control law or the world's
+integrator. (Whether an id belongs to the run, or a tick to the run's length, depends on the
+config: ``bus.role`` checks that.)
+
+msgspec, not pydantic, because these are the tick path's messages: a struct is built in a
+tenth of a model's time and encoded and decoded with its constraints in a fifth, and the
+module imports in 2 MB instead of pydantic's 12 (the config, read once, stays pydantic).
+Constructing a struct does not validate it; what is checked is what arrives.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated
+
+from msgspec import Meta, Struct
+
+__all__ = [
+    "LIMIT",
+    "NO_PEER",
+    "AgentStatus",
+    "Event",
+    "EventKind",
+    "LeaderRef",
+    "Message",
+    "MessageError",
+    "PeerCount",
+    "Pose",
+    "RobotState",
+    "StatusCell",
+    "TruePose",
+    "WheelCommand",
+    "WorldClock",
+]
+
+
+class MessageError(Exception):
+    """A payload that is not the message its key promises."""
+
+
+LIMIT = 1e12
+"""No physical quantity of a run comes near this, in any unit the configs use (1e12 cm is
+ten million km; 1e12 rad/s is no wheel): a value beyond it is an error, not a measurement."""
+
+Real = Annotated[float, Meta(ge=-LIMIT, le=LIMIT)]
+Tick = Annotated[int, Meta(ge=0)]
+Time = Annotated[float, Meta(ge=0.0, le=LIMIT)]
+
+
+NO_PEER = -1
+"""``Event.peer`` of an event about no peer in particular (and ``WheelCommand.ref_tick``
+of a command that used no reference)."""
+
+
+class Message(Struct, frozen=True, forbid_unknown_fields=True):
+    """A wire message: unknown fields, non-finite and out-of-range numbers are errors when
+    it is decoded; :mod:`swarm.wire.codec` encodes and decodes it."""
+
+
+class _PoseSample(Message, frozen=True):
+    id: int
+    tick: Tick
+    t: Time
+    x: Real
+    y: Real
+    theta: Real
+
+
+class RobotState(_PoseSample, frozen=True):
+    """world → agent i: its own pose at tick k (its motion-capture reading)."""
+
+
+class TruePose(_PoseSample, frozen=True):
+    """world → the log, with ``[realism]``: robot i's true pose at tick k (its RobotState is
+    then the reading it was told), the (u, ω) its wheels applied from tick k-1 to k (0 at
+    tick 0), and the tick whose true pose tick k's reading shows (:mod:`swarm.law.sensing`)."""
+
+    u: Real
+    omega: Real
+    source: Tick
+
+
+class Pose(_PoseSample, frozen=True):
+    """agent i → peers, under its spatial cell: its pose at tick k."""
+
+
+class WheelCommand(Message, frozen=True):
+    """agent i → world: wheel speeds for tick k (inverse of eq. (2)), and their origin."""
+
+    id: int
+    tick: Tick
+    t: Time
+    w_left: Real
+    w_right: Real
+    u: Real
+    omega: Real
+    theta_d: Real
+    neighbours: list[int]
+    """N_i at tick k: the peers within R_s the command was computed from, in id order."""
+    collision: bool = False
+    neighbour_ticks: list[Tick] = []
+    """The tick of each neighbour's pose it used, as ``neighbours``: in lockstep all k; in
+    realtime the latest pose the agent had (so ``swarm replay --verify`` can recompute it)."""
+    ref_tick: Annotated[int, Meta(ge=NO_PEER)] = NO_PEER
+    """The tick of the leader reference it used; -1: none (not a follower, or none yet)."""
+
+
+class LeaderRef(Message, frozen=True):
+    """leader → the follower of virtual leader l: its pose and velocities at tick k."""
+
+    id: int
+    follower: int
+    tick: Tick
+    t: Time
+    x: Real
+    y: Real
+    theta: Real
+    u: Real
+    omega: Real
+
+
+class WorldClock(Message, frozen=True):
+    """world → everyone: tick k has started (lockstep), or the world's time (realtime)."""
+
+    tick: Tick
+    t: Time
+    live: list[int]
+    """Robots the world is integrating and waiting for."""
+    final: bool = False
+    """The last tick of the run: the world publishes nothing after it."""
+
+
+class StatusCell(Message, frozen=True):
+    """A spatial cell (cx, cy) = floor((x, y) / s) of the pose key space."""
+
+    cx: int
+    cy: int
+
+
+class PeerCount(Message, frozen=True):
+    """How many pose messages an agent has received from one peer."""
+
+    id: int
+    count: int
+
+
+class AgentStatus(Message, frozen=True):
+    """agent i → observers: what it subscribes to and what it has heard, for inspection.
+
+    Lists of objects, not tuples or maps, so the log's JSON schema stays within what
+    Foxglove's schema reader accepts (every field typed; see :func:`swarm.wire.codec.model_schema`).
+    """
+
+    id: int
+    zid: str
+    """The agent's Zenoh session id, to match it with the router's view of subscribers."""
+    tick: Tick
+    t: Time
+    cells: list[StatusCell]
+    """The spatial cells whose pose keys it has declared subscribers on, in (cx, cy) order."""
+    received: list[PeerCount]
+    """Pose messages received so far, per peer id, in id order."""
+    neighbours: list[int]
+    malformed: int
+    missed_deadlines: int
+
+
+class EventKind(StrEnum):
+    PEER_JOIN = "peer_join"
+    PEER_LEAVE = "peer_leave"
+    MISSED_DEADLINE = "missed_deadline"
+    MALFORMED = "malformed"
+    STALE_COMMAND = "stale_command"
+    ROBOT_LOST = "robot_lost"
+    ROBOT_REJOINED = "robot_rejoined"
+    """Its agent's token came back (a restart, a healed partition): served again."""
+    UNRESPONSIVE = "unresponsive"
+    """lockstep: ``max_missed`` deadlines in a row; the world no longer waits for it."""
+    RESPONSIVE = "responsive"
+    """An unresponsive robot's command arrived again: the world waits for it again."""
+    COLLISION = "collision"
+    FAULT = "fault"
+    """A fault declared in the config ([[faults]]) starts or ends."""
+    PLANT = "plant"
+    """What the world drives a robot through (a ROS 2 plant: its router and topics)."""
+    STALE_POSE = "stale_pose"
+    """A ROS 2 robot's pose is older than ``realtime.cmd_timeout``: it is sent zero velocity."""
+    POSE_JUMP = "pose_jump"
+    """A ROS 2 robot's pose moved beyond what its wheels allow: stopped for the rest of the run."""
+
+
+class Event(Message, frozen=True):
+    """Something an observer should see: topology switches, misses, bad input, failures."""
+
+    role: str
+    id: int
+    tick: Tick
+    t: Time
+    kind: EventKind
+    peer: Annotated[int, Meta(description=f"the robot the event is about; {NO_PEER}: none")] = (
+        NO_PEER)
+    """The robot the event is about, or :data:`NO_PEER` (-1): one typed integer field, so
+    the log's schema has no ``anyOf``."""
+    detail: str = ""
