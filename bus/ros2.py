@@ -8,20 +8,26 @@ are the spec):
 - payload: CDR (little-endian, with its 4-byte encapsulation header), by rosbags' Jazzy
   typestore, which also gives the type hashes (``hash_rihs01``) — neither is written here;
 - a publication's attachment: ``i64 sequence number | i64 source timestamp (ns) | u8 gid
-  length | gid`` (little-endian, Zenoh's serializer);
+  length | gid`` (little-endian, Zenoh's serializer; 33 bytes), the layout of rmw_zenoh_cpp
+  0.2.4 and later (its PR #601): older ones (Jazzy's 0.2.3 and before) use a labelled
+  key-value layout and cannot read this one, so **rmw_zenoh_cpp >= 0.2.4** is the minimum;
+- the publisher's GID: XXH3-128 of its liveliness token (low, then high 64 bits), as
+  rmw_zenoh's ``Entity`` derives it;
 - graph discovery by liveliness tokens ``@ros2_lv/<domain>/<zid>/<node id>/<entity id>/
   <NN|MP|MS>/<enclave>/<namespace>/<node>[/<topic>/<DDS type>/<hash>/<qos>]``, each ``/``
   inside a component written ``%``, so ``ros2 node list`` / ``ros2 topic list`` on the
   robots' side show the bridge, its publishers and its subscriptions.
 
-A :class:`Ros2Node` is one Zenoh session (a client of the robots' router: nothing else of the
-run is on it) holding one ROS 2 node. Its callbacks only decode and store, as every Zenoh
-callback here.
+A :class:`Ros2Node` is one ROS 2 node on a client session of each router in ``[ros2]
+connect`` (see :meth:`Ros2Node.open` for why one each): robots on routers of their own that
+are not linked (rmw_zenoh's default, an ``rmw_zenohd`` per computer) are all reached, and a
+central router is the one endpoint. Nothing else of the run is on those sessions. Its
+callbacks only decode and store, as every Zenoh callback here.
 """
 
 from __future__ import annotations
 
-import hashlib
+import functools
 import itertools
 import json
 import math
@@ -32,6 +38,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+import xxhash
 import zenoh
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
@@ -50,22 +57,40 @@ __all__ = [
     "decode",
     "encode",
     "endpoint_token",
+    "gid_of",
     "node_token",
+    "open_robots_session",
     "planar_pose",
+    "qos",
     "topic_key",
     "twist",
     "type_hash",
+    "watch_graph",
 ]
 
 ADMIN_SPACE = "@ros2_lv"
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 """The message definitions of ROS 2 Jazzy (rosbags): types, CDR, RIHS01 hashes."""
 
-QOS_RELIABLE = "1:2:1,10:,:,:,,"
-"""A token's QoS (rmw_zenoh's ``qos_to_keyexpr``, every set policy written out rather than
-left to a default that has changed between releases): reliable, volatile, keep last 10,
-deadline, lifespan and liveliness at their defaults. The bridge's command publishers."""
-QOS_BEST_EFFORT = "2:2:1,10:,:,:,,"
+_INFINITE = "9223372036,854775807"
+"""``RMW_DURATION_INFINITE`` as ``sec,nsec``: rmw_zenoh's default deadline, lifespan and
+liveliness lease."""
+
+
+def qos(reliability: int, durability: int = 2, depth: int = 10) -> str:
+    """A token's QoS as rmw_zenoh's ``keyexpr_to_qos`` reads it, **every field written**:
+    ``reliability:durability:history,depth:deadline:lifespan:liveliness,lease``. rmw_zenoh
+    itself writes only the fields that differ from its defaults, and its durability default
+    changed between releases (``qos.cpp``: TRANSIENT_LOCAL, then VOLATILE), so an empty field
+    would mean different things to different robots. Values are rmw's enums: reliability
+    1 reliable / 2 best effort; durability 1 transient local / 2 volatile; history 1 keep last;
+    liveliness 1 automatic."""
+    return f"{reliability}:{durability}:1,{depth}:{_INFINITE}:{_INFINITE}:1,{_INFINITE}"
+
+
+QOS_RELIABLE = qos(1)
+"""Reliable, volatile, keep last 10: the bridge's command publishers."""
+QOS_BEST_EFFORT = qos(2)
 """Best effort, volatile, keep last 10: the pose subscriptions (a best-effort reader matches
 a sensor's best-effort and a base's reliable writer alike)."""
 
@@ -109,9 +134,9 @@ def endpoint_token(kind: str, domain_id: int, zid: str, node_id: int, entity_id:
 
 
 def gid_of(token: str) -> bytes:
-    """An entity's 16-byte GID, from its token key as rmw_zenoh derives it (it uses XXH3-128
-    of the key; any stable 16-byte digest serves, since nothing recomputes another's GID)."""
-    return hashlib.blake2b(token.encode(), digest_size=16).digest()
+    """An entity's 16-byte GID as rmw_zenoh derives it: XXH3-128 of its token key, the low
+    64 bits then the high 64 bits, each little-endian (``liveliness_utils.cpp``)."""
+    return xxhash.xxh3_128_intdigest(token.encode()).to_bytes(16, "little")
 
 
 class Attachment(NamedTuple):
@@ -200,59 +225,103 @@ class Ros2Publisher:
         self._pub.undeclare()
 
 
+def open_robots_session(endpoint: str, settings: dict[str, Any] | None = None) -> zenoh.Session:
+    """A client session of one of the robots' routers (multicast scouting off, so only that
+    router is reached). Raises :class:`bus.session.SessionError`."""
+    try:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        for key, value in (settings or {}).items():
+            conf.insert_json5(key, json.dumps(value))
+    except (zenoh.ZError, ValueError) as err:
+        raise SessionError(f"zenoh config of the robots' router: {err}") from None
+    try:
+        return open_session(conf)
+    except SessionError as err:
+        raise SessionError(f"{endpoint}: {err}") from None
+
+
+def watch_graph(session: zenoh.Session, domain_id: int,
+                on_token: Callable[[str, bool], None]) -> zenoh.Subscriber[None]:
+    """A liveliness subscriber on ``@ros2_lv/<domain>/**`` with history (the tokens declared
+    before it too); ``on_token(key, alive)`` runs on a Zenoh thread: store only."""
+    return session.liveliness().declare_subscriber(
+        f"{ADMIN_SPACE}/{domain_id}/**",
+        lambda s: on_token(str(s.key_expr), s.kind == zenoh.SampleKind.PUT), history=True)
+
+
 OnRos2 = Callable[[Any], None]
 """A subscription's callback: the decoded message (called on a Zenoh thread: store only)."""
 
 
 class Ros2Node:
-    """A ROS 2 node on its own Zenoh session (a client of the robots' router)."""
+    """A ROS 2 node on the robots' router(s): a client session of each router, the node's
+    token on every one, each publisher on the one its subscribers are seen on."""
 
-    def __init__(self, session: zenoh.Session, domain_id: int, name: str,
+    def __init__(self, sessions: Sequence[zenoh.Session], domain_id: int, name: str,
                  namespace: str = "/") -> None:
-        self._session, self.domain_id, self.name, self.namespace = (
-            session, domain_id, name, namespace)
-        self.zid = str(session.info.zid())
+        self._sessions, self.domain_id, self.name, self.namespace = (
+            list(sessions), domain_id, name, namespace)
+        self.zids = [str(s.info.zid()) for s in self._sessions]
         self.node_id = 0
         self._entities = itertools.count(1)
         self._lock = threading.Lock()
         self.malformed = 0
         """Payloads on a subscribed key that were not the topic's CDR (dropped, counted)."""
-        self.tokens: list[str] = [node_token(domain_id, self.zid, self.node_id, namespace,
-                                             name)]
-        self._keep: list[Any] = [session.liveliness().declare_token(self.tokens[0])]
+        self.tokens = [node_token(domain_id, zid, self.node_id, namespace, name)
+                       for zid in self.zids]
+        self._keep: list[Any] = [s.liveliness().declare_token(t)
+                                 for s, t in zip(self._sessions, self.tokens, strict=True)]
 
     @classmethod
     def open(cls, connect: Sequence[str], domain_id: int, name: str, *,
              settings: dict[str, Any] | None = None) -> Ros2Node:
-        """A client session on the robots' router (multicast scouting off, so only the
-        given endpoints are reached). Raises :class:`bus.session.SessionError`."""
+        """A client session of every router in ``connect``: a client session with several
+        routers listed reaches only one of them, and a peer linked to several is not served
+        by a router when the robots' nodes (peers too) cannot link to it directly (tried:
+        without gossip a router forwards nothing between two peers), so one client each —
+        which also keeps robots on unlinked routers apart, as the lab set them up. Raises
+        :class:`bus.session.SessionError` naming the router not reached."""
+        sessions: list[zenoh.Session] = []
         try:
-            conf = zenoh.Config()
-            conf.insert_json5("mode", '"client"')
-            conf.insert_json5("scouting/multicast/enabled", "false")
-            conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-            for key, value in (settings or {}).items():
-                conf.insert_json5(key, json.dumps(value))
-        except (zenoh.ZError, ValueError) as err:
-            raise SessionError(f"zenoh config of the robots' router: {err}") from None
-        return cls(open_session(conf), domain_id, name)
+            for endpoint in connect:
+                sessions.append(open_robots_session(endpoint, settings))
+        except SessionError:
+            for opened in sessions:
+                opened.close()
+            raise
+        return cls(sessions, domain_id, name)
 
-    def _token(self, kind: str, topic: str, ros_type: str, qos: str) -> str:
-        token = endpoint_token(kind, self.domain_id, self.zid, self.node_id,
+    def watch_graph(self, on_token: Callable[..., None]) -> None:
+        """Every rmw_zenoh token of the domain on every router: ``on_token(key, alive,
+        router=k)``, ``k`` the index of the router's endpoint (a Zenoh thread: store
+        only)."""
+        for k, session in enumerate(self._sessions):
+            self._keep.append(watch_graph(session, self.domain_id,
+                                          functools.partial(on_token, router=k)))
+
+    def _token(self, kind: str, topic: str, ros_type: str, qos: str, via: int) -> str:
+        token = endpoint_token(kind, self.domain_id, self.zids[via], self.node_id,
                                next(self._entities), self.namespace, self.name, topic,
                                ros_type, qos)
         self.tokens.append(token)
         return token
 
-    def publisher(self, topic: str, ros_type: str, qos: str = QOS_RELIABLE) -> Ros2Publisher:
-        token = self._token("MP", topic, ros_type, qos)
-        pub = self._session.declare_publisher(topic_key(self.domain_id, topic, ros_type))
+    def publisher(self, topic: str, ros_type: str, qos: str = QOS_RELIABLE,
+                  via: int = 0) -> Ros2Publisher:
+        """A publisher on the session of router ``via``."""
+        session = self._sessions[via]
+        token = self._token("MP", topic, ros_type, qos, via)
+        pub = session.declare_publisher(topic_key(self.domain_id, topic, ros_type))
         return Ros2Publisher(ros_type, pub, gid_of(token),
-                             self._session.liveliness().declare_token(token), itertools.count(1))
+                             session.liveliness().declare_token(token), itertools.count(1))
 
     def subscribe(self, topic: str, ros_type: str, on_message: OnRos2,
                   qos: str = QOS_BEST_EFFORT) -> None:
-        """Decode each sample of the topic and hand it on; a malformed one is counted."""
+        """Decode each sample of the topic, from any router, and hand it on; a malformed one
+        is counted."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
@@ -263,14 +332,15 @@ class Ros2Node:
                 return
             on_message(msg)
 
-        token = self._token("MS", topic, ros_type, qos)
-        self._keep += [
-            self._session.declare_subscriber(topic_key(self.domain_id, topic, ros_type),
-                                             on_sample),
-            self._session.liveliness().declare_token(token)]
+        key = topic_key(self.domain_id, topic, ros_type)
+        for via, session in enumerate(self._sessions):  # wherever the publisher is
+            token = self._token("MS", topic, ros_type, qos, via)
+            self._keep += [session.declare_subscriber(key, on_sample),
+                           session.liveliness().declare_token(token)]
 
     def close(self) -> None:
-        self._session.close()
+        for session in self._sessions:
+            session.close()
 
     def __enter__(self) -> Ros2Node:
         return self

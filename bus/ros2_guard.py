@@ -9,7 +9,8 @@ kernel closed it as the bridge died — it sends every robot one zero velocity a
 SIGINT and SIGTERM (sent to the bridge's whole process group by ``swarm up``) are ignored:
 its job is precisely what is left to do after them. What stays uncovered: SIGKILL of the
 guard and the bridge together (the kill of a whole process group); a robot's own command
-timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there.
+timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there, where
+the base has one (``turtlebot3_node`` has none: a TurtleBot 3 holds its last command).
 
 ``python -m bus.ros2_guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
 it); the pipe's end is the rest of stdin.
@@ -38,8 +39,9 @@ class GuardTask:
     connect: list[str]
     domain_id: int
     node: str
-    commands: list[tuple[str, str]]
-    """(topic, ROS 2 type) of every robot's velocity command."""
+    commands: list[tuple[str, str, int]]
+    """(topic, ROS 2 type, router: an index into ``connect``) of every robot's velocity
+    command."""
     frame_id: str = ""
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -90,8 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", flush=True)
         return 1
     with node:
-        pubs = [(node.publisher(topic, ros_type), ros_type) for topic, ros_type in task.commands]
-        for ros_type in {t for _, t in task.commands}:
+        pubs = [(node.publisher(topic, ros_type, via=via), ros_type)
+                for topic, ros_type, via in task.commands]
+        for ros_type in {t for _, t, _ in task.commands}:
             # rosbags generates a type's serializer at its first use (half a second): not
             # when the robots are waiting for their zeros.
             encode(twist(0.0, 0.0, ros_type), ros_type)

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
+from launcher.ros2_cli import register_ros2_commands
 from runlog.cli import register_log_commands
 from sweep.cli import register_sweep_command
 
@@ -163,6 +164,7 @@ def _parser() -> argparse.ArgumentParser:
     register_runtime_commands(add)
     register_log_commands(add)
     register_sweep_command(add)
+    register_ros2_commands(add)
     return p
 
 

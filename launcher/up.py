@@ -482,6 +482,14 @@ def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
     return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source
 
 
+def _driven(detail: str) -> str:
+    """A ``driven`` event's detail, short: ``driven 5.20 s of 12 s; gone since …`` ->
+    ``5.20 s (gone since …)``."""
+    head, _, rest = detail.partition("; ")
+    short = head.removeprefix("driven ").split(" of ")[0]
+    return short + (f" ({rest})" if rest else "")
+
+
 class _NotHere(Exception):
     """The run's trajectory is summarised on another host (the recorder's)."""
 
@@ -596,7 +604,8 @@ def _up(launch: _Launch, link: Link | None) -> int:
     except _NotHere:
         pass  # the host with the recorder prints the summary
     except LogError as err:
-        launch.failures.append(f"cannot read the run back: {err}")
+        if obs.tick >= 0:  # a run stopped before its first tick has nothing to read back
+            launch.failures.append(f"cannot read the run back: {err}")
     else:
         try:
             traj.save(traj_path)
@@ -611,6 +620,9 @@ def _up(launch: _Launch, link: Link | None) -> int:
         counts[e.kind] = counts.get(e.kind, 0) + 1
     if counts:
         print("events: " + ", ".join(f"{k.value} {n}" for k, n in sorted(counts.items())))
+    if driven := sorted((e.peer, e.detail) for e in obs.events if e.kind is EventKind.DRIVEN):
+        # a ROS 2 run: which robots the world drove, for how long, and which it never did
+        print("driven: " + ", ".join(f"robot {i} {_driven(d)}" for i, d in driven))
     if cfg.run.mode is Mode.LOCKSTEP and last < cfg.steps:
         print(f"run ended at tick {last} of {cfg.steps}")
     if launch.records and cfg.run.mode is Mode.REALTIME:

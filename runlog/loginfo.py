@@ -133,6 +133,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"summary: {err}")
         return "\n".join(lines)
     lines += _incidents(log)
+    lines += _ros2_robots(log)
     lines += _fault_effects(log, cfg)
     sensed = sensed_errors(logged_messages(log)) if cfg.realism.senses else None
     if sensed is not None:
@@ -147,7 +148,9 @@ _INCIDENTS = (EventKind.FAULT, EventKind.ROBOT_LOST, EventKind.ROBOT_REJOINED,
 _EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_LOST,
             EventKind.UNRESPONSIVE, EventKind.COLLISION, EventKind.PEER_LEAVE)
 """What a fault can do to the run, as the world and the agents log it."""
-_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS + _EFFECTS)
+_ROS2 = (EventKind.PLANT, EventKind.ROS2_GRAPH, EventKind.DRIVEN)
+"""A ROS 2 run's account of its robots (:func:`_ros2_robots`)."""
+_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS + _EFFECTS + _ROS2)
 
 
 def _events(log: LogReadout, kinds: tuple[EventKind, ...]) -> tuple[list[Event], int]:
@@ -191,6 +194,20 @@ def _fault_effects(log: LogReadout, cfg: Config) -> list[str]:
             f"{n} {kind.value} (robot{'s' if len(by_kind[kind]) > 1 else ''} "
             f"{', '.join(map(str, sorted(by_kind[kind])))})"
             for kind, n in sorted(counts.items(), key=lambda kv: -kv[1])))
+    return lines
+
+
+def _ros2_robots(log: LogReadout) -> list[str]:
+    """A ROS 2 run's robots: what each was driven through, its graph's comings and goings,
+    and for how long the world drove it (the world's ``plant``, ``ros2_graph`` and ``driven``
+    events)."""
+    events, _ = _events(log, _ROS2)
+    if not events:
+        return []
+    lines = ["ROS 2 robots:"]
+    for e in sorted(events, key=lambda e: (e.kind is EventKind.DRIVEN, e.t)):
+        at = f"t = {e.t:.2f} s " if e.kind is EventKind.ROS2_GRAPH else ""
+        lines.append(f"  {at}robot {e.peer}: {e.detail}")
     return lines
 
 

@@ -7,8 +7,20 @@ forward speed u·metres_per_unit and yaw rate ω. The world's tick protocol pace
 wall clock and zeroes the wheels of a robot whose agent is lost or whose command is stale.
 
 Two trust domains: the plant's :class:`bus.ros2.Ros2Node` is a second Zenoh session, on the
-robots' router. Nothing of the run (keys, credentials, access rules) is declared there, and
-the only things taken from it are the poses made states here.
+robots' router(s). Nothing of the run (keys, credentials, access rules) is declared there, and
+the only things taken from it are the poses made states here and the robots' ROS 2 graph.
+
+The graph (:mod:`bus.ros2_graph`, rmw_zenoh's liveliness tokens) decides what is sent, and
+whether the run may start: :meth:`Ros2Plant.preflight` waits until every robot's cmd topic is
+subscribed as a type the bridge sends (``cmd_type = "auto"``: the one the robot takes) and its
+pose topic is published and heard (:mod:`bus.ros2_preflight`), else names, per robot, what is
+there instead; only then :meth:`Ros2Plant.start` declares the command publishers and the
+guard. During the run a robot whose cmd subscription or pose publisher vanishes is stopped
+and treated as lost until both are back (``ros2_graph`` events); odometry whose publisher
+came back from a new session (the node restarted, its odometry from zero again) is not
+trusted again with ``frame = "start"``. At the last tick every robot's ``driven`` event says
+for how long it was driven; :meth:`Ros2Plant.undriven` names those never driven or gone at
+the end, and the world then exits non-zero.
 
 It never leaves a robot driving when it cannot be sure of the command:
 
@@ -35,10 +47,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bus.role import Role
-from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key, twist
+from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, twist
+from bus.ros2_graph import ENTITY_KINDS, Graph
 from bus.ros2_guard import Guard, GuardTask
-from bus.session import SessionError
+from bus.ros2_preflight import Readiness, problem_line, readiness
 from swarm.config.model import Config
+from swarm.config.ros2 import CmdType
 from swarm.law.control import wrap
 from swarm.law.kinematics import saturate_wheels
 from swarm.law.ros2_frame import FrameMap
@@ -98,33 +112,38 @@ class Ros2Plant:
 
     @classmethod
     def open(cls, role: Role) -> Ros2Plant:
-        """The session on the robots' router and the guard; raises
+        """The session on the robots' router(s), watching their graph and poses; raises
         :class:`bus.session.SessionError` naming what could not be reached."""
         r = role.cfg.ros2
-        node = Ros2Node.open(r.connect, r.domain_id, r.node, settings=r.zenoh)
-        task = GuardTask(list(r.connect), r.domain_id, r.node,
-                         [(r.cmd_topic_of(i), r.cmd_type.value) for i in role.cfg.robot_ids],
-                         r.cmd_frame_id, dict(r.zenoh))
-        try:
-            guard = Guard.start(task, timeout=GUARD_START_TIMEOUT)
-        except SessionError:
-            node.close()
-            raise
-        return cls(role, node, guard)
+        return cls(role, Ros2Node.open(r.connect, r.domain_id, r.node, settings=r.zenoh))
 
-    def __init__(self, role: Role, node: Ros2Node, guard: Guard | None = None,
+    def __init__(self, role: Role, node: Ros2Node,
                  clock: Callable[[], float] = time.monotonic) -> None:
         """``clock``: when a pose arrived and how old it is (seconds; the wall clock's)."""
-        self.role, self.cfg, self.node, self.guard = role, role.cfg, node, guard
+        self.role, self.cfg, self.node = role, role.cfg, node
+        self.guard: Guard | None = None
         self.clock = clock
         cfg, r = role.cfg, role.cfg.ros2
         self.ids = cfg.robot_ids
         self.maps = frame_maps(cfg)
         self.latest = _Latest(clock)
-        self._pubs: dict[int, Ros2Publisher] = {}
+        self.graph = Graph(clock)
+        node.watch_graph(self.graph.on_token)
         for i in self.ids:
             node.subscribe(r.pose_topic_of(i), r.pose.ros_type, self.latest.on_pose(i))
-            self._pubs[i] = node.publisher(r.cmd_topic_of(i), r.cmd_type.value)
+        self._pubs: dict[int, Ros2Publisher] = {}
+        self.ready: dict[int, Readiness] = {}
+        """Each robot's readiness at the start: the type its commands go out as."""
+        self.gone: dict[int, str] = {}
+        """Robots whose cmd subscription or pose publisher is gone now, and what is missing."""
+        self.restarted: set[int] = set()
+        """Robots whose odometry came back from a new node: stopped for the rest of the run."""
+        self._pose_zids: dict[int, set[str]] = {}
+        """The sessions each robot's pose has been published from."""
+        self.driven: dict[int, int] = dict.fromkeys(self.ids, 0)
+        """Ticks each robot was sent its command with its subscription there."""
+        self.gone_at: dict[int, float] = {}
+        """When (sim s) each robot now gone went."""
         self._poses = np.zeros((len(self.ids), 3))
         self._taken: dict[int, float] = {}
         """When the pose in the states arrived, per robot (monotonic s)."""
@@ -142,27 +161,49 @@ class Ros2Plant:
     def describe(self, robot: int) -> str:
         """Where robot ``robot`` is read and driven (the ``plant`` event's detail)."""
         r = self.cfg.ros2
-        return (f"ros2 router {','.join(r.connect)} domain {r.domain_id}: pose "
+        ready = self.ready[robot]
+        chosen = (f", chosen by cmd_type auto: subscribed so by {', '.join(ready.cmd_by)}"
+                  if r.cmd_type is CmdType.AUTO else "")
+        return (f"ros2 router {r.connect[self._router_of(robot)]} domain {r.domain_id}: pose "
                 f"{r.pose_topic_of(robot)} ({r.pose.ros_type}), cmd {r.cmd_topic_of(robot)} "
-                f"({r.cmd_type.value}), {r.pose_frame} frame, {r.metres_per_unit:g} m/unit")
+                f"({ready.cmd_type}{chosen}), {r.pose_frame} frame, "
+                f"{r.metres_per_unit:g} m/unit")
 
-    def missing_poses(self, timeout: float, cancelled: Callable[[], bool]) -> list[int]:
-        """Wait up to ``timeout`` wall s for every robot's first pose; those still missing."""
-        until = self.clock() + timeout
+    def readiness(self) -> dict[int, Readiness]:
+        """Every robot's readiness in the graph now."""
+        entities = self.graph.entities()
         with self.latest.lock:
-            while True:
-                missing = [i for i in self.ids if i not in self.latest.pose]
-                left = until - self.clock()
-                if not missing or left <= 0 or cancelled():
-                    return missing
-                self.latest.arrived.wait(min(left, 0.2))
+            posed = set(self.latest.pose)
+        return {i: readiness(self.cfg.ros2, i, entities, i in posed) for i in self.ids}
 
-    def missing_line(self, robot: int) -> str:
+    def preflight(self, timeout: float, cancelled: Callable[[], bool]) -> list[str]:
+        """Wait up to ``timeout`` wall s for every robot to be ready; one line for each that
+        is not (empty: all are, and their command types are settled)."""
+        self.graph.wait(lambda: all(x.ready for x in self.readiness().values()), timeout,
+                        cancelled)
+        ready = self.readiness()
+        entities = self.graph.entities()
+        lines = [problem_line(self.cfg.ros2, x, entities) for x in ready.values() if not x.ready]
+        if not lines:
+            self.ready = ready
+            r = self.cfg.ros2
+            self._pose_zids = {i: {e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
+                               for i in self.ids}
+        return lines
+
+    def start(self, guard: bool = True) -> None:
+        """The command publishers, of each robot's type, and (``guard``) the guard (after
+        :meth:`preflight`); raises :class:`bus.session.SessionError` if the guard fails."""
         r = self.cfg.ros2
-        topic = r.pose_topic_of(robot)
-        return (f"robot {robot}: no pose on {topic} ({r.pose.ros_type}, Zenoh key "
-                f"{topic_key(r.domain_id, topic, r.pose.ros_type)}) from "
-                f"{','.join(r.connect)} within {r.pose_timeout:g} s")
+        commands = [(r.cmd_topic_of(i), str(self.ready[i].cmd_type), self._router_of(i))
+                    for i in self.ids]
+        for i, (topic, ros_type, via) in zip(self.ids, commands, strict=True):
+            self._pubs[i] = self.node.publisher(topic, ros_type, via=via)
+        self.graph.take_changes()  # the start is the graph as preflight saw it
+        if guard:
+            task = GuardTask(list(r.connect), r.domain_id, r.node, commands, r.cmd_frame_id,
+                             dict(r.zenoh))
+            self.guard = Guard.start(task, timeout=GUARD_START_TIMEOUT)
 
     def _event(self, kind: EventKind, robot: int, detail: str) -> None:
         self.role.event(kind, self.tick, self.tick * self.cfg.run.dt, peer=robot, detail=detail)
@@ -173,6 +214,7 @@ class Ros2Plant:
             self._announced = True
             for i in self.ids:
                 self._event(EventKind.PLANT, i, self.describe(i))
+        self._watch_graph()
         if self.node.malformed > self._malformed:
             self._event(EventKind.MALFORMED, NO_PEER, f"{self.node.malformed - self._malformed} "
                         "payloads on the robots' pose topics were not their CDR; dropped")
@@ -185,7 +227,7 @@ class Ros2Plant:
             if i not in latest:
                 continue
             ros, arrived = latest[i]
-            if arrived != self._taken.get(i) and i not in self.jumped:
+            if arrived != self._taken.get(i) and i not in self.jumped and i not in self.gone:
                 self._take(row, i, self.maps[i].to_config(*ros), arrived)
             age = now - arrived
             if age > timeout and i not in self.stale:
@@ -218,16 +260,102 @@ class Ros2Plant:
         """Send each robot its velocity for the next dt (zero where the plant is unsure)."""
         v, omega = velocities(wheels, self.cfg)
         for row, i in enumerate(self.ids):
-            if i in self.stale or i in self.jumped or i not in self._taken:
+            if (i in self.stale or i in self.jumped or i not in self._taken or i in self.gone
+                    or i in self.restarted):
                 self._send(i, 0.0, 0.0)
             else:
                 self._send(i, float(v[row]), float(omega[row]))
+                self.driven[i] += 1
         self.tick += 1
+        if self.tick == self.cfg.steps:
+            self._report_driven()
+
+    def _router_of(self, robot: int) -> int:
+        """The router robot ``robot``'s cmd subscription is seen on (the first, if several)."""
+        r, cmd_type = self.cfg.ros2, self.ready[robot].cmd_type
+        return min(k for e in self.graph.endpoints("MS", r.cmd_topic_of(robot))
+                   if e.ros_type == cmd_type for k in self.graph.routers_of(e))
 
     def _send(self, robot: int, v: float, omega: float) -> None:
+        pub = self._pubs.get(robot)
+        if pub is not None:  # none before start(): nothing is sent before the preflight
+            pub.put(twist(v, omega, pub.ros_type, frame_id=self.cfg.ros2.cmd_frame_id,
+                          stamp_ns=time.time_ns()))
+
+    def _missing(self, robot: int) -> str | None:
+        """What of the robot's graph is gone now: its cmd subscription of the type it is
+        sent, its pose publisher (None: both are there)."""
         r = self.cfg.ros2
-        self._pubs[robot].put(twist(v, omega, r.cmd_type.value, frame_id=r.cmd_frame_id,
-                                    stamp_ns=time.time_ns()))
+        cmd, pose = r.cmd_topic_of(robot), r.pose_topic_of(robot)
+        cmd_type = self.ready[robot].cmd_type
+        missing = []
+        if not any(e.ros_type == cmd_type for e in self.graph.endpoints("MS", cmd)):
+            missing.append(f"{cmd} has no subscriber of {cmd_type}")
+        if not any(e.ros_type == r.pose.ros_type for e in self.graph.endpoints("MP", pose)):
+            missing.append(f"{pose} has no publisher")
+        return "; ".join(missing) or None
+
+    def _watch_graph(self) -> None:
+        """After any change of the graph: a robot whose subscription or publisher went (even
+        if already back) is stopped and lost until both are there; odometry back from a new
+        session (``frame = "start"``) stops it for the rest of the run."""
+        changes = self.graph.take_changes() if self.ready else []
+        if not changes:
+            return
+        r = self.cfg.ros2
+        t = self.tick * self.cfg.run.dt
+        for i in self.ids:
+            mine = (r.cmd_topic_of(i), r.pose_topic_of(i))
+            went = [c.entity for c in changes if not c.alive and c.entity.topic in mine]
+            missing = self._missing(i)
+            if (missing is not None or went) and i not in self.gone:
+                what = missing or "; ".join(f"{e.topic}'s {ENTITY_KINDS[e.kind]} of "
+                                            f"{e.node_name} went" for e in went)
+                self.gone[i], self.gone_at[i] = what, t
+                self._event(EventKind.ROS2_GRAPH, i, f"{what} (its node died or rebooted?): "
+                            "robot stopped, lost until they return")
+            if missing is not None or i not in self.gone:
+                continue
+            del self.gone[i], self.gone_at[i]
+            zids = {e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
+            if r.pose_frame == "start" and not zids <= self._pose_zids[i]:
+                self.restarted.add(i)
+                self._event(EventKind.ROS2_GRAPH, i, (
+                    f"back, but {r.pose_topic_of(i)} comes from a new session: its odometry "
+                    "began again where the robot stands, no longer its start mark; robot "
+                    "stopped for the rest of the run"))
+            else:
+                self._event(EventKind.ROS2_GRAPH, i, "back: its subscriber and publisher are "
+                            "there again; driven again")
+            self._pose_zids[i] |= zids
+
+    def _report_driven(self) -> None:
+        """Each robot's ``driven`` event: for how long it was driven of the run."""
+        dt, total = self.cfg.run.dt, self.cfg.steps * self.cfg.run.dt
+        for i in self.ids:
+            if self.driven[i] == 0:
+                what = "never driven"
+            else:
+                what = f"driven {self.driven[i] * dt:.2f} s of {total:g} s"
+            if i in self.gone:
+                what += f"; gone since t = {self.gone_at[i]:.2f} s ({self.gone[i]})"
+            elif i in self.restarted:
+                what += "; stopped after its node restarted"
+            self._event(EventKind.DRIVEN, i, what)
+
+    def undriven(self) -> list[str]:
+        """The robots the run did not drive to its end: never driven, or whose subscription
+        or publisher was gone at the end (their last command, a zero, reached nobody)."""
+        r = self.cfg.ros2
+        lines = []
+        for i in self.ids:
+            if self.driven[i] == 0:
+                lines.append(f"robot {i} was never driven: no command reached "
+                             f"{r.cmd_topic_of(i)} while it had a subscriber")
+            elif i in self.gone:
+                lines.append(f"robot {i}: {self.gone[i]} since t = {self.gone_at[i]:.2f} s: "
+                             f"driven {self.driven[i] * self.cfg.run.dt:.2f} s, then lost")
+        return lines
 
     def close(self) -> None:
         """Zero velocity to every robot, then the guard (which sends its zeros too) and the

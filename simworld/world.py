@@ -85,7 +85,8 @@ def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:
 
 def run_world(role: Role, args: argparse.Namespace) -> int:
     """The config's plant under the tick protocol: the simulated robots, or ROS 2 robots
-    (whose every first pose must arrive before the run may start)."""
+    (every one ready in its ROS 2 graph before the run may start; a run that did not drive
+    every robot to its end fails)."""
     if role.cfg.plant.kind is PlantKind.SIM:
         return run_clock(role, args, SimPlant(role.cfg))
     try:
@@ -94,14 +95,23 @@ def run_world(role: Role, args: argparse.Namespace) -> int:
         print(f"error: {role.name}: the robots' router: {err}", file=sys.stderr)
         return 1
     with plant:
-        missing = plant.missing_poses(role.cfg.ros2.pose_timeout, role.stopping.is_set)
+        problems = plant.preflight(role.cfg.ros2.pose_timeout, role.stopping.is_set)
         if role.stopping.is_set():
             return 0
-        for robot in missing:
-            print(f"error: {role.name}: {plant.missing_line(robot)}", file=sys.stderr)
-        if missing:
+        for line in problems:  # one per robot not ready: nothing has moved
+            print(f"error: {role.name}: {line}", file=sys.stderr)
+        if problems:
             return 1
-        return run_clock(role, args, plant)
+        try:
+            plant.start()
+        except SessionError as err:
+            print(f"error: {role.name}: the robots' router: {err}", file=sys.stderr)
+            return 1
+        code = run_clock(role, args, plant)
+        undriven = [] if role.stopping.is_set() else plant.undriven()
+        for line in undriven:
+            print(f"error: {role.name}: {line}", file=sys.stderr)
+        return 1 if undriven else code
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -54,8 +54,13 @@ class PoseSource(StrEnum):
 
 
 class CmdType(StrEnum):
+    AUTO = "auto"
+    """Whichever of the two the robot's ``cmd_vel`` subscription takes, read from its ROS 2
+    graph before the start (refused when it takes neither or both)."""
     TWIST = "geometry_msgs/msg/Twist"
     TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+    """Jazzy's TurtleBot 3 (``enable_stamped_cmd_vel: true``) and ``diff_drive_controller``
+    since Jazzy."""
 
 
 class Ros2Config(_Table):
@@ -63,7 +68,8 @@ class Ros2Config(_Table):
     the frame's +x (REP 103); the config's own frame has θ = 0 along +y (eq. (1))."""
 
     connect: Annotated[list[str], Field(min_length=1)] = ["tcp/127.0.0.1:7447"]
-    """Endpoints of the robots' Zenoh router (a stock ``rmw_zenohd`` listens on 7447)."""
+    """Endpoints of the robots' Zenoh routers (a stock ``rmw_zenohd`` listens on 7447): one
+    central router, or each robot's own; the bridge links to every one (a Zenoh peer)."""
     domain_id: Annotated[int, Field(ge=0, le=232, strict=True)] = 0
     """``ROS_DOMAIN_ID`` of the robots."""
     namespace: str = "/robot{id}"
@@ -72,7 +78,7 @@ class Ros2Config(_Table):
     pose_topic: str | None = None
     """Default ``<namespace>/odom`` or ``<namespace>/pose``; relative names are under the
     namespace."""
-    cmd_type: CmdType = CmdType.TWIST
+    cmd_type: CmdType = CmdType.AUTO
     cmd_topic: str | None = None
     """Default ``<namespace>/cmd_vel``; relative names are under the namespace."""
     cmd_frame_id: str = "base_link"
@@ -90,7 +96,8 @@ class Ros2Config(_Table):
     node: Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")] = "swarm_bridge"
     """The ROS 2 node the bridge shows as (``ros2 node list``)."""
     pose_timeout: _Positive = 10.0
-    """Wall seconds to wait for every robot's first pose before the run may start."""
+    """Wall seconds to wait for every robot to be ready (its cmd topic subscribed as a type
+    the bridge sends, its pose topic published, a first pose in) before the run may start."""
     jump_slack: _Positive = 0.2
     """A pose is implausible when it moved farther (or turned more) than the wheel limit
     allows in the time since the last one plus this many seconds."""

@@ -196,6 +196,12 @@ class EventKind(StrEnum):
     """A ROS 2 robot's pose is older than ``realtime.cmd_timeout``: it is sent zero velocity."""
     POSE_JUMP = "pose_jump"
     """A ROS 2 robot's pose moved beyond what its wheels allow: stopped for the rest of the run."""
+    ROS2_GRAPH = "ros2_graph"
+    """A ROS 2 robot's cmd subscription or pose publisher vanished from its graph (its node
+    died, it rebooted) or came back: stopped and lost while gone."""
+    DRIVEN = "driven"
+    """At the end of a ROS 2 run, per robot: how long the world drove it (or that it never
+    was)."""
 
 
 class Event(Message, frozen=True):

@@ -1,6 +1,8 @@
 """The bridge's ROS 2 wire, byte for byte: keys and hashes as a real Jazzy system prints them,
 CDR as rosbags serialises it, attachments and liveliness tokens as rmw_zenoh (and ROBOTIS's
-independent zenoh-ros2-sdk) parse them."""
+independent zenoh-ros2-sdk) parse them; keys, name mangling, Twist CDR and RIHS01 hashes
+against two more implementations we did not write (pamoja-ros2, ros2-pyterfaces); GIDs as
+rmw_zenoh derives them (XXH3-128, low then high 64 bits)."""
 
 from __future__ import annotations
 
@@ -9,6 +11,10 @@ import struct
 
 import numpy as np
 import pytest
+from pamoja import ros2 as pamoja
+from ros2_pyterfaces import core as pyterfaces
+from ros2_pyterfaces.core.geometry_msgs import msg as pyterfaces_geometry
+from ros2_pyterfaces.core.nav_msgs import msg as pyterfaces_nav
 from rosbags.typesys import Stores, get_typestore
 from zenoh_ros2_sdk.attachment import Attachment as SdkAttachment
 from zenoh_ros2_sdk.discovery import _parse_liveliness_keyexpr
@@ -23,6 +29,7 @@ from bus.ros2 import (
     decode,
     encode,
     endpoint_token,
+    gid_of,
     node_token,
     planar_pose,
     topic_key,
@@ -113,7 +120,9 @@ def test_liveliness_tokens_parse_as_rmw_zenoh_and_the_sdk() -> None:
     # namespace, node, topic, type, hash, qos.
     assert mp.split("/") == ["@ros2_lv", "0", zid, "0", "2", "MP", "%", "%", "swarm_bridge",
                              "%robot1%cmd_vel", "geometry_msgs::msg::dds_::Twist_",
-                             TWIST_HASH, "1:2:1,10:,:,:,,"]
+                             TWIST_HASH,
+                             "1:2:1,10:9223372036,854775807:9223372036,854775807:1,9223372036,"
+                             "854775807"]
     info = _parse_liveliness_keyexpr(mp)
     assert info is not None
     assert (info["kind"], info["node_name"], info["qualified_name"], info["type_hash"]) == (
@@ -124,3 +133,53 @@ def test_liveliness_tokens_parse_as_rmw_zenoh_and_the_sdk() -> None:
     assert pub_qos.reliability is QosReliability.RELIABLE and pub_qos.history_depth == 10
     assert sub_qos.reliability is QosReliability.BEST_EFFORT
     assert sub_qos.durability is QosDurability.VOLATILE
+
+
+# Every QoS field written: reliability, durability, history and depth, then deadline,
+# lifespan and the liveliness lease at RMW_DURATION_INFINITE (INT64_MAX ns as sec, nsec).
+INFINITE = "9223372036,854775807"
+
+
+def test_every_qos_field_is_written_out() -> None:
+    assert f"1:2:1,10:{INFINITE}:{INFINITE}:1,{INFINITE}" == QOS_RELIABLE
+    assert f"2:2:1,10:{INFINITE}:{INFINITE}:1,{INFINITE}" == QOS_BEST_EFFORT
+    sec, nsec = map(int, INFINITE.split(","))
+    assert sec * 1_000_000_000 + nsec == 2**63 - 1
+    assert all(f != "" for f in QOS_RELIABLE.replace(",", ":").split(":"))
+
+
+def test_gid_is_xxh3_128_of_the_token_low_then_high() -> None:
+    # XXH3-128 of the empty input is 99aa06d3014798d8 6001c324468d497f (high, low: xxHash's
+    # reference vector); rmw_zenoh copies low64 then high64, each in memory order (LE).
+    assert gid_of("") == bytes.fromhex("7f498d4624c30160" "d8984701d306aa99")
+    token = endpoint_token("MP", 0, "c700efac82df557fcdfe11894cbb9f87", 0, 2, "/",
+                           "swarm_bridge", "/robot1/cmd_vel", "geometry_msgs/msg/Twist",
+                           QOS_RELIABLE)
+    assert len(gid_of(token)) == 16 and gid_of(token) != gid_of(token + "x")
+
+
+@pytest.mark.parametrize("ros_type", ["geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped",
+                                      "nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped"])
+def test_keys_and_hashes_agree_with_pamoja_and_ros2_pyterfaces(ros_type: str) -> None:
+    schema = {"geometry_msgs/msg/Twist": pyterfaces_geometry.Twist,
+              "geometry_msgs/msg/TwistStamped": pyterfaces_geometry.TwistStamped,
+              "nav_msgs/msg/Odometry": pyterfaces_nav.Odometry,
+              "geometry_msgs/msg/PoseStamped": pyterfaces_geometry.PoseStamped}[ros_type]
+    assert type_hash(ros_type) == pyterfaces.hash_rihs01(schema)
+    assert topic_key(3, "/robot2/cmd_vel", ros_type) == pamoja.entity_key(
+        3, "/robot2/cmd_vel", ros_type, type_hash(ros_type))
+    token = endpoint_token("MS", 3, "ab12", 0, 4, "/robot2", "turtlebot3_node",
+                           "/robot2/cmd_vel", ros_type, QOS_RELIABLE)
+    parts = token.split("/")
+    assert parts[7:11] == [pamoja.percent_mangle("/robot2"), "turtlebot3_node",
+                           pamoja.percent_mangle("/robot2/cmd_vel"),
+                           pamoja.dds_type_name(ros_type)]
+
+
+def test_twist_cdr_agrees_with_pamoja() -> None:
+    data = encode(twist(0.125, -0.5, "geometry_msgs/msg/Twist"), "geometry_msgs/msg/Twist")
+    assert data == bytes(pamoja.twist_to_cdr((0.125, 0.0, 0.0), (0.0, 0.0, -0.5)))
+    # A TwistStamped's twist is the same bytes after its header (aligned to 8).
+    stamped = encode(twist(0.125, -0.5, "geometry_msgs/msg/TwistStamped", frame_id="base_link",
+                           stamp_ns=5), "geometry_msgs/msg/TwistStamped")
+    assert stamped.endswith(data[4:])

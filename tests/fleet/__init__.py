@@ -1,22 +1,18 @@
-"""A stand-in fleet of ROS 2 robots for the ROS 2 plant's tests and dry runs.
+"""A stand-in fleet of ROS 2 robots for the ROS 2 plant's tests and dry runs: Jazzy TurtleBot 3
+Burgers on rmw_zenoh, written from their sources (:mod:`tests.fleet.turtlebot3`).
 
-``python -m tests.fleet CONFIG`` plays the config's robots as TurtleBots on their own Zenoh
-router, speaking ROS 2 through ROBOTIS's zenoh-ros2-sdk — an implementation of rmw_zenoh
-independent of the bridge's (:mod:`bus.ros2`): it subscribes to each robot's ``cmd_vel``,
-integrates the unicycle at 100 Hz with a first-order actuation lag, and publishes each
-robot's ``odom`` (or ``pose``) at 50 Hz. Like a robot without a command timeout it holds the
-last velocity it was sent forever, so whatever stops it is the bridge's doing.
-
-It places each robot at its config start (mapped to metres by ``[ros2]``: ``origin`` for a
-shared frame; odometry from each robot's start for ``frame = "start"``). Lines on stdin
-inject faults: ``stop ID`` (no more poses of robot ID), ``jump ID DX`` (its published pose
-shifted by DX metres along x from now on); each is acknowledged on stdout with the
+``python -m tests.fleet CONFIG`` plays the config's robots: a router per robot or one central
+router, as ``[ros2] connect`` lists them (:mod:`tests.fleet.fleet`), each robot's
+``turtlebot3_node`` a process of its own on ``--python`` (the robots' side's Zenoh; the tests
+run it on eclipse-zenoh 1.6.2, what Jazzy's rmw_zenoh vendors: :mod:`tests.fleet.robot_env`).
+Each robot starts where the config puts it, its odometry from (0, 0, 0) there. Lines on stdin
+inject faults into robot ID: ``stop ID`` (no more poses), ``jump ID DX`` (its pose shifted by
+DX metres along x from now on), ``die ID`` (its node's session ends: its tokens vanish),
+``revive ID`` (its node starts again, odometry from zero); each is acknowledged with the
 monotonic time it took effect; ``zero ID`` is answered when robot ID is next sent zero
-velocity. On SIGINT or SIGTERM it prints the last command of every
-robot and the final distances, and writes them, with every command received, to
-``--report``.
+velocity. On SIGINT or SIGTERM it prints every robot's last command, its wire checks and
+the final distances, and writes them, with every command received, to ``--report``.
+
+Nothing here imports the package at import time: the robots' processes run on an
+interpreter without the project.
 """
-
-from .fleet import main
-
-__all__ = ["main"]

@@ -1,5 +1,5 @@
 import sys
 
-from . import main
+from .fleet import main
 
 sys.exit(main())

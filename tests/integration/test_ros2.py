@@ -1,5 +1,7 @@
-"""`swarm up` driving ROS 2 robots over rmw_zenoh: a stand-in fleet (tests/fleet, ROBOTIS's
-zenoh-ros2-sdk on its own Zenoh router) plays three TurtleBots; every role is a real process.
+"""`swarm up` driving ROS 2 robots over rmw_zenoh: a stand-in fleet (tests/fleet: Jazzy
+TurtleBot 3 nodes written from their sources, on eclipse-zenoh 1.6.2 in an environment of their
+own, with a central router or a router per robot) plays three TurtleBots; every role is a
+real process.
 
 Times are CLOCK_MONOTONIC, shared by every process on the host: the fleet stamps each
 command it receives and each fault it injects, the test each kill. Every wait is on a line
@@ -30,6 +32,7 @@ from swarm.config.model import load_config
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import encode
 from swarm.wire.messages import WheelCommand
+from tests.fleet import robot_env
 
 from .conftest import CONFIGS, ROOT, UpRun
 
@@ -39,19 +42,20 @@ CMD_TIMEOUT = 0.25  # configs/turtlebots.toml's realtime.cmd_timeout
 class FleetRun:
     """The stand-in fleet as a process: its lines, its stdin commands, its report."""
 
-    def __init__(self, config: Path, tmp: Path, port: int) -> None:
-        self.port = port
-        self.endpoint = f"tcp/127.0.0.1:{self.port}"
+    def __init__(self, config: Path, tmp: Path, python: Path, *args: str) -> None:
+        self.endpoints = load_config(config).ros2.connect
+        self.endpoint = self.endpoints[0]
+        self.port = int(self.endpoint.rsplit(":", 1)[1])
         self.report_path = tmp / "fleet.json"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tests.fleet", str(config), "--listen", self.endpoint,
-             "--report", str(self.report_path)],
+            [sys.executable, "-m", "tests.fleet", str(config), "--python", str(python),
+             "--report", str(self.report_path), *args],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             cwd=ROOT)
         self.lines: list[str] = []
         self._q: queue.SimpleQueue[str | None] = queue.SimpleQueue()
         threading.Thread(target=self._pump, daemon=True).start()
-        self.wait_for(r"^fleet: \d+ robots on")
+        self.wait_for(r"^fleet: \d+ robots, ", timeout=180.0)
 
     def _pump(self) -> None:
         assert self.proc.stdout is not None
@@ -74,25 +78,38 @@ class FleetRun:
                 return line
 
     def send(self, command: str) -> float:
-        """Inject a fault; the monotonic time it took effect."""
+        """Inject a fault (``VERB ID [ARGS]``); the monotonic time it took effect."""
         assert self.proc.stdin is not None
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
-        return float(self.wait_for(rf"^fleet: {command} at ").rsplit(" ", 1)[1])
+        verb, robot, *rest = command.split()
+        said = " ".join([verb, *rest])
+        return float(self.wait_for(rf"^fleet: robot {robot}: {said} at ").rsplit(" ", 1)[1])
 
     def await_zero(self, robot: int, timeout: float = 10.0) -> None:
         """Until robot ``robot`` is next sent zero velocity."""
         assert self.proc.stdin is not None
         self.proc.stdin.write(f"zero {robot}\n")
         self.proc.stdin.flush()
-        self.wait_for(rf"^fleet: robot {robot} zero at ", timeout)
+        self.wait_for(rf"^fleet: robot {robot}: zero at ", timeout)
 
     def finish(self) -> dict[str, Any]:
         self.proc.send_signal(signal.SIGTERM)
-        self.proc.wait(timeout=30)
+        self.proc.wait(timeout=60)
         while (line := self._q.get()) is not None:
             self.lines.append(line)
         return json.loads(self.report_path.read_text())
+
+
+@pytest.fixture(scope="session")
+def robot_python(request: pytest.FixtureRequest,
+                 tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The robots' side's interpreter: eclipse-zenoh 1.6.2 (Jazzy's rmw_zenoh's), made once
+    and kept in pytest's cache (made per session without it)."""
+    cache = getattr(request.config, "cache", None)
+    where = (Path(cache.mkdir("fleet-robot-side")) if cache is not None
+             else tmp_path_factory.mktemp("fleet-robot-side"))
+    return robot_env.robot_python(where)
 
 
 @pytest.fixture
@@ -105,24 +122,38 @@ def fleets() -> Any:
             f.proc.wait()
 
 
-def _config(tmp: Path, fleet_port: int, duration: float, extra: str = "") -> Path:
-    """configs/turtlebots.toml on the fleet's router, for ``duration`` s."""
+def _config(tmp: Path, ports: list[int], duration: float, extra: str = "") -> Path:
+    """configs/turtlebots.toml on the fleet's router(s), for ``duration`` s."""
     text = (CONFIGS / "turtlebots.toml").read_text()
-    text = re.sub(r"(?m)^connect = .*$", f'connect = ["tcp/127.0.0.1:{fleet_port}"]', text)
+    connect = ", ".join(f'"tcp/127.0.0.1:{p}"' for p in ports)
+    text = re.sub(r"(?m)^connect = .*$", f"connect = [{connect}]", text)
     text = re.sub(r"(?m)^duration = .*$", f"duration = {duration}", text)
+    for line in extra.splitlines():  # [ros2] keys replaced in place
+        key = line.split("=")[0].strip()
+        text, n = re.subn(rf"(?m)^{key} = .*$", line, text)
+        if n == 0:
+            text += line + "\n"
     path = tmp / "tb.toml"
-    path.write_text(text + extra)
+    path.write_text(text)
     load_config(path)
     return path
 
 
-def _fleet_and_config(tmp: Path, fleets: list[FleetRun], duration: float,
-                      extra: str = "") -> tuple[FleetRun, Path]:
-    port = free_port()
-    path = _config(tmp, port, duration, extra)
-    fleet = FleetRun(path, tmp, port)
+def _fleet_and_config(tmp: Path, fleets: list[FleetRun], python: Path, duration: float,
+                      extra: str = "", routers: int = 1,
+                      fleet_args: tuple[str, ...] = ()) -> tuple[FleetRun, Path]:
+    path = _config(tmp, [free_port() for _ in range(routers)], duration, extra)
+    fleet = FleetRun(path, tmp, python, *fleet_args)
     fleets.append(fleet)
     return fleet, path
+
+
+def _wire_clean(rep: dict[str, Any]) -> None:
+    """Every command a robot got carried rmw_zenoh's attachment with a GID of a publisher in
+    its graph, in sequence, on the key of its type and hash."""
+    for robot, r in rep["robots"].items():
+        assert r["checks"] == {"dropped_bad_attachment": 0, "unknown_gid": 0,
+                               "sequence_not_increasing": 0, "other_type_or_hash": 0}, robot
 
 
 def _first_zero_after(commands: list[list[float]], t0: float) -> float:
@@ -147,10 +178,31 @@ def _pid_of(launcher: int, module: str, rid: int | None = None) -> int:
     raise AssertionError(f"no {module} process under {launcher}")
 
 
-def test_swarm_up_drives_the_fleet_into_formation(tmp_path: Path, fleets: list[FleetRun],
-                                                  up_runs: list[UpRun]):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=20.0)
-    cfg = load_config(cfg_path)
+def _formation(run: UpRun, fleet: FleetRun, cfg_path: Path) -> dict[str, Any]:
+    """The run ends well: every final bonded distance within r_d ± band, every robot's last
+    command zero, each robot driven and its wire clean; the fleet's report."""
+    assert run.finish() == 0, run.output
+    rep = fleet.finish()
+    print("\n".join(fleet.lines[-5:]))
+    p = load_config(cfg_path).potential
+    assert rep["min_distance"] > p.c
+    for pair, d in rep["final_distances"].items():
+        assert abs(d - p.r_d) <= p.band_halfwidth, (pair, d)
+    for robot, r in rep["robots"].items():
+        assert r["last_command"] == [0.0, 0.0], robot
+        assert _moving(r["commands"], 0.0), robot
+    _wire_clean(rep)
+    return rep
+
+
+@pytest.mark.parametrize("routers", [1, 3], ids=["central router", "a router per robot"])
+def test_swarm_up_drives_the_fleet_into_formation(routers: int, tmp_path: Path,
+                                                  fleets: list[FleetRun], up_runs: list[UpRun],
+                                                  robot_python: Path):
+    """configs/turtlebots.toml as shipped (cmd_type auto) against Jazzy TurtleBots on Zenoh
+    1.6.2: with one central router, and with three routers not linked to each other."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0,
+                                        routers=routers)
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
@@ -162,29 +214,27 @@ def test_swarm_up_drives_the_fleet_into_formation(tmp_path: Path, fleets: list[F
     print(listing.stdout)
     assert "Node name: swarm_bridge" in listing.stdout, listing.stdout + listing.stderr
     assert "Node name: swarm_bridge_guard" in listing.stdout
-    assert "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a" in (
-        listing.stdout)
-    assert run.finish() == 0, run.output
-    rep = fleet.finish()
-    print("\n".join(fleet.lines[-5:]))
-    p = cfg.potential
-    assert rep["min_distance"] > p.c
-    for pair, d in rep["final_distances"].items():
-        assert abs(d - p.r_d) <= p.band_halfwidth, (pair, d)
-    for robot, r in rep["robots"].items():
-        assert r["last_command"] == [0.0, 0.0], robot
-        assert _moving(r["commands"], 0.0), robot
+    assert "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64" in (
+        listing.stdout)  # TwistStamped: what Jazzy's turtlebot3_node subscribes
+    _formation(run, fleet, cfg_path)
     s = summarize(Trajectory.load(run.out / "trajectory.npz"))
     assert s.settle_time is not None and s.min_distance > s.c, run.output
+    # Driven the whole run but the ticks a late pose held it (a loaded machine's stalls).
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    seconds = [float(x) for x in re.findall(r"robot \d (\S+) s", driven)]
+    assert len(seconds) == 3 and all(19.0 <= x <= 20.0 for x in seconds), driven
     info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
                            str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
     assert info.returncode == 0, info.stderr
     assert "/events/plant" in info.stdout and "summary:" in info.stdout
+    assert re.search(r"robot 3: driven 19\.\d\d s of 20 s|robot 3: driven 20\.00 s of 20 s",
+                     info.stdout), info.stdout
+    assert "geometry_msgs/msg/TwistStamped, chosen by cmd_type auto" in info.stdout, info.stdout
 
 
 def test_pose_jump_pose_loss_and_agent_kill_each_stop_their_robot(
-        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun]):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=60.0)
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
     run = UpRun(cfg_path, tmp_path / "run", "--no-record")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
@@ -218,10 +268,10 @@ def test_pose_jump_pose_loss_and_agent_kill_each_stop_their_robot(
 
 @pytest.mark.parametrize("victim", ["swarm up", "world"])
 def test_kill_9_stops_every_robot(victim: str, tmp_path: Path, fleets: list[FleetRun],
-                                  up_runs: list[UpRun]):
+                                  up_runs: list[UpRun], robot_python: Path):
     """SIGKILL of `swarm up`: the world's death signal (SIGTERM) lets it send the zeros.
     SIGKILL of the world itself: its guard sees its pipe close and sends them."""
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=60.0)
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
     run = UpRun(cfg_path, tmp_path / "run", "--no-record")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
@@ -243,31 +293,85 @@ def test_kill_9_stops_every_robot(victim: str, tmp_path: Path, fleets: list[Flee
         assert delays[i] <= CMD_TIMEOUT, (i, delays[i])
 
 
+def _up_refused(cfg_path: Path, tmp: Path) -> tuple[subprocess.CompletedProcess[str], list[str]]:
+    """`swarm up` that must stop before the start; its result and the world's error lines."""
+    done = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg_path), "--out",
+                           str(tmp / "run"), "--no-progress"], capture_output=True,
+                          text=True, cwd=ROOT, timeout=180)
+    assert done.returncode != 0, done.stdout + done.stderr
+    world_log = (tmp / "run" / "roles" / "world.log").read_text()
+    return done, [ln for ln in world_log.splitlines() if ln.startswith("error:")]
+
+
 def test_a_robot_without_pose_keeps_the_run_from_starting(tmp_path: Path,
-                                                          fleets: list[FleetRun]):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=10.0)
+                                                          fleets: list[FleetRun],
+                                                          robot_python: Path):
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=10.0,
+                                        extra="pose_timeout = 2.0")
     text = cfg_path.read_text().replace(
         "[[leaders]]", "[[robots]]\nid = 4\nstart = [300.0, 0.0, 0.0]\n\n[[leaders]]", 1)
-    cfg_path.write_text(text + "pose_timeout = 2.0\n")
-    done = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg_path), "--out",
-                           str(tmp_path / "run"), "--no-progress"], capture_output=True,
-                          text=True, cwd=ROOT, timeout=120)
-    assert done.returncode != 0
-    world_log = (tmp_path / "run" / "roles" / "world.log").read_text()
-    lines = [ln for ln in world_log.splitlines() if ln.startswith("error:")]
-    assert lines == ["error: world: robot 4: no pose on /robot4/odom (nav_msgs/msg/Odometry, "
-                     "Zenoh key 0/robot4/odom/nav_msgs::msg::dds_::Odometry_/RIHS01_3cc97dc7fb"
-                     "7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0) from "
-                     f"tcp/127.0.0.1:{fleet.port} within 2 s"], world_log
+    cfg_path.write_text(text)
+    done, lines = _up_refused(cfg_path, tmp_path)
+    assert lines == ["error: world: robot 4: /robot4/cmd_vel has no subscriber; /robot4/odom "
+                     "has no publisher (no node in /robot4; nodes seen: "
+                     "/robot1/turtlebot3_node, /robot2/turtlebot3_node, "
+                     "/robot3/turtlebot3_node)"]
     assert "error: world (pid" in done.stderr and f"  {lines[0]}" in done.stderr, done.stderr
     rep = fleet.finish()
-    assert all(not r["commands"] or not _moving(r["commands"], 0.0)
-               for r in rep["robots"].values())
+    assert all(not r["commands"] for r in rep["robots"].values())  # nothing was sent
+
+
+def test_twist_to_jazzy_turtlebots_stops_before_anything_moves(tmp_path: Path,
+                                                               fleets: list[FleetRun],
+                                                               robot_python: Path):
+    """The issue's day-one failure: a config sending Twist to TwistStamped subscribers."""
+    fleet, cfg_path = _fleet_and_config(
+        tmp_path, fleets, robot_python, duration=10.0,
+        extra='cmd_type = "geometry_msgs/msg/Twist"\npose_timeout = 5.0', fleet_args=(
+            "--unstamped", "3"))  # robot 3 as Humble's burger.yaml: Twist, so it is ready
+    done, lines = _up_refused(cfg_path, tmp_path)
+    assert lines == [
+        f"error: world: robot {i}: /robot{i}/cmd_vel is subscribed as "
+        f"geometry_msgs/msg/TwistStamped by /robot{i}/turtlebot3_node; the config sends "
+        f"geometry_msgs/msg/Twist — set [ros2] cmd_type (nodes seen: /robot{i}/turtlebot3_node)"
+        for i in (1, 2)]
+    assert done.stderr.rstrip().splitlines()[-1].startswith("error: world (pid"), done.stderr
+    rep = fleet.finish()
+    assert all(not r["commands"] for r in rep["robots"].values())  # nothing was sent
+
+
+def test_a_node_that_dies_is_lost_and_one_that_comes_back_is_an_event(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """Robot 1's node dies and comes back (its odometry from zero: stopped for good); robot
+    2's dies for good: the run that ends without it exits non-zero, naming it last."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=12.0,
+                                        routers=3)
+    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(40)
+    t_die = fleet.send("die 1")
+    fleet.send("revive 1")
+    fleet.send("die 2")
+    code = run.finish()
+    rep = fleet.finish()
+    assert code == 1, run.output
+    assert run.lines[-1].startswith("error: world (pid") and run.lines[-1].endswith(
+        "robot 2: /robot2/cmd_vel has no subscriber of geometry_msgs/msg/TwistStamped; "
+        "/robot2/odom has no publisher since t = " + run.lines[-1].split("since t = ")[1]), (
+        run.output)
+    assert "then lost" in run.lines[-1]
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    assert "robot 3 12.00 s" in driven and "robot 2 " in driven, driven
+    one = rep["robots"]["1"]["commands"]
+    assert not _moving([c for c in one if c[0] > t_die], t_die)  # never driven again
+    assert rep["robots"]["3"]["last_command"] == [0.0, 0.0]
+    _wire_clean(rep)
 
 
 def test_nothing_crosses_between_the_robots_router_and_the_run(
-        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun]):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=60.0)
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
     run = UpRun(cfg_path, tmp_path / "run", "--no-record")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
@@ -312,3 +416,42 @@ def test_nothing_crosses_between_the_robots_router_and_the_run(
     assert graph and all(t.startswith("@ros2_lv/0/") for t in graph), graph
     assert any("/swarm_bridge/" in t for t in graph)
     assert not other_tokens, other_tokens  # no liveliness token of the run there
+
+
+def test_swarm_ros2_graph_is_the_preflight_check(tmp_path: Path, fleets: list[FleetRun],
+                                                 robot_python: Path):
+    """`swarm ros2 graph` on a router per robot: every robot ready (exit 0); a config with a
+    fourth robot nobody plays: not ready (exit 1), named."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=10.0,
+                                        routers=3)
+
+    def graph(path: Path) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "launcher.cli", "ros2", "graph", str(path),
+                               "--wait", "2"], capture_output=True, text=True, cwd=ROOT,
+                              timeout=120)
+
+    ok = graph(cfg_path)
+    print(ok.stdout)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    out = ok.stdout.splitlines()
+    assert out[0].endswith("2 s: 3 nodes") and "  /robot2/turtlebot3_node" in out
+    assert ("  /robot1/cmd_vel [geometry_msgs/msg/TwistStamped] "
+            "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64") in out
+    assert "    subscriber /robot1/turtlebot3_node (reliability default, durability default, " \
+           "keep_last 10)" in out
+    for i in (1, 2, 3):
+        line = next(ln for ln in out if ln.startswith(f"  robot {i}: "))
+        rate = float(re.search(r"odom (\S+) Hz", line).group(1))  # type: ignore[union-attr]
+        assert line.startswith(f"  robot {i}: ready; pose /robot{i}/odom ") and 15 <= rate <= 22
+        assert line.endswith(f"cmd /robot{i}/cmd_vel subscribed as "
+                             f"geometry_msgs/msg/TwistStamped by /robot{i}/turtlebot3_node")
+    assert out[-1] == "every robot ready"
+    four = tmp_path / "four.toml"
+    four.write_text(cfg_path.read_text().replace(
+        "[[leaders]]", "[[robots]]\nid = 4\nstart = [300.0, 0.0, 0.0]\n\n[[leaders]]", 1)
+        .replace(f'"{fleet.endpoints[2]}"]', f'"{fleet.endpoints[2]}", "{fleet.endpoints[0]}"]'))
+    bad = graph(four)
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    assert any(ln.startswith("  robot 4: NOT READY: /robot4/cmd_vel has no subscriber; "
+                             "/robot4/odom has no publisher") for ln in bad.stdout.splitlines())
+    fleet.finish()

@@ -1,7 +1,9 @@
 """The ROS 2 plant's per-tick logic, on a real Role over the loopback bus and a stand-in for
-the robots' node (CDR messages from rosbags' Jazzy typestore), with a clock the test moves:
-poses become states through the frame map, commands become Twists by eq. (2), and the plant
-sends zero velocity on a stale pose, after a pose jump (for good) and at its close."""
+the robots' node (CDR messages from rosbags' Jazzy typestore, graph tokens as a Jazzy
+TurtleBot's rmw_zenoh declares them), with a clock the test moves: poses become states
+through the frame map, commands become TwistStamped by eq. (2) (``cmd_type = "auto"``), and
+the plant sends zero velocity on a stale pose, after a pose jump (for good), while a robot's
+subscription is gone, and at its close; it refuses to start with a robot not ready."""
 
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from bus.role import Role
-from bus.ros2 import decode, encode
+from bus.ros2 import decode, encode, endpoint_token, node_token
 from bus.testing import LoopbackBus
 from simworld.ros2_plant import Ros2Plant
 from swarm.config.model import Config, load_config
@@ -27,6 +29,7 @@ from swarm.wire.messages import Event, EventKind
 TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 ODOM = "nav_msgs/msg/Odometry"
+STAMPED = "geometry_msgs/msg/TwistStamped"
 
 
 class _Publisher:
@@ -35,23 +38,42 @@ class _Publisher:
 
     def put(self, msg: Any) -> None:
         back = decode(encode(msg, self.ros_type), self.ros_type)  # what goes on the wire
-        self.sent.append((self.topic, back.linear.x, back.angular.z))
+        t = getattr(back, "twist", back)
+        self.sent.append((self.topic, t.linear.x, t.angular.z))
 
 
 class _Node:
-    """What the plant uses of :class:`bus.ros2.Ros2Node`: subscribe, publisher, close."""
+    """What the plant uses of :class:`bus.ros2.Ros2Node`: subscribe, publisher, watch_graph,
+    close."""
 
     def __init__(self) -> None:
         self.subs: dict[str, Callable[[Any], None]] = {}
         self.sent: list[tuple[str, float, float]] = []
         self.closed = False
         self.malformed = 0
+        self.on_token: Callable[..., None] | None = None
+
+    def watch_graph(self, on_token: Callable[..., None]) -> None:
+        self.on_token = on_token
+
+    def turtlebot(self, robot: int, alive: bool = True, cmd_type: str = STAMPED,
+                  zid: str = "aa01") -> None:
+        """A Jazzy turtlebot3_node's tokens (its QoS as rmw_zenoh writes KeepLast(10))."""
+        assert self.on_token is not None
+        ns = f"/robot{robot}"
+        for key in (node_token(0, zid, 0, ns, "turtlebot3_node"),
+                    endpoint_token("MS", 0, zid, 0, 1, ns, "turtlebot3_node", f"{ns}/cmd_vel",
+                                   cmd_type, "::,10:,:,:,,"),
+                    endpoint_token("MP", 0, zid, 0, 2, ns, "turtlebot3_node", f"{ns}/odom",
+                                   ODOM, "::,10:,:,:,,")):
+            self.on_token(key, alive, router=0)
 
     def subscribe(self, topic: str, ros_type: str, on_message: Callable[[Any], None]) -> None:
         assert ros_type == ODOM
         self.subs[topic] = on_message
 
-    def publisher(self, topic: str, ros_type: str) -> _Publisher:
+    def publisher(self, topic: str, ros_type: str, via: int = 0) -> _Publisher:
+        assert via == 0
         return _Publisher(self.sent, topic, ros_type)
 
     def close(self) -> None:
@@ -109,7 +131,10 @@ def rig() -> Rig:
     role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
     plant = Ros2Plant(role, node, clock=clock)  # type: ignore[arg-type]
     for i in cfg.robot_ids:
+        node.turtlebot(i)
         node.odom(i, 0.0, 0.0, 0.0)  # each odometry begins at its start (frame = "start")
+    assert plant.preflight(0.0, lambda: False) == []
+    plant.start(guard=False)
     return Rig(plant, node, clock, cfg, bus)
 
 
@@ -184,3 +209,71 @@ def test_the_log_names_the_plant_and_counts_malformed_poses(rig: Rig) -> None:
                                        "/robot1/odom (nav_msgs/msg/Odometry), cmd /robot1/cmd_vel")
     (bad,) = rig.events(EventKind.MALFORMED)
     assert bad.detail.startswith("2 payloads")
+
+
+def test_a_robot_not_ready_is_named_and_nothing_is_sent() -> None:
+    cfg = load_config(TURTLEBOTS)
+    node, clock, bus = _Node(), _Clock(), LoopbackBus()
+    role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
+    plant = Ros2Plant(role, node, clock=clock)  # type: ignore[arg-type]
+    node.turtlebot(1)
+    node.turtlebot(2, cmd_type="geometry_msgs/msg/Twist")
+    node.turtlebot(3, cmd_type="geometry_msgs/msg/Twist")
+    node.turtlebot(3, zid="bb02")  # robot 3: two nodes, one of each type
+    for i in (1, 2):
+        node.odom(i, 0.0, 0.0, 0.0)
+    lines = plant.preflight(0.0, lambda: False)
+    assert lines == [
+        "robot 3: /robot3/cmd_vel is subscribed as geometry_msgs/msg/Twist by "
+        "/robot3/turtlebot3_node; geometry_msgs/msg/TwistStamped by /robot3/turtlebot3_node: "
+        "both types; set [ros2] cmd_type to the one its base acts on; /robot3/odom is "
+        "published by /robot3/turtlebot3_node but no pose of it arrived (nodes seen: "
+        "/robot3/turtlebot3_node)"]
+    plant.step(np.ones((3, 2)))
+    plant.close()
+    assert node.sent == []  # no publisher before the start: nothing ever sent
+
+
+def test_a_vanished_subscription_stops_its_robot_until_it_returns(rig: Rig) -> None:
+    plant, node, clock = rig.plant, rig.node, rig.clock
+    go = np.full((3, 2), [2.0, -2.0])
+    plant.poses()
+    plant.step(go)
+    node.turtlebot(2, alive=False)  # its node died
+    plant.poses()
+    plant.step(go)
+    assert plant.gone.keys() == {2} and node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
+    node.turtlebot(2)  # the same session back (a healed link): driven again
+    clock.now += 0.02
+    for i in (1, 2, 3):
+        node.odom(i, 0.0, 0.0, 0.0)
+    plant.poses()
+    plant.step(go)
+    assert not plant.gone and node.last(2)[0] > 0
+    node.turtlebot(2, alive=False)
+    plant.poses()
+    node.turtlebot(2, zid="cc03")  # a new node: its odometry restarted from zero
+    plant.poses()
+    plant.step(go)
+    assert plant.restarted == {2} and node.last(2) == (0.0, 0.0)
+    details = [e.detail for e in rig.events(EventKind.ROS2_GRAPH)]
+    assert details[0].startswith("/robot2/cmd_vel has no subscriber of "
+                                 "geometry_msgs/msg/TwistStamped; /robot2/odom has no publisher")
+    assert details[1].startswith("back: ") and "new session" in details[3]
+    assert plant.driven == {1: 4, 2: 2, 3: 4}
+
+
+def test_driven_is_reported_at_the_last_tick_and_undriven_robots_named(rig: Rig) -> None:
+    plant, node, cfg = rig.plant, rig.node, rig.cfg
+    plant.poses()
+    plant.step(np.ones((3, 2)))
+    node.turtlebot(3, alive=False)
+    plant.poses()
+    while plant.tick < cfg.steps:
+        plant.step(np.ones((3, 2)))
+    driven = {e.peer: e.detail for e in rig.events(EventKind.DRIVEN)}
+    assert driven[1] == f"driven {cfg.steps * cfg.run.dt:.2f} s of {cfg.run.duration:g} s"
+    assert driven[3].startswith("driven 0.05 s of 60 s; gone since t = 0.05 s")
+    assert plant.undriven() == ["robot 3: /robot3/cmd_vel has no subscriber of "
+                                "geometry_msgs/msg/TwistStamped; /robot3/odom has no publisher "
+                                "since t = 0.05 s: driven 0.05 s, then lost"]

@@ -32,7 +32,7 @@ def test_shipped_config_drives_ros2_robots_in_metres() -> None:
     assert cfg.plant.kind is PlantKind.ROS2
     r = cfg.ros2
     assert r.connect == ["tcp/127.0.0.1:7447"] and r.domain_id == 0
-    assert r.pose is PoseSource.ODOM and r.cmd_type is CmdType.TWIST
+    assert r.pose is PoseSource.ODOM and r.cmd_type is CmdType.AUTO
     assert r.metres_per_unit == 0.01 and r.pose_frame == "start"
     assert [r.pose_topic_of(i) for i in cfg.robot_ids] == ["/robot1/odom", "/robot2/odom",
                                                            "/robot3/odom"]

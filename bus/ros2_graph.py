@@ -1,0 +1,228 @@
+"""The robots' ROS 2 graph as rmw_zenoh publishes it: liveliness tokens, parsed and watched.
+
+Every rmw_zenoh context declares a token per node (``NN``), publisher (``MP``), subscription
+(``MS``), service (``SS``) and client (``SC``):
+``@ros2_lv/<domain>/<zid>/<nid>/<id>/<kind>/<enclave>/<namespace>/<node>
+[/<topic>/<DDS type>/<RIHS01 hash>/<qos>]``, ``/`` inside a name written ``%``
+(rmw_zenoh's ``liveliness_utils.cpp``). A :class:`Graph` holds the tokens alive now on the
+bridge's session (a liveliness subscriber with history: the ones declared before it too),
+and the changes since they were last taken; it answers what ``ros2 node list`` and
+``ros2 topic info -v`` would. Its callback only parses and stores.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import zenoh
+
+from .ros2 import gid_of, open_robots_session, topic_key, watch_graph
+from .session import SessionError
+
+__all__ = ["Change", "Endpoint", "Graph", "GraphReader", "parse_token", "qos_text",
+           "ros_type_name"]
+
+ENTITY_KINDS = {"NN": "node", "MP": "publisher", "MS": "subscription", "SS": "service",
+                "SC": "client"}
+
+
+def ros_type_name(dds_type: str) -> str:
+    """``geometry_msgs::msg::dds_::Twist_`` -> ``geometry_msgs/msg/Twist`` (what rmw_zenoh
+    writes back; a name of another shape is returned as it is)."""
+    parts = dds_type.split("::")
+    if len(parts) == 4 and parts[2] == "dds_" and parts[3].endswith("_"):
+        return f"{parts[0]}/{parts[1]}/{parts[3][:-1]}"
+    return dds_type
+
+
+def _unmangle(name: str) -> str:
+    return name.replace("%", "/")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """One entity of the graph: a node (``topic`` None) or a topic endpoint of one."""
+
+    token: str
+    zid: str
+    kind: str
+    namespace: str
+    node: str
+    topic: str | None = None
+    ros_type: str | None = None
+    type_hash: str | None = None
+    qos: str | None = None
+
+    @property
+    def node_name(self) -> str:
+        """The node's fully qualified name, e.g. ``/robot1/turtlebot3_node``."""
+        return f"{self.namespace.rstrip('/')}/{self.node}"
+
+    @property
+    def gid(self) -> bytes:
+        return gid_of(self.token)
+
+
+def parse_token(key: str) -> Endpoint | None:
+    """The entity a liveliness token names, or None if it is not rmw_zenoh's."""
+    parts = key.split("/")
+    if len(parts) not in (9, 13) or parts[0] != "@ros2_lv" or parts[5] not in ENTITY_KINDS:
+        return None
+    zid, kind, ns, node = parts[2], parts[5], _unmangle(parts[7]), _unmangle(parts[8])
+    if len(parts) == 9:
+        return Endpoint(key, zid, kind, ns, node) if kind == "NN" else None
+    if kind == "NN":
+        return None
+    return Endpoint(key, zid, kind, ns, node, _unmangle(parts[9]), ros_type_name(parts[10]),
+                    parts[11], parts[12])
+
+
+_RELIABILITY = {"1": "reliable", "2": "best_effort"}
+_DURABILITY = {"1": "transient_local", "2": "volatile"}
+_HISTORY = {"1": "keep_last", "2": "keep_all"}
+_LIVELINESS = {"1": "automatic", "3": "manual_by_topic"}
+
+
+def qos_text(qos: str) -> str:
+    """A token's QoS in words. An empty field is rmw_zenoh's default, which has changed
+    between releases (durability: transient_local, then volatile), so it is said as such."""
+    fields = qos.split(":")
+    if len(fields) != 6:
+        return f"unreadable QoS {qos!r}"
+    rel, dur, hist, _, _, live = fields
+    kind, _, depth = hist.partition(",")
+    words = [_RELIABILITY.get(rel, "reliability default"),
+             _DURABILITY.get(dur, "durability default"),
+             f"{_HISTORY.get(kind, 'keep_last')} {depth or 'default depth'}"]
+    if live.split(",")[0] not in ("", "1"):
+        words.append(_LIVELINESS.get(live.split(",")[0], "liveliness " + live))
+    return ", ".join(words)
+
+
+class Change(NamedTuple):
+    """A token come (``alive``) or gone, with when it was seen (monotonic s)."""
+
+    at: float
+    alive: bool
+    entity: Endpoint
+
+
+class Graph:
+    """The graph on one session: the entities alive now, and their comings and goings."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self.lock = threading.Lock()
+        self.changed = threading.Condition(self.lock)
+        self._alive: dict[str, Endpoint] = {}
+        self._where: dict[str, set[int]] = {}
+        """The routers (endpoint indices) each token alive now is seen on."""
+        self._changes: list[Change] = []
+
+    def on_token(self, key: str, alive: bool, router: int = 0) -> None:
+        """The liveliness subscribers' callback (parse, store). A token seen on several
+        routers (linked ones) is alive until it is gone from every one."""
+        entity = parse_token(key)
+        if entity is None:
+            return
+        with self.lock:
+            where = self._where.setdefault(key, set())
+            was = bool(where)
+            if alive:
+                where.add(router)
+            else:
+                where.discard(router)
+            if bool(where) == was:
+                return
+            if where:
+                self._alive[key] = entity
+            else:
+                del self._alive[key], self._where[key]
+            self._changes.append(Change(self.clock(), alive, entity))
+            self.changed.notify_all()
+
+    def routers_of(self, entity: Endpoint) -> set[int]:
+        """The routers an entity alive now is seen on."""
+        with self.lock:
+            return set(self._where.get(entity.token, ()))
+
+    def entities(self) -> list[Endpoint]:
+        with self.lock:
+            return sorted(self._alive.values(), key=lambda e: e.token)
+
+    def endpoints(self, kind: str, topic: str) -> list[Endpoint]:
+        """The publishers (``MP``) or subscriptions (``MS``) of a topic alive now."""
+        return [e for e in self.entities() if e.kind == kind and e.topic == topic]
+
+    def nodes(self) -> list[Endpoint]:
+        return [e for e in self.entities() if e.kind == "NN"]
+
+    def take_changes(self) -> list[Change]:
+        with self.lock:
+            out, self._changes = self._changes, []
+        return out
+
+    def wait(self, until: Callable[[], bool], timeout: float,
+             cancelled: Callable[[], bool] = lambda: False) -> bool:
+        """Until ``until()`` holds (checked at each change and every 0.2 s), at most
+        ``timeout`` s; whether it held."""
+        end = self.clock() + timeout
+        while True:
+            if until():
+                return True
+            left = end - self.clock()
+            if left <= 0 or cancelled():
+                return False
+            with self.lock:
+                self.changed.wait(min(left, 0.2))
+
+
+
+class GraphReader:
+    """The robots' graph and the arrivals on chosen topics, read on a client session of each
+    router without declaring anything there (a pre-flight check leaves no trace in the
+    graph it reads): what ``swarm ros2 graph`` shows."""
+
+    def __init__(self, connect: Sequence[str], domain_id: int,
+                 settings: dict[str, Any] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """Raises :class:`bus.session.SessionError` naming a router not reached."""
+        self.domain_id, self.clock = domain_id, clock
+        self.graph = Graph(clock)
+        self._sessions: list[zenoh.Session] = []
+        try:
+            for endpoint in connect:
+                self._sessions.append(open_robots_session(endpoint, settings))
+        except SessionError:
+            self.close()
+            raise
+        self._lock = threading.Lock()
+        self._arrivals: dict[str, list[float]] = {}
+        self._keep: list[Any] = [
+            watch_graph(session, domain_id, functools.partial(self.graph.on_token, router=k))
+            for k, session in enumerate(self._sessions)]
+
+    def watch_topic(self, topic: str, ros_type: str) -> None:
+        """Count the samples on a topic (its key of this type and hash), from any router."""
+        self._arrivals.setdefault(topic, [])
+
+        def arrived(_: zenoh.Sample) -> None:
+            with self._lock:
+                self._arrivals[topic].append(self.clock())
+
+        key = topic_key(self.domain_id, topic, ros_type)
+        self._keep += [s.declare_subscriber(key, arrived) for s in self._sessions]
+
+    def arrivals(self, topic: str) -> list[float]:
+        """When each sample of a watched topic arrived (monotonic s)."""
+        with self._lock:
+            return list(self._arrivals.get(topic, []))
+
+    def close(self) -> None:
+        for session in self._sessions:
+            session.close()

@@ -1,0 +1,82 @@
+"""The robots' graph from rmw_zenoh's liveliness tokens: parsed as rmw_zenoh writes them (and as
+zenoh-ros2-sdk parses them), alive until gone from every router, and each robot judged ready
+or not with one line naming what is there instead."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from zenoh_ros2_sdk.discovery import _parse_liveliness_keyexpr
+
+from bus.ros2 import QOS_RELIABLE, endpoint_token, node_token, type_hash
+from bus.ros2_graph import Graph, parse_token, qos_text
+from bus.ros2_preflight import problem_line, readiness
+from swarm.config.model import load_config
+from swarm.config.ros2 import CmdType
+
+TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
+STAMPED = "geometry_msgs/msg/TwistStamped"
+KEEP_LAST_10 = "::,10:,:,:,,"  # rclcpp::QoS(KeepLast(10)) as rmw_zenoh writes it
+
+
+def _turtlebot(robot: int, cmd_type: str = STAMPED, zid: str = "aa01") -> list[str]:
+    ns = f"/robot{robot}"
+    return [node_token(0, zid, 0, ns, "turtlebot3_node"),
+            endpoint_token("MS", 0, zid, 0, 1, ns, "turtlebot3_node", f"{ns}/cmd_vel", cmd_type,
+                           KEEP_LAST_10),
+            endpoint_token("MP", 0, zid, 0, 2, ns, "turtlebot3_node", f"{ns}/odom",
+                           "nav_msgs/msg/Odometry", KEEP_LAST_10)]
+
+
+def test_tokens_parse_as_the_sdk_reads_them() -> None:
+    nn, ms, _ = _turtlebot(1)
+    node = parse_token(nn)
+    assert node is not None and node.kind == "NN" and node.node_name == "/robot1/turtlebot3_node"
+    sub = parse_token(ms)
+    assert sub is not None
+    assert (sub.kind, sub.topic, sub.ros_type, sub.type_hash) == (
+        "MS", "/robot1/cmd_vel", STAMPED, type_hash(STAMPED))
+    sdk = _parse_liveliness_keyexpr(ms)
+    assert sdk is not None and (sdk["qualified_name"], sdk["type_hash"]) == (
+        sub.topic, sub.type_hash)
+    assert parse_token("@ros2_lv/0/zid/0/0/XX/%/%/n") is None
+    assert parse_token("swarm/run/alive/agent/1") is None
+
+
+def test_qos_in_words_with_defaults_said_as_such() -> None:
+    assert qos_text(QOS_RELIABLE) == "reliable, volatile, keep_last 10"
+    assert qos_text(KEEP_LAST_10) == ("reliability default, durability default, keep_last 10")
+
+
+def test_a_token_on_two_routers_lives_until_gone_from_both() -> None:
+    g = Graph(clock=lambda: 0.0)
+    key = _turtlebot(1)[1]
+    g.on_token(key, True, router=0)
+    g.on_token(key, True, router=1)
+    g.on_token(key, False, router=0)
+    assert [e.token for e in g.entities()] == [key]
+    g.on_token(key, False, router=1)
+    assert g.entities() == []
+    assert [c.alive for c in g.take_changes()] == [True, False]
+
+
+def test_readiness_names_what_is_there_instead() -> None:
+    cfg = load_config(TURTLEBOTS)
+    r = cfg.ros2.model_copy(update={"cmd_type": CmdType.TWIST})
+    g = Graph(clock=lambda: 0.0)
+    for key in _turtlebot(1):
+        g.on_token(key, True)
+    x = readiness(r, 1, g.entities(), posed=True)
+    assert not x.ready
+    assert problem_line(r, x, g.entities()) == (
+        "robot 1: /robot1/cmd_vel is subscribed as geometry_msgs/msg/TwistStamped by "
+        "/robot1/turtlebot3_node; the config sends geometry_msgs/msg/Twist — set [ros2] "
+        "cmd_type (nodes seen: /robot1/turtlebot3_node)")
+    auto = readiness(cfg.ros2, 1, g.entities(), posed=True)
+    assert auto.ready and auto.cmd_type == STAMPED and auto.cmd_by == ("/robot1/turtlebot3_node",)
+    # A subscriber of the right name but another hash (another distro's definition).
+    other = _turtlebot(2)[1].replace(type_hash(STAMPED), "RIHS01_" + "0" * 64)
+    g.on_token(other, True)
+    x2 = readiness(cfg.ros2, 2, g.entities(), posed=True)
+    assert x2.problems[0].startswith("/robot2/cmd_vel is subscribed as "
+                                     "geometry_msgs/msg/TwistStamped (type hash RIHS01_000")
