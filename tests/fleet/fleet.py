@@ -3,7 +3,8 @@
 A config's ``[ros2] connect`` says where the robots' routers are, and the fleet plays it: one
 endpoint per robot is a router per robot (each robot's ``rmw_zenohd``, not linked to the
 others), one endpoint is a central router every robot's nodes connect to (what
-``ZENOH_CONFIG_OVERRIDE='connect/endpoints=["tcp/HOST:7447"]'`` does on a real robot). Routers
+``ZENOH_CONFIG_OVERRIDE='connect/endpoints=["tcp/HOST:7447"]'`` does on a real robot; with
+``--linked`` each robot keeps a router of its own, linked to the central one). Routers
 and robots run on ``--python`` (the robots' side's Zenoh: its own environment with
 eclipse-zenoh 1.6.2, :mod:`tests.fleet.robot_env`); this process only starts them, relays
 lines to them, and gathers their reports.
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from bus.session import free_port
 from swarm.config.model import Config, load_config
 from swarm.config.ros2 import PoseSource
 
@@ -118,12 +120,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="the interpreter of the robots' side (default: this one)")
     p.add_argument("--unstamped", type=lambda s: {int(x) for x in s.split(",")}, default=set(),
                    metavar="IDS", help="robots whose cmd_vel is Twist (Humble's burger.yaml)")
+    p.add_argument("--linked", action="store_true",
+                   help="with one endpoint: each robot keeps a router of its own, linked to "
+                        "that central one (ZENOH_CONFIG_OVERRIDE on the robot's rmw_zenohd)")
     p.add_argument("--lag", type=float, default=0.1, help="motor time constant (s)")
     p.add_argument("--report", type=Path, help="write the commands and distances here (JSON)")
     args = p.parse_args(argv)
     cfg = load_config(args.config)
     r = cfg.ros2
     ids = cfg.robot_ids
+    if args.linked and len(r.connect) != 1:
+        raise SystemExit("fleet: --linked wants one endpoint in [ros2] connect, the central "
+                         "router")
     if len(r.connect) not in (1, len(ids)):
         raise SystemExit(f"fleet: [ros2] connect lists {len(r.connect)} endpoints: one (a "
                          f"central router) or one per robot ({len(ids)})")
@@ -138,10 +146,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         for e in r.connect:
             routers.append(_Proc([args.python, "-m", "tests.fleet.router", e], "router:"))
             routers[-1].wait_ready(f"the router on {e}")
+        own = {i: f"tcp/127.0.0.1:{free_port()}" for i in ids} if args.linked else {}
+        for i, e in own.items():  # each robot's rmw_zenohd, linked to the central one
+            routers.append(_Proc([args.python, "-m", "tests.fleet.router", e, r.connect[0]],
+                                 "router:"))
+            routers[-1].wait_ready(f"robot {i}'s router on {e}")
         for k, (i, start) in enumerate(lab_starts(cfg).items()):
             argv = [args.python, "-m", "tests.fleet.turtlebot3", "--id", str(i),
                     "--namespace", r.namespace_of(i), "--domain", str(r.domain_id),
-                    "--router", r.connect[k if per_robot else 0], "--lag", str(args.lag),
+                    "--router", own.get(i, r.connect[k if per_robot else 0]),
+                    "--lag", str(args.lag),
                     "--report", str(tmp / f"robot{i}.json"), "--start", *map(str, start)]
             if r.pose is PoseSource.POSE:
                 argv += ["--mocap", r.pose_topic_of(i)]
@@ -152,7 +166,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             robot.wait_ready(f"robot {i}")
         threading.Thread(target=_relay, args=(robots,), daemon=True).start()
         layout = (("a router per robot" if per_robot else "one router") + " on "
-                  + ", ".join(r.connect))
+                  + ", ".join(r.connect) + (", each robot's own linked to it" if own else ""))
         say(f"fleet: {len(robots)} robots, {layout} (domain {r.domain_id})")
         stop.wait()
     finally:

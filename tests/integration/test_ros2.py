@@ -195,14 +195,17 @@ def _formation(run: UpRun, fleet: FleetRun, cfg_path: Path) -> dict[str, Any]:
     return rep
 
 
-@pytest.mark.parametrize("routers", [1, 3], ids=["central router", "a router per robot"])
-def test_swarm_up_drives_the_fleet_into_formation(routers: int, tmp_path: Path,
-                                                  fleets: list[FleetRun], up_runs: list[UpRun],
-                                                  robot_python: Path):
+@pytest.mark.parametrize(("routers", "fleet_args"), [(1, ()), (3, ()), (1, ("--linked",))],
+                         ids=["central router", "a router per robot",
+                              "robots' routers linked to a central one"])
+def test_swarm_up_drives_the_fleet_into_formation(routers: int, fleet_args: tuple[str, ...],
+                                                  tmp_path: Path, fleets: list[FleetRun],
+                                                  up_runs: list[UpRun], robot_python: Path):
     """configs/turtlebots.toml as shipped (cmd_type auto) against Jazzy TurtleBots on Zenoh
-    1.6.2: with one central router, and with three routers not linked to each other."""
+    1.6.2: their nodes on one central router, on three routers not linked to each other, and
+    on routers of their own linked to a central one."""
     fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0,
-                                        routers=routers)
+                                        routers=routers, fleet_args=fleet_args)
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
