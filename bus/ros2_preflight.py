@@ -79,11 +79,13 @@ def readiness(r: Ros2Config, robot: int, entities: list[Endpoint], posed: bool) 
     cmd_type = fitting[0] if len(fitting) == 1 else None
     if not subs:
         problems.append(f"{cmd_topic} has no subscriber")
+    elif not fitting and r.cmd_type is CmdType.AUTO:
+        problems.append(f"{cmd_topic} is subscribed as {_as(subs)}; cmd_type \"auto\" sends "
+                        "only geometry_msgs/msg/Twist or TwistStamped — set [ros2] cmd_topic "
+                        "to a topic that takes one")
     elif not fitting:
-        sends = ("geometry_msgs/msg/Twist or TwistStamped (cmd_type \"auto\")"
-                 if r.cmd_type is CmdType.AUTO else r.cmd_type.value)
-        problems.append(f"{cmd_topic} is subscribed as {_as(subs)}; the config sends {sends} "
-                        "— set [ros2] cmd_type")
+        problems.append(f"{cmd_topic} is subscribed as {_as(subs)}; the config sends "
+                        f"{r.cmd_type.value} — set [ros2] cmd_type")
     elif len(fitting) > 1:
         problems.append(f"{cmd_topic} is subscribed as {_as(subs)}: both types; set "
                         "[ros2] cmd_type to the one its base acts on")

@@ -134,6 +134,8 @@ class Ros2Plant:
         self._pubs: dict[int, Ros2Publisher] = {}
         self.ready: dict[int, Readiness] = {}
         """Each robot's readiness at the start: the type its commands go out as."""
+        self.routers: dict[int, int] = {}
+        """The router (index into ``[ros2] connect``) each robot's commands go out on."""
         self.gone: dict[int, str] = {}
         """Robots whose cmd subscription or pose publisher is gone now, and what is missing."""
         self.restarted: set[int] = set()
@@ -164,7 +166,7 @@ class Ros2Plant:
         ready = self.ready[robot]
         chosen = (f", chosen by cmd_type auto: subscribed so by {', '.join(ready.cmd_by)}"
                   if r.cmd_type is CmdType.AUTO else "")
-        return (f"ros2 router {r.connect[self._router_of(robot)]} domain {r.domain_id}: pose "
+        return (f"ros2 router {r.connect[self.routers[robot]]} domain {r.domain_id}: pose "
                 f"{r.pose_topic_of(robot)} ({r.pose.ros_type}), cmd {r.cmd_topic_of(robot)} "
                 f"({ready.cmd_type}{chosen}), {r.pose_frame} frame, "
                 f"{r.metres_per_unit:g} m/unit")
@@ -195,7 +197,8 @@ class Ros2Plant:
         """The command publishers, of each robot's type, and (``guard``) the guard (after
         :meth:`preflight`); raises :class:`bus.session.SessionError` if the guard fails."""
         r = self.cfg.ros2
-        commands = [(r.cmd_topic_of(i), str(self.ready[i].cmd_type), self._router_of(i))
+        self.routers = {i: self._router_of(i) for i in self.ids}
+        commands = [(r.cmd_topic_of(i), str(self.ready[i].cmd_type), self.routers[i])
                     for i in self.ids]
         for i, (topic, ros_type, via) in zip(self.ids, commands, strict=True):
             self._pubs[i] = self.node.publisher(topic, ros_type, via=via)
@@ -273,8 +276,8 @@ class Ros2Plant:
     def _router_of(self, robot: int) -> int:
         """The router robot ``robot``'s cmd subscription is seen on (the first, if several)."""
         r, cmd_type = self.cfg.ros2, self.ready[robot].cmd_type
-        return min(k for e in self.graph.endpoints("MS", r.cmd_topic_of(robot))
-                   if e.ros_type == cmd_type for k in self.graph.routers_of(e))
+        return min((k for e in self.graph.endpoints("MS", r.cmd_topic_of(robot))
+                    if e.ros_type == cmd_type for k in self.graph.routers_of(e)), default=0)
 
     def _send(self, robot: int, v: float, omega: float) -> None:
         pub = self._pubs.get(robot)

@@ -80,3 +80,15 @@ def test_readiness_names_what_is_there_instead() -> None:
     x2 = readiness(cfg.ros2, 2, g.entities(), posed=True)
     assert x2.problems[0].startswith("/robot2/cmd_vel is subscribed as "
                                      "geometry_msgs/msg/TwistStamped (type hash RIHS01_000")
+
+
+def test_auto_refuses_a_cmd_topic_of_neither_type() -> None:
+    cfg = load_config(TURTLEBOTS)
+    g = Graph(clock=lambda: 0.0)
+    for key in _turtlebot(1, cmd_type="geometry_msgs/msg/Accel"):
+        g.on_token(key, True)
+    x = readiness(cfg.ros2, 1, g.entities(), posed=True)
+    assert x.cmd_type is None and x.problems == (
+        "/robot1/cmd_vel is subscribed as geometry_msgs/msg/Accel by /robot1/turtlebot3_node; "
+        "cmd_type \"auto\" sends only geometry_msgs/msg/Twist or TwistStamped — set [ros2] "
+        "cmd_topic to a topic that takes one",)
