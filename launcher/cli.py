@@ -139,7 +139,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="show a progress bar (default: when stderr is a terminal)")
     sp.add_argument("--exact", action="store_true",
                     help="the per-robot reference path (swarm.law.control.control_step per robot, "
-                         "what a lockstep run equals bit for bit) instead of the vectorized one")
+                         "what a lockstep run equals bit for bit) instead of the compiled one")
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
     sp.add_argument("n", type=number_above(1, int, inclusive=True),

@@ -1,4 +1,4 @@
-"""Robot i's control law: formation (5)-(7), tracking (17)-(18), combined (19)-(22).
+"""Robot i's control law: formation (5)-(7), tracking (16)-(18), combined (19)-(22).
 
 The one spelling of these equations: :func:`steer` (and :func:`wrap`), in plain floats and
 ``math`` only, which the agent process and ``swarm sim --exact`` call through

@@ -2,7 +2,7 @@
 
 There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
 :func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
-:func:`swarm.law.control.steer` (eqs. (5)-(7), (17)-(22)),
+:func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)),
 :func:`swarm.law.wheels.unicycle_to_wheels`
 (the inverse of eq. (2)), :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2),
 the exact arc of eq. (1)), :func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual

@@ -27,7 +27,8 @@ __all__ = ["simulate", "simulate_exact"]
 
 
 def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Trajectory:
-    """The run of ``cfg``: vectorized by default, the per-robot reference with ``exact``."""
+    """The run of ``cfg``: the compiled fast loop by default, the per-robot reference with
+    ``exact``."""
     if exact:
         return simulate_exact(cfg, progress=progress)
     ids = cfg.robot_ids

@@ -1,4 +1,4 @@
-"""Robot i's control law: formation eqs. (5)-(7) and tracking eqs. (17)-(18), as geometry."""
+"""Robot i's control law: formation eqs. (5)-(7) and tracking eqs. (16)-(18), as geometry."""
 
 from __future__ import annotations
 

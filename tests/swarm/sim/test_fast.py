@@ -41,7 +41,7 @@ def _with_duration(cfg: Config, duration: float) -> Config:
     return cfg.model_copy(update={"run": cfg.run.model_copy(update={"duration": duration})})
 
 
-def _vectorized(cfg: Config) -> Trajectory:
+def _fast(cfg: Config) -> Trajectory:
     ids = cfg.robot_ids
     rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
                     dtype=np.int64)
@@ -245,7 +245,7 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
         assert arc(x, y, th, wl, wr / 10, 0.01) == kinematics.arc(x, y, th, wl, wr / 10, 0.01)
 
 
-# --- closed loop: vectorized vs exact ------------------------------------------------------
+# --- closed loop: fast vs exact ------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
@@ -258,7 +258,7 @@ def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
 def test_paper_configs_agree_over_10s(configs_dir: Path, exact_10s: dict[str, Trajectory],
                                       name: str) -> None:
     cfg = _with_duration(load_config(configs_dir / f"{name}.toml"), 10.0)
-    _assert_equal(_vectorized(cfg), exact_10s[name])
+    _assert_equal(_fast(cfg), exact_10s[name])
 
 
 def _generated(n: int, seed: int, duration: float, leader: bool) -> Config:
@@ -276,7 +276,7 @@ def swarm30() -> tuple[Config, Trajectory]:
 @exactness
 def test_generated_swarm_agrees_over_10s(swarm30: tuple[Config, Trajectory]) -> None:
     cfg, ref = swarm30
-    got = _vectorized(cfg)
+    got = _fast(cfg)
     _assert_equal(got, ref)
     # The run exercises what the neighbour search must get right: sets that switch.
     R = cfg.potential.R_s
@@ -313,7 +313,7 @@ def test_collisions_never_nan(paper_dict: dict[str, Any]) -> None:
     robots = [(0.0, 0.0, 0.0), (10.0, 0.0, 1.0), (10.0, 0.0, -2.0), (60.0, 30.0, 0.5),
               (0.0, 34.0, 3.0)]
     cfg = _unchecked(paper_dict, robots, 3.0)
-    got, ref = _vectorized(cfg), simulate(cfg, exact=True)
+    got, ref = _fast(cfg), simulate(cfg, exact=True)
     assert np.isfinite(got.poses).all() and np.isfinite(got.u).all()
     _assert_equal(got, ref)
 
@@ -321,7 +321,7 @@ def test_collisions_never_nan(paper_dict: dict[str, Any]) -> None:
 def test_no_pairs_and_one_robot(make_config: ConfigFactory) -> None:
     for robots in ([(12.0, -7.0, 2.5)], [(0.0, 0.0, 0.3), (500.0, 0.0, -1.0)]):
         cfg = make_config(robots, run={"duration": 2.0})
-        got = _vectorized(cfg)
+        got = _fast(cfg)
         assert (got.poses == got.poses[0]).all()
 
 
