@@ -1,22 +1,19 @@
 """Runtime benchmark: real ``swarm up`` runs, each beside a bare-Zenoh baseline of the same run.
 
-``python -m bench [--quick] [--only micro,lockstep,realtime,density,profile]`` (from the
-repository root). Modules:
+``python -m bench [--quick] [--only SECTIONS]`` (from the repository root). Modules:
 
-- :mod:`bench.__main__` — the command line: which sections, how long, where the JSON goes;
-- :mod:`bench.sections` — the sections (lockstep, realtime, density, profile) as pairs of runs;
-- :mod:`bench.micro` — per-call costs in one process, and the memory of bare interpreters;
-- :mod:`bench.harness` — generated configs, starting and stopping ``swarm up`` and the bare
-  processes, the observer session, what is done while a run goes (:class:`~bench.harness.Hooks`);
-- :mod:`bench.measure` — tick rate from the clock, CPU per tick, memory, state -> cmd latency;
-- :mod:`bench.analysis` — what a run's trajectory and messages say (neighbourhood, pose
-  messages per tick, tick anatomy);
-- :mod:`bench.pyspy` — py-spy recordings and their summaries (when py-spy is installed);
-- :mod:`bench.targets` — every target of the brief, once, as data;
-- :mod:`bench.report` — the printed tables and the JSON file;
-- :mod:`bench.bare` and :mod:`bench.plan` — the bare-Zenoh baseline process and the plan of
-  a run it reads (standard library and Zenoh only: no pydantic, no numpy).
+- :mod:`bench.__main__` — the command line and the sections, in order;
+- :mod:`bench.sections` — the sections that start runs, each a config run by ``swarm up``,
+  by the baseline and by their variants;
+- :mod:`bench.harness` — the one harness: configs, starting and stopping either side,
+  the observer session, what is done while a run goes;
+- :mod:`bench.measure` — what a run says (tick rate, CPU, memory, latency, poses received);
+- :mod:`bench.results` — every figure of the JSON, as data; :mod:`bench.report` prints it;
+- :mod:`bench.targets` — every target of the brief, once;
+- :mod:`bench.micro`, :mod:`bench.pyspy`, :mod:`bench.sim_speed` — per-call costs, py-spy,
+  ``swarm sim`` speed (also alone: ``python -m bench.sim_speed``);
+- :mod:`bench.bare` — the bare-Zenoh baseline process (its docstring says what it must not
+  share with the product, and why); ``bench/sweep_speed.py`` times ``swarm sweep``.
 
-``bench/sim_speed.py`` (``swarm sim`` speed) is a separate script, not part of this benchmark.
 This package's ``__init__`` imports nothing, so a ``python -m bench.bare`` process stays bare.
 """

@@ -1,32 +1,17 @@
 """``python -m bench [--quick] [--only SECTIONS] [--no-profile]``, from the repository root.
 
-Sections (``--only main,micro,lockstep,realtime,density,memory,sim,profile``, all by
-default):
+Sections (all by default): **main** (``swarm up configs/two_leaders.toml`` as a user runs it,
+with its recorder and with ``--no-record``, spawn to exit), **micro** (per-call costs),
+**lockstep** (ticks/s at N = 3, 12, 50 with CPU per tick per role, beside the baseline, and
+the variants), **realtime** (N = 12 and 3 at 50 Hz: state -> cmd latency beside the
+baseline's, idle or with ``--load N``), **density** (N = 3 .. 50 at 400 cm: pose messages
+received per agent per tick against the neighbourhood), **memory** (every process by role,
+mid-run; a fresh interpreter per import set), **sim** (``swarm sim`` robot-steps/s) and
+**profile** (py-spy, when installed, and the tick anatomy).
 
-- **main** — the main job as a user runs it, ``swarm up configs/two_leaders.toml`` (the
-  paper's 120 s, 12,000 ticks), start-up and summary included, with its recorder and with
-  ``--no-record``: ticks/s and what the recorder costs;
-- **micro** — per-call costs in one process (:mod:`bench.micro`);
-- **lockstep** — ticks/s for N = 3, 12, 50 robot processes (``swarm gen`` configs, spacing
-  200 cm as in ``configs/swarm50.toml``), each beside the bare-Zenoh baseline, with CPU per
-  tick per role, and the variants (:mod:`bench.sections`);
-- **realtime** — N = 12 and the paper's N = 3 (``--rt-sizes``), 50 Hz control:
-  state(i, k) -> cmd(i, k) latency, p99 and worst against the baseline's of the same run
-  (idle, or on a machine made busy with ``--load N``);
-- **density** — N = 3, 12, 25, 50 at a constant, sparser spacing (400 cm): pose messages
-  received per agent per tick against the neighbourhood;
-- **memory** — RSS / USS / PSS of every role process by role, sampled mid-run in the
-  lockstep and realtime runs (one N = 12 lockstep pair when neither is selected), beside the
-  bare processes; and a fresh interpreter's RSS after each import set;
-- **sim** — ``swarm sim`` robot-steps/s at N = 3, 100, 1000, vectorized and exact, in-process
-  and as the whole command (:mod:`bench.sim_speed`);
-- **profile** — py-spy on an N = 3 run and on its baseline (skipped, with a note, when
-  py-spy is not installed), and the tick anatomy.
-
-Writes ``bench/results/runtime.json`` (``--out``), and the py-spy raw profiles beside it; the
-generated configs and run directories go to ``work/`` beside it. The machine may have 2
-cores: every run is bounded (a few seconds of sim time; the profiled run is stopped after
-its recording) and every process started here is stopped by its pid.
+Writes ``bench/results/runtime.json`` (``--out``), the py-spy profiles beside it, the configs
+and run directories in ``work/`` beside it. Every run is bounded; every process started is
+stopped by its pid.
 """
 
 from __future__ import annotations
@@ -38,8 +23,8 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -47,16 +32,9 @@ from swarm.config.model import load_config
 
 from .harness import ROOT, Quiet, busy_load
 from .micro import import_memory, micro
-from .report import print_report, print_targets, write_json
-from .results import Report
-from .sections import (
-    VARIANTS,
-    Context,
-    lockstep_pair,
-    main_job,
-    profile_section,
-    realtime_pair,
-)
+from .report import print_report, write_json
+from .results import LockstepRow, RealtimeResult, Report
+from .sections import VARIANTS, Context, lockstep_pair, main_job, profile_section, realtime_pair
 from .sim_speed import measure
 from .targets import evaluate
 
@@ -77,9 +55,8 @@ def _sizes(text: str) -> list[int]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m bench",
-                                 description="runtime benchmark: swarm up beside a bare-Zenoh "
-                                             "baseline of the same pattern")
+    ap = argparse.ArgumentParser(prog="python -m bench", description="runtime benchmark: "
+                                 "swarm up beside a bare-Zenoh baseline of the same pattern")
     ap.add_argument("--quick", action="store_true", help="shorter runs, fewer variants")
     ap.add_argument("--only", default=",".join(SECTIONS),
                     help=f"comma-separated sections out of {','.join(SECTIONS)}")
@@ -100,156 +77,132 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-@dataclass
-class _Sections:
-    """The sections, run in order; one that fails is reported and the others go on."""
+def header(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], dict[str, str]]:
+    """The report's code, machine and commands: what was run, where, with what."""
+    code = {"commit": _git("rev-parse", "--short", "HEAD"),
+            "uncommitted_runtime_changes": _git("status", "--porcelain", "--", "swarm", "bus",
+                                                "agents", "simworld", "leader", "launcher"
+                                                ).splitlines(),
+            "note": "the venv installs the repo editable: each run uses the working tree as it "
+                    "is when its processes start"}
+    machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+               "zenoh": getattr(zenoh, "__version__", "?"), "quick": args.quick,
+               "load_processes": args.load}
+    return code, machine, {
+        "this": " ".join([sys.executable, "-m", "bench", *sys.argv[1:]]),
+        "runtime": "swarm up CFG --no-record --out DIR --run-id ID --no-progress",
+        "baseline": f"{sys.executable} -m bench.bare world|agent PLAN --connect EP --run-id ID "
+                    "[--id I] [--replay poses.json]"}
 
-    args: argparse.Namespace
-    ctx: Context
-    report: Report
-    dur: dict[int, float]
-    """Simulated seconds of a lockstep run by N: enough ticks for a steady rate."""
-    rt_dur: float
-    prof_s: float
-    reps: dict[int, int]
-    t0: float = field(default_factory=time.perf_counter)
 
-    def progress(self, what: str) -> None:
-        print(f"[{time.perf_counter() - self.t0:6.1f} s] {what}", flush=True)
+def _sections(a: argparse.Namespace, ctx: Context, r: Report,
+              progress: Callable[[str], None]) -> dict[str, Callable[[], None]]:
+    # simulated seconds per run: enough ticks for a steady rate, bounded wall time on 2 cores
+    dur = {3: 3.0, 12: 2.0, 25: 1.0, 50: 1.0} if a.quick else {3: 10.0, 12: 5.0, 25: 3.0,
+                                                                50: 2.0}
+    reps = {} if a.quick else {3: 3, 12: 2}
 
-    def attempt(self, name: str, section: Callable[[], None]) -> None:
-        try:
-            section()
-        except Exception as err:  # a failed run must not cost the others' figures
-            self.report.errors[name] = "".join(traceback.format_exception(err))[-3000:]
-            self.progress(f"{name} FAILED: {type(err).__name__}: {err}")
+    def memory_of(run: str, pair: LockstepRow | RealtimeResult) -> None:
+        r.memory[run], r.memory[f"{run} baseline"] = pair.memory_runtime, pair.memory_baseline
 
-    def main(self) -> None:
+    def main() -> None:
         config = ROOT / "configs" / "two_leaders.toml"
-        steps = load_config(config).steps
-        m = main_job(self.ctx, config, steps, repeats=1 if self.args.quick else 2)
-        self.report.main = m
-        self.progress(f"main job: {m.ticks_per_s or 0:.0f} ticks/s with its recorder, "
-                      f"recorder {100 * (m.recorder_overhead or 0):.0f} % of the wall time")
+        r.main = m = main_job(ctx, config, load_config(config).steps, 1 if a.quick else 2)
+        progress(f"main job: {m.ticks_per_s or 0:.0f} ticks/s with its recorder, "
+                 f"recorder {100 * (m.recorder_overhead or 0):.0f} % of the wall time")
 
-    def micro(self) -> None:
-        self.ctx.quiet.wait()
-        self.report.micro = micro(self.ctx.work)
-        self.progress("micro done")
+    def micro_() -> None:
+        ctx.quiet.wait()
+        r.micro = micro(ctx.work)
 
-    def lockstep(self) -> None:
-        a, r = self.args, self.report
+    def lockstep() -> None:
         for n in _sizes(a.sizes):
-            variants = tuple(VARIANTS) if not a.quick or n <= 3 else (
-                "router of its own (swarm up before)",)
-            row = lockstep_pair(self.ctx, n, a.spacing, self.dur.get(n, 1.0), a.seed + n, "ls",
-                                repeats=self.reps.get(n, 1), variants=variants)
+            variants = tuple(VARIANTS) if not a.quick or n <= 3 else (next(iter(VARIANTS)),)
+            row = lockstep_pair(ctx, n, a.spacing, dur.get(n, 1.0), a.seed + n, "ls",
+                                repeats=reps.get(n, 1), variants=variants)
             r.lockstep.append(row)
-            r.memory[f"lockstep N={n}"] = row.memory_runtime
-            r.memory[f"lockstep N={n} baseline"] = row.memory_baseline
-            self.progress(f"lockstep N={n}: runtime {row.runtime.ticks_per_s or 0:.1f} t/s, "
-                          f"baseline {row.baseline.ticks_per_s or 0:.1f} t/s")
+            memory_of(f"lockstep N={n}", row)
+            progress(f"lockstep N={n}: runtime {row.runtime.ticks_per_s or 0:.1f} t/s, "
+                     f"baseline {row.baseline.ticks_per_s or 0:.1f} t/s")
 
-    def realtime(self) -> None:
-        a, r = self.args, self.report
+    def realtime() -> None:
         for n in _sizes(a.rt_sizes):
-            rt = realtime_pair(self.ctx, n, a.spacing, self.rt_dur, a.seed + n)
+            rt = realtime_pair(ctx, n, a.spacing, 4.0 if a.quick else 10.0, a.seed + n)
             r.realtime.append(rt)
-            r.memory[f"realtime N={n}"] = rt.memory_runtime
-            r.memory[f"realtime N={n} baseline"] = rt.memory_baseline
-            self.progress(f"realtime N={n}: p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
-                          f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
+            memory_of(f"realtime N={n}", rt)
+            progress(f"realtime N={n}: p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
+                     f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
 
-    def density(self) -> None:
-        a = self.args
+    def density() -> None:
         for n in _sizes(a.density_sizes):
-            row = lockstep_pair(self.ctx, n, a.density_spacing, self.dur.get(n, 1.0),
-                                a.seed + 100 + n, "dens", mem=False)
-            self.report.density.append(row)
+            row = lockstep_pair(ctx, n, a.density_spacing, dur.get(n, 1.0), a.seed + 100 + n,
+                                "dens", mem=False)
+            r.density.append(row)
             nb = row.neighbourhood
-            self.progress(f"density N={n}: rx/tick "
-                          f"{row.received_runtime.received_per_tick_mean or 0:.2f}, nbrs "
-                          f"{nb.neighbours_mean if nb else 0:.2f}")
+            rx = row.received_runtime.received_per_tick_mean
+            progress(f"density N={n}: rx/tick {rx or 0:.2f}, nbrs "
+                     f"{nb.neighbours_mean if nb else 0:.2f}")
 
-    def memory(self) -> None:
-        a, r = self.args, self.report
+    def memory() -> None:
         r.import_memory = import_memory()
         if not r.memory:  # no run sampled it: one N = 12 lockstep pair does
-            row = lockstep_pair(self.ctx, 12, a.spacing, self.dur[12], a.seed + 12, "mem")
-            r.memory["lockstep N=12"] = row.memory_runtime
-            r.memory["lockstep N=12 baseline"] = row.memory_baseline
-        self.progress("memory done")
+            memory_of("lockstep N=12", lockstep_pair(ctx, 12, a.spacing, dur[12], a.seed + 12,
+                                                     "mem"))
 
-    def sim(self) -> None:
-        self.ctx.quiet.wait()
-        # in-process: the best of 2 or 3, so numba's first load is not the simulation's time
-        self.report.sim = measure([3, 100, 1000], repeat=2 if self.args.quick else 3)
-        self.progress("sim done")
+    def sim() -> None:
+        ctx.quiet.wait()  # in-process: the best of 2 or 3, so numba's first load is not timed
+        r.sim = measure([3, 100, 1000], repeat=2 if a.quick else 3)
 
-    def profile(self) -> None:
-        self.report.profile = profile_section(self.ctx, self.prof_s, self.args.seed)
-        self.progress("profile done")
+    def profile() -> None:
+        r.profile = profile_section(ctx, 4 if a.quick else 8, a.seed)
+
+    return {"main": main, "micro": micro_, "lockstep": lockstep, "realtime": realtime,
+            "density": density, "memory": memory, "sim": sim, "profile": profile}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
-    only = {s.strip() for s in args.only.split(",") if s.strip()}
+    only = {s.strip() for s in args.only.split(",") if s.strip()} - (
+        {"profile"} if args.no_profile else set())
     if unknown := only - set(SECTIONS):
         ap.error(f"unknown sections: {', '.join(sorted(unknown))}")
-    if args.no_profile:
-        only.discard("profile")
-    work = args.out.parent / "work"
-    work.mkdir(parents=True, exist_ok=True)
     if args.load < 0:
         ap.error("--load must be >= 0")
+    work = args.out.parent / "work"
+    work.mkdir(parents=True, exist_ok=True)
     ctx = Context(work=work, results=args.out.parent,
                   quiet=Quiet(max_wait=args.quiet_wait,
                               threshold=args.quiet_threshold + args.load))
-    # sim seconds per run: enough ticks for a steady rate, bounded wall time on 2 cores
-    if args.quick:
-        dur = {3: 3.0, 12: 2.0, 25: 1.0, 50: 1.0}
-        rt_dur, prof_s, reps = 4.0, 4, {}
-    else:
-        dur = {3: 10.0, 12: 5.0, 25: 3.0, 50: 2.0}
-        rt_dur, prof_s, reps = 10.0, 8, {3: 3, 12: 2}
+    report = Report(*header(args))
+    t0 = time.perf_counter()
 
-    report = Report(
-        code={"commit": _git("rev-parse", "--short", "HEAD"),
-              "uncommitted_runtime_changes": _git(
-                  "status", "--porcelain", "--", "swarm", "bus", "agents", "simworld",
-                  "leader", "launcher").splitlines(),
-              "note": "the venv installs the repo editable: each run uses the working tree "
-                      "as it is when its processes start"},
-        machine={"cpus": os.cpu_count(), "python": sys.version.split()[0],
-                 "zenoh": getattr(zenoh, "__version__", "?"), "quick": args.quick,
-                 "load_processes": args.load},
-        commands={"this": " ".join([sys.executable, "-m", "bench", *sys.argv[1:]]),
-                  "runtime": "swarm up CFG --no-record --out DIR --run-id ID --no-progress",
-                  "baseline": f"{sys.executable} -m bench.bare world|agent PLAN --connect EP "
-                              "--run-id ID [--id I] [--replay poses.json]"})
-    run = _Sections(args, ctx, report, dur, rt_dur, prof_s, reps)
-    sections: dict[str, Callable[[], None]] = {
-        "main": run.main, "micro": run.micro, "lockstep": run.lockstep, "realtime": run.realtime,
-        "density": run.density, "memory": run.memory, "sim": run.sim, "profile": run.profile}
+    def progress(what: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {what}", flush=True)
+
+    sections = _sections(args, ctx, report, progress)
     with busy_load(args.load):
-        for name in SECTIONS:
-            if name in only:
-                run.attempt(name, sections[name])
-    report.elapsed_s = time.perf_counter() - run.t0
+        for name in (s for s in SECTIONS if s in only):
+            try:
+                sections[name]()
+                if name in ("micro", "memory", "sim", "profile"):
+                    progress(f"{name} done")
+            except Exception as err:  # a failed section must not cost the others' figures
+                report.errors[name] = "".join(traceback.format_exception(err))[-3000:]
+                progress(f"{name} FAILED: {type(err).__name__}: {err}")
+    report.elapsed_s = time.perf_counter() - t0
     report.foreign_cores_before_each_run = ctx.quiet.log
     write_json(report, args.out)  # kept should the report below fail
     report.targets = evaluate(report)
     report.code["commit_at_end"] = _git("rev-parse", "--short", "HEAD")
     write_json(report, args.out)
     print_report(report)
-    print_targets(report)
     c = report.code
-    print(f"\ncode: {c['commit']}..{c['commit_at_end']}"
-          + (f" + uncommitted {c['uncommitted_runtime_changes']}"
-             if c["uncommitted_runtime_changes"] else ""))
-    for name, err in report.errors.items():
-        print(f"\nsection {name} FAILED:\n{err}", file=sys.stderr)
+    print(f"\ncode: {c['commit']}..{c['commit_at_end']}" + (
+        f" + uncommitted {c['uncommitted_runtime_changes']}"
+        if c["uncommitted_runtime_changes"] else ""))
+    for name, text in report.errors.items():
+        print(f"\nsection {name} FAILED:\n{text}", file=sys.stderr)
     print(f"JSON: {args.out}  ({report.elapsed_s:.0f} s)")
     return 1 if report.errors else 0
 

@@ -18,56 +18,36 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
-from swarm.config.model import Config
 from swarm.law.control import control_step, robot_command, wheel_command
 from swarm.law.physics import step_robots
 from swarm.wire.cells import must_wait
 from swarm.wire.codec import decode, encode
 from swarm.wire.messages import Pose, RobotState, WheelCommand
 
+from .bare import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS
 from .harness import BARE, PY, ROOT, write_config
 from .measure import pct
-from .plan import ECHO_ALIVE, ECHO_BACK, ECHO_PING, HANDOFFS
 from .results import ImportMemory
 
 __all__ = ["import_memory", "micro"]
 
-F64 = NDArray[np.float64]
-
 
 def _us(fn: Callable[[], object], n: int = 3000) -> float:
-    best = min(timeit.repeat(fn, number=n, repeat=3))
-    return 1e6 * best / n
-
-
-def _control_law(peers: list[tuple[float, float]], cfg: Config) -> tuple[float, float]:
-    cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
-    return wheel_command(cmd.u, cmd.omega, cfg)
-
-
-def _world_step(poses: F64, w: F64, cfg: Config) -> object:
-    return step_robots(poses, w[:, 0], w[:, 1], cfg)
-
-
-def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
-    if up:
-        ev.set()
+    return 1e6 * min(timeit.repeat(fn, number=n, repeat=3)) / n
 
 
 def micro(work: Path) -> dict[str, float]:
     """Per-message costs, in this process, to read the profile against (µs per call)."""
     bc = write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)
-    cfg = bc.cfg
-    st = RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321, theta=1.2345678)
-    sb = encode(st)
-    wc = WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
-                      omega=0.45, theta_d=1.1, neighbours=[1, 2, 4, 5])
-    wb = encode(wc)
+    cfg, plan = bc.cfg, bc.plan
+    sb = encode(RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321,
+                           theta=1.2345678))
+    wb = encode(WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
+                             omega=0.45, theta_d=1.1, neighbours=[1, 2, 4, 5]))
     d = json.loads(sb)
     out: dict[str, float] = {
         "decode RobotState (codec.decode)": _us(lambda: decode(RobotState, sb, "k")),
@@ -81,23 +61,37 @@ def micro(work: Path) -> dict[str, float]:
         "json.dumps same dict": _us(lambda: json.dumps(d).encode()),
     }
     rng = np.random.default_rng(0)
+
+    def law(peers: list[tuple[float, float]]) -> tuple[float, float]:
+        cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
+        return wheel_command(cmd.u, cmd.omega, cfg)
+
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
-        out[f"robot_command + wheel_command, {k} peers"] = _us(
-            partial(_control_law, peers, cfg), 1000)
+        out[f"robot_command + wheel_command, {k} peers"] = _us(partial(law, peers), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
                     cfg), 1000)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
-    out["must_wait, 20 known peers"] = _us(lambda: must_wait(0.0, 0.0, known, bc.R_s, bc.v_max,
-                                                             bc.dt))
+    out["must_wait, 20 known peers"] = _us(
+        lambda: must_wait(0.0, 0.0, known, plan.R_s, plan.v_max, plan.dt))
     for n in (3, 50):
-        poses = rng.uniform(0, 500, (n, 3))
-        w = rng.uniform(-20, 20, (n, 2))
-        out[f"world step_robots, N={n}"] = _us(partial(_world_step, poses, w, cfg), 1000)
+        poses, w = rng.uniform(0, 500, (n, 3)), rng.uniform(-20, 20, (n, 2))
+        out[f"world step_robots, N={n}"] = _us(
+            partial(step_robots, poses, w[:, 0], w[:, 1], cfg), 1000)
     out |= _zenoh_costs(sb)
     out["threading.Condition ping-pong (2 hand-overs), p50"] = _condition_ping_pong()
     return {k: round(v, 2) for k, v in out.items()}
+
+
+def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
+    if up:
+        ev.set()
+
+
+def _p50_us(seconds: list[float]) -> float:
+    p50 = pct(seconds, 50)
+    return float("nan") if p50 is None else 1e6 * p50
 
 
 def _zenoh_costs(payload: bytes) -> dict[str, float]:
@@ -118,11 +112,10 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
                                       "--handoff", handoff], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, cwd=ROOT)
             try:
-                alive.wait(20)  # until the echo's subscriber is declared
-                time.sleep(0.3)
+                alive.wait(20)  # the echo's token is declared after its subscriber
                 rtts: list[float] = []
                 lost = 0
-                for _ in range(2000):
+                while len(rtts) + lost < 2000 and lost <= 20:
                     got.clear()
                     t0 = time.perf_counter()
                     ping.put(payload)
@@ -130,11 +123,8 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
                         rtts.append(time.perf_counter() - t0)
                     else:
                         lost += 1
-                        if lost > 20:
-                            break
-                p50 = pct(rtts, 50)
-                out[f"round trip router->echo process->router, {handoff} hand-over, p50"] = \
-                    float("nan") if p50 is None else 1e6 * p50
+                key = f"round trip router->echo process->router, {handoff} hand-over, p50"
+                out[key] = _p50_us(rtts)
             finally:
                 watch.undeclare()
                 stop_escalating([child])
@@ -143,7 +133,7 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
 
 
 def _condition_ping_pong(rounds: int = 3000) -> float:
-    """A thread hand-over via threading.Condition, the hop every callback → loop costs."""
+    """A thread hand-over via threading.Condition, the hop every callback -> loop costs."""
     cond = threading.Condition()
     v = [0, 0]  # [sent, acknowledged]
     lat: list[float] = []
@@ -167,8 +157,7 @@ def _condition_ping_pong(rounds: int = 3000) -> float:
                 cond.wait()
         lat.append(time.perf_counter() - t0)
     th.join()
-    p50 = pct(lat, 50)
-    return float("nan") if p50 is None else 1e6 * p50
+    return _p50_us(lat)
 
 
 IMPORT_SETS = {

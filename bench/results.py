@@ -1,27 +1,139 @@
-"""The benchmark's results as data: one row per lockstep size, the realtime pair, the profile,
-and the :class:`Report` that holds them (written as JSON by :mod:`bench.report`)."""
+"""The benchmark's results as data: every figure the JSON holds, in one place.
+
+:func:`bench.report.write_json` writes a :class:`Report` whole (``dataclasses.asdict``), so
+the JSON's key paths are these classes' fields; ``tests/bench/report_keys.txt`` holds them
+and ``tests/bench/test_keys.py`` fails on any that appears, goes or is renamed.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
 
-from .analysis import Neighbourhood, Phase, Received
-from .measure import CpuUsage, Latency, RoleMemory
-from .pyspy import Profiled
-from .sim_speed import Row as SimRow
+__all__ = ["CpuUsage", "ImportMemory", "Latency", "LatencyStats", "LockstepRow",
+           "MainJobResult", "Neighbourhood", "Phase", "ProfileResult", "Profiled",
+           "PySpySummary", "RealtimeResult", "Received", "Report", "RoleMemory", "RunSummary",
+           "SimRow", "TargetResult"]
 
-__all__ = [
-    "ImportMemory",
-    "LockstepRow",
-    "MainJobResult",
-    "ProfileResult",
-    "RealtimeResult",
-    "Report",
-    "RunSummary",
-    "SimRow",
-    "TargetResult",
-]
+
+@dataclass
+class CpuUsage:
+    """CPU per tick between two snapshots, by role (summed, per process) and thread group."""
+
+    ticks: int
+    wall_s: float
+    per_role_ms_per_tick: dict[str, float]
+    per_process_ms_per_tick: dict[str, float]
+    threads_ms_per_tick_per_process: dict[str, dict[str, float]]
+    ours_ms_per_tick: float  # every process of the run, and the bench's own
+    ours_sys_fraction: float | None
+    cores_busy_ours: float | None
+    cores_busy_foreign: float | None  # other processes in the same window
+    cores: int
+
+
+@dataclass(frozen=True)
+class RoleMemory:
+    n: int
+    rss_mb_mean: float
+    rss_mb_max: float
+    uss_mb_mean: float
+    uss_mb_max: float
+    pss_mb_mean: float
+    threads: int
+
+
+@dataclass(frozen=True)
+class LatencyStats:
+    """state(i, k) -> cmd(i, k) in ms, over every pair, and over the first cmd of each tick."""
+
+    pairs: int
+    p50_ms: float | None
+    p90_ms: float | None
+    p99_ms: float | None
+    max_ms: float | None
+    first_of_tick_p50_ms: float | None
+    first_of_tick_p99_ms: float | None
+    over_period: int | None = None  # commands later than one control period (wall ms)
+
+
+@dataclass(frozen=True)
+class Latency:
+    router: LatencyStats  # timed by the router's stamps (the primary figure)
+    arrival: LatencyStats  # the same pairs timed at the observer's callbacks
+
+
+@dataclass(frozen=True)
+class Neighbourhood:
+    """Peers within R_s, and in the agent's 3×3 block of cells: means over agents and ticks."""
+
+    neighbours_mean: float
+    neighbours_max: int
+    block_peers_mean: float
+    block_peers_max: int
+
+
+@dataclass(frozen=True)
+class Received:
+    """Pose messages an agent received per tick (summed over its peers), over the agents."""
+
+    agents_reporting: int
+    received_per_tick_mean: float | None
+    received_per_tick_max: float | None = None
+    status_neighbours_mean: float | None = None
+    missed: int = 0  # missed deadlines (the runtime's: as its agents report them)
+
+
+@dataclass(frozen=True)
+class Phase:
+    p50_us: float | None
+    mean_us: float
+
+
+@dataclass
+class PySpySummary:
+    samples: int
+    busy_fraction_of_one_core: float | None  # samples holding the GIL / (s x rate)
+    threads: dict[str, int]
+    self_: list[tuple[str, int, float]]  # (function (file:line), samples, % of samples)
+    inclusive: list[tuple[str, int, float]]  # (function (file), samples, %) on the stack
+    file: str = ""
+    gil_us_per_tick: float | None = None
+
+
+@dataclass
+class Profiled:
+    """The recordings of one run, by what was profiled ("world", "agent", "launcher")."""
+
+    mode: str = ""
+    rate: int = 0
+    seconds: float = 0.0
+    roles: dict[str, PySpySummary] = field(default_factory=dict)
+    errors: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class SimRow:
+    """``swarm sim`` at one N on one path ("vectorized" or "exact")."""
+
+    n: int
+    path: str
+    config: str
+    ticks: int
+    robot_steps: int
+    command_s: float | None = None
+    command_sim_s: float | None = None  # the sim's share as the command prints it
+    inproc_sim_s: float | None = None
+    phases_s: dict[str, float] = field(default_factory=dict)
+    backend: str = ""
+
+    @property
+    def command_rate(self) -> float | None:
+        return self.robot_steps / self.command_s if self.command_s else None
+
+    @property
+    def inproc_rate(self) -> float | None:
+        return self.robot_steps / self.inproc_sim_s if self.inproc_sim_s else None
 
 
 @dataclass
@@ -34,36 +146,29 @@ class RunSummary:
     tick_ms_p99: float | None
     ticks_seen: int
     stamp: str
-    cpu: CpuUsage | None
-    """CPU per tick of the median run, in its mid-run window."""
+    cpu: CpuUsage | None  # of the median run, in its mid-run window
     cores_busy_foreign_runs: list[float | None]
     wall_ticks_per_s: float | None = None
     startup_s: float | None = None
     rc: list[int | None] = field(default_factory=list)
     events: str = ""
-    stdout_tail: list[str] = field(default_factory=list)
-    """The last lines of ``swarm up`` when a run failed."""
+    stdout_tail: list[str] = field(default_factory=list)  # swarm up's last lines, if it failed
     timed_out: bool = False
-    errors: list[dict[str, Any]] = field(default_factory=list)
-    """Baseline processes that failed (their output)."""
+    errors: list[dict[str, Any]] = field(default_factory=list)  # baseline processes that failed
 
 
 @dataclass
 class MainJobResult:
-    """The main job as a user runs it: ``swarm up CONFIG``, start-up, run and summary, with
-    its recorder and with ``--no-record``, interleaved; wall time from spawn to exit."""
+    """``swarm up CONFIG`` as a user runs it, with its recorder and with ``--no-record``."""
 
     config: str
     steps: int
     wall_s_recorded: list[float]
     wall_s_unrecorded: list[float]
     rc: list[int]
-    log_messages: int | None
-    """Messages in the last recorded run's log (as its recorder reported them)."""
-    ticks_per_s: float | None = None
-    """steps / median wall time of the recorded runs: start-up and summary included."""
-    recorder_overhead: float | None = None
-    """(median recorded - median unrecorded wall) / median recorded wall."""
+    log_messages: int | None  # in the last recorded run's log, as its recorder reported
+    ticks_per_s: float | None = None  # steps / median recorded wall (start-up included)
+    recorder_overhead: float | None = None  # (recorded - unrecorded) / recorded, medians
 
 
 @dataclass
@@ -76,8 +181,7 @@ class LockstepRow:
     duration_s: float
     repeats: int
     R_s: float
-    cell_size: float
-    """The config's R_s and the pose cell edge s = R_s + 4 v_max dt."""
+    cell_size: float  # the pose cell edge s = R_s + 4 v_max dt
     runtime: RunSummary
     baseline: RunSummary
     tick_time_ratio_runtime_over_baseline: float | None
@@ -88,9 +192,7 @@ class LockstepRow:
     neighbourhood: Neighbourhood | None
     neighbourhood_error: str | None = None
     runtime_variants: dict[str, RunSummary] = field(default_factory=dict)
-    """The runtime itself with a config change (the lowlatency transport's [zenoh] table)."""
     variants: dict[str, RunSummary] = field(default_factory=dict)
-    """The baseline with one suggested change each (:data:`bench.sections.VARIANTS`)."""
 
 
 @dataclass
@@ -99,10 +201,8 @@ class RealtimeResult:
     control_rate_hz: float
     dt: float
     duration_s: float
-    period_ms: float
-    """One control period, wall ms: a command later than it came too late."""
-    priority: int
-    """The runtime's ``[realtime] priority`` (its tick path's SCHED_FIFO; 0: normal)."""
+    period_ms: float  # one control period, wall ms: a command later than it came too late
+    priority: int  # the runtime's [realtime] priority (its tick path's SCHED_FIFO; 0: off)
     method: str
     runtime: Latency
     baseline: Latency
@@ -114,11 +214,8 @@ class RealtimeResult:
     memory_baseline: dict[str, RoleMemory]
     runtime_variants: dict[str, Latency] = field(default_factory=dict)
     variants: dict[str, Latency] = field(default_factory=dict)
-    steal: tuple[float | None, float | None] = (None, None)
-    """The host's steal over the runtime's and the baseline's run (a share of CPU time)."""
-    self_report: str = ""
-    """The recorded run's own timing line (``swarm up``'s "realtime timing: ..."), beside
-    what the observer measured of the same run."""
+    steal: tuple[float | None, float | None] = (None, None)  # the host's, runtime / baseline
+    self_report: str = ""  # the recorded run's own "realtime timing: ..." line
 
 
 @dataclass
@@ -129,7 +226,6 @@ class ProfileResult:
     runtime_ticks_per_s_while_profiled: float | None
     baseline_ticks_per_s_while_profiled: float | None
     anatomy: dict[str, dict[str, Phase]] = field(default_factory=dict)
-    """"runtime", "baseline", "baseline, direct callbacks": tick phases (router stamps)."""
 
 
 @dataclass(frozen=True)
@@ -141,12 +237,11 @@ class ImportMemory:
 
 @dataclass(frozen=True)
 class TargetResult:
-    """A target of the brief beside the measured figure (see :mod:`bench.targets`)."""
+    """A target of the brief beside the measured figure (:mod:`bench.targets`)."""
 
     name: str
     quantity: str
-    requirement: str
-    """E.g. ">= 1000", "<= 1.5x baseline"."""
+    requirement: str  # e.g. ">= 1000", "<= 1.5x baseline"
     value: float | None
     baseline: float | None
     met: bool
@@ -162,16 +257,12 @@ class Report:
     import_memory: dict[str, ImportMemory] | None = None
     lockstep: list[LockstepRow] = field(default_factory=list)
     realtime: list[RealtimeResult] = field(default_factory=list)
-    """One per robot count (N = 12, and the paper's N = 3)."""
     main: MainJobResult | None = None
     density: list[LockstepRow] = field(default_factory=list)
-    memory: dict[str, dict[str, RoleMemory]] = field(default_factory=dict)
-    """Per run ("lockstep N=12", "lockstep N=12 baseline", ...): memory by role, mid-run."""
+    memory: dict[str, dict[str, RoleMemory]] = field(default_factory=dict)  # by run, by role
     profile: ProfileResult | None = None
     sim: list[SimRow] = field(default_factory=list)
-    """``swarm sim``, vectorized and exact, in-process and as the whole command."""
     elapsed_s: float = 0.0
     foreign_cores_before_each_run: list[float] = field(default_factory=list)
     targets: list[TargetResult] = field(default_factory=list)
-    errors: dict[str, str] = field(default_factory=dict)
-    """Sections that failed: the end of their traceback (the other sections still ran)."""
+    errors: dict[str, str] = field(default_factory=dict)  # failed sections: their traceback

@@ -15,11 +15,22 @@ from __future__ import annotations
 
 import math
 import statistics
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from swarm.config.model import Config
 
-__all__ = ["RobotTiming", "Timing", "control_period_ticks", "format_timing", "late_warning"]
+__all__ = ["RobotTiming", "Timing", "control_period_ticks", "format_timing", "late_warning",
+           "percentile"]
+
+
+def percentile(data: Sequence[float], q: int) -> float:
+    """The q-th percentile (1 <= q <= 99) of ``data``, interpolated between the order
+    statistics (``statistics.quantiles``' "inclusive" method: numpy's default "linear"); nan
+    for no data. The project's one percentile: the benchmark's figures use it too."""
+    if len(data) < 2:
+        return data[0] if len(data) else math.nan
+    return statistics.quantiles(data, n=100, method="inclusive")[q - 1]
 
 
 def control_period_ticks(cfg: Config) -> int:
@@ -44,11 +55,8 @@ class RobotTiming:
         return (self.commands - 1) / ((self.last_wall - self.first_wall) / 1e9)
 
     def percentile(self, q: int) -> float:
-        """The q-th percentile (1 <= q <= 99) of the latencies, interpolated."""
-        data = self.latencies_ms
-        if len(data) < 2:
-            return data[0] if data else math.nan
-        return statistics.quantiles(data, n=100, method="inclusive")[q - 1]
+        """The q-th percentile (1 <= q <= 99) of the latencies (:func:`percentile`)."""
+        return percentile(self.latencies_ms, q)
 
 
 class Timing:
