@@ -11,7 +11,8 @@ from __future__ import annotations
 import operator
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from functools import partial
+from typing import Any, Literal
 
 from .results import LockstepRow, RealtimeResult, Report, SimRow, TargetResult
 from .sections import PEERS
@@ -44,13 +45,8 @@ class Target:
 
     def check(self, r: Report) -> TargetResult | None:
         v = self.value(r)
-        section = self.where.split()[0]
-        if v is None and not {"lockstep": lambda: _ls(r, self.where) is not None,
-                              "realtime": lambda: _rt(r, self.where) is not None,
-                              "density": lambda: len(r.density) >= 2,
-                              "memory": lambda: bool(r.memory),
-                              "main": lambda: r.main is not None,
-                              "sim": lambda: bool(r.sim)}[section]():
+        section, _, n = self.where.partition(" N=")
+        if v is None and not _RAN[section](r, int(n or 0)):
             return None
         return TargetResult(
             name=self.name, quantity=self.quantity, requirement=self.requirement, value=v,
@@ -59,24 +55,39 @@ class Target:
             detail="" if self.detail is None else self.detail(r))
 
 
-def _n(where: str) -> int:
-    return int(where.rpartition("=")[2])
+_RAN: dict[str, Callable[[Report, int], bool]] = {
+    "lockstep": lambda r, n: any(n == x.N for x in r.lockstep),
+    "realtime": lambda r, n: any(n == x.N for x in r.realtime),
+    "density": lambda r, n: len(r.density) >= 2, "memory": lambda r, n: bool(r.memory),
+    "main": lambda r, n: r.main is not None, "sim": lambda r, n: bool(r.sim)}
+"""Whether a target's section ran (then a figure missing from it is a miss)."""
 
 
-def _ls(r: Report, where: str) -> LockstepRow | None:
-    return next((row for row in r.lockstep if _n(where) == row.N), None)
+def _ls(n: int, figure: Callable[[LockstepRow], float | str | None]) -> Callable[[Report], Any]:
+    """A figure of the lockstep row at N = n (None: no such row)."""
+    return lambda r: next((figure(x) for x in r.lockstep if n == x.N), None)
 
 
-def _rt(r: Report, where: str) -> RealtimeResult | None:
-    return next((rt for rt in r.realtime if _n(where) == rt.N), None)
+def _rt(n: int, figure: Callable[[RealtimeResult], float | str | None]
+        ) -> Callable[[Report], Any]:
+    return lambda r: next((figure(x) for x in r.realtime if n == x.N), None)
 
 
-def _sim(r: Report, n: int, path: str) -> SimRow | None:
-    return next((row for row in r.sim if row.n == n and row.path == path), None)
+def _sim(n: int, path: str, figure: Callable[[SimRow], float | str | None]
+         ) -> Callable[[Report], Any]:
+    return lambda r: next((figure(x) for x in r.sim if x.n == n and x.path == path), None)
 
 
-def _ticks(where: str, side: Literal["runtime", "baseline"]) -> Figure:
-    return lambda r: None if (row := _ls(r, where)) is None else getattr(row, side).ticks_per_s
+def _text(figure: Callable[[Report], Any]) -> Callable[[Report], str]:
+    return lambda r: figure(r) or ""
+
+
+def _main(figure: Literal["ticks_per_s", "recorder_overhead"]) -> Figure:
+    return lambda r: None if r.main is None else getattr(r.main, figure)
+
+
+def _over(a: float | None, b: float | None) -> float | None:
+    return a / b if a and b else None
 
 
 def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
@@ -88,70 +99,31 @@ def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
     return "baseline", row.baseline.ticks_per_s
 
 
-def _over(a: float | None, b: float | None) -> float | None:
-    return a / b if a and b else None
-
-
-def _best_tick_ratio(where: str) -> Figure:
+def _best_ratio(row: LockstepRow) -> float | None:
     """The runtime's tick time over the best bare topology's."""
-    return lambda r: None if (row := _ls(r, where)) is None else \
-        _over(_best_bare(row)[1], row.runtime.ticks_per_s)
+    return _over(_best_bare(row)[1], row.runtime.ticks_per_s)
 
 
-def _best_detail(where: str) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        if (row := _ls(r, where)) is None:
-            return ""
-        name, tps = _best_bare(row)
-        return f"against {name} ({tps or 0:.1f} ticks/s)"
-
-    return detail
+def _best_detail(row: LockstepRow) -> str:
+    name, tps = _best_bare(row)
+    return f"against {name} ({tps or 0:.1f} ticks/s)"
 
 
-def _main(figure: Literal["ticks_per_s", "recorder_overhead"]) -> Figure:
-    return lambda r: None if r.main is None else getattr(r.main, figure)
-
-
-def _main_tick_ratio(r: Report) -> float | None:
-    """The main job's tick time (start-up included) over the best bare topology's at N = 3."""
-    row = _ls(r, "N=3")
-    return _over(None if row is None else _best_bare(row)[1], _main("ticks_per_s")(r))
-
-
-_Stat = Literal["p99_ms", "max_ms"]
-_RATIOS: tuple[tuple[str, _Stat], ...] = (("p99", "p99_ms"), ("worst", "max_ms"))
-"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
-
-
-def _latency(where: str, side: Literal["runtime", "baseline"], stat: _Stat = "p99_ms"
-             ) -> Figure:
-    """A realtime run's state -> cmd figure (router stamps), ms."""
-    return lambda r: None if (rt := _rt(r, where)) is None else \
-        getattr(getattr(rt, side).router, stat)
-
-
-def _latency_ratio(where: str, stat: _Stat) -> Figure:
-    def figure(r: Report) -> float | None:
-        mine, bare = _latency(where, "runtime", stat)(r), _latency(where, "baseline", stat)(r)
-        return mine / bare if mine is not None and bare else None
-
-    return figure
+def _latency_ratio(rt: RealtimeResult, stat: Literal["p99_ms", "max_ms"]) -> float | None:
+    """The runtime's figure over the baseline's of the same run (router stamps)."""
+    mine, bare = getattr(rt.runtime.router, stat), getattr(rt.baseline.router, stat)
+    return mine / bare if mine is not None and bare else None
 
 
 def _f(v: float | None) -> str:
     return "-" if v is None else f"{v:.1f}"
 
 
-def _late_detail(where: str) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        if (rt := _rt(r, where)) is None:
-            return ""
-        mine, bare = rt.runtime.router, rt.baseline.router
-        return (f"{_f(mine.p99_ms)} / {_f(bare.p99_ms)} ms p99, worst {_f(mine.max_ms)} / "
-                f"{_f(bare.max_ms)} ms; later than one period ({rt.period_ms:g} ms): "
-                f"{mine.over_period} / {bare.over_period} of {mine.pairs} / {bare.pairs}")
-
-    return detail
+def _late_detail(rt: RealtimeResult) -> str:
+    mine, bare = rt.runtime.router, rt.baseline.router
+    return (f"{_f(mine.p99_ms)} / {_f(bare.p99_ms)} ms p99, worst {_f(mine.max_ms)} / "
+            f"{_f(bare.max_ms)} ms; later than one period ({rt.period_ms:g} ms): "
+            f"{mine.over_period} / {bare.over_period} of {mine.pairs} / {bare.pairs}")
 
 
 def _density(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
@@ -204,54 +176,50 @@ def _agent_rss(baseline: bool) -> Figure:
                           for role, m in roles.items() if role == "agent"), default=None)
 
 
-def _sim_rate(n: int, path: str) -> Figure:
-    return lambda r: None if (row := _sim(r, n, path)) is None else row.command_rate
+def _sim_detail(row: SimRow) -> str:
+    if not row.inproc_rate:
+        return ""
+    return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
 
 
-def _sim_detail(n: int) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        if (row := _sim(r, n, "vectorized")) is None or not row.inproc_rate:
-            return ""
-        return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
-
-    return detail
-
-
+_RATIOS: tuple[tuple[str, Literal["p99_ms", "max_ms"]], ...] = (
+    ("p99", "p99_ms"), ("worst", "max_ms"))
+"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
 _LAT = "of router stamp of cmd(i,k) - router stamp of state(i,k)"
 TARGETS: tuple[Target, ...] = (
     Target("main job >= 1000 ticks/s", "swarm up configs/two_leaders.toml with its recorder: "
            "ticks / wall time from spawn to exit (start-up and summary included)",
            ">=", 1000, _main("ticks_per_s"), " ticks/s",
-           baseline=_ticks("lockstep N=3", "baseline"), where="main"),
+           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="main"),
     Target("main job tick time <= 1.5x baseline",
            "the main job's wall time per tick (start-up included) / the best bare topology's "
-           "tick time at N=3 (lockstep section)",
-           "<=", 1.5, _main_tick_ratio, ratio_vs_baseline=True, where="main"),
+           "tick time at N=3 (lockstep section)", "<=", 1.5,
+           lambda r: _over(_ls(3, lambda x: _best_bare(x)[1])(r), _main("ticks_per_s")(r)),
+           ratio_vs_baseline=True, where="main"),
     Target("recorder <= 15 % of the main job", "(wall with the recorder - wall with "
            "--no-record) / wall with the recorder, the main job",
            "<=", 0.15, _main("recorder_overhead"), where="main"),
     Target("lockstep N=3 >= 1000 ticks/s",
            "steady-state ticks/s of swarm up (world/clock, router stamps), N=3, lockstep",
-           ">=", 1000, _ticks("lockstep N=3", "runtime"), " ticks/s",
-           baseline=_ticks("lockstep N=3", "baseline"), where="lockstep N=3"),
+           ">=", 1000, _ls(3, lambda x: x.runtime.ticks_per_s), " ticks/s",
+           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="lockstep N=3"),
     *(Target(f"lockstep N={n} tick time <= 1.5x baseline",
              f"tick time of swarm up / tick time of the best bare-Zenoh topology measured "
              f"(the baseline, or its agents-as-peers variant where run), N={n}",
-             "<=", 1.5, _best_tick_ratio(f"lockstep N={n}"), ratio_vs_baseline=True,
-             where=f"lockstep N={n}", detail=_best_detail(f"lockstep N={n}"))
+             "<=", 1.5, _ls(n, _best_ratio), ratio_vs_baseline=True,
+             where=f"lockstep N={n}", detail=_text(_ls(n, _best_detail)))
       for n in (3, 12)),
     Target("lockstep N=50 >= 0.8x baseline ticks/s",
            "ticks/s of swarm up / ticks/s of the best bare-Zenoh topology measured, N=50, "
-           "lockstep", ">=", 0.8,
-           lambda r: None if not (x := _best_tick_ratio("lockstep N=50")(r)) else 1.0 / x,
+           "lockstep", ">=", 0.8, _ls(50, lambda x: 1.0 / b if (b := _best_ratio(x)) else None),
            ratio_vs_baseline=True, where="lockstep N=50"),
     Target("realtime N=12 state->cmd p99 < 5 ms", f"p99 {_LAT}, N=12, realtime",
-           "<", 5.0, _latency("realtime N=12", "runtime"), " ms",
-           baseline=_latency("realtime N=12", "baseline"), where="realtime N=12"),
+           "<", 5.0, _rt(12, lambda x: x.runtime.router.p99_ms), " ms",
+           baseline=_rt(12, lambda x: x.baseline.router.p99_ms), where="realtime N=12"),
     *(Target(f"realtime N={n} state->cmd {what} <= 1.3x baseline",
              f"{what} {_LAT} of swarm up / the bare baseline's of the same run, N={n}, 50 Hz",
-             "<=", 1.3, _latency_ratio(f"realtime N={n}", stat), ratio_vs_baseline=True,
-             where=f"realtime N={n}", detail=_late_detail(f"realtime N={n}"))
+             "<=", 1.3, _rt(n, partial(_latency_ratio, stat=stat)), ratio_vs_baseline=True,
+             where=f"realtime N={n}", detail=_text(_rt(n, _late_detail)))
       for n in (12, 3) for what, stat in _RATIOS),
     Target("pose rx/tick follows the 3x3 block",
            "|pose msgs received per agent per tick - peers in its 3x3 block| / (block + 1), "
@@ -263,8 +231,9 @@ TARGETS: tuple[Target, ...] = (
     *(Target(f"swarm sim N={n} >= 10^6 robot-steps/s",
              f"robot-steps / wall time of the whole `swarm sim` command (start-up, file and "
              f"summary included), `swarm gen {n} --seed 1 --duration 20`",
-             ">=", SIM_TARGET, _sim_rate(n, "vectorized"), " robot-steps/s",
-             baseline=_sim_rate(n, "exact"), where="sim", detail=_sim_detail(n))
+             ">=", SIM_TARGET, _sim(n, "vectorized", lambda x: x.command_rate),
+             " robot-steps/s", baseline=_sim(n, "exact", lambda x: x.command_rate),
+             where="sim", detail=_text(_sim(n, "vectorized", _sim_detail)))
       for n in (100, 1000)),
     Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
            "<=", 50.0, _agent_rss(False), " MB", baseline=_agent_rss(True), where="memory"),
