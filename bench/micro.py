@@ -167,7 +167,9 @@ IMPORT_SETS = {
     "+ zenoh, pydantic (one model built)": "import zenoh, pydantic\n"
         "class M(pydantic.BaseModel):\n    a: int",
     "+ zenoh, msgspec": "import zenoh, msgspec",
-    "+ zenoh, swarm.wire.messages (msgspec; pydantic via swarm.config.model)":
+    # the key as the README and earlier results name it (the modules are now swarm.wire.messages
+    # and swarm.config.model)
+    "+ zenoh, swarm.messages (msgspec; pydantic via swarm.config)":
         "import zenoh, swarm.wire.messages",
     "agent role imports (agents.agent)": "import zenoh, agents.agent",
     "+ an open client session (no router)": "import zenoh, agents.agent; "

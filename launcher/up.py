@@ -453,7 +453,7 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
 def _report_timing(log_path: Path, cfg: Config) -> None:
     """A realtime run's control timing, from the recorder's ``swarm.analysis.timing``, and a warning
     when more commands than ``[realtime] late_warning`` came later than one period."""
-    timing = read_metadata(log_path, "swarm.analysis.timing")
+    timing = read_metadata(log_path, "swarm.timing")
     if not timing:
         return
     for line in format_timing(timing):

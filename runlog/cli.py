@@ -65,7 +65,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         log.require_undamaged()
         traj = trajectory_of(log, config_of(log))
         files = plot_trajectory(traj, args.output, unit=args.unit)
-        timing = log.metadata.get("swarm.analysis.timing")
+        timing = log.metadata.get("swarm.timing")
         samples = [decode(CommandTiming, m.data, m.topic) for m in log.messages
                    if m.topic == TIMING_TOPIC]
         if timing and samples:

@@ -97,7 +97,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
                      f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
-    timing = log.metadata.get("swarm.analysis.timing")
+    timing = log.metadata.get("swarm.timing")
     if timing:
         lines += format_timing(timing)
     if end:

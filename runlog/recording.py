@@ -162,7 +162,7 @@ class Recording:
             "endpoint": endpoint,
             "started_wall_ns": str(started),
         })
-        writer.metadata("swarm.config.model", config_metadata(cfg))
+        writer.metadata("swarm.config", config_metadata(cfg))
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 
@@ -281,5 +281,5 @@ class Recording:
             "finished_wall_ns": str(wall),
         })
         if self.deriver.timing is not None:
-            self.writer.metadata("swarm.analysis.timing", self.deriver.timing.metadata())
+            self.writer.metadata("swarm.timing", self.deriver.timing.metadata())
         self.writer.finish()

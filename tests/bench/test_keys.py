@@ -83,7 +83,7 @@ def test_the_headers_and_the_names_runs_are_filed_under_stay() -> None:
     assert list(IMPORT_SETS) == [
         "python + psutil", "+ zenoh", "+ zenoh, numpy", "+ zenoh, pydantic (one model built)",
         "+ zenoh, msgspec",
-        "+ zenoh, swarm.wire.messages (msgspec; pydantic via swarm.config.model)",
+        "+ zenoh, swarm.messages (msgspec; pydantic via swarm.config)",
         "agent role imports (agents.agent)", "+ an open client session (no router)",
         "bare baseline imports (bench.bare)"]
     assert list(_PHASES) == [

@@ -259,7 +259,7 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     assert timing is not None and int(timing.group(1)) == len(cmds), up.stdout
     assert len(re.findall(r"^  robot \d: \d+ commands at [\d.]+ Hz", up.stdout, re.M)) == 3
     assert readout.counts["/timing/commands"] == len(cmds)
-    assert readout.metadata["swarm.analysis.timing"]["commands"] == str(len(cmds))
+    assert readout.metadata["swarm.timing"]["commands"] == str(len(cmds))
     assert timing.group(0) in _swarm("log", "info", str(log)).stdout
     # ... timed on the router's stamps (each wire message's publish_time), not on when the
     # recorder got round to them (log_time): every command's latency is its publish_time

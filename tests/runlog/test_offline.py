@@ -66,7 +66,7 @@ def test_file_carries_config_version_run_id_and_mode(good_log: Path, scenario: S
     assert rec["length_unit"] == "cm" and rec["metres_per_length_unit"] == "0.01"
     assert rec["units_3d"].startswith("/tf, /robots/<i>/pose, /leaders/<l>/pose, /scene/links: m")
     assert "cm" in rec["units_raw"]
-    assert log.metadata["swarm.config.model"]["potential.r_d"] == "80.0"
+    assert log.metadata["swarm.config"]["potential.r_d"] == "80.0"
     assert log.metadata["swarm.recording.end"]["stopped_by"] == "test"
     assert config_of(log) == scenario.cfg
 
