@@ -28,11 +28,12 @@ def _single(cfg: Config) -> list[int]:
 
 
 def _sim_world(cfg: Config) -> list[int]:
-    return [0] if cfg.plant.kind is PlantKind.SIM else []
+    return [] if cfg.robot_ids_on(PlantKind.ROS2) else [0]
 
 
 def _ros2_world(cfg: Config) -> list[int]:
-    return [0] if cfg.plant.kind is PlantKind.ROS2 else []
+    """A world with some robot over ROS 2 (the others, if any, simulated beside them)."""
+    return [0] if cfg.robot_ids_on(PlantKind.ROS2) else []
 
 
 @dataclass(frozen=True)

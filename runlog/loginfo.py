@@ -9,6 +9,7 @@ from pathlib import Path
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing
 from swarm.config.model import Config, Mode
+from swarm.config.ros2 import PlantKind
 from swarm.wire.codec import decode, decode_any
 from swarm.wire.messages import NO_PEER, Event, EventKind, MessageError
 
@@ -123,6 +124,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
                  f"{cfg.run.mode.value}; r_d = {cfg.potential.r_d:g}, R_s = "
                  f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
                  + ("" if show_config else " (--config prints the TOML)"))
+    lines += _plants(cfg)
     if show_config:
         text = log.attachment("config.toml") or b""
         lines += ["  " + ln for ln in text.decode("utf-8", "replace").splitlines()]
@@ -142,8 +144,22 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     return "\n".join(lines)
 
 
+def _plants(cfg: Config) -> list[str]:
+    """With real robots: which robots were real and which virtual."""
+    real, virtual = cfg.robot_ids_on(PlantKind.ROS2), cfg.robot_ids_on(PlantKind.SIM)
+    if not real:
+        return []
+    return [f"robots: {len(real)} real (ros2): {', '.join(map(str, real))}"
+            + (f"; {len(virtual)} virtual (sim): {', '.join(map(str, virtual))}" if virtual
+               else "")]
+
+
 _INCIDENTS = (EventKind.FAULT, EventKind.ROBOT_LOST, EventKind.ROBOT_REJOINED,
-              EventKind.UNRESPONSIVE, EventKind.RESPONSIVE)
+              EventKind.UNRESPONSIVE, EventKind.RESPONSIVE, EventKind.STALE_POSE,
+              EventKind.POSE_RETURNED)
+_BACK = {EventKind.ROBOT_REJOINED: EventKind.ROBOT_LOST, EventKind.RESPONSIVE:
+         EventKind.UNRESPONSIVE, EventKind.POSE_RETURNED: EventKind.STALE_POSE}
+"""Each incident that ends one, and the incident it ends."""
 _EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_LOST,
             EventKind.UNRESPONSIVE, EventKind.COLLISION, EventKind.PEER_LEAVE)
 """What a fault can do to the run, as the world and the agents log it."""
@@ -202,16 +218,16 @@ def _incidents(log: LogReadout) -> list[str]:
         return []
     lines = [f"faults, losses and rejoins: {len(events)}"
              + (f" (and {unread} not readable as this version's Event)" if unread else "")]
-    gone: dict[int, float] = {}
+    gone: dict[tuple[EventKind, int], float] = {}
     for e in events:
         head = f"  t = {e.t:8.3f} s  {e.role} {e.id}: "
         if e.kind is EventKind.FAULT:
             lines.append(head + e.detail)
             continue
         line = head + f"{e.kind.value} robot {e.peer}"
-        if e.kind in (EventKind.ROBOT_LOST, EventKind.UNRESPONSIVE):
-            gone[e.peer] = e.t
-        elif (since := gone.pop(e.peer, None)) is not None:
+        if e.kind not in _BACK:
+            gone[e.kind, e.peer] = e.t
+        elif (since := gone.pop((_BACK[e.kind], e.peer), None)) is not None:
             line += f", back after {e.t - since:.3f} s"
         lines.append(line)
     return lines

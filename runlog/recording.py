@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 import swarm
 from swarm.config.model import Config, Mode
+from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.codec import decode, decode_any, encode, model_schema_bytes, schema_name
 from swarm.wire.keys import Keys, Kind, model_for, parse
@@ -109,6 +110,13 @@ def config_metadata(cfg: Config) -> dict[str, str]:
     return out
 
 
+def plant_metadata(cfg: Config) -> dict[str, str]:
+    """Which robots are real (driven over ROS 2) and which virtual (simulated by the world),
+    as id lists in the codec's encoding."""
+    return {"real": encode(cfg.robot_ids_on(PlantKind.ROS2)).decode(),
+            "virtual": encode(cfg.robot_ids_on(PlantKind.SIM)).decode()}
+
+
 class Recording:
     def __init__(
         self,
@@ -163,6 +171,7 @@ class Recording:
             "started_wall_ns": str(started),
         })
         writer.metadata("swarm.config.model", config_metadata(cfg))
+        writer.metadata("swarm.plant", plant_metadata(cfg))
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 

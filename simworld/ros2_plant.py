@@ -12,8 +12,9 @@ the only things taken from it are the poses made states here.
 
 It never leaves a robot driving when it cannot be sure of the command:
 
-- a robot whose pose is older than ``realtime.cmd_timeout`` is sent zero velocity until a
-  fresh pose arrives (``stale_pose`` event);
+- a robot whose pose is lost (older than ``realtime.cmd_timeout``; with motion capture,
+  :data:`simworld.pose_loss.LOSS_FRAMES` frames of its stream) is sent zero velocity until a
+  pose arrives again (``stale_pose``, then ``pose_returned``);
 - a pose that moved farther, or turned more, than the wheel limit allows in the time since
   the last one (plus ``ros2.jump_slack``) stops that robot for the rest of the run
   (``pose_jump``): a motion-capture swap or glitch;
@@ -39,11 +40,14 @@ from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key
 from bus.ros2_guard import Guard, GuardTask
 from bus.session import SessionError
 from swarm.config.model import Config
+from swarm.config.ros2 import PlantKind, PoseSource
 from swarm.law.control import wrap
 from swarm.law.kinematics import saturate_wheels
 from swarm.law.ros2_frame import FrameMap
 from swarm.law.wheels import wheels_to_unicycle
 from swarm.wire.messages import NO_PEER, EventKind
+
+from .pose_loss import LOSS_FRAMES, FrameIntervals, loss_after
 
 __all__ = ["Ros2Plant", "frame_maps", "velocities"]
 
@@ -55,12 +59,13 @@ importing Zenoh and rosbags: a second or two, more on a loaded machine)."""
 
 
 def frame_maps(cfg: Config) -> dict[int, FrameMap]:
-    """Each robot's map between the config's frame and its pose's frame."""
-    r = cfg.ros2
+    """Each ROS 2 robot's map between the config's frame and its pose's frame."""
+    r, real = cfg.ros2, set(cfg.robot_ids_on(PlantKind.ROS2))
     if r.pose_frame == "start":
-        return {rc.id: FrameMap.at_start(rc.start, r.metres_per_unit) for rc in cfg.robots}
+        return {rc.id: FrameMap.at_start(rc.start, r.metres_per_unit) for rc in cfg.robots
+                if rc.id in real}
     shared = FrameMap(*r.origin, r.metres_per_unit)
-    return {i: shared for i in cfg.robot_ids}
+    return dict.fromkeys(sorted(real), shared)
 
 
 def velocities(wheels: F64, cfg: Config) -> tuple[F64, F64]:
@@ -80,6 +85,7 @@ class _Latest:
         self.lock = threading.Lock()
         self.pose: dict[int, tuple[PlanarPose, float]] = {}
         self.arrived = threading.Condition(self.lock)
+        self.frames = FrameIntervals()
 
     def on_pose(self, robot: int) -> Callable[[Any], None]:
         def store(msg: Any) -> None:
@@ -87,14 +93,16 @@ class _Latest:
             if not all(map(math.isfinite, p)):
                 return  # never a state
             with self.lock:
-                self.pose[robot] = (p, self.clock())
+                self.pose[robot] = (p, now := self.clock())
+                self.frames.arrived(robot, now)
                 self.arrived.notify_all()
 
         return store
 
 
 class Ros2Plant:
-    """ROS 2 robots as the world's plant (realtime only: the config refuses lockstep)."""
+    """The config's ROS 2 robots as the world's plant (realtime only: the config refuses
+    lockstep); alone, or beside simulated ones in :class:`simworld.mixed_plant.MixedPlant`."""
 
     @classmethod
     def open(cls, role: Role) -> Ros2Plant:
@@ -103,7 +111,8 @@ class Ros2Plant:
         r = role.cfg.ros2
         node = Ros2Node.open(r.connect, r.domain_id, r.node, settings=r.zenoh)
         task = GuardTask(list(r.connect), r.domain_id, r.node,
-                         [(r.cmd_topic_of(i), r.cmd_type.value) for i in role.cfg.robot_ids],
+                         [(r.cmd_topic_of(i), r.cmd_type.value)
+                          for i in role.cfg.robot_ids_on(PlantKind.ROS2)],
                          r.cmd_frame_id, dict(r.zenoh))
         try:
             guard = Guard.start(task, timeout=GUARD_START_TIMEOUT)
@@ -118,7 +127,8 @@ class Ros2Plant:
         self.role, self.cfg, self.node, self.guard = role, role.cfg, node, guard
         self.clock = clock
         cfg, r = role.cfg, role.cfg.ros2
-        self.ids = cfg.robot_ids
+        self.ids = cfg.robot_ids_on(PlantKind.ROS2)
+        """The robots it drives, in id order: its rows of :meth:`poses` and :meth:`step`."""
         self.maps = frame_maps(cfg)
         self.latest = _Latest(clock)
         self._pubs: dict[int, Ros2Publisher] = {}
@@ -129,6 +139,8 @@ class Ros2Plant:
         self._taken: dict[int, float] = {}
         """When the pose in the states arrived, per robot (monotonic s)."""
         self.stale: set[int] = set()
+        self._lost_since: dict[int, float] = {}
+        """When the last pose before a loss arrived, per robot lost now (monotonic s)."""
         self.jumped: set[int] = set()
         self.tick = 0
         m = cfg.robot
@@ -178,23 +190,34 @@ class Ros2Plant:
                         "payloads on the robots' pose topics were not their CDR; dropped")
             self._malformed = self.node.malformed
         now = self.clock()
+        mocap, cap = self.cfg.ros2.pose is PoseSource.POSE, self.cfg.realtime.cmd_timeout
         with self.latest.lock:
             latest = dict(self.latest.pose)
-        timeout = self.cfg.realtime.cmd_timeout
+            limits = {i: loss_after(self.latest.frames.typical(i), mocap, cap) for i in latest}
         for row, i in enumerate(self.ids):
             if i not in latest:
                 continue
             ros, arrived = latest[i]
             if arrived != self._taken.get(i) and i not in self.jumped:
                 self._take(row, i, self.maps[i].to_config(*ros), arrived)
-            age = now - arrived
-            if age > timeout and i not in self.stale:
-                self.stale.add(i)
-                self._event(EventKind.STALE_POSE, i, f"no pose for {age:.3f} s (more than "
-                            f"cmd_timeout {timeout:g} s); robot sent zero velocity")
-            elif age <= timeout:
-                self.stale.discard(i)
+            self._watch_loss(i, now - arrived, limits[i], arrived)
         return self._poses
+
+    def _watch_loss(self, i: int, age: float, limit: float, arrived: float) -> None:
+        """A pose older than ``limit`` (:func:`simworld.pose_loss.loss_after`) is lost: the
+        robot is sent zero velocity until one arrives again."""
+        if age > limit and i not in self.stale:
+            self.stale.add(i)
+            self._lost_since[i] = arrived
+            why = (f"{LOSS_FRAMES} frames of its stream" if limit < self.cfg.realtime.cmd_timeout
+                   else "cmd_timeout")
+            self._event(EventKind.STALE_POSE, i, f"no pose for {age:.3f} s (more than "
+                        f"{limit:.3f} s, {why}); robot sent zero velocity")
+        elif age <= limit and i in self.stale:
+            self.stale.discard(i)
+            gap = arrived - self._lost_since.pop(i)
+            self._event(EventKind.POSE_RETURNED, i,
+                        f"poses again after {gap:.3f} s without; robot driven again")
 
     def _take(self, row: int, i: int, pose: tuple[float, float, float], arrived: float) -> None:
         """Accept a new pose unless it is implausible after the one before."""

@@ -1,6 +1,7 @@
 """The world role: the tick protocol (:mod:`simworld.tick`) around the config's plant: the
-simulated robots (:class:`simworld.plant.SimPlant`) or ROS 2 robots
-(:class:`simworld.ros2_plant.Ros2Plant`)."""
+simulated robots (:class:`simworld.plant.SimPlant`), ROS 2 robots
+(:class:`simworld.ros2_plant.Ros2Plant`), or both (:class:`simworld.mixed_plant.MixedPlant`:
+virtual robots beside real ones)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from swarm.config.model import Mode
 from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import NoStates, TrajectoryBuilder
 
+from .mixed_plant import MixedPlant
 from .plant import Plant, SimPlant
 from .ros2_plant import Ros2Plant
 from .tick import TickServer
@@ -43,7 +45,8 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
     """Wait for every member, then run the plant under the tick protocol to the end."""
     awaited = {role.keys.alive(name, i) for name, i in args.await_members}
     record = None if args.trajectory is None else TrajectoryBuilder()
-    truth = plant.truth if isinstance(plant, SimPlant) and role.cfg.realism.plant else None
+    truth = (plant.truth if isinstance(plant, SimPlant | MixedPlant) and role.cfg.realism.plant
+             else None)
     server = TickServer(role, plant, awaited, record, truth)
     role.announce()
     if not server.wait_for_members(args.startup_timeout):
@@ -84,9 +87,10 @@ def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:
 
 
 def run_world(role: Role, args: argparse.Namespace) -> int:
-    """The config's plant under the tick protocol: the simulated robots, or ROS 2 robots
-    (whose every first pose must arrive before the run may start)."""
-    if role.cfg.plant.kind is PlantKind.SIM:
+    """The config's plant under the tick protocol: the simulated robots, ROS 2 robots (whose
+    every first pose must arrive before the run may start), or both."""
+    real = role.cfg.robot_ids_on(PlantKind.ROS2)
+    if not real:
         return run_clock(role, args, SimPlant(role.cfg))
     try:
         plant = Ros2Plant.open(role)
@@ -101,7 +105,8 @@ def run_world(role: Role, args: argparse.Namespace) -> int:
             print(f"error: {role.name}: {plant.missing_line(robot)}", file=sys.stderr)
         if missing:
             return 1
-        return run_clock(role, args, plant)
+        both = len(real) < len(role.cfg.robots)
+        return run_clock(role, args, MixedPlant(role.cfg, plant) if both else plant)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -132,6 +132,9 @@ class RobotConfig(_Model):
     id: Id
     start: Pose
     """Initial (x, y, θ); θ = 0 points along +y (eq. (1))."""
+    plant: PlantKind | None = None
+    """What the world drives this robot through: ``"sim"`` (a virtual robot, integrated by
+    the world) or ``"ros2"`` (a real one, over ROS 2); default ``[plant] kind``."""
 
 
 class LeaderConfig(_Model):
@@ -255,6 +258,11 @@ class Config(_Model):
     def robot_ids(self) -> list[int]:
         return sorted(r.id for r in self.robots)
 
+    def robot_ids_on(self, kind: PlantKind) -> list[int]:
+        """The robots driven through ``kind`` (their own ``plant``, else ``[plant] kind``),
+        in id order."""
+        return sorted(r.id for r in self.robots if (r.plant or self.plant.kind) is kind)
+
     @property
     def steps(self) -> int:
         return round(self.run.duration / self.run.dt)
@@ -324,9 +332,13 @@ def _physics_problems(cfg: Config) -> list[str]:
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
-                                 sim_plant=cfg.plant.kind is PlantKind.SIM, dt=cfg.run.dt)
-    problems += ros2_problems(cfg.plant, cfg.ros2, realtime=cfg.run.mode is Mode.REALTIME,
-                              time_scale=cfg.realtime.time_scale, robot_ids=cfg.robot_ids)
+                                 sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt)
+    real = cfg.robot_ids_on(PlantKind.ROS2)
+    source = "plant.kind" if cfg.plant.kind is PlantKind.ROS2 else next(
+        (f"robots[{k}].plant" for k, rc in enumerate(cfg.robots) if rc.plant is PlantKind.ROS2),
+        "")
+    problems += ros2_problems(cfg.ros2, source=source, realtime=cfg.run.mode is Mode.REALTIME,
+                              time_scale=cfg.realtime.time_scale, robot_ids=real)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):

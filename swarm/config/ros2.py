@@ -39,6 +39,7 @@ class PlantKind(StrEnum):
 
 class PlantConfig(_Table):
     kind: PlantKind = PlantKind.SIM
+    """Every robot's plant unless its ``[[robots]]`` entry names its own (``plant``)."""
 
 
 class PoseSource(StrEnum):
@@ -134,18 +135,20 @@ def _name_problem(field: str, text: str) -> str | None:
     return None
 
 
-def ros2_problems(plant: PlantConfig, ros2: Ros2Config, *, realtime: bool, time_scale: float,
+def ros2_problems(ros2: Ros2Config, *, source: str, realtime: bool, time_scale: float,
                   robot_ids: list[int]) -> list[str]:
-    """What the ROS 2 plant needs of the rest of the config, one line per problem."""
-    if plant.kind is not PlantKind.ROS2:
+    """What the ROS 2 plant needs of the rest of the config, one line per problem.
+    ``robot_ids``: the robots driven over ROS 2 (none: no problem); ``source``: the field
+    that makes them so (``plant.kind``, or the first ``robots[k].plant``)."""
+    if not robot_ids:
         return []
     problems = []
     if not realtime:
-        problems.append('plant.kind: "ros2" drives robots at the wall clock; it needs '
+        problems.append(f'{source}: "ros2" drives robots at the wall clock; it needs '
                         'run.mode = "realtime" (lockstep is for simulated robots)')
     if not math.isclose(time_scale, 1.0):
         problems.append(f"realtime.time_scale: {time_scale:g}: real robots run at the wall "
-                        'clock; plant.kind = "ros2" needs 1')
+                        f'clock; {source} = "ros2" needs 1')
     fields = [("namespace", ros2.namespace), ("pose_topic", ros2.pose_topic),
               ("cmd_topic", ros2.cmd_topic)]
     problems += [p for f, text in fields if text is not None

@@ -193,7 +193,10 @@ class EventKind(StrEnum):
     PLANT = "plant"
     """What the world drives a robot through (a ROS 2 plant: its router and topics)."""
     STALE_POSE = "stale_pose"
-    """A ROS 2 robot's pose is older than ``realtime.cmd_timeout``: it is sent zero velocity."""
+    """A ROS 2 robot's pose is lost (older than ``realtime.cmd_timeout``, or a few frames of a
+    motion-capture stream: :mod:`simworld.pose_loss`): it is sent zero velocity."""
+    POSE_RETURNED = "pose_returned"
+    """A ROS 2 robot whose pose was lost (``stale_pose``) has one again: driven again."""
     POSE_JUMP = "pose_jump"
     """A ROS 2 robot's pose moved beyond what its wheels allow: stopped for the rest of the run."""
 

@@ -9,7 +9,8 @@ last velocity it was sent forever, so whatever stops it is the bridge's doing.
 
 It places each robot at its config start (mapped to metres by ``[ros2]``: ``origin`` for a
 shared frame; odometry from each robot's start for ``frame = "start"``). Lines on stdin
-inject faults: ``stop ID`` (no more poses of robot ID), ``jump ID DX`` (its published pose
+inject faults: ``stop ID`` (no more poses of robot ID), ``drop ID S`` (none for S seconds,
+then back — a motion-capture dropout — and its end printed too), ``jump ID DX`` (its published pose
 shifted by DX metres along x from now on); each is acknowledged on stdout with the
 monotonic time it took effect; ``zero ID`` is answered when robot ID is next sent zero
 velocity. On SIGINT or SIGTERM it prints the last command of every

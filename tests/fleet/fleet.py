@@ -22,6 +22,7 @@ from rosbags.typesys import Stores, get_typestore
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber, ZenohSession
 
 from swarm.config.model import Config, load_config
+from swarm.config.ros2 import PlantKind
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 PHYSICS_HZ = 100.0
@@ -69,7 +70,8 @@ class Fleet:
         m = r.metres_per_unit
         x0, y0, phi0 = (0.0, 0.0, 0.0) if self.relative else r.origin
         self.robots: dict[int, Robot] = {}
-        for rc in cfg.robots:
+        real = cfg.robot_ids_on(PlantKind.ROS2)  # a config's virtual robots are the world's
+        for rc in (rc for rc in cfg.robots if rc.id in real):
             x, y, th = rc.start
             p = complex(x0, y0) + m * cmath.exp(1j * phi0) * complex(x, y)
             yaw = th + math.pi / 2 + phi0
@@ -162,8 +164,8 @@ class Fleet:
         print(f"fleet: robot {robot.id} zero at {t:.6f}", flush=True)
 
     def control(self) -> None:
-        """From stdin: ``stop ID``, ``jump ID DX`` (faults), ``zero ID`` (say when robot ID
-        is next sent zero velocity)."""
+        """From stdin: ``stop ID``, ``drop ID S``, ``jump ID DX`` (faults), ``zero ID`` (say
+        when robot ID is next sent zero velocity)."""
         for line in sys.stdin:
             words = line.split()
             if not words:
@@ -174,12 +176,20 @@ class Fleet:
                 continue
             with self.lock:
                 robot = self.robots[int(words[1])]
-                if words[0] == "stop":
+                if words[0] in ("stop", "drop"):
                     robot.silent = True
+                if words[0] == "drop":  # a dropout: its poses back after the seconds given
+                    threading.Timer(float(words[2]), self._back, args=(robot,)).start()
                 elif words[0] == "jump":
                     robot.shift += float(words[2])
                 now = time.monotonic()
             print(f"fleet: {line.strip()} at {now:.6f}", flush=True)
+
+    def _back(self, robot: Robot) -> None:
+        with self.lock:
+            robot.silent = False
+            now = time.monotonic()
+        print(f"fleet: robot {robot.id} poses back at {now:.6f}", flush=True)
 
     def report(self) -> dict[str, Any]:
         m = self.cfg.ros2.metres_per_unit
