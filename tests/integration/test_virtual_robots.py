@@ -1,7 +1,8 @@
 """Virtual robots beside real ones: `swarm up configs/turtlebots_plus_virtual.toml` drives the
 stand-in fleet's three TurtleBots (tests/fleet, on its own router, ROS 2 through ROBOTIS's
 zenoh-ros2-sdk) and simulates nine more in the world, as one 12-robot formation; every role
-is a real process. Waits are on printed lines and process ends."""
+is a real process; once ideal, once with [realism]'s plant terms on the virtual robots.
+Waits are on printed lines and process ends."""
 
 from __future__ import annotations
 
@@ -28,20 +29,25 @@ from .test_ros2 import FleetRun, _moving, fleets  # noqa: F401  (the fixture)
 DURATION = 30.0  # s: the formation is formed by 20 s (`swarm sim`: configs/ comment)
 
 
-def _config(tmp: Path, port: int) -> Path:
+REALISM = "[realism]\npose_sigma = 1.0\nwheel_lag = 0.08\nslip = 0.05\n"
+"""Sensing and actuation terms, which act on the virtual robots only."""
+
+
+def _config(tmp: Path, port: int, extra: str) -> Path:
     text = (CONFIGS / "turtlebots_plus_virtual.toml").read_text()
     text = re.sub(r"(?m)^connect = .*$", f'connect = ["tcp/127.0.0.1:{port}"]', text)
     text = re.sub(r"(?m)^duration = .*$", f"duration = {DURATION}", text)
     path = tmp / "tpv.toml"
-    path.write_text(text)
+    path.write_text(text + extra)
     return path
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("extra", ["", REALISM], ids=["ideal", "realism"])
 def test_three_turtlebots_and_nine_virtual_robots_form_one_formation(
-        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun]):  # noqa: F811
+        extra: str, tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun]):  # noqa: F811
     port = free_port()
-    path = _config(tmp_path, port)
+    path = _config(tmp_path, port, extra)
     cfg = load_config(path)
     real, virtual = cfg.robot_ids_on(PlantKind.ROS2), cfg.robot_ids_on(PlantKind.SIM)
     assert (real, len(virtual)) == ([1, 2, 3], 9)
@@ -67,6 +73,12 @@ def test_three_turtlebots_and_nine_virtual_robots_form_one_formation(
         np.testing.assert_allclose(traj.poses[-1, k, :2], rep["robots"][str(i)]["pose"],
                                    atol=3.0)
     assert np.abs(traj.poses[-1, 3:, :2] - traj.poses[0, 3:, :2]).max() > 50.0  # virtual moved
+    if extra:  # the virtual robots were told noisy poses; a real robot's reading is its truth
+        assert traj.sensed is not None
+        assert (traj.sensed[:, 3:, :2] != traj.poses[:, 3:, :2]).all()
+        np.testing.assert_array_equal(traj.sensed[:, :3], traj.poses[:, :3])
+    else:
+        assert traj.sensed is None
 
     # One formation: each robot's nearest neighbour at r_d (within the band), real or
     # virtual; the bonds (< 1.5 r_d) join all twelve; never a pair within c over the run.
