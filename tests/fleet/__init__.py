@@ -4,8 +4,9 @@
 router, speaking ROS 2 through ROBOTIS's zenoh-ros2-sdk — an implementation of rmw_zenoh
 independent of the bridge's (:mod:`bus.ros2`): it subscribes to each robot's ``cmd_vel``,
 integrates the unicycle at 100 Hz with a first-order actuation lag, and publishes each
-robot's ``odom`` (or ``pose``) at 50 Hz. Like a robot without a command timeout it holds the
-last velocity it was sent forever, so whatever stops it is the bridge's doing.
+robot's ``odom`` at 50 Hz (or ``pose`` at 100 Hz, as motion capture). Like a robot without a
+command timeout it holds the last velocity it was sent forever, so whatever stops it is the
+bridge's doing.
 
 It places each robot at its config start (mapped to metres by ``[ros2]``: ``origin`` for a
 shared frame; odometry from each robot's start for ``frame = "start"``). Lines on stdin

@@ -27,6 +27,8 @@ from swarm.config.ros2 import PlantKind
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 PHYSICS_HZ = 100.0
 POSE_HZ = 50.0
+MOCAP_HZ = 100.0
+"""PoseStamped as a motion-capture driver streams it: the system's frame rate (100-360 Hz)."""
 
 
 def sdk_types(ros_type: str) -> dict[str, Any]:
@@ -86,6 +88,7 @@ class Fleet:
                            router_port=port, **sdk_types(r.cmd_type.value))
             for i in self.robots]
         self.pose_type = r.pose.ros_type
+        self.pose_hz = MOCAP_HZ if self.pose_type == "geometry_msgs/msg/PoseStamped" else POSE_HZ
         self._pubs = {
             i: ROS2Publisher(r.pose_topic_of(i), self.pose_type, node_name=f"turtlebot{i}",
                              domain_id=r.domain_id, router_ip=host, router_port=port,
@@ -122,7 +125,7 @@ class Fleet:
             time.sleep(max(0.0, next_t - time.monotonic()))
 
     def publish(self) -> None:
-        """Every robot's pose at 50 Hz (unless it was silenced)."""
+        """Every robot's pose at its rate (unless it was silenced)."""
         next_t = time.monotonic()
         while not self.stopping.is_set():
             with self.lock:
@@ -130,7 +133,7 @@ class Fleet:
                        for i, r in self.robots.items() if not r.silent]
             for i, pose, v, w in out:
                 self._pubs[i].publish(**self._pose_fields(pose, v, w))
-            next_t += 1.0 / POSE_HZ
+            next_t += 1.0 / self.pose_hz
             time.sleep(max(0.0, next_t - time.monotonic()))
 
     def _pose_fields(self, pose: tuple[float, float, float], v: float, w: float
