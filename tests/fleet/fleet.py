@@ -182,7 +182,9 @@ class Fleet:
                 if words[0] in ("stop", "drop"):
                     robot.silent = True
                 if words[0] == "drop":  # a dropout: its poses back after the seconds given
-                    threading.Timer(float(words[2]), self._back, args=(robot,)).start()
+                    back = threading.Timer(float(words[2]), self._back, args=(robot,))
+                    back.daemon = True
+                    back.start()
                 elif words[0] == "jump":
                     robot.shift += float(words[2])
                 now = time.monotonic()
