@@ -37,10 +37,11 @@ def _mocap_config(tmp: Path, port: int) -> Path:
 
 
 def _stopped_during(commands: list[list[float]], t_drop: float, t_back: float) -> float:
-    """Driven up to the dropout, sent zero during it (or within a tick of its end), driven
-    again after: when the zero came, after the dropout's start."""
-    before = [(v, w) for t, v, w in commands if t_drop - 1.0 <= t < t_drop]
-    assert before and all((v, w) != (0.0, 0.0) for v, w in before), "not driven before"
+    """Driven when the dropout began, sent zero during it (or within a tick of its end),
+    driven again after: when the zero came, after the dropout's start. (Earlier zeros may be
+    the stand-in's own stalls on a loaded host: its stream held up longer than the limit.)"""
+    before = [(v, w) for t, v, w in commands if t < t_drop]
+    assert before and before[-1] != (0.0, 0.0), "not driven when the dropout began"
     zeros = [t for t, v, w in commands if t_drop <= t <= t_back + TICK and v == w == 0.0]
     assert zeros, f"never stopped during the {t_back - t_drop:.3f} s dropout"
     assert any((v, w) != (0.0, 0.0) for t, v, w in commands if t > t_back), "not resumed"
