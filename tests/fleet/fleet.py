@@ -22,10 +22,13 @@ from rosbags.typesys import Stores, get_typestore
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber, ZenohSession
 
 from swarm.config.model import Config, load_config
+from swarm.config.ros2 import PlantKind
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 PHYSICS_HZ = 100.0
 POSE_HZ = 50.0
+MOCAP_HZ = 100.0
+"""PoseStamped as a motion-capture driver streams it: the system's frame rate (100-360 Hz)."""
 
 
 def sdk_types(ros_type: str) -> dict[str, Any]:
@@ -69,7 +72,8 @@ class Fleet:
         m = r.metres_per_unit
         x0, y0, phi0 = (0.0, 0.0, 0.0) if self.relative else r.origin
         self.robots: dict[int, Robot] = {}
-        for rc in cfg.robots:
+        real = cfg.robot_ids_on(PlantKind.ROS2)  # a config's virtual robots are the world's
+        for rc in (rc for rc in cfg.robots if rc.id in real):
             x, y, th = rc.start
             p = complex(x0, y0) + m * cmath.exp(1j * phi0) * complex(x, y)
             yaw = th + math.pi / 2 + phi0
@@ -84,6 +88,7 @@ class Fleet:
                            router_port=port, **sdk_types(r.cmd_type.value))
             for i in self.robots]
         self.pose_type = r.pose.ros_type
+        self.pose_hz = MOCAP_HZ if self.pose_type == "geometry_msgs/msg/PoseStamped" else POSE_HZ
         self._pubs = {
             i: ROS2Publisher(r.pose_topic_of(i), self.pose_type, node_name=f"turtlebot{i}",
                              domain_id=r.domain_id, router_ip=host, router_port=port,
@@ -120,7 +125,7 @@ class Fleet:
             time.sleep(max(0.0, next_t - time.monotonic()))
 
     def publish(self) -> None:
-        """Every robot's pose at 50 Hz (unless it was silenced)."""
+        """Every robot's pose at its rate (unless it was silenced)."""
         next_t = time.monotonic()
         while not self.stopping.is_set():
             with self.lock:
@@ -128,7 +133,7 @@ class Fleet:
                        for i, r in self.robots.items() if not r.silent]
             for i, pose, v, w in out:
                 self._pubs[i].publish(**self._pose_fields(pose, v, w))
-            next_t += 1.0 / POSE_HZ
+            next_t += 1.0 / self.pose_hz
             time.sleep(max(0.0, next_t - time.monotonic()))
 
     def _pose_fields(self, pose: tuple[float, float, float], v: float, w: float
@@ -162,8 +167,8 @@ class Fleet:
         print(f"fleet: robot {robot.id} zero at {t:.6f}", flush=True)
 
     def control(self) -> None:
-        """From stdin: ``stop ID``, ``jump ID DX`` (faults), ``zero ID`` (say when robot ID
-        is next sent zero velocity)."""
+        """From stdin: ``stop ID``, ``drop ID S``, ``jump ID DX`` (faults), ``zero ID`` (say
+        when robot ID is next sent zero velocity)."""
         for line in sys.stdin:
             words = line.split()
             if not words:
@@ -174,12 +179,22 @@ class Fleet:
                 continue
             with self.lock:
                 robot = self.robots[int(words[1])]
-                if words[0] == "stop":
+                if words[0] in ("stop", "drop"):
                     robot.silent = True
+                if words[0] == "drop":  # a dropout: its poses back after the seconds given
+                    back = threading.Timer(float(words[2]), self._back, args=(robot,))
+                    back.daemon = True
+                    back.start()
                 elif words[0] == "jump":
                     robot.shift += float(words[2])
                 now = time.monotonic()
             print(f"fleet: {line.strip()} at {now:.6f}", flush=True)
+
+    def _back(self, robot: Robot) -> None:
+        with self.lock:
+            robot.silent = False
+            now = time.monotonic()
+        print(f"fleet: robot {robot.id} poses back at {now:.6f}", flush=True)
 
     def report(self) -> dict[str, Any]:
         m = self.cfg.ros2.metres_per_unit
