@@ -6,6 +6,7 @@ import argparse
 import sys
 from collections import Counter
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from bus.args import number_above, run_id
@@ -78,6 +79,31 @@ def cmd_plot(args: argparse.Namespace) -> int:
         return _error(f"{args.output}: cannot write ({err.strerror})")
     for f in files:
         print(f"wrote {f}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .rosbag.export import export
+    from .rosbag.layout import write_bag_layout
+
+    out = Path(args.ros2)
+    if not out.parent.is_dir():
+        return _error(f"{out.parent}: does not exist (the bag's directory is made in it)")
+    try:
+        res = export(args.log, out, metres=args.metres_per_unit, progress=sys.stderr.isatty())
+    except LogError as err:
+        return _error(str(err))
+    if args.layout is not None:
+        try:
+            print(f"wrote {write_bag_layout(res.config, args.layout)} (a Foxglove Studio layout "
+                  "for it: Layouts > Import)")
+        except OSError as err:
+            return _error(f"{args.layout}: cannot write ({err.strerror})")
+    print(f"wrote {res.path}: {res.messages:,} messages on {len(res.counts)} topics in "
+          f"{res.seconds:.2f} s ({res.metres_per_unit:g} m per length unit)")
+    width = max(map(len, res.counts), default=0)
+    for topic, n in sorted(res.counts.items()):
+        print(f"  {topic:<{width}}  {n:>8,}")
     return 0
 
 
@@ -163,6 +189,19 @@ def register_log_commands(add: Callable[..., Any]) -> None:
                    help="the directory the PNG files go into")
     p.add_argument("--unit", help="axis length unit (default: the config's run.length_unit)")
     p.set_defaults(fn=cmd_plot)
+
+    p = tool("export", "write a log as a ROS 2 bag (rosbag2, MCAP storage, CDR): /tf, poses, "
+                       "cmd_vel, markers, events and summary, in metres")
+    p.add_argument("log", help="the MCAP log")
+    p.add_argument("--ros2", required=True, metavar="DIR",
+                   help="the rosbag2 directory to write (new; its parent must exist)")
+    p.add_argument("--metres-per-unit", type=number_above(0, float), metavar="M",
+                   help="metres per config length unit (default: [ros2] metres_per_unit of a "
+                        "ROS 2 run, else run.length_unit's)")
+    p.add_argument("--layout", type=Path, metavar="FILE.json",
+                   help="also write a Foxglove Studio layout for the bag (a 3D panel: /tf "
+                        "frames and the markers)")
+    p.set_defaults(fn=cmd_export)
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")
     sp.add_argument("log", help="the MCAP log")

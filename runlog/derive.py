@@ -59,8 +59,8 @@ def metres_per_unit(unit: str) -> float | None:
     """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
     return _METRES.get(unit.strip().lower())
 
-_LAG = 2
-"""Tick k is complete once a state of tick k + _LAG arrives: the lockstep world cannot be two
+TICK_LAG = 2
+"""Tick k is complete once a state of tick k + TICK_LAG arrives: the lockstep world cannot be two
 ticks ahead of any message of tick k (it waits for every cmd(k), and cmd(k) needs ref(k))."""
 
 _LINK_COLOR = (0.2, 0.6, 1.0, 0.8)
@@ -160,7 +160,7 @@ class Deriver:
         if isinstance(msg, RobotState):
             if self.timing is not None:
                 self._state_seen[(msg.id, msg.tick)] = (wall, stamp)
-            out += self._complete(msg.tick - _LAG)
+            out += self._complete(msg.tick - TICK_LAG)
             tick = self._tick(msg.tick, msg.t, wall)
             if tick is not None:
                 tick.states[msg.id] = msg

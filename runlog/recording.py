@@ -37,7 +37,13 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
+__all__ = ["CDR", "FLUSH_INTERVAL", "ROS2MSG", "Liveliness", "Recording", "Sample",
+           "decode_sample"]
+
+CDR = "cdr"
+"""The message encoding of the ROS 2 messages a log keeps verbatim."""
+ROS2MSG = "ros2msg"
+"""Their schema encoding: the type's ROS 2 message definition."""
 
 FLUSH_INTERVAL = 0.5
 """Wall seconds between chunk flushes at most (the promise is: at least every second)."""
