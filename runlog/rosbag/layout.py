@@ -20,7 +20,7 @@ PANEL = "3D!swarm"
 def bag_layout(cfg: Config) -> dict[str, Any]:
     """The 3D panel of the log's layout, its topics the bag's markers."""
     panel = layout(cfg)["configById"][PANEL]
-    panel["foxglovePanelTitle"] = ("Swarm (m): /tf frames; robots, leaders, R_s discs, links "
+    panel["foxglovePanelTitle"] = ("Swarm (m): /tf frames; robots, leaders, R_s rims, links "
                                    "coloured by distance to r_d")
     panel["topics"] = {"/formation/markers": {"visible": True}}
     return {"configById": {PANEL: panel}, "globalVariables": {}, "userNodes": {},
