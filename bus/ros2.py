@@ -202,6 +202,8 @@ class Ros2Publisher:
 
 OnRos2 = Callable[[Any], None]
 """A subscription's callback: the decoded message (called on a Zenoh thread: store only)."""
+OnRaw = Callable[[bytes, int | None], None]
+"""A listener's callback: the CDR bytes and the router's stamp (ns), if any (store only)."""
 
 
 class Ros2Node:
@@ -268,6 +270,21 @@ class Ros2Node:
             self._session.declare_subscriber(topic_key(self.domain_id, topic, ros_type),
                                              on_sample),
             self._session.liveliness().declare_token(token)]
+
+    # -- the recorder's listener: what passes on the robots' router, as it is --------------
+
+    def listen(self, topic: str, ros_type: str, on_raw: OnRaw) -> None:
+        """Every sample of the topic as its CDR bytes, undecoded, with the robots' router's
+        stamp of it (ns since the Unix epoch; None without one). No graph token: a recording
+        of what passes (the robots' poses, the bridge's commands), not a subscription."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            ts = sample.timestamp
+            on_raw(sample.payload.to_bytes(),
+                   None if ts is None else ts.get_time_as_ntp64().as_nanos())
+
+        self._keep.append(self._session.declare_subscriber(
+            topic_key(self.domain_id, topic, ros_type), on_sample))
 
     def close(self) -> None:
         self._session.close()

@@ -13,6 +13,11 @@ and SIGTERM only set the role's stop flag: the loop then undeclares the subscrib
 the queue, derives what is pending and finishes the file (summary and footer). Chunks are
 flushed every FLUSH_INTERVAL, so even SIGKILL leaves a file that ``swarm log recover`` can
 finish.
+
+With ROS 2 robots (``[plant] kind = "ros2"``) it also listens on the robots' router, a
+second session as the world's plant holds (:class:`bus.ros2.Ros2Node`, read only: nothing
+of the run is declared there): every message on each robot's pose and command topic is kept
+as its CDR bytes on the channel named by the topic (:class:`runlog.recording.RosSample`).
 """
 
 from __future__ import annotations
@@ -24,16 +29,25 @@ import time
 from collections.abc import Sequence
 from contextlib import ExitStack
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bus.args import role_main
 from bus.role import Role
+from bus.session import SessionError
 from runlog.logfile import LogError, LogWriter
-from runlog.recording import FLUSH_INTERVAL, Liveliness, Recording, Sample
+from runlog.recording import FLUSH_INTERVAL, Liveliness, Recording, RosSample, Sample
 from swarm.config.model import Config
+from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import NoStates
 from swarm.wire.messages import Message
 
+if TYPE_CHECKING:
+    from bus.ros2 import Ros2Node
+
 __all__ = ["main", "record"]
+
+Inbox = queue.SimpleQueue[Sample | Liveliness | RosSample]
+"""What the callbacks hand the writer loop."""
 
 _QUIET = 0.2
 _GRACE = 2.0
@@ -44,7 +58,7 @@ def _error(line: str) -> int:
     return 1
 
 
-def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> None:
+def _drain(inbox: Inbox, rec: Recording) -> None:
     """After a stop signal, keep writing until the run has been quiet for _QUIET seconds
     (at most _GRACE): the roles are being stopped at the same moment, and what they sent
     last is still on its way."""
@@ -86,13 +100,36 @@ def _discard_unrecorded(writer: LogWriter) -> None:
             writer.path.unlink()
 
 
+def _listen_to_robots(cfg: Config, inbox: Inbox) -> Ros2Node | None:
+    """With ROS 2 robots: a session on their router hearing each robot's pose topic and
+    command topic (what the robots said, what they were told), every message as its bytes.
+    Raises :class:`SessionError` when the router cannot be reached."""
+    if cfg.plant.kind is not PlantKind.ROS2:
+        return None
+    from bus.ros2 import TYPESTORE, Ros2Node  # rosbags' typestore: only a ROS 2 run loads it
+
+    r = cfg.ros2
+    node = Ros2Node.open(r.connect, r.domain_id, f"{r.node}_recorder", settings=r.zenoh)
+    for i in cfg.robot_ids:
+        for topic, ros_type in ((r.pose_topic_of(i), r.pose.ros_type),
+                                (r.cmd_topic_of(i), r.cmd_type.value)):
+            definition = TYPESTORE.generate_msgdef(ros_type, ros_version=2)[0].encode()
+
+            def on_raw(data: bytes, stamp: int | None, topic: str = topic,
+                       ros_type: str = ros_type, definition: bytes = definition) -> None:
+                inbox.put(RosSample(topic, ros_type, definition, data, time.time_ns(), stamp))
+
+            node.listen(topic, ros_type, on_raw)
+    return node
+
+
 def record(role: Role, args: argparse.Namespace) -> int:
     """Record until the world's final clock or SIGINT/SIGTERM; 0 once the file is finished,
     1 on any error."""
     keys = role.keys
     rec: Recording = args.recording
     writer = rec.writer
-    inbox: queue.SimpleQueue[Sample | Liveliness] = queue.SimpleQueue()
+    inbox: Inbox = queue.SimpleQueue()
 
     def on_raw(topic: str, payload: bytes, msg: Message | None, refused: str | None,
                stamp: int | None) -> None:
@@ -103,6 +140,10 @@ def record(role: Role, args: argparse.Namespace) -> int:
 
     data_sub = role.subscribe_raw(keys.everything, on_raw)
     live_sub = role.watch_tokens(on_token)
+    try:
+        robots = _listen_to_robots(role.cfg, inbox)
+    except SessionError as err:
+        return _error(f"the robots' ROS 2 router: {err}")
     role.announce()
     print(f"recorder: recording {keys.everything} to {writer.path} "
           f"({role.cfg.run.mode.value}; log time = {'sim' if rec.lockstep else 'wall'} time)",
@@ -127,6 +168,8 @@ def record(role: Role, args: argparse.Namespace) -> int:
             _drain(inbox, rec)
         data_sub.undeclare()
         live_sub.undeclare()
+        if robots is not None:
+            robots.close()
         while True:
             try:
                 rec.add(inbox.get_nowait())

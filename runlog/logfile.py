@@ -91,8 +91,10 @@ class LogWriter:
     def _cannot_write(self, err: OSError) -> LogError:
         return LogError(f"{self.path}: cannot write ({_why(err)})")
 
-    def channel(self, topic: str, schema_name: str, schema: bytes | None) -> int:
-        """The channel id of ``topic``, registering it (and its schema) on first use."""
+    def channel(self, topic: str, schema_name: str, schema: bytes | None, *,
+                encoding: str = MESSAGE_ENCODING, schema_encoding: str = SCHEMA_ENCODING) -> int:
+        """The channel id of ``topic``, registering it (and its schema) on first use; in the
+        codec's encodings unless told (the ROS 2 messages kept as they came: CDR, ros2msg)."""
         cid = self._channels.get(topic)
         if cid is not None:
             return cid
@@ -100,9 +102,9 @@ class LogWriter:
         if schema is not None:
             sid = self._schemas.get(schema_name, 0)
             if not sid:
-                sid = self._mcap.register_schema(schema_name, SCHEMA_ENCODING, schema)
+                sid = self._mcap.register_schema(schema_name, schema_encoding, schema)
                 self._schemas[schema_name] = sid
-        cid = self._mcap.register_channel(topic, MESSAGE_ENCODING, sid)
+        cid = self._mcap.register_channel(topic, encoding, sid)
         self._channels[topic] = cid
         return cid
 

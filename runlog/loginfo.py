@@ -243,9 +243,14 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
             "damage": "; ".join(d.describe() for d in log.damage),
         })
         schema_data = {s.name: s.data for s in log.schemas.values()}
+        # each channel in its own encodings (a ROS 2 plant's kept messages are CDR, ros2msg)
+        encodings = {ch.topic: {"encoding": ch.message_encoding, "schema_encoding":
+                                log.schemas[ch.schema_id].encoding}
+                     for ch in log.channels.values() if ch.schema_id in log.schemas}
         for m in log.messages:
             cid = writer.channel(m.topic, m.schema_name,
-                                 schema_data.get(m.schema_name) if m.schema_name else None)
+                                 schema_data.get(m.schema_name) if m.schema_name else None,
+                                 **encodings.get(m.topic, {}))
             writer.write(cid, m.log_time, m.data, m.publish_time)
         writer.finish()
     except LogError:

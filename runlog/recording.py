@@ -37,7 +37,7 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["CDR", "FLUSH_INTERVAL", "ROS2MSG", "Liveliness", "Recording", "Sample",
+__all__ = ["CDR", "FLUSH_INTERVAL", "ROS2MSG", "Liveliness", "Recording", "RosSample", "Sample",
            "decode_sample"]
 
 CDR = "cdr"
@@ -77,6 +77,22 @@ class Liveliness(NamedTuple):
     topic: str
     alive: bool
     wall: int
+
+
+class RosSample(NamedTuple):
+    """A ROS 2 message heard on the robots' router (a ROS 2 plant's odometry or command),
+    kept as it came: its CDR bytes on the channel named by its topic, with a ros2msg schema."""
+
+    topic: str
+    """The ROS topic, fully qualified (``/robot1/odom``)."""
+    ros_type: str
+    """``nav_msgs/msg/Odometry``: the schema's name."""
+    definition: bytes
+    """The type's ros2msg definition (the schema's data)."""
+    payload: bytes
+    wall: int
+    stamp: int | None = None
+    """The robots' router's timestamp of it (ns since the Unix epoch), if it has one."""
 
 
 def _zenoh_version() -> str:
@@ -140,7 +156,8 @@ class Recording:
         run's Trajectory."""
         self._sim_ns = 0
         self._last_flush = time.monotonic()
-        self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
+        self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0,
+                       "ros2": 0}
         unit = cfg.run.length_unit
         metric = self.deriver.metric
         writer.metadata("swarm.recording", {
@@ -174,13 +191,15 @@ class Recording:
 
     # -- input ------------------------------------------------------------------------------
 
-    def add(self, item: Sample | Liveliness) -> bool:
+    def add(self, item: Sample | Liveliness | RosSample) -> bool:
         """Write ``item``; True when it is the world's end of the run."""
         if isinstance(item, Sample) and isinstance(item.message, WorldClock) \
                 and item.message.final:
             return self._end_marker(item, item.message)
         if isinstance(item, Liveliness):
             self._liveliness(item)
+        elif isinstance(item, RosSample):
+            self._ros(item)
         elif item.message is not None:
             self._message(item, item.message)
         elif item.error is not None:
@@ -253,6 +272,13 @@ class Recording:
                          t=self._seconds(ns))
         self._write("/diagnostics/liveliness", schema_name(Membership),
                     model_schema_bytes(Membership), ns, encode(rec), item.wall)
+
+    def _ros(self, s: RosSample) -> None:
+        self.counts["ros2"] += 1
+        cid = self.writer.channel(s.topic, s.ros_type, s.definition, encoding=CDR,
+                                  schema_encoding=ROS2MSG)
+        self.writer.write(cid, self._log_time(None, s.wall), s.payload,
+                          s.wall if s.stamp is None else s.stamp)
 
     # -- output -----------------------------------------------------------------------------
 

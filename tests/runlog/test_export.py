@@ -306,3 +306,31 @@ def test_a_damaged_log_is_refused_and_leaves_no_bag(good_log: Path, tmp_path: Pa
         export(bad, tmp_path / "bag")
     assert not (tmp_path / "bag").exists()
 
+
+def test_recover_keeps_a_cdr_channel_cdr(tmp_path: Path, scenario: Scenario):
+    """A log with ROS 2 messages kept verbatim, cut short and recovered: the copy's channel is
+    still CDR with its ros2msg schema, and it exports byte for byte."""
+    from bus.ros2 import encode as cdr
+    from bus.ros2 import twist
+    from runlog.logfile import read_log
+    from runlog.loginfo import recover
+    from runlog.recording import CDR, ROS2MSG, RosSample
+
+    writer = LogWriter(tmp_path / "cut.mcap")
+    rec = Recording(writer, scenario.cfg, run_id="cdr",
+                    config_text=scenario.config_path.read_bytes())
+    ros_type = "geometry_msgs/msg/Twist"
+    definition = TYPESTORE.generate_msgdef(ros_type, ros_version=2)[0].encode()
+    sent = [cdr(twist(0.01 * k, -0.02 * k, ros_type), ros_type) for k in range(50)]
+    for k, (topic, msg) in enumerate(scenario.messages[:400]):
+        rec.add(decode_sample(topic, encode(msg), time.time_ns()))
+        if k < len(sent):
+            rec.add(RosSample("/robot1/cmd_vel", ros_type, definition, sent[k], time.time_ns()))
+    writer.flush()  # the recorder killed here: no summary, no footer
+    recover(tmp_path / "cut.mcap", tmp_path / "fixed.mcap")
+    log = read_log(tmp_path / "fixed.mcap")
+    ch = next(c for c in log.channels.values() if c.topic == "/robot1/cmd_vel")
+    assert (ch.message_encoding, log.schemas[ch.schema_id].encoding) == (CDR, ROS2MSG)
+    msgs, _ = _read(export(tmp_path / "fixed.mcap", tmp_path / "bag").path)
+    assert [bytes(TYPESTORE.serialize_cdr(m, ros_type)) for _, m in msgs["/robot1/cmd_vel"]] \
+        == sent
