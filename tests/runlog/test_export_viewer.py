@@ -15,8 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import ROOT, short_config
-from .viewer_harness import LEADER_RGB, ROBOT_RGB, check, count_pixels, rfc3339, shots_dir
+from .conftest import ROOT
+from .viewer_harness import (
+    LEADER_RGB,
+    ROBOT_RGB,
+    check,
+    count_pixels,
+    fresh_run,
+    rfc3339,
+    shots_dir,
+)
 
 pytestmark = pytest.mark.slow  # a `swarm up` process tree, then Foxglove Studio in Chromium
 
@@ -25,12 +33,7 @@ def test_an_exported_bag_loads_in_foxglove_and_draws_tf_and_markers(tmp_path: Pa
                                                                      viewer_modules: Path):
     from rosbags.rosbag2 import Reader
 
-    cfg_path = short_config(tmp_path / "short.toml", duration=3.0)
-    run = tmp_path / "run"
-    up = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg_path), "--out",
-                         str(run), "--no-progress"], cwd=ROOT, capture_output=True,
-                        text=True, timeout=300, check=False)
-    assert up.returncode == 0, up.stdout + up.stderr
+    run = fresh_run(tmp_path)
     bag = tmp_path / "bag"
     layout = tmp_path / "bag_layout.json"
     done = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "export",

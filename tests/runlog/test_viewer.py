@@ -8,29 +8,29 @@ needs, and how it is installed: tests/runlog/viewer_harness.py.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from runlog.logfile import LogWriter, read_log
 
-from .conftest import ROOT, short_config
 from .schema_rules import foxglove_problems
-from .viewer_harness import LEADER_RGB, ROBOT_RGB, check, count_pixels, rfc3339, shots_dir
+from .viewer_harness import (
+    LEADER_RGB,
+    ROBOT_RGB,
+    check,
+    count_pixels,
+    fresh_run,
+    rfc3339,
+    shots_dir,
+)
 
 pytestmark = pytest.mark.slow  # Foxglove Studio installed from npm, driven in Chromium
 
 
 def test_a_fresh_log_loads_in_foxglove_with_zero_problems(tmp_path: Path,
                                                           viewer_modules: Path):
-    cfg = short_config(tmp_path / "short.toml", duration=3.0)
-    run = tmp_path / "run"
-    up = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg), "--out",
-                         str(run), "--no-progress"], cwd=ROOT, capture_output=True,
-                        text=True, timeout=300, check=False)
-    assert up.returncode == 0, up.stdout + up.stderr
+    run = fresh_run(tmp_path)
     log = read_log(run / "log.mcap")
     names = set(log.topic_schema().values())
     assert {"swarm.AgentStatus", "swarm.Event", "foxglove.SceneUpdate"} <= names

@@ -17,6 +17,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -27,8 +28,8 @@ from runlog.layout import shipped_layout_path
 
 from .conftest import ROOT
 
-__all__ = ["LEADER_RGB", "ROBOT_RGB", "check", "count_pixels", "rfc3339", "shots_dir",
-           "viewer_modules"]
+__all__ = ["LEADER_RGB", "ROBOT_RGB", "check", "count_pixels", "fresh_run", "rfc3339",
+           "shots_dir", "viewer_modules"]
 
 TOOL = ROOT / "tools" / "foxglove"
 CHROMIUM = Path("/usr/bin/chromium")
@@ -95,6 +96,19 @@ def check(modules: Path, out: Path, *args: str) -> dict[str, Any]:
     result: dict[str, Any] = json.loads(lines[-1])
     result["exit"] = done.returncode
     return result
+
+
+def fresh_run(tmp_path: Path) -> Path:
+    """A 3 s `swarm up` of the §6.2 run into ``tmp_path / "run"`` (its log is ``log.mcap``)."""
+    from .conftest import short_config
+
+    cfg = short_config(tmp_path / "short.toml", duration=3.0)
+    run = tmp_path / "run"
+    up = subprocess.run([sys.executable, "-m", "launcher.cli", "up", str(cfg), "--out",
+                         str(run), "--no-progress"], cwd=ROOT, capture_output=True,
+                        text=True, timeout=300, check=False)
+    assert up.returncode == 0, up.stdout + up.stderr
+    return run
 
 
 def shots_dir(tmp_path: Path, name: str) -> Path:
