@@ -2,7 +2,8 @@
 router carried and every velocity command sent, as their CDR bytes on channels named by their
 topics (``ros2msg`` schemas); `swarm log info` counts them and `swarm log export --ros2`
 copies them verbatim. Real processes: the stand-in fleet (tests/fleet) on its own router,
-`swarm up configs/turtlebots.toml` driving it.
+`swarm up configs/turtlebots.toml` driving it; the log opened in Foxglove Studio 1.48 (the
+viewer harness) with zero problems.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from swarm.config.model import load_config
 
 from ..integration.conftest import UpRun, up_runs  # noqa: F401 (the fixture)
 from ..integration.test_ros2 import FleetRun, _fleet_and_config, fleets  # noqa: F401
+from .viewer_harness import check, shots_dir
 
 pytestmark = pytest.mark.slow  # the stand-in fleet and a `swarm up` process tree
 
@@ -28,7 +30,8 @@ SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def test_the_robots_own_messages_are_in_the_log_and_the_bag(
-        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun]):  # noqa: F811
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun],  # noqa: F811
+        viewer_modules: Path):
     fleet, cfg_path = _fleet_and_config(tmp_path, fleets, duration=4.0)
     cfg = load_config(cfg_path)
     run = UpRun(cfg_path, tmp_path / "run")
@@ -57,6 +60,11 @@ def test_the_robots_own_messages_are_in_the_log_and_the_bag(
         got = [(v, w) for _, v, w in received[str(i)]["commands"]]
         assert [(t.linear.x, t.angular.z) for t in logged] == got[:len(logged)]
         assert len(logged) >= len(got) - 3
+    # Foxglove Studio reads the CDR channels with its ROS decoders: zero problems
+    res = check(viewer_modules, shots_dir(tmp_path, "ros2_log"), "--log",
+                str(run.out / "log.mcap"))
+    assert "error" not in res, res["error"]
+    assert res["problems"] == [] and res["console_problems"] == [], res
     info = subprocess.run([*SWARM, "log", "info", str(run.out / "log.mcap")],
                           capture_output=True, text=True, check=False)
     assert info.returncode == 0, info.stderr
