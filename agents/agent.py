@@ -21,6 +21,7 @@ from bus.role import Publisher, Role
 from swarm.analysis.timing import control_period_ticks
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
+from swarm.law.params import LawParams
 from swarm.wire.cells import CellTracker, cell_size, must_wait
 from swarm.wire.messages import (
     NO_PEER,
@@ -108,6 +109,7 @@ class _Agent:
         self.role = role
         cfg, keys, me = role.cfg, role.keys, role.id
         self.cfg, self.keys, self.me = cfg, keys, me
+        self.law = LawParams.of(cfg)
         lv = cfg.leader_of(me)
         self.inbox = _Inbox(me, None if lv is None else lv.id)
         self.v_max = cfg.robot.max_speed
@@ -196,7 +198,7 @@ class _Agent:
         self.role.report_malformed(st.tick, st.t)
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
                            [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
-                           None if ref is None else Reference.of(ref), self.cfg,
+                           None if ref is None else Reference.of(ref), self.law,
                            peer_ticks=[p.tick for _, p in peers],
                            ref_tick=NO_PEER if ref is None else ref.tick)
         # Events and status before the command: the world's final clock follows the last

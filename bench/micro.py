@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
-from swarm.config.model import Config
 from swarm.law.control import control_step, robot_command, wheel_command
+from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
 from swarm.wire.cells import must_wait
 from swarm.wire.codec import decode, encode
@@ -45,13 +45,13 @@ def _us(fn: Callable[[], object], n: int = 3000) -> float:
     return 1e6 * best / n
 
 
-def _control_law(peers: list[tuple[float, float]], cfg: Config) -> tuple[float, float]:
-    cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
-    return wheel_command(cmd.u, cmd.omega, cfg)
+def _control_law(peers: list[tuple[float, float]], law: LawParams) -> tuple[float, float]:
+    cmd = robot_command((0.0, 0.0, 0.3), peers, None, law)
+    return wheel_command(cmd.u, cmd.omega, law.body)
 
 
-def _world_step(poses: F64, w: F64, cfg: Config) -> object:
-    return step_robots(poses, w[:, 0], w[:, 1], cfg)
+def _world_step(poses: F64, w: F64, law: LawParams) -> object:
+    return step_robots(poses, w[:, 0], w[:, 1], law)
 
 
 def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
@@ -62,7 +62,7 @@ def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
 def micro(work: Path) -> dict[str, float]:
     """Per-message costs, in this process, to read the profile against (µs per call)."""
     bc = write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)
-    cfg = bc.cfg
+    law = LawParams.of(bc.cfg)
     st = RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321, theta=1.2345678)
     sb = encode(st)
     wc = WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
@@ -84,17 +84,17 @@ def micro(work: Path) -> dict[str, float]:
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
         out[f"robot_command + wheel_command, {k} peers"] = _us(
-            partial(_control_law, peers, cfg), 1000)
+            partial(_control_law, peers, law), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
-                    cfg), 1000)
+                    law), 1000)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(lambda: must_wait(0.0, 0.0, known, bc.R_s, bc.v_max,
                                                              bc.dt))
     for n in (3, 50):
         poses = rng.uniform(0, 500, (n, 3))
         w = rng.uniform(-20, 20, (n, 2))
-        out[f"world step_robots, N={n}"] = _us(partial(_world_step, poses, w, cfg), 1000)
+        out[f"world step_robots, N={n}"] = _us(partial(_world_step, poses, w, law), 1000)
     out |= _zenoh_costs(sb)
     out["threading.Condition ping-pong (2 hand-overs), p50"] = _condition_ping_pong()
     return {k: round(v, 2) for k, v in out.items()}

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from swarm.law.control import Reference, control_step
+from swarm.law.params import LawParams
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.cells import cell_of, cell_size
 from swarm.wire.keys import TOPICS
@@ -23,6 +24,7 @@ __all__ = ["runtime_messages"]
 def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
     """(key relative to the run root, message) in the order a lockstep tick publishes them."""
     cfg = traj.config
+    law = LawParams.of(cfg)
     ids = [int(i) for i in traj.robot_ids]
     lids = [int(i) for i in traj.leader_ids]
     follower_row = {ids.index(int(f)): m for m, f in enumerate(traj.followers)}
@@ -57,4 +59,4 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],
-                q[others, :2].tolist(), ref, cfg, peer_ticks=[k] * len(others), ref_tick=k)
+                q[others, :2].tolist(), ref, law, peer_ticks=[k] * len(others), ref_tick=k)

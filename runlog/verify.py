@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
+from swarm.law.params import LawParams
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
 from swarm.wire.messages import (
@@ -101,7 +102,7 @@ def _tick_of(m: LogMessage, base_ns: int, dt: float) -> int:
     return round((m.log_time - base_ns) / 1e9 / dt)
 
 
-def _expected(cmd_id: int, tick: _Inputs, cfg: Config) -> WheelCommand | str:
+def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelCommand | str:
     own = tick.states[cmd_id]
     peer_ids = sorted(j for j in tick.poses if j != cmd_id)
     peers = [(tick.poses[j].x, tick.poses[j].y) for j in peer_ids]
@@ -113,12 +114,12 @@ def _expected(cmd_id: int, tick: _Inputs, cfg: Config) -> WheelCommand | str:
             return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
     return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
-                        ref, cfg, peer_ticks=[own.tick] * len(peer_ids),
+                        ref, law, peer_ticks=[own.tick] * len(peer_ids),
                         ref_tick=own.tick if ref is not None else NO_PEER)
 
 
-def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config
-                   ) -> WheelCommand | str:
+def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
+                   law: LawParams) -> WheelCommand | str:
     """A realtime command recomputed from the inputs it records, or which is not logged."""
     own = by_tick[cmd.tick].states.get(cmd.id) if cmd.tick in by_tick else None
     if own is None:
@@ -139,7 +140,7 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config
             return f"the LeaderRef of leader {lv.id} at tick {cmd.ref_tick} is not in the log"
         ref = Reference.of(r)
     return control_step(cmd.id, own.tick, own.t, (own.x, own.y, own.theta), cmd.neighbours,
-                        peers, ref, cfg, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
+                        peers, ref, law, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
 
 
 def _differences(want: WheelCommand, got: WheelCommand) -> str:
@@ -182,6 +183,7 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
     state_ticks = [k for k, t in ticks.items() if t.states]
     if state_ticks:
         res.first_tick, res.last_tick = min(state_ticks), max(state_ticks)
+    law = LawParams.of(cfg)
     for k in sorted(ticks):
         tick = ticks[k]
         for i in sorted(tick.states.keys() | tick.cmds.keys()):
@@ -192,7 +194,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                     i, k, "duplicated", f"{len(cmds)} commands, {same} identical"))
             if cfg.run.mode is Mode.REALTIME:
                 if cmds:
-                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg), UNVERIFIABLE)
+                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law),
+                             UNVERIFIABLE)
                 continue
             if i not in tick.states:
                 res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
@@ -200,7 +203,7 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                 if i not in tick.excused:
                     res.divergences.append(Divergence(i, k, "missing"))
             else:
-                _compare(res, cmds[0], _expected(i, tick, cfg), "no inputs")
+                _compare(res, cmds[0], _expected(i, tick, cfg, law), "no inputs")
     return res
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm.config.model import Config
+from swarm.law.params import LawParams
 from swarm.sim.robots import Robots
 from swarm.wire.messages import TruePose
 
@@ -41,7 +42,7 @@ class SimPlant:
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
-        self.robots = Robots(cfg)
+        self.robots = Robots(cfg, LawParams.of(cfg))
 
     def poses(self) -> F64:
         return self.robots.sensed()

@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from swarm.config.model import PotentialConfig
-from swarm.law.gradient import COLLISION_MARGIN, coefficients, dJ
+from swarm.law.gradient import dJ
+from swarm.law.params import COLLISION_MARGIN, coefficients
 
 __all__ = ["J", "J_prime", "V", "lyapunov_W1", "potential_of_distances",
            "total_potential"]

@@ -4,51 +4,27 @@ commanded speed, before eq. (2) turns the wheels' speeds into (u, ω) for eq. (1
 :func:`actuate` is the one spelling, one wheel in plain floats (the world, ``swarm sim
 --exact`` and the compiled fast sim call it through :func:`swarm.law.physics.robot_step`). With
 every term off it returns the saturated command itself, so the realism-free run is today's
-to the bit. Slip draws come from their own stream of ``run.seed`` (:func:`slip_draws`).
+to the bit. Its terms are :class:`swarm.law.params.Actuation`, computed once from the config.
+Slip draws come from their own stream of ``run.seed`` (:func:`slip_draws`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from swarm.config.model import Config
 from swarm.law.kinematics import saturate
+from swarm.law.params import Actuation
 
-__all__ = ["NO_ACTUATION", "Actuation", "actuate", "actuation", "slip_draws", "zigzag"]
+__all__ = ["actuate", "slip_draws", "zigzag"]
 
 F64 = NDArray[np.float64]
 
 SLIP_STREAM = 3
 """The slip draws' stream of ``run.seed`` (the sensing noise has 1 and 2)."""
-
-
-class Actuation(NamedTuple):
-    """The wheels' terms, ready to apply: ``keep`` = e^{-dt/τ} and ``mean`` = τ/dt (1 - keep)
-    of the lag (``lags``), the speed ``quantum`` (0: none), whether the wheels ``slips``."""
-
-    lags: bool
-    keep: float
-    mean: float
-    quantum: float
-    slips: bool
-
-
-NO_ACTUATION = Actuation(False, 0.0, 1.0, 0.0, False)
-
-
-def actuation(cfg: Config) -> Actuation:
-    """:class:`Actuation` of a config (the exponential computed once, here, in Python)."""
-    r, dt = cfg.realism, cfg.run.dt
-    if r.wheel_lag > 0:
-        keep = math.exp(-dt / r.wheel_lag)
-        mean = r.wheel_lag / dt * -math.expm1(-dt / r.wheel_lag)
-    else:
-        keep, mean = 0.0, 1.0
-    return Actuation(r.wheel_lag > 0, keep, mean, r.wheel_quantum, r.slip > 0)
 
 
 def actuate(c: float, lagged: float, s: float, limit: float, a: Actuation

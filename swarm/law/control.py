@@ -5,7 +5,8 @@ The one spelling of these equations: :func:`steer` (and :func:`wrap`), in plain 
 :func:`control_step`, and the compiled fast sim (:mod:`swarm.sim.kernel`) compiles as it is.
 ``math``'s functions are the C library's, never numpy's run-time-dispatched SIMD kernels,
 so the result does not depend on the CPU's vector extensions; there is no numpy here, so an
-agent process does not load it.
+agent process does not load it. The gains and the body come in a
+:class:`swarm.law.params.LawParams` its caller builds once from the config.
 """
 
 from __future__ import annotations
@@ -14,13 +15,13 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
-from swarm.config.model import Config
 from swarm.law.gradient import gradient
+from swarm.law.params import Body, Gains, LawParams
 from swarm.law.wheels import unicycle_to_wheels
 from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
 
-__all__ = ["NO_REFERENCE", "Command", "Gains", "Reference", "control_step", "gains",
-           "robot_command", "steer", "wheel_command", "wrap"]
+__all__ = ["NO_REFERENCE", "Command", "Reference", "control_step", "robot_command", "steer",
+           "wheel_command", "wrap"]
 
 
 class Reference(NamedTuple):
@@ -45,22 +46,6 @@ class Command(NamedTuple):
     neighbours: list[bool]
     """Mask over the peers given: which were within R_s."""
     collision: bool
-
-
-class Gains(NamedTuple):
-    """k_g, k_a of eqs. (5)-(6) and k_1, k_2, k_3 of eqs. (17)-(18)."""
-
-    k_g: float
-    k_a: float
-    k1: float
-    k2: float
-    k3: float
-
-
-def gains(cfg: Config) -> Gains:
-    """:class:`Gains` of a config."""
-    f, tr = cfg.formation, cfg.tracking
-    return Gains(f.k_g, f.k_a, tr.k1, tr.k2, tr.k3)
 
 
 NO_REFERENCE = Reference(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -107,20 +92,20 @@ def robot_command(
     pose: tuple[float, float, float],
     peers_xy: Iterable[tuple[float, float]],
     ref: Reference | None,
-    cfg: Config,
+    law: LawParams,
 ) -> Command:
     """(u_i, ω_i) for robot i from its pose, its peers' positions (x, y) and its leader:
     :func:`swarm.law.gradient.gradient`, then :func:`steer`."""
     x, y, th = pose
-    g = gradient(x, y, peers_xy, cfg.potential)
+    g = gradient(x, y, peers_xy, law.field)
     u, omega, theta_d = steer(x, y, th, g.gx, g.gy, ref is not None,
-                              NO_REFERENCE if ref is None else ref, gains(cfg))
+                              NO_REFERENCE if ref is None else ref, law.gains)
     return Command(u, omega, theta_d, g.neighbours, g.collision)
 
 
-def wheel_command(u: float, omega: float, cfg: Config) -> tuple[float, float]:
+def wheel_command(u: float, omega: float, b: Body) -> tuple[float, float]:
     """Wheel speeds (ω_e, ω_d) for (u, ω), the inverse of eq. (2); the world saturates them."""
-    return unicycle_to_wheels(u, omega, cfg.robot.wheel_radius, cfg.robot.axle_length)
+    return unicycle_to_wheels(u, omega, b.r, b.L)
 
 
 def control_step(
@@ -131,7 +116,7 @@ def control_step(
     peer_ids: Sequence[int],
     peers_xy: Iterable[tuple[float, float]],
     ref: Reference | None,
-    cfg: Config,
+    law: LawParams,
     *,
     peer_ticks: Sequence[int] = (),
     ref_tick: int = NO_PEER,
@@ -144,8 +129,8 @@ def control_step(
     every caller sums the neighbours identically. ``peer_ticks`` (as ``peer_ids``) and
     ``ref_tick`` say which inputs it used; the command records those of its neighbours.
     """
-    cmd = robot_command(pose, peers_xy, ref, cfg)
-    wl, wr = wheel_command(cmd.u, cmd.omega, cfg)
+    cmd = robot_command(pose, peers_xy, ref, law)
+    wl, wr = wheel_command(cmd.u, cmd.omega, law.body)
     near = [n for n, inside in enumerate(cmd.neighbours) if inside]
     return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
                         theta_d=cmd.theta_d, neighbours=[peer_ids[n] for n in near],

@@ -2,8 +2,9 @@
 
 The one spelling of eq. (4)'s pair term with J' of eqs. (28)-(29): :func:`pair_force`, which
 :func:`gradient` sums for an agent (and ``swarm sim --exact``) and the compiled fast sim
-(:mod:`swarm.sim.kernel`) calls per neighbour pair. The coefficients of eq. (29) and J'(d) are
-here too, shared with the array forms in :mod:`swarm.analysis.potential`. No numpy here, so an agent
+(:mod:`swarm.sim.kernel`) calls per neighbour pair, with the constants of
+:class:`swarm.law.params.Field`. J'(d) is here too, shared with the array forms in
+:mod:`swarm.analysis.potential`. No numpy here, so an agent
 process, whose law this is, does not load it (``tests/agents``); only +, -, *, / and sqrt,
 which round the same on every CPU. Distances are in the config's length unit (cm for the
 paper configs); J' is in 1/length.
@@ -15,41 +16,14 @@ import math
 from collections.abc import Iterable
 from typing import Any, NamedTuple
 
-from swarm.config.model import PotentialConfig
+from swarm.law.params import Field
 
-__all__ = ["COLLISION_MARGIN", "Field", "Gradient", "coefficients", "dJ", "field", "gradient",
-           "pair_force"]
-
-COLLISION_MARGIN = 1e-3
-"""How far above the barrier a distance d <= c is evaluated, relative to r_d - c: a huge but
-finite repulsion, never NaN or infinity (the wheel-speed limit bounds what it does)."""
-
-
-def coefficients(p: PotentialConfig) -> tuple[float, float]:
-    """a_1 and a_2 of eq. (29)."""
-    den = p.r_d - 2 * p.c + p.R_s
-    return 1.0 / den, (p.R_s - p.c) * (p.r_d - p.c) / den
+__all__ = ["Gradient", "dJ", "gradient", "pair_force"]
 
 
 def dJ(s: Any, a1: float, a2: float) -> Any:
     """J'(d) of eq. (29) at s = d - c, for a float or an array alike."""
     return 1.0 / s - a2 / (s * s) - a1
-
-
-class Field(NamedTuple):
-    """The constants of the pair term: R_s, c, the collision floor of s = d - c, a_1, a_2."""
-
-    R_s: float
-    c: float
-    floor: float
-    a1: float
-    a2: float
-
-
-def field(p: PotentialConfig) -> Field:
-    """:class:`Field` of a config's potential."""
-    a1, a2 = coefficients(p)
-    return Field(p.R_s, p.c, COLLISION_MARGIN * (p.r_d - p.c), a1, a2)
 
 
 def pair_force(dx: float, dy: float, f: Field) -> tuple[float, float, bool, bool]:
@@ -80,14 +54,13 @@ class Gradient(NamedTuple):
 
 
 def gradient(xi: float, yi: float, peers_xy: Iterable[tuple[float, float]],
-             p: PotentialConfig) -> Gradient:
+             f: Field) -> Gradient:
     """∇_{r_i} V_i for robot i at (xi, yi) and peers at ``peers_xy``, (x, y) floats each.
 
     The sum is correctly rounded (math.fsum), so it does not depend on the order in which
     peers are given: an agent process, the exact sim and the compiled sim (which sums the
     same terms to the same correctly rounded value) agree exactly.
     """
-    f = field(p)
     near: list[bool] = []
     fx: list[float] = []
     fy: list[float] = []

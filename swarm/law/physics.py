@@ -3,39 +3,23 @@
 
 :func:`robot_step` (and :func:`wheel_step` within it) is the one spelling, for one robot in
 floats: the world process (through :func:`step_robots`), ``swarm sim --exact`` and the
-compiled fast sim all call it, so all integrate identically.
+compiled fast sim all call it, with the body and the actuation of one
+:class:`swarm.law.params.LawParams`, so all integrate identically.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.config.model import Config
-from swarm.law.actuation import NO_ACTUATION, Actuation, actuate
+from swarm.law.actuation import actuate
 from swarm.law.kinematics import arc, saturate
+from swarm.law.params import Actuation, Body, LawParams
 from swarm.law.wheels import wheels_to_unicycle
 
-__all__ = ["Body", "body", "robot_step", "step_robots", "wheel_step"]
+__all__ = ["robot_step", "step_robots", "wheel_step"]
 
 F64 = NDArray[np.float64]
-
-
-class Body(NamedTuple):
-    """A robot's wheel radius r, axle length L and wheel-speed limit, and the tick dt."""
-
-    r: float
-    L: float
-    max_wheel_speed: float
-    dt: float
-
-
-def body(cfg: Config) -> Body:
-    """:class:`Body` of a config."""
-    m = cfg.robot
-    return Body(m.wheel_radius, m.axle_length, m.max_wheel_speed, cfg.run.dt)
 
 
 def wheel_step(x: float, y: float, th: float, w_left: float, w_right: float, b: Body
@@ -61,14 +45,13 @@ def robot_step(x: float, y: float, th: float, c_left: float, c_right: float,
     return x, y, th, u, omega, end_l, end_r
 
 
-def step_robots(poses: F64, w_left: F64, w_right: F64, cfg: Config, *,
-                actuation: Actuation = NO_ACTUATION, lagged: F64 | None = None,
-                slip: F64 | None = None) -> tuple[F64, F64, F64]:
+def step_robots(poses: F64, w_left: F64, w_right: F64, law: LawParams, *,
+                lagged: F64 | None = None, slip: F64 | None = None) -> tuple[F64, F64, F64]:
     """:func:`robot_step` for every robot: poses one dt later and the applied (u, ω).
 
     ``lagged`` (N, 2), the wheels' lagged speeds, is advanced in place; ``slip`` (N, 2) is
-    this tick's slip draws (both only with an ``actuation`` that lags or slips)."""
-    b = body(cfg)
+    this tick's slip draws (both only with a ``law.actuation`` that lags or slips)."""
+    b, actuation = law.body, law.actuation
     out = np.empty((len(poses), 5))
     for a, (x, y, th) in enumerate(np.asarray(poses, dtype=float).tolist()):
         lag_l, lag_r = (0.0, 0.0) if lagged is None else lagged[a].tolist()

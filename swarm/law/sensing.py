@@ -12,7 +12,7 @@ per run from ``run.seed`` (:class:`Readings`), the same arrays for every path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,10 +39,12 @@ def sensed_pose(x: float, y: float, th: float, nx: float, ny: float, nth: float
     return x + nx, y + ny, th + nth
 
 
-@dataclass(frozen=True)
-class Readings:
-    """Which truth each tick's reading shows, and the noise of every frame."""
+class Readings(NamedTuple):
+    """Which truth each tick's reading shows, and the noise of every frame (a named tuple,
+    which the compiled loop takes as it is)."""
 
+    senses: bool
+    """Whether a reading is anything but the true pose of its tick (``[realism]``)."""
     source: I64
     """(steps + 1,): the tick whose true pose tick k's reading shows (≤ k)."""
     frame: I64
@@ -62,7 +64,7 @@ def readings(cfg: Config) -> Readings:
     r, dt, n = cfg.realism, cfg.run.dt, len(cfg.robots)
     k = np.arange(cfg.steps + 1)
     if not r.senses:
-        return Readings(k, k, np.zeros((0, n, 3)))
+        return Readings(False, k, k, np.zeros((0, n, 3)))
     rate = 1.0 / dt if r.pose_rate is None else r.pose_rate
     frame = np.maximum(np.floor((k * dt - r.pose_latency) * rate + _EPS), 0).astype(np.int64)
     source = np.minimum(np.floor(frame / (rate * dt) + _EPS).astype(np.int64), k)
@@ -72,5 +74,5 @@ def readings(cfg: Config) -> Readings:
     out = np.random.default_rng([seed, OUTLIER_STREAM]).random((frames, n)) < r.outlier_rate
     sigma_xy = np.where(out, r.outlier_sigma, r.pose_sigma)
     noise = z * np.stack([sigma_xy, sigma_xy, np.full((frames, n), r.heading_sigma)], axis=-1)
-    return Readings(source, frame, noise)
+    return Readings(True, source, frame, noise)
 

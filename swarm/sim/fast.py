@@ -18,12 +18,10 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from swarm.config.model import Config
-from swarm.law.actuation import actuation, slip_draws
-from swarm.law.control import gains
-from swarm.law.gradient import field
-from swarm.law.physics import body
+from swarm.law.actuation import slip_draws
+from swarm.law.params import LawParams
 from swarm.law.sensing import Readings, readings, sensed_pose
-from swarm.sim.kernel import kernel
+from swarm.sim.kernel import Leaders, Pairs, Tracks, Wheels, kernel
 from swarm.sim.neighbours import VerletList
 from swarm.sim.trajectory import Trajectory
 
@@ -46,11 +44,11 @@ def _readings(poses: F64, seen: Readings, k: int) -> list[tuple[float, float, fl
 
 
 def simulate_fast(
-    cfg: Config, q0: F64, leaders0: F64, lu: F64, lw: F64, follower_rows: I64, *,
-    progress: bool = False,
+    cfg: Config, law: LawParams, q0: F64, leaders0: F64, lu: F64, lw: F64, follower_rows: I64,
+    *, progress: bool = False,
 ) -> Trajectory:
-    """The closed loop of all robots: the ticks between two rebuilds of the neighbour list
-    in :mod:`swarm.sim.kernel`'s compiled loop.
+    """The closed loop of all robots under ``law`` (``LawParams.of(cfg)``): the ticks between
+    two rebuilds of the neighbour list in :mod:`swarm.sim.kernel`'s compiled loop.
 
     ``q0`` (n, 3) start poses in id order; ``leaders0`` (m, 3), ``lu``, ``lw`` the virtual
     leaders in id order and ``follower_rows`` (m,) the row of each one's follower.
@@ -61,19 +59,17 @@ def simulate_fast(
     poses[0] = q0
     leaders = np.empty((steps + 1, len(lu), 3))
     leaders[0] = leaders0
-    u_applied = np.empty((steps, n))
-    w_applied = np.empty((steps, n))
-    near = VerletList(cfg.potential.R_s, SKIN * cfg.potential.R_s)
-    law = (field(cfg.potential), gains(cfg), body(cfg), actuation(cfg))
-    senses, seen = cfg.realism.senses, readings(cfg)
+    seen = readings(cfg)
     sensed = poses
-    if senses:  # the readings, as the kernel makes them; tick 0's for the first list
+    if seen.senses:  # the readings, as the kernel makes them; tick 0's for the first list
         sensed = np.empty_like(poses)
         sensed[0] = _readings(poses, seen, 0)
-    realism = (sensed, senses, seen.source, seen.frame, seen.noise, cfg.realism.actuates,
-               np.zeros((n, 2)), slip_draws(cfg))
+    out = Tracks(poses, sensed, np.empty((steps, n)), np.empty((steps, n)), leaders)
     leader_of = np.full(n, -1, dtype=np.int64)
     leader_of[follower_rows] = np.arange(len(follower_rows))
+    lead = Leaders(np.asarray(lu, dtype=float), np.asarray(lw, dtype=float), leader_of)
+    wheels = Wheels(np.zeros((n, 2)), slip_draws(cfg))
+    near = VerletList(cfg.potential.R_s, SKIN * cfg.potential.R_s)
     robots = np.arange(n + 1)
     with tqdm(total=steps, desc="sim", unit="tick", disable=not progress, leave=False) as bar:
         k = 0
@@ -82,13 +78,11 @@ def simulate_fast(
             anchor = near.anchor
             assert anchor is not None
             by_j = np.argsort(j, kind="stable")
-            i_ptr = np.searchsorted(i, robots)
-            j_ptr = np.searchsorted(j[by_j], robots)
-            done = run(poses, leaders, u_applied, w_applied, k, steps, i, j, i_ptr, j_ptr, by_j,
-                       anchor, near.limit2, leader_of, np.asarray(lu, dtype=float),
-                       np.asarray(lw, dtype=float), *realism, *law)
+            pairs = Pairs(i, j, np.searchsorted(i, robots), np.searchsorted(j[by_j], robots),
+                          by_j, anchor, near.limit2)
+            done = run(k, steps, out, pairs, lead, seen, wheels, law)
             bar.update(done - k)
             k = done
-    if senses:  # the last tick's readings (the loop reads them up to the tick before)
+    if seen.senses:  # the last tick's readings (the loop reads them up to the tick before)
         sensed[steps] = _readings(poses, seen, steps)
-    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)
+    return Trajectory.of_run(cfg, poses, out.u, out.omega, leaders, sensed)

@@ -3,12 +3,16 @@
 There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
 :func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
 :func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)),
-:func:`swarm.law.wheels.unicycle_to_wheels`
-(the inverse of eq. (2)), :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2),
-the exact arc of eq. (1)), :func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual
-leader :func:`swarm.law.kinematics.arc` — the very functions the
-agent process and ``swarm sim --exact`` run, compiled by :func:`compiled` from their own code.
-Each robot's Σ_j is :mod:`swarm.sim.sums`' exactly-``math.fsum`` sum.
+:func:`swarm.law.control.wheel_command` (the inverse of eq. (2)),
+:func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2), the exact arc of eq. (1)),
+:func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual leader
+:func:`swarm.law.kinematics.arc` — the very functions the agent process and ``swarm sim
+--exact`` run, compiled by :func:`compiled` from their own code, with the same
+:class:`swarm.law.params.LawParams`. Each robot's Σ_j is :mod:`swarm.sim.sums`'
+exactly-``math.fsum`` sum. Its arguments are a few named tuples, which numba takes as they
+are: what it fills (:class:`Tracks`), the neighbour list (:class:`Pairs`), the virtual
+leaders (:class:`Leaders`), the readings (:class:`swarm.law.sensing.Readings`), the wheels'
+state (:class:`Wheels`) and the law's parameters.
 
 Why the result is the per-robot path's to the bit, on any CPU: the law uses +, -, *, /,
 sqrt, min, max (correctly rounded everywhere) and ``math``'s sin, cos, atan2, which numba
@@ -35,30 +39,29 @@ import sys
 import types
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.law import actuation, control, gradient, kinematics, physics, sensing, wheels
-from swarm.law.actuation import Actuation
-from swarm.law.control import NO_REFERENCE, Gains, Reference, steer
-from swarm.law.gradient import Field, pair_force
+from swarm.law import actuation, control, gradient, kinematics, params, physics, sensing, wheels
+from swarm.law.control import NO_REFERENCE, Reference, steer, wheel_command
+from swarm.law.gradient import pair_force
 from swarm.law.kinematics import arc
-from swarm.law.physics import Body, robot_step, wheel_step
-from swarm.law.sensing import sensed_pose
-from swarm.law.wheels import unicycle_to_wheels
+from swarm.law.params import LawParams
+from swarm.law.physics import robot_step, wheel_step
+from swarm.law.sensing import Readings, sensed_pose
 from swarm.sim import sums
 from swarm.sim.sums import exact_sum, force_sums, rounded
 
-__all__ = ["compiled", "kernel"]
+__all__ = ["Leaders", "Pairs", "Tracks", "Wheels", "compiled", "kernel"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
 _NO_SVML = "NUMBA_DISABLE_INTEL_SVML"
-_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, physics,
-                                      sensing, sums, wheels))
+_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, params,
+                                      physics, sensing, sums, wheels))
 
 
 def _law_digest() -> str:
@@ -69,28 +72,79 @@ def _law_digest() -> str:
     return h.hexdigest()[:16]
 
 
-def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
-         first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64, anchor: F64, limit2: float,
-         leader_of: I64, lu: F64, lw: F64, sensed: F64, senses: bool, source: I64, frame: I64,
-         noise: F64, actuates: bool, lagged: F64, slip: F64, f: Field, gains: Gains, b: Body,
-         act: Actuation) -> int:
-    """Advance ``poses``/``leaders`` from tick k up to ``k_end``, filling ``u_out``/``w_out``
-    (applied u, ω) and, when it ``senses``, ``sensed`` (the readings); stop early, returning
-    the tick, when a robot's reading has moved farther than √limit2 from ``anchor`` (the
-    Verlet list, of the readings, is then stale).
+class Tracks(NamedTuple):
+    """What the loop fills tick by tick: the run's arrays (row 0 of each pose array given)."""
 
-    Realism (:mod:`swarm.law.sensing`, :mod:`swarm.law.actuation`): tick k's readings are the true
-    poses of tick ``source[k]`` plus frame ``frame[k]``'s ``noise``; when it ``actuates``,
-    :func:`robot_step` with ``lagged`` (N, 2), the wheels' lagged speeds, and ``slip``
-    (steps, N, 2), the slip draws (read only when ``act`` slips), else :func:`wheel_step`
-    (what robot_step is without a term, one call fewer). The law is evaluated at the readings
-    and moves the true poses.
+    poses: F64
+    """(steps + 1, N, 3): the true poses."""
+    sensed: F64
+    """(steps + 1, N, 3): the readings (``poses`` itself when nothing senses)."""
+    u: F64
+    """(steps, N): the u applied over each tick."""
+    omega: F64
+    """(steps, N): the ω applied over each tick."""
+    leaders: F64
+    """(steps + 1, M, 3): the virtual leaders' poses."""
 
-    The list: unordered candidate pairs (first[p], second[p]) sorted by first, robot a's
-    pairs as the first member at p in [i_ptr[a], i_ptr[a + 1]), as the second at by_j[t] for
-    t in [j_ptr[a], j_ptr[a + 1]). ``leader_of[a]`` is the leader robot a follows, or -1.
+
+class Leaders(NamedTuple):
+    """The virtual leaders' inputs."""
+
+    u: F64
+    """(M,): each leader's u_rlv."""
+    omega: F64
+    """(M,): each leader's ω_rlv."""
+    of: I64
+    """(N,): the leader each robot follows, or -1."""
+
+
+class Pairs(NamedTuple):
+    """The Verlet list: unordered candidate pairs (first[p], second[p]) sorted by first, robot
+    a's pairs as the first member at p in [i_ptr[a], i_ptr[a + 1]), as the second at by_j[t]
+    for t in [j_ptr[a], j_ptr[a + 1]); stale once a reading is farther than √limit2 from its
+    ``anchor`` (N, 2)."""
+
+    first: I64
+    second: I64
+    i_ptr: I64
+    j_ptr: I64
+    by_j: I64
+    anchor: F64
+    limit2: float
+
+
+class Wheels(NamedTuple):
+    """The wheels' state (:mod:`swarm.law.actuation`)."""
+
+    lagged: F64
+    """(N, 2): the wheels' lagged speeds, advanced in place."""
+    slip: F64
+    """(steps, N, 2): the slip draws (read only when the wheels slip)."""
+
+
+def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
+         readings: Readings, wheels: Wheels, law: LawParams) -> int:
+    """Advance ``out``'s poses and leaders from tick k up to ``k_end``, filling the applied
+    u, ω and, when ``readings.senses``, the readings; stop early, returning the tick, when a
+    robot's reading has moved out of the ``pairs``' reach (the list is then stale).
+
+    Realism (:mod:`swarm.law.sensing`, :mod:`swarm.law.actuation`): tick k's readings are the
+    true poses of tick ``readings.source[k]`` plus frame ``readings.frame[k]``'s noise; when the
+    wheels have a term (``law.actuation``), :func:`robot_step` with the ``wheels``' state,
+    else :func:`wheel_step` (what robot_step is without a term, one call fewer). The law is
+    evaluated at the readings and moves the true poses.
     """
-    n, m, npairs = poses.shape[1], leaders.shape[1], len(first)
+    poses, sensed, u_out, w_out, lead = out.poses, out.sensed, out.u, out.omega, out.leaders
+    first, second, i_ptr, j_ptr, by_j = (pairs.first, pairs.second, pairs.i_ptr, pairs.j_ptr,
+                                         pairs.by_j)
+    anchor, limit2 = pairs.anchor, pairs.limit2
+    lu, lw, leader_of = leaders.u, leaders.omega, leaders.of
+    senses, source, frame, noise = (readings.senses, readings.source, readings.frame,
+                                    readings.noise)
+    lagged, slip = wheels.lagged, wheels.slip
+    f, gains, b, act = law.field, law.gains, law.body, law.actuation
+    actuates = act.lags or act.quantum > 0.0 or act.slips
+    n, m, npairs = poses.shape[1], lead.shape[1], len(first)
     fx_p, fy_p = np.empty(npairs), np.empty(npairs)
     partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
     while k < k_end:
@@ -127,10 +181,9 @@ def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
             lv = leader_of[a]
             ref = NO_REFERENCE
             if lv >= 0:
-                ref = Reference(leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2],
-                                lu[lv], lw[lv])
+                ref = Reference(lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
-            wl, wr = unicycle_to_wheels(u, omega, b.r, b.L)
+            wl, wr = wheel_command(u, omega, b)
             if actuates:
                 s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
                 (nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a], lagged[a, 0],
@@ -140,8 +193,8 @@ def _run(poses: F64, leaders: F64, u_out: F64, w_out: F64, k: int, k_end: int,
                 nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a] = wheel_step(
                     truth[a, 0], truth[a, 1], truth[a, 2], wl, wr, b)
         for lv in range(m):
-            leaders[k + 1, lv, 0], leaders[k + 1, lv, 1], leaders[k + 1, lv, 2] = arc(
-                leaders[k, lv, 0], leaders[k, lv, 1], leaders[k, lv, 2], lu[lv], lw[lv], b.dt)
+            lead[k + 1, lv, 0], lead[k + 1, lv, 1], lead[k + 1, lv, 2] = arc(
+                lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv], b.dt)
         k += 1
     return k
 

@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 
 from swarm.config.model import Config
 from swarm.config.starts import initial_poses
-from swarm.law.actuation import actuation, slip_draws
+from swarm.law.actuation import slip_draws
+from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
 from swarm.law.sensing import readings, sensed_pose
 from swarm.wire.messages import TruePose
@@ -26,16 +27,16 @@ F64 = NDArray[np.float64]
 
 
 class Robots:
-    """Every robot of ``cfg`` in id order, at tick :attr:`tick`."""
+    """Every robot of ``cfg`` in id order, at tick :attr:`tick`, moved by the law ``law``
+    (``LawParams.of(cfg)``)."""
 
-    def __init__(self, cfg: Config) -> None:
-        self.cfg, self.tick = cfg, 0
+    def __init__(self, cfg: Config, law: LawParams) -> None:
+        self.cfg, self.law, self.tick = cfg, law, 0
         self.truth = initial_poses(cfg)
         n = len(self.truth)
         self.readings = readings(cfg)
-        self.actuation = actuation(cfg)
         self.slip = slip_draws(cfg)
-        self.lagged = np.zeros((n, 2)) if self.actuation.lags else None
+        self.lagged = np.zeros((n, 2)) if law.actuation.lags else None
         self.applied = np.zeros((n, 2))
         """(u, ω) applied over the last tick."""
         self._past = np.empty((self.readings.depth, n, 3))
@@ -45,7 +46,7 @@ class Robots:
     def sensed(self) -> F64:
         """(N, 3): the pose each robot is told at this tick."""
         r = self.readings
-        if not self.cfg.realism.senses:
+        if not r.senses:
             return self.truth
         k = self.tick
         seen = self._past[r.source[k] % len(self._past)].tolist()
@@ -54,10 +55,9 @@ class Robots:
 
     def step(self, w_left: F64, w_right: F64) -> None:
         """Hold the commanded wheel speeds for one dt."""
-        slip = self.slip[self.tick] if self.actuation.slips else None
-        self.truth, u, omega = step_robots(self.truth, w_left, w_right, self.cfg,
-                                           actuation=self.actuation, lagged=self.lagged,
-                                           slip=slip)
+        slip = self.slip[self.tick] if self.law.actuation.slips else None
+        self.truth, u, omega = step_robots(self.truth, w_left, w_right, self.law,
+                                           lagged=self.lagged, slip=slip)
         self.applied = np.stack([u, omega], axis=-1)
         self.tick += 1
         self._past[self.tick % len(self._past)] = self.truth

@@ -19,6 +19,7 @@ from swarm.config.model import Config
 from swarm.config.starts import initial_leaders, initial_poses
 from swarm.law.control import Reference, control_step
 from swarm.law.kinematics import integrate
+from swarm.law.params import LawParams
 from swarm.sim.fast import simulate_fast
 from swarm.sim.robots import Robots
 from swarm.sim.trajectory import Trajectory
@@ -29,23 +30,25 @@ __all__ = ["simulate", "simulate_exact"]
 def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Trajectory:
     """The run of ``cfg``: the compiled fast loop by default, the per-robot reference with
     ``exact``."""
+    law = LawParams.of(cfg)
     if exact:
-        return simulate_exact(cfg, progress=progress)
+        return simulate_exact(cfg, law, progress=progress)
     ids = cfg.robot_ids
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     rows = np.array([ids.index(lv.follower) for lv in lvs], dtype=np.int64)
-    return simulate_fast(cfg, initial_poses(cfg), *initial_leaders(cfg), rows,
-                               progress=progress)
+    return simulate_fast(cfg, law, initial_poses(cfg), *initial_leaders(cfg), rows,
+                         progress=progress)
 
 
-def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
-    """The reference: :func:`swarm.law.control.control_step` per robot, as every agent runs it."""
+def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Trajectory:
+    """The reference: :func:`swarm.law.control.control_step` per robot, as every agent runs it,
+    with ``law`` (``LawParams.of(cfg)``)."""
     ids = cfg.robot_ids
     n, steps, dt = len(ids), cfg.steps, cfg.run.dt
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     follower_row = {ids.index(lv.follower): k for k, lv in enumerate(lvs)}
 
-    robots = Robots(cfg)
+    robots = Robots(cfg, law)
     poses = np.empty((steps + 1, n, 3))
     sensed = np.empty((steps + 1, n, 3))
     poses[0], sensed[0] = robots.truth, robots.sensed()
@@ -73,7 +76,7 @@ def simulate_exact(cfg: Config, *, progress: bool = False) -> Trajectory:
             x, y, th = q[i].tolist()
             near = d2[i] < reach2
             cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
-                               xy[near].tolist(), ref, cfg)
+                               xy[near].tolist(), ref, law)
             wl[i], wr[i] = cmd.w_left, cmd.w_right
         robots.step(wl, wr)
         poses[k + 1], sensed[k + 1] = robots.truth, robots.sensed()

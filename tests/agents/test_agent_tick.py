@@ -19,6 +19,7 @@ from bus.role import Role
 from bus.testing import LoopbackBus
 from swarm.config.model import Config, parse_config
 from swarm.law.control import Reference, control_step
+from swarm.law.params import LawParams
 from swarm.wire import codec
 from swarm.wire.cells import cell_of, cell_size
 from swarm.wire.keys import Keys
@@ -102,7 +103,7 @@ def test_lockstep_command_is_the_control_step_of_the_peers_heard(
     run.pose(2, 0, 100.0, 0.0)
     _, cmd = run.cmd()
     want = control_step(1, 0, 0.0, (st.x, st.y, st.theta), [2], [(100.0, 0.0)], None,
-                        run.cfg, peer_ticks=[0])
+                        LawParams.of(run.cfg), peer_ticks=[0])
     assert cmd == want and cmd.neighbours == [2] and cmd.neighbour_ticks == [0]
     # Robot 3 is beyond R_s + 2 v dt: not waited for, and exactly no force when heard.
     n, _ = run.cmd()
@@ -111,7 +112,7 @@ def test_lockstep_command_is_the_control_step_of_the_peers_heard(
     run.state(1, 0.0, 0.0, 0.3)
     _, cmd1 = run.cmd(after=n + 1)
     assert cmd1 == control_step(1, 1, run.cfg.run.dt, (0.0, 0.0, 0.3), [2],
-                                [(101.0, 0.0)], None, run.cfg, peer_ticks=[1])
+                                [(101.0, 0.0)], None, LawParams.of(run.cfg), peer_ticks=[1])
 
 
 def test_a_peer_within_reach_that_never_speaks_is_a_missed_deadline(
@@ -145,7 +146,7 @@ def test_follower_waits_for_its_leaders_reference(paper_dict: dict[str, Any], ru
     run.put(KEYS.ref(lv.id), ref)
     _, cmd = run.cmd()
     assert cmd == control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [2], [(100.0, 0.0)],
-                               Reference.of(ref), cfg, peer_ticks=[0], ref_tick=0)
+                               Reference.of(ref), LawParams.of(cfg), peer_ticks=[0], ref_tick=0)
     assert cmd.ref_tick == 0
 
 
@@ -195,7 +196,8 @@ def test_a_follower_whose_leader_is_gone_holds_its_last_reference_without_waitin
         n, payload = run.bus.expect(KEYS.cmd(1), after=n + 1, timeout=3.0)
         cmd = codec.decode(WheelCommand, payload, "cmd")
         assert cmd == control_step(1, k, k * dt, (0.0, 0.0, 0.0), [2], [(100.0, 0.0)],
-                                   Reference.of(ref), cfg, peer_ticks=[k], ref_tick=ref.tick)
+                                   Reference.of(ref), LawParams.of(cfg), peer_ticks=[k],
+                                   ref_tick=ref.tick)
         assert cmd.ref_tick == ref.tick < k  # the reference held, and the command says so
     assert not [e for e in run.events() if e.kind is EventKind.MISSED_DEADLINE]
 

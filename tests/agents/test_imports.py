@@ -14,9 +14,10 @@ import sys
 from agents.agent import main  # what `python -m agents` (agents/__main__.py) imports
 from swarm.config.model import load_config
 from swarm.law.control import Reference, control_step
+from swarm.law.params import LawParams
 cfg = load_config(sys.argv[1])
 cmd = control_step(2, 0, 0.0, (0.0, 0.0, 0.1), [1, 3], [(60.0, 10.0), (500.0, 0.0)],
-                   Reference(5.0, 5.0, 0.0, 15.0, 0.0), cfg)
+                   Reference(5.0, 5.0, 0.0, 15.0, 0.0), LawParams.of(cfg))
 assert cmd.neighbours == [1], cmd
 print(sorted(m for m in sys.modules if m == "numpy" or m.startswith("numpy.")))
 """

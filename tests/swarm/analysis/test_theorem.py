@@ -15,6 +15,7 @@ from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.residuals import Residuals, largest_gradients, residuals
 from swarm.config.model import load_config, parse_config
 from swarm.law.gradient import gradient
+from swarm.law.params import Field
 from swarm.sim.run import simulate
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -93,7 +94,7 @@ def test_the_gradient_residual_is_the_agents_gradient() -> None:
     expected = []
     for xy in poses[:, :, :2].tolist():
         norms = [math.hypot(g.gx, g.gy) for g in (
-            gradient(x, y, xy[:i] + xy[i + 1:], pot) for i, (x, y) in enumerate(xy))]
+            gradient(x, y, xy[:i] + xy[i + 1:], Field.of(pot)) for i, (x, y) in enumerate(xy))]
         expected.append(max(norms))
     np.testing.assert_allclose(largest_gradients(poses, pot), expected, rtol=1e-12, atol=0)
     # The scenario is what it says: pairs crossing R_s, the barrier at tick 7 only.

@@ -9,6 +9,7 @@ import pytest
 
 from swarm.law.control import Reference, robot_command, wrap
 from swarm.law.gradient import gradient
+from swarm.law.params import Field, LawParams
 
 
 def _R(theta: float) -> np.ndarray:
@@ -36,13 +37,13 @@ def test_theta_d_points_down_the_gradient(cfg, seed: int) -> None:
     """The consistent eq. (7): R(θ_id) is the unit vector along -∇V_i."""
     rng = np.random.default_rng(seed)
     me, peers = _scene(rng, cfg)
-    cmd = robot_command(tuple(me), peers, None, cfg)
-    g = gradient(me[0], me[1], peers, cfg.potential)
+    cmd = robot_command(tuple(me), peers, None, LawParams.of(cfg))
+    g = gradient(me[0], me[1], peers, Field.of(cfg.potential))
     down = -np.array([g.gx, g.gy]) / math.hypot(g.gx, g.gy)
     np.testing.assert_allclose(_R(cmd.theta_d), down, atol=1e-12)
 
     # Headed along θ_id the robot descends at full speed k_g |∇V_i| and stops turning.
-    aligned = robot_command((me[0], me[1], cmd.theta_d), peers, None, cfg)
+    aligned = robot_command((me[0], me[1], cmd.theta_d), peers, None, LawParams.of(cfg))
     assert aligned.u == pytest.approx(cfg.formation.k_g * math.hypot(g.gx, g.gy), rel=1e-12)
     assert aligned.omega == pytest.approx(0.0, abs=1e-12)
     # Eq. (5): u_f = -k_g ∇V_i·R_i for any heading; eq. (6): ω_f = -k_a wrap(θ_i - θ_id).
@@ -58,9 +59,9 @@ def test_printed_eq_7_heading_makes_u_f_vanish(cfg, seed: int) -> None:
     reached that heading would get u_f = 0 from eq. (5) and never descend."""
     rng = np.random.default_rng(seed)
     me, peers = _scene(rng, cfg)
-    g = gradient(me[0], me[1], peers, cfg.potential)
+    g = gradient(me[0], me[1], peers, Field.of(cfg.potential))
     printed = math.atan2(-g.gy, -g.gx)
-    cmd = robot_command((me[0], me[1], printed), peers, None, cfg)
+    cmd = robot_command((me[0], me[1], printed), peers, None, LawParams.of(cfg))
     full = cfg.formation.k_g * math.hypot(g.gx, g.gy)
     assert abs(cmd.u) < 1e-12 * full
     assert abs(wrap(printed - cmd.theta_d)) == pytest.approx(math.pi / 2, abs=1e-12)
@@ -70,7 +71,7 @@ def test_no_neighbour_no_command(cfg) -> None:
     """∇V_i = 0 without neighbours: θ_id is undefined and kept at θ_i, so nothing moves."""
     far = [(cfg.potential.R_s, 0.0), (0.0, -1.5 * cfg.potential.R_s)]
     for peers in ([], far):
-        cmd = robot_command((0.0, 0.0, 0.7), peers, None, cfg)
+        cmd = robot_command((0.0, 0.0, 0.7), peers, None, LawParams.of(cfg))
         assert (cmd.u, cmd.omega, cmd.theta_d) == (0.0, 0.0, 0.7)
         assert not any(cmd.neighbours) and not cmd.collision
 
@@ -79,7 +80,7 @@ def test_no_neighbour_no_command(cfg) -> None:
 def test_collision_gives_finite_command_and_flag(cfg, frac: float) -> None:
     c = cfg.potential.c
     peers = [(frac * c, 0.0), (0.0, 100.0)]
-    cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
+    cmd = robot_command((0.0, 0.0, 0.3), peers, None, LawParams.of(cfg))
     assert all(math.isfinite(v) for v in (cmd.u, cmd.omega, cmd.theta_d))
     assert cmd.collision
     if frac > 0:  # the field still pushes robot i (at the origin) away from the peer at +x
@@ -89,7 +90,7 @@ def test_collision_gives_finite_command_and_flag(cfg, frac: float) -> None:
 def test_on_the_leader_the_follower_copies_it(cfg) -> None:
     """E_p = 0 and θ_i = θ_rlv in eqs. (17)-(18): u_t = u_rlv, ω_t = ω_rlv exactly."""
     ref = Reference(10.0, -5.0, 0.4, 15.0, -0.1)
-    cmd = robot_command((10.0, -5.0, 0.4), [], ref, cfg)
+    cmd = robot_command((10.0, -5.0, 0.4), [], ref, LawParams.of(cfg))
     assert (cmd.u, cmd.omega) == (15.0, -0.1)
 
 
@@ -98,13 +99,13 @@ def test_tracking_corrects_along_and_across_track(cfg) -> None:
     (R_n = [cos θ, sin θ] of eq. (18) is the right): turn left, i.e. ω > ω_rlv."""
     tr = cfg.tracking
     ref = Reference(0.0, 0.0, 0.0, 15.0, -0.1)
-    behind = robot_command((0.0, -10.0, 0.0), [], ref, cfg)
+    behind = robot_command((0.0, -10.0, 0.0), [], ref, LawParams.of(cfg))
     assert behind.u == pytest.approx(15.0 + tr.k1 * 10.0)
     assert behind.omega == pytest.approx(-0.1)
-    right = robot_command((10.0, 0.0, 0.0), [], ref, cfg)
+    right = robot_command((10.0, 0.0, 0.0), [], ref, LawParams.of(cfg))
     assert right.u == pytest.approx(15.0)
     assert right.omega == pytest.approx(-0.1 + tr.k2 * 15.0 * 10.0)
-    turned = robot_command((0.0, 0.0, -0.5), [], ref, cfg)
+    turned = robot_command((0.0, 0.0, -0.5), [], ref, LawParams.of(cfg))
     assert turned.omega == pytest.approx(-0.1 + tr.k3 * math.sin(0.5))
     assert turned.u == pytest.approx(15.0 * math.cos(0.5))
 

@@ -9,6 +9,7 @@ import pytest
 
 from swarm.law.control import wheel_command
 from swarm.law.kinematics import integrate
+from swarm.law.params import Body, LawParams
 from swarm.law.physics import step_robots
 
 
@@ -27,11 +28,11 @@ def test_commands_within_the_limit_are_applied_exactly(cfg) -> None:
     vmax = cfg.robot.max_speed
     u = rng.uniform(-0.5, 0.5, n) * vmax
     w = rng.uniform(-0.5, 0.5, n) * vmax / (cfg.robot.axle_length / 2)
-    wl, wr = np.array([wheel_command(a, b, cfg) for a, b in zip(u, w, strict=True)]).T
+    wl, wr = np.array([wheel_command(a, b, Body.of(cfg)) for a, b in zip(u, w, strict=True)]).T
     assert (np.abs(wl) <= cfg.robot.max_wheel_speed).all()
     assert (np.abs(wr) <= cfg.robot.max_wheel_speed).all()
     q = _poses(rng, n)
-    out, ua, wa = step_robots(q, wl, wr, cfg)
+    out, ua, wa = step_robots(q, wl, wr, LawParams.of(cfg))
     np.testing.assert_allclose(ua, u, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(wa, w, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(out, integrate(q, ua, wa, cfg.run.dt))
@@ -43,9 +44,9 @@ def test_saturated_commands_stay_within_the_robot_and_keep_direction(cfg) -> Non
     vmax = cfg.robot.max_speed
     u = rng.uniform(-5, 5, n) * vmax
     w = rng.uniform(-5, 5, n)
-    wl, wr = np.array([wheel_command(a, b, cfg) for a, b in zip(u, w, strict=True)]).T
+    wl, wr = np.array([wheel_command(a, b, Body.of(cfg)) for a, b in zip(u, w, strict=True)]).T
     q = _poses(rng, n)
-    out, ua, _ = step_robots(q, wl, wr, cfg)
+    out, ua, _ = step_robots(q, wl, wr, LawParams.of(cfg))
     assert (np.abs(ua) <= vmax * (1 + 1e-12)).all()
     assert (np.sign(ua) * np.sign(u) >= 0).all()
     # The robot moves (weakly) forward along its heading when u > 0, backward when u < 0.
@@ -60,7 +61,7 @@ def test_each_robot_only_moves_itself(cfg) -> None:
     rng = np.random.default_rng(3)
     q = _poses(rng, 10)
     wl, wr = rng.uniform(-30, 30, (2, 10))
-    out, _, _ = step_robots(q, wl, wr, cfg)
+    out, _, _ = step_robots(q, wl, wr, LawParams.of(cfg))
     for i in range(10):
-        one, _, _ = step_robots(q[i : i + 1], wl[i : i + 1], wr[i : i + 1], cfg)
+        one, _, _ = step_robots(q[i : i + 1], wl[i : i + 1], wr[i : i + 1], LawParams.of(cfg))
         np.testing.assert_array_equal(one[0], out[i])

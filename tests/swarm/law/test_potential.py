@@ -14,6 +14,7 @@ import pytest
 from swarm.analysis.potential import J, J_prime, V, potential_of_distances, total_potential
 from swarm.config.model import PotentialConfig, load_config
 from swarm.law.gradient import gradient
+from swarm.law.params import Field
 
 
 @pytest.fixture(
@@ -66,7 +67,7 @@ def test_gradient_matches_finite_differences_of_V(pot: PotentialConfig, seed: in
     rng = np.random.default_rng(seed)
     peers = _random_peers(rng, pot, 7)
     r = rng.uniform(-0.01, 0.01, size=2) * pot.r_d
-    g = gradient(r[0], r[1], peers.tolist(), pot)
+    g = gradient(r[0], r[1], peers.tolist(), Field.of(pot))
 
     # Central differences: truncation ~h^2 V''', round-off ~eps V_i / h; h = 1e-5 r_d keeps
     # both below 1e-7 of the gradient's scale 1/r_d.
@@ -87,17 +88,17 @@ def test_gradient_does_not_depend_on_peer_order(pot: PotentialConfig) -> None:
     """An agent and the simulator may list peers differently; the field must be identical."""
     rng = np.random.default_rng(11)
     peers = _random_peers(rng, pot, 20)
-    g = gradient(0.0, 0.0, peers.tolist(), pot)
+    g = gradient(0.0, 0.0, peers.tolist(), Field.of(pot))
     for _ in range(5):
         perm = rng.permutation(len(peers))
-        gp = gradient(0.0, 0.0, peers[perm].tolist(), pot)
+        gp = gradient(0.0, 0.0, peers[perm].tolist(), Field.of(pot))
         assert (gp.gx, gp.gy) == (g.gx, g.gy)
 
 
 def test_field_is_attraction_beyond_r_d_and_repulsion_inside(pot: PotentialConfig) -> None:
     """§3: f_ij = -∇V_ij points to the peer for d > r_d, away from it for d < r_d."""
     for d in np.linspace(pot.c * 1.01, pot.R_s * 0.99, 97):
-        g = gradient(0.0, 0.0, [(d, 0.0)], pot)
+        g = gradient(0.0, 0.0, [(d, 0.0)], Field.of(pot))
         f = -g.gx  # the peer is along +x
         if d < pot.r_d * (1 - 1e-9):
             assert f < 0, d
@@ -160,7 +161,7 @@ def test_no_nan_at_or_inside_the_barrier(pot: PotentialConfig) -> None:
     assert np.isfinite(jp).all()
     assert (jp < 0).all()  # still a repulsion
     for dist in d:
-        g = gradient(0.0, 0.0, [(dist, 0.0), (0.0, pot.r_d * 1.5)], pot)
+        g = gradient(0.0, 0.0, [(dist, 0.0), (0.0, pot.r_d * 1.5)], Field.of(pot))
         assert math.isfinite(g.gx) and math.isfinite(g.gy), dist
         assert g.collision == (dist <= pot.c), dist
         assert all(g.neighbours)

@@ -25,6 +25,7 @@ from swarm.config.generate import generate_config
 from swarm.config.model import Config, load_config, parse_config
 from swarm.config.starts import initial_leaders, initial_poses
 from swarm.law import control, gradient, kinematics, physics
+from swarm.law.params import LawParams
 from swarm.sim import sums
 from swarm.sim.fast import SKIN, simulate_fast
 from swarm.sim.kernel import compiled
@@ -45,7 +46,7 @@ def _fast(cfg: Config) -> Trajectory:
     ids = cfg.robot_ids
     rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
                     dtype=np.int64)
-    return simulate_fast(cfg, initial_poses(cfg), *initial_leaders(cfg), rows)
+    return simulate_fast(cfg, LawParams.of(cfg), initial_poses(cfg), *initial_leaders(cfg), rows)
 
 
 def _assert_equal(a: Trajectory, b: Trajectory) -> None:
@@ -220,14 +221,15 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
     c, coincident, exactly at R_s, far; a flat gradient; a follower; saturated wheels; ω = 0."""
     rng = np.random.default_rng(9)
     cfg = load_config(configs_dir / "two_leaders.toml")
-    f = gradient.field(cfg.potential)
+    law = LawParams.of(cfg)
+    f = law.field
     pair = compiled(gradient.pair_force)
     cases = [(10.0, 0.0), (0.0, 0.0), (300.0, 400.0), (-300.0, -400.0), (5000.0, 1.0),
              (35.0, 0.0), *rng.uniform(-600, 600, (2000, 2)).tolist()]
     for dx, dy in cases:
         assert pair(dx, dy, f) == gradient.pair_force(dx, dy, f), (dx, dy)
     assert gradient.pair_force(300.0, 400.0, f)[2] is False  # exactly at R_s: out
-    steer, k = compiled(control.steer), control.gains(cfg)
+    steer, k = compiled(control.steer), law.gains
     for _ in range(2000):
         x, y, th, gx, gy, rx, ry, rth, ru, rw = rng.normal(size=10) * 100
         flat = rng.random() < 0.1
@@ -237,7 +239,7 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
                     ref, k)
             assert steer(*args) == control.steer(*args), args
     step, arc = compiled(physics.wheel_step), compiled(kinematics.arc)
-    b = physics.body(cfg)
+    b = law.body
     for _ in range(2000):
         x, y, th, wl, wr = rng.normal(size=5) * 20
         wr = wl if rng.random() < 0.2 else wr  # ω = 0: a straight line

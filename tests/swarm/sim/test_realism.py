@@ -14,7 +14,8 @@ import pytest
 
 from swarm.config.generate import generate_config
 from swarm.config.model import Config, ConfigError, FaultKind, load_config, parse_config
-from swarm.law.actuation import NO_ACTUATION, Actuation, actuate, actuation, slip_draws
+from swarm.law.actuation import actuate, slip_draws
+from swarm.law.params import NO_ACTUATION, Actuation
 from swarm.law.sensing import readings
 from swarm.sim.run import simulate
 
@@ -84,7 +85,7 @@ def test_without_a_term_a_wheel_turns_at_its_saturated_command() -> None:
 
 def test_the_lag_is_the_exact_first_order_step_response() -> None:
     cfg = _paper(realism={"wheel_lag": 0.1})
-    a, dt, tau = actuation(cfg), cfg.run.dt, 0.1
+    a, dt, tau = Actuation.of(cfg), cfg.run.dt, 0.1
     end, travelled = 0.0, 0.0
     for k in range(1, 51):
         end_before = end

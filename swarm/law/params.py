@@ -1,0 +1,118 @@
+"""The law's parameters, built once from the config: :class:`LawParams`.
+
+The law's functions take these records, never the config: the agent, the world's simulated
+robots, both simulators and the compiled loop build one :class:`LawParams` with
+:meth:`LawParams.of` where they start, and hand it (or the one record a function needs)
+down. Each record is a named tuple of floats and flags: immutable, and what numba's compiled
+loop (:mod:`swarm.sim.kernel`) takes as it is. No numpy here, so an agent process, whose law
+this is, does not load it. Lengths in the config's unit, angles in rad, times in s, wheel
+speeds in rad/s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+if TYPE_CHECKING:
+    from swarm.config.model import Config, PotentialConfig
+
+__all__ = ["COLLISION_MARGIN", "NO_ACTUATION", "Actuation", "Body", "Field", "Gains",
+           "LawParams", "coefficients"]
+
+COLLISION_MARGIN = 1e-3
+"""How far above the barrier a distance d <= c is evaluated, relative to r_d - c: a huge but
+finite repulsion, never NaN or infinity (the wheel-speed limit bounds what it does)."""
+
+
+def coefficients(p: PotentialConfig) -> tuple[float, float]:
+    """a_1 and a_2 of eq. (29)."""
+    den = p.r_d - 2 * p.c + p.R_s
+    return 1.0 / den, (p.R_s - p.c) * (p.r_d - p.c) / den
+
+
+class Field(NamedTuple):
+    """The constants of eq. (4)'s pair term (:func:`swarm.law.gradient.pair_force`): R_s, c,
+    the collision floor of s = d - c, and a_1, a_2 of eq. (29)."""
+
+    R_s: float
+    c: float
+    floor: float
+    a1: float
+    a2: float
+
+    @classmethod
+    def of(cls, p: PotentialConfig) -> Field:
+        a1, a2 = coefficients(p)
+        return cls(p.R_s, p.c, COLLISION_MARGIN * (p.r_d - p.c), a1, a2)
+
+
+class Gains(NamedTuple):
+    """k_g, k_a of eqs. (5)-(6) and k_1, k_2, k_3 of eqs. (17)-(18)."""
+
+    k_g: float
+    k_a: float
+    k1: float
+    k2: float
+    k3: float
+
+    @classmethod
+    def of(cls, cfg: Config) -> Gains:
+        f, tr = cfg.formation, cfg.tracking
+        return cls(f.k_g, f.k_a, tr.k1, tr.k2, tr.k3)
+
+
+class Body(NamedTuple):
+    """A robot's wheel radius r and axle length L (eq. (2)), its wheel-speed limit, and the
+    tick dt (eq. (1) integrated over it)."""
+
+    r: float
+    L: float
+    max_wheel_speed: float
+    dt: float
+
+    @classmethod
+    def of(cls, cfg: Config) -> Body:
+        m = cfg.robot
+        return cls(m.wheel_radius, m.axle_length, m.max_wheel_speed, cfg.run.dt)
+
+
+class Actuation(NamedTuple):
+    """The wheels' ``[realism]`` terms, ready to apply (:func:`swarm.law.actuation.actuate`):
+    ``keep`` = e^{-dt/τ} and ``mean`` = τ/dt (1 - keep) of the lag (``lags``), the speed
+    ``quantum`` (0: none), whether the wheels ``slips``."""
+
+    lags: bool
+    keep: float
+    mean: float
+    quantum: float
+    slips: bool
+
+    @classmethod
+    def of(cls, cfg: Config) -> Actuation:
+        """The terms of a config (the exponential computed once, here, in Python)."""
+        r, dt = cfg.realism, cfg.run.dt
+        if r.wheel_lag > 0:
+            keep = math.exp(-dt / r.wheel_lag)
+            mean = r.wheel_lag / dt * -math.expm1(-dt / r.wheel_lag)
+        else:
+            keep, mean = 0.0, 1.0
+        return cls(r.wheel_lag > 0, keep, mean, r.wheel_quantum, r.slip > 0)
+
+
+NO_ACTUATION = Actuation(False, 0.0, 1.0, 0.0, False)
+"""Wheels that turn at the saturated command (a config without actuation terms)."""
+
+
+class LawParams(NamedTuple):
+    """Every parameter of the law of one run: the pair term, the gains, the body and tick,
+    the wheels' actuation."""
+
+    field: Field
+    gains: Gains
+    body: Body
+    actuation: Actuation
+
+    @classmethod
+    def of(cls, cfg: Config) -> LawParams:
+        return cls(Field.of(cfg.potential), Gains.of(cfg), Body.of(cfg), Actuation.of(cfg))
