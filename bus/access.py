@@ -7,15 +7,12 @@ every role instance, :func:`router_auth` gives the router their dictionary and
 :func:`client_auth` a role its own pair, each kept in a file only its owner can read
 (mode 0600), so another user of the host cannot join nor read a password. Once admitted, a
 member may only do what its role owns in the config (Zenoh ``access_control``, default deny,
-checked by the router per user name, built by :func:`acl`):
-
-- agent *i* publishes its poses ``pose/*/*/i``, its command ``robot/i/cmd``, its status and
-  its events; it hears every pose (cell by cell), its own state, the reference of the leader
-  it follows (if any), and the agents' liveliness tokens (a follower, the leader's too);
-- the world publishes the states of the config's robots and the clock, and hears every
-  command and every token;
-- the leader publishes the references of the config's leaders and hears the clock;
-- the recorder hears everything (data and tokens) and publishes only its events.
+checked by the router per user name, built by :func:`acl`): it publishes and hears the keys
+:data:`swarm.wire.keys.ROUTES` gives its role (agent *i* its own command, poses and status,
+its own state and the reference of the leader it follows; the world each robot's state, the
+clock, every command; the leader the references, the clock), the recorder hears everything
+and publishes only its events. Of the liveliness tokens, the agents watch the agents' (a
+follower, the leader's too), the world and the recorder everyone's.
 
 Every member also publishes its own ``event/<role>/<id>`` and declares its own liveliness
 token ``alive/<role>/<id>``, nothing else under ``alive/``. All keys are under
@@ -51,13 +48,10 @@ import stat
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from swarm.config.model import Config
-from swarm.wire.keys import Keys, run_id_problem
-
-if TYPE_CHECKING:
-    from .args import Member
+from swarm.wire.keys import ROUTES, Keys, Member, Names, Reach, Route, run_id_problem
 
 __all__ = [
     "DICTIONARY_FILE",
@@ -218,28 +212,43 @@ class _Grants:
     """Key expressions it may query (and hear the replies of)."""
 
 
+def _keys(route: Route, reach: Reach, cfg: Config, keys: Keys, rid: int) -> list[str]:
+    """The keys of ``route``'s topic a member of id ``rid`` reaches (:class:`Reach`)."""
+    kind = route.kind
+    if reach is Reach.ANY or route.names is Names.NOTHING:
+        return [keys.of(kind, "*")]
+    if reach is Reach.OWN:
+        return [keys.of(kind, rid)]
+    if reach is Reach.FOLLOWED:
+        lv = cfg.leader_of(rid)
+        return [] if lv is None else [keys.of(kind, lv.id)]
+    ids = [lv.id for lv in cfg.leaders] if route.names is Names.LEADER else cfg.robot_ids
+    return [keys.of(kind, i) for i in ids]
+
+
+def _routed(name: str, cfg: Config, keys: Keys, rid: int, watch: list[str]) -> _Grants:
+    """What :data:`ROUTES` gives role ``name``'s member ``rid`` to put and hear."""
+    put = [k for r in ROUTES if r.by == name and (cfg.realism.plant or not r.realism)
+           for k in _keys(r, r.put, cfg, keys, rid)]
+    hear = [k for r in ROUTES for role, reach in r.heard if role == name
+            for k in _keys(r, reach, cfg, keys, rid)]
+    return _Grants(put=put, hear=hear, watch=watch)
+
+
 def _agent(cfg: Config, keys: Keys, i: int) -> _Grants:
     if i not in cfg.robot_ids:
         raise AccessError(f"agent:{i}: robot {i} is not in the config")
-    lv = cfg.leader_of(i)
-    return _Grants(
-        put=[keys.poses_of(i), keys.cmd(i), keys.status(i)],
-        hear=[keys.all_poses, keys.state(i)] + ([] if lv is None else [keys.ref(lv.id)]),
-        # A follower watches the leader's token: it does not wait for a gone leader.
-        watch=[keys.alive_all("agent")] + ([] if lv is None else [keys.alive_all("leader")]),
-    )
+    # A follower watches the leader's token: it does not wait for a gone leader.
+    leader = [] if cfg.leader_of(i) is None else [keys.alive_all("leader")]
+    return _routed("agent", cfg, keys, i, [keys.alive_all("agent"), *leader])
 
 
 def _world(cfg: Config, keys: Keys, rid: int) -> _Grants:
-    # The leaders' references too: a run nothing records is kept by its clock.
-    truth = [keys.truth(i) for i in cfg.robot_ids] if cfg.realism.plant else []
-    return _Grants(put=[keys.state(i) for i in cfg.robot_ids] + truth + [keys.clock],
-                   hear=[keys.cmd("*")] + [keys.ref(lv.id) for lv in cfg.leaders],
-                   watch=[keys.all_alive])
+    return _routed("world", cfg, keys, rid, [keys.all_alive])
 
 
 def _leader(cfg: Config, keys: Keys, rid: int) -> _Grants:
-    return _Grants(put=[keys.ref(lv.id) for lv in cfg.leaders], hear=[keys.clock])
+    return _routed("leader", cfg, keys, rid, [])
 
 
 def _recorder(cfg: Config, keys: Keys, rid: int) -> _Grants:

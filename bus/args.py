@@ -1,7 +1,8 @@
-"""The command line every role process shares: its arguments, its config, its Role.
+"""What every role process shares at its start: its command line, its config, its Role.
 
 ``python -m agents CONFIG --connect tcp/10.0.0.5:7447 --run-id lab1 --id 3`` (or
-``swarm agent ...``) parses the arguments every role takes plus the role's own, loads the
+``swarm agent ...``) parses the arguments every role takes
+(:func:`bus.process.add_role_arguments`) plus the role's own, loads the
 config (every problem one ``error:`` line), opens the :class:`~bus.role.Role` and runs the
 role's body with it. A user mistake is one line and exit code 1, never a traceback.
 """
@@ -18,7 +19,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from swarm.config.model import Config, ConfigError, Mode, load_config
-from swarm.wire.keys import run_id_problem
+from swarm.wire.keys import Member, run_id_problem
 
 from .access import AccessError
 from .priority import realtime_priority
@@ -30,9 +31,6 @@ __all__ = ["CONFIG_HELP", "RUN_ID_HELP", "Member", "config_or_report", "format_m
            "number_above", "output_problem", "parse_members", "role_main", "run_id",
            "tick_path_priority"]
 
-
-Member = tuple[str, int]
-"""A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
 
 RoleBody = Callable[[Role, argparse.Namespace], int]
 
@@ -133,19 +131,8 @@ def tick_path_priority(cfg: Config, who: str) -> None:
 
 def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id)
-    p.add_argument("--zenoh-config", metavar="FILE",
-                   help="a Zenoh config file (json5), the config's [zenoh] table applied on top")
-    p.add_argument("--certs", metavar="DIR",
-                   help="the run's certificates (`swarm certs`): mutual TLS with the router")
-    p.add_argument("--credentials", metavar="FILE",
-                   help="this role's user/password for the run's router (a file only its "
-                        "owner can read; `swarm up` makes one per role)")
-    p.add_argument("--router", metavar="FILE",
-                   help="be the run's router, listening on the --connect endpoint, with the "
-                        "Zenoh settings in FILE (JSON; `swarm up` writes it)")
-    p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
-                   help="keep trying to reach the router for S seconds (default: fail at once)")
+    add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id,
+                       session=True)
     return p
 
 

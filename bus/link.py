@@ -1,10 +1,14 @@
-"""One Zenoh session, and the only code that calls Zenoh's API.
+"""A role's Zenoh session: :class:`Link`, and the :class:`Transport` a Role runs on.
 
-A :class:`Link` publishes and subscribes payload bytes on keys, declares and watches
-liveliness tokens, and waits for a set of tokens. :class:`bus.role.Role` builds on it (typed,
-validated messages); tools that move raw payloads (``swarm replay``, the launcher)
-use it directly. Authentication, access control, fault injection and congestion policy are
-this module's business, so no caller needs to change when they do.
+A :class:`Link` publishes and subscribes payload bytes on keys (each publisher blocking or
+dropping when congested, as its caller asks), declares and watches liveliness tokens, and
+waits for a set of tokens. :class:`bus.role.Role` builds on it (typed, validated messages,
+and the config's faults, :mod:`bus.faults`, injected at its publishers and subscriptions);
+tools that move raw payloads (``swarm replay``, the launcher) use it directly. Its session's
+config (endpoints, authentication, TLS, the router's access rules) comes from
+:mod:`bus.session` and :mod:`bus.access`. Zenoh's API is called here, in :mod:`bus.session`
+(configs, opening), :mod:`bus.ros2` (the robots' router) and :mod:`bus.testing` (its key
+expressions, for the loopback bus), and nowhere outside ``bus`` (import-linter).
 
 Zenoh callbacks run on Zenoh's threads: the callbacks given here must only decode and store
 (the Zenoh docs forbid calling Zenoh or blocking inside one).
@@ -21,6 +25,7 @@ from typing import Any, Protocol
 
 import zenoh
 
+from .closing import Closing
 from .session import open_session, zenoh_config
 
 __all__ = ["Link", "OnBytes", "OnStamped", "OnToken", "RawPublisher", "Subscription",
@@ -89,7 +94,7 @@ class _ZenohPublisher:
         self._pub.undeclare()
 
 
-class Link:
+class Link(Closing):
     """An open Zenoh session (a client of the run's router, or the router itself)."""
 
     def __init__(self, session: zenoh.Session) -> None:
@@ -146,12 +151,6 @@ class Link:
 
     def close(self) -> None:
         self._session.close()
-
-    def __enter__(self) -> Link:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def await_tokens(link: Transport, key: str, want: Callable[[set[str]], bool], timeout: float,

@@ -33,10 +33,11 @@ from typing import IO, Generic, TypeVar
 
 from swarm.config.model import Config, Mode
 from swarm.wire import codec
-from swarm.wire.keys import Key, Keys, Kind, model_for, parse
+from swarm.wire.keys import ROUTES, Key, Keys, Names, model_for, parse
 from swarm.wire.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
+from .closing import Closing
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 from .process import die_with_parent, stop_on_signals
@@ -82,8 +83,8 @@ class Publisher(Generic[M]):
         self._raw.undeclare()
 
 
-_ROBOT_KEYED = frozenset({Kind.STATE, Kind.CMD, Kind.TRUTH, Kind.POSE, Kind.STATUS})
-_ID_KEYED = _ROBOT_KEYED | {Kind.REF}
+_NAMES = {r.kind: r.names for r in ROUTES if r.names in (Names.ROBOT, Names.LEADER)}
+"""The topics whose key names a robot or a leader (the message must name the same)."""
 
 REFUSALS_EVERY = 1.0
 """Seconds between two reports of refusals at most (:meth:`Role.log_refusals`)."""
@@ -117,7 +118,7 @@ for a key of no known shape (no message to check it against); ``stamp``: the rou
 (:data:`bus.link.OnStamped`)."""
 
 
-class Role:
+class Role(Closing):
     """An opened role: call :meth:`close` (or use ``with``) when done."""
 
     def __init__(self, name: str, rid: int, cfg: Config, keys: Keys, link: Transport) -> None:
@@ -176,9 +177,10 @@ class Role:
         tick = getattr(msg, "tick", None)
         if tick is not None and tick > self._last_tick:
             return Refusal.PAST_END, f"tick {tick} is beyond the run's last ({self._last_tick})"
-        if key is None or key.id is None or key.kind not in _ID_KEYED:
+        names = None if key is None or key.id is None else _NAMES.get(key.kind)
+        if key is None or names is None:
             return None
-        known = self._leaders if key.kind is Kind.REF else self._robots
+        known = self._leaders if names is Names.LEADER else self._robots
         mid = getattr(msg, "id", None)
         if mid != key.id:
             return Refusal.WRONG_ID, f"{type(msg).__name__} of id {mid} on the key of id {key.id}"
@@ -348,9 +350,3 @@ class Role:
         if self._token is not None:
             self._token.undeclare()
         self.link.close()
-
-    def __enter__(self) -> Role:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

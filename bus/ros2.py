@@ -36,6 +36,7 @@ import zenoh
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
+from .closing import Closing
 from .session import SessionError, open_session
 
 __all__ = [
@@ -204,7 +205,7 @@ OnRos2 = Callable[[Any], None]
 """A subscription's callback: the decoded message (called on a Zenoh thread: store only)."""
 
 
-class Ros2Node:
+class Ros2Node(Closing):
     """A ROS 2 node on its own Zenoh session (a client of the robots' router)."""
 
     def __init__(self, session: zenoh.Session, domain_id: int, name: str,
@@ -271,9 +272,3 @@ class Ros2Node:
 
     def close(self) -> None:
         self._session.close()
-
-    def __enter__(self) -> Ros2Node:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bus.closing import Closing
 from bus.role import Role
 from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key, twist
 from bus.ros2_guard import Guard, GuardTask
@@ -93,7 +94,7 @@ class _Latest:
         return store
 
 
-class Ros2Plant:
+class Ros2Plant(Closing):
     """ROS 2 robots as the world's plant (realtime only: the config refuses lockstep)."""
 
     @classmethod
@@ -240,9 +241,3 @@ class Ros2Plant:
         if self.guard is not None:
             self.guard.release()
         self.node.close()
-
-    def __enter__(self) -> Ros2Plant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

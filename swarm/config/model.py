@@ -15,12 +15,13 @@ import typing
 from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from swarm.config.realism import NetKind, RealismConfig, realism_problems
+from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
+from swarm.wire.keys import ROLES, Kind, route_of
 from swarm.wire.messages import LIMIT
 
 __all__ = [
@@ -214,7 +215,7 @@ class FaultConfig(_Model):
     """Sim seconds (pause, drop, delay, partition)."""
     fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 1.0
     """drop: the share of publications dropped."""
-    keys: list[Literal["state", "cmd", "pose", "ref", "clock", "status", "event"]] | None = None
+    keys: list[Annotated[Kind, kind_among((*NET_KINDS, Kind.EVENT))]] | None = None
     """drop, delay: the kinds of key dropped or held (default: all of them)."""
     ms: Positive | None = None
     """delay: milliseconds."""
@@ -279,10 +280,10 @@ class Config(_Model):
         return out
 
     def _publishers(self, kind: NetKind) -> list[str]:
-        """The role instances (``ROLE:ID``) that publish messages of ``kind``."""
-        if kind in ("pose", "cmd", "status"):
-            return [f"agent:{i}" for i in self.robot_ids]
-        return ["leader:0"] if kind == "ref" else ["world:0"]
+        """The role instances (``ROLE:ID``) that publish messages of ``kind``
+        (:data:`swarm.wire.keys.ROUTES`): every agent, or the one instance of its role."""
+        role = route_of(kind).by
+        return [f"{role}:{i}" for i in (self.robot_ids if role == "agent" else [0])]
 
 
 def _physics_problems(cfg: Config) -> list[str]:
@@ -407,7 +408,7 @@ def _fault_problems(cfg: Config) -> list[str]:
                 problems.append(f"{where}.target: {f.target!r} is not ROLE:ID (e.g. agent:3)")
             elif m[0] == "agent" and m[1] not in ids:
                 problems.append(f"{where}.target: robot {m[1]} is not in the config")
-            elif m[0] not in ("agent", "world", "leader", "recorder"):
+            elif m[0] not in ROLES:
                 problems.append(f"{where}.target: unknown role {m[0]!r}")
         if f.kind is not FaultKind.KILL and f.duration is None:
             problems.append(f"{where}.duration: a {f.kind.value} fault needs one")

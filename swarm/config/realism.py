@@ -19,18 +19,38 @@ What each term perturbs (the model itself is :mod:`swarm.realism`):
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic_core import PydanticCustomError
 
-__all__ = ["NetKind", "RealismConfig", "realism_problems"]
+from swarm.wire.keys import Kind
+
+__all__ = ["NET_KINDS", "NetKind", "RealismConfig", "kind_among", "realism_problems"]
 
 _NonNegative = Annotated[float, Field(ge=0, le=1e12, allow_inf_nan=False, strict=True)]
 _Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)]
 _Rate = Annotated[float, Field(gt=0, le=1e12, allow_inf_nan=False, strict=True)]
 
-NetKind = Literal["state", "cmd", "pose", "ref", "clock", "status"]
-"""The message kinds the network terms act on (each published by one kind of role)."""
+def kind_among(kinds: tuple[Kind, ...]) -> BeforeValidator:
+    """A config field's check that it names one of ``kinds`` (a topic's :class:`Kind`), with
+    pydantic's own message for a value not among them."""
+    quoted = [repr(k.value) for k in kinds]
+    expected = f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+
+    def check(value: object) -> Kind:
+        if isinstance(value, str) and value in kinds:
+            return Kind(value)
+        raise PydanticCustomError("literal_error", "Input should be {expected}",
+                                  {"expected": expected})
+
+    return BeforeValidator(check)
+
+
+NET_KINDS = (Kind.STATE, Kind.CMD, Kind.POSE, Kind.REF, Kind.CLOCK, Kind.STATUS)
+"""The kinds of message the network terms act on, each published by one role (not the
+world's ``[realism]`` truth, which only the log hears, nor the events)."""
+NetKind = Annotated[Kind, kind_among(NET_KINDS)]
 
 
 class RealismConfig(BaseModel):

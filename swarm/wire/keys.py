@@ -5,19 +5,13 @@ root (``robot/1/state``), which is also the name of its channel in a log. This m
 only place that spells a key: roles build them with :class:`Keys`, and everything that reads
 keys (the recorder, the log tools, the launcher) parses them with :func:`parse`.
 
-======================  =================  ==========================================
-topic                   message            published by
-======================  =================  ==========================================
-robot/<i>/state         RobotState         world -> agent i
-robot/<i>/cmd           WheelCommand       agent i -> world
-robot/<i>/truth         TruePose           world -> the log ([realism] runs)
-pose/<cx>/<cy>/<i>      Pose               agent i -> peers, under its spatial cell
-leader/<l>/ref          LeaderRef          leader -> the follower of leader l
-world/clock             WorldClock         world -> everyone
-status/agent/<i>        AgentStatus        agent i -> observers
-event/<role>/<id>       Event              any role -> observers
-alive/<role>/<id>       (liveliness)       every role's membership token
-======================  =================  ==========================================
+:data:`ROUTES` is the one table of which role publishes each topic and which roles hear it
+(and which of its keys: :class:`Reach`); the router's access rules (:func:`bus.access.acl`),
+the publishers of the config's whole-run network faults
+(:meth:`swarm.config.model.Config.seam_faults`) and the table below are derived from it.
+Every role also declares its liveliness token ``alive/<role>/<id>``, and the recorder (and
+the live view) hears every topic.
+
 """
 
 from __future__ import annotations
@@ -25,6 +19,7 @@ from __future__ import annotations
 import functools
 import re
 import secrets
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -41,19 +36,31 @@ from swarm.wire.messages import (
 )
 
 __all__ = [
+    "EVERY_ROLE",
+    "RECORDER",
+    "ROLES",
+    "ROUTES",
     "TICK_KINDS",
     "TOPICS",
     "Key",
     "Keys",
     "Kind",
+    "Member",
+    "Names",
+    "Reach",
+    "Route",
     "model_for",
     "new_run_id",
     "parse",
+    "route_of",
     "run_id_problem",
 ]
 
 Cell = tuple[int, int]
 """A pose cell (:mod:`swarm.wire.cells`)."""
+
+Member = tuple[str, int]
+"""A role instance: (role name, id), as in its liveliness token ``alive/<role>/<id>``."""
 
 
 def new_run_id() -> str:
@@ -98,16 +105,83 @@ _SHAPES: dict[Kind, re.Pattern[str]] = {
     Kind.EVENT: re.compile(rf"event/([^/]+)/{_INT}"),
     Kind.ALIVE: re.compile(rf"alive/([^/]+)/{_INT}"),
 }
-_MODELS: dict[Kind, type[Message]] = {
-    Kind.STATE: RobotState,
-    Kind.CMD: WheelCommand,
-    Kind.TRUTH: TruePose,
-    Kind.POSE: Pose,
-    Kind.REF: LeaderRef,
-    Kind.CLOCK: WorldClock,
-    Kind.STATUS: AgentStatus,
-    Kind.EVENT: Event,
-}
+
+
+class Names(StrEnum):
+    """What the id in a topic's key names."""
+
+    ROBOT = "robot"
+    LEADER = "leader"
+    MEMBER = "member"
+    """A role instance (the role's name beside it)."""
+    NOTHING = ""
+    """Nothing: a topic without id (the clock)."""
+
+
+class Reach(StrEnum):
+    """Which of a topic's keys a role instance publishes or hears."""
+
+    OWN = "own"
+    """The key of its own id (agent i: ``robot/i/cmd``; its poses, ``pose/*/*/i``)."""
+    EACH = "each"
+    """The key of each of the run's robots (or leaders); the one key of a topic without id."""
+    ANY = "any"
+    """Every key of the topic, as one wildcard (``robot/*/cmd``)."""
+    FOLLOWED = "followed"
+    """The key of the leader its robot follows, if it follows one."""
+
+
+EVERY_ROLE = "*"
+"""A :class:`Route`'s publisher when every role publishes its own (its events)."""
+RECORDER = "recorder"
+"""The role that hears every topic and every token: the run's log."""
+
+
+@dataclass(frozen=True)
+class Route:
+    """Who publishes a topic and who hears it."""
+
+    kind: Kind
+    message: type[Message]
+    names: Names
+    """What the id in its key names."""
+    by: str
+    """The role that publishes it (:data:`EVERY_ROLE`: each role its own)."""
+    put: Reach
+    """Which of its keys the publisher puts."""
+    heard: tuple[tuple[str, Reach], ...] = ()
+    """The roles that hear it, and which of its keys (besides the :data:`RECORDER`)."""
+    realism: bool = False
+    """Published only in runs whose simulated plant has ``[realism]`` terms."""
+
+
+ROUTES: tuple[Route, ...] = (
+    Route(Kind.STATE, RobotState, Names.ROBOT, "world", Reach.EACH, (("agent", Reach.OWN),)),
+    Route(Kind.CMD, WheelCommand, Names.ROBOT, "agent", Reach.OWN, (("world", Reach.ANY),)),
+    Route(Kind.TRUTH, TruePose, Names.ROBOT, "world", Reach.EACH, realism=True),
+    Route(Kind.POSE, Pose, Names.ROBOT, "agent", Reach.OWN, (("agent", Reach.ANY),)),
+    # The world hears the references too: a run nothing records is kept by its clock.
+    Route(Kind.REF, LeaderRef, Names.LEADER, "leader", Reach.EACH,
+          (("agent", Reach.FOLLOWED), ("world", Reach.EACH))),
+    Route(Kind.CLOCK, WorldClock, Names.NOTHING, "world", Reach.EACH,
+          (("leader", Reach.EACH),)),
+    Route(Kind.STATUS, AgentStatus, Names.ROBOT, "agent", Reach.OWN),
+    Route(Kind.EVENT, Event, Names.MEMBER, EVERY_ROLE, Reach.OWN),
+)
+"""Which role publishes each topic and which roles hear it (the docstring's table)."""
+
+_ROUTES = {r.kind: r for r in ROUTES}
+_MODELS: dict[Kind, type[Message]] = {r.kind: r.message for r in ROUTES}
+
+ROLES = tuple(sorted({r.by for r in ROUTES} - {EVERY_ROLE}
+                     | {role for r in ROUTES for role, _ in r.heard} | {RECORDER}))
+"""Every role :data:`ROUTES` names, and the recorder."""
+
+
+def route_of(kind: Kind) -> Route:
+    """The :class:`Route` of a kind of topic (KeyError for liveliness tokens)."""
+    return _ROUTES[kind]
+
 
 TICK_KINDS = frozenset({Kind.STATE, Kind.CMD, Kind.TRUTH, Kind.POSE, Kind.REF, Kind.CLOCK})
 """The kinds one lockstep tick exchanges (what ``swarm replay --verify`` reads)."""
@@ -180,6 +254,17 @@ class Keys:
     def everything(self) -> str:
         return self._k("**")
 
+    def of(self, kind: Kind, i: int | str) -> str:
+        """The key of a topic of ``kind`` for id ``i`` (``"*"``: every id): robot i's poses
+        in any cell, the one key of a topic without id; not for events and tokens, whose
+        keys name a role too."""
+        if kind is Kind.CLOCK:
+            return self.clock
+        build: dict[Kind, Callable[[int | str], str]] = {
+            Kind.STATE: self.state, Kind.CMD: self.cmd, Kind.TRUTH: self.truth,
+            Kind.POSE: self.poses_of, Kind.REF: self.ref, Kind.STATUS: self.status}
+        return build[kind](i)
+
     def state(self, i: int | str) -> str:
         return self._k(f"robot/{i}/state")
 
@@ -236,3 +321,32 @@ class Keys:
 
 TOPICS = Keys("")
 """Builders for topics: keys relative to the run root (log channels, synthetic runs)."""
+
+
+def _table() -> str:
+    """:data:`ROUTES` as the table of the module's docstring."""
+
+    def pattern(r: Route) -> str:
+        if r.kind is Kind.POSE:
+            return TOPICS.pose(("<cx>", "<cy>"), "<i>")
+        if r.kind is Kind.EVENT:
+            return TOPICS.event("<role>", "<id>")
+        return TOPICS.of(r.kind, "<l>" if r.names is Names.LEADER else "<i>")
+
+    def who(role: str, reach: Reach) -> str:
+        name = "every role" if role == EVERY_ROLE else role
+        return name if reach is Reach.EACH else f"{name} ({reach.value})"
+
+    rows = [("topic", "message", "published by", "heard by")]
+    rows += [(pattern(r), r.message.__name__,
+              who(r.by, r.put) + (", [realism]" if r.realism else ""),
+              ", ".join(who(*h) for h in r.heard) or "the log") for r in ROUTES]
+    widths = [max(len(row[c]) for row in rows) for c in range(4)]
+    rule = "  ".join("=" * w for w in widths)
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+             for row in rows]
+    return "\n".join([rule, lines[0], rule, *lines[1:], rule, ""])
+
+
+if __doc__ is not None:  # (None under python -OO)
+    __doc__ += _table()
