@@ -108,14 +108,13 @@ _SHAPES: dict[Kind, re.Pattern[str]] = {
 
 
 class Names(StrEnum):
-    """What the id in a topic's key names."""
+    """What the id in a topic's key names: a robot, a leader, a role instance (the role's
+    name beside it), or nothing (a topic without id: the clock)."""
 
     ROBOT = "robot"
     LEADER = "leader"
     MEMBER = "member"
-    """A role instance (the role's name beside it)."""
     NOTHING = ""
-    """Nothing: a topic without id (the clock)."""
 
 
 class Reach(StrEnum):
