@@ -23,6 +23,7 @@ from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
 from swarm.law.control import control_step, robot_command, wheel_command
+from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
 from swarm.wire.cells import must_wait
 from swarm.wire.codec import decode, encode
@@ -44,6 +45,7 @@ def micro(work: Path) -> dict[str, float]:
     """Per-message costs, in this process, to read the profile against (µs per call)."""
     bc = write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)
     cfg, plan = bc.cfg, bc.plan
+    law = LawParams.of(cfg)
     sb = encode(RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321,
                            theta=1.2345678))
     wb = encode(WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
@@ -62,23 +64,23 @@ def micro(work: Path) -> dict[str, float]:
     }
     rng = np.random.default_rng(0)
 
-    def law(peers: list[tuple[float, float]]) -> tuple[float, float]:
-        cmd = robot_command((0.0, 0.0, 0.3), peers, None, cfg)
-        return wheel_command(cmd.u, cmd.omega, cfg)
+    def command(peers: list[tuple[float, float]]) -> tuple[float, float]:
+        cmd = robot_command((0.0, 0.0, 0.3), peers, None, law)
+        return wheel_command(cmd.u, cmd.omega, law.body)
 
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
-        out[f"robot_command + wheel_command, {k} peers"] = _us(partial(law, peers), 1000)
+        out[f"robot_command + wheel_command, {k} peers"] = _us(partial(command, peers), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
-                    cfg), 1000)
+                    law), 1000)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(
         lambda: must_wait(0.0, 0.0, known, plan.R_s, plan.v_max, plan.dt))
     for n in (3, 50):
         poses, w = rng.uniform(0, 500, (n, 3)), rng.uniform(-20, 20, (n, 2))
         out[f"world step_robots, N={n}"] = _us(
-            partial(step_robots, poses, w[:, 0], w[:, 1], cfg), 1000)
+            partial(step_robots, poses, w[:, 0], w[:, 1], law), 1000)
     out |= _zenoh_costs(sb)
     out["threading.Condition ping-pong (2 hand-overs), p50"] = _condition_ping_pong()
     return {k: round(v, 2) for k, v in out.items()}

@@ -36,6 +36,7 @@ import zenoh
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
+from .closing import Closing
 from .session import SessionError, open_session
 
 __all__ = [
@@ -206,7 +207,7 @@ OnRaw = Callable[[bytes, int | None], None]
 """A listener's callback: the CDR bytes and the router's stamp (ns), if any (store only)."""
 
 
-class Ros2Node:
+class Ros2Node(Closing):
     """A ROS 2 node on its own Zenoh session (a client of the robots' router)."""
 
     def __init__(self, session: zenoh.Session, domain_id: int, name: str,
@@ -288,9 +289,3 @@ class Ros2Node:
 
     def close(self) -> None:
         self._session.close()
-
-    def __enter__(self) -> Ros2Node:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bus.closing import Closing
 from bus.role import Role
 from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, topic_key, twist
 from bus.ros2_guard import Guard, GuardTask
@@ -100,7 +101,7 @@ class _Latest:
         return store
 
 
-class Ros2Plant:
+class Ros2Plant(Closing):
     """The config's ROS 2 robots as the world's plant (realtime only: the config refuses
     lockstep); alone, or beside simulated ones in :class:`simworld.mixed_plant.MixedPlant`."""
 
@@ -263,9 +264,3 @@ class Ros2Plant:
         if self.guard is not None:
             self.guard.release()
         self.node.close()
-
-    def __enter__(self) -> Ros2Plant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
