@@ -1,9 +1,9 @@
 """The brief's targets, each defined once: what is measured, the threshold, the baseline.
 
-:func:`evaluate` checks every target against a :class:`~bench.results.Report`; the report's
-tables show the verdicts of a section's targets beside its rows (by :attr:`Target.where`)
-and list them all at the end. A target whose figure was not measured (its section was not
-run) is left out.
+:func:`evaluate` checks every target against a :class:`~bench.results.Report`; the report
+shows the verdicts of a section's targets beside its rows (by :attr:`Target.where`) and
+lists them all at the end. A target whose section was not run is left out; one whose
+figure is missing from a section that ran is missed.
 """
 
 from __future__ import annotations
@@ -11,13 +11,14 @@ from __future__ import annotations
 import operator
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from functools import partial
+from typing import Any, Literal
 
 from .results import LockstepRow, RealtimeResult, Report, SimRow, TargetResult
 from .sections import PEERS
 from .sim_speed import TARGET as SIM_TARGET
 
-__all__ = ["TARGETS", "Target", "evaluate"]
+__all__ = ["TARGETS", "Target", "evaluate", "verdicts"]
 
 Figure = Callable[[Report], float | None]
 _OPS: dict[str, Callable[[float, float], bool]] = {
@@ -27,28 +28,25 @@ _OPS: dict[str, Callable[[float, float], bool]] = {
 @dataclass(frozen=True)
 class Target:
     name: str
-    quantity: str
-    """What is measured, in words."""
+    quantity: str  # what is measured, in words
     op: Literal[">=", "<=", "<"]
     threshold: float
     value: Figure
     unit: str = ""
-    baseline: Figure | None = None
-    """The same figure for the bare-Zenoh baseline, shown beside it."""
-    ratio_vs_baseline: bool = False
-    """The value is the runtime's figure over the baseline's (the threshold is a ratio)."""
-    where: str = ""
-    """The table row the verdict is shown beside: "lockstep N=3", "realtime", "memory"."""
+    baseline: Figure | None = None  # the bare baseline's same figure, shown beside it
+    ratio_vs_baseline: bool = False  # the value is a ratio to the baseline's
+    where: str = ""  # the row the verdict is shown beside: "lockstep N=3", "memory", ...
     detail: Callable[[Report], str] | None = None
 
     @property
     def requirement(self) -> str:
-        return f"{self.op} {self.threshold:g}{'x baseline' if self.ratio_vs_baseline else ''}" \
-               f"{self.unit}"
+        return (f"{self.op} {self.threshold:g}{'x baseline' if self.ratio_vs_baseline else ''}"
+                f"{self.unit}")
 
     def check(self, r: Report) -> TargetResult | None:
         v = self.value(r)
-        if v is None and not _measured(self, r):
+        section, _, n = self.where.partition(" N=")
+        if v is None and not _RAN[section](r, int(n or 0)):
             return None
         return TargetResult(
             name=self.name, quantity=self.quantity, requirement=self.requirement, value=v,
@@ -57,205 +55,113 @@ class Target:
             detail="" if self.detail is None else self.detail(r))
 
 
-def _measured(t: Target, r: Report) -> bool:
-    """Whether the section the target reads was run (a figure missing from it is a miss)."""
-    section = t.where.split()[0] if t.where else ""
-    if section == "lockstep":
-        return _row(r, t.where) is not None
-    if section == "realtime":
-        return _rt(r, t.where) is not None
-    if section == "density":
-        return len(r.density) >= 2
-    if section == "memory":
-        return bool(r.memory)
-    if section == "main":
-        return r.main is not None
-    if section == "sim":
-        return bool(r.sim)
-    return False
+_RAN: dict[str, Callable[[Report, int], bool]] = {
+    "lockstep": lambda r, n: any(n == x.N for x in r.lockstep),
+    "realtime": lambda r, n: any(n == x.N for x in r.realtime),
+    "density": lambda r, n: len(r.density) >= 2, "memory": lambda r, n: bool(r.memory),
+    "main": lambda r, n: r.main is not None, "sim": lambda r, n: bool(r.sim)}
+"""Whether a target's section ran (then a figure missing from it is a miss)."""
 
 
-def _row(r: Report, where: str) -> LockstepRow | None:
-    n = int(where.rpartition("=")[2])
-    return next((row for row in r.lockstep if n == row.N), None)
+def _ls(n: int, figure: Callable[[LockstepRow], float | str | None]) -> Callable[[Report], Any]:
+    """A figure of the lockstep row at N = n (None: no such row)."""
+    return lambda r: next((figure(x) for x in r.lockstep if n == x.N), None)
 
 
-def _ticks(where: str, side: Literal["runtime", "baseline"]) -> Figure:
-    def figure(r: Report) -> float | None:
-        row = _row(r, where)
-        return None if row is None else getattr(row, side).ticks_per_s
+def _rt(n: int, figure: Callable[[RealtimeResult], float | str | None]
+        ) -> Callable[[Report], Any]:
+    return lambda r: next((figure(x) for x in r.realtime if n == x.N), None)
 
-    return figure
+
+def _sim(n: int, path: str, figure: Callable[[SimRow], float | str | None]
+         ) -> Callable[[Report], Any]:
+    return lambda r: next((figure(x) for x in r.sim if x.n == n and x.path == path), None)
+
+
+def _text(figure: Callable[[Report], Any]) -> Callable[[Report], str]:
+    return lambda r: figure(r) or ""
+
+
+def _main(figure: Literal["ticks_per_s", "recorder_overhead"]) -> Figure:
+    return lambda r: None if r.main is None else getattr(r.main, figure)
+
+
+def _over(a: float | None, b: float | None) -> float | None:
+    return a / b if a and b else None
 
 
 def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
-    """The faster of the baseline and its variant of the same messages over other hops (the
-    agents as Zenoh peers), where that was measured: the best bare topology of the run."""
-    best = ("baseline", row.baseline.ticks_per_s)
+    """The faster of the baseline and its agents-as-peers variant (where that was run): the
+    best bare topology of the run."""
     peers = row.variants.get(PEERS)
-    if peers is not None and (peers.ticks_per_s or 0) > (best[1] or 0):
-        best = (PEERS, peers.ticks_per_s)
-    return best
+    if peers is not None and (peers.ticks_per_s or 0) > (row.baseline.ticks_per_s or 0):
+        return PEERS, peers.ticks_per_s
+    return "baseline", row.baseline.ticks_per_s
 
 
-def _best_tick_ratio(where: str) -> Figure:
-    """The runtime's tick time over the best bare topology's (:func:`_best_bare`)."""
-    def figure(r: Report) -> float | None:
-        row = _row(r, where)
-        if row is None:
-            return None
-        bare, mine = _best_bare(row)[1], row.runtime.ticks_per_s
-        return bare / mine if bare and mine else None
-
-    return figure
+def _best_ratio(row: LockstepRow) -> float | None:
+    """The runtime's tick time over the best bare topology's."""
+    return _over(_best_bare(row)[1], row.runtime.ticks_per_s)
 
 
-def _best_detail(where: str) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        row = _row(r, where)
-        if row is None:
-            return ""
-        name, tps = _best_bare(row)
-        return f"against {name} ({tps or 0:.1f} ticks/s)"
-
-    return detail
+def _best_detail(row: LockstepRow) -> str:
+    name, tps = _best_bare(row)
+    return f"against {name} ({tps or 0:.1f} ticks/s)"
 
 
-def _speed_ratio(where: str) -> Figure:
-    """Ticks/s of the runtime over the best bare topology's (the inverse of the tick-time
-    ratio)."""
-    def figure(r: Report) -> float | None:
-        ratio = _best_tick_ratio(where)(r)
-        return None if not ratio else 1.0 / ratio
-
-    return figure
-
-
-def _sim_row(r: Report, n: int, path: str) -> SimRow | None:
-    return next((row for row in r.sim if row.n == n and row.path == path), None)
-
-
-def _sim_command_rate(n: int, path: str) -> Figure:
-    def figure(r: Report) -> float | None:
-        row = _sim_row(r, n, path)
-        return None if row is None else row.command_rate
-
-    return figure
-
-
-def _sim_detail(n: int) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        row = _sim_row(r, n, "vectorized")
-        if row is None or not row.inproc_rate:
-            return ""
-        return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
-
-    return detail
-
-
-def _main_ticks(r: Report) -> float | None:
-    return None if r.main is None else r.main.ticks_per_s
-
-
-def _main_tick_ratio(r: Report) -> float | None:
-    """The main job's tick time (start-up included) over the best bare topology's at N = 3."""
-    row = _row(r, "lockstep N=3")
-    bare = None if row is None else _best_bare(row)[1]
-    main = _main_ticks(r)
-    return None if not main or not bare else bare / main
-
-
-def _recorder_overhead(r: Report) -> float | None:
-    return None if r.main is None else r.main.recorder_overhead
-
-
-def _rt(r: Report, where: str) -> RealtimeResult | None:
-    n = int(where.rpartition("=")[2])
-    return next((rt for rt in r.realtime if n == rt.N), None)
-
-
-_Stat = Literal["p99_ms", "max_ms"]
-_RATIOS: tuple[tuple[str, _Stat], ...] = (("p99", "p99_ms"), ("worst", "max_ms"))
-"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
-
-
-def _latency(where: str, side: Literal["runtime", "baseline"], stat: _Stat = "p99_ms"
-             ) -> Figure:
-    """A realtime run's state -> cmd figure (router stamps), ms."""
-    def figure(r: Report) -> float | None:
-        rt = _rt(r, where)
-        return None if rt is None else getattr(getattr(rt, side).router, stat)
-
-    return figure
-
-
-def _latency_ratio(where: str, stat: _Stat) -> Figure:
-    """The runtime's figure over the baseline's of the same run."""
-    def figure(r: Report) -> float | None:
-        mine, bare = _latency(where, "runtime", stat)(r), _latency(where, "baseline", stat)(r)
-        return mine / bare if mine is not None and bare else None
-
-    return figure
-
-
-def _late_detail(where: str) -> Callable[[Report], str]:
-    def detail(r: Report) -> str:
-        rt = _rt(r, where)
-        if rt is None:
-            return ""
-        mine, bare = rt.runtime.router, rt.baseline.router
-        return (f"{_f(mine.p99_ms)} / {_f(bare.p99_ms)} ms p99, worst {_f(mine.max_ms)} / "
-                f"{_f(bare.max_ms)} ms; later than one period ({rt.period_ms:g} ms): "
-                f"{mine.over_period} / {bare.over_period} of {mine.pairs} / {bare.pairs}")
-
-    return detail
+def _latency_ratio(rt: RealtimeResult, stat: Literal["p99_ms", "max_ms"]) -> float | None:
+    """The runtime's figure over the baseline's of the same run (router stamps)."""
+    mine, bare = getattr(rt.runtime.router, stat), getattr(rt.baseline.router, stat)
+    return mine / bare if mine is not None and bare else None
 
 
 def _f(v: float | None) -> str:
     return "-" if v is None else f"{v:.1f}"
 
 
-def _density_ends(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
+def _late_detail(rt: RealtimeResult) -> str:
+    mine, bare = rt.runtime.router, rt.baseline.router
+    return (f"{_f(mine.p99_ms)} / {_f(bare.p99_ms)} ms p99, worst {_f(mine.max_ms)} / "
+            f"{_f(bare.max_ms)} ms; later than one period ({rt.period_ms:g} ms): "
+            f"{mine.over_period} / {bare.over_period} of {mine.pairs} / {bare.pairs}")
+
+
+def _density(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
+    """The smallest and the largest N of the density runs."""
     if len(r.density) < 2 or any(d.neighbourhood is None for d in r.density):
         return None
     return r.density[0], r.density[-1]
 
 
+def _rx(row: LockstepRow) -> float | None:
+    return row.received_runtime.received_per_tick_mean
+
+
 def _rx_off_block(r: Report) -> float | None:
     """|rx - block peers| / (block peers + 1) at the largest N (rx: pose messages received
-    per agent per tick; < 0.05 means within 5 % of the block, plus 0.05 messages)."""
-    ends = _density_ends(r)
-    if ends is None:
+    per agent per tick; < 0.05: within 5 % of the block, plus 0.05 messages)."""
+    if (ends := _density(r)) is None or ends[1].neighbourhood is None:
         return None
-    last = ends[1]
-    rx = last.received_runtime.received_per_tick_mean
-    assert last.neighbourhood is not None
-    b = last.neighbourhood.block_peers_mean
+    b, rx = ends[1].neighbourhood.block_peers_mean, _rx(ends[1])
     return None if rx is None else abs(rx - b) / (b + 1)
 
 
-def _rx_growth_over_n_growth(r: Report) -> float | None:
-    ends = _density_ends(r)
-    if ends is None:
+def _rx_growth(r: Report) -> float | None:
+    if (ends := _density(r)) is None:
         return None
-    d0, d1 = ends
-    rx0 = d0.received_runtime.received_per_tick_mean
-    rx1 = d1.received_runtime.received_per_tick_mean
+    (d0, d1), rx0, rx1 = ends, _rx(ends[0]), _rx(ends[1])
     if not rx0 or rx1 is None or d0.N < 2:
         return None
     return (rx1 / rx0) / ((d1.N - 1) / (d0.N - 1))
 
 
 def _density_detail(r: Report) -> str:
-    ends = _density_ends(r)
-    if ends is None:
+    if (ends := _density(r)) is None:
         return ""
-    d0, d1 = ends
-    assert d0.neighbourhood is not None and d1.neighbourhood is not None
-    rx0 = d0.received_runtime.received_per_tick_mean
-    rx1 = d1.received_runtime.received_per_tick_mean
+    (d0, d1), rx0, rx1 = ends, _rx(ends[0]), _rx(ends[1])
     if not rx0 or rx1 is None:
         return "no pose counts"
+    assert d0.neighbourhood is not None and d1.neighbourhood is not None
     b0, b1 = d0.neighbourhood.block_peers_mean, d1.neighbourhood.block_peers_mean
     nb0, nb1 = d0.neighbourhood.neighbours_mean, d1.neighbourhood.neighbours_mean
     return (f"rx x{rx1 / rx0:.2f} vs block peers x{b1 / b0:.2f}, nbrs x{nb1 / nb0:.2f}, "
@@ -263,53 +169,57 @@ def _density_detail(r: Report) -> str:
             f"rx {rx1:.2f} vs block peers {b1:.2f} at N={d1.N}")
 
 
-def _worst_agent_rss(r: Report) -> float | None:
-    """The largest agent RSS of any runtime run (sampled mid-run)."""
-    return max((m.rss_mb_max for run, roles in r.memory.items() if "baseline" not in run
-                for role, m in roles.items() if role == "agent"), default=None)
+def _agent_rss(baseline: bool) -> Figure:
+    """The largest agent RSS of any runtime (or baseline) run, sampled mid-run."""
+    return lambda r: max((m.rss_mb_max for run, roles in r.memory.items()
+                          if ("baseline" in run) == baseline
+                          for role, m in roles.items() if role == "agent"), default=None)
 
 
-def _worst_bare_agent_rss(r: Report) -> float | None:
-    return max((m.rss_mb_max for run, roles in r.memory.items() if "baseline" in run
-                for role, m in roles.items() if role == "agent"), default=None)
+def _sim_detail(row: SimRow) -> str:
+    if not row.inproc_rate:
+        return ""
+    return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
 
 
+_RATIOS: tuple[tuple[str, Literal["p99_ms", "max_ms"]], ...] = (
+    ("p99", "p99_ms"), ("worst", "max_ms"))
+"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
+_LAT = "of router stamp of cmd(i,k) - router stamp of state(i,k)"
 TARGETS: tuple[Target, ...] = (
     Target("main job >= 1000 ticks/s", "swarm up configs/two_leaders.toml with its recorder: "
            "ticks / wall time from spawn to exit (start-up and summary included)",
-           ">=", 1000, _main_ticks, " ticks/s", baseline=_ticks("lockstep N=3", "baseline"),
-           where="main"),
+           ">=", 1000, _main("ticks_per_s"), " ticks/s",
+           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="main"),
     Target("main job tick time <= 1.5x baseline",
            "the main job's wall time per tick (start-up included) / the best bare topology's "
-           "tick time at N=3 (lockstep section)",
-           "<=", 1.5, _main_tick_ratio, ratio_vs_baseline=True, where="main"),
+           "tick time at N=3 (lockstep section)", "<=", 1.5,
+           lambda r: _over(_ls(3, lambda x: _best_bare(x)[1])(r), _main("ticks_per_s")(r)),
+           ratio_vs_baseline=True, where="main"),
     Target("recorder <= 15 % of the main job", "(wall with the recorder - wall with "
            "--no-record) / wall with the recorder, the main job",
-           "<=", 0.15, _recorder_overhead, where="main"),
+           "<=", 0.15, _main("recorder_overhead"), where="main"),
     Target("lockstep N=3 >= 1000 ticks/s",
            "steady-state ticks/s of swarm up (world/clock, router stamps), N=3, lockstep",
-           ">=", 1000, _ticks("lockstep N=3", "runtime"), " ticks/s",
-           baseline=_ticks("lockstep N=3", "baseline"), where="lockstep N=3"),
+           ">=", 1000, _ls(3, lambda x: x.runtime.ticks_per_s), " ticks/s",
+           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="lockstep N=3"),
     *(Target(f"lockstep N={n} tick time <= 1.5x baseline",
              f"tick time of swarm up / tick time of the best bare-Zenoh topology measured "
              f"(the baseline, or its agents-as-peers variant where run), N={n}",
-             "<=", 1.5, _best_tick_ratio(f"lockstep N={n}"), ratio_vs_baseline=True,
-             where=f"lockstep N={n}", detail=_best_detail(f"lockstep N={n}"))
+             "<=", 1.5, _ls(n, _best_ratio), ratio_vs_baseline=True,
+             where=f"lockstep N={n}", detail=_text(_ls(n, _best_detail)))
       for n in (3, 12)),
     Target("lockstep N=50 >= 0.8x baseline ticks/s",
            "ticks/s of swarm up / ticks/s of the best bare-Zenoh topology measured, N=50, "
-           "lockstep",
-           ">=", 0.8, _speed_ratio("lockstep N=50"), ratio_vs_baseline=True,
-           where="lockstep N=50"),
-    Target("realtime N=12 state->cmd p99 < 5 ms",
-           "p99 of router stamp of cmd(i,k) - router stamp of state(i,k), N=12, realtime",
-           "<", 5.0, _latency("realtime N=12", "runtime"), " ms",
-           baseline=_latency("realtime N=12", "baseline"), where="realtime N=12"),
+           "lockstep", ">=", 0.8, _ls(50, lambda x: 1.0 / b if (b := _best_ratio(x)) else None),
+           ratio_vs_baseline=True, where="lockstep N=50"),
+    Target("realtime N=12 state->cmd p99 < 5 ms", f"p99 {_LAT}, N=12, realtime",
+           "<", 5.0, _rt(12, lambda x: x.runtime.router.p99_ms), " ms",
+           baseline=_rt(12, lambda x: x.baseline.router.p99_ms), where="realtime N=12"),
     *(Target(f"realtime N={n} state->cmd {what} <= 1.3x baseline",
-             f"{what} of router stamp of cmd(i,k) - router stamp of state(i,k) of swarm up / "
-             f"the bare baseline's of the same run, N={n}, 50 Hz",
-             "<=", 1.3, _latency_ratio(f"realtime N={n}", stat), ratio_vs_baseline=True,
-             where=f"realtime N={n}", detail=_late_detail(f"realtime N={n}"))
+             f"{what} {_LAT} of swarm up / the bare baseline's of the same run, N={n}, 50 Hz",
+             "<=", 1.3, _rt(n, partial(_latency_ratio, stat=stat)), ratio_vs_baseline=True,
+             where=f"realtime N={n}", detail=_text(_rt(n, _late_detail)))
       for n in (12, 3) for what, stat in _RATIOS),
     Target("pose rx/tick follows the 3x3 block",
            "|pose msgs received per agent per tick - peers in its 3x3 block| / (block + 1), "
@@ -317,17 +227,16 @@ TARGETS: tuple[Target, ...] = (
            "<", 0.05, _rx_off_block, where="density", detail=_density_detail),
     Target("pose rx/tick grows with the neighbourhood, not N",
            "growth of pose msgs received per agent per tick / growth of N-1, smallest to "
-           "largest N of the density runs",
-           "<", 0.5, _rx_growth_over_n_growth, where="density"),
+           "largest N of the density runs", "<", 0.5, _rx_growth, where="density"),
     *(Target(f"swarm sim N={n} >= 10^6 robot-steps/s",
              f"robot-steps / wall time of the whole `swarm sim` command (start-up, file and "
              f"summary included), `swarm gen {n} --seed 1 --duration 20`",
-             ">=", SIM_TARGET, _sim_command_rate(n, "vectorized"), " robot-steps/s",
-             baseline=_sim_command_rate(n, "exact"), where="sim", detail=_sim_detail(n))
+             ">=", SIM_TARGET, _sim(n, "vectorized", lambda x: x.command_rate),
+             " robot-steps/s", baseline=_sim(n, "exact", lambda x: x.command_rate),
+             where="sim", detail=_text(_sim(n, "vectorized", _sim_detail)))
       for n in (100, 1000)),
     Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
-           "<=", 50.0, _worst_agent_rss, " MB", baseline=_worst_bare_agent_rss,
-           where="memory"),
+           "<=", 50.0, _agent_rss(False), " MB", baseline=_agent_rss(True), where="memory"),
 )
 
 
@@ -338,10 +247,10 @@ def evaluate(r: Report, targets: tuple[Target, ...] = TARGETS) -> list[TargetRes
 
 def verdicts(results: list[TargetResult], where: str,
              targets: tuple[Target, ...] = TARGETS) -> str:
-    """The verdicts of the targets shown beside one row, e.g. ">=1000 ticks/s: MET"."""
+    """The verdicts of the targets shown beside one row, e.g. ">= 1000 ticks/s: MET"."""
     names = {t.name: t for t in targets if t.where == where}
     shown = [x for x in results if x.name in names]
     reqs = [names[x.name].requirement for x in shown]
-    # Targets of one row that state the same requirement (one per N) go by their names.
+    # targets of one row that state the same requirement (one per N) go by their names
     return "; ".join(f"{req if reqs.count(req) == 1 else x.name}: "
                      f"{'MET' if x.met else 'MISSED'}" for x, req in zip(shown, reqs, strict=True))

@@ -43,6 +43,7 @@ import zenoh
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
+from .closing import Closing
 from .session import SessionError, open_session
 
 __all__ = [
@@ -254,9 +255,11 @@ def watch_graph(session: zenoh.Session, domain_id: int,
 
 OnRos2 = Callable[[Any], None]
 """A subscription's callback: the decoded message (called on a Zenoh thread: store only)."""
+OnRaw = Callable[[bytes, int | None], None]
+"""A listener's callback: the CDR bytes and the router's stamp (ns), if any (store only)."""
 
 
-class Ros2Node:
+class Ros2Node(Closing):
     """A ROS 2 node on the robots' router(s): a client session of each router, the node's
     token on every one, each publisher on the one its subscribers are seen on."""
 
@@ -338,12 +341,22 @@ class Ros2Node:
             self._keep += [session.declare_subscriber(key, on_sample),
                            session.liveliness().declare_token(token)]
 
+    # -- the recorder's listener: what passes on the robots' router, as it is --------------
+
+    def listen(self, topic: str, ros_type: str, on_raw: OnRaw) -> None:
+        """Every sample of the topic as its CDR bytes, undecoded, with the robots' router's
+        stamp of it (ns since the Unix epoch; None without one), from every router. No graph
+        token: a recording of what passes (the robots' poses, the bridge's commands), not a
+        subscription."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            ts = sample.timestamp
+            on_raw(sample.payload.to_bytes(),
+                   None if ts is None else ts.get_time_as_ntp64().as_nanos())
+
+        key = topic_key(self.domain_id, topic, ros_type)
+        self._keep += [session.declare_subscriber(key, on_sample) for session in self._sessions]
+
     def close(self) -> None:
         for session in self._sessions:
             session.close()
-
-    def __enter__(self) -> Ros2Node:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

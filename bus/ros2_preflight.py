@@ -104,10 +104,10 @@ def readiness(r: Ros2Config, robot: int, entities: list[Endpoint], posed: bool) 
 
 
 def nodes_seen(r: Ros2Config, robot: int, entities: list[Endpoint], at_most: int = 6) -> str:
-    """The nodes in the robot's namespace (or, if none, any but the bridge's own) as a
-    clause for its line."""
-    own = {f"/{r.node}", f"/{r.node}_guard"}
-    nodes = sorted({e.node_name for e in entities if e.kind == "NN"} - own)
+    """The nodes in the robot's namespace (or, if none, any but the run's own: the bridge
+    and its ``_guard`` and ``_recorder``) as a clause for its line."""
+    nodes = sorted({e.node_name for e in entities if e.kind == "NN"
+                    and not (e.node_name == f"/{r.node}" or e.node_name.startswith(f"/{r.node}_"))})
     ns = r.namespace_of(robot).rstrip("/") + "/"
     mine = [n for n in nodes if n.startswith(ns)]
     if mine:

@@ -9,6 +9,7 @@ from pathlib import Path
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing
 from swarm.config.model import Config, Mode
+from swarm.config.ros2 import PlantKind
 from swarm.wire.codec import decode, decode_any
 from swarm.wire.messages import NO_PEER, Event, EventKind, MessageError
 
@@ -97,7 +98,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
                      f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
-    timing = log.metadata.get("swarm.analysis.timing")
+    timing = log.metadata.get("swarm.timing")
     if timing:
         lines += format_timing(timing)
     if end:
@@ -123,6 +124,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
                  f"{cfg.run.mode.value}; r_d = {cfg.potential.r_d:g}, R_s = "
                  f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
                  + ("" if show_config else " (--config prints the TOML)"))
+    lines += _plants(cfg)
     if show_config:
         text = log.attachment("config.toml") or b""
         lines += ["  " + ln for ln in text.decode("utf-8", "replace").splitlines()]
@@ -143,8 +145,22 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     return "\n".join(lines)
 
 
+def _plants(cfg: Config) -> list[str]:
+    """With real robots: which robots were real and which virtual."""
+    real, virtual = cfg.robot_ids_on(PlantKind.ROS2), cfg.robot_ids_on(PlantKind.SIM)
+    if not real:
+        return []
+    return [f"robots: {len(real)} real (ros2): {', '.join(map(str, real))}"
+            + (f"; {len(virtual)} virtual (sim): {', '.join(map(str, virtual))}" if virtual
+               else "")]
+
+
 _INCIDENTS = (EventKind.FAULT, EventKind.ROBOT_LOST, EventKind.ROBOT_REJOINED,
-              EventKind.UNRESPONSIVE, EventKind.RESPONSIVE)
+              EventKind.UNRESPONSIVE, EventKind.RESPONSIVE, EventKind.STALE_POSE,
+              EventKind.POSE_RETURNED)
+_BACK = {EventKind.ROBOT_REJOINED: EventKind.ROBOT_LOST, EventKind.RESPONSIVE:
+         EventKind.UNRESPONSIVE, EventKind.POSE_RETURNED: EventKind.STALE_POSE}
+"""Each incident that ends one, and the incident it ends."""
 _EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_LOST,
             EventKind.UNRESPONSIVE, EventKind.COLLISION, EventKind.PEER_LEAVE)
 """What a fault can do to the run, as the world and the agents log it."""
@@ -219,16 +235,16 @@ def _incidents(log: LogReadout) -> list[str]:
         return []
     lines = [f"faults, losses and rejoins: {len(events)}"
              + (f" (and {unread} not readable as this version's Event)" if unread else "")]
-    gone: dict[int, float] = {}
+    gone: dict[tuple[EventKind, int], float] = {}
     for e in events:
         head = f"  t = {e.t:8.3f} s  {e.role} {e.id}: "
         if e.kind is EventKind.FAULT:
             lines.append(head + e.detail)
             continue
         line = head + f"{e.kind.value} robot {e.peer}"
-        if e.kind in (EventKind.ROBOT_LOST, EventKind.UNRESPONSIVE):
-            gone[e.peer] = e.t
-        elif (since := gone.pop(e.peer, None)) is not None:
+        if e.kind not in _BACK:
+            gone[e.kind, e.peer] = e.t
+        elif (since := gone.pop((_BACK[e.kind], e.peer), None)) is not None:
             line += f", back after {e.t - since:.3f} s"
         lines.append(line)
     return lines
@@ -260,9 +276,14 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
             "damage": "; ".join(d.describe() for d in log.damage),
         })
         schema_data = {s.name: s.data for s in log.schemas.values()}
+        # each channel in its own encodings (a ROS 2 plant's kept messages are CDR, ros2msg)
+        encodings = {ch.topic: {"encoding": ch.message_encoding, "schema_encoding":
+                                log.schemas[ch.schema_id].encoding}
+                     for ch in log.channels.values() if ch.schema_id in log.schemas}
         for m in log.messages:
             cid = writer.channel(m.topic, m.schema_name,
-                                 schema_data.get(m.schema_name) if m.schema_name else None)
+                                 schema_data.get(m.schema_name) if m.schema_name else None,
+                                 **encodings.get(m.topic, {}))
             writer.write(cid, m.log_time, m.data, m.publish_time)
         writer.finish()
     except LogError:

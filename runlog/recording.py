@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 import swarm
 from swarm.config.model import Config, Mode
+from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.codec import decode, decode_any, encode, model_schema_bytes, schema_name
 from swarm.wire.keys import Keys, Kind, model_for, parse
@@ -37,7 +38,13 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording", "Sample", "decode_sample"]
+__all__ = ["CDR", "FLUSH_INTERVAL", "ROS2MSG", "Liveliness", "Recording", "RosSample", "Sample",
+           "decode_sample"]
+
+CDR = "cdr"
+"""The message encoding of the ROS 2 messages a log keeps verbatim."""
+ROS2MSG = "ros2msg"
+"""Their schema encoding: the type's ROS 2 message definition."""
 
 FLUSH_INTERVAL = 0.5
 """Wall seconds between chunk flushes at most (the promise is: at least every second)."""
@@ -71,6 +78,22 @@ class Liveliness(NamedTuple):
     topic: str
     alive: bool
     wall: int
+
+
+class RosSample(NamedTuple):
+    """A ROS 2 message heard on the robots' router (a ROS 2 plant's odometry or command),
+    kept as it came: its CDR bytes on the channel named by its topic, with a ros2msg schema."""
+
+    topic: str
+    """The ROS topic, fully qualified (``/robot1/odom``)."""
+    ros_type: str
+    """``nav_msgs/msg/Odometry``: the schema's name."""
+    definition: bytes
+    """The type's ros2msg definition (the schema's data)."""
+    payload: bytes
+    wall: int
+    stamp: int | None = None
+    """The robots' router's timestamp of it (ns since the Unix epoch), if it has one."""
 
 
 def _zenoh_version() -> str:
@@ -109,6 +132,13 @@ def config_metadata(cfg: Config) -> dict[str, str]:
     return out
 
 
+def plant_metadata(cfg: Config) -> dict[str, str]:
+    """Which robots are real (driven over ROS 2) and which virtual (simulated by the world),
+    as id lists in the codec's encoding."""
+    return {"real": encode(cfg.robot_ids_on(PlantKind.ROS2)).decode(),
+            "virtual": encode(cfg.robot_ids_on(PlantKind.SIM)).decode()}
+
+
 class Recording:
     def __init__(
         self,
@@ -134,7 +164,8 @@ class Recording:
         run's Trajectory."""
         self._sim_ns = 0
         self._last_flush = time.monotonic()
-        self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0}
+        self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0,
+                       "ros2": 0}
         unit = cfg.run.length_unit
         metric = self.deriver.metric
         writer.metadata("swarm.recording", {
@@ -162,19 +193,22 @@ class Recording:
             "endpoint": endpoint,
             "started_wall_ns": str(started),
         })
-        writer.metadata("swarm.config.model", config_metadata(cfg))
+        writer.metadata("swarm.config", config_metadata(cfg))
+        writer.metadata("swarm.plant", plant_metadata(cfg))
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 
     # -- input ------------------------------------------------------------------------------
 
-    def add(self, item: Sample | Liveliness) -> bool:
+    def add(self, item: Sample | Liveliness | RosSample) -> bool:
         """Write ``item``; True when it is the world's end of the run."""
         if isinstance(item, Sample) and isinstance(item.message, WorldClock) \
                 and item.message.final:
             return self._end_marker(item, item.message)
         if isinstance(item, Liveliness):
             self._liveliness(item)
+        elif isinstance(item, RosSample):
+            self._ros(item)
         elif item.message is not None:
             self._message(item, item.message)
         elif item.error is not None:
@@ -248,6 +282,13 @@ class Recording:
         self._write("/diagnostics/liveliness", schema_name(Membership),
                     model_schema_bytes(Membership), ns, encode(rec), item.wall)
 
+    def _ros(self, s: RosSample) -> None:
+        self.counts["ros2"] += 1
+        cid = self.writer.channel(s.topic, s.ros_type, s.definition, encoding=CDR,
+                                  schema_encoding=ROS2MSG)
+        self.writer.write(cid, self._log_time(None, s.wall), s.payload,
+                          s.wall if s.stamp is None else s.stamp)
+
     # -- output -----------------------------------------------------------------------------
 
     def _write(self, topic: str, name: str, schema: bytes | None, ns: int, data: bytes,
@@ -281,5 +322,5 @@ class Recording:
             "finished_wall_ns": str(wall),
         })
         if self.deriver.timing is not None:
-            self.writer.metadata("swarm.analysis.timing", self.deriver.timing.metadata())
+            self.writer.metadata("swarm.timing", self.deriver.timing.metadata())
         self.writer.finish()

@@ -15,12 +15,13 @@ import typing
 from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from swarm.config.realism import NetKind, RealismConfig, realism_problems
+from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
+from swarm.wire.keys import ROLES, Kind, route_of
 from swarm.wire.messages import LIMIT
 
 __all__ = [
@@ -132,6 +133,9 @@ class RobotConfig(_Model):
     id: Id
     start: Pose
     """Initial (x, y, θ); θ = 0 points along +y (eq. (1))."""
+    plant: PlantKind | None = None
+    """What the world drives this robot through: ``"sim"`` (a virtual robot, integrated by
+    the world) or ``"ros2"`` (a real one, over ROS 2); default ``[plant] kind``."""
 
 
 class LeaderConfig(_Model):
@@ -214,7 +218,7 @@ class FaultConfig(_Model):
     """Sim seconds (pause, drop, delay, partition)."""
     fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 1.0
     """drop: the share of publications dropped."""
-    keys: list[Literal["state", "cmd", "pose", "ref", "clock", "status", "event"]] | None = None
+    keys: list[Annotated[Kind, kind_among((*NET_KINDS, Kind.EVENT))]] | None = None
     """drop, delay: the kinds of key dropped or held (default: all of them)."""
     ms: Positive | None = None
     """delay: milliseconds."""
@@ -255,6 +259,11 @@ class Config(_Model):
     def robot_ids(self) -> list[int]:
         return sorted(r.id for r in self.robots)
 
+    def robot_ids_on(self, kind: PlantKind) -> list[int]:
+        """The robots driven through ``kind`` (their own ``plant``, else ``[plant] kind``),
+        in id order."""
+        return sorted(r.id for r in self.robots if (r.plant or self.plant.kind) is kind)
+
     @property
     def steps(self) -> int:
         return round(self.run.duration / self.run.dt)
@@ -279,10 +288,10 @@ class Config(_Model):
         return out
 
     def _publishers(self, kind: NetKind) -> list[str]:
-        """The role instances (``ROLE:ID``) that publish messages of ``kind``."""
-        if kind in ("pose", "cmd", "status"):
-            return [f"agent:{i}" for i in self.robot_ids]
-        return ["leader:0"] if kind == "ref" else ["world:0"]
+        """The role instances (``ROLE:ID``) that publish messages of ``kind``
+        (:data:`swarm.wire.keys.ROUTES`): every agent, or the one instance of its role."""
+        role = route_of(kind).by
+        return [f"{role}:{i}" for i in (self.robot_ids if role == "agent" else [0])]
 
 
 def _physics_problems(cfg: Config) -> list[str]:
@@ -324,9 +333,13 @@ def _physics_problems(cfg: Config) -> list[str]:
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
-                                 sim_plant=cfg.plant.kind is PlantKind.SIM, dt=cfg.run.dt)
-    problems += ros2_problems(cfg.plant, cfg.ros2, realtime=cfg.run.mode is Mode.REALTIME,
-                              time_scale=cfg.realtime.time_scale, robot_ids=cfg.robot_ids)
+                                 sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt)
+    real = cfg.robot_ids_on(PlantKind.ROS2)
+    source = "plant.kind" if cfg.plant.kind is PlantKind.ROS2 else next(
+        (f"robots[{k}].plant" for k, rc in enumerate(cfg.robots) if rc.plant is PlantKind.ROS2),
+        "")
+    problems += ros2_problems(cfg.ros2, source=source, realtime=cfg.run.mode is Mode.REALTIME,
+                              time_scale=cfg.realtime.time_scale, robot_ids=real)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):
@@ -407,7 +420,7 @@ def _fault_problems(cfg: Config) -> list[str]:
                 problems.append(f"{where}.target: {f.target!r} is not ROLE:ID (e.g. agent:3)")
             elif m[0] == "agent" and m[1] not in ids:
                 problems.append(f"{where}.target: robot {m[1]} is not in the config")
-            elif m[0] not in ("agent", "world", "leader", "recorder"):
+            elif m[0] not in ROLES:
                 problems.append(f"{where}.target: unknown role {m[0]!r}")
         if f.kind is not FaultKind.KILL and f.duration is None:
             problems.append(f"{where}.duration: a {f.kind.value} fault needs one")

@@ -29,7 +29,7 @@ from typing import IO, Any
 
 from bus.session import free_port
 from swarm.config.model import Config, load_config
-from swarm.config.ros2 import PoseSource
+from swarm.config.ros2 import PlantKind, PoseSource
 
 ROOT = Path(__file__).resolve().parents[2]
 READY_TIMEOUT = 120.0
@@ -54,7 +54,8 @@ def lab_starts(cfg: Config) -> dict[int, tuple[float, float, float]]:
     m = r.metres_per_unit
     x0, y0, phi0 = (0.0, 0.0, 0.0) if r.pose_frame == "start" else r.origin
     out = {}
-    for rc in cfg.robots:
+    real = cfg.robot_ids_on(PlantKind.ROS2)  # a config's virtual robots are the world's
+    for rc in (rc for rc in cfg.robots if rc.id in real):
         x, y, th = rc.start
         p = complex(x0, y0) + m * cmath.exp(1j * phi0) * complex(x, y)
         out[rc.id] = (p.real, p.imag, th + math.pi / 2 + phi0)
@@ -105,7 +106,7 @@ class _Proc:
 def _distances(reports: dict[int, dict[str, Any]], m: float) -> tuple[dict[str, float], float]:
     final, least = {}, math.inf
     for a, b in itertools.combinations(sorted(reports), 2):
-        pa, pb = reports[a]["pose"], reports[b]["pose"]
+        pa, pb = reports[a]["lab_pose"], reports[b]["lab_pose"]
         final[f"{a}-{b}"] = math.dist(pa[:2], pb[:2]) / m
         ta, tb = reports[a]["trace"], reports[b]["trace"]
         for (_, xa, ya), (_, xb, yb) in zip(ta, tb, strict=False):  # both 10 Hz from boot
@@ -128,7 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     cfg = load_config(args.config)
     r = cfg.ros2
-    ids = cfg.robot_ids
+    ids = cfg.robot_ids_on(PlantKind.ROS2)
     if args.linked and len(r.connect) != 1:
         raise SystemExit("fleet: --linked wants one endpoint in [ros2] connect, the central "
                          "router")
@@ -174,6 +175,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             proc.stop()
     reports = {i: json.loads((tmp / f"robot{i}.json").read_text()) for i in robots}
     final, least = _distances(reports, r.metres_per_unit)
+    for rep in reports.values():  # where it ended, in the config's length unit
+        x, y, _ = rep["lab_pose"]
+        rep["pose"] = [x / r.metres_per_unit, y / r.metres_per_unit]
     for i, rep in reports.items():
         v, w = rep["last_command"]
         say(f"fleet: robot {i}: last command v = {v:g} m/s, ω = {w:g} rad/s "

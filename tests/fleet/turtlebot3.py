@@ -35,7 +35,8 @@ From rmw_zenoh (what a Jazzy robot puts on the wire):
   numbers that do not increase (per GID), and samples under the topic's name with another type or
   hash (which rmw_zenoh never delivers).
 
-Lines on stdin: ``stop`` (no more odometry), ``jump DX`` (odometry shifted by DX m along x),
+Lines on stdin: ``stop`` (no more poses), ``drop S`` (none for S seconds, then back: its end
+printed too), ``jump DX`` (poses shifted by DX m along x),
 ``zero`` (answered when the next zero command arrives), ``die`` (the node's session closes:
 its tokens vanish, the motors hold their last command), ``revive`` (the node starts again:
 new session, odometry from zero). Each is answered on stdout with the monotonic time it took
@@ -67,6 +68,7 @@ from rosbags.typesys import Stores, get_typestore
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 PHYSICS_HZ = 100.0
 ODOM_PERIOD = 0.05  # turtlebot3_node's odometry timer, 50 ms
+MOCAP_PERIOD = 0.01  # a motion-capture driver's stream: its system's frame rate (100-360 Hz)
 TRACE_PERIOD = 0.1  # how often the lab pose is kept for the report (s)
 LINEAR_MAX, ANGULAR_MAX = 0.22, 2.84  # Burger: m/s, rad/s
 ATTACHMENT = struct.Struct("<qqB16s")
@@ -127,6 +129,7 @@ class Node:
             pose_type = "geometry_msgs/msg/PoseStamped"
             self.mocap = self.session.declare_publisher(self._key(a.mocap, pose_type))
             self.mocap_gid = self._gid(self._token("MP", a.mocap, pose_type))
+            self.mocap_seq = 0
 
     def _key(self, topic: str, ros_type: str) -> str:
         return f"{self.robot.args.domain}/{topic.strip('/')}/{_dds(ros_type)}/{_hash(ros_type)}"
@@ -143,13 +146,16 @@ class Node:
     def _gid(token: str) -> bytes:
         return xxhash.xxh3_128_intdigest(token.encode()).to_bytes(16, "little")
 
-    def publish(self, odom: bytes, mocap: bytes) -> None:
+    def publish_odom(self, odom: bytes) -> None:
         self.odom_seq += 1
-        now = time.time_ns()
-        self.odom.put(odom, attachment=ATTACHMENT.pack(self.odom_seq, now, 16, self.odom_gid))
-        if self.mocap is not None:
-            self.mocap.put(mocap, attachment=ATTACHMENT.pack(self.odom_seq, now, 16,
-                                                             self.mocap_gid))
+        self.odom.put(odom, attachment=ATTACHMENT.pack(self.odom_seq, time.time_ns(), 16,
+                                                       self.odom_gid))
+
+    def publish_mocap(self, pose: bytes) -> None:
+        assert self.mocap is not None
+        self.mocap_seq += 1
+        self.mocap.put(pose, attachment=ATTACHMENT.pack(self.mocap_seq, time.time_ns(), 16,
+                                                        self.mocap_gid))
 
     def close(self) -> None:
         self.session.close()
@@ -250,10 +256,22 @@ class TurtleBot:
         while not self.stopping.is_set():
             with self.lock:
                 node = None if self.silent else self.node
-                odom, mocap = (self._odom(), self._mocap()) if node is not None else (b"", b"")
+                odom = self._odom() if node is not None else b""
             if node is not None:
-                node.publish(odom, mocap)
+                node.publish_odom(odom)
             next_t += ODOM_PERIOD
+            time.sleep(max(0.0, next_t - time.monotonic()))
+
+    def motion_capture(self) -> None:
+        """``--mocap``: the true pose at a motion-capture system's frame rate."""
+        next_t = time.monotonic()
+        while not self.stopping.is_set():
+            with self.lock:
+                node = None if self.silent else self.node
+                pose = self._mocap() if node is not None else b""
+            if node is not None and node.mocap is not None:
+                node.publish_mocap(pose)
+            next_t += MOCAP_PERIOD
             time.sleep(max(0.0, next_t - time.monotonic()))
 
     def _odom(self) -> bytes:
@@ -322,18 +340,28 @@ class TurtleBot:
                     self.odom_origin = (self.where, self.yaw)  # odometry from zero again
                     self.shift = 0.0
             with self.lock:
-                if words[0] == "stop":
+                if words[0] in ("stop", "drop"):
                     self.silent = True
+                if words[0] == "drop":  # a dropout: its poses back after the seconds given
+                    back = threading.Timer(float(words[1]), self._back)
+                    back.daemon = True
+                    back.start()
                 elif words[0] == "jump":
                     self.shift += float(words[1])
                 now = time.monotonic()
             print(f"robot {self.args.id}: {line.strip()} at {now:.6f}", flush=True)
 
+    def _back(self) -> None:
+        with self.lock:
+            self.silent = False
+            now = time.monotonic()
+        print(f"robot {self.args.id}: poses back at {now:.6f}", flush=True)
+
     def report(self) -> dict[str, Any]:
         with self.lock:
             return {"id": self.args.id, "cmd_type": self.node.cmd_type if self.node else None,
                     "last_command": list(self.cmd), "commands": self.commands,
-                    "trace": self.trace, "pose": [self.where.real, self.where.imag, self.yaw],
+                    "trace": self.trace, "lab_pose": [self.where.real, self.where.imag, self.yaw],
                     "checks": dict(self.checks)}
 
 
@@ -357,7 +385,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     robot = TurtleBot(args)
-    for f in (robot.physics, robot.odometry, robot.control):
+    loops = [robot.physics, robot.odometry, robot.control]
+    for f in [*loops, robot.motion_capture] if args.mocap else loops:
         threading.Thread(target=f, daemon=True).start()
     print(f"robot {args.id}: turtlebot3_node up on {args.router} (eclipse-zenoh "
           f"{version('eclipse-zenoh')}, cmd_vel as {robot.node.cmd_type if robot.node else '?'})",

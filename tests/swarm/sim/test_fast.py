@@ -25,6 +25,7 @@ from swarm.config.generate import generate_config
 from swarm.config.model import Config, load_config, parse_config
 from swarm.config.starts import initial_leaders, initial_poses
 from swarm.law import control, gradient, kinematics, physics
+from swarm.law.params import LawParams
 from swarm.sim import sums
 from swarm.sim.fast import SKIN, simulate_fast
 from swarm.sim.kernel import compiled
@@ -41,11 +42,11 @@ def _with_duration(cfg: Config, duration: float) -> Config:
     return cfg.model_copy(update={"run": cfg.run.model_copy(update={"duration": duration})})
 
 
-def _vectorized(cfg: Config) -> Trajectory:
+def _fast(cfg: Config) -> Trajectory:
     ids = cfg.robot_ids
     rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
                     dtype=np.int64)
-    return simulate_fast(cfg, initial_poses(cfg), *initial_leaders(cfg), rows)
+    return simulate_fast(cfg, LawParams.of(cfg), initial_poses(cfg), *initial_leaders(cfg), rows)
 
 
 def _assert_equal(a: Trajectory, b: Trajectory) -> None:
@@ -220,14 +221,15 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
     c, coincident, exactly at R_s, far; a flat gradient; a follower; saturated wheels; ω = 0."""
     rng = np.random.default_rng(9)
     cfg = load_config(configs_dir / "two_leaders.toml")
-    f = gradient.field(cfg.potential)
+    law = LawParams.of(cfg)
+    f = law.field
     pair = compiled(gradient.pair_force)
     cases = [(10.0, 0.0), (0.0, 0.0), (300.0, 400.0), (-300.0, -400.0), (5000.0, 1.0),
              (35.0, 0.0), *rng.uniform(-600, 600, (2000, 2)).tolist()]
     for dx, dy in cases:
         assert pair(dx, dy, f) == gradient.pair_force(dx, dy, f), (dx, dy)
     assert gradient.pair_force(300.0, 400.0, f)[2] is False  # exactly at R_s: out
-    steer, k = compiled(control.steer), control.gains(cfg)
+    steer, k = compiled(control.steer), law.gains
     for _ in range(2000):
         x, y, th, gx, gy, rx, ry, rth, ru, rw = rng.normal(size=10) * 100
         flat = rng.random() < 0.1
@@ -237,7 +239,7 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
                     ref, k)
             assert steer(*args) == control.steer(*args), args
     step, arc = compiled(physics.wheel_step), compiled(kinematics.arc)
-    b = physics.body(cfg)
+    b = law.body
     for _ in range(2000):
         x, y, th, wl, wr = rng.normal(size=5) * 20
         wr = wl if rng.random() < 0.2 else wr  # ω = 0: a straight line
@@ -245,7 +247,7 @@ def test_compiled_law_functions_equal_the_python_ones(configs_dir: Path) -> None
         assert arc(x, y, th, wl, wr / 10, 0.01) == kinematics.arc(x, y, th, wl, wr / 10, 0.01)
 
 
-# --- closed loop: vectorized vs exact ------------------------------------------------------
+# --- closed loop: fast vs exact ------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
@@ -258,7 +260,7 @@ def exact_10s(configs_dir: Path) -> dict[str, Trajectory]:
 def test_paper_configs_agree_over_10s(configs_dir: Path, exact_10s: dict[str, Trajectory],
                                       name: str) -> None:
     cfg = _with_duration(load_config(configs_dir / f"{name}.toml"), 10.0)
-    _assert_equal(_vectorized(cfg), exact_10s[name])
+    _assert_equal(_fast(cfg), exact_10s[name])
 
 
 def _generated(n: int, seed: int, duration: float, leader: bool) -> Config:
@@ -276,7 +278,7 @@ def swarm30() -> tuple[Config, Trajectory]:
 @exactness
 def test_generated_swarm_agrees_over_10s(swarm30: tuple[Config, Trajectory]) -> None:
     cfg, ref = swarm30
-    got = _vectorized(cfg)
+    got = _fast(cfg)
     _assert_equal(got, ref)
     # The run exercises what the neighbour search must get right: sets that switch.
     R = cfg.potential.R_s
@@ -313,7 +315,7 @@ def test_collisions_never_nan(paper_dict: dict[str, Any]) -> None:
     robots = [(0.0, 0.0, 0.0), (10.0, 0.0, 1.0), (10.0, 0.0, -2.0), (60.0, 30.0, 0.5),
               (0.0, 34.0, 3.0)]
     cfg = _unchecked(paper_dict, robots, 3.0)
-    got, ref = _vectorized(cfg), simulate(cfg, exact=True)
+    got, ref = _fast(cfg), simulate(cfg, exact=True)
     assert np.isfinite(got.poses).all() and np.isfinite(got.u).all()
     _assert_equal(got, ref)
 
@@ -321,7 +323,7 @@ def test_collisions_never_nan(paper_dict: dict[str, Any]) -> None:
 def test_no_pairs_and_one_robot(make_config: ConfigFactory) -> None:
     for robots in ([(12.0, -7.0, 2.5)], [(0.0, 0.0, 0.3), (500.0, 0.0, -1.0)]):
         cfg = make_config(robots, run={"duration": 2.0})
-        got = _vectorized(cfg)
+        got = _fast(cfg)
         assert (got.poses == got.poses[0]).all()
 
 
