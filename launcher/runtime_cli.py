@@ -31,6 +31,7 @@ from bus.session import SessionError, zenoh_config
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
+from .rundir import LOCK_NAME, RunDir, RunDirHeld
 from .secrets import Plan
 
 __all__ = ["register_runtime_commands", "run_role_command"]
@@ -80,7 +81,8 @@ def cmd_up(args: argparse.Namespace) -> int:
         return 1
     rid = args.run_id or new_run_id()
     out = args.out or Path("runs") / f"{Path(args.config).stem}-{rid}"
-    problem = _run_dir_problem(out, args)
+    run_dir = RunDir(out)
+    problem = _run_dir_problem(out, args, run_dir)
     if problem is not None:
         print(f"error: --out {problem}", file=sys.stderr)
         return 1
@@ -90,24 +92,31 @@ def cmd_up(args: argparse.Namespace) -> int:
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
                      certs_dir=args.certs, live=args.live, insecure=args.insecure)
     try:
-        return up(cfg, opts)
+        return up(cfg, opts, run_dir=run_dir)
     except (SessionError, LaunchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
 
 
-def _run_dir_problem(out: Path, args: argparse.Namespace) -> str | None:
-    """Why ``swarm up`` may not write its run into ``out`` (None if it may): an existing run
-    is replaced only with ``--overwrite``, and never when the directory holds an input (the
-    run's files in it are replaced, its secrets removed); an explicit ``--out``'s parent must
-    exist (only the default ``runs/`` is made)."""
+def _run_dir_problem(out: Path, args: argparse.Namespace, run_dir: RunDir) -> str | None:
+    """Why ``swarm up`` may not write its run into ``out`` (None if it may): a directory a
+    running run holds is never touched (:mod:`launcher.rundir`: its lock is taken here, so it
+    stays this run's); an existing run is replaced only with ``--overwrite``, and never when
+    the directory holds an input (the run's files in it are replaced, its secrets removed);
+    an explicit ``--out``'s parent must exist (only the default ``runs/`` is made)."""
     inputs = {"config": args.config, "--zenoh-config": args.zenoh_config,
               "--secrets": args.secrets, "--certs": args.certs}
     if args.out is not None and (problem := output_problem(out, inputs)) is not None:
         return problem
     if out.exists() and not out.is_dir():
         return f"{out}: exists and is not a directory"
-    if out.is_dir() and any(out.iterdir()):
+    try:
+        run_dir.take_existing()
+    except RunDirHeld as running:
+        return f"{out}: in use by {running}; wait for it to end or give another --out"
+    except OSError as err:
+        return f"{out}: cannot lock its {LOCK_NAME} ({err.strerror})"
+    if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()):
         if not args.overwrite:
             return f"{out}: exists (a previous run?); --overwrite replaces its run"
         held = [str(p) for p in inputs.values()

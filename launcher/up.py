@@ -49,6 +49,7 @@ from swarm.wire.keys import Keys, new_run_id
 from swarm.wire.messages import Event, EventKind, MessageError, WorldClock
 
 from .registry import ROLES, RoleSpec
+from .rundir import RunDir, RunDirHeld
 from .secrets import LAUNCHER, OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
 
 __all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
@@ -210,6 +211,8 @@ class _Launch:
         self.paused: list[tuple[int, FaultConfig, _Child]] = []
         self.router_file = self.out / "roles" / "router.json"
         """The Zenoh settings of the router the clock opens (when :attr:`clock_routes`)."""
+        self.lock_fd: int | None = None
+        """The run directory's lock (:mod:`launcher.rundir`), inherited by every role."""
 
     @property
     def clock_routes(self) -> bool:
@@ -238,7 +241,8 @@ class _Launch:
         if self.opts.zenoh_config_file:
             cmd += ["--zenoh-config", self.opts.zenoh_config_file]
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                pass_fds=() if self.lock_fd is None else (self.lock_fd,))
         self.children.append(_Child(spec, i, name, proc, log, extra, restarts))
 
     def start(self) -> None:
@@ -490,11 +494,31 @@ class LaunchError(Exception):
     """The run cannot start (its output directory, say); the message says why."""
 
 
-def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
-    """Run the distributed system for the config with these roles; the exit code."""
+def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES, *,
+       run_dir: RunDir | None = None) -> int:
+    """Run the distributed system for the config with these roles; the exit code. The run
+    holds its directory (``run_dir``, or one made here) until its last process ends."""
     launch = _Launch(cfg, opts, roles)
+    run_dir = run_dir or RunDir(launch.out)
     try:
-        (launch.out / "roles").mkdir(parents=True, exist_ok=True)
+        launch.out.mkdir(parents=True, exist_ok=True)
+        launch.lock_fd = run_dir.take(f"run {launch.run_id} (swarm up {opts.config_path}, "
+                                      f"launcher pid {os.getpid()})")
+    except RunDirHeld as held:
+        raise LaunchError(f"--out {launch.out}: in use by {held}; wait for it to end or give "
+                          "another --out") from None
+    except OSError as err:
+        raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
+    try:
+        return _up_held(launch, cfg, opts)
+    finally:
+        run_dir.release()
+
+
+def _up_held(launch: _Launch, cfg: Config, opts: UpOptions) -> int:
+    """:func:`up` once the run holds its directory."""
+    try:
+        (launch.out / "roles").mkdir(exist_ok=True)
         launch.traj_path.unlink(missing_ok=True)  # a previous run's, in --out
         tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
