@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
-from swarm.config.model import Config, ConfigError, Mode, load_config
+from swarm.config.model import Config, ConfigError, Mode, read_config
 from swarm.wire.keys import run_id_problem
 
 from .access import AccessError
@@ -26,7 +26,8 @@ from .process import CONFIG_HELP, RUN_ID_HELP, add_role_arguments
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "Member", "config_or_report", "format_members",
+__all__ = ["CONFIG_DIGEST_FILE", "CONFIG_HELP", "RUN_ID_HELP", "Member", "checked_config",
+           "config_or_report", "format_members",
            "number_above", "output_problem", "parse_members", "role_main", "run_id",
            "tick_path_priority"]
 
@@ -41,19 +42,47 @@ _OUTPUTS = ("output", "trajectory")
 against its inputs before anything opens."""
 
 
+CONFIG_DIGEST_FILE = "config.sha256"
+"""Beside a run's credentials or certificates (``swarm secrets``, ``swarm certs``): the
+SHA-256 of the config they were made for, which every role of the run must have."""
+
+
 def config_or_report(path: str) -> Config | None:
     """The validated config, or None after printing each problem as one `error:` line; its
     ``[zenoh]`` table too, as Zenoh reads it (the core does not import Zenoh)."""
+    checked = checked_config(path)
+    return None if checked is None else checked[0]
+
+
+def checked_config(path: str, sha256: str | None = None,
+                   who: str = "") -> tuple[Config, bytes] | None:
+    """:func:`config_or_report` with the bytes it was read from, read once; with ``sha256``,
+    a file of other bytes is refused first (``who``, a role, names itself in that line)."""
     try:
-        cfg = load_config(path)
+        cfg, data = read_config(path, sha256)
     except ConfigError as err:
         for line in err.problems:
-            print(f"error: {line}", file=sys.stderr)
+            print(f"error: {who}{': ' if who else ''}{line}", file=sys.stderr)
         return None
     problems = zenoh_table_problems(cfg.zenoh)
     for line in problems:
         print(f"error: {path}: {line}", file=sys.stderr)
-    return None if problems else cfg
+    return None if problems else (cfg, data)
+
+
+def _run_digest(args: argparse.Namespace) -> str | None:
+    """The config SHA-256 a role must have: its launcher's (``--config-sha256``), else the
+    one recorded beside its credentials or certificates (a run across hosts), else None."""
+    if args.config_sha256:
+        return str(args.config_sha256)
+    dirs = [Path(args.credentials).parent] if args.credentials else []
+    dirs += [Path(args.certs)] if args.certs else []
+    for d in dirs:
+        try:
+            return (d / CONFIG_DIGEST_FILE).read_text(encoding="ascii").split()[0]
+        except (OSError, UnicodeDecodeError, IndexError):
+            continue
+    return None
 
 
 def number_above(low: float, kind: type[int] | type[float], *,
@@ -146,6 +175,9 @@ def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParse
                         "Zenoh settings in FILE (JSON; `swarm up` writes it)")
     p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
                    help="keep trying to reach the router for S seconds (default: fail at once)")
+    p.add_argument("--config-sha256", metavar="HEX",
+                   help="refuse to join unless the config's bytes have this SHA-256 (swarm up "
+                        "gives every role the one it checked)")
     return p
 
 
@@ -179,9 +211,10 @@ def role_main(
         if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
             print(f"error: --{dest} {problem}", file=sys.stderr)
             return 1
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}")
+    if checked is None:
         return 1
+    cfg, args.config_bytes = checked
     role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
                          zenoh_config_file=args.zenoh_config, credentials=args.credentials,
                          certs=args.certs, router=args.router,

@@ -8,6 +8,7 @@ Each role is runnable alone, on any host that reaches the Zenoh endpoint:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import runpy
 import signal
 import sys
@@ -18,8 +19,10 @@ from typing import Any
 
 from bus.access import AccessError
 from bus.args import (
+    CONFIG_DIGEST_FILE,
     CONFIG_HELP,
     RUN_ID_HELP,
+    checked_config,
     config_or_report,
     number_above,
     output_problem,
@@ -58,8 +61,12 @@ def _port(text: str) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from .up import LaunchError, UpOptions, up
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    checked = checked_config(args.config)
+    if checked is None:
+        return 1
+    cfg, config_bytes = checked
+    if (problem := _run_files_problem(config_bytes, args)) is not None:
+        print(f"error: {args.config}: {problem}", file=sys.stderr)
         return 1
     if args.insecure and (args.connect or args.secrets or args.certs):
         print("error: --insecure: only for a run on this launcher's own router", file=sys.stderr)
@@ -86,7 +93,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"error: --out {problem}", file=sys.stderr)
         return 1
-    opts = UpOptions(config_path=Path(args.config), out_dir=out, run_id=rid,
+    opts = UpOptions(config_path=Path(args.config), config_bytes=config_bytes, out_dir=out,
+                     run_id=rid,
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
@@ -96,6 +104,22 @@ def cmd_up(args: argparse.Namespace) -> int:
     except (SessionError, LaunchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+
+
+def _run_files_problem(config_bytes: bytes, args: argparse.Namespace) -> str | None:
+    """Why this config is not the run's (None if it is): ``swarm secrets`` and ``swarm certs``
+    record the SHA-256 of the config they were made for, and every host runs that one."""
+    digest = hashlib.sha256(config_bytes).hexdigest()
+    for d in (args.secrets, args.certs):
+        recorded = None if d is None else Path(d) / CONFIG_DIGEST_FILE
+        if recorded is None or not recorded.is_file():
+            continue
+        want = recorded.read_text(encoding="ascii", errors="replace").split()
+        if want[:1] != [digest]:
+            return (f"not the config the run's files were made for (SHA-256 {digest[:16]}..., "
+                    f"{recorded} says {(want or ['nothing'])[0][:16]}...): every host of a run "
+                    "runs the same config")
+    return None
 
 
 def _run_dir_problem(out: Path, args: argparse.Namespace, run_dir: RunDir) -> str | None:
@@ -148,9 +172,10 @@ def _make_run_files(args: argparse.Namespace, what: str,
     """``swarm secrets`` / ``swarm certs``: the run's files for every member, made once."""
     from .secrets import plan_of, router_overrides
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    checked = checked_config(args.config)
+    if checked is None:
         return 1
+    cfg, config_bytes = checked
     if (problem := output_problem(args.output, {"config": args.config})) is not None:
         print(f"error: -o {problem}", file=sys.stderr)
         return 1
@@ -158,6 +183,8 @@ def _make_run_files(args: argparse.Namespace, what: str,
     try:
         router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id
         done = write(plan, args.output)
+        (args.output / CONFIG_DIGEST_FILE).write_text(  # the config every role must have
+            f"{hashlib.sha256(config_bytes).hexdigest()}  {args.config}\n", encoding="utf-8")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

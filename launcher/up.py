@@ -16,6 +16,7 @@ kernel (``bus.process.die_with_parent``).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -62,6 +63,9 @@ _RECORDER_FINISH_TIMEOUT = 30.0
 @dataclass(frozen=True)
 class UpOptions:
     config_path: Path
+    config_bytes: bytes | None = None
+    """The bytes the config was validated from (None: read from ``config_path`` now); every
+    role runs exactly these, from the copy in the run's directory (:attr:`_Launch.config`)."""
     out_dir: Path | None = None
     run_id: str | None = None
     zenoh_config_file: str | None = None
@@ -211,6 +215,10 @@ class _Launch:
         self.paused: list[tuple[int, FaultConfig, _Child]] = []
         self.router_file = self.out / "roles" / "router.json"
         """The Zenoh settings of the router the clock opens (when :attr:`clock_routes`)."""
+        self.config = self.out / "config.toml"
+        """The checked config's bytes, the file every role of this host reads."""
+        self.config_bytes = (opts.config_bytes if opts.config_bytes is not None
+                             else opts.config_path.read_bytes())
         self.lock_fd: int | None = None
         """The run directory's lock (:mod:`launcher.rundir`), inherited by every role."""
 
@@ -234,7 +242,8 @@ class _Launch:
                      *self.auth_args((spec.name, i))]
         else:
             where = self.auth_args((spec.name, i))
-        cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
+        cmd = [sys.executable, "-m", spec.module, str(self.config),
+               "--config-sha256", hashlib.sha256(self.config_bytes).hexdigest(),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
@@ -519,6 +528,7 @@ def _up_held(launch: _Launch, cfg: Config, opts: UpOptions) -> int:
     """:func:`up` once the run holds its directory."""
     try:
         (launch.out / "roles").mkdir(exist_ok=True)
+        _write_read_only(launch.config, launch.config_bytes)
         launch.traj_path.unlink(missing_ok=True)  # a previous run's, in --out
         tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
@@ -547,6 +557,20 @@ def _up_held(launch: _Launch, cfg: Config, opts: UpOptions) -> int:
     finally:
         if launch.own_secrets:
             shutil.rmtree(launch.secrets, ignore_errors=True)
+
+
+def _write_read_only(path: Path, data: bytes) -> None:
+    """``path`` replaced whole by ``data``, read-only (mode 0444)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(tmp, 0o444)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _join_clock_router(launch: _Launch) -> Link:

@@ -57,12 +57,10 @@ def _drain(inbox: queue.SimpleQueue[Sample | Liveliness], rec: Recording) -> Non
 
 
 def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | None:
-    """Before any session: the config text and the log file (its header written), so a bad
-    output path is reported before the run. If the role then cannot start, the file goes."""
-    try:
-        config_text = Path(args.config).read_bytes()
-    except OSError as err:
-        return f"{args.config}: cannot read ({err.strerror})"
+    """Before any session: the log file (its header written, with the config's bytes as the
+    role checked and read them), so a bad output path is reported before the run. If the role
+    then cannot start, the file goes."""
+    config_text: bytes = args.config_bytes
     try:
         writer = LogWriter(args.output)
     except LogError as err:

@@ -8,6 +8,7 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 from __future__ import annotations
 
 import difflib
+import hashlib
 import itertools
 import math
 import tomllib
@@ -32,6 +33,7 @@ __all__ = [
     "Mode",
     "load_config",
     "parse_config",
+    "read_config",
     "starts_within",
 ]
 
@@ -490,9 +492,9 @@ def parse_config(data: dict[str, Any]) -> Config:
     return cfg
 
 
-def _text_of(p: Path) -> str:
-    """The file's text: UTF-8, with or without a byte-order mark, at most
-    :data:`MAX_CONFIG_BYTES`; ConfigError (one line) for anything else."""
+def _bytes_of(p: Path) -> bytes:
+    """The file's bytes, read once, at most :data:`MAX_CONFIG_BYTES`; ConfigError (one
+    line) for anything else."""
     try:
         with p.open("rb") as f:
             data = f.read(MAX_CONFIG_BYTES + 1)
@@ -500,6 +502,12 @@ def _text_of(p: Path) -> str:
         raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
     if len(data) > MAX_CONFIG_BYTES:
         raise ConfigError([f"{p}: not a config: more than {MAX_CONFIG_BYTES >> 20} MiB"])
+    return data
+
+
+def _text_of(p: Path, data: bytes) -> str:
+    """The config's text: UTF-8, with or without a byte-order mark; ConfigError (one line)
+    for anything else."""
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -510,13 +518,25 @@ def _text_of(p: Path) -> str:
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
+    return read_config(path)[0]
+
+
+def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
+    """Read a TOML config file once and validate it: the config and the very bytes it was
+    validated from (what ``swarm up`` hands every role, and the log records). With
+    ``sha256``, bytes of another SHA-256 are refused first, in one line: not the config that
+    was checked."""
     p = Path(path)
-    text = _text_of(p)
+    data = _bytes_of(p)
+    if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+        raise ConfigError([f"{p}: not the config that was checked (its SHA-256 is "
+                           f"{got[:16]}..., the checked one's {sha256[:16]}...)"])
+    text = _text_of(p, data)
     try:
-        data = tomllib.loads(text)
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(data)
+        return parse_config(doc), data
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None

@@ -1,0 +1,64 @@
+"""Every role runs the config that was checked (issue 28, finding 2): a role whose config's
+bytes are not the checked ones refuses to join, in one line naming itself; across hosts the
+digest ``swarm secrets`` recorded is the run's, and a host or role with another is refused."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _run(cwd: Path, *cmd: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, *cmd], cwd=cwd, capture_output=True, text=True,
+                          timeout=120)
+
+
+def _one_error(done: subprocess.CompletedProcess[str], *parts: str) -> str:
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
+    line, = done.stderr.splitlines()
+    assert line.startswith("error: ") and all(p in line for p in parts), line
+    return line
+
+
+@pytest.fixture
+def configs(tmp_path: Path) -> tuple[Path, Path]:
+    """The run's config and the same with one gain changed, as an edit would leave it."""
+    a = tmp_path / "a.toml"
+    a.write_text((CONFIGS / "two_leaders.toml").read_text())
+    b = tmp_path / "b.toml"
+    b.write_text(a.read_text().replace("k_g = 6000.0", "k_g = 60.0"))
+    return a, b
+
+
+def test_a_role_given_the_checked_configs_digest_refuses_other_bytes(
+        tmp_path: Path, configs: tuple[Path, Path]) -> None:
+    a, b = configs
+    digest = hashlib.sha256(a.read_bytes()).hexdigest()
+    done = _run(tmp_path, "-m", "agents", str(b), "--config-sha256", digest,
+                "--connect", "tcp/127.0.0.1:9", "--run-id", "r1", "--id", "1")
+    _one_error(done, "agent 1", str(b), "not the config that was checked", digest[:16])
+
+
+def test_across_hosts_a_config_other_than_the_runs_is_refused_by_launcher_and_role(
+        tmp_path: Path, configs: tuple[Path, Path]) -> None:
+    a, b = configs
+    made = _run(tmp_path, "-m", "launcher.cli", "secrets", str(a), "--run-id", "lab1",
+                "-o", "secrets")
+    assert made.returncode == 0, made.stderr
+    digest = hashlib.sha256(a.read_bytes()).hexdigest()
+    assert (tmp_path / "secrets" / "config.sha256").read_text().split()[0] == digest
+    host = _run(tmp_path, "-m", "launcher.cli", "up", str(b), "--roles", "agent:1",
+                "--connect", "tcp/127.0.0.1:9", "--run-id", "lab1", "--secrets", "secrets",
+                "--no-progress")
+    _one_error(host, str(b), "not the config the run's files were made for")
+    assert not (tmp_path / "runs").exists()  # nothing started, nothing made
+    role = _run(tmp_path, "-m", "agents", str(b), "--credentials", "secrets/agent-1.json",
+                "--connect", "tcp/127.0.0.1:9", "--run-id", "lab1", "--id", "1")
+    _one_error(role, "agent 1", "not the config that was checked")
