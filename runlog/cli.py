@@ -125,10 +125,13 @@ def _verify(path: str) -> int:
               f"(first: {res.unverifiable[0].describe()}); the {res.checked} others of {span} "
               "match")
         return EXIT_INCOMPLETE
-    if not log.finished or (res.last_tick != cfg.steps - 1 and cfg.run.mode is Mode.LOCKSTEP):
-        why = log.truncated or "the log ends early"
-        print(f"INCOMPLETE: the log is not finished ({why}); the {res.checked} commands of "
-              f"{span} match, the rest of the run is not in it")
+    if not log.finished or res.cut_from is not None:
+        why = log.truncated or "the log ends before the run's end"
+        cut = ("" if not res.cut else f"; {res.cut} commands of its last ticks (from tick "
+               f"{res.cut_from}) are cut off, or their inputs are")
+        print(f"INCOMPLETE: the log does not hold the whole run ({why}); the {res.checked} "
+              f"commands of "
+              f"{span} match{cut}; the rest of the run is not in it")
         return EXIT_INCOMPLETE
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")

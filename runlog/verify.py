@@ -18,7 +18,12 @@ than block) is counted as unverifiable, never as a match. Which commands should 
 checkable in realtime (an agent controls at its rate, on its clock); duplicates and
 malformed commands still are.
 
-A log that is not finished says which ticks it covers, and is not called a match.
+A log that is not finished says which ticks it covers, and is not called a match. A log that
+does not reach the run's end (a recorder killed mid-run, the run stopped early, ``swarm log
+recover``'s copy of such a log) is cut somewhere in its last ticks: a lockstep tick's
+messages come state, poses, commands, so from the last tick that has a command on, whatever
+is missing (a command, a pose or reference a command needs) is the cut, not a divergence; it
+is counted in :attr:`VerifyResult.cut` and the verdict is INCOMPLETE.
 """
 
 from __future__ import annotations
@@ -80,6 +85,10 @@ class VerifyResult:
 
     unverifiable: list[Divergence] = field(default_factory=list)
     """Realtime commands whose inputs are not all in the log."""
+    cut_from: int | None = None
+    """A lockstep log that does not reach the run's end: the tick its cut tail starts at."""
+    cut: int = 0
+    """Commands of the cut tail that are missing, or whose inputs are (neither judged)."""
 
     @property
     def first(self) -> Divergence | None:
@@ -142,6 +151,13 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config
                         peers, ref, cfg, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
 
 
+def _whole(tick: _Inputs, cfg: Config) -> bool:
+    """Every input of the tick's commands is in the log: each robot's pose but those the
+    world did not wait for, and each leader's reference."""
+    return ({r.id for r in cfg.robots} - tick.excused <= tick.poses.keys()
+            and {lv.id for lv in cfg.leaders} <= tick.refs.keys())
+
+
 def _differences(want: WheelCommand, got: WheelCommand) -> str:
     fields = [f for f in WheelCommand.__struct_fields__ if getattr(want, f) != getattr(got, f)]
     return "; ".join(f"{f} recomputed {getattr(want, f)!r}, logged {getattr(got, f)!r}"
@@ -182,6 +198,9 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
     state_ticks = [k for k, t in ticks.items() if t.states]
     if state_ticks:
         res.first_tick, res.last_tick = min(state_ticks), max(state_ticks)
+    final = by_tick.get(cfg.steps)
+    if cfg.run.mode is Mode.LOCKSTEP and (final is None or not final.states):
+        res.cut_from = max((k for k, t in ticks.items() if t.cmds), default=0)
     for k in sorted(ticks):
         tick = ticks[k]
         for i in sorted(tick.states.keys() | tick.cmds.keys()):
@@ -196,6 +215,9 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                 continue
             if i not in tick.states:
                 res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
+            elif res.cut_from is not None and k >= res.cut_from and (
+                    not cmds or not _whole(tick, cfg)):
+                res.cut += i not in tick.excused
             elif not cmds:
                 if i not in tick.excused:
                     res.divergences.append(Divergence(i, k, "missing"))

@@ -233,7 +233,7 @@ def test_verify_of_a_cut_log_says_what_it_checked_and_fails(good_log: Path, tmp_
     cut.write_bytes(data[: len(data) * 40 // 100])
     out = _verify(cut)
     assert out.returncode == 3, out.stdout + out.stderr
-    assert out.stdout.startswith("INCOMPLETE: the log is not finished")
+    assert out.stdout.startswith("INCOMPLETE: the log does not hold the whole run")
     assert f"of {scenario.cfg.steps}" in out.stdout and "match" in out.stdout
     assert "all " not in out.stdout
 
