@@ -12,6 +12,7 @@ Zenoh callbacks run on Zenoh's threads: the callbacks given here must only decod
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -145,7 +146,15 @@ class Link:
         return await_tokens(self, key, want, timeout, cancelled)
 
     def close(self) -> None:
-        self._session.close()
+        """Close the session. Zenoh's close waits for every link's peer; one that does not
+        answer in time (a member paused by SIGSTOP past the run's end) makes it time out:
+        the role's work is done by then, so that is one warning line, not a failure."""
+        try:
+            self._session.close()
+        except zenoh.ZError as err:
+            print(f"warning: the Zenoh session did not close cleanly ({str(err).split(' at ')[0]}"
+                  "): a member did not answer; the session's work was done", file=sys.stderr,
+                  flush=True)
 
     def __enter__(self) -> Link:
         return self

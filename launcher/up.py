@@ -475,11 +475,14 @@ def _report_timing(log_path: Path, cfg: Config) -> None:
         print(warning, file=sys.stderr)
 
 
-def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
+def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str, bool]:
     """The run as its log holds it — saved by the recorder once it finished the log, or else
     read back from the log (as `swarm log info` does) — or, when nothing records, as the
-    clock kept it; with the number of robot-state samples missing, and the source."""
+    clock kept it; with the number of robot-state samples missing, the source, and whether
+    it is still to be saved (read back here: no role saved it; a saved one is never saved
+    again, so a full disk after the run cannot fail it)."""
     keeper = launch.recorder() or (launch.clock() if launch.clock_keeps_run else None)
+    unsaved = False
     if keeper is not None and keeper.proc.returncode == 0 and launch.traj_path.is_file():
         source = "the log" if launch.records else f"what the {keeper.name} kept"
         traj = Trajectory.load(launch.traj_path)
@@ -490,9 +493,9 @@ def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
         from runlog.readback import trajectory_of
         from runlog.topics import trajectory_topic
 
-        source = "the log"
+        source, unsaved = "the log", True
         traj = trajectory_of(read_log(launch.log_path, keep=trajectory_topic), launch.cfg)
-    return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source
+    return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source, unsaved
 
 
 class _NotHere(Exception):
@@ -640,14 +643,15 @@ def _up(launch: _Launch, link: Link | None) -> int:
     last = max(0, min(obs.tick, cfg.steps))
     traj_path = launch.traj_path
     try:
-        traj, missing, source = _trajectory(launch, last)
+        traj, missing, source, unsaved = _trajectory(launch, last)
     except _NotHere:
         pass  # the host with the recorder prints the summary
     except LogError as err:
         launch.failures.append(f"cannot read the run back: {err}")
     else:
         try:
-            traj.save(traj_path)
+            if unsaved:
+                traj.save(traj_path)
         except OSError as err:
             launch.failures.append(f"{traj_path}: cannot write ({err.strerror})")
         if len(traj.t) > 1:
