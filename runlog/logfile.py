@@ -10,8 +10,10 @@ stops quietly at a truncated tail: everything before it is returned, with ``fini
 and the reason in ``truncated``. It is also every tool's integrity check: each chunk's CRC,
 the data section's and the summary's CRCs, and the summary's message count are checked; a
 damaged chunk or a message on an unknown channel is skipped and described in ``damage``
-(which channels and which time range were lost), the rest is read. A damaged log is never
-``finished``.
+(which channels and which time range were lost), the rest is read. So are a chunk that
+repeats an earlier one byte for byte (its messages read once), bytes after the footer (a
+file appended to the log), and a footer naming a summary that is not there. A damaged log is
+never ``finished``; a finished log without a summary section says so (``summary``).
 """
 
 from __future__ import annotations
@@ -66,12 +68,16 @@ class LogWriter:
     """An MCAP file being written: channels in the codec's message encoding with schemas in
     its schema encoding (:mod:`swarm.wire.codec`), zstd chunks."""
 
-    def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20) -> None:
+    def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20,
+                 whole: bool = False) -> None:
+        """``whole``: write into a temporary file beside ``path``, renamed to it once finished
+        and removed otherwise, so ``path`` is a finished log or nothing (a full disk)."""
         self.path = Path(path)
+        self._file = self.path.with_name(f".{self.path.name}.partial") if whole else self.path
         try:
             if self.path.parent != Path(""):
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+            self._stream: IO[bytes] = open(self._file, "wb")  # noqa: SIM115 (closed in close())
         except OSError as err:
             raise self._cannot_write(err) from None
         self._mcap = Writer(self._stream, chunk_size=chunk_size,
@@ -139,15 +145,20 @@ class LogWriter:
 
         try:
             self._guard(op)
+            if self._file != self.path:
+                self._guard(lambda: os.replace(self._file, self.path))
             self.finished = True
         finally:
             self.close()
 
     def close(self) -> None:
-        """Close without finishing (after a write error)."""
+        """Close without finishing (after a write error); a ``whole`` writer's file goes."""
         # An error closing is the error that got us here, reported already.
         with contextlib.suppress(OSError):
             self._stream.close()
+        if self._file != self.path and not self.finished:
+            with contextlib.suppress(OSError):
+                self._file.unlink()
 
 
 @dataclass(frozen=True)
@@ -179,11 +190,15 @@ class Damage:
     start_time: int | None = None
     end_time: int | None = None
     """The log times (ns) of the messages lost, where known."""
+    repeated: int = 0
+    """Messages skipped as copies of messages read before (a repeated chunk): not lost."""
 
     def describe(self) -> str:
         span = ("" if self.start_time is None or self.end_time is None
                 else f", log time {self.start_time / 1e9:.3f} to {self.end_time / 1e9:.3f} s")
         lost = f": {self.messages:,} messages lost" if self.messages else ""
+        if self.repeated:
+            lost = f": {self.repeated:,} messages repeated, read once"
         chans = ("" if not self.channels else " (" + ", ".join(
             f"{t} {n:,}" for t, n in sorted(self.channels.items())) + ")")
         return f"{self.what} at byte {self.offset:,}{lost}{span}{chans}"
@@ -207,7 +222,9 @@ class LogReadout:
     last_time: int | None = None
     data_end: bool = False
     footer: bool = False
-    """The summary section and the footer were read: the writer finished the file."""
+    """The footer was read: the writer finished the file."""
+    summary: bool = False
+    """A summary section (schemas, channels, statistics, indexes) was read before the footer."""
     damage: list[Damage] = field(default_factory=list)
     """What the reader found damaged and skipped, in file order."""
     truncated: str | None = None
@@ -257,6 +274,14 @@ def _reason(err: Exception) -> str:
     return f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
 
 
+def _messages_in(chunk: Chunk) -> int:
+    """How many messages a (repeated) chunk holds; 0 if it does not decode."""
+    try:
+        return sum(isinstance(r, Message) for r in breakup_chunk(chunk, validate_crc=True))
+    except _TAIL_ERRORS:
+        return 0
+
+
 def _crc(stream: IO[bytes], begin: int, end: int) -> int:
     """CRC-32 of the file's bytes [begin, end), the reading position kept."""
     here = stream.tell()
@@ -302,6 +327,7 @@ def read_log(
         schema_of: dict[int, str] = {}
         bad_chunk: Damage | None = None  # the message indexes after it say what it held
         statistics: Statistics | None = None
+        chunk_at: dict[tuple[int, int, int, int, int], int] = {}  # a chunk's identity -> offset
         start = 0  # where the record being read starts
 
         def take(rec: object, at: int) -> None:
@@ -332,8 +358,18 @@ def read_log(
             for rec in reader.records:
                 at, start = start, stream.tell()
                 out.readable_bytes = start
+                if out.data_end and not isinstance(rec, Footer):
+                    out.summary = True
                 if isinstance(rec, Chunk):
                     bad_chunk = None
+                    ident = (rec.uncompressed_crc, rec.uncompressed_size, rec.message_start_time,
+                             rec.message_end_time, len(rec.data))
+                    if (first := chunk_at.setdefault(ident, at)) != at:
+                        out.damage.append(Damage(
+                            f"a repeat of the chunk at byte {first:,}", at,
+                            repeated=_messages_in(rec), start_time=rec.message_start_time,
+                            end_time=rec.message_end_time))
+                        continue
                     try:
                         inner = breakup_chunk(rec, validate_crc=True)
                     except _TAIL_ERRORS as err:
@@ -368,8 +404,12 @@ def read_log(
                         out.damage.append(Damage("data section CRC mismatch", at))
                 elif isinstance(rec, Footer):
                     out.footer = True
+                    if rec.summary_start and not out.summary:
+                        out.damage.append(Damage(
+                            "the footer names a summary section at byte "
+                            f"{rec.summary_start:,}, but there is none", at))
                     # the CRC covers the summary up to the footer's summary_offset_start
-                    if rec.summary_crc and rec.summary_start and rec.summary_crc != _crc(
+                    elif rec.summary_crc and rec.summary_start and rec.summary_crc != _crc(
                             stream, rec.summary_start, at + 1 + 8 + 8 + 8):
                         out.damage.append(Damage("summary CRC mismatch", rec.summary_start))
         except _TAIL_ERRORS as err:
@@ -378,6 +418,9 @@ def read_log(
             out.truncated = _reason(err)
         if not out.footer and out.truncated is None:
             out.truncated = "no footer"
+        if out.footer and (extra := out.size - stream.tell()) > 0:
+            out.damage.append(Damage(f"{extra:,} bytes after the footer (not part of the log: "
+                                     "something appended to it?)", stream.tell()))
         if statistics is not None and statistics.message_count != out.message_count \
                 and not out.damage:
             out.damage.append(Damage(

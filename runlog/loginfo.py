@@ -6,6 +6,7 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
+from bus.args import output_problem
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing
 from swarm.config.model import Config, Mode
@@ -76,7 +77,10 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     base = int(rec.get("log_time_base_ns", "0") or 0)
     lines = [f"file: {log.path} ({log.size:,} bytes, written by {log.library or 'unknown'})"]
     if log.finished:
-        lines.append("finished: yes (summary and footer present, every CRC checked)"
+        lines.append(("finished: yes (summary and footer present, every CRC checked)"
+                      if log.summary else
+                      "finished: yes, but it has no summary section (no index and no message "
+                      "count to check against: every chunk's CRC checked)")
                      + ("" if end else "; no end-of-recording metadata (recovered copy?)"))
     elif log.damage:
         lines.append(f"finished: NO, DAMAGED: {len(log.damage)} damaged part(s), "
@@ -220,12 +224,17 @@ def _incidents(log: LogReadout) -> list[str]:
 def recover(src: str | Path, dst: str | Path) -> LogReadout:
     """Copy every intact record of ``src`` (an unfinished or damaged log) into a finished
     ``dst``: the records around a damaged chunk or a message on an unknown channel are kept,
-    what was dropped is in the returned readout's ``damage`` and in ``dst``'s
-    ``swarm.recovery`` metadata."""
-    if Path(src).resolve() == Path(dst).resolve():
-        raise LogError(f"{dst}: the output must not be the input")
+    a repeated chunk's messages once; what was dropped is in the returned readout's
+    ``damage`` and in ``dst``'s ``swarm.recovery`` metadata. ``dst`` is checked as ``swarm
+    sim -o`` checks its output (not the input, its directory exists), must not exist yet
+    (nothing is replaced), and is written whole or not at all."""
+    out = Path(dst)
+    if (problem := output_problem(out, {"input": src})) is not None:
+        raise LogError(problem)
+    if out.exists() or out.is_symlink():
+        raise LogError(f"{out}: exists; recover writes a new file (give another name)")
     log = read_log(src)
-    writer = LogWriter(dst)
+    writer = LogWriter(out, whole=True)
     try:
         for name, data in log.metadata.items():
             writer.metadata(name, data)
@@ -248,7 +257,7 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
                                  schema_data.get(m.schema_name) if m.schema_name else None)
             writer.write(cid, m.log_time, m.data, m.publish_time)
         writer.finish()
-    except LogError:
+    except BaseException:
         writer.close()
         raise
     return log
