@@ -8,6 +8,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from bus.args import number_above
 
 from .grid import Field, SweepError, parse_set
@@ -40,7 +42,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     sweep = Sweep(Path(args.config), args.set, args.points, args.seeds, args.output)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
-        done = run_sweep(sweep, jobs=jobs, cluster=args.cluster, progress=progress)
+        done = run_sweep(sweep, jobs=jobs, cluster=args.cluster, progress=progress,
+                         say=lambda line: tqdm.write(line, file=sys.stderr))
     except SweepError as err:
         for line in str(err).splitlines():
             print(f"error: {line}", file=sys.stderr)
@@ -49,8 +52,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"error: -o {args.output}: cannot write ({err.strerror or err})", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"interrupted: the finished points are kept in {args.output / 'sweep.csv'}; "
-              "the same command resumes the sweep", file=sys.stderr)
+        # On a line of its own: the bar's last drawing may still be on the current one.
+        print(("\n" if progress else "") + _kept(args.output / "sweep.csv"), file=sys.stderr)
         return 130
     where = (f"on the cluster {args.cluster}" if args.cluster
              else f"on {jobs} process{'es' if jobs > 1 else ''}")
@@ -61,6 +64,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for f in done.plots:
         print(f"plot: {f}")
     return 0
+
+
+def _kept(table: Path) -> str:
+    """What an interrupted sweep kept, as its table says."""
+    try:
+        with table.open("rb") as f:
+            rows = max(0, sum(line.endswith(b"\n") for line in f) - 1)
+    except OSError:
+        return "interrupted before any point ran: nothing was written"
+    return (f"interrupted: {rows:,} finished point{'s' if rows != 1 else ''} kept in {table}; "
+            "the same command resumes the sweep")
 
 
 def register_sweep_command(add: Callable[..., Any]) -> None:

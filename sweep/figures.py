@@ -26,6 +26,9 @@ FIGURES: dict[str, str] = {
     "robots": "number of robots",
     "duration": "simulated time (s)",
     "bonded_pairs": "pairs closer than 1.5 r_d at the end",
+    "formation": "held: the bonded pairs join every robot into one formation and no two came "
+                 "within c; left: not (the band, settling, tracking and residual figures then "
+                 "describe no formation: plots leave such rows out)",
     "band_width": "max |d - r_d| over the bonded pairs at the end: the band around r_d they end in",
     "dev_min": "min (d - r_d) over the bonded pairs at the end",
     "dev_max": "max (d - r_d) over the bonded pairs at the end",
@@ -61,6 +64,23 @@ def _num(x: float | None) -> str:
     return "" if x is None else repr(float(x))
 
 
+def held(s: Summary) -> bool:
+    """Whether the run ends as one formation: no collision, and the bonded pairs' graph
+    joins all the robots (union-find over the pairs)."""
+    if s.min_distance <= s.c:
+        return False
+    parent: dict[int, int] = {}
+
+    def root(i: int) -> int:
+        while parent.setdefault(i, i) != i:
+            i = parent[i]
+        return i
+
+    for a, b, _ in s.pairs:
+        parent[root(a)] = root(b)
+    return s.robots <= 1 or (len(parent) == s.robots and len({root(i) for i in parent}) == 1)
+
+
 def figures_of(s: Summary) -> list[str]:
     """The cells of :data:`FIGURES`, in order."""
     dev = [d - s.r_d for _, _, d in s.pairs]
@@ -69,6 +89,7 @@ def figures_of(s: Summary) -> list[str]:
         "robots": str(s.robots),
         "duration": _num(s.duration),
         "bonded_pairs": str(len(s.pairs)),
+        "formation": "held" if held(s) else "left",
         "band_width": _num(max(abs(x) for x in dev)) if dev else "",
         "dev_min": _num(min(dev)) if dev else "",
         "dev_max": _num(max(dev)) if dev else "",

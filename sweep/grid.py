@@ -18,18 +18,20 @@ from __future__ import annotations
 
 import copy
 import csv
-import itertools
+import hashlib
 import math
 import re
 import tomllib
-from collections.abc import Sequence
+import typing
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from swarm.config.model import ConfigError, parse_config
 
-__all__ = ["Field", "Point", "SweepError", "cell_text", "parse_set", "points_of", "read_points"]
+__all__ = ["Field", "Point", "Points", "SweepError", "axes", "cell_text", "check", "parse_set",
+           "points_of", "read_points"]
 
 _KEY = r"[A-Za-z_][A-Za-z0-9_-]*"
 _SEGMENT = re.compile(rf"({_KEY})((?:\[\d+\])*)")
@@ -199,38 +201,130 @@ def _assign(doc: dict[str, Any], path: str, value: Value) -> None:
         walked = where
 
 
-def points_of(base: dict[str, Any], listed: tuple[list[str], list[tuple[Value, ...]]] | None,
-              grid: Sequence[Field], seeds: int | None
-              ) -> tuple[list[str], list[Point], list[dict[str, Any]]]:
-    """Every point of the sweep, in the table's order, and its validated TOML document.
+class Points(Sequence[Point]):
+    """Every point of a sweep, in the table's order, made one at a time from its index: the
+    list's rows, then the grid's product (the last field fastest), then the seeds. Nothing
+    is kept per point, so a sweep of 10⁶ points takes no more memory than one of 10."""
 
-    The columns are the listed paths then the grid's; the order is the list's rows, then the
-    grid's product, then the seeds. Raises SweepError naming the first point with each
-    distinct problem (a bad value in one field is one line, not one per point)."""
+    def __init__(self, base: dict[str, Any], paths: list[str], rows: list[tuple[Value, ...]],
+                 grid: Sequence[Field], seeds: int | None) -> None:
+        self.base, self.paths, self.rows, self.grid, self.seeds = base, paths, rows, grid, seeds
+        self._radix = [len(f.values) for f in grid]
+        self._seed_of_base = str(base.get("run", {}).get("seed", 0))
+
+    def __len__(self) -> int:
+        return len(self.rows) * math.prod(self._radix) * (self.seeds or 1)
+
+    @typing.overload
+    def __getitem__(self, i: int) -> Point: ...
+    @typing.overload
+    def __getitem__(self, i: slice) -> Sequence[Point]: ...
+    def __getitem__(self, i: int | slice) -> Point | Sequence[Point]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if not -len(self) <= i < len(self):
+            raise IndexError(i)
+        i %= len(self)
+        seed = None
+        if self.seeds is not None:
+            i, seed = divmod(i, self.seeds)
+        combo: list[Value] = []
+        for field, n in zip(reversed(self.grid), reversed(self._radix), strict=True):
+            i, k = divmod(i, n)
+            combo.append(field.values[k])
+        return Point((*self.rows[i], *reversed(combo)), seed)
+
+    def doc(self, point: Point) -> dict[str, Any]:
+        """The point's TOML document: the config's, with the point's values set."""
+        doc = copy.deepcopy(self.base)
+        for path, value in zip(self.paths, point.values, strict=True):
+            _assign(doc, path, value)
+        if point.seed is not None:
+            _assign(doc, "run.seed", point.seed)
+        return doc
+
+    def key(self, point: Point) -> tuple[str, ...]:
+        """The point's row key: its swept values' cells and its seed's."""
+        values = tuple(cell_text(v) for v in point.values)
+        seed = (str(point.seed) if point.seed is not None else values[self.paths.index(
+            "run.seed")] if "run.seed" in self.paths else self._seed_of_base)
+        return (*values, seed)
+
+    def digest(self) -> str:
+        """The SHA-256 of what makes the points (the paths, the list's rows, every field's
+        values, the seeds, the config's own seed): the same points, the same digest."""
+        text = repr([self.paths, [[cell_text(v) for v in r] for r in self.rows],
+                           [[cell_text(v) for v in f.values] for f in self.grid], self.seeds,
+                           self._seed_of_base])
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    @property
+    def keys(self) -> Sequence[tuple[str, ...]]:
+        """The row keys in the table's order, made as they are read."""
+        return _Keys(self)
+
+
+class _Keys(Sequence[tuple[str, ...]]):
+    def __init__(self, points: Points) -> None:
+        self._points = points
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    @typing.overload
+    def __getitem__(self, i: int) -> tuple[str, ...]: ...
+    @typing.overload
+    def __getitem__(self, i: slice) -> Sequence[tuple[str, ...]]: ...
+    def __getitem__(self, i: int | slice) -> tuple[str, ...] | Sequence[tuple[str, ...]]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        return self._points.key(self._points[i])
+
+
+def points_of(base: dict[str, Any], listed: tuple[list[str], list[tuple[Value, ...]]] | None,
+              grid: Sequence[Field], seeds: int | None, *, checked: bool = True) -> Points:
+    """The sweep's points (every path checked; SweepError for a path swept twice), and with
+    ``checked`` their :func:`axes` validated (:func:`check`)."""
     list_paths, list_rows = listed if listed is not None else ([], [()])
     paths = [*list_paths, *(f.path for f in grid)]
     if twice := sorted({p for p in paths if paths.count(p) > 1}):
         raise SweepError(f"{twice[0]}: swept twice (by --points and --set, or two --set)")
     if seeds is not None and "run.seed" in paths:
         raise SweepError("run.seed: swept by --set or --points and by --seeds; give one")
-    points = [Point((*row, *combo), seed)
-              for row in list_rows
-              for combo in itertools.product(*(f.values for f in grid))
-              for seed in (range(seeds) if seeds is not None else [None])]
-    docs: list[dict[str, Any]] = []
+    points = Points(base, paths, list(list_rows), grid, seeds)
+    if checked:
+        check(points, axes(points))
+    return points
+
+
+def axes(points: Points) -> list[Point]:
+    """The points through the first one along each field: every value of every field (and
+    every listed row, every seed), the others at the first point's — as many as the fields'
+    values, not their product."""
+    first = points[0]
+    list_paths = len(points.paths) - len(points.grid)
+    list_rows, grid, seeds = points.rows, points.grid, points.seeds
+    out = [first] + [Point((*row, *first.values[list_paths:]), first.seed)
+                     for row in list_rows[1:]]
+    for j, field in enumerate(grid, start=list_paths):
+        out += [Point((*first.values[:j], v, *first.values[j + 1:]), first.seed)
+                for v in field.values[1:]]
+    out += [Point(first.values, s) for s in range(1, seeds or 1)]
+    return out
+
+
+def check(points: Points, along: Iterable[Point]) -> None:
+    """Validate these points by the config's own validation (:func:`axes`: before anything
+    runs); SweepError naming the first point with each distinct problem (a bad value in one
+    field is one line, not one per point). A problem only some combination of values has is
+    found when that point runs (:func:`sweep.figures.run_point` validates it)."""
     problems: dict[str, str] = {}
-    for point in points:
-        doc = copy.deepcopy(base)
-        for path, value in zip(paths, point.values, strict=True):
-            _assign(doc, path, value)
-        if point.seed is not None:
-            _assign(doc, "run.seed", point.seed)
+    for point in along:
+        doc = points.doc(point)
         try:
             parse_config(doc)
         except ConfigError as err:
             for line in err.problems:
-                problems.setdefault(line, point.label(paths))
-        docs.append(doc)
+                problems.setdefault(line, point.label(points.paths))
     if problems:
         raise SweepError("\n".join(f"{where}: {line}" for line, where in problems.items()))
-    return paths, points, docs

@@ -5,7 +5,10 @@ Six panels (:data:`sweep.figures.PLOTTED`: band width, settle time, minimum dist
 combination of the other fields' values is one line: the median over the seeds, with the
 band from their minimum to their maximum shaded. A field whose values are not all numbers
 (a start pose, a mode) is drawn at evenly spaced positions labelled with its values. A point
-whose figure is empty (settle time: never) is left out of that panel's median and band.
+whose figure is empty (settle time: never) is left out of that panel's median and band, and
+so is a point whose run left the formation (its ``formation`` cell: its band and tracking
+figures describe no formation), from every panel but the minimum distance; the title says
+how many.
 """
 
 from __future__ import annotations
@@ -63,6 +66,9 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
                       if j not in swept)
     seeds = len({p.seed for p in points})
     spread = f"median and min-max over {seeds} seeds" if seeds > 1 else "one seed"
+    if left := sum(row["formation"] == "left" for row in figures):
+        spread += f"; {left} of {len(figures)} points left the formation, drawn in minimum " \
+                  "distance only"
     files = []
     for j in swept:
         path = paths[j]
@@ -77,7 +83,8 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
             for p, row in zip(points, figures, strict=True):
                 name = ", ".join(f"{paths[k]}={cell_text(p.values[k])}" for k in others) or path
                 per_x = groups.setdefault(name, [[] for _ in values[j]])
-                if row[column] != "":
+                if row[column] != "" and (row["formation"] != "left"
+                                          or column == "min_distance"):
                     per_x[at[cell_text(p.values[j])]].append(float(row[column]))
             _panel(ax, xs, groups, label.format(unit=unit))
             if not numeric:

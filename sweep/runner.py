@@ -10,9 +10,11 @@ and plotted. An interrupted sweep keeps its finished rows, and the same command 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import signal
 import time
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,7 @@ from swarm.config.model import ConfigError, load_config
 
 from .engine import executor
 from .figures import FIGURES, run_point
-from .grid import Field, Point, SweepError, cell_text, points_of, read_points
+from .grid import Field, Points, SweepError, axes, check, points_of, read_points
 from .plot import plot_sweep
 from .store import SweepStore
 
@@ -62,54 +64,105 @@ def _base(path: Path) -> tuple[bytes, dict[str, Any]]:
     return data, tomllib.loads(data.decode("utf-8-sig"))
 
 
-def _seed_of(point: Point, doc: dict[str, Any]) -> str:
-    return str(point.seed if point.seed is not None else doc.get("run", {}).get("seed", 0))
+BIG = 100_000
+"""A sweep of more points says how many, and how long they will take, before it starts."""
 
 
 def run_sweep(sweep: Sweep, *, jobs: int, cluster: str | None = None,
-              progress: bool = False) -> SweepOutcome:
-    """Run (or resume) ``sweep``; raises SweepError for bad input, before writing anything."""
+              progress: bool = False, say: Callable[[str], None] = print) -> SweepOutcome:
+    """Run (or resume) ``sweep``; raises SweepError for bad input, before writing anything
+    (but for a combination of values only its own point shows: then when it runs, the rows
+    finished so far kept). ``say`` prints a line for the user."""
     config_bytes, base = _base(sweep.config)
     listed = read_points(sweep.points) if sweep.points is not None else None
-    paths, points, docs = points_of(base, listed, sweep.grid, sweep.seeds)
-    keys = [(*(cell_text(v) for v in p.values), _seed_of(p, d))
-            for p, d in zip(points, docs, strict=True)]
-    header = [*paths, "seed", *FIGURES]
-    store = SweepStore(sweep.out, config_bytes, header, keys)
+    points = points_of(base, listed, sweep.grid, sweep.seeds, checked=False)
+    if len(points) > BIG:
+        say(f"{len(points):,} points on "
+            f"{f'the cluster {cluster}' if cluster else f'{jobs} processes'}; the expected "
+            "time follows the first point; Ctrl-C stops it, the same command resumes")
+    along = axes(points)
+    check(points, tqdm(along, unit="point", desc="checking", disable=not progress,
+                       leave=False))
+    header = [*points.paths, "seed", *FIGURES]
+    store = SweepStore(sweep.out, config_bytes, header, points.keys, points.digest())
     store.check()
     # The executor first: a cluster that cannot be reached is refused before the directory
     # is made. A local pool starts its processes only when points are submitted.
     with executor(jobs, cluster) as ex, store:
-        todo = store.todo()
         t0 = time.perf_counter()
-        _run(ex, todo, store, docs, keys, lambda i: points[i].label(paths), progress)
+        ran = _run(ex, points, store, progress, 2 * jobs,
+                   say if len(points) > BIG else None)
         wall = time.perf_counter() - t0
         store.finish()
-    rows = [dict(zip(header, store.rows[k], strict=True)) for k in keys]
+    rows = [dict(zip(header, store.rows[k], strict=True)) for k in points.keys]
     unit = str(base.get("run", {}).get("length_unit", "cm"))
-    plots = plot_sweep(sweep.config.stem, paths, points, rows, sweep.out / "plots", unit)
-    return SweepOutcome(len(keys), len(todo), wall, store.table, plots)
+    plots = plot_sweep(sweep.config.stem, points.paths, points, rows, sweep.out / "plots", unit)
+    return SweepOutcome(len(points), ran, wall, store.table, plots)
 
 
-def _run(ex: cf.Executor, todo: Sequence[int], store: SweepStore,
-         docs: Sequence[dict[str, Any]], keys: Sequence[tuple[str, ...]],
-         label: Callable[[int], str], progress: bool) -> None:
-    """Submit the points ``todo``, keep each row as it finishes; on any exit but the last
-    row, cancel what has not started (a Ctrl-C leaves the rows done so far, and only those)."""
-    futures = {ex.submit(run_point, docs[i]): i for i in todo}
+@contextlib.contextmanager
+def _no_interrupt() -> Iterator[None]:
+    """A Ctrl-C during the block is held back and raised at its end: a pool starts a worker
+    inside ``submit``, and a KeyboardInterrupt there would cut the worker's start-up data
+    short (the worker then dies with a traceback of its own). Main thread only."""
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
     try:
-        with tqdm(total=len(keys), initial=len(keys) - len(todo), unit="point",
-                  desc="sweep", disable=not progress, leave=False) as bar:
-            for fut in cf.as_completed(futures):
-                i = futures[fut]
-                try:
-                    cells = fut.result()
-                except cf.process.BrokenProcessPool as err:
-                    raise SweepError(f"{label(i)}: a worker process died ({err}); rerun the "
-                                     "same command to resume") from None
-                store.add([*keys[i], *cells])
-                bar.update()
-    except BaseException:
-        for fut in futures:
-            fut.cancel()
-        raise
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if held:
+            raise KeyboardInterrupt
+
+
+def _run(ex: cf.Executor, points: Points, store: SweepStore, progress: bool, window: int,
+         pace: Callable[[str], None] | None) -> int:
+    """Run the points not in the table yet, at most ``window`` submitted at a time (each
+    made just before it is submitted), keeping each row as it finishes; the number run. On
+    any exit but the last row, what has not started is cancelled (a Ctrl-C leaves the rows
+    done so far, and only those). ``pace``: told the expected time once a point is done."""
+    running: dict[cf.Future[list[str]], int] = {}
+    ran = 0
+    t0 = time.perf_counter()
+
+    def collect() -> None:
+        nonlocal ran, pace
+        done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            i = running.pop(fut)
+            point = points[i]
+            try:
+                cells = fut.result()
+            except cf.process.BrokenProcessPool as err:
+                raise SweepError(f"{point.label(points.paths)}: a worker process died ({err}); "
+                                 "rerun the same command to resume") from None
+            except ConfigError as err:
+                raise SweepError("\n".join(
+                    f"{point.label(points.paths)}: {line}" for line in err.problems)
+                    + f"\n(the {len(store.rows):,} rows finished are kept in {store.table})"
+                    ) from None
+            store.add([*points.key(point), *cells])
+            ran += 1
+            bar.update()
+            if pace is not None:
+                each = (time.perf_counter() - t0) / ran
+                left = (len(points) - bar.n) * each
+                pace(f"expected time: about {left / 3600:,.1f} h ({each:.3g} s per point so "
+                     "far)")
+                pace = None
+
+    with tqdm(total=len(points), initial=len(store.rows), unit="point", desc="sweep",
+              disable=not progress, leave=False) as bar:
+        try:
+            for i in store.todo():
+                while len(running) >= window:
+                    collect()
+                with _no_interrupt():
+                    running[ex.submit(run_point, points.doc(points[i]))] = i
+            while running:
+                collect()
+        except BaseException:
+            for fut in running:
+                fut.cancel()
+            raise
+    return ran

@@ -7,6 +7,8 @@ Resumable by construction:
   so the file holds whole rows in the order they finished;
 - a rerun reads the rows back and skips their points. A last line without its newline (the
   disk filled mid-write) is cut off first, so no half row is ever counted;
+- the points' keys are a lazy sequence (:class:`sweep.grid.Points`): nothing here holds one
+  entry per point, only the finished rows;
 - when every point is done the file is rewritten in the sweep's own order (into a temporary
   file, then renamed), so a sweep killed any number of times gives the same bytes as one
   that never was.
@@ -26,7 +28,7 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -64,17 +66,23 @@ class SweepStore:
     TABLE = "sweep.csv"
 
     def __init__(self, out: Path, config_bytes: bytes, header: Sequence[str],
-                 keys: Sequence[Key]) -> None:
+                 keys: Sequence[Key], points_sha256: str | None = None) -> None:
+        """``points_sha256`` names the points (:meth:`sweep.grid.Points.digest`, which costs
+        nothing per point); None: the SHA-256 of every key's line."""
         self.out = out
         self.header = list(header)
-        self.keys = list(keys)
+        self.keys = keys
         self.width = len(keys[0]) if keys else 0
+        if points_sha256 is None:
+            points = hashlib.sha256()
+            for k in self.keys:
+                points.update(_line(k).encode())
+            points_sha256 = points.hexdigest()
         self.spec = {
             "config_sha256": hashlib.sha256(config_bytes).hexdigest(),
             "columns": self.header,
             "points": len(self.keys),
-            "points_sha256": hashlib.sha256(
-                "".join(_line(k) for k in self.keys).encode()).hexdigest(),
+            "points_sha256": points_sha256,
         }
         self.rows: dict[Key, list[str]] = {}
         self._fd: int | None = None
@@ -147,12 +155,10 @@ class SweepStore:
         rows = list(csv.reader(io.StringIO(data.decode("utf-8"), newline="")))
         if not rows or rows[0] != self.header:
             raise SweepError(f"{self.table}: its header is not this sweep's columns")
-        wanted = set(self.keys)
         for n, row in enumerate(rows[1:], start=2):
-            key = tuple(row[: self.width])
-            if len(row) != len(self.header) or key not in wanted:
+            if len(row) != len(self.header):
                 raise SweepError(f"{self.table}, line {n}: not a row of this sweep")
-            self.rows[key] = row
+            self.rows[tuple(row[: self.width])] = row
 
     def add(self, row: Sequence[str]) -> None:
         """Append one finished point's row, whole."""
@@ -162,13 +168,18 @@ class SweepStore:
             raise OSError(f"{self.table}: short write")
         self.rows[tuple(row[: self.width])] = list(row)
 
-    def todo(self) -> list[int]:
-        """The indices (into ``keys``) of the points not done yet."""
-        return [i for i, k in enumerate(self.keys) if k not in self.rows]
+    def todo(self) -> Iterator[int]:
+        """The indices (into ``keys``) of the points not done yet, as they are reached."""
+        return (i for i, k in enumerate(self.keys) if k not in self.rows)
 
     def finish(self) -> None:
-        """Every point is done: the table in the sweep's order, atomically."""
-        _replace(self.table, "".join(_line(r) for r in self.ordered()))
+        """Every point is done: the table in the sweep's order, atomically. A row of the
+        table that is no point of this sweep (the file edited) is refused."""
+        rows = list(self.ordered())
+        if len(rows) - 1 != len(self.rows):
+            raise SweepError(f"{self.table}: {len(self.rows) - len(rows) + 1} of its rows are "
+                             "not points of this sweep")
+        _replace(self.table, "".join(_line(r) for r in rows))
 
     def ordered(self) -> Iterable[list[str]]:
         yield self.header

@@ -50,7 +50,9 @@ def test_a_bad_set_is_one_line_naming_it(arg: str, problem: str) -> None:
 
 def test_the_grid_is_the_product_in_order_seeds_innermost(base: dict[str, Any]) -> None:
     grid = [parse_set("formation.k_a=0.5,1"), parse_set("tracking.k1=0.1,0.2,0.4")]
-    paths, points, docs = points_of(base, None, grid, seeds=2)
+    pts = points_of(base, None, grid, seeds=2)
+    paths, points = pts.paths, list(pts)
+    docs = [pts.doc(p) for p in points]
     assert paths == ["formation.k_a", "tracking.k1"]
     assert [(p.values, p.seed) for p in points[:3]] == [
         ((0.5, 0.1), 0), ((0.5, 0.1), 1), ((0.5, 0.2), 0)]
@@ -62,8 +64,9 @@ def test_the_grid_is_the_product_in_order_seeds_innermost(base: dict[str, Any]) 
 
 
 def test_list_entries_and_new_tables_are_paths(base: dict[str, Any]) -> None:
-    _, _, docs = points_of(base, None, [parse_set("robots[0].start[1]=130.0"),
-                                        parse_set("potential.band=10,30")], seeds=None)
+    pts = points_of(base, None, [parse_set("robots[0].start[1]=130.0"),
+                                 parse_set("potential.band=10,30")], seeds=None)
+    docs = [pts.doc(p) for p in pts]
     assert docs[0]["robots"][0]["start"] == [0.0, 130.0, 0.0]
     assert docs[1]["potential"]["band"] == 30
     # a table the config does not have is made, and the config's own check refuses it
@@ -77,7 +80,8 @@ def test_a_table_the_document_lacks_is_swept_once_the_config_accepts_it(
     the ``[realism]`` table (absent from the paper config) made by the path, checked by
     parse_config."""
     assert "realism" not in base
-    _, _, docs = points_of(base, None, [parse_set("realism.pose_sigma=0,1.5")], seeds=None)
+    pts = points_of(base, None, [parse_set("realism.pose_sigma=0,1.5")], seeds=None)
+    docs = [pts.doc(p) for p in pts]
     assert [d["realism"]["pose_sigma"] for d in docs] == [0, 1.5]
 
 
@@ -113,7 +117,9 @@ def test_a_list_of_points_times_the_grid(base: dict[str, Any], tmp_path: Path) -
     f = tmp_path / "points.csv"
     f.write_text('formation.k_a,robots[2].start\n0.5,"[0, 0, 0]"\n1.0,"[0, -10, 0]"\n')
     listed = read_points(f)
-    paths, points, docs = points_of(base, listed, [parse_set("tracking.k1=0.1,0.2")], seeds=None)
+    pts = points_of(base, listed, [parse_set("tracking.k1=0.1,0.2")], seeds=None)
+    paths, points = pts.paths, list(pts)
+    docs = [pts.doc(p) for p in points]
     assert paths == ["formation.k_a", "robots[2].start", "tracking.k1"]
     assert [p.values for p in points] == [(0.5, [0, 0, 0], 0.1), (0.5, [0, 0, 0], 0.2),
                                           (1.0, [0, -10, 0], 0.1), (1.0, [0, -10, 0], 0.2)]

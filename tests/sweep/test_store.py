@@ -28,7 +28,7 @@ def test_rows_in_any_order_give_the_sweeps_order(tmp_path: Path) -> None:
     with _store(out) as st:
         for key in reversed(KEYS):
             st.add(_row(key))
-        assert st.todo() == []
+        assert list(st.todo()) == []
         st.finish()
     lines = (out / "sweep.csv").read_text().splitlines()
     assert lines[0] == ",".join(HEADER)
@@ -46,7 +46,7 @@ def test_a_resumed_store_skips_what_is_done_and_cuts_a_torn_row(tmp_path: Path) 
     table.write_bytes(whole + b"0.5,1,2.")  # a row cut off mid-write
     with _store(out) as st:
         assert table.read_bytes() == whole
-        assert st.todo() == [1, 3]
+        assert list(st.todo()) == [1, 3]
         st.add(_row(KEYS[1]))
         st.add(_row(KEYS[3]))
         st.finish()
