@@ -37,7 +37,7 @@ import msgspec
 
 from swarm.analysis.potential import potential_of_distances
 from swarm.analysis.timing import Timing
-from swarm.config.model import Config, Mode
+from swarm.config.model import Config, Mode, metres_per_unit
 from swarm.wire.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.wire.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 
@@ -49,15 +49,6 @@ __all__ = ["METRIC_TOPICS", "Deriver", "Record", "metres_per_unit", "plot_schema
 
 METRIC_TOPICS = ("/tf", "/robots/<i>/pose", "/leaders/<l>/pose", "/scene/links")
 """The channels written in metres (every other channel is in the config's length unit)."""
-
-_METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
-           "cm": 0.01, "mm": 0.001, "um": 1e-6, "µm": 1e-6, "km": 1000.0,
-           "dm": 0.1, "in": 0.0254, "ft": 0.3048}
-
-
-def metres_per_unit(unit: str) -> float | None:
-    """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
-    return _METRES.get(unit.strip().lower())
 
 _LAG = 2
 """Tick k is complete once a state of tick k + _LAG arrives: the lockstep world cannot be two

@@ -2,9 +2,11 @@
 
 With ``speed`` > 0 the gaps between log times are kept (divided by ``speed``): sim time in a
 lockstep log, wall time in a realtime one; with ``speed`` 0 as fast as the link takes them.
-Every put uses CongestionControl.BLOCK, so nothing is dropped and one session's messages
-arrive in the order they were put. Derived channels (``/...``) are not republished: a
-recorder listening to the replay derives them again.
+Only the run's own keys are republished (topics of the key space,
+:func:`swarm.wire.keys.parse`); a log with none (another program's MCAP) is one error line,
+exit 1. Every put uses CongestionControl.BLOCK, so nothing is dropped and one session's
+messages arrive in the order they were put. Derived channels (``/...``) are not republished:
+a recorder listening to the replay derives them again.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from bus.link import Link, RawPublisher
 from bus.session import SessionError, free_port
-from swarm.wire.keys import Keys, new_run_id
+from swarm.wire.keys import Keys, new_run_id, parse
 
 from .logfile import LogError, read_log
 from .topics import is_wire
@@ -34,10 +36,16 @@ def replay(
     overrides: dict[str, object] | None = None,
 ) -> int:
     try:
-        log = read_log(path, keep=is_wire)
+        log = read_log(path, keep=lambda t: is_wire(t) and parse(t) is not None)
         log.require_undamaged()
     except LogError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 1
+    if not log.messages:
+        others = f" (its {log.message_count:,} messages are on other topics)" \
+            if log.message_count else ""
+        print(f"error: {path}: no swarm wire messages to replay{others}: not a log `swarm "
+              "recorder` wrote?", file=sys.stderr)
         return 1
     rid = run_id or log.metadata.get("swarm.recording", {}).get("run_id") or new_run_id()
     keys = Keys(rid)

@@ -249,8 +249,11 @@ def format_summary(s: Summary) -> str:
                  + (f"{s.settle_time:.2f} s" if s.settle_time is not None else "never (not inside "
                     "the band at the end)"))
     verdict = "COLLISION" if s.min_distance <= s.c else "ok"
-    lines.append(f"minimum distance {s.min_distance:.2f} (robots {s.min_pair[0]}-{s.min_pair[1]} "
-                 f"at t = {s.min_time:.2f} s) vs c = {s.c:g}: {verdict}")
+    if s.robots < 2:
+        lines.append("minimum distance: none (one robot: no pair to collide)")
+    else:
+        lines.append(f"minimum distance {s.min_distance:.2f} (robots {s.min_pair[0]}-"
+                     f"{s.min_pair[1]} at t = {s.min_time:.2f} s) vs c = {s.c:g}: {verdict}")
     for lid, fid, final, worst in s.tracking:
         lines.append(f"leader {lid} -> robot {fid}: |E_p| final {final:.2f}, "
                      f"max over last quarter {worst:.2f}")

@@ -32,10 +32,24 @@ __all__ = [
     "ConfigError",
     "Mode",
     "load_config",
+    "metres_per_unit",
     "parse_config",
     "read_config",
     "starts_within",
 ]
+
+_METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
+           "cm": 0.01, "centimetre": 0.01, "centimeter": 0.01, "centimetres": 0.01,
+           "centimeters": 0.01, "mm": 0.001, "millimetre": 0.001, "millimeter": 0.001,
+           "millimetres": 0.001, "millimeters": 0.001, "um": 1e-6, "µm": 1e-6, "km": 1000.0,
+           "dm": 0.1, "in": 0.0254, "inch": 0.0254, "inches": 0.0254, "ft": 0.3048,
+           "foot": 0.3048, "feet": 0.3048}
+
+
+def metres_per_unit(unit: str) -> float | None:
+    """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
+    return _METRES.get(unit.strip().lower())
+
 
 MAX_TICKS = 10_000_000
 """The most ticks a run may have (run.duration / run.dt): a day at dt = 0.01 s, 1.2 GB of
@@ -290,6 +304,10 @@ class Config(_Model):
 def _physics_problems(cfg: Config) -> list[str]:
     """Checks no single field can make: the relations §6 and Definition 1 require."""
     problems: list[str] = []
+    if metres_per_unit(cfg.run.length_unit) is None:
+        problems.append(f"run.length_unit: {cfg.run.length_unit!r} is not a length unit the "
+                        "log can put Foxglove's 3D channels in metres from (one of m, cm, mm, "
+                        "um, dm, km, in, ft, or their names)")
     if cfg.run.dt > cfg.run.duration:
         problems.append(f"run.dt: {cfg.run.dt:g} is longer than run.duration "
                         f"({cfg.run.duration:g}): the run would have no tick")
@@ -326,7 +344,8 @@ def _physics_problems(cfg: Config) -> list[str]:
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
-                                 sim_plant=cfg.plant.kind is PlantKind.SIM, dt=cfg.run.dt)
+                                 sim_plant=cfg.plant.kind is PlantKind.SIM, dt=cfg.run.dt,
+                                 duration=cfg.run.duration)
     problems += ros2_problems(cfg.plant, cfg.ros2, realtime=cfg.run.mode is Mode.REALTIME,
                               time_scale=cfg.realtime.time_scale, robot_ids=cfg.robot_ids)
     if not pot.c < pot.r_d:

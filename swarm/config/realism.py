@@ -81,10 +81,14 @@ class RealismConfig(BaseModel):
         return any(v > 0 for v in self.loss.values()) or bool(self.delay_ms)
 
 
-def realism_problems(r: RealismConfig, *, lockstep: bool, sim_plant: bool, dt: float
-                     ) -> list[str]:
+def realism_problems(r: RealismConfig, *, lockstep: bool, sim_plant: bool, dt: float,
+                     duration: float) -> list[str]:
     """What the terms need of the rest of the config, one line per problem."""
     problems = []
+    if r.wheel_lag >= duration:
+        problems.append(f"realism.wheel_lag: {r.wheel_lag:g} s is not shorter than the run "
+                        f"(run.duration = {duration:g} s): the wheels would never follow a "
+                        "command")
     if r.network and lockstep:
         problems.append("realism.loss / realism.delay_ms: the network terms act in realtime "
                         "runs only (a lockstep run waits for every message; [[faults]] drop "

@@ -19,6 +19,7 @@ from mcap.data_stream import RecordBuilder
 from mcap.reader import FOOTER_SIZE, make_reader
 from mcap.records import DataEnd, Footer
 from mcap.stream_reader import MAGIC_SIZE, StreamReader
+from mcap.writer import Writer
 
 from runlog.logfile import read_log
 
@@ -135,3 +136,20 @@ def test_recover_onto_a_full_disk_leaves_no_partial_file(good_log: Path, tmp_pat
     assert done.returncode == 1, done.stdout + done.stderr
     assert "cannot write" in done.stderr and "Traceback" not in done.stderr
     assert list(out_dir.iterdir()) == []
+
+
+def test_replay_of_another_programs_mcap_is_one_error_line(tmp_path: Path) -> None:
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="someone else")
+        sid = w.register_schema("Odom", "jsonschema", b"{}")
+        for topic in ("/odom", "camera/image"):
+            cid = w.register_channel(topic, "json", sid)
+            for k in range(3):
+                w.add_message(cid, k, b"{}", k)
+        w.finish()
+    done = _swarm("replay", str(path), "--speed", "0")
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert done.stderr == (f"error: {path}: no swarm wire messages to replay (its 6 messages are "
+                           "on other topics): not a log `swarm recorder` wrote?\n")
