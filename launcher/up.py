@@ -16,6 +16,7 @@ kernel (``bus.process.die_with_parent``).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -49,6 +50,7 @@ from swarm.wire.keys import Keys, new_run_id
 from swarm.wire.messages import Event, EventKind, MessageError, WorldClock
 
 from .registry import ROLES, RoleSpec
+from .rundir import RunDir, RunDirHeld
 from .secrets import LAUNCHER, OBSERVER, credentials_file, plan_of, router_overrides, write_secrets
 
 __all__ = ["OBSERVER", "LaunchError", "UpOptions", "up"]
@@ -61,6 +63,9 @@ _RECORDER_FINISH_TIMEOUT = 30.0
 @dataclass(frozen=True)
 class UpOptions:
     config_path: Path
+    config_bytes: bytes | None = None
+    """The bytes the config was validated from (None: read from ``config_path`` now); every
+    role runs exactly these, from the copy in the run's directory (:attr:`_Launch.config`)."""
     out_dir: Path | None = None
     run_id: str | None = None
     zenoh_config_file: str | None = None
@@ -210,6 +215,12 @@ class _Launch:
         self.paused: list[tuple[int, FaultConfig, _Child]] = []
         self.router_file = self.out / "roles" / "router.json"
         """The Zenoh settings of the router the clock opens (when :attr:`clock_routes`)."""
+        self.config = self.out / "config.toml"
+        """The checked config's bytes, the file every role of this host reads."""
+        self.config_bytes = (opts.config_bytes if opts.config_bytes is not None
+                             else opts.config_path.read_bytes())
+        self.lock_fd: int | None = None
+        """The run directory's lock (:mod:`launcher.rundir`), inherited by every role."""
 
     @property
     def clock_routes(self) -> bool:
@@ -231,14 +242,16 @@ class _Launch:
                      *self.auth_args((spec.name, i))]
         else:
             where = self.auth_args((spec.name, i))
-        cmd = [sys.executable, "-m", spec.module, str(self.opts.config_path),
+        cmd = [sys.executable, "-m", spec.module, str(self.config),
+               "--config-sha256", hashlib.sha256(self.config_bytes).hexdigest(),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]
         if self.opts.zenoh_config_file:
             cmd += ["--zenoh-config", self.opts.zenoh_config_file]
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                pass_fds=() if self.lock_fd is None else (self.lock_fd,))
         self.children.append(_Child(spec, i, name, proc, log, extra, restarts))
 
     def start(self) -> None:
@@ -462,11 +475,14 @@ def _report_timing(log_path: Path, cfg: Config) -> None:
         print(warning, file=sys.stderr)
 
 
-def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
+def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str, bool]:
     """The run as its log holds it — saved by the recorder once it finished the log, or else
     read back from the log (as `swarm log info` does) — or, when nothing records, as the
-    clock kept it; with the number of robot-state samples missing, and the source."""
+    clock kept it; with the number of robot-state samples missing, the source, and whether
+    it is still to be saved (read back here: no role saved it; a saved one is never saved
+    again, so a full disk after the run cannot fail it)."""
     keeper = launch.recorder() or (launch.clock() if launch.clock_keeps_run else None)
+    unsaved = False
     if keeper is not None and keeper.proc.returncode == 0 and launch.traj_path.is_file():
         source = "the log" if launch.records else f"what the {keeper.name} kept"
         traj = Trajectory.load(launch.traj_path)
@@ -477,9 +493,9 @@ def _trajectory(launch: _Launch, last: int) -> tuple[Trajectory, int, str]:
         from runlog.readback import trajectory_of
         from runlog.topics import trajectory_topic
 
-        source = "the log"
+        source, unsaved = "the log", True
         traj = trajectory_of(read_log(launch.log_path, keep=trajectory_topic), launch.cfg)
-    return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source
+    return traj, (last + 1 - len(traj.t)) * len(launch.cfg.robots), source, unsaved
 
 
 class _NotHere(Exception):
@@ -490,11 +506,32 @@ class LaunchError(Exception):
     """The run cannot start (its output directory, say); the message says why."""
 
 
-def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
-    """Run the distributed system for the config with these roles; the exit code."""
+def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES, *,
+       run_dir: RunDir | None = None) -> int:
+    """Run the distributed system for the config with these roles; the exit code. The run
+    holds its directory (``run_dir``, or one made here) until its last process ends."""
     launch = _Launch(cfg, opts, roles)
+    run_dir = run_dir or RunDir(launch.out)
     try:
-        (launch.out / "roles").mkdir(parents=True, exist_ok=True)
+        launch.out.mkdir(parents=True, exist_ok=True)
+        launch.lock_fd = run_dir.take(f"run {launch.run_id} (swarm up {opts.config_path}, "
+                                      f"launcher pid {os.getpid()})")
+    except RunDirHeld as held:
+        raise LaunchError(f"--out {launch.out}: in use by {held}; wait for it to end or give "
+                          "another --out") from None
+    except OSError as err:
+        raise LaunchError(f"--out {launch.out}: cannot write ({err.strerror})") from None
+    try:
+        return _up_held(launch, cfg, opts)
+    finally:
+        run_dir.release()
+
+
+def _up_held(launch: _Launch, cfg: Config, opts: UpOptions) -> int:
+    """:func:`up` once the run holds its directory."""
+    try:
+        (launch.out / "roles").mkdir(exist_ok=True)
+        _write_read_only(launch.config, launch.config_bytes)
         launch.traj_path.unlink(missing_ok=True)  # a previous run's, in --out
         tempfile.TemporaryFile(dir=launch.out).close()
     except OSError as err:
@@ -523,6 +560,20 @@ def up(cfg: Config, opts: UpOptions, roles: Sequence[RoleSpec] = ROLES) -> int:
     finally:
         if launch.own_secrets:
             shutil.rmtree(launch.secrets, ignore_errors=True)
+
+
+def _write_read_only(path: Path, data: bytes) -> None:
+    """``path`` replaced whole by ``data``, read-only (mode 0444)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(tmp, 0o444)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _join_clock_router(launch: _Launch) -> Link:
@@ -592,14 +643,15 @@ def _up(launch: _Launch, link: Link | None) -> int:
     last = max(0, min(obs.tick, cfg.steps))
     traj_path = launch.traj_path
     try:
-        traj, missing, source = _trajectory(launch, last)
+        traj, missing, source, unsaved = _trajectory(launch, last)
     except _NotHere:
         pass  # the host with the recorder prints the summary
     except LogError as err:
         launch.failures.append(f"cannot read the run back: {err}")
     else:
         try:
-            traj.save(traj_path)
+            if unsaved:
+                traj.save(traj_path)
         except OSError as err:
             launch.failures.append(f"{traj_path}: cannot write ({err.strerror})")
         if len(traj.t) > 1:
