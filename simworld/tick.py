@@ -113,7 +113,10 @@ class TickServer:
             role.watch("agent", self.inbox.on_alive),
         ]
         if record is not None:
-            self._keep.append(role.subscribe(self.keys.ref("*"), LeaderRef, self.inbox.on_ref))
+            # One subscription per leader: the access rules grant the world each leader's key,
+            # and a router refuses a wildcard subscription its rules do not cover.
+            self._keep += [role.subscribe(self.keys.ref(lv.id), LeaderRef, self.inbox.on_ref)
+                           for lv in role.cfg.leaders]
 
     def wait_for_members(self, timeout: float) -> bool:
         """Start only when every agent and every awaited role is live (liveliness tokens)."""

@@ -276,25 +276,26 @@ def test_bad_input_is_one_line_and_writes_nothing(good_log: Path, tmp_path: Path
     assert not (tmp_path / "m").exists()
 
 
-def test_unknown_length_unit_needs_the_override(tmp_path: Path, scenario: Scenario):
+def test_a_log_whose_config_names_an_unknown_unit_is_refused_in_one_line(tmp_path: Path,
+                                                                         scenario: Scenario):
     text = scenario.config_path.read_text().replace('length_unit = "cm"', 'length_unit = "ell"')
     assert 'length_unit = "ell"' in text
     import tomllib
 
     from swarm.config.model import parse_config
 
-    cfg = parse_config(tomllib.loads(text))
+    # A log written before the config refused unknown units (an older swarm): its model is
+    # built here as that version's config did, bypassing today's check.
+    base = parse_config(tomllib.loads(scenario.config_path.read_text()))
+    cfg = base.model_copy(update={"run": base.run.model_copy(update={"length_unit": "ell"})})
     writer = LogWriter(tmp_path / "ell.mcap")
     rec = Recording(writer, cfg, run_id="ell", config_text=text.encode())
     for topic, msg in scenario.messages[:100]:
         rec.add(decode_sample(topic, encode(msg), time.time_ns()))
     rec.finish("test")
-    with pytest.raises(LogError, match="--metres-per-unit"):
+    with pytest.raises(LogError, match=r"run\.length_unit: 'ell' is not a length unit"):
         export(tmp_path / "ell.mcap", tmp_path / "bag")
     assert not (tmp_path / "bag").exists()
-    assert export(tmp_path / "ell.mcap", tmp_path / "bag", metres=0.5).metres_per_unit == 0.5
-
-
 
 
 def test_a_damaged_log_is_refused_and_leaves_no_bag(good_log: Path, tmp_path: Path):

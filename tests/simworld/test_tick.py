@@ -16,8 +16,10 @@ from typing import Any
 
 import msgspec
 import numpy as np
+import zenoh
 from numpy.typing import NDArray
 
+from bus.access import acl, username
 from bus.role import Role
 from bus.testing import LoopbackBus
 from simworld.world import run_clock
@@ -72,7 +74,16 @@ class _World:
                 self.bus.put(KEYS.cmd(cmd.id), codec.encode(cmd))
 
         agents.subscribe(KEYS.state("*"), on_state)
-        role = Role("world", 0, cfg, KEYS, self.bus.link("world"))
+        link = self.bus.link("world")
+        self.subscribed: list[str] = []  # every key the world subscribes to
+        declare = link.subscribe
+
+        def subscribe(key: str, on_bytes: Any) -> Any:
+            self.subscribed.append(key)
+            return declare(key, on_bytes)
+
+        link.subscribe = subscribe  # type: ignore[method-assign]
+        role = Role("world", 0, cfg, KEYS, link)
         args = argparse.Namespace(await_members=[], startup_timeout=10.0,
                                   trajectory=trajectory)
         self.code: list[int] = []
@@ -126,6 +137,26 @@ def test_a_run_nothing_records_is_kept_by_the_clock(paper_dict: dict[str, Any],
     sl, sr = saturate_wheels(wl, wl, cfg.robot.max_wheel_speed)
     u, omega = wheels_to_unicycle(sl, sr, cfg.robot.wheel_radius, cfg.robot.axle_length)
     assert np.array_equal(traj.u, u) and np.array_equal(traj.omega, omega)
+
+
+def test_the_world_subscribes_only_to_keys_its_access_rules_grant(paper_dict: dict[str, Any],
+                                                                  tmp_path: Path):
+    """A router under the run's access rules drops a subscription no granted key includes
+    (checked against zenoh 1.10: ``leader/*/ref`` hears nothing where ``leader/1/ref`` is
+    granted), so the world keeping a run must subscribe to each leader's key, not a wildcard."""
+    data = copy.deepcopy(paper_dict)
+    data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]}]
+    data["run"] = {**data["run"], "duration": 0.03}
+    cfg = parse_config(data)
+    assert cfg.leaders, "the check needs a leader's reference to be heard"
+    world = _World(cfg, lambda st: _cmd(st, 0.0), tmp_path / "t.npz")
+    world.finish()
+    rules = acl(cfg, KEYS.run_id, [("world", 0)])["rules"]
+    granted = [zenoh.KeyExpr(k) for r in rules if r["id"] == f"{username('world', 0)}:subscribe"
+               for k in r["key_exprs"]]
+    assert any("leader" in k for k in world.subscribed)
+    for key in world.subscribed:
+        assert any(g.includes(zenoh.KeyExpr(key)) for g in granted), key
 
 
 def test_a_silent_robot_misses_its_deadline_and_stands_still(paper_dict: dict[str, Any]):
