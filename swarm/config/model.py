@@ -8,6 +8,7 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 from __future__ import annotations
 
 import difflib
+import hashlib
 import itertools
 import math
 import tomllib
@@ -32,9 +33,24 @@ __all__ = [
     "ConfigError",
     "Mode",
     "load_config",
+    "metres_per_unit",
     "parse_config",
+    "read_config",
     "starts_within",
 ]
+
+_METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
+           "cm": 0.01, "centimetre": 0.01, "centimeter": 0.01, "centimetres": 0.01,
+           "centimeters": 0.01, "mm": 0.001, "millimetre": 0.001, "millimeter": 0.001,
+           "millimetres": 0.001, "millimeters": 0.001, "um": 1e-6, "µm": 1e-6, "km": 1000.0,
+           "dm": 0.1, "in": 0.0254, "inch": 0.0254, "inches": 0.0254, "ft": 0.3048,
+           "foot": 0.3048, "feet": 0.3048}
+
+
+def metres_per_unit(unit: str) -> float | None:
+    """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
+    return _METRES.get(unit.strip().lower())
+
 
 MAX_TICKS = 10_000_000
 """The most ticks a run may have (run.duration / run.dt): a day at dt = 0.01 s, 1.2 GB of
@@ -297,6 +313,10 @@ class Config(_Model):
 def _physics_problems(cfg: Config) -> list[str]:
     """Checks no single field can make: the relations §6 and Definition 1 require."""
     problems: list[str] = []
+    if metres_per_unit(cfg.run.length_unit) is None:
+        problems.append(f"run.length_unit: {cfg.run.length_unit!r} is not a length unit the "
+                        "log can put Foxglove's 3D channels in metres from (one of m, cm, mm, "
+                        "um, dm, km, in, ft, or their names)")
     if cfg.run.dt > cfg.run.duration:
         problems.append(f"run.dt: {cfg.run.dt:g} is longer than run.duration "
                         f"({cfg.run.duration:g}): the run would have no tick")
@@ -333,7 +353,8 @@ def _physics_problems(cfg: Config) -> list[str]:
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
-                                 sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt)
+                                 sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt,
+                                 duration=cfg.run.duration)
     real = cfg.robot_ids_on(PlantKind.ROS2)
     source = "plant.kind" if cfg.plant.kind is PlantKind.ROS2 else next(
         (f"robots[{k}].plant" for k, rc in enumerate(cfg.robots) if rc.plant is PlantKind.ROS2),
@@ -503,9 +524,9 @@ def parse_config(data: dict[str, Any]) -> Config:
     return cfg
 
 
-def _text_of(p: Path) -> str:
-    """The file's text: UTF-8, with or without a byte-order mark, at most
-    :data:`MAX_CONFIG_BYTES`; ConfigError (one line) for anything else."""
+def _bytes_of(p: Path) -> bytes:
+    """The file's bytes, read once, at most :data:`MAX_CONFIG_BYTES`; ConfigError (one
+    line) for anything else."""
     try:
         with p.open("rb") as f:
             data = f.read(MAX_CONFIG_BYTES + 1)
@@ -513,6 +534,12 @@ def _text_of(p: Path) -> str:
         raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
     if len(data) > MAX_CONFIG_BYTES:
         raise ConfigError([f"{p}: not a config: more than {MAX_CONFIG_BYTES >> 20} MiB"])
+    return data
+
+
+def _text_of(p: Path, data: bytes) -> str:
+    """The config's text: UTF-8, with or without a byte-order mark; ConfigError (one line)
+    for anything else."""
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -523,13 +550,25 @@ def _text_of(p: Path) -> str:
 
 def load_config(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
+    return read_config(path)[0]
+
+
+def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
+    """Read a TOML config file once and validate it: the config and the very bytes it was
+    validated from (what ``swarm up`` hands every role, and the log records). With
+    ``sha256``, bytes of another SHA-256 are refused first, in one line: not the config that
+    was checked."""
     p = Path(path)
-    text = _text_of(p)
+    data = _bytes_of(p)
+    if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+        raise ConfigError([f"{p}: not the config that was checked (its SHA-256 is "
+                           f"{got[:16]}..., the checked one's {sha256[:16]}...)"])
+    text = _text_of(p, data)
     try:
-        data = tomllib.loads(text)
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(data)
+        return parse_config(doc), data
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
