@@ -144,6 +144,8 @@ class _Observer:
         self.final = threading.Event()
         self.events: list[Event] = []
         self.alive: set[str] = set()
+        self.left: set[str] = set()
+        """Tokens that went while the run went (before its final clock), and have not come back."""
         self.lock = threading.Lock()
         self._subs = [
             link.subscribe(keys.clock, self._on_clock),
@@ -176,8 +178,11 @@ class _Observer:
         with self.lock:
             if alive:
                 self.alive.add(key)
+                self.left.discard(key)
             else:
                 self.alive.discard(key)
+                if not self.final.is_set():
+                    self.left.add(key)
 
 
 class _Launch:
@@ -381,14 +386,14 @@ class _Launch:
                      if c.spec.vital and c.proc.poll() not in (None, 0)), None)
 
     def vital_gone(self, obs: _Observer) -> str | None:
-        """A vital member on another host (one that does not end by itself) whose token has
-        gone while the run goes: its launcher stops only its own host's part of the run."""
-        if obs.final.is_set():
-            return None
+        """A vital member on another host (one that does not end by itself) whose token went
+        before the run's final clock: its launcher stops only its own host's part of the run.
+        Asked during the run and once after it, since a clock left with no robot to wait for
+        can finish the run before the next look."""
         with obs.lock:
             return next((self._name(s, i) for s, i in self.plan
                          if s.vital and not s.exits_at_end and (s, i) not in self.local
-                         and self.keys.alive(s.name, i) not in obs.alive), None)
+                         and self.keys.alive(s.name, i) in obs.left), None)
 
     def recorder(self) -> _Child | None:
         return next((c for c in self.children if c.spec.recorder), None)
@@ -442,6 +447,7 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
 
     with tqdm(total=steps, desc="swarm up", unit="tick", disable=not progress,
               leave=False) as bar:
+        gone: str | None = None
         while going():
             obs.final.wait(0.2)
             bar.update(max(0, min(obs.tick, steps) - bar.n))
@@ -456,15 +462,18 @@ def _run(launch: _Launch, obs: _Observer, progress: bool, link: Link) -> None:
                        if failed.spec.recorder else ""))
                 break
             if (gone := launch.vital_gone(obs)) is not None:
-                launch.failures.append(f"the {gone} left the run (its host's launcher reports "
-                                       "why): run stopped")
                 break
+        else:
+            gone = launch.vital_gone(obs)
+        if gone is not None:
+            launch.failures.append(f"the {gone} left the run (its host's launcher reports "
+                                   "why): run stopped")
     launch.restarting = False
     launch.check_children()
 
 
 def _report_timing(log_path: Path, cfg: Config) -> None:
-    """A realtime run's control timing, from the recorder's ``swarm.analysis.timing``, and a warning
+    """A realtime run's control timing, from the recorder's ``swarm.timing``, and a warning
     when more commands than ``[realtime] late_warning`` came later than one period."""
     timing = read_metadata(log_path, "swarm.timing")
     if not timing:

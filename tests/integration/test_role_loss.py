@@ -79,8 +79,10 @@ def test_a_leader_lost_on_another_host_stops_the_run_there_too(tmp_path: Path):
         out, err = procs[2].communicate(timeout=120)
         assert procs[2].returncode == 1, out + err
         assert "error: the leader left the run" in err, out + err
-        ended = re.search(r"run ended at tick (\d+) of 2000", out)
-        assert ended and int(ended.group(1)) < 2000, out + err
+        # Stopped there, or (its robots gone too, nothing left to wait for) the world's clock
+        # ran out at once: either way the robots were driven for a fraction of the run.
+        driven = re.search(r"3 robots, ([\d.]+) s simulated", out)
+        assert driven and float(driven.group(1)) < 20.0, out + err
     finally:
         for p in reversed(procs):
             if p.poll() is None:
