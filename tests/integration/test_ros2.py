@@ -148,6 +148,17 @@ def _fleet_and_config(tmp: Path, fleets: list[FleetRun], python: Path, duration:
     return fleet, path
 
 
+def _live_run(tmp: Path, fleets: list[FleetRun], up_runs: list[UpRun], python: Path,
+              tick: int) -> tuple[FleetRun, UpRun]:
+    """A 60 s run on a fleet of its own, nothing recorded, past its given tick."""
+    fleet, cfg_path = _fleet_and_config(tmp, fleets, python, duration=60.0)
+    run = UpRun(cfg_path, tmp / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(tick)
+    return fleet, run
+
+
 def _wire_clean(rep: dict[str, Any]) -> None:
     """Every command a robot got carried rmw_zenoh's attachment with a GID of a publisher in
     its graph, in sequence, on the key of its type and hash."""
@@ -237,11 +248,7 @@ def test_swarm_up_drives_the_fleet_into_formation(routers: int, fleet_args: tupl
 
 def test_pose_jump_pose_loss_and_agent_kill_each_stop_their_robot(
         tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
-    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
-    up_runs.append(run)
-    run.wait_for(r"^all \d+ roles live")
-    run.wait_tick(40)
+    fleet, run = _live_run(tmp_path, fleets, up_runs, robot_python, 40)
     t_jump = fleet.send("jump 3 0.5")      # a mocap glitch: 50 cm in one sample
     fleet.await_zero(3)
     t_stop = fleet.send("stop 2")          # robot 2's odometry stops
@@ -274,11 +281,7 @@ def test_kill_9_stops_every_robot(victim: str, tmp_path: Path, fleets: list[Flee
                                   up_runs: list[UpRun], robot_python: Path):
     """SIGKILL of `swarm up`: the world's death signal (SIGTERM) lets it send the zeros.
     SIGKILL of the world itself: its guard sees its pipe close and sends them."""
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
-    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
-    up_runs.append(run)
-    run.wait_for(r"^all \d+ roles live")
-    run.wait_tick(40)
+    fleet, run = _live_run(tmp_path, fleets, up_runs, robot_python, 40)
     world = psutil.Process(_pid_of(run.proc.pid, "simworld"))
     guard = psutil.Process(_pid_of(world.pid, "bus.ros2_guard"))
     t_kill = time.monotonic()
@@ -374,11 +377,7 @@ def test_a_node_that_dies_is_lost_and_one_that_comes_back_is_an_event(
 
 def test_nothing_crosses_between_the_robots_router_and_the_run(
         tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
-    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=60.0)
-    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
-    up_runs.append(run)
-    run.wait_for(r"^all \d+ roles live")
-    run.wait_tick(20)
+    fleet, run = _live_run(tmp_path, fleets, up_runs, robot_python, 20)
     # On the robots' router: everything routed there, and a forger of the run's keys.
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
