@@ -1,4 +1,4 @@
-"""``swarm sim`` speed: robot-steps/s of the vectorized path against the exact one.
+"""``swarm sim`` speed: robot-steps/s of the compiled fast path against the exact one.
 
 For N = 3 (configs/two_leaders.toml, 120 s), N = 100 and N = 1000 (``swarm gen N --seed 1
 --duration 20``), each path is timed twice in the same run:
