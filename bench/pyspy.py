@@ -28,12 +28,16 @@ def per_tick(p: Profiled, ticks_per_s: float | None) -> None:
             s.gil_us_per_tick = 1e6 * s.busy_fraction_of_one_core / ticks_per_s
 
 
+_REPO = re.escape(str(Path(__file__).resolve().parent.parent)) + "/"
+"""The checkout's own path, as a frame's file names it."""
+
+
 def _short(frame: str) -> str:
     """ "func (path/to/file.py:123)" -> "func (file.py:123)" (relative to the venv/repo)."""
     if not (m := re.match(r"(.*) \((.*?)(?::(\d+))?\)$", frame)):
         return frame
     fn, path, line = m.groups()
-    for prefix in (r".*/site-packages/", r".*/work/main/", r".*/lib/python3\.\d+/"):
+    for prefix in (r".*/site-packages/", _REPO, r".*/lib/python3\.\d+/"):
         path = re.sub(prefix, "", path)
     return f"{fn} ({path}{':' + line if line else ''})"
 

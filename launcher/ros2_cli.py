@@ -3,8 +3,10 @@
 What the bridge would see on the robots' router(s), like ``ros2 node list`` and
 ``ros2 topic list -v`` without a ROS 2 install: the nodes, every topic with its types, hashes
 and endpoints, and for each robot of the config its pose rate and age and its cmd topic's
-subscribers, judged as the world judges them before a run (:mod:`bus.ros2_preflight`). It
-declares nothing on the robots' side. Exit 0 only when every robot is ready.
+subscribers, judged as the world judges them before a run (:mod:`bus.ros2_preflight`); the
+config's virtual robots (``plant = "sim"``) are not asked after. It declares no ROS 2 entity
+on the robots' side (no graph token; its pose subscribers are plain Zenoh ones). Exit 0 only
+when every real robot is ready.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from bus.ros2_graph import Endpoint, GraphReader, qos_text
 from bus.ros2_preflight import nodes_seen, readiness
 from bus.session import SessionError
 from swarm.config.model import Config
+from swarm.config.ros2 import PlantKind
 
 __all__ = ["cmd_graph", "register_ros2_commands"]
 
@@ -28,6 +31,10 @@ def cmd_graph(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    if not cfg.robot_ids_on(PlantKind.ROS2):
+        print(f"error: {args.config}: no robot is driven over ROS 2 (plant \"ros2\")",
+              file=sys.stderr)
+        return 1
     r = cfg.ros2
     try:
         reader = GraphReader(r.connect, r.domain_id, r.zenoh)
@@ -35,7 +42,7 @@ def cmd_graph(args: argparse.Namespace) -> int:
         print(f"error: the robots' router: {err}", file=sys.stderr)
         return 1
     try:
-        for i in cfg.robot_ids:
+        for i in cfg.robot_ids_on(PlantKind.ROS2):
             reader.watch_topic(r.pose_topic_of(i), r.pose.ros_type)
         time.sleep(args.wait)  # the listening window is what a rate is measured over
         lines, ready = report(cfg, reader, args.wait)
@@ -66,7 +73,7 @@ def report(cfg: Config, reader: GraphReader, window: float) -> tuple[list[str], 
             lines.append(f"    {role} {e.node_name} ({qos_text(str(e.qos))})")
     lines.append("robots:")
     all_ready = True
-    for i in cfg.robot_ids:
+    for i in cfg.robot_ids_on(PlantKind.ROS2):
         arrivals = reader.arrivals(r.pose_topic_of(i))
         x = readiness(r, i, entities, bool(arrivals))
         all_ready &= x.ready

@@ -102,14 +102,15 @@ def _listen_to_robots(cfg: Config, inbox: Inbox) -> Ros2Node | None:
     """With ROS 2 robots: a session on their router hearing each robot's pose topic and
     command topic (what the robots said, what they were told), every message as its bytes.
     Raises :class:`SessionError` when the router cannot be reached."""
-    if cfg.plant.kind is not PlantKind.ROS2:
+    real = cfg.robot_ids_on(PlantKind.ROS2)  # a mixed run's virtual robots have no topics
+    if not real:
         return None
     from bus.ros2 import TYPESTORE, Ros2Node  # rosbags' typestore: only a ROS 2 run loads it
     from bus.ros2_preflight import sendable
 
     r = cfg.ros2
     node = Ros2Node.open(r.connect, r.domain_id, f"{r.node}_recorder", settings=r.zenoh)
-    for i in cfg.robot_ids:
+    for i in real:
         # With cmd_type "auto" the world chooses per robot: both types are listened to, and
         # only the one it sends carries anything.
         for topic, ros_type in ((r.pose_topic_of(i), r.pose.ros_type),

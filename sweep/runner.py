@@ -120,13 +120,14 @@ def _run(ex: cf.Executor, points: Points, store: SweepStore, progress: bool, win
     """Run the points not in the table yet, at most ``window`` submitted at a time (each
     made just before it is submitted), keeping each row as it finishes; the number run. On
     any exit but the last row, what has not started is cancelled (a Ctrl-C leaves the rows
-    done so far, and only those). ``pace``: told the expected time once a point is done."""
+    done so far, and only those). ``pace``: told the expected time once the pool has finished
+    a point on every worker after its first."""
     running: dict[cf.Future[list[str]], int] = {}
     ran = 0
-    t0 = time.perf_counter()
+    first = 0.0
 
     def collect() -> None:
-        nonlocal ran, pace
+        nonlocal ran, pace, first
         done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
         for fut in done:
             i = running.pop(fut)
@@ -144,11 +145,14 @@ def _run(ex: cf.Executor, points: Points, store: SweepStore, progress: bool, win
             store.add([*points.key(point), *cells])
             ran += 1
             bar.update()
-            if pace is not None:
-                each = (time.perf_counter() - t0) / ran
+            if ran == 1:
+                first = time.perf_counter()  # the pool is up and compiled: the pace from here
+            elif pace is not None and ran > window // 2:
+                # the wall time a point takes at the pool's throughput, every worker busy
+                each = (time.perf_counter() - first) / (ran - 1)
                 left = (len(points) - bar.n) * each
                 pace(f"expected time: about {left / 3600:,.1f} h ({each:.3g} s per point so "
-                     "far)")
+                     "far, on every worker)")
                 pace = None
 
     with tqdm(total=len(points), initial=len(store.rows), unit="point", desc="sweep",

@@ -123,7 +123,7 @@ def scale_of(cfg: Config, override: float | None) -> float:
     the config's ``run.length_unit``; a :class:`LogError` naming what to give otherwise."""
     if override is not None:
         return override
-    if cfg.plant.kind is PlantKind.ROS2:
+    if cfg.robot_ids_on(PlantKind.ROS2):  # real robots (all, or beside virtual ones)
         return cfg.ros2.metres_per_unit
     m = metres_per_unit(cfg.run.length_unit)
     if m is None:
@@ -183,9 +183,9 @@ class _Exporter:
         self.frame = FrameMap(0.0, 0.0, 0.0, scale)
         self.scale = scale
         self.lockstep = cfg.run.mode is Mode.LOCKSTEP
-        self.sensed = cfg.plant.kind is PlantKind.ROS2 or cfg.realism.senses
+        self.sensed = bool(cfg.robot_ids_on(PlantKind.ROS2)) or cfg.realism.senses
         """A robot is told other than its true pose: /robot<i>/sensed_pose is written."""
-        self.truth = cfg.plant.kind is PlantKind.SIM and cfg.realism.plant
+        self.truth = bool(cfg.robot_ids_on(PlantKind.SIM)) and cfg.realism.plant
         """The world logs each robot's true pose beside its reading (``robot/<i>/truth``)."""
         self.pending: dict[int, _Tick] = {}
         self.done = -1

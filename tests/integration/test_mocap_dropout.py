@@ -61,7 +61,7 @@ def test_a_brief_mocap_dropout_stops_the_robot_and_it_resumes(
     run.wait_for(r"^all \d+ roles live")
     run.wait_tick(40)
     dropouts = {}
-    for robot, seconds in ((2, 0.1), (3, 0.2)):
+    for robot, seconds in ((2, 0.15), (3, 0.2)):  # a tick (50 ms) falls in each
         t_drop = fleet.send(f"drop {robot} {seconds}")
         back = fleet.wait_for(rf"^fleet: robot {robot}: poses back at ")
         dropouts[robot] = (t_drop, float(back.rsplit(" ", 1)[1]))

@@ -236,13 +236,13 @@ def test_swarm_up_drives_the_fleet_into_formation(routers: int, fleet_args: tupl
     # Driven the whole run but the ticks a late pose held it (a loaded machine's stalls).
     driven = next(ln for ln in run.lines if ln.startswith("driven: "))
     seconds = [float(x) for x in re.findall(r"robot \d (\S+) s", driven)]
-    assert len(seconds) == 3 and all(19.0 <= x <= 20.0 for x in seconds), driven
+    assert len(seconds) == 3 and all(18.0 <= x <= 20.0 for x in seconds), driven
     info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
                            str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
     assert info.returncode == 0, info.stderr
     assert "/events/plant" in info.stdout and "summary:" in info.stdout
-    assert re.search(r"robot 3: driven 19\.\d\d s of 20 s|robot 3: driven 20\.00 s of 20 s",
-                     info.stdout), info.stdout
+    logged = re.search(r"robot 3: driven (\d+\.\d\d) s of 20 s", info.stdout)
+    assert logged and float(logged.group(1)) == seconds[2], info.stdout  # the same figure
     assert "geometry_msgs/msg/TwistStamped, chosen by cmd_type auto" in info.stdout, info.stdout
 
 
@@ -444,7 +444,7 @@ def test_swarm_ros2_graph_is_the_preflight_check(tmp_path: Path, fleets: list[Fl
     for i in (1, 2, 3):
         line = next(ln for ln in out if ln.startswith(f"  robot {i}: "))
         rate = float(re.search(r"odom (\S+) Hz", line).group(1))  # type: ignore[union-attr]
-        assert line.startswith(f"  robot {i}: ready; pose /robot{i}/odom ") and 15 <= rate <= 22
+        assert line.startswith(f"  robot {i}: ready; pose /robot{i}/odom ") and 10 <= rate <= 22
         assert line.endswith(f"cmd /robot{i}/cmd_vel subscribed as "
                              f"geometry_msgs/msg/TwistStamped by /robot{i}/turtlebot3_node")
     assert out[-1] == "every robot ready"

@@ -92,7 +92,9 @@ def test_the_lock_outlives_a_killed_launcher_until_its_last_role_ends(
 
         threading.Thread(target=wait_free, daemon=True).start()
         assert freed.wait(60), "the run directory is still held a minute after its launcher died"
-        assert not [p for p in roles if _running(p)]  # nothing of the run holds it any more
+        # nothing of the run holds it any more (a process's files close just before it ends)
+        _, alive = psutil.wait_procs(roles, timeout=10)
+        assert not [p for p in alive if _running(p)]
     finally:
         os.close(fd)
     assert read_log(out / "log.mcap").footer  # the recorder finished it after the launcher died

@@ -1,7 +1,7 @@
 """Virtual robots beside real ones: `swarm up configs/turtlebots_plus_virtual.toml` drives the
-stand-in fleet's three TurtleBots (tests/fleet, on its own router, ROS 2 through ROBOTIS's
-zenoh-ros2-sdk) and simulates nine more in the world, as one 12-robot formation; every role
-is a real process; once ideal, once with [realism]'s plant terms on the virtual robots.
+stand-in fleet's three TurtleBots (tests/fleet: Jazzy TurtleBot 3 on rmw_zenoh, eclipse-zenoh
+1.6.2, on its own router) and simulates nine more in the world, as one 12-robot formation;
+every role is a real process; once ideal, once with [realism]'s plant terms on the virtual robots.
 Waits are on printed lines and process ends."""
 
 from __future__ import annotations
@@ -122,3 +122,8 @@ def test_three_turtlebots_and_nine_virtual_robots_form_one_formation(
     assert ("robots: 3 real (ros2): 1, 2, 3; 9 virtual (sim): 4, 5, 6, 7, 8, 9, 10, 11, 12"
             in info.stdout.splitlines()), info.stdout
     assert log.metadata["swarm.plant"] == {"real": "[1,2,3]", "virtual": "[4,5,6,7,8,9,10,11,12]"}
+    # The real robots' own odometry is in the log as they sent it (CDR), and nothing under a
+    # virtual robot's topic names.
+    cdr = {ch.topic for ch in log.channels.values() if ch.message_encoding == "cdr"}
+    assert all(log.counts[cfg.ros2.pose_topic_of(i)] > 10 for i in real), log.counts
+    assert not cdr & {cfg.ros2.pose_topic_of(i) for i in virtual}, cdr
