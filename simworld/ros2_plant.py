@@ -330,8 +330,12 @@ class Ros2Plant(Closing):
         r = self.cfg.ros2
         t = self.tick * self.cfg.run.dt
         for i in self.ids:
-            mine = (r.cmd_topic_of(i), r.pose_topic_of(i))
-            went = [c.entity for c in changes if not c.alive and c.entity.topic in mine]
+            # The robot's own: the subscription its commands go to and its pose's publisher
+            # (a teleop node's publisher on cmd_vel, RViz's subscriber to odom are not it).
+            cmd, pose, cmd_type = r.cmd_topic_of(i), r.pose_topic_of(i), self.ready[i].cmd_type
+            went = [e for c in changes if not c.alive and (
+                ((e := c.entity).kind == "MS" and e.topic == cmd and e.ros_type == cmd_type)
+                or (e.kind == "MP" and e.topic == pose))]
             missing = self._missing(i)
             if (missing is not None or went) and i not in self.gone:
                 what = missing or "; ".join(f"{e.topic}'s {ENTITY_KINDS[e.kind]} of "

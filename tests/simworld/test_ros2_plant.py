@@ -263,6 +263,25 @@ def test_a_vanished_subscription_stops_its_robot_until_it_returns(rig: Rig) -> N
     assert plant.driven == {1: 4, 2: 2, 3: 4}
 
 
+def test_other_nodes_on_a_robots_topics_coming_and_going_leave_it_driven(rig: Rig) -> None:
+    """A teleop node publishing on cmd_vel and RViz subscribing to odom are not the robot: their
+    leaving is no graph change of the robot's."""
+    plant, node = rig.plant, rig.node
+    go = np.full((3, 2), [2.0, -2.0])
+    others = [endpoint_token("MP", 0, "dd04", 0, 1, "/", "teleop_twist_keyboard",
+                             "/robot2/cmd_vel", "geometry_msgs/msg/TwistStamped", "::,10:,:,:,,"),
+              endpoint_token("MS", 0, "ee05", 0, 1, "/", "rviz2", "/robot2/odom", ODOM,
+                             "::,10:,:,:,,")]
+    assert node.on_token is not None
+    for alive in (True, False):
+        for key in others:
+            node.on_token(key, alive, router=0)
+        plant.poses()
+        plant.step(go)
+    assert not plant.gone and node.last(2)[0] > 0
+    assert not rig.events(EventKind.ROS2_GRAPH)
+
+
 def test_driven_is_reported_at_the_last_tick_and_undriven_robots_named(rig: Rig) -> None:
     plant, node, cfg = rig.plant, rig.node, rig.cfg
     plant.poses()
