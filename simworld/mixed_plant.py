@@ -21,7 +21,7 @@ from swarm.config.ros2 import PlantKind
 from swarm.wire.messages import EventKind, TruePose
 
 from .plant import SimPlant
-from .ros2_plant import Ros2Plant, velocities
+from .ros2_plant import Ros2Plant
 
 __all__ = ["MixedPlant", "virtual_config"]
 
@@ -45,7 +45,6 @@ class MixedPlant:
         self._real_rows = np.array([row[i] for i in real.ids], dtype=np.int64)
         self._sim_rows = np.array([row[i] for i in self.sim.cfg.robot_ids], dtype=np.int64)
         self._poses = np.zeros((len(row), 3))
-        self._wheels = np.zeros((len(row), 2))
         self._announced = False
         self.tick = 0
 
@@ -72,15 +71,14 @@ class MixedPlant:
         one dt of the virtual ones."""
         self.real.step(wheels[self._real_rows])
         self.sim.step(wheels[self._sim_rows])
-        self._wheels = wheels.copy()
         self.tick += 1
 
     def truth(self) -> list[TruePose]:
         """With ``[realism]``: the virtual robots' true poses, and the real ones' readings
-        (a real robot's truth is its reading) with the (u, ω) of eq. (2) they were sent."""
+        (a real robot's truth is its reading) with the (u, ω) they were sent: eq. (2) of their
+        wheels, or zero where the ROS 2 plant held them (stale, jumped, gone, restarted)."""
         k, t = self.tick, self.tick * self.cfg.run.dt
-        u, omega = velocities(self._wheels[self._real_rows], self.cfg)
-        u = u / self.cfg.ros2.metres_per_unit
+        u, omega = self.real.sent[:, 0] / self.cfg.ros2.metres_per_unit, self.real.sent[:, 1]
         real = [TruePose(id=i, tick=k, t=t, x=x, y=y, theta=th, u=float(ui), omega=float(wi),
                          source=k)
                 for i, (x, y, th), ui, wi in zip(self.real.ids,

@@ -156,6 +156,8 @@ class Ros2Plant(Closing):
         self.gone_at: dict[int, float] = {}
         """When (sim s) each robot now gone went."""
         self._poses = np.zeros((len(self.ids), 3))
+        self.sent = np.zeros((len(self.ids), 2))
+        """(v m/s, ω rad/s) each robot was last sent: zero where the plant held it."""
         self._taken: dict[int, float] = {}
         """When the pose in the states arrived, per robot (monotonic s)."""
         self.stale: set[int] = set()
@@ -287,10 +289,11 @@ class Ros2Plant(Closing):
         for row, i in enumerate(self.ids):
             if (i in self.stale or i in self.jumped or i not in self._taken or i in self.gone
                     or i in self.restarted):
-                self._send(i, 0.0, 0.0)
+                self.sent[row] = 0.0, 0.0
             else:
-                self._send(i, float(v[row]), float(omega[row]))
+                self.sent[row] = v[row], omega[row]
                 self.driven[i] += 1
+            self._send(i, *self.sent[row].tolist())
         self.tick += 1
         if self.tick == self.cfg.steps:
             self._report_driven()

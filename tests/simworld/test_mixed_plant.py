@@ -27,10 +27,10 @@ MIXED = Path(__file__).resolve().parents[2] / "configs" / "turtlebots_plus_virtu
 REAL, VIRTUAL = [1, 2, 3], list(range(4, 13))
 
 
-def _plant(cfg: Config) -> tuple[MixedPlant, _Node, LoopbackBus]:
+def _plant(cfg: Config, clock: _Clock | None = None) -> tuple[MixedPlant, _Node, LoopbackBus]:
     node, bus = _Node(), LoopbackBus()
     role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
-    real = Ros2Plant(role, node, clock=_Clock())  # type: ignore[arg-type]
+    real = Ros2Plant(role, node, clock=clock or _Clock())  # type: ignore[arg-type]
     for i in real.ids:
         node.turtlebot(i)  # a Jazzy turtlebot3_node's graph: its robot is ready
         node.odom(i, 0.0, 0.0, 0.0)  # each odometry begins at its start (frame = "start")
@@ -92,3 +92,22 @@ def test_realism_acts_on_the_virtual_robots_and_truth_covers_all() -> None:
     true_xy = np.array([[p.x, p.y] for p in truth])
     assert np.all(np.abs(told[3:, :2] - true_xy[3:]) > 0)  # the virtual robots are told noise
     np.testing.assert_array_equal(told[:3, :2], true_xy[:3])  # a real one's truth is its reading
+
+
+def test_a_held_real_robots_truth_is_the_zero_it_was_sent() -> None:
+    cfg = load_config(MIXED).model_copy(update={"realism": load_config(MIXED).realism
+                                                .model_copy(update={"pose_sigma": 2.0})})
+    clock = _Clock()
+    plant, node, _ = _plant(cfg, clock)
+    plant.poses()
+    clock.now += cfg.realtime.cmd_timeout + 0.01
+    node.odom(1, 0.0, 0.0, 0.0)
+    node.odom(2, 0.0, 0.0, 0.0)  # robot 3's odometry stops: the plant holds it
+    plant.poses()
+    plant.step(np.full((len(cfg.robots), 2), [2.0, 1.0]))
+    sent = {i: node.last(i) for i in REAL}
+    truth = {p.id: p for p in plant.truth()}
+    assert sent[3] == (0.0, 0.0) and sent[1][0] > 0
+    assert (truth[3].u, truth[3].omega) == (0.0, 0.0)  # not eq. (2) of the wheels it was given
+    for i in (1, 2):  # the driven ones: what they were sent, in config units
+        assert (truth[i].u * cfg.ros2.metres_per_unit, truth[i].omega) == pytest.approx(sent[i])
