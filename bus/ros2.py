@@ -51,6 +51,7 @@ __all__ = [
     "QOS_BEST_EFFORT",
     "QOS_RELIABLE",
     "Attachment",
+    "Once",
     "PlanarPose",
     "Ros2Node",
     "Ros2Publisher",
@@ -159,6 +160,42 @@ class Attachment(NamedTuple):
         if len(data) != 17 + n:
             raise ValueError(f"attachment of {len(data)} bytes: its gid length says {17 + n}")
         return cls(seq, ts, bytes(data[17:]))
+
+
+class Once:
+    """Each publication once, however many of the sessions' routers deliver it: with linked
+    routers in ``[ros2] connect`` a sample reaches every session that subscribes. rmw_zenoh
+    numbers each publisher's samples (the attachment's sequence, per GID), so a (GID,
+    sequence) already seen came by another router. The pairs of the last :attr:`WINDOW`
+    sequences of each publisher are kept (a duplicate comes within a few ms; a publisher's
+    rate is at most a few hundred Hz); an older sequence counts as seen. A sample without a
+    readable attachment passes (it cannot be told apart)."""
+
+    WINDOW = 256
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._seen: dict[bytes, set[int]] = {}
+        self._newest: dict[bytes, int] = {}
+
+    def first(self, sample: zenoh.Sample) -> bool:
+        """Whether this is the sample's first delivery (called on Zenoh's threads)."""
+        if sample.attachment is None:
+            return True
+        try:
+            att = Attachment.decode(sample.attachment.to_bytes())
+        except ValueError:
+            return True
+        with self._lock:
+            seen = self._seen.setdefault(att.gid, set())
+            newest = max(self._newest.get(att.gid, att.sequence), att.sequence)
+            if att.sequence in seen or att.sequence <= newest - self.WINDOW:
+                return False
+            seen.add(att.sequence)
+            self._newest[att.gid] = newest
+            if len(seen) > 2 * self.WINDOW:
+                self._seen[att.gid] = {q for q in seen if q > newest - self.WINDOW}
+            return True
 
 
 def encode(msg: Any, ros_type: str) -> bytes:
@@ -323,10 +360,13 @@ class Ros2Node(Closing):
 
     def subscribe(self, topic: str, ros_type: str, on_message: OnRos2,
                   qos: str = QOS_BEST_EFFORT) -> None:
-        """Decode each sample of the topic, from any router, and hand it on; a malformed one
-        is counted."""
+        """Decode each sample of the topic, from any router (once: :class:`Once`), and hand
+        it on; a malformed one is counted."""
+        once = Once()
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if not once.first(sample):
+                return
             try:
                 msg = decode(sample.payload.to_bytes(), ros_type)
             except SerdeError:
@@ -347,9 +387,12 @@ class Ros2Node(Closing):
         """Every sample of the topic as its CDR bytes, undecoded, with the robots' router's
         stamp of it (ns since the Unix epoch; None without one), from every router. No graph
         token: a recording of what passes (the robots' poses, the bridge's commands), not a
-        subscription."""
+        subscription. Each publication once (:class:`Once`)."""
+        once = Once()
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if not once.first(sample):
+                return
             ts = sample.timestamp
             on_raw(sample.payload.to_bytes(),
                    None if ts is None else ts.get_time_as_ntp64().as_nanos())

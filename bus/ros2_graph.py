@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import zenoh
 
-from .ros2 import gid_of, open_robots_session, topic_key, watch_graph
+from .ros2 import Once, gid_of, open_robots_session, topic_key, watch_graph
 from .session import SessionError
 
 __all__ = ["Change", "Endpoint", "Graph", "GraphReader", "parse_token", "qos_text",
@@ -208,10 +208,14 @@ class GraphReader:
             for k, session in enumerate(self._sessions)]
 
     def watch_topic(self, topic: str, ros_type: str) -> None:
-        """Count the samples on a topic (its key of this type and hash), from any router."""
+        """Count the samples on a topic (its key of this type and hash), from any router, each
+        publication once (:class:`bus.ros2.Once`)."""
         self._arrivals.setdefault(topic, [])
+        once = Once()
 
-        def arrived(_: zenoh.Sample) -> None:
+        def arrived(sample: zenoh.Sample) -> None:
+            if not once.first(sample):
+                return
             with self._lock:
                 self._arrivals[topic].append(self.clock())
 
