@@ -131,16 +131,16 @@ class Graph:
         if entity is None:
             return
         with self.lock:
-            where = self._where.setdefault(key, set())
+            where = self._where.get(key, set())
             was = bool(where)
             if alive:
                 where.add(router)
             else:
                 where.discard(router)
-            if bool(where) == was:
+            if bool(where) == was:  # still alive elsewhere, or a goodbye of a token not seen
                 return
             if where:
-                self._alive[key] = entity
+                self._alive[key], self._where[key] = entity, where
             else:
                 del self._alive[key], self._where[key]
             self._changes.append(Change(self.clock(), alive, entity))

@@ -58,6 +58,9 @@ def test_a_token_on_two_routers_lives_until_gone_from_both() -> None:
     g.on_token(key, False, router=1)
     assert g.entities() == []
     assert [c.alive for c in g.take_changes()] == [True, False]
+    g.on_token(key, False, router=1)  # a goodbye of a token not seen: nothing kept, no change
+    assert g.routers_of(parse_token(key)) == set() and g._where == {}  # type: ignore[arg-type]
+    assert g.take_changes() == []
 
 
 def test_readiness_names_what_is_there_instead() -> None:
