@@ -226,8 +226,12 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from .secrets import plan_of, router_overrides
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    checked = checked_config(args.config)
+    if checked is None:
+        return 1
+    cfg, config_bytes = checked
+    if (problem := _run_files_problem(config_bytes, args)) is not None:
+        print(f"error: router: {args.config}: {problem}", file=sys.stderr)
         return 1
     tick_path_priority(cfg, "router")  # it routes every state and command of the run
     stop = threading.Event()

@@ -62,3 +62,6 @@ def test_across_hosts_a_config_other_than_the_runs_is_refused_by_launcher_and_ro
     role = _run(tmp_path, "-m", "agents", str(b), "--credentials", "secrets/agent-1.json",
                 "--connect", "tcp/127.0.0.1:9", "--run-id", "lab1", "--id", "1")
     _one_error(role, "agent 1", "not the config that was checked")
+    router = _run(tmp_path, "-m", "launcher.cli", "router", str(b), "--listen",
+                  "tcp/127.0.0.1:9", "--run-id", "lab1", "--secrets", "secrets")
+    _one_error(router, "router", str(b), "not the config the run's files were made for")
