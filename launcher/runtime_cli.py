@@ -15,7 +15,7 @@ import sys
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bus.access import AccessError
 from bus.args import (
@@ -36,6 +36,9 @@ from swarm.wire.keys import new_run_id
 from .registry import ROLES, RoleSpec
 from .rundir import LOCK_NAME, RunDir, RunDirHeld
 from .secrets import Plan
+
+if TYPE_CHECKING:
+    from swarm.config.model import Config
 
 __all__ = ["register_runtime_commands", "run_role_command"]
 
@@ -61,13 +64,10 @@ def _port(text: str) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from .up import LaunchError, UpOptions, up
 
-    checked = checked_config(args.config)
+    checked = _run_config(args)
     if checked is None:
         return 1
     cfg, config_bytes = checked
-    if (problem := _run_files_problem(config_bytes, args)) is not None:
-        print(f"error: {args.config}: {problem}", file=sys.stderr)
-        return 1
     if args.insecure and (args.connect or args.secrets or args.certs):
         print("error: --insecure: only for a run on this launcher's own router", file=sys.stderr)
         return 1
@@ -104,6 +104,16 @@ def cmd_up(args: argparse.Namespace) -> int:
     except (SessionError, LaunchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+
+
+def _run_config(args: argparse.Namespace, who: str = "") -> tuple[Config, bytes] | None:
+    """The validated config and its bytes, read once, if they are the run's
+    (:func:`_run_files_problem`); else None, the reason printed in one line."""
+    checked = checked_config(args.config)
+    if checked is not None and (problem := _run_files_problem(checked[1], args)) is not None:
+        print(f"error: {who}{args.config}: {problem}", file=sys.stderr)
+        return None
+    return checked
 
 
 def _run_files_problem(config_bytes: bytes, args: argparse.Namespace) -> str | None:
@@ -226,13 +236,10 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from .secrets import plan_of, router_overrides
 
-    checked = checked_config(args.config)
+    checked = _run_config(args, "router: ")
     if checked is None:
         return 1
-    cfg, config_bytes = checked
-    if (problem := _run_files_problem(config_bytes, args)) is not None:
-        print(f"error: router: {args.config}: {problem}", file=sys.stderr)
-        return 1
+    cfg = checked[0]
     tick_path_priority(cfg, "router")  # it routes every state and command of the run
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
