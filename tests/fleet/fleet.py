@@ -4,7 +4,8 @@ A config's ``[ros2] connect`` says where the robots' routers are, and the fleet 
 endpoint per robot is a router per robot (each robot's ``rmw_zenohd``, not linked to the
 others), one endpoint is a central router every robot's nodes connect to (what
 ``ZENOH_CONFIG_OVERRIDE='connect/endpoints=["tcp/HOST:7447"]'`` does on a real robot; with
-``--linked`` each robot keeps a router of its own, linked to the central one). Routers
+``--linked`` each robot keeps a router of its own, linked to the central one — or, one
+endpoint per robot, each robot's router linked to the first robot's). Routers
 and robots run on ``--python`` (the robots' side's Zenoh: its own environment with
 eclipse-zenoh 1.6.2, :mod:`tests.fleet.robot_env`); this process only starts them, relays
 lines to them, and gathers their reports.
@@ -123,16 +124,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                    metavar="IDS", help="robots whose cmd_vel is Twist (Humble's burger.yaml)")
     p.add_argument("--linked", action="store_true",
                    help="with one endpoint: each robot keeps a router of its own, linked to "
-                        "that central one (ZENOH_CONFIG_OVERRIDE on the robot's rmw_zenohd)")
+                        "that central one (ZENOH_CONFIG_OVERRIDE on the robot's rmw_zenohd); "
+                        "with one per robot: each robot's router linked to the first's")
     p.add_argument("--lag", type=float, default=0.1, help="motor time constant (s)")
     p.add_argument("--report", type=Path, help="write the commands and distances here (JSON)")
     args = p.parse_args(argv)
     cfg = load_config(args.config)
     r = cfg.ros2
     ids = cfg.robot_ids_on(PlantKind.ROS2)
-    if args.linked and len(r.connect) != 1:
-        raise SystemExit("fleet: --linked wants one endpoint in [ros2] connect, the central "
-                         "router")
     if len(r.connect) not in (1, len(ids)):
         raise SystemExit(f"fleet: [ros2] connect lists {len(r.connect)} endpoints: one (a "
                          f"central router) or one per robot ({len(ids)})")
@@ -144,10 +143,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     robots: dict[int, _Proc] = {}
     tmp = Path(tempfile.mkdtemp(prefix="fleet-"))
     try:
-        for e in r.connect:
-            routers.append(_Proc([args.python, "-m", "tests.fleet.router", e], "router:"))
+        for k, e in enumerate(r.connect):  # with --linked, a robot's router to the first's
+            link = r.connect[:1] if args.linked and per_robot and k else []
+            routers.append(_Proc([args.python, "-m", "tests.fleet.router", e, *link],
+                                 "router:"))
             routers[-1].wait_ready(f"the router on {e}")
-        own = {i: f"tcp/127.0.0.1:{free_port()}" for i in ids} if args.linked else {}
+        own = ({i: f"tcp/127.0.0.1:{free_port()}" for i in ids} if args.linked and not per_robot
+               else {})
         for i, e in own.items():  # each robot's rmw_zenohd, linked to the central one
             routers.append(_Proc([args.python, "-m", "tests.fleet.router", e, r.connect[0]],
                                  "router:"))
@@ -167,7 +169,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             robot.wait_ready(f"robot {i}")
         threading.Thread(target=_relay, args=(robots,), daemon=True).start()
         layout = (("a router per robot" if per_robot else "one router") + " on "
-                  + ", ".join(r.connect) + (", each robot's own linked to it" if own else ""))
+                  + ", ".join(r.connect) + (", each robot's own linked to it" if own else "")
+                  + (", linked to the first" if args.linked and per_robot else ""))
         say(f"fleet: {len(robots)} robots, {layout} (domain {r.domain_id})")
         stop.wait()
     finally:

@@ -420,12 +420,15 @@ def test_nothing_crosses_between_the_robots_router_and_the_run(
     assert not other_tokens, other_tokens  # no liveliness token of the run there
 
 
-def test_swarm_ros2_graph_is_the_preflight_check(tmp_path: Path, fleets: list[FleetRun],
-                                                 robot_python: Path):
-    """`swarm ros2 graph` on a router per robot: every robot ready (exit 0); a config with a
-    fourth robot nobody plays: not ready (exit 1), named."""
+@pytest.mark.parametrize("fleet_args", [(), ("--linked",)],
+                         ids=["a router per robot", "a router per robot, linked to each other"])
+def test_swarm_ros2_graph_is_the_preflight_check(fleet_args: tuple[str, ...], tmp_path: Path,
+                                                 fleets: list[FleetRun], robot_python: Path):
+    """`swarm ros2 graph` on a router per robot: every robot ready (exit 0), its odometry at
+    its 20 Hz (linked routers deliver each pose on every session: counted once); a config
+    with a fourth robot nobody plays: not ready (exit 1), named."""
     fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=10.0,
-                                        routers=3)
+                                        routers=3, fleet_args=fleet_args)
 
     def graph(path: Path) -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, "-m", "launcher.cli", "ros2", "graph", str(path),
