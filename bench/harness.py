@@ -1,14 +1,11 @@
-"""One harness for every run the benchmark measures: ``swarm up`` or the bare baseline, in
-any of their variants (:class:`Side`), watched by an observer session.
-
-- :func:`write_config`: a ``swarm gen`` config, validated, with the bare baseline's
-  :class:`~bench.bare.BarePlan` derived from it (:class:`BenchConfig`);
-- :func:`run`: start one side's processes, listen, do what :class:`Hooks` asks while the run
-  goes (CPU snapshots, a memory sample, py-spy), stop them, and return what was heard;
-- :class:`Quiet`: before each run, wait for the other load on the machine to drop.
+"""One harness for every run the benchmark measures: a generated config (:func:`write_config`)
+run by one :class:`Side` — ``swarm up`` or the bare baseline, in one of their variants —
+through :func:`run`, which starts its processes, listens on the run's router (an
+:class:`Observer`), takes CPU snapshots, a memory sample or a profile while it goes, stops
+it and returns what was heard (:class:`RunResult`).
 
 Every process started here is stopped by its pid (:func:`bus.process.stop_escalating`, as
-``swarm up`` stops its roles).
+``swarm up`` stops its roles); :class:`Quiet` waits before each run for other load to drop.
 """
 
 from __future__ import annotations
@@ -46,22 +43,23 @@ from .bare import LOWLATENCY, BarePlan
 from .measure import (
     CpuSnapshot,
     Heard,
-    MemorySample,
-    TickStats,
+    Pids,
     Topic,
     clock_stats,
     cpu_per_tick,
     cpu_snapshot,
-    sample_memory,
+    final_clock,
+    memory_by_role,
+    steal_share,
 )
-from .results import CpuUsage, Profiled
+from .results import CpuUsage, Profiled, RoleMemory, RunSummary
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
 SWARM = str(Path(PY).with_name("swarm"))
 BARE = (PY, "-m", "bench.bare")
-Pids = dict[int, str]
-"""pid -> what it is ("agent", "world", "launcher", ...)."""
+Profiler = Callable[[Pids, Pids], Profiled]
+"""Profiles a running run: (its roles, the other processes) -> the recordings."""
 
 _ROLE_OF_MODULE = {spec.module: spec.name for spec in ROLES}
 _ENDPOINT = re.compile(r" (?:on|connected to) (tcp/[0-9.]+:\d+)")
@@ -146,30 +144,13 @@ class Quiet:
     threshold: float = 0.3
     log: list[float] = field(default_factory=list)  # the load (cores) before each run
 
-    def wait(self) -> float:
+    def wait(self) -> None:
         until = time.monotonic() + self.max_wait
         while True:
             busy = psutil.cpu_percent(interval=0.5) / 100 * (os.cpu_count() or 1)
             if busy < self.threshold or time.monotonic() > until:
                 self.log.append(round(busy, 2))
-                return busy
-
-
-class Steal:
-    """The share of the machine's CPU time its host took back since this was made (``steal``:
-    a virtual machine's vCPU waiting for a physical core): a stall no process caused."""
-
-    def __init__(self) -> None:
-        self._t0 = psutil.cpu_times()
-
-    def share(self) -> float | None:
-        t1 = psutil.cpu_times()
-        # guest time is counted in user (and guest_nice in nice) already: not twice
-        total = sum(v for k, v in t1._asdict().items() if k not in ("guest", "guest_nice")) \
-            - sum(v for k, v in self._t0._asdict().items() if k not in ("guest", "guest_nice"))
-        if not hasattr(t1, "steal") or total <= 0:
-            return None
-        return (t1.steal - self._t0.steal) / total
+                return
 
 
 @contextlib.contextmanager
@@ -211,68 +192,6 @@ class Observer:
 
         return on_stamped
 
-    def close(self) -> None:
-        self.link.close()
-
-
-class Hooks:
-    """What is done while a run goes (``*_at``: fractions of its ticks): CPU snapshots, a
-    memory sample, a profile (``profiler(roles, others)``), perhaps stopping it after that."""
-
-    def __init__(self, mem_at: float | None = 0.5, *,
-                 cpu_at: tuple[float, float] | None = (0.15, 0.85),
-                 profile_at: float | None = None,
-                 profiler: Callable[[Pids, Pids], Profiled] | None = None,
-                 stop_after_profile: bool = False) -> None:
-        self.mem_at, self.cpu_at = mem_at, cpu_at
-        self.profile_at, self.profiler = profile_at, profiler
-        self.stop_after_profile = stop_after_profile
-        self.cpu_marks: list[tuple[int, CpuSnapshot]] = []
-        self.memory: list[MemorySample] = []
-        self.profiled: Profiled | None = None
-
-    @property
-    def done(self) -> bool:
-        """The run may be stopped (it was only started to be profiled)."""
-        return self.stop_after_profile and self.profiled is not None
-
-    def poll(self, progress: float, tick: int, roles: Pids, others: Pids) -> None:
-        every = roles | others
-        if (self.cpu_at is not None and len(self.cpu_marks) < 2 and len(roles) >= 2
-                and progress >= self.cpu_at[len(self.cpu_marks)]):
-            self.cpu_marks.append((tick, cpu_snapshot(every)))
-        if self.mem_at is not None and not self.memory and progress >= self.mem_at:
-            self.memory = sample_memory(every)
-        if self.profiler and self.profile_at is not None and self.profiled is None \
-                and progress >= self.profile_at:
-            self.profiled = self.profiler(roles, others)
-
-    def cpu(self) -> CpuUsage | None:
-        if len(self.cpu_marks) < 2:
-            return None
-        (k0, a), (k1, b) = self.cpu_marks
-        return cpu_per_tick(a, b, k1 - k0)
-
-
-@dataclass
-class RunResult:
-    """One run, as measured."""
-
-    heard: dict[Topic, Heard]
-    clock: TickStats
-    cpu: CpuUsage | None
-    memory: list[MemorySample]
-    profile: Profiled | None
-    steal: float | None
-    timed_out: bool
-    rc: int | None = None  # swarm up's exit code (None: the baseline)
-    stdout: list[str] = field(default_factory=list)
-    startup_s: float | None = None  # from starting swarm up to its "all N roles live"
-    wall_ticks_per_s: float | None = None  # ticks / ("all N roles live" -> final clock)
-    trajectory: Path | None = None
-    events: str = ""
-    results: list[dict[str, Any]] = field(default_factory=list)  # the bare RESULT lines
-
 
 class _Proc:
     """A child process whose output lines are kept, with their times, as they come."""
@@ -290,8 +209,7 @@ class _Proc:
     def _read(self) -> None:
         assert self.popen.stdout is not None
         for raw in iter(self.popen.stdout.readline, b""):
-            line = raw.decode(errors="replace").rstrip()
-            self.lines.append((time.perf_counter(), line))
+            self.lines.append((time.perf_counter(), line := raw.decode(errors="replace").rstrip()))
             if self.endpoint is None and (m := _ENDPOINT.search(line)):
                 self.endpoint = m.group(1)
                 self._said.set()
@@ -310,152 +228,175 @@ class _Proc:
         return [x for _, x in self.lines]
 
 
-def _role_of(proc: psutil.Process) -> str:
-    """The registry's name of a role process (``python -m <module> ...``)."""
-    with contextlib.suppress(psutil.Error):
+def _role_of(proc: psutil.Process) -> str | None:
+    """What a process of a run is: the registry's name of a role (``python -m <module>``),
+    ``world`` or ``agent`` for the baseline's (``python -m bench.bare <role>``)."""
+    with contextlib.suppress(psutil.Error, IndexError):
         cmd = proc.cmdline()
         if "-m" in cmd[:-1]:
-            return _ROLE_OF_MODULE.get(cmd[cmd.index("-m") + 1], "other")
-    return "other"
+            module = cmd[cmd.index("-m") + 1]
+            return cmd[cmd.index("-m") + 2] if module == BARE[2] else \
+                _ROLE_OF_MODULE.get(module, "other")
+    return None
 
 
-class _Up:
-    """``swarm up`` (with a ``swarm router`` of its own first, for that variant)."""
+@dataclass
+class RunResult:
+    """One run, as measured (``clock``: its world/clock's tick rate)."""
+
+    heard: dict[Topic, Heard]
+    clock: RunSummary
+    cpu: CpuUsage | None
+    memory: dict[str, RoleMemory]
+    profile: Profiled | None
+    steal: float | None
+    timed_out: bool
+    rc: int | None
+    stdout: list[str]  # swarm up's, or the bare world's
+    startup_s: float | None = None  # from starting swarm up to its "all N roles live"
+    wall_ticks_per_s: float | None = None  # ticks / ("all N roles live" -> final clock)
+    trajectory: Path | None = None  # swarm up's
+    results: list[dict[str, Any]] = field(default_factory=list)  # the bare RESULT lines
+
+
+class _Launch:
+    """The processes of one run by one side, and how to join it."""
 
     def __init__(self, bc: BenchConfig, side: Side, run_id: str, out: Path) -> None:
         self.bc, self.side, self.run_id, self.out = bc, side, run_id, out
-        # swarm up writes a run's secrets under --out; swarm secrets beside it
-        self.secrets = out.with_name(out.name + "_secrets") if side.own_router else out / "secrets"
         self.procs: list[_Proc] = []
-        self.link = None
-        self._roles: Pids = {}
+        self.router: Link | None = None
+        self.overrides = side.overrides
         self.expected = len(bc.plan.ids) + 1 + side.record  # agents, world, recorder (no leader)
+        self._roles: Pids = {}
 
-    def open(self) -> tuple[str, dict[str, Any]]:
-        bc, side = self.bc, self.side
-        for d in (self.out, self.secrets):
+    def start(self, cmd: Sequence[str], main: bool = False) -> _Proc:
+        """Start one process (``main``: the one whose end is the run's: swarm up, the bare
+        world)."""
+        p = _Proc(cmd)
+        if main:
+            self.main = p
+            self.procs.insert(0, p)
+        else:
+            self.procs.append(p)
+        return p
+
+    def open(self, replay: Path | None) -> str:
+        """Start what listens before the observer joins (the endpoint it joins); :meth:`go`
+        starts the rest once it has (the bare agents, and world: no tick goes unheard)."""
+        self.later: list[tuple[list[str], bool]] = []
+        if self.side.bare:
+            self.root = os.getpid()  # the bare processes are the bench's own children
+            plan = self.bc.plan.dump(self.bc.path.with_suffix(".plan.json"))
+            endpoint = f"tcp/127.0.0.1:{free_port()}"
+            tail = [str(plan), "--connect", endpoint, "--run-id", self.run_id,
+                    *(x for x in self.side.flags if x != "--listen")]
+            world = [*BARE, "world", *tail, *(["--replay", str(replay)] if replay else [])]
+            agents = [[*BARE, "agent", *tail, "--id", str(i)] for i in self.bc.plan.ids]
+            self.later = [(a, False) for a in agents]
+            if "--listen" in self.side.flags:
+                self.others = {self.root: "bench (observer)"}
+                return self.start([*world, "--listen"], main=True).listening()
+            self.others = {self.root: "bench (router + observer)"}
+            self.router = Link.open(mode="router", endpoint=endpoint, overrides=self.overrides)
+            # swarm up's router session also subscribes to the clock: so does this one
+            self.router.subscribe(Keys(self.run_id).clock, lambda key, payload: None)
+            self.later.append((world, True))
+            return endpoint
+        # swarm up writes a run's secrets under --out; swarm secrets beside it
+        own, out = self.side.own_router, self.out
+        sec = out.with_name(out.name + "_secrets") if own else out / "secrets"
+        for d in (out, sec):
             shutil.rmtree(d, ignore_errors=True)
-        cmd = [SWARM, "up", str(bc.path), *([] if side.record else ["--no-record"]), "--out",
-               str(self.out), "--run-id", self.run_id, "--no-progress", *side.flags]
-        if side.own_router:
-            subprocess.run([SWARM, "secrets", str(bc.path), "--run-id", self.run_id, "-o",
-                            str(self.secrets)], check=True, capture_output=True, cwd=ROOT)
-            router = _Proc([SWARM, "router", str(bc.path), "--listen",
-                            f"tcp/127.0.0.1:{free_port()}", "--run-id", self.run_id,
-                            "--secrets", str(self.secrets)])
-            self.procs.append(router)
-            cmd += ["--connect", router.listening(), "--secrets", str(self.secrets)]
+        cmd = [SWARM, "up", str(self.bc.path), *([] if self.side.record else ["--no-record"]),
+               "--out", str(out), "--run-id", self.run_id, "--no-progress", *self.side.flags]
+        if own:
+            subprocess.run([SWARM, "secrets", str(self.bc.path), "--run-id", self.run_id, "-o",
+                            str(sec)], check=True, capture_output=True, cwd=ROOT)
+            router = self.start([SWARM, "router", str(self.bc.path), "--listen",
+                                 f"tcp/127.0.0.1:{free_port()}", "--run-id", self.run_id,
+                                 "--secrets", str(sec)])
+            cmd += ["--connect", router.listening(), "--secrets", str(sec)]
         self.t0 = time.perf_counter()
-        self.main = _Proc(cmd)
-        self.procs.insert(0, self.main)
-        self.others = {self.main.popen.pid: "launcher", os.getpid(): "bench (observer)"}
+        self.root = self.start(cmd, main=True).popen.pid
+        self.others = {self.root: "launcher", os.getpid(): "bench (observer)"}
         endpoint = self.main.listening()
-        if "--insecure" in side.flags:
-            return endpoint, side.overrides
-        # the read-only observer's credentials, which swarm up (or swarm secrets) wrote
-        return endpoint, side.overrides | client_auth(read_credentials(
-            credentials_file(self.secrets, OBSERVER)))
+        if "--insecure" not in self.side.flags:  # the read-only observer's credentials
+            self.overrides |= client_auth(read_credentials(credentials_file(sec, OBSERVER)))
+        return endpoint
 
     def go(self) -> None:
-        pass
+        for cmd, main in self.later:
+            self.start(cmd, main)
 
     def roles(self) -> Pids:
+        """The run's role processes: swarm up's children, or the bare processes."""
         if len(self._roles) < self.expected:
             with contextlib.suppress(psutil.Error):
-                self._roles = {c.pid: _role_of(c) for c in
-                               psutil.Process(self.main.popen.pid).children(recursive=True)}
+                self._roles = {c.pid: role for c in psutil.Process(self.root).children(True)
+                               if (role := _role_of(c)) is not None}
         return self._roles
 
     def finish(self, r: RunResult) -> None:
-        r.stdout, r.rc = self.main.text(), self.main.popen.returncode
-        live = next((t for t, x in self.main.lines if re.match(r"all \d+ roles live", x)), None)
-        if live is not None:
-            r.startup_s = live - self.t0
-            if r.clock.final_clock_t is not None:
-                r.wall_ticks_per_s = self.bc.plan.steps / (r.clock.final_clock_t - live)
-        r.trajectory = self.out / "trajectory.npz"
-        r.events = next((x for x in r.stdout if x.startswith("events:")), "")
-
-
-class _Bare:
-    """The baseline: ``python -m bench.bare`` world + one process per agent, clients of a
-    router session opened here, or (``--listen``) of the bare world itself."""
-
-    def __init__(self, bc: BenchConfig, side: Side, run_id: str, replay: Path | None) -> None:
-        self.bc, self.side, self.keys = bc, side, Keys(run_id)
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.listen = "--listen" in side.flags
-        plan = bc.plan.dump(bc.path.with_suffix(".plan.json"))
-        self.tail = [str(plan), "--connect", self.endpoint, "--run-id", run_id,
-                     *(x for x in side.flags if x != "--listen")]
-        self.world = [*BARE, "world", *self.tail, *(["--replay", str(replay)] if replay else []),
-                      *(["--listen"] if self.listen else [])]
-        self.procs: list[_Proc] = []
-        self.link: Link | None = None
-        self.others = {os.getpid(): "bench (observer)" if self.listen
-                       else "bench (router + observer)"}
-
-    def open(self) -> tuple[str, dict[str, Any]]:
-        if self.listen:
-            self.main = _Proc(self.world)
-            self.procs.append(self.main)
-            return self.main.listening(), self.side.overrides
-        self.link = Link.open(mode="router", endpoint=self.endpoint,
-                              overrides=self.side.overrides)
-        # swarm up's router session also subscribes to the clock: so does this one
-        self.link.subscribe(self.keys.clock, lambda key, payload: None)
-        return self.endpoint, self.side.overrides
-
-    def go(self) -> None:
-        agents = [_Proc([*BARE, "agent", *self.tail, "--id", str(i)]) for i in self.bc.plan.ids]
-        if not self.listen:
-            self.main = _Proc(self.world)
-            self.procs.append(self.main)
-        self.procs += agents
-        self._roles = {p.popen.pid: "agent" for p in agents} | {self.main.popen.pid: "world"}
-
-    def roles(self) -> Pids:
-        return self._roles
-
-    def finish(self, r: RunResult) -> None:
-        for p in self.procs:
-            lines = p.text()
+        """What swarm up printed (start-up, events), or what the bare processes did."""
+        if not self.side.bare:
+            live = next((t for t, x in self.main.lines if re.match(r"all \d+ roles live", x)),
+                        None)
+            if live is not None:
+                r.startup_s = live - self.t0
+                if (final := final_clock(r.heard[Topic.CLOCK])) is not None:
+                    r.wall_ticks_per_s = self.bc.plan.steps / (final - live)
+            r.trajectory = self.out / "trajectory.npz"
+        for p in self.procs if self.side.bare else ():
+            lines, rc = p.text(), p.popen.returncode
             got = [decode_any(x[7:]) for x in lines if x.startswith("RESULT ")]
-            rc = p.popen.returncode
             if rc not in (0, None) and not any(x.get("pid") == p.popen.pid for x in got):
                 got.append({"pid": p.popen.pid, "error": "\n".join(lines)[-2000:], "rc": rc})
             r.results += got
 
 
-def run(bc: BenchConfig, side: Side, out: Path, topics: Iterable[Topic], hooks: Hooks,
-        timeout: float, quiet: Quiet, replay: Path | None = None) -> RunResult:
+def run(bc: BenchConfig, side: Side, out: Path, topics: Iterable[Topic] = (), *, quiet: Quiet,
+        timeout: float = 400, replay: Path | None = None, mem_at: float | None = None,
+        cpu: bool = True, profile: tuple[float, Profiler] | None = None) -> RunResult:
     """One run of ``bc`` by ``side`` (``out``: swarm up's ``--out``; ``replay``: the poses the
     bare world publishes, else its robots stay at their starts), stopped after ``timeout``
-    s or once ``hooks`` are done."""
+    s. While it goes (at fractions of its ticks): with ``cpu``, CPU snapshots at 15 % and
+    85 %; a memory sample at ``mem_at``; the profile at its fraction, then the run stops."""
     if side.config:
         bc = bc.variant(out.name, **side.config)
     run_id = ("bare" if side.bare else "bench") + secrets.token_hex(3)
     quiet.wait()
-    launch = _Bare(bc, side, run_id, replay) if side.bare else _Up(bc, side, run_id, out)
-    steal, timed_out, obs = Steal(), False, None
+    launch = _Launch(bc, side, run_id, out)
+    times0, timed_out, obs = psutil.cpu_times(), False, None
+    marks: list[tuple[int, CpuSnapshot]] = []
+    memory: dict[str, RoleMemory] = {}
+    profiled: Profiled | None = None
     try:
-        obs = Observer(*launch.open(), keys=Keys(run_id), topics=topics)
+        obs = Observer(launch.open(replay), launch.overrides, keys=Keys(run_id), topics=topics)
         launch.go()
         until = time.monotonic() + timeout
-        while launch.main.popen.poll() is None and not hooks.done:
+        while launch.main.popen.poll() is None and profiled is None:
             if timed_out := time.monotonic() > until:
                 break
             time.sleep(0.05)
-            hooks.poll(max(0, obs.last_tick) / bc.plan.steps, obs.last_tick, launch.roles(),
-                       launch.others)
+            tick, roles = obs.last_tick, launch.roles()
+            done, every = max(0, tick) / bc.plan.steps, roles | launch.others
+            if cpu and len(marks) < 2 and len(roles) >= 2 and done >= (0.15, 0.85)[len(marks)]:
+                marks.append((tick, cpu_snapshot(every)))
+            if mem_at is not None and not memory and done >= mem_at:
+                memory = memory_by_role(every)
+            if profile is not None and done >= profile[0]:
+                profiled = profile[1](roles, launch.others)
     finally:
         stop_escalating([p.popen for p in launch.procs])
-        if obs is not None:
-            obs.close()
-        if launch.link is not None:
-            launch.link.close()
+        for link in (None if obs is None else obs.link, launch.router):
+            if link is not None:
+                link.close()
     r = RunResult(heard=obs.heard, clock=clock_stats(obs.heard[Topic.CLOCK], bc.plan.steps),
-                  cpu=hooks.cpu(), memory=hooks.memory, profile=hooks.profiled,
-                  steal=steal.share(), timed_out=timed_out)
+                  cpu=cpu_per_tick(marks[0][1], marks[1][1], marks[1][0] - marks[0][0])
+                  if len(marks) == 2 else None, memory=memory,
+                  profile=profiled, steal=steal_share(times0, psutil.cpu_times()),
+                  timed_out=timed_out, rc=launch.main.popen.returncode,
+                  stdout=launch.main.text())
     launch.finish(r)
     return r

@@ -34,18 +34,19 @@ from .harness import BARE, PY, ROOT, write_config
 from .measure import pct
 from .results import ImportMemory
 
-__all__ = ["import_memory", "micro"]
-
 
 def _us(fn: Callable[[], object], n: int = 3000) -> float:
     return 1e6 * min(timeit.repeat(fn, number=n, repeat=3)) / n
 
 
+def _p50_us(seconds: list[float]) -> float:
+    return float("nan") if (p50 := pct(seconds, 50)) is None else 1e6 * p50
+
+
 def micro(work: Path) -> dict[str, float]:
     """Per-message costs, in this process, to read the profile against (µs per call)."""
-    bc = write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)
-    cfg, plan = bc.cfg, bc.plan
-    law = LawParams.of(cfg)
+    plan = (bc := write_config(work / "micro.toml", 50, spacing=200, duration=1, seed=5)).plan
+    law = LawParams.of(bc.cfg)
     sb = encode(RobotState(id=3, tick=1234, t=12.34, x=123.456789, y=-98.7654321,
                            theta=1.2345678))
     wb = encode(WheelCommand(id=3, tick=1234, t=12.34, w_left=1.2345, w_right=-2.345, u=12.3,
@@ -86,35 +87,22 @@ def micro(work: Path) -> dict[str, float]:
     return {k: round(v, 2) for k, v in out.items()}
 
 
-def _set_if_up(ev: threading.Event, key: str, up: bool) -> None:
-    if up:
-        ev.set()
-
-
-def _p50_us(seconds: list[float]) -> float:
-    p50 = pct(seconds, 50)
-    return float("nan") if p50 is None else 1e6 * p50
-
-
 def _zenoh_costs(payload: bytes) -> dict[str, float]:
     """A put with no subscriber; then a round trip router (here) -> echo client (its own
     process) -> router, for each hand-over pattern."""
-    out: dict[str, float] = {}
     ep = f"tcp/127.0.0.1:{free_port()}"
     with Link.open(mode="router", endpoint=ep) as router:
         pub = router.publisher("bench/micro/x", block=False)
-        out["Link publisher put, 100 B, no subscriber"] = _us(lambda: pub.put(payload), 3000)
+        out = {"Link publisher put, 100 B, no subscriber": _us(lambda: pub.put(payload), 3000)}
         got = threading.Event()
         router.subscribe(ECHO_BACK, lambda key, b: got.set())
         ping = router.publisher(ECHO_PING, block=False)
         for handoff in HANDOFFS:
-            alive = threading.Event()
-            watch = router.watch_tokens(ECHO_ALIVE, partial(_set_if_up, alive))
             child = subprocess.Popen([*BARE, "echo", "-", "--connect", ep, "--run-id", "-",
                                       "--handoff", handoff], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, cwd=ROOT)
-            try:
-                alive.wait(20)  # the echo's token is declared after its subscriber
+            try:  # the echo's token is declared after its subscriber
+                router.await_tokens(ECHO_ALIVE, bool, 20)
                 rtts: list[float] = []
                 lost = 0
                 while len(rtts) + lost < 2000 and lost <= 20:
@@ -128,7 +116,6 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
                 key = f"round trip router->echo process->router, {handoff} hand-over, p50"
                 out[key] = _p50_us(rtts)
             finally:
-                watch.undeclare()
                 stop_escalating([child])
                 child.communicate()
     return out

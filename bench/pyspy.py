@@ -18,7 +18,8 @@ from pathlib import Path
 
 from .results import Profiled, PySpySummary
 
-__all__ = ["PySpyProfiler", "per_tick", "summarize_raw"]
+_REPO = re.escape(str(Path(__file__).resolve().parent.parent)) + "/"
+"""The checkout's own path, as a frame's file names it."""
 
 
 def per_tick(p: Profiled, ticks_per_s: float | None) -> None:
@@ -26,10 +27,6 @@ def per_tick(p: Profiled, ticks_per_s: float | None) -> None:
     for s in p.roles.values():
         if s.busy_fraction_of_one_core is not None and ticks_per_s:
             s.gil_us_per_tick = 1e6 * s.busy_fraction_of_one_core / ticks_per_s
-
-
-_REPO = re.escape(str(Path(__file__).resolve().parent.parent)) + "/"
-"""The checkout's own path, as a frame's file names it."""
 
 
 def _short(frame: str) -> str:
@@ -43,9 +40,7 @@ def _short(frame: str) -> str:
 
 
 def summarize_raw(path: Path, seconds: float, rate: int, top: int = 14) -> PySpySummary:
-    selfc: Counter[str] = Counter()
-    incl: Counter[str] = Counter()
-    threads: Counter[str] = Counter()
+    selfc, incl, threads = Counter[str](), Counter[str](), Counter[str]()
     for line in path.read_text().splitlines():
         stack, _, count = line.rpartition(" ")
         if not stack or not count.isdigit():
@@ -88,13 +83,12 @@ class PySpyProfiler:
                 "launcher": next((p for p, r in others.items() if r.startswith("launcher")),
                                  None)}
         running = []
-        for name, pid in pids.items():
-            if pid:
-                dest = self.outdir / f"pyspy_{self.tag}_{name}.txt"
-                running.append((name, dest, subprocess.Popen(
-                    [pyspy, "record", "-p", str(pid), "-d", str(int(self.seconds)), "-r",
-                     str(self.rate), "--nonblocking", "-f", "raw", "-o", str(dest), "--gil"],
-                    stdout=subprocess.PIPE, stderr=subprocess.PIPE)))
+        for name, pid in ((k, v) for k, v in pids.items() if v):
+            dest = self.outdir / f"pyspy_{self.tag}_{name}.txt"
+            running.append((name, dest, subprocess.Popen(
+                [pyspy, "record", "-p", str(pid), "-d", str(int(self.seconds)), "-r",
+                 str(self.rate), "--nonblocking", "-f", "raw", "-o", str(dest), "--gil"],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE)))
         for name, dest, proc in running:
             try:
                 _, err = proc.communicate(timeout=self.seconds + 30)

@@ -1,4 +1,9 @@
-"""The printed tables and the JSON file of a :class:`~bench.results.Report`."""
+"""The printed tables and the JSON file of a :class:`~bench.results.Report`.
+
+Every table goes through :func:`table`: its columns are (header, figure, decimals), the
+figure a path into the row (attributes, tuple indices, dict keys: ``"1.cpu.ours_ms_per_tick"``)
+or a function of it.
+"""
 
 from __future__ import annotations
 
@@ -6,14 +11,17 @@ import dataclasses
 import json
 import math
 import re
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .results import LatencyStats, LockstepRow, Profiled, Report
-from .sim_speed import table_of
-from .targets import verdicts
+from .results import LockstepRow, Profiled, Report, RunSummary
+from .sim_speed import speedups
+from .targets import over, verdicts
 
-__all__ = ["print_report", "write_json"]
+Col = tuple[str, str | Callable[[Any], Any], int]
+_ENTRY = re.compile(r"(_run_code|_run_module|<module>|main|cmd_|_run_role|Thread\.|run_agent|"
+                    r"run_world|cmd_world|_bootstrap|role_main)")
 
 
 def write_json(r: Report, path: Path) -> None:
@@ -24,65 +32,82 @@ def f(v: Any, nd: int = 1) -> str:
     return "-" if v is None else f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
+def _get(row: Any, figure: str | Callable[[Any], Any]) -> Any:
+    if callable(figure):
+        return figure(row)
+    for part in figure.split("."):
+        row = None if row is None else row[int(part)] if isinstance(row, tuple) else \
+            row.get(part) if isinstance(row, dict) else getattr(row, part)
+    return row
+
+
+def table(rows: Sequence[Any], cols: Sequence[Col], title: str = "") -> None:
+    """A title, the headers, a line per row (text left, figures right, each column as wide
+    as its widest cell)."""
+    values = [[_get(row, fig) for _, fig, _ in cols] for row in rows]
+    cells = [[f(v, nd) for v, (_, _, nd) in zip(vs, cols, strict=True)] for vs in values]
+    widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, (h, _, _) in enumerate(cols)]
+    left = [any(isinstance(vs[i], str) for vs in values) for i in range(len(cols))]
+    if title:
+        print(f"\n== {title} ==")
+    for line in [[h for h, _, _ in cols], *cells]:
+        print("  " + " ".join(x.ljust(w) if lt else x.rjust(w)
+                              for x, w, lt in zip(line, widths, left, strict=True)).rstrip())
+
+
 def _target(r: Report, where: str) -> None:
     if tgt := verdicts(r.targets, where):
         print(f"  target {tgt}")
 
 
+def _cpu(s: RunSummary) -> str:
+    return "" if s.cpu is None else ", ".join(
+        f"{k} {v:.3f}" for k, v in s.cpu.per_process_ms_per_tick.items())
+
+
 def _lockstep(r: Report, title: str, rows: list[LockstepRow], section: str) -> None:
-    print(f"\n== {title} ==\n{'N':>3} {'spacing':>7} {'ticks':>5} {'rep':>3} | "
-          f"{'runtime t/s':>11} {'p50 ms':>7} {'p99 ms':>7} | {'bare t/s':>8} {'p50 ms':>7} "
-          f"{'p99 ms':>7} | {'ratio':>5} | target")
+    table(rows, [("N", "N", 0), ("spacing", "spacing_cm", 0), ("ticks", "steps", 0),
+                 ("rep", "repeats", 0), ("runtime t/s", "runtime.ticks_per_s", 1),
+                 ("p50 ms", "runtime.tick_ms_p50", 2), ("p99 ms", "runtime.tick_ms_p99", 2),
+                 ("bare t/s", "baseline.ticks_per_s", 1), ("p50 ms", "baseline.tick_ms_p50", 2),
+                 ("p99 ms", "baseline.tick_ms_p99", 2),
+                 ("ratio", "tick_time_ratio_runtime_over_baseline", 2),
+                 ("target", lambda x: verdicts(r.targets, f"{section} N={x.N}"), 0)], title)
     for row in rows:
-        a, b = row.runtime, row.baseline
-        print(f"{row.N:>3} {row.spacing_cm:>7g} {row.steps:>5} {row.repeats:>3} | "
-              f"{f(a.ticks_per_s):>11} {f(a.tick_ms_p50, 2):>7} {f(a.tick_ms_p99, 2):>7} | "
-              f"{f(b.ticks_per_s):>8} {f(b.tick_ms_p50, 2):>7} {f(b.tick_ms_p99, 2):>7} | "
-              f"{f(row.tick_time_ratio_runtime_over_baseline, 2):>5} | "
-              f"{verdicts(r.targets, f'{section} N={row.N}')}")
-        if row.repeats > 1:
-            print(f"{'':20} runs: runtime {', '.join(f(x) for x in a.ticks_per_s_runs)}; "
-                  f"bare {', '.join(f(x) for x in b.ticks_per_s_runs)}")
-        for prefix, variants in (("RUNTIME", row.runtime_variants), ("bare", row.variants)):
-            for name, v in variants.items():
-                print(f"{'':20} {prefix} + {name}: {f(v.ticks_per_s):>8} t/s "
-                      f"(p50 {f(v.tick_ms_p50, 2)} ms)")
-        for name, s in (("runtime", a), ("baseline", b)):
+        sides = [("runtime", row.runtime), ("baseline", row.baseline),
+                 *((f"RUNTIME + {k}", v) for k, v in row.runtime_variants.items()),
+                 *((f"bare + {k}", v) for k, v in row.variants.items())]
+        table(sides, [(f"N={row.N}", "0", 0), ("t/s", "1.ticks_per_s", 1),
+                      ("p50 ms", "1.tick_ms_p50", 2), ("p99 ms", "1.tick_ms_p99", 2),
+                      ("runs t/s", lambda x: ", ".join(f(v) for v in x[1].ticks_per_s_runs), 0),
+                      ("CPU ms/tick", "1.cpu.ours_ms_per_tick", 2),
+                      ("sys", "1.cpu.ours_sys_fraction", 2),
+                      ("cores ours", "1.cpu.cores_busy_ours", 2),
+                      ("others", "1.cpu.cores_busy_foreign", 2),
+                      ("CPU ms/tick per process (user+sys, mid-run window)", lambda x: _cpu(x[1]),
+                       0)])
+        for name, s in sides:
             if s.stdout_tail or s.errors:
-                print(f"{'':20} {name} FAILED: {s.stdout_tail or s.errors}")
-    print("  CPU ms per tick per process (user+sys, mid-run window), and cores busy:")
-    for row in rows:
-        for name, c in (("runtime", row.runtime.cpu), ("baseline", row.baseline.cpu)):
-            print(f"   N={row.N:<3} {name:8} " + ("-" if c is None else
-                  f"all {f(c.ours_ms_per_tick, 2)} (sys {f(c.ours_sys_fraction, 2)}) | "
-                  + ", ".join(f"{k} {v:.3f}" for k, v in c.per_process_ms_per_tick.items())
-                  + f" | ours {f(c.cores_busy_ours, 2)}, others {f(c.cores_busy_foreign, 2)} "
-                    "cores"))
-
-
-def _latency_line(name: str, label: str, x: LatencyStats, tps: float | None) -> str:
-    return (f"  {name:8} {label:>13} {x.pairs:>6} {f(x.p50_ms, 2):>6} {f(x.p90_ms, 2):>6} "
-            f"{f(x.p99_ms, 2):>6} {f(x.max_ms, 2):>6} {f(x.first_of_tick_p50_ms, 2):>12} "
-            f"{f(x.first_of_tick_p99_ms, 2):>6}  {f(tps):>9}  {x.over_period}")
+                print(f"  {name} FAILED: {s.stdout_tail or s.errors}")
 
 
 def _realtime(r: Report) -> None:
     for rt in r.realtime:
-        print(f"\n== 2. realtime N={rt.N}, control {rt.control_rate_hz:g} Hz (period "
+        rows = [(f"{name} {label}", getattr(lat, which))
+                for name, lat in (("runtime", rt.runtime), ("baseline", rt.baseline))
+                for label, which in (("router stamps", "router"), ("obs. arrival", "arrival"))]
+        rows += [(f"{prefix} + {name} (router stamps)", v.router) for prefix, variants in
+                 (("RUNTIME", rt.runtime_variants), ("bare", rt.variants))
+                 for name, v in variants.items()]
+        table(rows, [("", "0", 0), ("pairs", "1.pairs", 0), ("p50", "1.p50_ms", 2),
+                     ("p90", "1.p90_ms", 2), ("p99", "1.p99_ms", 2), ("max", "1.max_ms", 2),
+                     ("1st/tick p50", "1.first_of_tick_p50_ms", 2),
+                     ("1st/tick p99", "1.first_of_tick_p99_ms", 2), ("late", "1.over_period", 0)],
+              f"2. realtime N={rt.N}, control {rt.control_rate_hz:g} Hz (period "
               f"{rt.period_ms:g} ms), tick path at SCHED_FIFO {rt.priority or 'off'}: "
-              f"state(i,k) -> cmd(i,k) latency (ms) ==\n  method: {rt.method}\n"
-              f"  {'':22} {'pairs':>6} {'p50':>6} {'p90':>6} {'p99':>6} {'max':>6} "
-              f"{'1st/tick p50':>12} {'p99':>6}  world t/s  late")
-        for name, lat, tps in (("runtime", rt.runtime, rt.runtime_world_ticks_per_s),
-                               ("baseline", rt.baseline, rt.baseline_world_ticks_per_s)):
-            print(_latency_line(name, "router stamps", lat.router, tps))
-            print(_latency_line(name, "obs. arrival", lat.arrival, tps))
-        for prefix, variants in (("RUNTIME", rt.runtime_variants), ("bare", rt.variants)):
-            for name, v in variants.items():
-                x = v.router
-                print(f"  {prefix} + {name}: p50 {f(x.p50_ms, 2)}, p90 {f(x.p90_ms, 2)}, "
-                      f"p99 {f(x.p99_ms, 2)}, max {f(x.max_ms, 2)} ms, late {x.over_period} "
-                      "(router stamps)")
+              "state(i,k) -> cmd(i,k) latency (ms)")
+        print(f"  world t/s: runtime {f(rt.runtime_world_ticks_per_s)}, baseline "
+              f"{f(rt.baseline_world_ticks_per_s)}; method: {rt.method}")
         if rt.self_report:
             print(f"  the recorded run's own report: {rt.self_report}")
         print("  host steal over the run (CPU time the host took back): " + ", ".join(
@@ -92,45 +117,35 @@ def _realtime(r: Report) -> None:
 
 
 def _density(r: Report) -> None:
-    if not r.density:
-        return
-    print("\n== 3. pose messages received per agent per tick, constant density ==")
+    rx, nbrs = "received_runtime.received_per_tick_mean", "neighbourhood.neighbours_mean"
+    table(r.density, [
+        ("N", "N", 0), ("N-1", lambda x: x.N - 1, 0), ("nbrs<R_s", nbrs, 2),
+        ("block peers", "neighbourhood.block_peers_mean", 2), ("runtime rx/tick", rx, 2),
+        ("bare rx/tick", "received_baseline.received_per_tick_mean", 2),
+        ("rx/nbrs", lambda x: over(_get(x, rx), _get(x, nbrs)), 2),
+        ("rx/(N-1)", lambda x: over(_get(x, rx), x.N - 1), 2)],
+        "3. pose messages received per agent per tick, constant density")
     if (first := r.density[0]).neighbourhood is not None:
         s, R_s = first.cell_size, first.R_s
         print(f"  nbrs<R_s: mean peers within R_s; block peers: mean peers in the agent's 3x3 "
               f"block of cells (s = {s:g}), from the run's trajectory; interior ratio "
               f"block/disc = 9 s^2 / (pi R_s^2) = {9 * s**2 / (math.pi * R_s**2):.2f}")
-    print(f"{'N':>3} {'N-1':>4} {'nbrs<R_s':>8} {'block peers':>11} | "
-          f"{'runtime rx/tick':>15} {'bare rx/tick':>12} | rx/nbrs  rx/(N-1)")
-    for row in r.density:
-        nb, a = row.neighbourhood, row.received_runtime.received_per_tick_mean
-        nbm = None if nb is None else nb.neighbours_mean
-        print(f"{row.N:>3} {row.N - 1:>4} {f(nbm, 2):>8} "
-              f"{f(None if nb is None else nb.block_peers_mean, 2):>11} | {f(a, 2):>15} "
-              f"{f(row.received_baseline.received_per_tick_mean, 2):>12} | "
-              f"{f(a / nbm if a and nbm else None, 2):>7}  "
-              f"{f(a / (row.N - 1) if a and row.N > 1 else None, 2):>7}")
     _target(r, "density")
 
 
 def _memory(r: Report) -> None:
     if r.import_memory is not None:
-        print("\n== 4b. memory of a fresh interpreter after imports (MB) ==")
-        for k, v in r.import_memory.items():
-            print(f"  error: {v.error}  {k}" if v.error else
-                  f"  RSS {f(v.rss_mb):>6}  USS {f(v.uss_mb):>6}  {k}")
+        table(list(r.import_memory.items()), [
+            ("RSS", "1.rss_mb", 1), ("USS", "1.uss_mb", 1),
+            ("imports", lambda x: x[0] + (f"  error: {x[1].error}" if x[1].error else ""), 0)],
+            "4b. memory of a fresh interpreter after imports (MB)")
     if r.memory:
-        print(f"\n== 4. resident memory per process (MB, sampled mid-run) ==\n  {'run':22} "
-              f"{'role':26} {'n':>3} {'RSS':>6} {'RSSmax':>6} {'USS':>6} {'PSS':>6} {'thr':>4}")
-        for run, roles in r.memory.items():
-            for role, m in roles.items():
-                print(f"  {run:22} {role:26} {m.n:>3} {m.rss_mb_mean:6.1f} {m.rss_mb_max:6.1f} "
-                      f"{m.uss_mb_mean:6.1f} {m.pss_mb_mean:6.1f} {m.threads:>4}")
+        table([(run, role, m) for run, roles in r.memory.items() for role, m in roles.items()],
+              [("run", "0", 0), ("role", "1", 0), ("n", "2.n", 0), ("RSS", "2.rss_mb_mean", 1),
+               ("RSSmax", "2.rss_mb_max", 1), ("USS", "2.uss_mb_mean", 1),
+               ("USSmax", "2.uss_mb_max", 1), ("PSS", "2.pss_mb_mean", 1),
+               ("thr", "2.threads", 0)], "4. resident memory per process (MB, sampled mid-run)")
         _target(r, "memory")
-
-
-_ENTRY = re.compile(r"(_run_code|_run_module|<module>|main|cmd_|_run_role|Thread\.|run_agent|"
-                    r"run_world|cmd_world|_bootstrap|role_main)")
 
 
 def _profiled(which: str, p: Profiled | None) -> None:
@@ -157,19 +172,26 @@ def print_report(r: Report) -> None:
               f"time; exit codes {m.rc}")
         _target(r, "main")
     if r.micro is not None:
-        print("\n== micro: per-call cost in one process (µs) ==")
-        for k, v in r.micro.items():
-            print(f"  {v:9.2f}  {k}")
+        table(list(r.micro.items()), [("µs", "1", 2), ("per call", "0", 0)],
+              "micro: per-call cost in one process (µs)")
     if r.lockstep:
         _lockstep(r, "1. lockstep ticks/s (world/clock, router stamps)", r.lockstep, "lockstep")
     if r.density:
         _lockstep(r, "3b. lockstep ticks/s at the sparse density", r.density, "density")
     _realtime(r)
-    _density(r)
+    if r.density:
+        _density(r)
     _memory(r)
     if r.sim:
-        print("\n== 6. swarm sim robot-steps/s (in-process: the simulation; command: start-up, "
-              "file and summary included) ==\n  " + table_of(r.sim).replace("\n", "\n  "))
+        table(r.sim, [("N", "n", 0), ("path", "path", 0), ("backend", "backend", 0),
+                      ("ticks", "ticks", 0), ("in-proc sim s", "inproc_sim_s", 3),
+                      ("steps/s", "inproc_rate", 0), ("command s", "command_s", 2),
+                      ("steps/s", "command_rate", 0), ("sim part s", "command_sim_s", 2),
+                      ("load s", "phases_s.load", 2), ("save s", "phases_s.save", 2),
+                      ("summary s", "phases_s.summarize", 2)],
+              "6. swarm sim robot-steps/s (in-process: the simulation; command: start-up, file "
+              "and summary included)")
+        print("".join(f"  {line}\n" for line in speedups(r.sim)), end="")
         _target(r, "sim")
     if (p := r.profile) is not None:
         print(f"\n== 5. profile, N=3 lockstep (py-spy record --nonblocking, active samples) ==\n"
@@ -178,11 +200,12 @@ def print_report(r: Report) -> None:
         _profiled("runtime", p.runtime)
         _profiled("baseline", p.baseline)
         for which, phases in p.anatomy.items():
-            print(f"  -- anatomy, {which} (router stamps, p50 µs):")
-            for name, phase in phases.items():
-                print(f"       {f(phase.p50_us, 0):>7}  {name}")
-    print("\n== targets ==")
-    for t in r.targets:
-        print(f"  {'MET   ' if t.met else 'MISSED'}  {t.name}: {f(t.value, 2)}"
-              + ("" if t.baseline is None else f" (baseline {f(t.baseline, 2)})")
-              + (f"; {t.detail}" if t.detail else ""))
+            table(list(phases.items()), [("p50 µs", "1.p50_us", 0), ("mean µs", "1.mean_us", 0),
+                                         (f"anatomy, {which} (router stamps)", "0", 0)])
+    table(r.targets, [("", lambda t: "MET" if t.met else "MISSED", 0), ("target", "name", 0),
+                      ("value", "value", 2), ("baseline", "baseline", 2), ("", "detail", 0)],
+          "targets")
+    c = r.code
+    print(f"\ncode: {c['commit']}..{c.get('commit_at_end', '?')}" + (
+        f" + uncommitted {c['uncommitted_runtime_changes']}"
+        if c["uncommitted_runtime_changes"] else ""))

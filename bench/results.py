@@ -1,4 +1,4 @@
-"""The benchmark's results as data: every figure the JSON holds, in one place.
+"""Every figure of the benchmark's JSON, as data.
 
 :func:`bench.report.write_json` writes a :class:`Report` whole (``dataclasses.asdict``), so
 the JSON's key paths are these classes' fields; ``tests/bench/report_keys.txt`` holds them
@@ -9,11 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
-
-__all__ = ["CpuUsage", "ImportMemory", "Latency", "LatencyStats", "LockstepRow",
-           "MainJobResult", "Neighbourhood", "Phase", "ProfileResult", "Profiled",
-           "PySpySummary", "RealtimeResult", "Received", "Report", "RoleMemory", "RunSummary",
-           "SimRow", "TargetResult"]
 
 
 @dataclass
@@ -121,10 +116,10 @@ class SimRow:
     config: str
     ticks: int
     robot_steps: int
-    command_s: float | None = None
+    command_s: float | None = None  # the whole command, start-up included
     command_sim_s: float | None = None  # the sim's share as the command prints it
-    inproc_sim_s: float | None = None
-    phases_s: dict[str, float] = field(default_factory=dict)
+    inproc_sim_s: float | None = None  # simulate() alone, warm: the best of the repeats
+    phases_s: dict[str, float] = field(default_factory=dict)  # in-process: load, save, summary
     backend: str = ""
 
     @property
@@ -138,18 +133,19 @@ class SimRow:
 
 @dataclass
 class RunSummary:
-    """One side of a pair (runtime or baseline): the median of its repeated runs."""
+    """One run's steady tick rate (``world/clock``, router stamps where every clock has one),
+    or one side of a pair (runtime or baseline): its median run's figures, every run's rate."""
 
-    ticks_per_s: float | None
-    ticks_per_s_runs: list[float | None]
-    tick_ms_p50: float | None
-    tick_ms_p99: float | None
-    ticks_seen: int
-    stamp: str
-    cpu: CpuUsage | None  # of the median run, in its mid-run window
-    cores_busy_foreign_runs: list[float | None]
-    wall_ticks_per_s: float | None = None
-    startup_s: float | None = None
+    ticks_per_s: float | None = None
+    ticks_per_s_runs: list[float | None] = field(default_factory=list)
+    tick_ms_p50: float | None = None
+    tick_ms_p99: float | None = None
+    ticks_seen: int = 0
+    stamp: str = "observer arrival"
+    cpu: CpuUsage | None = None  # of the median run, in its mid-run window
+    cores_busy_foreign_runs: list[float | None] = field(default_factory=list)
+    wall_ticks_per_s: float | None = None  # ticks / ("all N roles live" -> final clock)
+    startup_s: float | None = None  # from starting swarm up to its "all N roles live"
     rc: list[int | None] = field(default_factory=list)
     events: str = ""
     stdout_tail: list[str] = field(default_factory=list)  # swarm up's last lines, if it failed

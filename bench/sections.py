@@ -1,30 +1,39 @@
-"""The sections that start runs: each a config run by ``swarm up`` and by the bare baseline,
-then by their variants (:class:`~bench.harness.Side`), through the one harness."""
+"""The sections, in order (:data:`SECTIONS`): each fills its part of the report from the
+command line's arguments. Those that start runs run one config by ``swarm up`` and by the
+bare baseline, then by their variants (each a :class:`~bench.harness.Side`), through the one
+harness."""
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import re
 import statistics
 import subprocess
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+from swarm.config.model import load_config
+
+from . import measure
 from .bare import LOWLATENCY
-from .harness import SWARM, BenchConfig, Hooks, Quiet, RunResult, Side, run, write_config
-from .measure import (
-    Topic,
-    anatomy,
-    latency,
-    memory_by_role,
-    neighbourhood,
-    received_bare,
-    received_runtime,
-    trajectory_replay,
-)
+from .harness import ROOT, SWARM, BenchConfig, Quiet, RunResult, Side, run, write_config
+from .measure import Topic
+from .micro import import_memory, micro
 from .pyspy import PySpyProfiler, per_tick
-from .results import Latency, LockstepRow, MainJobResult, ProfileResult, RealtimeResult, RunSummary
+from .results import (
+    Latency,
+    LockstepRow,
+    MainJobResult,
+    ProfileResult,
+    RealtimeResult,
+    Report,
+    RunSummary,
+)
+from .sim_speed import measure as sim_speed
 
 UP = Side()
 BASELINE = Side(bare=True, flags=("--listen",))
@@ -40,12 +49,10 @@ def _bare(*flags: str) -> Side:
 
 
 OWN_ROUTER = "router of its own (swarm up before)"
-RUNTIME_LOWLATENCY = "lowlatency transport ([zenoh] table)"
-RUNTIME_OWN_ROUTER = "router of its own (swarm router, as across hosts)"
 BARE_PRIORITY = "at the runtime's SCHED_FIFO priority (--priority)"
 LOCKSTEP_RUNTIME: Mapping[str, Side] = {
-    RUNTIME_LOWLATENCY: Side(config={"zenoh_table": LOWLATENCY}),
-    RUNTIME_OWN_ROUTER: Side(own_router=True)}
+    "lowlatency transport ([zenoh] table)": Side(config={"zenoh_table": LOWLATENCY}),
+    "router of its own (swarm router, as across hosts)": Side(own_router=True)}
 VARIANTS: Mapping[str, Side] = {
     OWN_ROUTER: Side(bare=True), "direct callbacks": _bare("--direct"), PEERS: _bare("--peers"),
     "world publishes poses": _bare("--world-poses"),
@@ -62,43 +69,51 @@ REALTIME_VARIANTS: Mapping[str, Side] = {
     "staggered control ticks": _bare("--stagger"), OWN_ROUTER: Side(bare=True),
     "lowlatency transport": _bare("--lowlatency"),
     "staggered + lowlatency": _bare("--stagger", "--lowlatency")}
+PROFILE_FROM_TICK = 300
+"""Profiling starts at this tick (past start-up and the first topology switches)."""
 
 
 @dataclass(frozen=True)
 class Context:
-    """Where the runs write (configs, run directories, py-spy files), and the quiet wait."""
+    """Where the runs write (configs, run directories, py-spy files), the quiet wait and the
+    progress lines."""
 
     work: Path
     results: Path
     quiet: Quiet
+    progress: Callable[[str], None] = print
 
     def run(self, bc: BenchConfig, side: Side, tag: str, topics: Sequence[Topic] = (),
-            hooks: Hooks | None = None, timeout: float = 400,
-            replay: Path | None = None) -> RunResult:
-        return run(bc, side, self.work / tag, topics, hooks or Hooks(None), timeout,
-                   self.quiet, replay)
+            **kw: Any) -> RunResult:
+        return run(bc, side, self.work / tag, topics, quiet=self.quiet, **kw)
 
 
 def _summary(runs: Sequence[RunResult], bare: bool) -> RunSummary:
     """The median run's figures (by ticks/s), with every run's rate."""
     ok = sorted((r for r in runs if r.clock.ticks_per_s), key=lambda r: r.clock.ticks_per_s or 0)
     rep = ok[(len(ok) - 1) // 2] if ok else runs[0]
-    c = rep.clock
-    s = RunSummary(ticks_per_s=c.ticks_per_s, ticks_per_s_runs=[r.clock.ticks_per_s for r in runs],
-                   tick_ms_p50=c.tick_ms_p50, tick_ms_p99=c.tick_ms_p99, ticks_seen=c.ticks_seen,
-                   stamp=c.stamp, cpu=rep.cpu,
-                   cores_busy_foreign_runs=[None if r.cpu is None else r.cpu.cores_busy_foreign
-                                            for r in runs])
+    s = dataclasses.replace(rep.clock, ticks_per_s_runs=[r.clock.ticks_per_s for r in runs],
+                            cpu=rep.cpu, cores_busy_foreign_runs=[
+                                None if r.cpu is None else r.cpu.cores_busy_foreign for r in runs])
     if bare:
         s.timed_out = any(r.timed_out for r in runs)
         s.errors = [x for r in runs for x in r.results if "error" in x][:3]
-        return s
-    s.wall_ticks_per_s, s.startup_s, s.events = rep.wall_ticks_per_s, runs[0].startup_s, \
-        runs[0].events
-    s.rc = [r.rc for r in runs]
-    if (failed := next((r for r in runs if r.rc != 0), None)) is not None:
-        s.stdout_tail = failed.stdout[-8:]
+    else:
+        s.wall_ticks_per_s, s.startup_s = rep.wall_ticks_per_s, runs[0].startup_s
+        s.events, s.rc = _line(runs[0], "events:"), [r.rc for r in runs]
+        s.stdout_tail = next((r.stdout[-8:] for r in runs if r.rc != 0), [])
     return s
+
+
+def _line(r: RunResult, prefix: str) -> str:
+    """The first line swarm up printed that starts with ``prefix`` ("" if none)."""
+    return next((x for x in r.stdout if x.startswith(prefix)), "")
+
+
+def _replay(r: RunResult, steps: int, dest: Path) -> Path | None:
+    """The poses of a swarm up run, for the bare world to publish (None: it left none)."""
+    t = r.trajectory
+    return measure.trajectory_replay(t, steps, dest) if t is not None and t.exists() else None
 
 
 def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: int, tag: str,
@@ -108,38 +123,34 @@ def lockstep_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
     (the median's figures); then, with ``variants``, the runtime's and those of the baseline."""
     tag = f"{tag}_n{n}"
     bc = write_config(ctx.work / f"{tag}.toml", n, spacing=spacing, duration=duration, seed=seed)
-    ups: list[RunResult] = []
-    bares: list[RunResult] = []
+    steps, ups, bares = bc.plan.steps, list[RunResult](), list[RunResult]()
     replay: Path | None = None
     for rep in range(repeats):
         mem_at = 0.5 if mem and rep == 0 else None
-        ups.append(ctx.run(bc, UP, f"{tag}_up{rep}", (Topic.STATUS,), Hooks(mem_at)))
-        traj = ups[-1].trajectory
-        if replay is None and traj is not None and traj.exists():
-            replay = trajectory_replay(traj, bc.plan.steps, ctx.work / f"{tag}_poses.json")
-        bares.append(ctx.run(bc, BASELINE, f"{tag}_bare{rep}", (), Hooks(mem_at), replay=replay))
+        ups.append(ctx.run(bc, UP, f"{tag}_up{rep}", (Topic.STATUS,), mem_at=mem_at))
+        replay = replay or _replay(ups[-1], steps, ctx.work / f"{tag}_poses.json")
+        bares.append(ctx.run(bc, BASELINE, f"{tag}_bare{rep}", mem_at=mem_at, replay=replay))
     up, bare = ups[0], bares[0]
     row = LockstepRow(
-        N=n, spacing_cm=spacing, steps=bc.plan.steps, duration_s=duration, repeats=repeats,
+        N=n, spacing_cm=spacing, steps=steps, duration_s=duration, repeats=repeats,
         R_s=bc.plan.R_s, cell_size=bc.plan.cell_size, runtime=_summary(ups, False),
         baseline=_summary(bares, True), tick_time_ratio_runtime_over_baseline=None,
-        memory_runtime=memory_by_role(up.memory), memory_baseline=memory_by_role(bare.memory),
-        received_runtime=received_runtime(up.heard[Topic.STATUS]),
-        received_baseline=received_bare(bare.results), neighbourhood=None)
+        memory_runtime=up.memory, memory_baseline=bare.memory,
+        received_runtime=measure.received_runtime(up.heard[Topic.STATUS]),
+        received_baseline=measure.received_bare(bare.results), neighbourhood=None)
     a, b = row.runtime.ticks_per_s, row.baseline.ticks_per_s
     row.tick_time_ratio_runtime_over_baseline = (b / a) if a and b else None
     try:
         assert up.trajectory is not None
-        row.neighbourhood = neighbourhood(up.trajectory, bc.plan.steps, bc.plan.R_s,
-                                          bc.plan.cell_size)
+        row.neighbourhood = measure.neighbourhood(up.trajectory, steps, bc.plan.R_s,
+                                                  bc.plan.cell_size)
     except (OSError, KeyError, ValueError) as err:
         row.neighbourhood_error = str(err)
-    if variants:
-        for i, (name, side) in enumerate(LOCKSTEP_RUNTIME.items()):
-            row.runtime_variants[name] = _summary([ctx.run(bc, side, f"{tag}_up_v{i}")], False)
-        for i, name in enumerate(variants):
-            row.variants[name] = _summary([ctx.run(bc, VARIANTS[name], f"{tag}_bare_v{i}",
-                                                   replay=replay)], True)
+    for i, (name, side) in enumerate(LOCKSTEP_RUNTIME.items() if variants else ()):
+        row.runtime_variants[name] = _summary([ctx.run(bc, side, f"{tag}_up_v{i}")], False)
+    for i, name in enumerate(variants):
+        row.variants[name] = _summary([ctx.run(bc, VARIANTS[name], f"{tag}_bare_v{i}",
+                                               replay=replay)], True)
     return row
 
 
@@ -153,15 +164,15 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                       seed=seed, realtime={"control_rate": 50.0})
     rt = bc.cfg.realtime
     period_ms = 1e3 / rt.control_rate / rt.time_scale
-    topics = (Topic.STATE, Topic.CMD)
 
-    def lat(side: Side, tag: str, hooks: Hooks | None = None) -> tuple[Latency, RunResult]:
-        r = ctx.run(bc, side, f"rt_n{n}_{tag}", topics, hooks, timeout)
-        return latency(r.heard[Topic.STATE], r.heard[Topic.CMD], 10,
+    def lat(side: Side, tag: str, mem_at: float | None = None) -> tuple[Latency, RunResult]:
+        r = ctx.run(bc, side, f"rt_n{n}_{tag}", (Topic.STATE, Topic.CMD), timeout=timeout,
+                    mem_at=mem_at)
+        return measure.latency(r.heard[Topic.STATE], r.heard[Topic.CMD], 10,
                        int(0.95 * bc.plan.steps), period_ms), r
 
     # memory at 97 % (reading smaps takes the observer's GIL), after the ticks that count
-    (up_lat, up), (bare_lat, bare) = lat(UP, "up", Hooks(0.97)), lat(BASELINE, "bare", Hooks(0.97))
+    (up_lat, up), (bare_lat, bare) = lat(UP, "up", 0.97), lat(BASELINE, "bare", 0.97)
     runtime = {name: lat(side, f"up_v{i}")
                for i, (name, side) in enumerate(REALTIME_RUNTIME.items())}
     bare_sides = {**REALTIME_VARIANTS, BARE_PRIORITY: _bare("--priority", str(rt.priority))}
@@ -177,18 +188,13 @@ def realtime_pair(ctx: Context, n: int, spacing: float, duration: float, seed: i
                "callback; no observer jitter. 'arrival' figures: same pairs timed at the "
                "observer's callbacks",
         runtime=up_lat, baseline=bare_lat, runtime_world_ticks_per_s=up.clock.ticks_per_s,
-        baseline_world_ticks_per_s=bare.clock.ticks_per_s, runtime_events=up.events,
-        runtime_rc=up.rc, memory_runtime=memory_by_role(up.memory),
-        memory_baseline=memory_by_role(bare.memory),
+        baseline_world_ticks_per_s=bare.clock.ticks_per_s, runtime_events=_line(up, "events:"),
+        runtime_rc=up.rc, memory_runtime=up.memory, memory_baseline=bare.memory,
         runtime_variants={name: v[0] for name, v in runtime.items()},
         variants={name: lat(side, f"bare_v{i}")[0]
                   for i, (name, side) in enumerate(bare_sides.items())},
         steal=(up.steal, bare.steal),
-        self_report=next((x for x in recorded.stdout if x.startswith("realtime timing:")),
-                         "(swarm up printed no timing)"))
-
-
-_WROTE = re.compile(r"recorder: wrote (\d+) messages")
+        self_report=_line(recorded, "realtime timing:") or "(swarm up printed no timing)")
 
 
 def main_job(ctx: Context, config: Path, steps: int, repeats: int,
@@ -209,17 +215,13 @@ def main_job(ctx: Context, config: Path, steps: int, repeats: int,
             walls[record].append(time.perf_counter() - t0)
             rcs.append(done.returncode)
             if record:
-                found = _WROTE.findall((out / "roles" / "recorder.log").read_text(
-                    errors="replace"))
+                found = re.findall(r"recorder: wrote (\d+) messages", (
+                    out / "roles" / "recorder.log").read_text(errors="replace"))
                 messages = int(found[-1]) if found else None
     rec, norec = statistics.median(walls[True]), statistics.median(walls[False])
     return MainJobResult(config=str(config), steps=steps, wall_s_recorded=walls[True],
                          wall_s_unrecorded=walls[False], rc=rcs, log_messages=messages,
                          ticks_per_s=steps / rec, recorder_overhead=(rec - norec) / rec)
-
-
-PROFILE_FROM_TICK = 300
-"""Profiling starts at this tick (past start-up and the first topology switches)."""
 
 
 def profile_section(ctx: Context, seconds: float, seed: int,
@@ -230,13 +232,11 @@ def profile_section(ctx: Context, seconds: float, seed: int,
     bc = write_config(ctx.work / "prof_n3.toml", 3, spacing=200, duration=300.0, seed=seed)
     prof = {}
     for name, side in (("runtime", UP), ("baseline", BASELINE)):
-        hooks = Hooks(None, cpu_at=None, profile_at=PROFILE_FROM_TICK / bc.plan.steps,
-                      stop_after_profile=True,
-                      profiler=PySpyProfiler(seconds, ctx.results, name))
-        r = ctx.run(bc, side, f"prof_{name}", (), hooks, seconds + 60)
+        r = prof[name] = ctx.run(bc, side, f"prof_{name}", timeout=seconds + 60, cpu=False,
+                                 profile=(PROFILE_FROM_TICK / bc.plan.steps,
+                                          PySpyProfiler(seconds, ctx.results, name)))
         if r.profile is not None:
             per_tick(r.profile, r.clock.ticks_per_s)
-        prof[name] = r
     out = ProfileResult(
         method=f"py-spy record --nonblocking --gil -r 250, {seconds:g} s, world + agent 1 + "
                f"launcher at once, from tick ~{PROFILE_FROM_TICK}; "
@@ -248,13 +248,96 @@ def profile_section(ctx: Context, seconds: float, seed: int,
     topics = (Topic.STATE, Topic.POSE, Topic.CMD)
     bc = write_config(ctx.work / "anat_n3.toml", 3, spacing=200, duration=anatomy_duration,
                       seed=seed)
-    up = ctx.run(bc, UP, "anat_up", topics, Hooks(None, cpu_at=None), 300)
-    out.anatomy["runtime"] = anatomy(up.heard, bc.plan.steps)
-    replay = None
-    if up.trajectory is not None and up.trajectory.exists():
-        replay = trajectory_replay(up.trajectory, bc.plan.steps, ctx.work / "anat_poses.json")
+    up = ctx.run(bc, UP, "anat_up", topics, timeout=300, cpu=False)
+    out.anatomy["runtime"] = measure.anatomy(up.heard, bc.plan.steps)
+    replay = _replay(up, bc.plan.steps, ctx.work / "anat_poses.json")
     for name, side in (("baseline", BASELINE),
                        ("baseline, direct callbacks", VARIANTS["direct callbacks"])):
-        r = ctx.run(bc, side, f"anat_{name}", topics, Hooks(None, cpu_at=None), 300, replay)
-        out.anatomy[name] = anatomy(r.heard, bc.plan.steps)
+        r = ctx.run(bc, side, f"anat_{name}", topics, timeout=300, cpu=False, replay=replay)
+        out.anatomy[name] = measure.anatomy(r.heard, bc.plan.steps)
     return out
+
+
+def _sizes(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x.strip()]
+
+
+def _duration(a: argparse.Namespace, n: int) -> float:
+    """Simulated seconds of a lockstep run: enough ticks for a steady rate, bounded wall
+    time on 2 cores."""
+    return ({3: 3.0, 12: 2.0} if a.quick else {3: 10.0, 12: 5.0, 25: 3.0, 50: 2.0}).get(n, 1.0)
+
+
+def _memory_of(r: Report, run: str, pair: LockstepRow | RealtimeResult) -> None:
+    r.memory[run], r.memory[f"{run} baseline"] = pair.memory_runtime, pair.memory_baseline
+
+
+def _main(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    config = ROOT / "configs" / "two_leaders.toml"
+    r.main = m = main_job(ctx, config, load_config(config).steps, 1 if a.quick else 2)
+    ctx.progress(f"main job: {m.ticks_per_s or 0:.0f} ticks/s with its recorder, "
+                 f"recorder {100 * (m.recorder_overhead or 0):.0f} % of the wall time")
+
+
+def _micro(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    ctx.quiet.wait()
+    r.micro = micro(ctx.work)
+
+
+def _lockstep(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    for n in _sizes(a.sizes):
+        variants = tuple(VARIANTS) if not a.quick or n <= 3 else (next(iter(VARIANTS)),)
+        row = lockstep_pair(ctx, n, a.spacing, _duration(a, n), a.seed + n, "ls",
+                            repeats=1 if a.quick else {3: 3, 12: 2}.get(n, 1), variants=variants)
+        r.lockstep.append(row)
+        _memory_of(r, f"lockstep N={n}", row)
+        ctx.progress(f"lockstep N={n}: runtime {row.runtime.ticks_per_s or 0:.1f} t/s, "
+                     f"baseline {row.baseline.ticks_per_s or 0:.1f} t/s")
+
+
+def _realtime(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    for n in _sizes(a.rt_sizes):
+        rt = realtime_pair(ctx, n, a.spacing, 4.0 if a.quick else 10.0, a.seed + n)
+        r.realtime.append(rt)
+        _memory_of(r, f"realtime N={n}", rt)
+        ctx.progress(f"realtime N={n}: p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
+                     f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
+
+
+def _density(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    for n in _sizes(a.density_sizes):
+        row = lockstep_pair(ctx, n, a.density_spacing, _duration(a, n), a.seed + 100 + n,
+                            "dens", mem=False)
+        r.density.append(row)
+        nb, rx = row.neighbourhood, row.received_runtime.received_per_tick_mean
+        ctx.progress(f"density N={n}: rx/tick {rx or 0:.2f}, nbrs "
+                     f"{nb.neighbours_mean if nb else 0:.2f}")
+
+
+def _memory(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    r.import_memory = import_memory()
+    if not r.memory:  # no run sampled it: one N = 12 lockstep pair does
+        _memory_of(r, "lockstep N=12", lockstep_pair(ctx, 12, a.spacing, _duration(a, 12),
+                                                     a.seed + 12, "mem"))
+
+
+def _sim(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    ctx.quiet.wait()  # in-process: the best of 2 or 3, so numba's first load is not timed
+    r.sim = sim_speed(_sizes(a.sim_sizes), repeat=2 if a.quick else 3, machine=r.machine)
+
+
+def _profile(a: argparse.Namespace, ctx: Context, r: Report) -> None:
+    r.profile = profile_section(ctx, 4 if a.quick else 8, a.seed)
+
+
+SECTIONS: dict[str, Callable[[argparse.Namespace, Context, Report], None]] = {
+    "main": _main, "micro": _micro, "lockstep": _lockstep, "realtime": _realtime,
+    "density": _density, "memory": _memory, "sim": _sim, "profile": _profile}
+"""Every section, in the order they run: **main** (``swarm up configs/two_leaders.toml`` as a
+user runs it, with its recorder and with ``--no-record``, spawn to exit), **micro** (per-call
+costs), **lockstep** (ticks/s at N = 3, 12, 50 with CPU per tick per role, beside the
+baseline, and the variants), **realtime** (N = 12 and 3 at 50 Hz: state -> cmd latency beside
+the baseline's, idle or with ``--load N``), **density** (N = 3 .. 50 at 400 cm: pose messages
+received per agent per tick against the neighbourhood), **memory** (every process by role,
+mid-run; a fresh interpreter per import set), **sim** (``swarm sim`` robot-steps/s, in-process
+and as the whole command) and **profile** (py-spy, when installed, and the tick anatomy)."""

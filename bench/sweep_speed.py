@@ -7,7 +7,8 @@ Three figures per run: the sweep's own rate as it prints it (first submission to
 the workers' start, numba's cache load in each, and every point); the command's wall time
 (Python start, imports, the points' validation, the runs, the table, the plots); and the CPU
 time of the command and its workers (on a shared machine the least load-dependent of the
-three). Writes ``bench/results/sweep_speed.json``.
+three; the pool waits for its workers, so theirs are counted). Writes
+``bench/results/sweep_speed.json``.
 
     python bench/sweep_speed.py [--jobs 1,2] [--seeds 4,16] [--duration 120]
 """
@@ -26,9 +27,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "bench" / "results" / "sweep_speed.json"
 GRID = ["--set", "formation.k_a=0.5,0.75,1,1.5", "--set", "tracking.k1=0.5,1,1.5,2"]
-_LINE = re.compile(r"^(\d+) points: (\d+) run now on .* in ([\d.]+) s", re.M)
+
+
+def _cpu() -> float:
+    """CPU seconds (user + system) of the finished children."""
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
 
 
 def measure(jobs: int, duration: float, seeds: int) -> dict[str, float]:
@@ -38,25 +43,17 @@ def measure(jobs: int, duration: float, seeds: int) -> dict[str, float]:
                str(ROOT / "configs" / "two_leaders.toml"), *GRID, "--seeds", str(seeds), "--set",
                f"run.duration={duration:g}", "--jobs", str(jobs), "--no-progress", "-o",
                str(Path(tmp) / "s")]
-        cpu0 = _children_cpu()
-        t0 = time.perf_counter()
+        cpu0, t0 = _cpu(), time.perf_counter()
         done = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=ROOT)
-        wall = time.perf_counter() - t0
-        cpu = _children_cpu() - cpu0
-    if done.returncode != 0 or (m := _LINE.search(done.stdout)) is None:
+        wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
+    m = re.search(r"^(\d+) points: (\d+) run now on .* in ([\d.]+) s", done.stdout, re.M)
+    if done.returncode != 0 or m is None:
         raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
     points, sweep_s = int(m.group(2)), float(m.group(3))
     return {"jobs": jobs, "points": points, "sweep_s": sweep_s, "command_s": wall,
             "cpu_s": cpu, "points_per_min_sweep": 60 * points / sweep_s,
             "points_per_min_command": 60 * points / wall,
             "points_per_cpu_min": 60 * points / cpu}
-
-
-def _children_cpu() -> float:
-    """CPU seconds (user + system) of the finished children: the command and its workers
-    (the pool waits for its workers, so theirs are counted in the command's)."""
-    use = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return use.ru_utime + use.ru_stime
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=120.0, help="simulated seconds a point")
     ap.add_argument("--seeds", default="4",
                     help="seeds per point, comma-separated: one sweep of 16 x S points each")
-    ap.add_argument("-o", "--output", type=Path, default=RESULTS)
+    ap.add_argument("-o", "--output", type=Path,
+                    default=ROOT / "bench" / "results" / "sweep_speed.json")
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
     rows = [measure(int(j), args.duration, int(s))

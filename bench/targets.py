@@ -1,4 +1,5 @@
-"""The brief's targets, each defined once: what is measured, the threshold, the baseline.
+"""The brief's targets, each defined once (:data:`TARGETS`): what is measured, the threshold,
+the baseline's same figure.
 
 :func:`evaluate` checks every target against a :class:`~bench.results.Report`; the report
 shows the verdicts of a section's targets beside its rows (by :attr:`Target.where`) and
@@ -11,18 +12,14 @@ from __future__ import annotations
 import operator
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
 from typing import Any, Literal
 
 from .results import LockstepRow, RealtimeResult, Report, SimRow, TargetResult
 from .sections import PEERS
 from .sim_speed import TARGET as SIM_TARGET
 
-__all__ = ["TARGETS", "Target", "evaluate", "verdicts"]
-
-Figure = Callable[[Report], float | None]
-_OPS: dict[str, Callable[[float, float], bool]] = {
-    ">=": operator.ge, "<=": operator.le, "<": operator.lt}
+Figure = Callable[[Report], Any]
+_OPS = {">=": operator.ge, "<=": operator.le, "<": operator.lt}
 
 
 @dataclass(frozen=True)
@@ -36,7 +33,7 @@ class Target:
     baseline: Figure | None = None  # the bare baseline's same figure, shown beside it
     ratio_vs_baseline: bool = False  # the value is a ratio to the baseline's
     where: str = ""  # the row the verdict is shown beside: "lockstep N=3", "memory", ...
-    detail: Callable[[Report], str] | None = None
+    detail: Figure | None = None  # words beside the verdict
 
     @property
     def requirement(self) -> str:
@@ -46,48 +43,36 @@ class Target:
     def check(self, r: Report) -> TargetResult | None:
         v = self.value(r)
         section, _, n = self.where.partition(" N=")
-        if v is None and not _RAN[section](r, int(n or 0)):
+        rows = getattr(r, section)  # did the section run (then a missing figure is a miss)?
+        ran = any(int(n) == x.N for x in rows) if n else (
+            len(rows) >= 2 if section == "density" else bool(rows))
+        if v is None and not ran:
             return None
         return TargetResult(
             name=self.name, quantity=self.quantity, requirement=self.requirement, value=v,
             baseline=None if self.baseline is None else self.baseline(r),
             met=v is not None and _OPS[self.op](v, self.threshold),
-            detail="" if self.detail is None else self.detail(r))
+            detail="" if self.detail is None else self.detail(r) or "")
 
 
-_RAN: dict[str, Callable[[Report, int], bool]] = {
-    "lockstep": lambda r, n: any(n == x.N for x in r.lockstep),
-    "realtime": lambda r, n: any(n == x.N for x in r.realtime),
-    "density": lambda r, n: len(r.density) >= 2, "memory": lambda r, n: bool(r.memory),
-    "main": lambda r, n: r.main is not None, "sim": lambda r, n: bool(r.sim)}
-"""Whether a target's section ran (then a figure missing from it is a miss)."""
+def _at(section: str, n: int, figure: Callable[[Any], Any], path: str = "") -> Figure:
+    """A figure of the section's row at N = n (sim rows: on ``path``); None: no such row."""
+    def at(x: Any) -> bool:
+        return (x.n, x.path) == (n, path) if path else bool(n == x.N)
+
+    return lambda r: next((figure(x) for x in getattr(r, section) if at(x)), None)
 
 
-def _ls(n: int, figure: Callable[[LockstepRow], float | str | None]) -> Callable[[Report], Any]:
-    """A figure of the lockstep row at N = n (None: no such row)."""
-    return lambda r: next((figure(x) for x in r.lockstep if n == x.N), None)
-
-
-def _rt(n: int, figure: Callable[[RealtimeResult], float | str | None]
-        ) -> Callable[[Report], Any]:
-    return lambda r: next((figure(x) for x in r.realtime if n == x.N), None)
-
-
-def _sim(n: int, path: str, figure: Callable[[SimRow], float | str | None]
-         ) -> Callable[[Report], Any]:
-    return lambda r: next((figure(x) for x in r.sim if x.n == n and x.path == path), None)
-
-
-def _text(figure: Callable[[Report], Any]) -> Callable[[Report], str]:
-    return lambda r: figure(r) or ""
-
-
-def _main(figure: Literal["ticks_per_s", "recorder_overhead"]) -> Figure:
+def _main(figure: str) -> Figure:
     return lambda r: None if r.main is None else getattr(r.main, figure)
 
 
-def _over(a: float | None, b: float | None) -> float | None:
+def over(a: float | None, b: float | None) -> float | None:
     return a / b if a and b else None
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.1f}"
 
 
 def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
@@ -101,22 +86,12 @@ def _best_bare(row: LockstepRow) -> tuple[str, float | None]:
 
 def _best_ratio(row: LockstepRow) -> float | None:
     """The runtime's tick time over the best bare topology's."""
-    return _over(_best_bare(row)[1], row.runtime.ticks_per_s)
+    return over(_best_bare(row)[1], row.runtime.ticks_per_s)
 
 
 def _best_detail(row: LockstepRow) -> str:
     name, tps = _best_bare(row)
     return f"against {name} ({tps or 0:.1f} ticks/s)"
-
-
-def _latency_ratio(rt: RealtimeResult, stat: Literal["p99_ms", "max_ms"]) -> float | None:
-    """The runtime's figure over the baseline's of the same run (router stamps)."""
-    mine, bare = getattr(rt.runtime.router, stat), getattr(rt.baseline.router, stat)
-    return mine / bare if mine is not None and bare else None
-
-
-def _f(v: float | None) -> str:
-    return "-" if v is None else f"{v:.1f}"
 
 
 def _late_detail(rt: RealtimeResult) -> str:
@@ -134,12 +109,13 @@ def _density(r: Report) -> tuple[LockstepRow, LockstepRow] | None:
 
 
 def _rx(row: LockstepRow) -> float | None:
+    """Pose messages received per agent per tick."""
     return row.received_runtime.received_per_tick_mean
 
 
 def _rx_off_block(r: Report) -> float | None:
-    """|rx - block peers| / (block peers + 1) at the largest N (rx: pose messages received
-    per agent per tick; < 0.05: within 5 % of the block, plus 0.05 messages)."""
+    """|rx - block peers| / (block peers + 1) at the largest N (< 0.05: within 5 % of the
+    block, plus 0.05 messages)."""
     if (ends := _density(r)) is None or ends[1].neighbourhood is None:
         return None
     b, rx = ends[1].neighbourhood.block_peers_mean, _rx(ends[1])
@@ -182,45 +158,54 @@ def _sim_detail(row: SimRow) -> str:
     return f"the simulation itself {row.inproc_rate:,.0f} robot-steps/s; baseline: --exact"
 
 
-_RATIOS: tuple[tuple[str, Literal["p99_ms", "max_ms"]], ...] = (
-    ("p99", "p99_ms"), ("worst", "max_ms"))
-"""The realtime figures held to 1.3x the baseline's (issue 20): the p99 and the worst."""
+def _latency_ratio(stat: str) -> Callable[[RealtimeResult], float | None]:
+    """The runtime's figure over the baseline's of the same run (router stamps)."""
+    def ratio(rt: RealtimeResult) -> float | None:
+        mine, bare = getattr(rt.runtime.router, stat), getattr(rt.baseline.router, stat)
+        return mine / bare if mine is not None and bare else None
+
+    return ratio
+
+
 _LAT = "of router stamp of cmd(i,k) - router stamp of state(i,k)"
 TARGETS: tuple[Target, ...] = (
     Target("main job >= 1000 ticks/s", "swarm up configs/two_leaders.toml with its recorder: "
            "ticks / wall time from spawn to exit (start-up and summary included)",
            ">=", 1000, _main("ticks_per_s"), " ticks/s",
-           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="main"),
+           baseline=_at("lockstep", 3, lambda x: x.baseline.ticks_per_s), where="main"),
     Target("main job tick time <= 1.5x baseline",
            "the main job's wall time per tick (start-up included) / the best bare topology's "
            "tick time at N=3 (lockstep section)", "<=", 1.5,
-           lambda r: _over(_ls(3, lambda x: _best_bare(x)[1])(r), _main("ticks_per_s")(r)),
+           lambda r: over(_at("lockstep", 3, lambda x: _best_bare(x)[1])(r),
+                           _main("ticks_per_s")(r)),
            ratio_vs_baseline=True, where="main"),
     Target("recorder <= 15 % of the main job", "(wall with the recorder - wall with "
            "--no-record) / wall with the recorder, the main job",
            "<=", 0.15, _main("recorder_overhead"), where="main"),
     Target("lockstep N=3 >= 1000 ticks/s",
            "steady-state ticks/s of swarm up (world/clock, router stamps), N=3, lockstep",
-           ">=", 1000, _ls(3, lambda x: x.runtime.ticks_per_s), " ticks/s",
-           baseline=_ls(3, lambda x: x.baseline.ticks_per_s), where="lockstep N=3"),
+           ">=", 1000, _at("lockstep", 3, lambda x: x.runtime.ticks_per_s), " ticks/s",
+           baseline=_at("lockstep", 3, lambda x: x.baseline.ticks_per_s), where="lockstep N=3"),
     *(Target(f"lockstep N={n} tick time <= 1.5x baseline",
              f"tick time of swarm up / tick time of the best bare-Zenoh topology measured "
              f"(the baseline, or its agents-as-peers variant where run), N={n}",
-             "<=", 1.5, _ls(n, _best_ratio), ratio_vs_baseline=True,
-             where=f"lockstep N={n}", detail=_text(_ls(n, _best_detail)))
+             "<=", 1.5, _at("lockstep", n, _best_ratio), ratio_vs_baseline=True,
+             where=f"lockstep N={n}", detail=_at("lockstep", n, _best_detail))
       for n in (3, 12)),
     Target("lockstep N=50 >= 0.8x baseline ticks/s",
            "ticks/s of swarm up / ticks/s of the best bare-Zenoh topology measured, N=50, "
-           "lockstep", ">=", 0.8, _ls(50, lambda x: 1.0 / b if (b := _best_ratio(x)) else None),
+           "lockstep", ">=", 0.8, _at("lockstep", 50, lambda x: over(1.0, _best_ratio(x))),
            ratio_vs_baseline=True, where="lockstep N=50"),
     Target("realtime N=12 state->cmd p99 < 5 ms", f"p99 {_LAT}, N=12, realtime",
-           "<", 5.0, _rt(12, lambda x: x.runtime.router.p99_ms), " ms",
-           baseline=_rt(12, lambda x: x.baseline.router.p99_ms), where="realtime N=12"),
+           "<", 5.0, _at("realtime", 12, lambda x: x.runtime.router.p99_ms), " ms",
+           baseline=_at("realtime", 12, lambda x: x.baseline.router.p99_ms),
+           where="realtime N=12"),
     *(Target(f"realtime N={n} state->cmd {what} <= 1.3x baseline",
              f"{what} {_LAT} of swarm up / the bare baseline's of the same run, N={n}, 50 Hz",
-             "<=", 1.3, _rt(n, partial(_latency_ratio, stat=stat)), ratio_vs_baseline=True,
-             where=f"realtime N={n}", detail=_text(_rt(n, _late_detail)))
-      for n in (12, 3) for what, stat in _RATIOS),
+             "<=", 1.3, _at("realtime", n, _latency_ratio(stat)), ratio_vs_baseline=True,
+             where=f"realtime N={n}", detail=_at("realtime", n, _late_detail))
+      # issue 20: the p99 and the worst held to 1.3x the baseline's
+      for n in (12, 3) for what, stat in (("p99", "p99_ms"), ("worst", "max_ms"))),
     Target("pose rx/tick follows the 3x3 block",
            "|pose msgs received per agent per tick - peers in its 3x3 block| / (block + 1), "
            "largest N of the density runs",
@@ -231,9 +216,9 @@ TARGETS: tuple[Target, ...] = (
     *(Target(f"swarm sim N={n} >= 10^6 robot-steps/s",
              f"robot-steps / wall time of the whole `swarm sim` command (start-up, file and "
              f"summary included), `swarm gen {n} --seed 1 --duration 20`",
-             ">=", SIM_TARGET, _sim(n, "vectorized", lambda x: x.command_rate),
-             " robot-steps/s", baseline=_sim(n, "exact", lambda x: x.command_rate),
-             where="sim", detail=_text(_sim(n, "vectorized", _sim_detail)))
+             ">=", SIM_TARGET, _at("sim", n, lambda x: x.command_rate, "vectorized"),
+             " robot-steps/s", baseline=_at("sim", n, lambda x: x.command_rate, "exact"),
+             where="sim", detail=_at("sim", n, _sim_detail, "vectorized"))
       for n in (100, 1000)),
     Target("agent RSS <= 50 MB", "largest RSS of an agent process of swarm up, sampled mid-run",
            "<=", 50.0, _agent_rss(False), " MB", baseline=_agent_rss(True), where="memory"),

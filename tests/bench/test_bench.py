@@ -14,7 +14,16 @@ import pytest
 
 from bench.bare import BarePlan
 from bench.harness import ROOT, Quiet, write_config
-from bench.measure import CpuSnapshot, Heard, ProcCpu, clock_stats, cpu_per_tick, latency, pct
+from bench.measure import (
+    CpuSnapshot,
+    Heard,
+    ProcCpu,
+    clock_stats,
+    cpu_per_tick,
+    final_clock,
+    latency,
+    pct,
+)
 from bench.results import LockstepRow, Received, Report, RunSummary, SimRow
 from bench.sections import LOCKSTEP_RUNTIME, PEERS, Context, lockstep_pair
 from bench.targets import TARGETS, evaluate, verdicts
@@ -60,7 +69,8 @@ def test_clock_stats_uses_router_stamps_over_the_steady_window() -> None:
     assert s.stamp == "router"
     assert s.ticks_per_s == pytest.approx(500, rel=1e-6)
     assert s.tick_ms_p50 == pytest.approx(2.0, rel=1e-4)
-    assert s.final_clock_t == pytest.approx(0.4)  # the arrival, not the router's stamp
+    clock = _clock(list(range(100)), 0.002)
+    assert final_clock(clock) == pytest.approx(0.4)  # the arrival, not the router's stamp
     arrival = clock_stats(_clock(list(range(100)), 0.002, stamped=False), steps=100)
     assert arrival.stamp == "observer arrival"
     assert arrival.ticks_per_s == pytest.approx(250, rel=1e-6)

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from bench.__main__ import header
-from bench.measure import _PHASES
+from bench.measure import PHASES
 from bench.micro import IMPORT_SETS
 from bench.results import Report
 from bench.sections import (
@@ -86,7 +86,7 @@ def test_the_headers_and_the_names_runs_are_filed_under_stay() -> None:
         "+ zenoh, swarm.messages (msgspec; pydantic via swarm.config)",
         "agent role imports (agents.agent)", "+ an open client session (no router)",
         "bare baseline imports (bench.bare)"]
-    assert list(_PHASES) == [
+    assert list(PHASES) == [
         "clock -> last state (world publishes)",
         "first state -> first pose (agent wakes, publishes)", "first pose -> last pose",
         "last pose -> first cmd (peer wait + control)", "first cmd -> last cmd",
