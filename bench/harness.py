@@ -39,19 +39,9 @@ from swarm.wire.cells import cell_size
 from swarm.wire.codec import decode_any
 from swarm.wire.keys import Keys
 
+from . import measure
 from .bare import LOWLATENCY, BarePlan
-from .measure import (
-    CpuSnapshot,
-    Heard,
-    Pids,
-    Topic,
-    clock_stats,
-    cpu_per_tick,
-    cpu_snapshot,
-    final_clock,
-    memory_by_role,
-    steal_share,
-)
+from .measure import CpuSnapshot, Heard, Pids, Topic
 from .results import CpuUsage, Profiled, RoleMemory, RunSummary
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -344,7 +334,7 @@ class _Launch:
                         None)
             if live is not None:
                 r.startup_s = live - self.t0
-                if (final := final_clock(r.heard[Topic.CLOCK])) is not None:
+                if (final := measure.final_clock(r.heard[Topic.CLOCK])) is not None:
                     r.wall_ticks_per_s = self.bc.plan.steps / (final - live)
             r.trajectory = self.out / "trajectory.npz"
         for p in self.procs if self.side.bare else ():
@@ -368,7 +358,7 @@ def run(bc: BenchConfig, side: Side, out: Path, topics: Iterable[Topic] = (), *,
     quiet.wait()
     launch = _Launch(bc, side, run_id, out)
     times0, timed_out, obs = psutil.cpu_times(), False, None
-    marks: list[tuple[int, CpuSnapshot]] = []
+    marks: list[tuple[int, CpuSnapshot | None]] = []
     memory: dict[str, RoleMemory] = {}
     profiled: Profiled | None = None
     try:
@@ -382,9 +372,9 @@ def run(bc: BenchConfig, side: Side, out: Path, topics: Iterable[Topic] = (), *,
             tick, roles = obs.last_tick, launch.roles()
             done, every = max(0, tick) / bc.plan.steps, roles | launch.others
             if cpu and len(marks) < 2 and len(roles) >= 2 and done >= (0.15, 0.85)[len(marks)]:
-                marks.append((tick, cpu_snapshot(every)))
+                marks.append((tick, measure.cpu_snapshot(every)))
             if mem_at is not None and not memory and done >= mem_at:
-                memory = memory_by_role(every)
+                memory = measure.memory_by_role(every)
             if profile is not None and done >= profile[0]:
                 profiled = profile[1](roles, launch.others)
     finally:
@@ -392,10 +382,11 @@ def run(bc: BenchConfig, side: Side, out: Path, topics: Iterable[Topic] = (), *,
         for link in (None if obs is None else obs.link, launch.router):
             if link is not None:
                 link.close()
-    r = RunResult(heard=obs.heard, clock=clock_stats(obs.heard[Topic.CLOCK], bc.plan.steps),
-                  cpu=cpu_per_tick(marks[0][1], marks[1][1], marks[1][0] - marks[0][0])
-                  if len(marks) == 2 else None, memory=memory,
-                  profile=profiled, steal=steal_share(times0, psutil.cpu_times()),
+    (k0, a), (k1, b) = marks if len(marks) == 2 else [(0, None), (0, None)]
+    r = RunResult(heard=obs.heard, clock=measure.clock_stats(obs.heard[Topic.CLOCK],
+                                                             bc.plan.steps),
+                  cpu=measure.cpu_per_tick(a, b, k1 - k0) if a and b else None, memory=memory,
+                  profile=profiled, steal=measure.steal_share(times0, psutil.cpu_times()),
                   timed_out=timed_out, rc=launch.main.popen.returncode,
                   stdout=launch.main.text())
     launch.finish(r)

@@ -1,6 +1,7 @@
 """The benchmark's own logic, without starting any run (but the last test, which runs one
 lockstep pair through the harness): configs and plans, tick and latency statistics from
-what an observer heard, CPU per tick, the targets, the bare baseline's imports."""
+what an observer heard, CPU per tick, the targets, the printed report, the bare baseline's
+imports."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from bench.measure import (
     latency,
     pct,
 )
+from bench.report import print_report
 from bench.results import LockstepRow, Received, Report, RunSummary, SimRow
 from bench.sections import LOCKSTEP_RUNTIME, PEERS, Context, lockstep_pair
 from bench.targets import TARGETS, evaluate, verdicts
@@ -152,6 +154,20 @@ def test_tick_time_is_against_the_faster_bare_topology_and_sim_rates_the_command
     assert s.value == pytest.approx(8e5) and s.baseline == pytest.approx(1e4) and not s.met
     assert "2,000,000" in s.detail
     assert got["swarm sim N=100 >= 10^6 robot-steps/s"].value is None  # measured, missed
+
+
+def test_the_report_prints_every_row_and_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    row = _row(1000.0, 1200.0, variants={PEERS: _summary(1600.0)})
+    sim = [SimRow(n=100, path=p, config="g", ticks=2000, robot_steps=200_000, command_s=c,
+                  inproc_sim_s=i) for p, c, i in (("vectorized", 1.25, 0.08), ("exact", 10.0, 8.0))]
+    report = Report(code={"commit": "abc", "uncommitted_runtime_changes": []}, machine={},
+                    commands={}, lockstep=[row], sim=sim)
+    report.targets = evaluate(report)
+    print_report(report)
+    out = capsys.readouterr().out
+    assert "1000.0" in out and "1200.0" in out and "1600.0" in out  # runtime, bare, variant
+    assert f"bare + {PEERS}" in out and "x100.0" in out  # the sim speed-ups, from the rows
+    assert "160000" in out and "lockstep N=3 tick time <= 1.5x baseline" in out
 
 
 @pytest.mark.slow
