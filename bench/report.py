@@ -80,6 +80,7 @@ def _lockstep(r: Report, title: str, rows: list[LockstepRow], section: str) -> N
         table(sides, [(f"N={row.N}", "0", 0), ("t/s", "1.ticks_per_s", 1),
                       ("p50 ms", "1.tick_ms_p50", 2), ("p99 ms", "1.tick_ms_p99", 2),
                       ("runs t/s", lambda x: ", ".join(f(v) for v in x[1].ticks_per_s_runs), 0),
+                      ("wall t/s", "1.wall_ticks_per_s", 1), ("start-up s", "1.startup_s", 2),
                       ("CPU ms/tick", "1.cpu.ours_ms_per_tick", 2),
                       ("sys", "1.cpu.ours_sys_fraction", 2),
                       ("cores ours", "1.cpu.cores_busy_ours", 2),
