@@ -272,6 +272,14 @@ def _memory_of(r: Report, run: str, pair: LockstepRow | RealtimeResult) -> None:
     r.memory[run], r.memory[f"{run} baseline"] = pair.memory_runtime, pair.memory_baseline
 
 
+def _file(ctx: Context, r: Report, section: str, pair: LockstepRow | RealtimeResult,
+          said: str) -> None:
+    """A pair into its section and its memory into the memory section; a progress line."""
+    getattr(r, section).append(pair)
+    _memory_of(r, f"{section} N={pair.N}", pair)
+    ctx.progress(f"{section} N={pair.N}: {said}")
+
+
 def _main(a: argparse.Namespace, ctx: Context, r: Report) -> None:
     config = ROOT / "configs" / "two_leaders.toml"
     r.main = m = main_job(ctx, config, load_config(config).steps, 1 if a.quick else 2)
@@ -289,19 +297,15 @@ def _lockstep(a: argparse.Namespace, ctx: Context, r: Report) -> None:
         variants = tuple(VARIANTS) if not a.quick or n <= 3 else (next(iter(VARIANTS)),)
         row = lockstep_pair(ctx, n, a.spacing, _duration(a, n), a.seed + n, "ls",
                             repeats=1 if a.quick else {3: 3, 12: 2}.get(n, 1), variants=variants)
-        r.lockstep.append(row)
-        _memory_of(r, f"lockstep N={n}", row)
-        ctx.progress(f"lockstep N={n}: runtime {row.runtime.ticks_per_s or 0:.1f} t/s, "
-                     f"baseline {row.baseline.ticks_per_s or 0:.1f} t/s")
+        _file(ctx, r, "lockstep", row, f"runtime {row.runtime.ticks_per_s or 0:.1f} t/s, "
+                                       f"baseline {row.baseline.ticks_per_s or 0:.1f} t/s")
 
 
 def _realtime(a: argparse.Namespace, ctx: Context, r: Report) -> None:
     for n in _sizes(a.rt_sizes):
         rt = realtime_pair(ctx, n, a.spacing, 4.0 if a.quick else 10.0, a.seed + n)
-        r.realtime.append(rt)
-        _memory_of(r, f"realtime N={n}", rt)
-        ctx.progress(f"realtime N={n}: p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
-                     f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
+        _file(ctx, r, "realtime", rt, f"p99 {rt.runtime.router.p99_ms or 0:.2f} ms, "
+                                      f"baseline {rt.baseline.router.p99_ms or 0:.2f} ms")
 
 
 def _density(a: argparse.Namespace, ctx: Context, r: Report) -> None:
