@@ -70,6 +70,18 @@ def _drain(inbox: Inbox, rec: Recording) -> None:
             return
 
 
+def _await_last_commands(inbox: Inbox, rec: Recording, limit: float) -> None:
+    """After the final clock (lockstep), keep writing until the last tick's command of every
+    live robot is in the log (:attr:`Recording.last_commands_missing`), at most ``limit`` s
+    (a command the world missed its deadline for never comes)."""
+    until = time.monotonic() + limit
+    while rec.last_commands_missing and (left := until - time.monotonic()) > 0:
+        try:
+            rec.add(inbox.get(timeout=left))
+        except queue.Empty:
+            return
+
+
 def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | None:
     """Before any session: the log file (its header written, with the config's bytes as the
     role checked and read them), so a bad output path is reported before the run. If the role
@@ -164,6 +176,7 @@ def record(role: Role, args: argparse.Namespace) -> int:
             role.log_refusals()
             if ended:
                 stopped_by = "end of run"
+                _await_last_commands(inbox, rec, role.cfg.lockstep.deadline)
                 break
         else:
             stopped_by = role.stopped_by or stopped_by

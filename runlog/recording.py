@@ -32,7 +32,7 @@ from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.codec import decode, decode_any, encode, model_schema_bytes, schema_name
 from swarm.wire.keys import Keys, Kind, model_for, parse
-from swarm.wire.messages import Message, MessageError, WorldClock
+from swarm.wire.messages import Message, MessageError, WheelCommand, WorldClock
 
 from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
@@ -163,6 +163,9 @@ class Recording:
         """With ``keep_trajectory``: the recorded states, commands and references, for the
         run's Trajectory."""
         self._sim_ns = 0
+        self._final_live: set[int] = set()
+        self._last_commands: set[int] = set()
+        """The robots whose command of the run's last tick is written."""
         self._last_flush = time.monotonic()
         self.counts = {"samples": 0, "malformed": 0, "unknown_key": 0, "liveliness": 0,
                        "ros2": 0}
@@ -235,13 +238,24 @@ class Recording:
         (not at its last tick) is kept, and reported as a diagnostic, but ends nothing."""
         self._message(s, clock)
         if clock.tick == self.cfg.steps:
+            self._final_live = set(clock.live)
             return True
         self._malformed(s, f"{s.topic}: a final clock at tick {clock.tick}, but the run has "
                            f"{self.cfg.steps} ticks: not taken as the end of the run")
         return False
 
+    @property
+    def last_commands_missing(self) -> set[int]:
+        """Lockstep, after the final clock: the live robots whose command of the last tick is
+        not in the log yet. The world publishes its final clock once it has them, but they
+        come to the recorder from the agents, the clock from the world: the router may hand
+        the clock on first."""
+        return self._final_live - self._last_commands if self.lockstep else set()
+
     def _message(self, s: Sample, msg: Message) -> None:
         self.counts["samples"] += 1
+        if isinstance(msg, WheelCommand) and msg.tick == self.cfg.steps:
+            self._last_commands.add(msg.id)
         model = type(msg)
         ns = self._log_time(getattr(msg, "t", None), s.wall)
         self._write(s.topic, schema_name(model), model_schema_bytes(model), ns, s.payload,
