@@ -59,6 +59,7 @@ __all__ = [
     "decode",
     "encode",
     "endpoint_token",
+    "first_deliveries",
     "gid_of",
     "node_token",
     "open_robots_session",
@@ -196,6 +197,19 @@ class Once:
             if len(seen) > 2 * self.WINDOW:
                 self._seen[att.gid] = {q for q in seen if q > newest - self.WINDOW}
             return True
+
+
+def first_deliveries(on_sample: Callable[[zenoh.Sample], None]
+                     ) -> Callable[[zenoh.Sample], None]:
+    """``on_sample`` for the first delivery of each publication only (:class:`Once`): the
+    callback of a topic's subscribers on every router's session."""
+    once = Once()
+
+    def first_only(sample: zenoh.Sample) -> None:
+        if once.first(sample):
+            on_sample(sample)
+
+    return first_only
 
 
 def encode(msg: Any, ros_type: str) -> bytes:
@@ -362,11 +376,8 @@ class Ros2Node(Closing):
                   qos: str = QOS_BEST_EFFORT) -> None:
         """Decode each sample of the topic, from any router (once: :class:`Once`), and hand
         it on; a malformed one is counted."""
-        once = Once()
 
         def on_sample(sample: zenoh.Sample) -> None:
-            if not once.first(sample):
-                return
             try:
                 msg = decode(sample.payload.to_bytes(), ros_type)
             except SerdeError:
@@ -375,10 +386,10 @@ class Ros2Node(Closing):
                 return
             on_message(msg)
 
-        key = topic_key(self.domain_id, topic, ros_type)
+        key, first_only = topic_key(self.domain_id, topic, ros_type), first_deliveries(on_sample)
         for via, session in enumerate(self._sessions):  # wherever the publisher is
             token = self._token("MS", topic, ros_type, qos, via)
-            self._keep += [session.declare_subscriber(key, on_sample),
+            self._keep += [session.declare_subscriber(key, first_only),
                            session.liveliness().declare_token(token)]
 
     # -- the recorder's listener: what passes on the robots' router, as it is --------------
@@ -388,17 +399,15 @@ class Ros2Node(Closing):
         stamp of it (ns since the Unix epoch; None without one), from every router. No graph
         token: a recording of what passes (the robots' poses, the bridge's commands), not a
         subscription. Each publication once (:class:`Once`)."""
-        once = Once()
 
         def on_sample(sample: zenoh.Sample) -> None:
-            if not once.first(sample):
-                return
             ts = sample.timestamp
             on_raw(sample.payload.to_bytes(),
                    None if ts is None else ts.get_time_as_ntp64().as_nanos())
 
         key = topic_key(self.domain_id, topic, ros_type)
-        self._keep += [session.declare_subscriber(key, on_sample) for session in self._sessions]
+        first_only = first_deliveries(on_sample)
+        self._keep += [session.declare_subscriber(key, first_only) for session in self._sessions]
 
     def close(self) -> None:
         for session in self._sessions:

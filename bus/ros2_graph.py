@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import zenoh
 
-from .ros2 import Once, gid_of, open_robots_session, topic_key, watch_graph
+from .ros2 import first_deliveries, gid_of, open_robots_session, topic_key, watch_graph
 from .session import SessionError
 
 __all__ = ["Change", "Endpoint", "Graph", "GraphReader", "parse_token", "qos_text",
@@ -209,18 +209,15 @@ class GraphReader:
 
     def watch_topic(self, topic: str, ros_type: str) -> None:
         """Count the samples on a topic (its key of this type and hash), from any router, each
-        publication once (:class:`bus.ros2.Once`)."""
+        publication once (:func:`bus.ros2.first_deliveries`)."""
         self._arrivals.setdefault(topic, [])
-        once = Once()
 
-        def arrived(sample: zenoh.Sample) -> None:
-            if not once.first(sample):
-                return
+        def arrived(_: zenoh.Sample) -> None:
             with self._lock:
                 self._arrivals[topic].append(self.clock())
 
-        key = topic_key(self.domain_id, topic, ros_type)
-        self._keep += [s.declare_subscriber(key, arrived) for s in self._sessions]
+        key, first_only = topic_key(self.domain_id, topic, ros_type), first_deliveries(arrived)
+        self._keep += [s.declare_subscriber(key, first_only) for s in self._sessions]
 
     def arrivals(self, topic: str) -> list[float]:
         """When each sample of a watched topic arrived (monotonic s)."""

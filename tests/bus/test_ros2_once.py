@@ -12,7 +12,7 @@ from typing import ClassVar
 import pytest
 import zenoh
 
-from bus import ros2, ros2_graph
+from bus import ros2
 from bus.ros2 import Attachment, Once, Ros2Node, decode, open_robots_session, topic_key
 from bus.ros2_graph import GraphReader
 from bus.session import free_port, open_session, zenoh_config
@@ -76,8 +76,7 @@ def test_linked_routers_deliver_twice_and_each_publication_is_taken_once(
     a, b = linked
     cond = _Counted.cond
     _Counted.verdicts = []
-    monkeypatch.setattr(ros2, "Once", _Counted)
-    monkeypatch.setattr(ros2_graph, "Once", _Counted)
+    monkeypatch.setattr(ros2, "Once", _Counted)  # what first_deliveries makes, every reader
     heard: list[list[int]] = [[], []]  # the sequences each session hears, without Once
     taken: list[int] = []  # the sequences the reader handed on
 
