@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
+from swarm.config.safety import SafetyConfig, safety_problems
 from swarm.wire.keys import ROLES, Kind, route_of
 from swarm.wire.messages import LIMIT
 
@@ -270,6 +271,8 @@ class Config(_Model):
     ros2: Ros2Config = Ros2Config()
     realism: RealismConfig = RealismConfig()
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
+    safety: SafetyConfig | None = None
+    """The barrier-certificate safety filter (:mod:`swarm.law.safety`); None: off."""
 
     @property
     def robot_ids(self) -> list[int]:
@@ -361,6 +364,12 @@ def _physics_problems(cfg: Config) -> list[str]:
         "")
     problems += ros2_problems(cfg.ros2, source=source, realtime=cfg.run.mode is Mode.REALTIME,
                               time_scale=cfg.realtime.time_scale, robot_ids=real)
+    sf = cfg.safety
+    problems += safety_problems(
+        sf, r_d=pot.r_d, R_s=pot.R_s, axle_length=cfg.robot.axle_length,
+        v_max=cfg.robot.max_speed, ids=ids, real_robots=real, require=cfg.ros2.require_safety,
+        close_starts=starts_within([r.start[:2] for r in cfg.robots], sf.radius)
+        if sf is not None and sf.radius > 0 else [])
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):

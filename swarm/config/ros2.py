@@ -105,6 +105,8 @@ class Ros2Config(_Table):
     zenoh: dict[str, Any] = {}
     """Zenoh settings (json5 keys) for the session on the robots' router, e.g. its TLS or
     user/password if the lab has set them; never the run's."""
+    require_safety: bool = False
+    """Refuse a config with real robots and no ``[safety]`` (a lab that mandates a filter)."""
 
     @property
     def pose_frame(self) -> Literal["shared", "start"]:

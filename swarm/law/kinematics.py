@@ -14,22 +14,16 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarm.law.wheels import saturate
+
 __all__ = ["arc", "integrate", "saturate", "saturate_wheels"]
 
 F64 = NDArray[np.float64]
 
 
-def saturate(w: float, limit: float) -> float:
-    """A wheel speed clipped to [-limit, limit], as a motor saturates.
-
-    Clipping is monotone, so the sign of u (∝ ω_e - ω_d) is kept: the formation law still
-    only moves a robot down the potential.
-    """
-    return min(max(w, -limit), limit)
-
-
 def saturate_wheels(w_left: ArrayLike, w_right: ArrayLike, limit: float) -> tuple[F64, F64]:
-    """:func:`saturate` over arrays (clipping rounds nothing, so it is the same to the bit)."""
+    """:func:`swarm.law.wheels.saturate` (re-exported here) over arrays (clipping rounds
+    nothing, so it is the same to the bit)."""
     return (
         np.clip(np.asarray(w_left, dtype=float), -limit, limit),
         np.clip(np.asarray(w_right, dtype=float), -limit, limit),

@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
+from swarm.config.safety import reach
+
 if TYPE_CHECKING:
     from swarm.config.model import Config, PotentialConfig
 
-__all__ = ["COLLISION_MARGIN", "NO_ACTUATION", "Actuation", "Body", "Field", "Gains",
-           "LawParams", "coefficients"]
+__all__ = ["COLLISION_MARGIN", "NO_ACTUATION", "NO_SAFETY", "Actuation", "Body", "Field",
+           "Gains", "LawParams", "Safety", "coefficients"]
 
 COLLISION_MARGIN = 1e-3
 """How far above the barrier a distance d <= c is evaluated, relative to r_d - c: a huge but
@@ -104,15 +106,47 @@ NO_ACTUATION = Actuation(False, 0.0, 1.0, 0.0, False)
 """Wheels that turn at the saturated command (a config without actuation terms)."""
 
 
+class Safety(NamedTuple):
+    """The safety filter's constants (:mod:`swarm.law.safety`), from ``[safety]``: whether it
+    is ``on``, the projection distance d, γ/2, the projected points' squared safety distance
+    (radius + 2d)², the squared centres' distance a neighbour's constraint can bind within
+    (:func:`swarm.config.safety.reach`), and the wheel rows' κ = L/(2d) and v_max = r ω_max."""
+
+    on: bool
+    d: float
+    half_gain: float
+    R2: float
+    reach2: float
+    kappa: float
+    v_max: float
+
+    @classmethod
+    def of(cls, cfg: Config) -> Safety:
+        s = cfg.safety
+        if s is None:
+            return NO_SAFETY
+        d = s.distance(cfg.robot.axle_length)
+        kappa = cfg.robot.axle_length / (2 * d)
+        far = reach(s.radius, d, s.gain, cfg.robot.max_speed, kappa)
+        return cls(True, d, s.gain / 2, (s.radius + 2 * d) ** 2, far * far, kappa,
+                   cfg.robot.max_speed)
+
+
+NO_SAFETY = Safety(False, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+"""No filter (a config without ``[safety]``)."""
+
+
 class LawParams(NamedTuple):
     """Every parameter of the law of one run: the pair term, the gains, the body and tick,
-    the wheels' actuation."""
+    the wheels' actuation, the safety filter."""
 
     field: Field
     gains: Gains
     body: Body
     actuation: Actuation
+    safety: Safety = NO_SAFETY
 
     @classmethod
     def of(cls, cfg: Config) -> LawParams:
-        return cls(Field.of(cfg.potential), Gains.of(cfg), Body.of(cfg), Actuation.of(cfg))
+        return cls(Field.of(cfg.potential), Gains.of(cfg), Body.of(cfg), Actuation.of(cfg),
+                   Safety.of(cfg))

@@ -1,4 +1,5 @@
-"""The wheel transform of eq. (2) and its inverse, for Python floats or float64 arrays.
+"""The wheel transform of eq. (2) and its inverse, for Python floats or float64 arrays, and
+the wheels' saturation.
 
 No numpy here (an agent's one command is floats; :mod:`swarm.law.physics` passes arrays): the
 same operations in the same order either way. Wheel speeds in rad/s, lengths in the
@@ -13,9 +14,19 @@ if TYPE_CHECKING:
     import numpy as np
     from numpy.typing import NDArray
 
-__all__ = ["unicycle_to_wheels", "wheels_to_unicycle"]
+__all__ = ["saturate", "unicycle_to_wheels", "wheels_to_unicycle"]
 
 FloatOrArray = TypeVar("FloatOrArray", float, "NDArray[np.float64]")
+
+
+def saturate(w: float, limit: float) -> float:
+    """A wheel speed clipped to [-limit, limit], as a motor saturates.
+
+    The world's (:func:`swarm.law.physics.wheel_step`); the safety filter plans with it.
+    Clipping is monotone, so the sign of u (∝ ω_e - ω_d) is kept: the formation law still
+    only moves a robot down the potential.
+    """
+    return min(max(w, -limit), limit)
 
 
 def wheels_to_unicycle(w_left: FloatOrArray, w_right: FloatOrArray, r: float, L: float

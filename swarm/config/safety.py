@@ -1,0 +1,84 @@
+"""The config's ``[safety]`` table: the barrier-certificate safety filter, off when absent.
+
+Between any controller's (u, ω) and the wheel command, robot i keeps its half of the barrier
+constraint of every neighbour it senses (:mod:`swarm.law.safety`, which states the maths):
+
+- ``radius`` — how close two robots' centres may come (the config's length unit);
+- ``projection`` — the distance d ahead of the wheel axle of the point the constraints are
+  written on (default: half the axle length), so the centres' distance is kept by keeping the
+  projected points ``radius + 2 projection`` apart;
+- ``gain`` — γ of the barrier condition dh/dt ≥ -γ h (1/s): how fast a pair may close in on
+  the safety distance (smaller: brakes earlier).
+
+``[ros2] require_safety`` (a lab that mandates a filter on real robots) refuses a config with
+real robots and no ``[safety]``: :func:`safety_problems`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from swarm.wire.messages import LIMIT
+
+__all__ = ["SafetyConfig", "reach", "safety_problems"]
+
+_NonNegative = Annotated[float, Field(ge=0, le=LIMIT, allow_inf_nan=False, strict=True)]
+_Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
+
+
+class SafetyConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    radius: _NonNegative
+    """The closest two robots' centres may come (config length unit)."""
+    projection: _Positive | None = None
+    """d: how far ahead of the wheel axle the constrained point is (config length unit);
+    None: half the axle length."""
+    gain: _Positive = 10.0
+    """γ of dh/dt ≥ -γ h (1/s)."""
+
+    def distance(self, axle_length: float) -> float:
+        """The projection distance d, for robots of this axle length."""
+        return axle_length / 2 if self.projection is None else self.projection
+
+
+def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> float:
+    """The centres' distance beyond which a neighbour's constraint cannot bind: the filter
+    looks no farther (:func:`swarm.law.safety.barrier_row`). With D the projected points'
+    distance, the half constraint's bound γ/2 (D² - (radius + 2d)²) is at least what any
+    command within the wheel limits asks, 2 D z_max with z_max = v_max max(1, 1/κ), once
+    D ≥ D* = 2 z_max/γ + sqrt((2 z_max/γ)² + (radius + 2d)²); the centres are then D* + 2d."""
+    z_max = v_max * max(1.0, 1.0 / kappa)
+    lead = 2 * z_max / gain
+    return lead + math.sqrt(lead * lead + (radius + 2 * d) ** 2) + 2 * d
+
+
+def safety_problems(s: SafetyConfig | None, *, r_d: float, R_s: float, axle_length: float,
+                    v_max: float, close_starts: list[tuple[int, int, float]], ids: list[int],
+                    real_robots: list[int], require: bool) -> list[str]:
+    """What the filter needs of the rest of the config, one line per problem.
+    ``close_starts``: (a, b, d) of the robots (list indices) starting within ``radius``;
+    ``real_robots``: the robots driven over ROS 2; ``require``: ``[ros2] require_safety``."""
+    if s is None:
+        if require and real_robots:
+            return [f"ros2.require_safety: robots {real_robots} are real (ROS 2) and this "
+                    "config has no [safety] table: add one (e.g. [safety] radius = ...)"]
+        return []
+    problems = []
+    d = s.distance(axle_length)
+    if not s.radius + 2 * d < r_d:
+        problems.append(f"safety.radius: radius + 2 projection = {s.radius:g} + 2 x {d:g} must "
+                        f"be below potential.r_d = {r_d:g} (the formation would push robots "
+                        "into the filter)")
+    far = reach(s.radius, d, s.gain, v_max, axle_length / (2 * d))
+    if not far < R_s:
+        problems.append(f"safety.gain: at {s.gain:g} 1/s a neighbour {far:.4g} away may need "
+                        f"braking, beyond what a robot senses (potential.R_s = {R_s:g}): "
+                        "raise the gain")
+    for a, b, dist in close_starts:
+        problems.append(f"robots[{a}].start, robots[{b}].start: robots {ids[a]} and {ids[b]} "
+                        f"start {dist:g} apart, not farther than safety.radius = {s.radius:g}")
+    return problems
