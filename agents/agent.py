@@ -199,6 +199,7 @@ class _Agent:
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
                            [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
                            None if ref is None else Reference.of(ref), self.law,
+                           peers_theta=[p.theta for _, p in peers],
                            peer_ticks=[p.tick for _, p in peers],
                            ref_tick=NO_PEER if ref is None else ref.tick)
         # Events and status before the command: the world's final clock follows the last

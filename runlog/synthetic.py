@@ -59,4 +59,5 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],
-                q[others, :2].tolist(), ref, law, peer_ticks=[k] * len(others), ref_tick=k)
+                q[others, :2].tolist(), ref, law, peers_theta=q[others, 2].tolist(),
+                peer_ticks=[k] * len(others), ref_tick=k)

@@ -123,7 +123,8 @@ def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelC
             return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
     return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
-                        ref, law, peer_ticks=[own.tick] * len(peer_ids),
+                        ref, law, peers_theta=[tick.poses[j].theta for j in peer_ids],
+                        peer_ticks=[own.tick] * len(peer_ids),
                         ref_tick=own.tick if ref is not None else NO_PEER)
 
 
@@ -135,12 +136,13 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
         return f"its state (tick {cmd.tick}) is not in the log"
     if len(cmd.neighbour_ticks) != len(cmd.neighbours):
         return "it does not record its inputs' ticks (a log of an older swarm)"
-    peers = []
+    peers, headings = [], []
     for j, tj in zip(cmd.neighbours, cmd.neighbour_ticks, strict=True):
         pose = by_tick[tj].poses.get(j) if tj in by_tick else None
         if pose is None:
             return f"the pose of robot {j} at tick {tj} is not in the log"
         peers.append((pose.x, pose.y))
+        headings.append(pose.theta)
     ref = None
     lv = cfg.leader_of(cmd.id)
     if lv is not None and cmd.ref_tick >= 0:
@@ -149,7 +151,8 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
             return f"the LeaderRef of leader {lv.id} at tick {cmd.ref_tick} is not in the log"
         ref = Reference.of(r)
     return control_step(cmd.id, own.tick, own.t, (own.x, own.y, own.theta), cmd.neighbours,
-                        peers, ref, law, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
+                        peers, ref, law, peers_theta=headings, peer_ticks=cmd.neighbour_ticks,
+                        ref_tick=cmd.ref_tick)
 
 
 def _whole(tick: _Inputs, cfg: Config) -> bool:

@@ -19,13 +19,33 @@ import numpy as np
 from swarm.analysis.per_row import per_row
 from swarm.analysis.residuals import Residuals, residuals
 from swarm.law.control import wrap
+from swarm.law.safety import INTERVENED, STOPPED
 from swarm.sim.neighbours import doubling_spans, pairs_within, verlet_spans
 from swarm.sim.trajectory import Trajectory
 
-__all__ = ["Summary", "format_summary", "orientation_error", "summarize", "tracking_errors"]
+__all__ = ["SafetyCounts", "Summary", "format_summary", "orientation_error", "safety_counts",
+           "summarize", "tracking_errors"]
 
 BOND_FACTOR = 1.5
 _LISTED_PAIRS = 10  # beyond this many bonded pairs only their spread is printed
+
+
+@dataclass(frozen=True)
+class SafetyCounts:
+    """What the safety filter did over a run (``[safety]``)."""
+
+    radius: float
+    """How close the filter lets two robots' centres come."""
+    per_robot: list[tuple[int, int, int]]
+    """(robot id, commands the filter changed, of which stops), for every robot, in id order."""
+
+    @property
+    def intervened(self) -> int:
+        return sum(n for _, n, _ in self.per_robot)
+
+    @property
+    def stopped(self) -> int:
+        return sum(s for _, _, s in self.per_robot)
 
 
 @dataclass(frozen=True)
@@ -52,6 +72,8 @@ class Summary:
     tail_band: tuple[float, float] | None
     """The smallest and largest bonded distance over the last quarter: the residual band the
     distances chatter in (None: no bonded pair)."""
+    safety: SafetyCounts | None = None
+    """The safety filter's interventions (None: no ``[safety]``, or no verdicts recorded)."""
 
 
 def _rows(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,6 +219,17 @@ def orientation_error(traj: Trajectory) -> np.ndarray | None:
                    f[:, 0], f[:, 1], ld[:, 0], ld[:, 1])
 
 
+def safety_counts(traj: Trajectory) -> SafetyCounts | None:
+    """Per robot, the commands the safety filter changed and stopped (None without it)."""
+    sf, verdicts = traj.config.safety, traj.safety
+    if sf is None or verdicts is None:
+        return None
+    changed = (verdicts >= INTERVENED).sum(axis=0).tolist()
+    stops = (verdicts == STOPPED).sum(axis=0).tolist()
+    return SafetyCounts(sf.radius, [(int(i), int(n), int(s)) for i, n, s in
+                                    zip(traj.robot_ids.tolist(), changed, stops, strict=True)])
+
+
 def summarize(traj: Trajectory) -> Summary:
     cfg = traj.config
     pot = cfg.potential
@@ -226,7 +259,25 @@ def summarize(traj: Trajectory) -> Summary:
         min_distance=dmin, min_pair=(ids[amin], ids[bmin]) if n > 1 else (ids[0], ids[0]),
         min_time=float(t[kmin]), tracking=tracking, orientation_error=orientation,
         duration=float(t[-1]), robots=n, residuals=residuals(traj), tail_band=tail_band,
+        safety=safety_counts(traj),
     )
+
+
+def _safety_lines(s: Summary) -> list[str]:
+    """The safety filter's counts and the closest approach against its radius."""
+    sc = s.safety
+    assert sc is not None
+    busy = [(i, n, st) for i, n, st in sc.per_robot if n]
+    listed = ", ".join(f"{i}: {n}" + (f" ({st} stops)" if st else "")
+                       for i, n, st in busy[:_LISTED_PAIRS])
+    more = f", and {len(busy) - _LISTED_PAIRS} more robots" if len(busy) > _LISTED_PAIRS else ""
+    lines = [f"safety filter: {sc.intervened} commands changed ({sc.stopped} stops)"
+             + (f"; by robot {listed}{more}" if busy else "")]
+    if s.robots > 1:
+        verdict = "ok" if s.min_distance >= sc.radius else "BELOW THE RADIUS"
+        lines.append(f"closest approach {s.min_distance:.2f} vs safety radius {sc.radius:g}: "
+                     f"{verdict}")
+    return lines
 
 
 def format_summary(s: Summary) -> str:
@@ -254,6 +305,8 @@ def format_summary(s: Summary) -> str:
     else:
         lines.append(f"minimum distance {s.min_distance:.2f} (robots {s.min_pair[0]}-"
                      f"{s.min_pair[1]} at t = {s.min_time:.2f} s) vs c = {s.c:g}: {verdict}")
+    if s.safety is not None:
+        lines += _safety_lines(s)
     for lid, fid, final, worst in s.tracking:
         lines.append(f"leader {lid} -> robot {fid}: |E_p| final {final:.2f}, "
                      f"max over last quarter {worst:.2f}")

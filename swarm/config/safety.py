@@ -5,8 +5,8 @@ constraint of every neighbour it senses (:mod:`swarm.law.safety`, which states t
 
 - ``radius`` — how close two robots' centres may come (the config's length unit);
 - ``projection`` — the distance d ahead of the wheel axle of the point the constraints are
-  written on (default: half the axle length), so the centres' distance is kept by keeping the
-  projected points ``radius + 2 projection`` apart;
+  written on (default: a quarter of the axle length); the centres' distance is kept by
+  keeping the projected points ``radius + 2 projection`` apart;
 - ``gain`` — γ of the barrier condition dh/dt ≥ -γ h (1/s): how fast a pair may close in on
   the safety distance (smaller: brakes earlier).
 
@@ -36,13 +36,13 @@ class SafetyConfig(BaseModel):
     """The closest two robots' centres may come (config length unit)."""
     projection: _Positive | None = None
     """d: how far ahead of the wheel axle the constrained point is (config length unit);
-    None: half the axle length."""
+    None: a quarter of the axle length."""
     gain: _Positive = 10.0
     """γ of dh/dt ≥ -γ h (1/s)."""
 
     def distance(self, axle_length: float) -> float:
         """The projection distance d, for robots of this axle length."""
-        return axle_length / 2 if self.projection is None else self.projection
+        return axle_length / 4 if self.projection is None else self.projection
 
 
 def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> float:

@@ -17,11 +17,12 @@ from typing import NamedTuple
 
 from swarm.law.gradient import gradient
 from swarm.law.params import Body, Gains, LawParams
+from swarm.law.safety import PASSED, STOPPED, safety_filter
 from swarm.law.wheels import unicycle_to_wheels
 from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
 
-__all__ = ["NO_REFERENCE", "Command", "Reference", "control_step", "robot_command", "steer",
-           "wheel_command", "wrap"]
+__all__ = ["NO_REFERENCE", "Command", "Reference", "control_step", "robot_command",
+           "safe_command", "steer", "wheel_command", "wrap"]
 
 
 class Reference(NamedTuple):
@@ -114,10 +115,11 @@ def control_step(
     t: float,
     pose: tuple[float, float, float],
     peer_ids: Sequence[int],
-    peers_xy: Iterable[tuple[float, float]],
+    peers_xy: Sequence[tuple[float, float]],
     ref: Reference | None,
     law: LawParams,
     *,
+    peers_theta: Sequence[float] = (),
     peer_ticks: Sequence[int] = (),
     ref_tick: int = NO_PEER,
 ) -> WheelCommand:
@@ -128,12 +130,31 @@ def control_step(
     synthetic logs and ``swarm replay --verify`` recompute it. Peers go in id order, so
     every caller sums the neighbours identically. ``peer_ticks`` (as ``peer_ids``) and
     ``ref_tick`` say which inputs it used; the command records those of its neighbours.
+    With ``law.safety`` on, the law's (u, ω) goes through :func:`safe_command` first (it needs
+    the peers' headings, ``peers_theta``, as ``peer_ids``).
     """
     cmd = robot_command(pose, peers_xy, ref, law)
-    wl, wr = wheel_command(cmd.u, cmd.omega, law.body)
+    u, omega, verdict = safe_command(cmd.u, cmd.omega, pose, peers_xy, peers_theta, law)
+    wl, wr = wheel_command(u, omega, law.body)
     near = [n for n, inside in enumerate(cmd.neighbours) if inside]
-    return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
+    filtered = law.safety.on
+    return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=u, omega=omega,
                         theta_d=cmd.theta_d, neighbours=[peer_ids[n] for n in near],
                         collision=cmd.collision,
                         neighbour_ticks=[peer_ticks[n] for n in near] if peer_ticks else [],
-                        ref_tick=ref_tick if ref is not None else NO_PEER)
+                        ref_tick=ref_tick if ref is not None else NO_PEER,
+                        nominal_u=cmd.u if filtered else 0.0,
+                        nominal_omega=cmd.omega if filtered else 0.0,
+                        intervened=verdict != PASSED, stopped=verdict == STOPPED)
+
+
+def safe_command(u: float, omega: float, pose: tuple[float, float, float],
+                 peers_xy: Sequence[tuple[float, float]], peers_theta: Sequence[float],
+                 law: LawParams) -> tuple[float, float, int]:
+    """Any controller's (u, ω) through the safety filter (:mod:`swarm.law.safety`) against
+    the peers at ``peers_xy`` heading ``peers_theta``: the filtered (u, ω) and the verdict
+    (``PASSED``, ``INTERVENED``, ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
+    if not law.safety.on:
+        return u, omega, PASSED
+    peers = [(x, y, th) for (x, y), th in zip(peers_xy, peers_theta, strict=True)]
+    return safety_filter(u, omega, pose, peers, law.safety, law.body)

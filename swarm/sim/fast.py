@@ -64,7 +64,8 @@ def simulate_fast(
     if seen.senses:  # the readings, as the kernel makes them; tick 0's for the first list
         sensed = np.empty_like(poses)
         sensed[0] = _readings(poses, seen, 0)
-    out = Tracks(poses, sensed, np.empty((steps, n)), np.empty((steps, n)), leaders)
+    verdicts = np.zeros((steps, n) if law.safety.on else (0, 0), dtype=np.int8)
+    out = Tracks(poses, sensed, np.empty((steps, n)), np.empty((steps, n)), leaders, verdicts)
     leader_of = np.full(n, -1, dtype=np.int64)
     leader_of[follower_rows] = np.arange(len(follower_rows))
     lead = Leaders(np.asarray(lu, dtype=float), np.asarray(lw, dtype=float), leader_of)
@@ -85,4 +86,4 @@ def simulate_fast(
             k = done
     if seen.senses:  # the last tick's readings (the loop reads them up to the tick before)
         sensed[steps] = _readings(poses, seen, steps)
-    return Trajectory.of_run(cfg, poses, out.u, out.omega, leaders, sensed)
+    return Trajectory.of_run(cfg, poses, out.u, out.omega, leaders, sensed, verdicts)

@@ -2,8 +2,10 @@
 
 There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
 :func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
-:func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)),
-:func:`swarm.law.control.wheel_command` (the inverse of eq. (2)),
+:func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)), with ``[safety]``
+:func:`swarm.law.safety.barrier_row` per neighbour (in id order) and
+:func:`swarm.law.safety.filter_rows`, :func:`swarm.law.control.wheel_command` (the inverse of
+eq. (2)),
 :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2), the exact arc of eq. (1)),
 :func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual leader
 :func:`swarm.law.kinematics.arc` — the very functions the agent process and ``swarm sim
@@ -44,12 +46,23 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.law import actuation, control, gradient, kinematics, params, physics, sensing, wheels
+from swarm.law import (
+    actuation,
+    control,
+    gradient,
+    kinematics,
+    params,
+    physics,
+    safety,
+    sensing,
+    wheels,
+)
 from swarm.law.control import NO_REFERENCE, Reference, steer, wheel_command
 from swarm.law.gradient import pair_force
 from swarm.law.kinematics import arc
-from swarm.law.params import LawParams
+from swarm.law.params import LawParams, Safety
 from swarm.law.physics import robot_step, wheel_step
+from swarm.law.safety import barrier_row, filter_rows
 from swarm.law.sensing import Readings, sensed_pose
 from swarm.sim import sums
 from swarm.sim.sums import exact_sum, force_sums, rounded
@@ -58,10 +71,11 @@ __all__ = ["Leaders", "Pairs", "Tracks", "Wheels", "compiled", "kernel"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
+I8 = NDArray[np.int8]
 
 _NO_SVML = "NUMBA_DISABLE_INTEL_SVML"
 _LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, params,
-                                      physics, sensing, sums, wheels))
+                                      physics, safety, sensing, sums, wheels))
 
 
 def _law_digest() -> str:
@@ -85,6 +99,8 @@ class Tracks(NamedTuple):
     """(steps, N): the ω applied over each tick."""
     leaders: F64
     """(steps + 1, M, 3): the virtual leaders' poses."""
+    safety: I8
+    """(steps, N) with ``[safety]``: the filter's verdict on each command (else unused)."""
 
 
 class Leaders(NamedTuple):
@@ -142,10 +158,11 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
     senses, source, frame, noise = (readings.senses, readings.source, readings.frame,
                                     readings.noise)
     lagged, slip = wheels.lagged, wheels.slip
-    f, gains, b, act = law.field, law.gains, law.body, law.actuation
+    f, gains, b, act, sf = law.field, law.gains, law.body, law.actuation, law.safety
     actuates = act.lags or act.quantum > 0.0 or act.slips
     n, m, npairs = poses.shape[1], lead.shape[1], len(first)
     fx_p, fy_p = np.empty(npairs), np.empty(npairs)
+    rows = np.empty((3, n + 4))  # the safety filter's rows a_1, a_2, b (swarm.law.safety)
     partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
     while k < k_end:
         truth = poses[k]
@@ -183,6 +200,10 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
             if lv >= 0:
                 ref = Reference(lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
+            if sf.on:
+                nrows = _barrier_rows(a, q, first, second, i_ptr, j_ptr, by_j, rows, sf)
+                u, omega, out.safety[k, a] = filter_rows(u, omega, rows[0], rows[1], rows[2],
+                                                         nrows, sf, b)
             wl, wr = wheel_command(u, omega, b)
             if actuates:
                 s_l, s_r = (slip[k, a, 0], slip[k, a, 1]) if act.slips else (0.0, 0.0)
@@ -197,6 +218,30 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
                 lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv], b.dt)
         k += 1
     return k
+
+
+def _barrier_rows(a: int, q: F64, first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64,
+                  rows: F64, sf: Safety) -> int:
+    """Robot a's safety rows (:func:`swarm.law.safety.barrier_row`) from its candidates, in
+    id order as the agent gives its peers: the pairs with a second (their firsts ascending,
+    as the pairs are sorted) merged with those with a first (their seconds ascending); the
+    count of rows written."""
+    x, y = q[a, 0], q[a, 1]
+    s, c = math.sin(q[a, 2]), math.cos(q[a, 2])
+    t, t_end, p, p_end = j_ptr[a], j_ptr[a + 1], i_ptr[a], i_ptr[a + 1]
+    count = 0
+    while t < t_end or p < p_end:
+        if p >= p_end or (t < t_end and first[by_j[t]] < second[p]):
+            j = first[by_j[t]]
+            t += 1
+        else:
+            j = second[p]
+            p += 1
+        r1, r2, rb, binds = barrier_row(x, y, s, c, q[j, 0], q[j, 1], q[j, 2], sf)
+        if binds:
+            rows[0, count], rows[1, count], rows[2, count] = r1, r2, rb
+            count += 1
+    return count
 
 
 @functools.cache

@@ -22,7 +22,7 @@ from swarm.law.kinematics import integrate
 from swarm.law.params import LawParams
 from swarm.sim.fast import simulate_fast
 from swarm.sim.robots import Robots
-from swarm.sim.trajectory import Trajectory
+from swarm.sim.trajectory import Trajectory, verdict_of
 
 __all__ = ["simulate", "simulate_exact"]
 
@@ -57,6 +57,7 @@ def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Tr
     u_applied = np.empty((steps, n))
     w_applied = np.empty((steps, n))
     wl, wr = np.empty(n), np.empty(n)
+    verdicts = np.zeros((steps, n), dtype=np.int8)
     # Candidate peers for the exact d < R_s test inside robot_command: a superset, cheap.
     reach2 = (cfg.potential.R_s * 1.01) ** 2
     id_arr = np.array(ids)
@@ -76,11 +77,12 @@ def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Tr
             x, y, th = q[i].tolist()
             near = d2[i] < reach2
             cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
-                               xy[near].tolist(), ref, law)
+                               xy[near].tolist(), ref, law, peers_theta=q[near, 2].tolist())
             wl[i], wr[i] = cmd.w_left, cmd.w_right
+            verdicts[k, i] = verdict_of(cmd)
         robots.step(wl, wr)
         poses[k + 1], sensed[k + 1] = robots.truth, robots.sensed()
         u_applied[k], w_applied[k] = robots.applied.T
         leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 
-    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)
+    return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed, verdicts)

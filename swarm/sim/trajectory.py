@@ -13,6 +13,9 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 ``config_json``       ()              the validated config, as JSON text
 ``sensed``            (K+1, N, 3)     with ``[realism]`` sensing only: the pose each robot
                                       was told (``poses`` is then the true one)
+``safety``            (K, N) int8     with ``[safety]`` only: the filter's verdict on each
+                                      command (0 passed, 1 intervened, 2 stopped: the
+                                      ``swarm.law.safety`` constants; -1: none heard)
 ====================  ==============  =====================================================
 """
 
@@ -28,20 +31,32 @@ from numpy.typing import NDArray
 
 from swarm.config.model import Config
 from swarm.law.kinematics import saturate_wheels
+from swarm.law.safety import INTERVENED, PASSED, STOPPED
 from swarm.law.wheels import wheels_to_unicycle
 from swarm.wire.messages import LeaderRef, Message, RobotState, TruePose, WheelCommand
 
-__all__ = ["NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes"]
+__all__ = ["NO_COMMAND", "NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes",
+           "verdict_of"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
+I8 = NDArray[np.int8]
+
+NO_COMMAND = -1
+"""``Trajectory.safety`` where no command was heard."""
+
+
+def verdict_of(cmd: WheelCommand) -> int:
+    """The safety filter's verdict a command records (:mod:`swarm.law.safety`)."""
+    return STOPPED if cmd.stopped else INTERVENED if cmd.intervened else PASSED
 
 
 def trajectory_bytes(cfg: Config) -> int:
     """What a run's arrays take (in memory and in the file, uncompressed), in bytes: 8 per
     number of the table above, the config's text aside."""
     k, n, m = cfg.steps, len(cfg.robots), len(cfg.leaders)
-    return 8 * ((k + 1) * (1 + 3 * n + 3 * m) + 2 * k * n + n + 2 * m)
+    verdicts = k * n if cfg.safety is not None else 0
+    return 8 * ((k + 1) * (1 + 3 * n + 3 * m) + 2 * k * n + n + 2 * m) + verdicts
 
 
 @dataclass(frozen=True)
@@ -56,6 +71,7 @@ class Trajectory:
     leaders: F64
     config: Config
     sensed: F64 | None = None
+    safety: I8 | None = None
 
     def save(self, path: str | Path) -> None:
         """Write the file whole or not at all: into a temporary file, then renamed.
@@ -80,12 +96,15 @@ class Trajectory:
             "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json())}
         if self.sensed is not None:
             arrays["sensed"] = self.sensed
+        if self.safety is not None:
+            arrays["safety"] = self.safety
         np.savez(path, **arrays)
 
     @classmethod
     def of_run(cls, cfg: Config, poses: F64, u: F64, omega: F64, leaders: F64,
-               sensed: F64 | None = None) -> Trajectory:
-        """A simulated run of ``cfg``: every tick of dt, robots and leaders in id order."""
+               sensed: F64 | None = None, safety: I8 | None = None) -> Trajectory:
+        """A simulated run of ``cfg``: every tick of dt, robots and leaders in id order
+        (``safety``, the filter's verdicts, kept only with ``[safety]``)."""
         lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
         return cls(
             t=np.arange(len(poses), dtype=np.float64) * cfg.run.dt,
@@ -94,12 +113,14 @@ class Trajectory:
             leader_ids=np.array([lv.id for lv in lvs], dtype=np.int64),
             followers=np.array([lv.follower for lv in lvs], dtype=np.int64),
             leaders=leaders, config=cfg, sensed=sensed if cfg.realism.senses else None,
+            safety=safety if cfg.safety is not None else None,
         )
 
     @classmethod
     def from_samples(
         cls, cfg: Config, t: F64, robot_ids: list[int], poses: F64, w_left: F64, w_right: F64,
         leader_ids: list[int], leaders: F64, truth: tuple[F64, F64, F64] | None = None,
+        safety: I8 | None = None,
     ) -> Trajectory:
         """A Trajectory from what was heard on the wire (NaN where a sample was not).
 
@@ -123,6 +144,7 @@ class Trajectory:
             omega=omega, leader_ids=np.array(leader_ids, dtype=np.int64),
             followers=np.array([follower[i] for i in leader_ids], dtype=np.int64),
             leaders=_ffill(leaders), config=cfg, sensed=sensed,
+            safety=safety if cfg.safety is not None else None,
         )
 
     @classmethod
@@ -139,6 +161,7 @@ class Trajectory:
                 leaders=z["leaders"],
                 config=Config.model_validate_json(str(z["config_json"])),
                 sensed=z["sensed"] if "sensed" in z.files else None,
+                safety=z["safety"] if "safety" in z.files else None,
             )
 
 
@@ -169,7 +192,8 @@ class TrajectoryBuilder:
     def __init__(self) -> None:
         self.states: dict[int, dict[int, tuple[float, float, float, float]]] = defaultdict(dict)
         """tick -> robot -> (t, x, y, θ)."""
-        self.cmds: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
+        self.cmds: dict[int, dict[int, tuple[float, float, int]]] = defaultdict(dict)
+        """tick -> robot -> (ω_e, ω_d, the safety filter's verdict)."""
         self.refs: dict[int, dict[int, tuple[float, float, float]]] = defaultdict(dict)
         self.truth: dict[int, dict[int, tuple[float, float, float, float, float]]] = (
             defaultdict(dict))
@@ -179,7 +203,7 @@ class TrajectoryBuilder:
         if isinstance(msg, RobotState):
             self.states[msg.tick][msg.id] = (msg.t, msg.x, msg.y, msg.theta)
         elif isinstance(msg, WheelCommand):
-            self.cmds[msg.tick][msg.id] = (msg.w_left, msg.w_right)
+            self.cmds[msg.tick][msg.id] = (msg.w_left, msg.w_right, verdict_of(msg))
         elif isinstance(msg, LeaderRef):
             self.refs[msg.tick][msg.id] = (msg.x, msg.y, msg.theta)
         elif isinstance(msg, TruePose):
@@ -203,6 +227,7 @@ class TrajectoryBuilder:
         leaders = np.full((kk, m, 3), np.nan)
         wl = np.full((max(kk - 1, 0), n), np.nan)
         wr = np.full_like(wl, np.nan)
+        verdicts = np.full(wl.shape, NO_COMMAND, dtype=np.int8)
         t = np.empty(kk)
         truth = self._truth(ks, robot_ids) if self.truth else None
         for row, k in enumerate(ks):
@@ -214,13 +239,14 @@ class TrajectoryBuilder:
                     poses[row, col] = s[1:]
                 c = cmds.get(i)
                 if c is not None and row < kk - 1:
-                    wl[row, col], wr[row, col] = c
+                    wl[row, col], wr[row, col], verdicts[row, col] = c
             for col, lv in enumerate(lvs):
                 r = refs.get(lv.id)
                 if r is not None:
                     leaders[row, col] = r
         return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
-                                       [lv.id for lv in lvs], leaders.reshape(kk, m, 3), truth)
+                                       [lv.id for lv in lvs], leaders.reshape(kk, m, 3), truth,
+                                       verdicts)
 
     def _truth(self, ks: list[int], robot_ids: list[int]) -> tuple[F64, F64, F64]:
         """The true poses at ticks ``ks`` and the (u, ω) applied from each to the next."""

@@ -112,6 +112,15 @@ class WheelCommand(Message, frozen=True):
     realtime the latest pose the agent had (so ``swarm replay --verify`` can recompute it)."""
     ref_tick: Annotated[int, Meta(ge=NO_PEER)] = NO_PEER
     """The tick of the leader reference it used; -1: none (not a follower, or none yet)."""
+    nominal_u: Real = 0.0
+    """With ``[safety]``: the controller's u before the safety filter (``u`` is what the
+    filter let through); 0 without."""
+    nominal_omega: Real = 0.0
+    """With ``[safety]``: the controller's ω before the safety filter; 0 without."""
+    intervened: bool = False
+    """The safety filter changed the controller's command (``stopped`` included)."""
+    stopped: bool = False
+    """No command kept every safety constraint: the filter stopped the robot (u = ω = 0)."""
 
 
 class LeaderRef(Message, frozen=True):

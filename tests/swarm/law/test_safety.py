@@ -167,9 +167,9 @@ def test_head_on_pair_never_comes_closer_than_the_radius() -> None:
 
 def test_safety_table_is_checked_one_line_each() -> None:
     with pytest.raises(ConfigError) as err:
-        parse_config(_doc(radius=70.0))
+        parse_config(_doc(radius=75.0))
     assert err.value.problems == [
-        "safety.radius: radius + 2 projection = 70 + 2 x 8 must be below potential.r_d = 80 "
+        "safety.radius: radius + 2 projection = 75 + 2 x 4 must be below potential.r_d = 80 "
         "(the formation would push robots into the filter)"]
     with pytest.raises(ConfigError) as err:
         parse_config(_doc(gain=0.2))
