@@ -107,6 +107,11 @@ def feasible(z1: float, z2: float, a1: Sequence[float], a2: Sequence[float],
     return True
 
 
+def _cost(e1: float, e2: float) -> float:
+    """‖z - ẑ‖² for z - ẑ = (e1, e2) (products: ``**`` would be numpy's power in numba)."""
+    return e1 * e1 + e2 * e2
+
+
 def solve(t1: float, t2: float, a1: Sequence[float], a2: Sequence[float], b: Sequence[float],
           m: int) -> tuple[float, float, bool]:
     """argmin ‖z - t‖² over the first m rows a_k·z ≤ b_k, by the active-set enumeration of
@@ -121,7 +126,7 @@ def solve(t1: float, t2: float, a1: Sequence[float], a2: Sequence[float], b: Seq
             continue
         lam = over / nn
         c1, c2 = t1 - lam * a1[k], t2 - lam * a2[k]
-        cost = (c1 - t1) ** 2 + (c2 - t2) ** 2
+        cost = _cost(c1 - t1, c2 - t2)
         if cost < best and feasible(c1, c2, a1, a2, b, m):
             best, z1, z2 = cost, c1, c2
     for k in range(m):
@@ -131,7 +136,7 @@ def solve(t1: float, t2: float, a1: Sequence[float], a2: Sequence[float], b: Seq
                 continue
             c1 = (b[k] * a2[n] - a2[k] * b[n]) / det
             c2 = (a1[k] * b[n] - b[k] * a1[n]) / det
-            cost = (c1 - t1) ** 2 + (c2 - t2) ** 2
+            cost = _cost(c1 - t1, c2 - t2)
             if cost < best and feasible(c1, c2, a1, a2, b, m):
                 best, z1, z2 = cost, c1, c2
     return z1, z2, best < math.inf

@@ -4,7 +4,7 @@ numpy picks SIMD kernels for its transcendental functions at run time, and those
 the C library's in the last bit on some CPUs (AVX-512, AVX2; FACTS). So no path that must
 equal another to the bit may call one: the law (:mod:`swarm.law.control`,
 :mod:`swarm.law.gradient`, :mod:`swarm.law.wheels`, :mod:`swarm.law.kinematics`,
-:mod:`swarm.law.physics`) uses ``math`` only, and
+:mod:`swarm.law.physics`, :mod:`swarm.law.safety`) uses ``math`` only, and
 the fast sim compiles those same functions. Two checks:
 
 * the exact path and the fast path (compiled afresh, no cache) run with numpy's
@@ -76,12 +76,14 @@ data["realism"] = dict(pose_sigma=5.0, heading_sigma=0.02, pose_rate=30.0, pose_
                        outlier_rate=0.02, outlier_sigma=10.0, wheel_lag=0.1,
                        wheel_quantum=0.05, slip=0.1)
 real = parse_config(data)
-for cfg in (two, many, real):
+head_on = load_config(sys.argv[2])  # the safety filter acting
+for cfg in (two, many, real, head_on):
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
-    for name in ("poses", "leaders", "u", "omega", "sensed"):
+    for name in ("poses", "leaders", "u", "omega", "sensed", "safety"):
         assert np.array_equal(getattr(fast, name), getattr(exact, name)), name
     print(len(cfg.robots), "robots,", cfg.steps, "ticks" + (", realism" if cfg.realism.plant
-                                                          else "") + ": equal")
+                                                          else "")
+          + (", safety" if cfg.safety is not None else "") + ": equal")
     rows.append(figures_of(summarize(fast)))  # a sweep's row: every summary figure
 print(len(rows), "summaries")
 """
@@ -93,13 +95,15 @@ def test_exact_and_fast_paths_call_no_numpy_transcendental(tmp_path: Path) -> No
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
            "NUMBA_DISABLE_INTEL_SVML": "1"}
     out = subprocess.run([sys.executable, "-c", _STUBBED_RUN,
-                          str(ROOT / "configs" / "two_leaders.toml")],
+                          str(ROOT / "configs" / "two_leaders.toml"),
+                          str(ROOT / "configs" / "head_on.toml")],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[:4] == ["3 robots, 500 ticks: equal",
+    assert out.stdout.split("\n")[:5] == ["3 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks, realism: equal",
-                                          "3 summaries"]
+                                          "2 robots, 2000 ticks, safety: equal",
+                                          "4 summaries"]
 
 
 def _levels() -> list[tuple[str, ...]]:
