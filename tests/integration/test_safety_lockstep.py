@@ -47,7 +47,8 @@ def test_head_on_lockstep_equals_swarm_sim_and_verifies(tmp_path: Path, up_runs:
     cmds = [decode(WheelCommand, m.data, m.topic) for m in log.messages
             if m.topic.endswith("/cmd")]
     changed = [c for c in cmds if c.intervened]
-    assert len(changed) == s.safety.intervened
+    # The log also holds the answers to the last tick's states (which move no robot).
+    assert len([c for c in changed if c.tick < traj.config.steps]) == s.safety.intervened
     assert all((c.u, c.omega) != (c.nominal_u, c.nominal_omega) for c in changed)
     assert all((c.u, c.omega) == (c.nominal_u, c.nominal_omega) for c in cmds
                if not c.intervened)
