@@ -20,8 +20,9 @@ they read as the paper's figures. Log time: in lockstep ``time_base_ns`` + the t
 time (the recording says which base); in realtime the wall clock at receipt.
 
 At once, per WheelCommand: ``/topology/neighbours`` (N_i at tick k) and, where N_i differs
-from the previous tick's, ``/topology/changes`` (peer_join / peer_leave Events). Every Event a
-role publishes is also copied to ``/events/<kind>``.
+from the previous tick's, ``/topology/changes`` (peer_join / peer_leave Events); with
+``[safety]``, per command the filter changed, ``/safety/interventions`` (its nominal and
+filtered (u, ω)). Every Event a role publishes is also copied to ``/events/<kind>``.
 
 Which leader reference goes with tick k: in lockstep the LeaderRef of tick k; in realtime,
 where the leader keeps its own ticks, the latest one received.
@@ -42,7 +43,7 @@ from swarm.wire.codec import encode, model_schema_bytes, schema_bytes, schema_na
 from swarm.wire.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 
 from . import foxglove as fg
-from .topics import TIMING_TOPIC, CommandTiming, NeighbourSet
+from .topics import SAFETY_TOPIC, TIMING_TOPIC, CommandTiming, NeighbourSet, SafetyIntervention
 
 __all__ = ["METRIC_TOPICS", "Deriver", "Record", "metres_per_unit", "plot_schema",
            "plot_schemas"]
@@ -164,6 +165,11 @@ class Deriver:
                     tick.refs[msg.id] = msg
         elif isinstance(msg, WheelCommand):
             out += self._topology(msg, log_time)
+            if msg.intervened:
+                out.append(self._record(SAFETY_TOPIC, SafetyIntervention(
+                    id=msg.id, tick=msg.tick, t=msg.t, nominal_u=msg.nominal_u,
+                    nominal_omega=msg.nominal_omega, u=msg.u, omega=msg.omega,
+                    stopped=msg.stopped), log_time))
             if self.timing is not None:
                 out.append(self._command_timing(msg, log_time, wall, stamp))
         elif isinstance(msg, Event):

@@ -21,11 +21,13 @@ from swarm.wire.keys import TICK_KINDS, Kind, parse
 
 __all__ = [
     "DERIVED_PREFIX",
+    "SAFETY_TOPIC",
     "TIMING_TOPIC",
     "CommandTiming",
     "Malformed",
     "Membership",
     "NeighbourSet",
+    "SafetyIntervention",
     "is_derived",
     "is_wire",
     "of_kinds",
@@ -36,6 +38,9 @@ __all__ = [
 DERIVED_PREFIX = "/"
 TIMING_TOPIC = "/timing/commands"
 """The realtime commands' timing (:class:`CommandTiming`), derived by the recorder."""
+SAFETY_TOPIC = "/safety/interventions"
+"""Every command the safety filter changed (:class:`SafetyIntervention`), derived by the
+recorder (``[safety]``)."""
 
 
 def is_derived(topic: str) -> bool:
@@ -88,6 +93,21 @@ class CommandTiming(_Record, frozen=True):
     """Later than one control period."""
     stale_peers: int
     """Neighbours whose pose was more than one control period older than its state."""
+
+
+class SafetyIntervention(_Record, frozen=True):
+    """A command the safety filter changed (:mod:`swarm.law.safety`): the controller's (u, ω)
+    and what went to the wheels, as its WheelCommand reported them."""
+
+    id: int
+    tick: int
+    t: float
+    nominal_u: float
+    nominal_omega: float
+    u: float
+    omega: float
+    stopped: bool
+    """No command kept every constraint: the robot was stopped."""
 
 
 class Malformed(_Record, frozen=True):

@@ -12,7 +12,10 @@ Topics (``<i>`` a robot id, ``<l>`` a virtual leader id; every frame under ``wor
   robot's agent was told (its RobotState; a ROS 2 robot's reading is all the run knows of
   it, so there both topics hold the states);
 - ``/robot<i>/cmd_vel`` (geometry_msgs/msg/TwistStamped, frame ``robot<i>``): every wheel
-  command as the (u, ω) eq. (2) gives for it after the wheel limit, m/s and rad/s;
+  command as the (u, ω) eq. (2) gives for it after the wheel limit, m/s and rad/s; with
+  ``[safety]`` also ``/robot<i>/cmd_vel_nominal``, the controller's (u, ω) before the safety
+  filter (and before the wheel limit), and ``/swarm/safety`` (DiagnosticArray), a status per
+  command the filter changed (WARN; ERROR where it stopped the robot) with both (u, ω);
 - ``/leader<l>/pose`` (PoseStamped): every reference of virtual leader l;
 - ``/formation/markers`` (visualization_msgs/msg/MarkerArray), at most :data:`MARKER_RATE`
   per sim second: each robot's arrow and R_s rim and each leader's arrow, frame-locked in
@@ -297,6 +300,21 @@ class _Exporter:
         self.bag.write(f"/robot{cmd.id}/cmd_vel", ros.TWIST_STAMPED, stamp,
                        twist(u * self.scale, omega, ros.TWIST_STAMPED,
                              frame_id=f"robot{cmd.id}", stamp_ns=stamp))
+        if self.cfg.safety is not None:
+            self._safety(cmd, stamp)
+
+    def _safety(self, cmd: WheelCommand, stamp: int) -> None:
+        """The controller's command before the safety filter, and the filter's changes."""
+        self.bag.write(f"/robot{cmd.id}/cmd_vel_nominal", ros.TWIST_STAMPED, stamp,
+                       twist(cmd.nominal_u * self.scale, cmd.nominal_omega, ros.TWIST_STAMPED,
+                             frame_id=f"robot{cmd.id}", stamp_ns=stamp))
+        if cmd.intervened:
+            self.bag.write("/swarm/safety", ros.DIAGNOSTIC_ARRAY, stamp, ros.diagnostics(
+                stamp, ros.ERROR if cmd.stopped else ros.WARN, f"agent {cmd.id}",
+                "stopped" if cmd.stopped else "intervened", f"robot{cmd.id}",
+                [("tick", str(cmd.tick)), ("t", repr(cmd.t)),
+                 ("nominal_u", repr(cmd.nominal_u)), ("nominal_omega", repr(cmd.nominal_omega)),
+                 ("u", repr(cmd.u)), ("omega", repr(cmd.omega))]))
 
     def _event(self, ev: Event, stamp: int) -> None:
         level = (ros.ERROR if ev.kind in _ERROR else ros.WARN if ev.kind in _WARN else ros.OK)
@@ -323,6 +341,10 @@ class _Exporter:
         for lid, fid, final, worst in s.tracking:
             values += [(f"leader{lid}_robot{fid}_ep_final", repr(final)),
                        (f"leader{lid}_robot{fid}_ep_max_last_quarter", repr(worst))]
+        if s.safety is not None:
+            values += [("safety_radius", repr(s.safety.radius)),
+                       ("safety_intervened", str(s.safety.intervened)),
+                       ("safety_stopped", str(s.safety.stopped))]
         if s.orientation_error is not None:
             values += [("orientation_error_final_deg", repr(math.degrees(s.orientation_error[0]))),
                        ("orientation_error_max_last_quarter_deg",

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.config.model import ConfigError, parse_config
+from swarm.config.model import parse_config
 from swarm.law.params import LawParams, Safety
 from swarm.law.physics import wheel_step
 from swarm.law.safety import (
@@ -163,26 +163,6 @@ def _pair_run(law: LawParams, steps: int) -> float:
 def test_head_on_pair_never_comes_closer_than_the_radius() -> None:
     law = _law()
     assert 35.0 <= _pair_run(law, 600) < 35.0 + 4 * law.safety.d + 10.0
-
-
-def test_safety_table_is_checked_one_line_each() -> None:
-    with pytest.raises(ConfigError) as err:
-        parse_config(_doc(radius=75.0))
-    assert err.value.problems == [
-        "safety.radius: radius + 2 projection = 75 + 2 x 4 must be below potential.r_d = 80 "
-        "(the formation would push robots into the filter)"]
-    with pytest.raises(ConfigError) as err:
-        parse_config(_doc(gain=0.2))
-    assert len(err.value.problems) == 1 and err.value.problems[0].startswith("safety.gain:")
-    with pytest.raises(ConfigError) as err:
-        parse_config(_doc(radius=-1.0))
-    assert err.value.problems[0].startswith("safety.radius")
-    doc = _doc(radius=130.0)
-    doc["potential"] = {**doc["potential"], "r_d": 200.0}  # type: ignore[dict-item]
-    with pytest.raises(ConfigError) as err:
-        parse_config(doc)
-    assert any("inside" not in p and "not farther than safety.radius = 130" in p
-               for p in err.value.problems)
 
 
 def test_no_safety_table_is_no_filter() -> None:

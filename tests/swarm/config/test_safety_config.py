@@ -1,0 +1,74 @@
+"""The ``[safety]`` table (swarm/config/safety.py): each problem one line naming the field,
+and ``[ros2] require_safety`` refusing real robots without the filter, at ``swarm check``."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from swarm.config.model import ConfigError, parse_config
+
+ROOT = Path(__file__).parents[3]
+CONFIGS = ROOT / "configs"
+
+
+def _doc(**safety: object) -> dict[str, object]:
+    doc = tomllib.loads((CONFIGS / "one_leader.toml").read_text())
+    doc["safety"] = {"radius": 35.0, **safety}
+    return doc
+
+
+def test_safety_table_is_checked_one_line_each() -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_config(_doc(radius=75.0))
+    assert err.value.problems == [
+        "safety.radius: radius + 2 projection = 75 + 2 x 4 must be below potential.r_d = 80 "
+        "(the formation would push robots into the filter)"]
+    with pytest.raises(ConfigError) as err:
+        parse_config(_doc(gain=0.2))
+    assert len(err.value.problems) == 1 and err.value.problems[0].startswith("safety.gain:")
+    with pytest.raises(ConfigError) as err:
+        parse_config(_doc(radius=-1.0))
+    assert err.value.problems[0].startswith("safety.radius")
+    doc = _doc(radius=130.0)
+    doc["potential"] = {**doc["potential"], "r_d": 200.0}  # type: ignore[dict-item]
+    with pytest.raises(ConfigError) as err:
+        parse_config(doc)
+    assert ("robots[0].start, robots[1].start: robots 1 and 2 start 125 apart, not farther "
+            "than safety.radius = 130") in err.value.problems
+
+
+
+
+def test_defaults_are_a_quarter_axle_and_gain_10() -> None:
+    s = parse_config(_doc()).safety
+    assert s is not None and s.distance(16.0) == 4.0 and s.gain == 10.0
+
+
+def _check(path: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "launcher.cli", "check", str(path)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_require_safety_refuses_real_robots_without_the_filter(tmp_path: Path) -> None:
+    text = (CONFIGS / "turtlebots.toml").read_text().replace("[ros2]\n",
+                                                             "[ros2]\nrequire_safety = true\n", 1)
+    bare = tmp_path / "bare.toml"
+    bare.write_text(text)
+    out = _check(bare)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert out.stderr.strip().splitlines() == [
+        f"error: {bare}: ros2.require_safety: robots [1, 2, 3] are real (ROS 2) and this config "
+        "has no [safety] table: add one (e.g. [safety] radius = ...)"]
+    filtered = tmp_path / "filtered.toml"
+    filtered.write_text(text + "\n[safety]\nradius = 0.2\n")
+    assert _check(filtered).returncode == 0
+    # Simulated robots are not asked: the flag is about real ones.
+    doc = _doc()
+    del doc["safety"]
+    doc["ros2"] = {"require_safety": True}
+    assert parse_config(doc).safety is None
