@@ -1,14 +1,16 @@
 """Per-call costs in one process (µs), and the memory of a fresh interpreter per import set.
 
 The micro figures are what the profile is read against: encoding and decoding a message,
-the control step, the world step, a publisher put, a round trip router -> process -> router
-for each way a received message can reach the code that answers (``bench.bare echo``), and
-a thread hand-over through a ``threading.Condition``.
+the control step, the safety filter's cost per command (``[safety]``), the world step, a
+publisher put, a round trip router -> process -> router for each way a received message can
+reach the code that answers (``bench.bare echo``), and a thread hand-over through a
+``threading.Condition``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import threading
 import time
@@ -22,9 +24,12 @@ import numpy as np
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
-from swarm.law.control import control_step, robot_command, wheel_command
+from swarm.config.model import Config
+from swarm.config.safety import SafetyConfig
+from swarm.law.control import control_step, robot_command, safe_command, wheel_command
 from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
+from swarm.law.safety import INTERVENED, PASSED
 from swarm.wire.cells import must_wait
 from swarm.wire.codec import decode, encode
 from swarm.wire.messages import Pose, RobotState, WheelCommand
@@ -75,6 +80,7 @@ def micro(work: Path) -> dict[str, float]:
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
                     law), 1000)
+    out |= _safety_costs(bc.cfg.model_copy(update={"safety": SafetyConfig(radius=35.0)}), rng)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(
         lambda: must_wait(0.0, 0.0, known, plan.R_s, plan.v_max, plan.dt))
@@ -85,6 +91,30 @@ def micro(work: Path) -> dict[str, float]:
     out |= _zenoh_costs(sb)
     out["threading.Condition ping-pong (2 hand-overs), p50"] = _condition_ping_pong()
     return {k: round(v, 2) for k, v in out.items()}
+
+
+def _safety_costs(cfg: Config, rng: np.random.Generator) -> dict[str, float]:
+    """The safety filter per command (:func:`swarm.law.control.safe_command`): nothing near
+    (each peer's distance checked), two neighbours closing in (rows built, the QP solved), and
+    the control step with it."""
+    law = LawParams.of(cfg)
+    reach = math.sqrt(law.safety.reach2)
+    far = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(60, 2))
+           if math.hypot(x, y) > reach][:20]
+    far_th = rng.uniform(-math.pi, math.pi, len(far)).tolist()
+    near, near_th = [(0.0, 50.0), (30.0, 40.0)], [math.pi, -2.0]
+    pose = (0.0, 0.0, 0.0)
+    assert safe_command(70.0, 0.0, pose, near, near_th, law)[2] == INTERVENED
+    assert safe_command(70.0, 0.0, pose, far, far_th, law)[2] == PASSED
+    return {
+        f"safety filter, {len(far)} peers none near (passes)": _us(
+            partial(safe_command, 70.0, 0.0, pose, far, far_th, law), 1000),
+        "safety filter, 2 neighbours closing in (QP solved)": _us(
+            partial(safe_command, 70.0, 0.0, pose, near, near_th, law), 1000),
+        f"control_step with [safety], {len(far)} peers none near": _us(
+            partial(control_step, 0, 1, 0.01, pose, list(range(len(far))), far, None, law,
+                    peers_theta=far_th), 1000),
+    }
 
 
 def _zenoh_costs(payload: bytes) -> dict[str, float]:
