@@ -136,6 +136,7 @@ class _Agent:
         self.pose_pubs: dict[tuple[int, int], Publisher[Pose]] = {
             self.cells.cell: role.publisher(keys.pose(self.cells.cell, me))}
         self.neighbours: list[int] = []
+        self.safety_stopped = False
         self.missed = 0
         self.next_status = 0.0
         self.status_tick = -1
@@ -205,6 +206,10 @@ class _Agent:
         # Events and status before the command: the world's final clock follows the last
         # commands, so nothing of the run's last tick comes after it on the wire.
         self._topology_events(st, cmd.neighbours, cmd.collision)
+        if cmd.stopped and not self.safety_stopped:
+            self.role.event(EventKind.SAFETY_STOP, st.tick, st.t,
+                            detail="no command keeps every [safety] constraint: stopped")
+        self.safety_stopped = cmd.stopped
         self.cmd_pub.put(cmd)
 
     def _topology_events(self, st: RobotState, nbrs: list[int], collision: bool) -> None:

@@ -214,6 +214,9 @@ class EventKind(StrEnum):
     DRIVEN = "driven"
     """At the end of a ROS 2 run, per robot: how long the world drove it (or that it never
     was)."""
+    SAFETY_STOP = "safety_stop"
+    """No command kept every ``[safety]`` constraint: the agent stopped its robot (said once
+    when the stop begins; each stopped command says ``stopped``)."""
 
 
 class Event(Message, frozen=True):

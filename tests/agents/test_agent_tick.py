@@ -115,6 +115,26 @@ def test_lockstep_command_is_the_control_step_of_the_peers_heard(
                                 [(101.0, 0.0)], None, LawParams.of(run.cfg), peer_ticks=[1])
 
 
+def test_a_command_the_safety_filter_stops_is_said_once(paper_dict: dict[str, Any],
+                                                        runs: list[_Run]):
+    """Robot 2's pose 10 cm ahead: deep inside the filter's distance, no command backs away
+    fast enough, so the robot is stopped, and an event says so when the stop begins."""
+    run = _Run(_config({**paper_dict, "safety": {"radius": 35.0}}))
+    runs.append(run)
+    law = LawParams.of(run.cfg)
+    for k in range(2):
+        before = len(run.bus.puts)
+        run.state(k, 0.0, 0.0, 0.0)
+        run.pose(2, k, 0.0, 10.0)
+        _, cmd = run.cmd(after=before)
+        assert cmd.stopped and cmd.intervened and (cmd.u, cmd.omega) == (0.0, 0.0)
+        assert cmd == control_step(1, k, k * run.cfg.run.dt, (0.0, 0.0, 0.0), [2],
+                                   [(0.0, 10.0)], None, law, peers_theta=[0.0], peer_ticks=[k])
+        assert cmd.nominal_u != 0.0
+    stops = [e for e in run.events() if e.kind is EventKind.SAFETY_STOP]
+    assert [(e.id, e.tick) for e in stops] == [(1, 0)]
+
+
 def test_a_peer_within_reach_that_never_speaks_is_a_missed_deadline(
         paper_dict: dict[str, Any], runs: list[_Run]):
     run = _Run(_config(paper_dict, deadline=0.2))
