@@ -48,6 +48,8 @@ FIGURES: dict[str, str] = {
     "grad_v_tail": "Theorem 1: max |grad V_i| over the robots and the last quarter",
     "e1_tail": "Theorem 1: max |e_1| (eq. (24)) over the followers and the last quarter",
     "e3_tail": "Theorem 1: max |e_3| (rad) over the followers and the last quarter",
+    "safety_changed": "commands the [safety] filter changed, over every robot (empty: no filter)",
+    "safety_stops": "of them, stops (no command kept every constraint)",
 }
 """The row's summary columns and what each holds."""
 
@@ -110,6 +112,8 @@ def figures_of(s: Summary) -> list[str]:
         "grad_v_tail": _num(s.residuals.gradient),
         "e1_tail": _num(s.residuals.e1),
         "e3_tail": _num(s.residuals.e3),
+        "safety_changed": "" if s.safety is None else str(s.safety.intervened),
+        "safety_stops": "" if s.safety is None else str(s.safety.stopped),
     }
     return [cells[name] for name in FIGURES]
 
