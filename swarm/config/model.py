@@ -368,6 +368,8 @@ def _physics_problems(cfg: Config) -> list[str]:
     problems += safety_problems(
         sf, r_d=pot.r_d, R_s=pot.R_s, axle_length=cfg.robot.axle_length,
         v_max=cfg.robot.max_speed, ids=ids, real_robots=real, require=cfg.ros2.require_safety,
+        period=cfg.run.dt if cfg.run.mode is Mode.LOCKSTEP else max(
+            cfg.run.dt, 1 / cfg.realtime.control_rate),
         close_starts=starts_within([r.start[:2] for r in cfg.robots], sf.radius)
         if sf is not None and sf.radius > 0 else [])
     if not pot.c < pot.r_d:

@@ -57,11 +57,13 @@ def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> f
 
 
 def safety_problems(s: SafetyConfig | None, *, r_d: float, R_s: float, axle_length: float,
-                    v_max: float, close_starts: list[tuple[int, int, float]], ids: list[int],
-                    real_robots: list[int], require: bool) -> list[str]:
+                    v_max: float, period: float, close_starts: list[tuple[int, int, float]],
+                    ids: list[int], real_robots: list[int], require: bool) -> list[str]:
     """What the filter needs of the rest of the config, one line per problem.
-    ``close_starts``: (a, b, d) of the robots (list indices) starting within ``radius``;
-    ``real_robots``: the robots driven over ROS 2; ``require``: ``[ros2] require_safety``."""
+    ``period``: the time a command is held (run.dt in lockstep, a control period in
+    realtime); ``close_starts``: (a, b, d) of the robots (list indices) starting within
+    ``radius``; ``real_robots``: the robots driven over ROS 2; ``require``:
+    ``[ros2] require_safety``."""
     if s is None:
         if require and real_robots:
             return [f"ros2.require_safety: robots {real_robots} are real (ROS 2) and this "
@@ -78,6 +80,12 @@ def safety_problems(s: SafetyConfig | None, *, r_d: float, R_s: float, axle_leng
         problems.append(f"safety.gain: at {s.gain:g} 1/s a neighbour {far:.4g} away may need "
                         f"braking, beyond what a robot senses (potential.R_s = {R_s:g}): "
                         "raise the gain")
+    if not s.gain * period < 1:
+        # A held command lets h fall by about γ T h over the period: at γ T ≥ 1 a pair can
+        # close the whole margin between two commands.
+        problems.append(f"safety.gain: {s.gain:g} 1/s with commands held {period:g} s "
+                        f"(gain x period = {s.gain * period:.3g}) lets a pair close the whole "
+                        "safety margin between two commands: keep it below 1 / period")
     for a, b, dist in close_starts:
         problems.append(f"robots[{a}].start, robots[{b}].start: robots {ids[a]} and {ids[b]} "
                         f"start {dist:g} apart, not farther than safety.radius = {s.radius:g}")

@@ -44,6 +44,19 @@ def test_safety_table_is_checked_one_line_each() -> None:
 
 
 
+def test_a_gain_that_could_close_the_margin_between_two_commands_is_refused() -> None:
+    doc = _doc(gain=60.0)
+    doc["run"] = {**doc["run"], "mode": "realtime"}  # type: ignore[dict-item]
+    doc["realtime"] = {"control_rate": 50.0}
+    with pytest.raises(ConfigError) as err:
+        parse_config(doc)
+    assert err.value.problems == [
+        "safety.gain: 60 1/s with commands held 0.02 s (gain x period = 1.2) lets a pair close "
+        "the whole safety margin between two commands: keep it below 1 / period"]
+    doc["realtime"] = {"control_rate": 100.0}
+    assert parse_config(doc).safety is not None
+
+
 def test_defaults_are_a_quarter_axle_and_gain_10() -> None:
     s = parse_config(_doc()).safety
     assert s is not None and s.distance(16.0) == 4.0 and s.gain == 10.0
