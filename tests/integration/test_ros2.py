@@ -22,11 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import psutil
 import pytest
 import zenoh
 
 from bus.session import free_port
+from runlog.logfile import read_log
 from swarm.analysis.metrics import summarize
 from swarm.config.model import load_config
 from swarm.sim.trajectory import Trajectory
@@ -460,3 +462,24 @@ def test_swarm_ros2_graph_is_the_preflight_check(fleet_args: tuple[str, ...], tm
     assert any(ln.startswith("  robot 4: NOT READY: /robot4/cmd_vel has no subscriber; "
                              "/robot4/odom has no publisher") for ln in bad.stdout.splitlines())
     fleet.finish()
+
+
+def test_a_lab_that_requires_the_safety_filter_drives_the_fleet_through_it(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """``[ros2] require_safety`` with ``[safety]`` (docs/safety.md): the run starts, every
+    command the TurtleBots are sent went through the filter (logged with its nominal (u, ω)),
+    and the fleet still forms."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0,
+                                        extra="require_safety = true\n[safety]\nradius = 35.0")
+    cfg = load_config(cfg_path)
+    assert cfg.ros2.require_safety and cfg.safety is not None
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    rep = _formation(run, fleet, cfg_path)
+    assert rep["min_distance"] >= 35.0
+    cmds = [msgspec.json.decode(m.data, type=WheelCommand)
+            for m in read_log(run.out / "log.mcap").messages if m.topic.endswith("/cmd")]
+    assert len(cmds) > 100
+    assert all(c.intervened or (c.u, c.omega) == (c.nominal_u, c.nominal_omega) for c in cmds)
+    assert any(c.nominal_u != 0.0 for c in cmds)  # a filtered command carries its nominal
+    assert re.search(r"^safety filter: \d+ commands changed", run.output, re.M), run.output
