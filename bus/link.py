@@ -7,7 +7,7 @@ and the config's faults, :mod:`bus.faults`, injected at its publishers and subsc
 tools that move raw payloads (``swarm replay``, the launcher) use it directly. Its session's
 config (endpoints, authentication, TLS, the router's access rules) comes from
 :mod:`bus.session` and :mod:`bus.access`. Zenoh's API is called here, in :mod:`bus.session`
-(configs, opening), :mod:`bus.ros2` (the robots' router) and :mod:`bus.testing` (its key
+(configs, opening), :mod:`bus.ros2.node` (the robots' router) and :mod:`bus.testing` (its key
 expressions, for the loopback bus), and nowhere outside ``bus`` (import-linter).
 
 Zenoh callbacks run on Zenoh's threads: the callbacks given here must only decode and store

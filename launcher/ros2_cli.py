@@ -3,7 +3,7 @@
 What the bridge would see on the robots' router(s), like ``ros2 node list`` and
 ``ros2 topic list -v`` without a ROS 2 install: the nodes, every topic with its types, hashes
 and endpoints, and for each robot of the config its pose rate and age and its cmd topic's
-subscribers, judged as the world judges them before a run (:mod:`bus.ros2_preflight`); the
+subscribers, judged as the world judges them before a run (:mod:`bus.ros2.preflight`); the
 config's virtual robots (``plant = "sim"``) are not asked after. It declares no ROS 2 entity
 on the robots' side (no graph token; its pose subscribers are plain Zenoh ones). Exit 0 only
 when every real robot is ready.
@@ -18,8 +18,9 @@ from collections.abc import Callable
 from typing import Any
 
 from bus.args import CONFIG_HELP, config_or_report, number_above
-from bus.ros2_graph import Endpoint, GraphReader, qos_text
-from bus.ros2_preflight import nodes_seen, readiness
+from bus.ros2.graph import GraphReader
+from bus.ros2.preflight import nodes_seen, readiness
+from bus.ros2.wire import Endpoint, qos_text
 from bus.session import SessionError
 from swarm.config.model import Config
 from swarm.config.ros2 import PlantKind

@@ -15,7 +15,7 @@ flushed every FLUSH_INTERVAL, so even SIGKILL leaves a file that ``swarm log rec
 finish.
 
 With ROS 2 robots (``[plant] kind = "ros2"``) it also listens on the robots' router, a
-second session as the world's plant holds (:class:`bus.ros2.Ros2Node`, read only: nothing
+second session as the world's plant holds (:class:`bus.ros2.node.Ros2Node`, read only: nothing
 of the run is declared there): every message on each robot's pose and command topic is kept
 as its CDR bytes on the channel named by the topic (:class:`runlog.recording.RosSample`).
 """
@@ -42,7 +42,7 @@ from swarm.sim.trajectory import NoStates
 from swarm.wire.messages import Message
 
 if TYPE_CHECKING:
-    from bus.ros2 import Ros2Node
+    from bus.ros2.node import Ros2Node
 
 __all__ = ["main", "record"]
 
@@ -117,8 +117,9 @@ def _listen_to_robots(cfg: Config, inbox: Inbox) -> Ros2Node | None:
     real = cfg.robot_ids_on(PlantKind.ROS2)  # a mixed run's virtual robots have no topics
     if not real:
         return None
-    from bus.ros2 import TYPESTORE, Ros2Node  # rosbags' typestore: only a ROS 2 run loads it
-    from bus.ros2_preflight import sendable
+    from bus.ros2.messages import TYPESTORE  # rosbags' typestore: only a ROS 2 run loads it
+    from bus.ros2.node import Ros2Node
+    from bus.ros2.preflight import sendable
 
     r = cfg.ros2
     node = Ros2Node.open(r.connect, r.domain_id, f"{r.node}_recorder", settings=r.zenoh)

@@ -6,14 +6,14 @@ its state through :class:`swarm.law.ros2_frame.FrameMap`; each wheel command, sa
 forward speed u·metres_per_unit and yaw rate ω. The world's tick protocol paces it at the
 wall clock and zeroes the wheels of a robot whose agent is lost or whose command is stale.
 
-Two trust domains: the plant's :class:`bus.ros2.Ros2Node` is a second Zenoh session, on the
+Two trust domains: the plant's :class:`bus.ros2.node.Ros2Node` is a second Zenoh session, on the
 robots' router(s). Nothing of the run (keys, credentials, access rules) is declared there, and
 the only things taken from it are the poses made states here and the robots' ROS 2 graph.
 
-The graph (:mod:`bus.ros2_graph`, rmw_zenoh's liveliness tokens) decides what is sent, and
+The graph (:mod:`bus.ros2.graph`, rmw_zenoh's liveliness tokens) decides what is sent, and
 whether the run may start: :meth:`Ros2Plant.preflight` waits until every robot's cmd topic is
 subscribed as a type the bridge sends (``cmd_type = "auto"``: the one the robot takes) and its
-pose topic is published and heard (:mod:`bus.ros2_preflight`), else names, per robot, what is
+pose topic is published and heard (:mod:`bus.ros2.preflight`), else names, per robot, what is
 there instead; only then :meth:`Ros2Plant.start` declares the command publishers and the
 guard. During the run a robot whose cmd subscription or pose publisher vanishes is stopped
 and treated as lost until both are back (``ros2_graph`` events); odometry whose publisher
@@ -32,7 +32,7 @@ It never leaves a robot driving when it cannot be sure of the command:
   (``pose_jump``): a motion-capture swap or glitch;
 - :meth:`close` (the run's end, SIGINT/SIGTERM, the launcher's death: the world's death
   signal is SIGTERM for this plant) sends every robot zero velocity;
-- if the world process itself is SIGKILLed, :mod:`bus.ros2_guard` (a small process of its
+- if the world process itself is SIGKILLed, :mod:`bus.ros2.guard` (a small process of its
   own, started here) sees its pipe close and sends the zeros.
 """
 
@@ -49,10 +49,12 @@ from numpy.typing import NDArray
 
 from bus.closing import Closing
 from bus.role import Role
-from bus.ros2 import PlanarPose, Ros2Node, Ros2Publisher, planar_pose, twist
-from bus.ros2_graph import ENTITY_KINDS, Graph
-from bus.ros2_guard import Guard, GuardTask
-from bus.ros2_preflight import Readiness, problem_line, readiness
+from bus.ros2.graph import Graph
+from bus.ros2.guard import Guard, GuardTask
+from bus.ros2.messages import PlanarPose, planar_pose, twist
+from bus.ros2.node import Ros2Node, Ros2Publisher
+from bus.ros2.preflight import Readiness, problem_line, readiness
+from bus.ros2.wire import ENTITY_KINDS
 from swarm.config.model import Config
 from swarm.config.ros2 import CmdType, PlantKind, PoseSource
 from swarm.law.control import wrap

@@ -59,7 +59,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 from tqdm import tqdm
 
-from bus.ros2 import TYPESTORE, encode, twist
+from bus.ros2.messages import TYPESTORE, encode, twist
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.config.model import Config, Mode
 from swarm.config.ros2 import PlantKind

@@ -1,7 +1,7 @@
 """The run's quantities as ROS 2 Jazzy messages (rosbags' typestore): poses, transforms,
 velocities, markers and diagnostics, in metres and REP 103 yaw.
 
-Pure: values in, typestore messages out (serialised by :func:`bus.ros2.encode`). Every pose
+Pure: values in, typestore messages out (serialised by :func:`bus.ros2.messages.encode`). Every pose
 arrives here already in the ROS 2 frame (:meth:`swarm.ros2_frame.FrameMap.to_ros`: metres,
 yaw = 0 along +x); a stamp is ns since the Unix epoch.
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from bus.ros2 import TYPESTORE
+from bus.ros2.messages import TYPESTORE
 
 __all__ = [
     "DIAGNOSTIC_ARRAY",

@@ -5,7 +5,7 @@ motors (a unicycle at 100 Hz whose speeds follow their command with a first-orde
 ``turtlebot3_node`` as rmw_zenoh runs it. It imports nothing of the project: it runs on the
 Zenoh the robots' side has (Jazzy's rmw_zenoh 0.2.9 vendors Zenoh 1.6.2), and its rmw_zenoh
 is written here from rmw_zenoh's ``docs/design.md`` and ``liveliness_utils.cpp``, not from the
-bridge's :mod:`bus.ros2`, so the two can disagree.
+bridge's :mod:`bus.ros2.wire`, so the two can disagree.
 
 From ROBOTIS-GIT/turtlebot3 (branch jazzy, ``turtlebot3_node`` 2.3.x):
 

@@ -283,7 +283,7 @@ def test_kill_9_stops_every_robot(victim: str, tmp_path: Path, fleets: list[Flee
     SIGKILL of the world itself: its guard sees its pipe close and sends them."""
     fleet, run = _live_run(tmp_path, fleets, up_runs, robot_python, 40)
     world = psutil.Process(_pid_of(run.proc.pid, "simworld"))
-    guard = psutil.Process(_pid_of(world.pid, "bus.ros2_guard"))
+    guard = psutil.Process(_pid_of(world.pid, "bus.ros2.guard"))
     t_kill = time.monotonic()
     os.kill(run.proc.pid if victim == "swarm up" else world.pid, signal.SIGKILL)
     _, alive = psutil.wait_procs([world, guard], timeout=30)

@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.metadata import FileInformation, Metadata, TopicMetadata
 from ruamel.yaml import YAML
 
-from bus.ros2 import TYPESTORE
+from bus.ros2.messages import TYPESTORE
 from runlog.logfile import LogError, LogWriter
 from runlog.recording import Recording, decode_sample
 from runlog.rosbag.export import MARKER_RATE, export
@@ -311,8 +311,8 @@ def test_a_damaged_log_is_refused_and_leaves_no_bag(good_log: Path, tmp_path: Pa
 def test_recover_keeps_a_cdr_channel_cdr(tmp_path: Path, scenario: Scenario):
     """A log with ROS 2 messages kept verbatim, cut short and recovered: the copy's channel is
     still CDR with its ros2msg schema, and it exports byte for byte."""
-    from bus.ros2 import encode as cdr
-    from bus.ros2 import twist
+    from bus.ros2.messages import encode as cdr
+    from bus.ros2.messages import twist
     from runlog.logfile import read_log
     from runlog.loginfo import recover
     from runlog.recording import CDR, ROS2MSG, RosSample

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from rosbags.rosbag2 import Reader
 
-from bus.ros2 import TYPESTORE
+from bus.ros2.messages import TYPESTORE
 from runlog.logfile import read_log
 from runlog.recording import CDR, ROS2MSG
 from swarm.config.model import load_config

@@ -18,7 +18,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from bus.role import Role
-from bus.ros2 import decode, encode, endpoint_token, node_token
+from bus.ros2.messages import decode, encode
+from bus.ros2.wire import endpoint_token, node_token
 from bus.testing import LoopbackBus
 from simworld.ros2_plant import Ros2Plant
 from swarm.config.model import Config, load_config
@@ -43,7 +44,7 @@ class _Publisher:
 
 
 class _Node:
-    """What the plant uses of :class:`bus.ros2.Ros2Node`: subscribe, publisher, watch_graph,
+    """What the plant uses of :class:`bus.ros2.node.Ros2Node`: subscribe, publisher, watch_graph,
     close."""
 
     def __init__(self) -> None:

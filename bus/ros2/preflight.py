@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 from swarm.config.ros2 import CmdType, Ros2Config
 
-from .ros2 import type_hash
-from .ros2_graph import Endpoint
+from .messages import type_hash
+from .wire import Endpoint
 
 __all__ = ["Readiness", "nodes_seen", "problem_line", "readiness", "sendable"]
 

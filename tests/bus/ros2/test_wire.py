@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 import struct
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -22,19 +24,15 @@ from zenoh_ros2_sdk.entity import NodeEntity
 from zenoh_ros2_sdk.keyexpr import node_liveliness_keyexpr
 from zenoh_ros2_sdk.qos import QosDurability, QosProfile, QosReliability
 
-from bus.ros2 import (
+from bus.ros2.messages import decode, encode, planar_pose, twist, type_hash
+from bus.ros2.wire import (
     QOS_BEST_EFFORT,
     QOS_RELIABLE,
     Attachment,
-    decode,
-    encode,
     endpoint_token,
     gid_of,
     node_token,
-    planar_pose,
     topic_key,
-    twist,
-    type_hash,
 )
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
@@ -183,3 +181,17 @@ def test_twist_cdr_agrees_with_pamoja() -> None:
     stamped = encode(twist(0.125, -0.5, "geometry_msgs/msg/TwistStamped", frame_id="base_link",
                            stamp_ns=5), "geometry_msgs/msg/TwistStamped")
     assert stamped.endswith(data[4:])
+
+
+@pytest.mark.parametrize("module", ["bus.ros2.wire", "bus.ros2.messages", "bus.ros2.preflight",
+                                    "runlog.rosbag.export"])
+def test_the_wire_and_what_reads_it_offline_load_no_zenoh(module: str) -> None:
+    """The wire, the messages, the pre-flight's judging and the offline rosbag export load
+    nothing of Zenoh (a fresh interpreter's ``sys.modules``), and a name round-trips."""
+    code = (f"import sys, {module}\n"
+            "from bus.ros2.wire import mangle, unmangle\n"
+            "assert unmangle(mangle('/robot1/cmd_vel')) == '/robot1/cmd_vel'\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'zenoh'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"

@@ -1,13 +1,10 @@
-"""The robots' ROS 2 graph as rmw_zenoh publishes it: liveliness tokens, parsed and watched.
+"""The robots' ROS 2 graph as rmw_zenoh publishes it: the liveliness tokens alive now, watched.
 
-Every rmw_zenoh context declares a token per node (``NN``), publisher (``MP``), subscription
-(``MS``), service (``SS``) and client (``SC``):
-``@ros2_lv/<domain>/<zid>/<nid>/<id>/<kind>/<enclave>/<namespace>/<node>
-[/<topic>/<DDS type>/<RIHS01 hash>/<qos>]``, ``/`` inside a name written ``%``
-(rmw_zenoh's ``liveliness_utils.cpp``). A :class:`Graph` holds the tokens alive now on the
-bridge's session (a liveliness subscriber with history: the ones declared before it too),
-and the changes since they were last taken; it answers what ``ros2 node list`` and
-``ros2 topic info -v`` would. Its callback only parses and stores.
+A :class:`Graph` holds the tokens (:func:`bus.ros2.wire.parse_token`: the grammar is there)
+alive now on the bridge's sessions (a liveliness subscriber with history: the ones declared
+before it too), and the changes since they were last taken; it answers what ``ros2 node
+list`` and ``ros2 topic info -v`` would. Its callback only parses and stores.
+:class:`GraphReader` reads it without declaring anything (``swarm ros2 graph``).
 """
 
 from __future__ import annotations
@@ -16,92 +13,16 @@ import functools
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import zenoh
 
-from .ros2 import first_deliveries, gid_of, open_robots_session, topic_key, watch_graph
-from .session import SessionError
+from bus.session import SessionError
 
-__all__ = ["Change", "Endpoint", "Graph", "GraphReader", "parse_token", "qos_text",
-           "ros_type_name"]
+from .node import first_deliveries, open_robots_session, watch_graph
+from .wire import Endpoint, parse_token, topic_key
 
-ENTITY_KINDS = {"NN": "node", "MP": "publisher", "MS": "subscription", "SS": "service",
-                "SC": "client"}
-
-
-def ros_type_name(dds_type: str) -> str:
-    """``geometry_msgs::msg::dds_::Twist_`` -> ``geometry_msgs/msg/Twist`` (what rmw_zenoh
-    writes back; a name of another shape is returned as it is)."""
-    parts = dds_type.split("::")
-    if len(parts) == 4 and parts[2] == "dds_" and parts[3].endswith("_"):
-        return f"{parts[0]}/{parts[1]}/{parts[3][:-1]}"
-    return dds_type
-
-
-def _unmangle(name: str) -> str:
-    return name.replace("%", "/")
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """One entity of the graph: a node (``topic`` None) or a topic endpoint of one."""
-
-    token: str
-    zid: str
-    kind: str
-    namespace: str
-    node: str
-    topic: str | None = None
-    ros_type: str | None = None
-    type_hash: str | None = None
-    qos: str | None = None
-
-    @property
-    def node_name(self) -> str:
-        """The node's fully qualified name, e.g. ``/robot1/turtlebot3_node``."""
-        return f"{self.namespace.rstrip('/')}/{self.node}"
-
-    @property
-    def gid(self) -> bytes:
-        return gid_of(self.token)
-
-
-def parse_token(key: str) -> Endpoint | None:
-    """The entity a liveliness token names, or None if it is not rmw_zenoh's."""
-    parts = key.split("/")
-    if len(parts) not in (9, 13) or parts[0] != "@ros2_lv" or parts[5] not in ENTITY_KINDS:
-        return None
-    zid, kind, ns, node = parts[2], parts[5], _unmangle(parts[7]), _unmangle(parts[8])
-    if len(parts) == 9:
-        return Endpoint(key, zid, kind, ns, node) if kind == "NN" else None
-    if kind == "NN":
-        return None
-    return Endpoint(key, zid, kind, ns, node, _unmangle(parts[9]), ros_type_name(parts[10]),
-                    parts[11], parts[12])
-
-
-_RELIABILITY = {"1": "reliable", "2": "best_effort"}
-_DURABILITY = {"1": "transient_local", "2": "volatile"}
-_HISTORY = {"1": "keep_last", "2": "keep_all"}
-_LIVELINESS = {"1": "automatic", "3": "manual_by_topic"}
-
-
-def qos_text(qos: str) -> str:
-    """A token's QoS in words. An empty field is rmw_zenoh's default, which has changed
-    between releases (durability: transient_local, then volatile), so it is said as such."""
-    fields = qos.split(":")
-    if len(fields) != 6:
-        return f"unreadable QoS {qos!r}"
-    rel, dur, hist, _, _, live = fields
-    kind, _, depth = hist.partition(",")
-    words = [_RELIABILITY.get(rel, "reliability default"),
-             _DURABILITY.get(dur, "durability default"),
-             f"{_HISTORY.get(kind, 'keep_last')} {depth or 'default depth'}"]
-    if live.split(",")[0] not in ("", "1"):
-        words.append(_LIVELINESS.get(live.split(",")[0], "liveliness " + live))
-    return ", ".join(words)
+__all__ = ["Change", "Graph", "GraphReader"]
 
 
 class Change(NamedTuple):
@@ -209,7 +130,7 @@ class GraphReader:
 
     def watch_topic(self, topic: str, ros_type: str) -> None:
         """Count the samples on a topic (its key of this type and hash), from any router, each
-        publication once (:func:`bus.ros2.first_deliveries`)."""
+        publication once (:func:`bus.ros2.node.first_deliveries`)."""
         self._arrivals.setdefault(topic, [])
 
         def arrived(_: zenoh.Sample) -> None:

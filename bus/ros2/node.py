@@ -1,28 +1,13 @@
-"""ROS 2 over Zenoh, as rmw_zenoh speaks it: the bridge's session on the robots' router.
-
-The wire (rmw_zenoh's ``docs/design.md`` and ``rmw_zenoh_cpp/src/detail/liveliness_utils.cpp``
-are the spec):
-
-- data key ``<domain_id>/<topic without leading slash>/<DDS type name>/<RIHS01 type hash>``,
-  e.g. ``0/robot1/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16…``;
-- payload: CDR (little-endian, with its 4-byte encapsulation header), by rosbags' Jazzy
-  typestore, which also gives the type hashes (``hash_rihs01``) — neither is written here;
-- a publication's attachment: ``i64 sequence number | i64 source timestamp (ns) | u8 gid
-  length | gid`` (little-endian, Zenoh's serializer; 33 bytes), the layout of rmw_zenoh_cpp
-  0.2.4 and later (its PR #601): older ones (Jazzy's 0.2.3 and before) use a labelled
-  key-value layout and cannot read this one, so **rmw_zenoh_cpp >= 0.2.4** is the minimum;
-- the publisher's GID: XXH3-128 of its liveliness token (low, then high 64 bits), as
-  rmw_zenoh's ``Entity`` derives it;
-- graph discovery by liveliness tokens ``@ros2_lv/<domain>/<zid>/<node id>/<entity id>/
-  <NN|MP|MS>/<enclave>/<namespace>/<node>[/<topic>/<DDS type>/<hash>/<qos>]``, each ``/``
-  inside a component written ``%``, so ``ros2 node list`` / ``ros2 topic list`` on the
-  robots' side show the bridge, its publishers and its subscriptions.
+"""The bridge's ROS 2 node: a client session of each of the robots' routers, publishers that
+attach what rmw_zenoh attaches, subscriptions that decode, and each publication taken once.
 
 A :class:`Ros2Node` is one ROS 2 node on a client session of each router in ``[ros2]
 connect`` (see :meth:`Ros2Node.open` for why one each): robots on routers of their own that
 are not linked (rmw_zenoh's default, an ``rmw_zenohd`` per computer) are all reached, and a
-central router is the one endpoint. Nothing else of the run is on those sessions. Its
-callbacks only decode and store, as every Zenoh callback here.
+central router is the one endpoint. It declares its graph tokens (:mod:`bus.ros2.wire`), so
+``ros2 node list`` / ``ros2 topic list`` on the robots' side show the bridge, its publishers
+and its subscriptions. Nothing else of the run is on those sessions. Its callbacks only
+decode and store, as every Zenoh callback here.
 """
 
 from __future__ import annotations
@@ -30,137 +15,32 @@ from __future__ import annotations
 import functools
 import itertools
 import json
-import math
-import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
-import xxhash
 import zenoh
 from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, get_typestore
 
-from .closing import Closing
-from .session import SessionError, open_session
+from bus.closing import Closing
+from bus.session import SessionError, open_session
 
-__all__ = [
-    "ADMIN_SPACE",
-    "QOS_BEST_EFFORT",
-    "QOS_RELIABLE",
-    "Attachment",
-    "Once",
-    "PlanarPose",
-    "Ros2Node",
-    "Ros2Publisher",
-    "dds_type_name",
-    "decode",
-    "encode",
-    "endpoint_token",
-    "first_deliveries",
-    "gid_of",
-    "node_token",
-    "open_robots_session",
-    "planar_pose",
-    "qos",
-    "topic_key",
-    "twist",
-    "type_hash",
-    "watch_graph",
-]
+from .messages import decode, encode
+from .wire import (
+    ADMIN_SPACE,
+    QOS_BEST_EFFORT,
+    QOS_RELIABLE,
+    Attachment,
+    endpoint_token,
+    gid_of,
+    node_token,
+    topic_key,
+)
 
-ADMIN_SPACE = "@ros2_lv"
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-"""The message definitions of ROS 2 Jazzy (rosbags): types, CDR, RIHS01 hashes."""
-
-_INFINITE = "9223372036,854775807"
-"""``RMW_DURATION_INFINITE`` as ``sec,nsec``: rmw_zenoh's default deadline, lifespan and
-liveliness lease."""
-
-
-def qos(reliability: int, durability: int = 2, depth: int = 10) -> str:
-    """A token's QoS as rmw_zenoh's ``keyexpr_to_qos`` reads it, **every field written**:
-    ``reliability:durability:history,depth:deadline:lifespan:liveliness,lease``. rmw_zenoh
-    itself writes only the fields that differ from its defaults, and its durability default
-    changed between releases (``qos.cpp``: TRANSIENT_LOCAL, then VOLATILE), so an empty field
-    would mean different things to different robots. Values are rmw's enums: reliability
-    1 reliable / 2 best effort; durability 1 transient local / 2 volatile; history 1 keep last;
-    liveliness 1 automatic."""
-    return f"{reliability}:{durability}:1,{depth}:{_INFINITE}:{_INFINITE}:1,{_INFINITE}"
-
-
-QOS_RELIABLE = qos(1)
-"""Reliable, volatile, keep last 10: the bridge's command publishers."""
-QOS_BEST_EFFORT = qos(2)
-"""Best effort, volatile, keep last 10: the pose subscriptions (a best-effort reader matches
-a sensor's best-effort and a base's reliable writer alike)."""
-
-
-def dds_type_name(ros_type: str) -> str:
-    """``geometry_msgs/msg/Twist`` -> ``geometry_msgs::msg::dds_::Twist_``."""
-    package, kind, name = ros_type.split("/")
-    return f"{package}::{kind}::dds_::{name}_"
-
-
-def type_hash(ros_type: str) -> str:
-    """The RIHS01 hash of the Jazzy type description (what ``ros2 topic info -v`` prints)."""
-    return str(TYPESTORE.hash_rihs01(ros_type))
-
-
-def topic_key(domain_id: int, topic: str, ros_type: str) -> str:
-    """The Zenoh key of a topic's data."""
-    return f"{domain_id}/{topic.strip('/')}/{dds_type_name(ros_type)}/{type_hash(ros_type)}"
-
-
-def _mangle(name: str) -> str:
-    return name.replace("/", "%")
-
-
-def node_token(domain_id: int, zid: str, node_id: int, namespace: str, node: str,
-               enclave: str = "/") -> str:
-    """The liveliness token of a node (``NN``)."""
-    return (f"{ADMIN_SPACE}/{domain_id}/{zid}/{node_id}/{node_id}/NN/{_mangle(enclave)}/"
-            f"{_mangle(namespace)}/{_mangle(node)}")
-
-
-def endpoint_token(kind: str, domain_id: int, zid: str, node_id: int, entity_id: int,
-                   namespace: str, node: str, topic: str, ros_type: str, qos: str,
-                   enclave: str = "/") -> str:
-    """The liveliness token of a publisher (``MP``) or subscription (``MS``) of a node."""
-    if kind not in ("MP", "MS"):
-        raise ValueError(f"entity kind {kind!r}: a topic endpoint is MP or MS")
-    return (f"{ADMIN_SPACE}/{domain_id}/{zid}/{node_id}/{entity_id}/{kind}/{_mangle(enclave)}/"
-            f"{_mangle(namespace)}/{_mangle(node)}/{_mangle(topic)}/{dds_type_name(ros_type)}/"
-            f"{type_hash(ros_type)}/{qos}")
-
-
-def gid_of(token: str) -> bytes:
-    """An entity's 16-byte GID as rmw_zenoh derives it: XXH3-128 of its token key, the low
-    64 bits then the high 64 bits, each little-endian (``liveliness_utils.cpp``)."""
-    return xxhash.xxh3_128_intdigest(token.encode()).to_bytes(16, "little")
-
-
-class Attachment(NamedTuple):
-    """What rmw_zenoh attaches to each publication."""
-
-    sequence: int
-    timestamp_ns: int
-    gid: bytes
-
-    def encode(self) -> bytes:
-        return struct.pack("<qqB", self.sequence, self.timestamp_ns, len(self.gid)) + self.gid
-
-    @classmethod
-    def decode(cls, data: bytes) -> Attachment:
-        """Raises ValueError on a short or inconsistent attachment."""
-        if len(data) < 17:
-            raise ValueError(f"attachment of {len(data)} bytes: needs at least 17")
-        seq, ts, n = struct.unpack_from("<qqB", data)
-        if len(data) != 17 + n:
-            raise ValueError(f"attachment of {len(data)} bytes: its gid length says {17 + n}")
-        return cls(seq, ts, bytes(data[17:]))
+__all__ = ["Once", "Ros2Node", "Ros2Publisher", "first_deliveries", "open_robots_session",
+           "watch_graph"]
 
 
 class Once:
@@ -210,52 +90,6 @@ def first_deliveries(on_sample: Callable[[zenoh.Sample], None]
             on_sample(sample)
 
     return first_only
-
-
-def encode(msg: Any, ros_type: str) -> bytes:
-    """A message of the Jazzy typestore as CDR bytes (zenoh's put wants bytes)."""
-    return bytes(TYPESTORE.serialize_cdr(msg, ros_type))
-
-
-def decode(data: bytes, ros_type: str) -> Any:
-    """CDR bytes as a message of the Jazzy typestore; raises rosbags' ``SerdeError`` on a
-    malformed payload."""
-    return TYPESTORE.deserialize_cdr(data, ros_type)
-
-
-def _stamp(ns: int) -> Any:
-    sec, nsec = divmod(ns, 1_000_000_000)
-    return TYPESTORE.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
-
-
-def twist(v: float, omega: float, ros_type: str, *, frame_id: str = "",
-          stamp_ns: int = 0) -> Any:
-    """A ``geometry_msgs/msg/Twist`` (or ``TwistStamped``) of forward speed ``v`` (m/s) and
-    yaw rate ``omega`` (rad/s): a planar base's velocity command."""
-    t = TYPESTORE.types
-    vec = t["geometry_msgs/msg/Vector3"]
-    msg = t["geometry_msgs/msg/Twist"](linear=vec(x=v, y=0.0, z=0.0),
-                                        angular=vec(x=0.0, y=0.0, z=omega))
-    if ros_type == "geometry_msgs/msg/Twist":
-        return msg
-    header = t["std_msgs/msg/Header"](stamp=_stamp(stamp_ns), frame_id=frame_id)
-    return t["geometry_msgs/msg/TwistStamped"](header=header, twist=msg)
-
-
-class PlanarPose(NamedTuple):
-    """A robot's pose in its ROS 2 frame: metres, yaw in rad from +x (REP 103)."""
-
-    x: float
-    y: float
-    yaw: float
-
-
-def planar_pose(msg: Any) -> PlanarPose:
-    """The planar pose of an ``Odometry`` or ``PoseStamped`` (its quaternion's yaw)."""
-    pose = msg.pose.pose if hasattr(msg, "child_frame_id") else msg.pose
-    q = pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    return PlanarPose(float(pose.position.x), float(pose.position.y), yaw)
 
 
 @dataclass

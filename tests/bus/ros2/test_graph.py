@@ -8,13 +8,14 @@ from pathlib import Path
 
 from zenoh_ros2_sdk.discovery import _parse_liveliness_keyexpr
 
-from bus.ros2 import QOS_RELIABLE, endpoint_token, node_token, type_hash
-from bus.ros2_graph import Graph, parse_token, qos_text
-from bus.ros2_preflight import problem_line, readiness
+from bus.ros2.graph import Graph
+from bus.ros2.messages import type_hash
+from bus.ros2.preflight import problem_line, readiness
+from bus.ros2.wire import QOS_RELIABLE, endpoint_token, node_token, parse_token, qos_text
 from swarm.config.model import load_config
 from swarm.config.ros2 import CmdType
 
-TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
+TURTLEBOTS = Path(__file__).resolve().parents[3] / "configs" / "turtlebots.toml"
 STAMPED = "geometry_msgs/msg/TwistStamped"
 KEEP_LAST_10 = "::,10:,:,:,,"  # rclcpp::QoS(KeepLast(10)) as rmw_zenoh writes it
 

@@ -12,7 +12,7 @@ guard and the bridge together (the kill of a whole process group); a robot's own
 timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there, where
 the base has one (``turtlebot3_node`` has none: a TurtleBot 3 holds its last command).
 
-``python -m bus.ros2_guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
+``python -m bus.ros2.guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
 it); the pipe's end is the rest of stdin.
 """
 
@@ -28,8 +28,10 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from .ros2 import Ros2Node, encode, twist
-from .session import SessionError
+from bus.session import SessionError
+
+from .messages import encode, twist
+from .node import Ros2Node
 
 __all__ = ["Guard", "GuardTask", "main"]
 
@@ -56,7 +58,7 @@ class Guard:
     def start(cls, task: GuardTask, timeout: float) -> Guard:
         """Start the guard and wait until its publishers are declared; raises
         :class:`bus.session.SessionError` if it is not ready within ``timeout`` s."""
-        proc = subprocess.Popen([sys.executable, "-m", "bus.ros2_guard"],
+        proc = subprocess.Popen([sys.executable, "-m", "bus.ros2.guard"],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         assert proc.stdin is not None and proc.stdout is not None
         proc.stdin.write(json.dumps(asdict(task)).encode() + b"\n")

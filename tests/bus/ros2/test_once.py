@@ -12,13 +12,15 @@ from typing import ClassVar
 import pytest
 import zenoh
 
-from bus import ros2
-from bus.ros2 import Attachment, Once, Ros2Node, decode, open_robots_session, topic_key
-from bus.ros2_graph import GraphReader
+from bus.ros2 import node as ros2_node
+from bus.ros2.graph import GraphReader
+from bus.ros2.messages import TYPESTORE, decode
+from bus.ros2.node import Once, Ros2Node, open_robots_session
+from bus.ros2.wire import Attachment, topic_key
 from bus.session import free_port, open_session, zenoh_config
 
 INT = "std_msgs/msg/Int64"
-MSG = ros2.TYPESTORE.types[INT]
+MSG = TYPESTORE.types[INT]
 TOPIC = "/robot1/odom"
 N = 20
 
@@ -76,7 +78,7 @@ def test_linked_routers_deliver_twice_and_each_publication_is_taken_once(
     a, b = linked
     cond = _Counted.cond
     _Counted.verdicts = []
-    monkeypatch.setattr(ros2, "Once", _Counted)  # what first_deliveries makes, every reader
+    monkeypatch.setattr(ros2_node, "Once", _Counted)  # what first_deliveries makes, every reader
     heard: list[list[int]] = [[], []]  # the sequences each session hears, without Once
     taken: list[int] = []  # the sequences the reader handed on
 
