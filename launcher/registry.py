@@ -83,7 +83,7 @@ ROLES: tuple[RoleSpec, ...] = (
     RoleSpec("agent", "agents", ids=lambda cfg: list(cfg.robot_ids), restartable=True),
     RoleSpec("world", "simworld", clock=True, rights="world", ids=_sim_world),
     # Driving ROS 2 robots, the world's death signal is SIGTERM: its puts never block in
-    # realtime, so it still sends every robot zero velocity (simworld.ros2_plant).
+    # realtime, so it still sends every robot zero velocity (simworld.plants.ros2).
     RoleSpec("world", "simworld", clock=True, rights="world", ids=_ros2_world,
              death_signal=signal.SIGTERM),
 )

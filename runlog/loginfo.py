@@ -168,7 +168,7 @@ _BACK = {EventKind.ROBOT_REJOINED: EventKind.ROBOT_LOST, EventKind.RESPONSIVE:
 _EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_LOST,
             EventKind.UNRESPONSIVE, EventKind.COLLISION, EventKind.PEER_LEAVE)
 """What a fault can do to the run, as the world and the agents log it."""
-_ROS2 = (EventKind.PLANT, EventKind.ROS2_GRAPH, EventKind.DRIVEN)
+_ROS2 = (EventKind.PLANT, EventKind.ROS2_GRAPH, EventKind.FOREIGN_DRIVER, EventKind.DRIVEN)
 """A ROS 2 run's account of its robots (:func:`_ros2_robots`)."""
 _INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS + _EFFECTS + _ROS2)
 
@@ -219,14 +219,15 @@ def _fault_effects(log: LogReadout, cfg: Config) -> list[str]:
 
 def _ros2_robots(log: LogReadout) -> list[str]:
     """A ROS 2 run's robots: what each was driven through, its graph's comings and goings,
-    and for how long the world drove it (the world's ``plant``, ``ros2_graph`` and ``driven``
-    events)."""
+    the other nodes that drove it, and for how long the world drove it (the world's
+    ``plant``, ``ros2_graph``, ``foreign_driver`` and ``driven`` events)."""
     events, _ = _events(log, _ROS2)
     if not events:
         return []
     lines = ["ROS 2 robots:"]
     for e in sorted(events, key=lambda e: (e.kind is EventKind.DRIVEN, e.t)):
-        at = f"t = {e.t:.2f} s " if e.kind is EventKind.ROS2_GRAPH else ""
+        timed = e.kind in (EventKind.ROS2_GRAPH, EventKind.FOREIGN_DRIVER)
+        at = f"t = {e.t:.2f} s " if timed else ""
         lines.append(f"  {at}robot {e.peer}: {e.detail}")
     return lines
 

@@ -26,7 +26,7 @@ from bus.role import Publisher, Role
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
 
-from .plant import Plant
+from .plants.base import Plant
 
 __all__ = ["TickServer"]
 

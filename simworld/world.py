@@ -1,6 +1,6 @@
 """The world role: the tick protocol (:mod:`simworld.tick`) around the config's plant: the
-simulated robots (:class:`simworld.plant.SimPlant`), ROS 2 robots
-(:class:`simworld.ros2_plant.Ros2Plant`), or both (:class:`simworld.mixed_plant.MixedPlant`:
+simulated robots (:class:`simworld.plants.sim.SimPlant`), ROS 2 robots
+(:class:`simworld.plants.ros2.Ros2Plant`), or both (:class:`simworld.plants.mixed.MixedPlant`:
 virtual robots beside real ones)."""
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ from swarm.config.model import Mode
 from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import NoStates, TrajectoryBuilder
 
-from .mixed_plant import MixedPlant
-from .plant import Plant, SimPlant
-from .ros2_plant import Ros2Plant
+from .plants.base import Plant
+from .plants.mixed import MixedPlant
+from .plants.ros2 import Ros2Plant
+from .plants.sim import SimPlant
 from .tick import TickServer
 
 __all__ = ["add_clock_arguments", "main", "run_clock", "run_world"]
@@ -113,6 +114,9 @@ def run_world(role: Role, args: argparse.Namespace) -> int:
             return 1
         both = len(real) < len(role.cfg.robots)
         code = run_clock(role, args, MixedPlant(role.cfg, plant) if both else plant)
+        if plant.halted is not None:
+            print(f"error: {role.name}: the run stopped: {plant.halted}", file=sys.stderr)
+            return 1
         undriven = [] if role.stopping.is_set() else plant.undriven()
         for line in undriven:
             print(f"error: {role.name}: {line}", file=sys.stderr)

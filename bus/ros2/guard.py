@@ -51,8 +51,10 @@ class GuardTask:
 class Guard:
     """The bridge's handle on its guard process."""
 
-    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+    def __init__(self, proc: subprocess.Popen[bytes], zids: list[str]) -> None:
         self._proc = proc
+        self.zids = zids
+        """Its sessions' ids: its publishers are this run's, not another driver."""
 
     @classmethod
     def start(cls, task: GuardTask, timeout: float) -> Guard:
@@ -65,12 +67,13 @@ class Guard:
         proc.stdin.flush()
         ready, _, _ = select.select([proc.stdout], [], [], timeout)
         line = proc.stdout.readline() if ready else b""
-        if line.strip() != b"ready":
+        said = line.decode(errors="replace").split()
+        if said[:1] != ["ready"]:
             proc.kill()
             proc.wait()
             raise SessionError(f"the ROS 2 guard did not start within {timeout:g} s "
-                               f"({line.decode(errors='replace').strip() or 'no answer'})")
-        return cls(proc)
+                               f"({' '.join(said) or 'no answer'})")
+        return cls(proc, said[1:])
 
     def release(self, timeout: float = 5.0) -> None:
         """Close the pipe (the guard sends its zeros) and wait for it to end."""
@@ -100,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # rosbags generates a type's serializer at its first use (half a second): not
             # when the robots are waiting for their zeros.
             encode(twist(0.0, 0.0, ros_type), ros_type)
-        print("ready", flush=True)
+        print("ready", *node.zids, flush=True)
         while sys.stdin.buffer.read(4096):
             pass  # nothing else is ever written: this waits for the pipe's end
         for pub, ros_type in pubs:

@@ -4,7 +4,7 @@ A robot is ready when its command topic has a subscription of a type the bridge 
 config's ``[ros2] cmd_type``; with ``"auto"`` whichever of ``Twist`` and ``TwistStamped`` the
 robot subscribes, refused if it subscribes none or both), with the type hash of the bridge's
 definitions (a different one is a different Zenoh key: nothing would arrive), and its pose
-topic has a publisher of the pose type. Both :mod:`simworld.ros2_plant` (which refuses to start
+topic has a publisher of the pose type. Both :mod:`simworld.plants.ros2` (which refuses to start
 otherwise) and ``swarm ros2 graph`` (the lab's pre-flight check) ask here; nothing here talks
 to Zenoh.
 """

@@ -63,9 +63,9 @@ from bus.ros2.messages import TYPESTORE, encode, twist
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.config.model import Config, Mode
 from swarm.config.ros2 import PlantKind
-from swarm.law.kinematics import saturate
+from swarm.law.params import Body
+from swarm.law.physics import applied
 from swarm.law.ros2_frame import FrameMap
-from swarm.law.wheels import wheels_to_unicycle
 from swarm.sim.trajectory import NoStates, TrajectoryBuilder
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
@@ -290,10 +290,7 @@ class _Exporter:
 
     def _command(self, cmd: WheelCommand, stamp: int) -> None:
         """Eq. (2) of the wheel speeds after the wheel limit, as the world applies them."""
-        rb = self.cfg.robot
-        u, omega = wheels_to_unicycle(saturate(cmd.w_left, rb.max_wheel_speed),
-                                      saturate(cmd.w_right, rb.max_wheel_speed),
-                                      rb.wheel_radius, rb.axle_length)
+        u, omega = applied(cmd.w_left, cmd.w_right, Body.of(self.cfg))
         self.bag.write(f"/robot{cmd.id}/cmd_vel", ros.TWIST_STAMPED, stamp,
                        twist(u * self.scale, omega, ros.TWIST_STAMPED,
                              frame_id=f"robot{cmd.id}", stamp_ns=stamp))

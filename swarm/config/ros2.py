@@ -16,7 +16,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["CmdType", "PlantConfig", "PlantKind", "PoseSource", "Ros2Config", "ros2_problems"]
+__all__ = ["CmdType", "OnForeign", "PlantConfig", "PlantKind", "PoseSource", "Ros2Config",
+           "ros2_problems"]
 
 _Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
 _Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
@@ -32,9 +33,9 @@ class _Table(BaseModel):
 
 class PlantKind(StrEnum):
     SIM = "sim"
-    """The simulated robots (:class:`simworld.plant.SimPlant`)."""
+    """The simulated robots (:class:`simworld.plants.sim.SimPlant`)."""
     ROS2 = "ros2"
-    """ROS 2 robots over rmw_zenoh (:mod:`simworld.ros2_plant`)."""
+    """ROS 2 robots over rmw_zenoh (:mod:`simworld.plants.ros2`)."""
 
 
 class PlantConfig(_Table):
@@ -62,6 +63,16 @@ class CmdType(StrEnum):
     TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
     """Jazzy's TurtleBot 3 (``enable_stamped_cmd_vel: true``) and ``diff_drive_controller``
     since Jazzy."""
+
+
+class OnForeign(StrEnum):
+    """What a run does when a publisher not of this run appears on a robot's command topic."""
+
+    YIELD = "yield"
+    """The other node (a person's teleop) takes the robot over: the swarm sends it nothing
+    until that publisher goes, then drives it again."""
+    STOP = "stop"
+    """The run stops (every robot sent zero velocity), exiting non-zero."""
 
 
 class Ros2Config(_Table):
@@ -102,6 +113,15 @@ class Ros2Config(_Table):
     jump_slack: _Positive = 0.2
     """A pose is implausible when it moved farther (or turned more) than the wheel limit
     allows in the time since the last one plus this many seconds."""
+    shared: bool = False
+    """Other publishers on the robots' command topics are intended (a teleop beside the
+    swarm): a run is not refused for one, and one appearing is only reported. Default: a
+    robot whose command topic has a publisher not of this run is refused before the start,
+    and one appearing during the run is met by ``on_foreign``."""
+    on_foreign: OnForeign = OnForeign.YIELD
+    """What the run does when a publisher not of this run appears on a robot's command topic
+    (``shared`` false): ``"yield"`` hands that robot over until it goes, ``"stop"`` ends the
+    run."""
     zenoh: dict[str, Any] = {}
     """Zenoh settings (json5 keys) for the session on the robots' router, e.g. its TLS or
     user/password if the lab has set them; never the run's."""

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["arc", "integrate", "saturate", "saturate_wheels"]
+__all__ = ["arc", "integrate", "saturate"]
 
 F64 = NDArray[np.float64]
 
@@ -26,14 +26,6 @@ def saturate(w: float, limit: float) -> float:
     only moves a robot down the potential.
     """
     return min(max(w, -limit), limit)
-
-
-def saturate_wheels(w_left: ArrayLike, w_right: ArrayLike, limit: float) -> tuple[F64, F64]:
-    """:func:`saturate` over arrays (clipping rounds nothing, so it is the same to the bit)."""
-    return (
-        np.clip(np.asarray(w_left, dtype=float), -limit, limit),
-        np.clip(np.asarray(w_right, dtype=float), -limit, limit),
-    )
 
 
 def arc(x: float, y: float, th: float, u: float, omega: float, dt: float

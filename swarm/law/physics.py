@@ -17,18 +17,33 @@ from swarm.law.kinematics import arc, saturate
 from swarm.law.params import Actuation, Body, LawParams
 from swarm.law.wheels import wheels_to_unicycle
 
-__all__ = ["robot_step", "step_robots", "wheel_step"]
+__all__ = ["applied", "applied_over", "robot_step", "step_robots", "wheel_step"]
 
 F64 = NDArray[np.float64]
+
+
+def applied(w_left: float, w_right: float, b: Body) -> tuple[float, float]:
+    """The (u, ω) a wheel command makes: each wheel saturated at the limit, then eq. (2).
+    The one spelling of it: the world's step (:func:`wheel_step`), the ROS 2 plant's
+    velocity command, a run's u and ω read from its commands, the rosbag export's cmd_vel."""
+    return wheels_to_unicycle(saturate(w_left, b.max_wheel_speed),
+                              saturate(w_right, b.max_wheel_speed), b.r, b.L)
+
+
+def applied_over(w_left: F64, w_right: F64, b: Body) -> tuple[F64, F64]:
+    """:func:`applied` element by element, over arrays of one shape (NaN stays NaN)."""
+    shape = np.shape(w_left)
+    pairs = [applied(wl, wr, b) for wl, wr in zip(np.ravel(w_left).tolist(),
+                                                 np.ravel(w_right).tolist(), strict=True)]
+    out = np.array(pairs, dtype=float).reshape(*shape, 2)
+    return out[..., 0], out[..., 1]
 
 
 def wheel_step(x: float, y: float, th: float, w_left: float, w_right: float, b: Body
                ) -> tuple[float, float, float, float, float]:
     """One robot one dt later, holding the wheel speeds: saturation, eq. (2), the exact arc
     of eq. (1). Returns (x, y, θ, u, ω) with the (u, ω) applied."""
-    wl = saturate(w_left, b.max_wheel_speed)
-    wr = saturate(w_right, b.max_wheel_speed)
-    u, omega = wheels_to_unicycle(wl, wr, b.r, b.L)
+    u, omega = applied(w_left, w_right, b)
     x, y, th = arc(x, y, th, u, omega, b.dt)
     return x, y, th, u, omega
 

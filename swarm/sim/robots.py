@@ -2,7 +2,7 @@
 and the reading each is told (``[realism]``, :mod:`swarm.law.sensing` and
 :mod:`swarm.law.actuation`).
 
-The one stateful plant model, in Python: the world's :class:`simworld.plant.SimPlant` and
+The one stateful plant model, in Python: the world's :class:`simworld.plants.sim.SimPlant` and
 ``swarm sim --exact`` step it identically; the compiled fast sim runs the same law functions
 over the same draws (:mod:`swarm.sim.kernel`). Without realism it is :func:`step_robots` on the
 poses, and a reading is the true pose.

@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm.config.model import Config
-from swarm.law.kinematics import saturate_wheels
-from swarm.law.wheels import wheels_to_unicycle
+from swarm.law.params import Body
+from swarm.law.physics import applied_over
 from swarm.wire.messages import LeaderRef, Message, RobotState, TruePose, WheelCommand
 
 __all__ = ["NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes"]
@@ -110,9 +110,7 @@ class Trajectory:
         ``[realism]``), those; ``poses`` are then the readings (``sensed``).
         """
         if truth is None:
-            m = cfg.robot
-            wl, wr = saturate_wheels(w_left, w_right, m.max_wheel_speed)
-            u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+            u, omega = applied_over(w_left, w_right, Body.of(cfg))
             true_poses, sensed = poses, None
         else:
             true_poses, u, omega = truth

@@ -194,7 +194,7 @@ class EventKind(StrEnum):
     """What the world drives a robot through (a ROS 2 plant: its router and topics)."""
     STALE_POSE = "stale_pose"
     """A ROS 2 robot's pose is lost (older than ``realtime.cmd_timeout``, or a few frames of a
-    motion-capture stream: :mod:`simworld.pose_loss`): it is sent zero velocity."""
+    motion-capture stream: :mod:`simworld.plants.pose_loss`): it is sent zero velocity."""
     POSE_RETURNED = "pose_returned"
     """A ROS 2 robot whose pose was lost (``stale_pose``) has one again: driven again."""
     POSE_JUMP = "pose_jump"
@@ -204,7 +204,11 @@ class EventKind(StrEnum):
     died, it rebooted) or came back: stopped and lost while gone."""
     DRIVEN = "driven"
     """At the end of a ROS 2 run, per robot: how long the world drove it (or that it never
-    was)."""
+    was), and who else did when."""
+    FOREIGN_DRIVER = "foreign_driver"
+    """A publisher not of this run appeared on a ROS 2 robot's command topic, or went (the
+    detail names its node): the robot is handed over to it meanwhile, or the run stops
+    (``[ros2] on_foreign``)."""
 
 
 class Event(Message, frozen=True):

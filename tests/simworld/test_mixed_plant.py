@@ -1,5 +1,5 @@
-"""Virtual robots beside real ones: :class:`simworld.mixed_plant.MixedPlant` on a real Role
-over the loopback bus, its ROS 2 robots a :class:`simworld.ros2_plant.Ros2Plant` on the
+"""Virtual robots beside real ones: :class:`simworld.plants.mixed.MixedPlant` on a real Role
+over the loopback bus, its ROS 2 robots a :class:`simworld.plants.ros2.Ros2Plant` on the
 stand-in node of ``test_ros2_plant`` (CDR through rosbags), with a clock the test moves."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import pytest
 
 from bus.role import Role
 from bus.testing import LoopbackBus
-from simworld.mixed_plant import MixedPlant, virtual_config
-from simworld.plant import SimPlant
-from simworld.ros2_plant import Ros2Plant
+from simworld.plants.mixed import MixedPlant, virtual_config
+from simworld.plants.ros2 import Ros2Plant
+from simworld.plants.sim import SimPlant
 from swarm.config.model import Config, load_config
 from swarm.config.ros2 import PlantKind
 from swarm.law.wheels import wheels_to_unicycle

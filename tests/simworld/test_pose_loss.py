@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from simworld.pose_loss import LOSS_FLOOR, LOSS_FRAMES, FrameIntervals, loss_after
+from simworld.plants.pose_loss import LOSS_FLOOR, LOSS_FRAMES, FrameIntervals, loss_after
 from swarm.wire.messages import EventKind
 
 from .test_ros2_plant import Rig, rig  # noqa: F401  (the fixture)

@@ -21,8 +21,10 @@ from bus.role import Role
 from bus.ros2.messages import decode, encode
 from bus.ros2.wire import endpoint_token, node_token
 from bus.testing import LoopbackBus
-from simworld.ros2_plant import Ros2Plant
+from simworld.plants.real_robot import Hold
+from simworld.plants.ros2 import Ros2Plant
 from swarm.config.model import Config, load_config
+from swarm.config.ros2 import OnForeign
 from swarm.wire.codec import decode as decode_msg
 from swarm.wire.keys import Keys
 from swarm.wire.messages import Event, EventKind
@@ -31,6 +33,11 @@ TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 ODOM = "nav_msgs/msg/Odometry"
 STAMPED = "geometry_msgs/msg/TwistStamped"
+
+
+def _held(plant: Ros2Plant, why: Hold) -> set[int]:
+    """The robots the plant holds for ``why`` now."""
+    return {i for i, r in plant.robots.items() if r.held is why}
 
 
 class _Publisher:
@@ -53,6 +60,7 @@ class _Node:
         self.closed = False
         self.malformed = 0
         self.on_token: Callable[..., None] | None = None
+        self.zids = ["bb01"]
 
     def watch_graph(self, on_token: Callable[..., None]) -> None:
         self.on_token = on_token
@@ -68,6 +76,13 @@ class _Node:
                     endpoint_token("MP", 0, zid, 0, 2, ns, "turtlebot3_node", f"{ns}/odom",
                                    ODOM, "::,10:,:,:,,")):
             self.on_token(key, alive, router=0)
+
+    def teleop(self, robot: int, alive: bool = True, zid: str = "cc01",
+               node: str = "teleop_twist_keyboard") -> None:
+        """Another node's publisher on the robot's cmd_vel (a person's teleop)."""
+        assert self.on_token is not None
+        self.on_token(endpoint_token("MP", 0, zid, 0, 1, "/", node, f"/robot{robot}/cmd_vel",
+                                     STAMPED, "::,10:,:,:,,"), alive, router=0)
 
     def subscribe(self, topic: str, ros_type: str, on_message: Callable[[Any], None]) -> None:
         assert ros_type == ODOM
@@ -127,7 +142,16 @@ class Rig:
 
 @pytest.fixture
 def rig() -> Rig:
+    return _rig(load_config(TURTLEBOTS))
+
+
+def _ros2(**update: Any) -> Config:
+    """The TurtleBot config with these ``[ros2]`` keys."""
     cfg = load_config(TURTLEBOTS)
+    return cfg.model_copy(update={"ros2": cfg.ros2.model_copy(update=update)})
+
+
+def _rig(cfg: Config) -> Rig:
     node, clock, bus = _Node(), _Clock(), LoopbackBus()
     role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
     plant = Ros2Plant(role, node, clock=clock)  # type: ignore[arg-type]
@@ -162,7 +186,7 @@ def test_stale_pose_stops_the_robot_until_a_fresh_one(rig: Rig) -> None:
     node.odom(2, 0.0, 0.0, 0.0)  # robot 3 says nothing
     plant.poses()
     plant.step(go)
-    assert plant.stale == {3}
+    assert _held(plant, Hold.STALE) == {3}
     assert node.last(3) == (0.0, 0.0) and node.last(1)[0] > 0
     assert [e.peer for e in rig.events(EventKind.STALE_POSE)] == [3]
     node.odom(3, 0.0, 0.0, 0.0)
@@ -180,7 +204,7 @@ def test_pose_jump_stops_the_robot_for_the_rest_of_the_run(rig: Rig) -> None:
     node.odom(1, 0.004, 0.0, 0.0)  # 4 mm in 20 ms: what its wheels allow
     before = plant.poses()[1].copy()
     plant.step(go)
-    assert plant.jumped == {2}
+    assert _held(plant, Hold.JUMPED) == {2}
     assert node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
     (jump,) = rig.events(EventKind.POSE_JUMP)
     assert jump.peer == 2 and jump.detail.startswith("moved 50 cm")
@@ -243,25 +267,25 @@ def test_a_vanished_subscription_stops_its_robot_until_it_returns(rig: Rig) -> N
     node.turtlebot(2, alive=False)  # its node died
     plant.poses()
     plant.step(go)
-    assert plant.gone.keys() == {2} and node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
+    assert _held(plant, Hold.GONE) == {2} and node.last(2) == (0.0, 0.0) and node.last(1)[0] > 0
     node.turtlebot(2)  # the same session back (a healed link): driven again
     clock.now += 0.02
     for i in (1, 2, 3):
         node.odom(i, 0.0, 0.0, 0.0)
     plant.poses()
     plant.step(go)
-    assert not plant.gone and node.last(2)[0] > 0
+    assert not _held(plant, Hold.GONE) and node.last(2)[0] > 0
     node.turtlebot(2, alive=False)
     plant.poses()
     node.turtlebot(2, zid="cc03")  # a new node: its odometry restarted from zero
     plant.poses()
     plant.step(go)
-    assert plant.restarted == {2} and node.last(2) == (0.0, 0.0)
+    assert _held(plant, Hold.RESTARTED) == {2} and node.last(2) == (0.0, 0.0)
     details = [e.detail for e in rig.events(EventKind.ROS2_GRAPH)]
     assert details[0].startswith("/robot2/cmd_vel has no subscriber of "
                                  "geometry_msgs/msg/TwistStamped; /robot2/odom has no publisher")
     assert details[1].startswith("back: ") and "new session" in details[3]
-    assert plant.driven == {1: 4, 2: 2, 3: 4}
+    assert {i: r.driven for i, r in plant.robots.items()} == {1: 4, 2: 2, 3: 4}
 
 
 def test_other_nodes_on_a_robots_topics_coming_and_going_leave_it_driven(rig: Rig) -> None:
@@ -279,7 +303,7 @@ def test_other_nodes_on_a_robots_topics_coming_and_going_leave_it_driven(rig: Ri
             node.on_token(key, alive, router=0)
         plant.poses()
         plant.step(go)
-    assert not plant.gone and node.last(2)[0] > 0
+    assert not _held(plant, Hold.GONE) and node.last(2)[0] > 0
     assert not rig.events(EventKind.ROS2_GRAPH)
 
 
@@ -297,3 +321,74 @@ def test_driven_is_reported_at_the_last_tick_and_undriven_robots_named(rig: Rig)
     assert plant.undriven() == ["robot 3: /robot3/cmd_vel has no subscriber of "
                                 "geometry_msgs/msg/TwistStamped; /robot3/odom has no publisher "
                                 "since t = 0.05 s: driven 0.05 s, then lost"]
+
+
+def test_a_robot_already_driven_by_another_node_is_refused_unless_shared() -> None:
+    """Before the start: a publisher not of this run on a robot's cmd_vel (another swarm's
+    bridge, of the same name) is one line naming it; with ``shared`` none."""
+    for shared in (False, True):
+        cfg = _ros2(shared=shared)
+        node, bus = _Node(), LoopbackBus()
+        role = Role("world", 0, cfg, Keys("t"), bus.link("world"))
+        plant = Ros2Plant(role, node, clock=_Clock())  # type: ignore[arg-type]
+        for i in cfg.robot_ids:
+            node.turtlebot(i)
+            node.odom(i, 0.0, 0.0, 0.0)
+        node.teleop(2, zid="ff06", node="swarm_bridge")
+        lines = plant.preflight(0.0, lambda: False)
+        assert lines == ([] if shared else [
+            "robot 2: /robot2/cmd_vel is already published on by /swarm_bridge (session "
+            "ff06): another run or a teleop drives it; stop it, or set [ros2] shared = true "
+            "if sharing the robots is intended"])
+
+
+def test_a_teleop_takes_a_robot_over_until_it_goes(rig: Rig) -> None:
+    """During the run: a foreign publisher is an event naming it; the robot is sent nothing
+    (not even zeros) while it is there and driven again when it goes; the driven event says
+    who else drove it and when."""
+    plant, node, cfg = rig.plant, rig.node, rig.cfg
+    go = np.full((3, 2), [2.0, -2.0])
+    plant.poses()
+    plant.step(go)
+    node.teleop(2)
+    plant.poses()
+    sent = len(node.sent)
+    plant.step(go)
+    assert [topic for topic, _, _ in node.sent[sent:]] == ["/robot1/cmd_vel", "/robot3/cmd_vel"]
+    assert _held(plant, Hold.TAKEN_OVER) == {2}
+    plant.close()  # not even the end's zero goes to a robot a person drives
+    assert "/robot2/cmd_vel" not in [topic for topic, _, _ in node.sent[sent:]]
+    plant._closed = False  # the same plant, on: the teleop leaves
+    node.teleop(2, alive=False)
+    plant.poses()
+    plant.step(go)
+    assert node.last(2)[0] > 0 and not _held(plant, Hold.TAKEN_OVER)
+    came, went = rig.events(EventKind.FOREIGN_DRIVER)
+    assert came.peer == went.peer == 2
+    assert came.detail == ("/teleop_twist_keyboard (session cc01) publishes on /robot2/cmd_vel: "
+                           "the swarm sends it nothing until it goes")
+    assert went.detail.startswith("/teleop_twist_keyboard (session cc01) no longer publishes")
+    while plant.tick < cfg.steps:
+        plant.step(go)
+    driven = {e.peer: e.detail for e in rig.events(EventKind.DRIVEN)}
+    assert driven[2].endswith("; also driven by /teleop_twist_keyboard (session cc01) from "
+                              "t = 0.05 s to 0.10 s")
+    assert "also driven" not in driven[1]
+
+
+def test_on_foreign_stop_stops_the_run_and_shared_only_reports() -> None:
+    stop = _rig(_ros2(on_foreign=OnForeign.STOP))
+    stop.plant.poses()
+    stop.node.teleop(1)
+    stop.plant.poses()
+    assert stop.plant.role.stopping.is_set()
+    assert stop.plant.halted == ('robot 1: /robot1/cmd_vel is published on by '
+                                 '/teleop_twist_keyboard (session cc01) (on_foreign = "stop")')
+    shared = _rig(_ros2(shared=True))
+    shared.plant.poses()
+    shared.node.teleop(1)
+    shared.plant.poses()
+    shared.plant.step(np.full((3, 2), [2.0, -2.0]))
+    assert shared.node.last(1)[0] > 0 and not shared.plant.role.stopping.is_set()
+    (note,) = shared.events(EventKind.FOREIGN_DRIVER)
+    assert note.detail.endswith("sharing intended ([ros2] shared): still driven")

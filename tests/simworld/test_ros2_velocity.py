@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simworld.ros2_plant import velocities
+from simworld.plants.ros2 import velocities
 from swarm.config.model import load_config
 
 TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"

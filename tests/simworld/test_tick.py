@@ -24,7 +24,6 @@ from bus.role import Role
 from bus.testing import LoopbackBus
 from simworld.world import run_clock
 from swarm.config.model import Config, parse_config
-from swarm.law.kinematics import saturate_wheels
 from swarm.law.wheels import wheels_to_unicycle
 from swarm.sim.trajectory import Trajectory
 from swarm.wire import codec
@@ -134,7 +133,7 @@ def test_a_run_nothing_records_is_kept_by_the_clock(paper_dict: dict[str, Any],
         assert traj.poses[:, col].tolist() == [[s.x, s.y, s.theta] for s in states[i]]
     # The commands it took: wheel speeds (saturated) -> (u, ω) of eq. (2), tick by tick.
     wl = np.array([[10.0 * i + k for i in cfg.robot_ids] for k in range(cfg.steps)])
-    sl, sr = saturate_wheels(wl, wl, cfg.robot.max_wheel_speed)
+    sl = sr = np.clip(wl, -cfg.robot.max_wheel_speed, cfg.robot.max_wheel_speed)
     u, omega = wheels_to_unicycle(sl, sr, cfg.robot.wheel_radius, cfg.robot.axle_length)
     assert np.array_equal(traj.u, u) and np.array_equal(traj.omega, omega)
 

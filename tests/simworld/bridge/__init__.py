@@ -1,6 +1,6 @@
 """A role that is not in the registry: a "hardware bridge" standing in for the world.
 
-It is what a robot owner writes: a :class:`simworld.plant.Plant` (here robots that move by
+It is what a robot owner writes: a :class:`simworld.plants.base.Plant` (here robots that move by
 an explicit Euler step of eq. (1), so its motion is distinguishable from the simulated
 world's exact arcs) and a ``python -m`` entry that runs it under the world's tick protocol.
 With one registry entry — ``RoleSpec("bridge", "tests.simworld.bridge", clock=True,
@@ -21,8 +21,8 @@ from bus.role import Role
 from simworld.world import add_clock_arguments, run_clock
 from swarm.config.model import Config
 from swarm.config.starts import initial_poses
-from swarm.law.kinematics import saturate_wheels
-from swarm.law.wheels import wheels_to_unicycle
+from swarm.law.params import Body
+from swarm.law.physics import applied_over
 
 __all__ = ["EulerPlant", "main"]
 
@@ -36,9 +36,8 @@ class EulerPlant:
         return self._poses
 
     def step(self, wheels: NDArray[np.float64]) -> None:
-        m, dt = self.cfg.robot, self.cfg.run.dt
-        wl, wr = saturate_wheels(wheels[:, 0], wheels[:, 1], m.max_wheel_speed)
-        u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+        dt = self.cfg.run.dt
+        u, omega = applied_over(wheels[:, 0], wheels[:, 1], Body.of(self.cfg))
         th = self._poses[:, 2]
         self._poses = self._poses + dt * np.column_stack(
             [-u * np.sin(th), u * np.cos(th), omega])

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from swarm.law.kinematics import integrate, saturate_wheels
+from swarm.law.kinematics import integrate
+from swarm.law.params import Body
+from swarm.law.physics import applied, applied_over
 from swarm.law.wheels import unicycle_to_wheels, wheels_to_unicycle
 
 R_WHEEL, AXLE = 3.5, 16.0  # cm, the robot of the paper configs
@@ -43,7 +45,7 @@ def test_saturation_never_reverses_u_or_omega(seed: int) -> None:
     rng = np.random.default_rng(seed)
     limit = 20.0
     wl, wr = rng.normal(0, 40, (2, 10_000))  # most beyond the limit
-    sl, sr = saturate_wheels(wl, wr, limit)
+    sl, sr = np.clip(wl, -limit, limit), np.clip(wr, -limit, limit)
     assert (np.abs(sl) <= limit).all() and (np.abs(sr) <= limit).all()
     within = (np.abs(wl) <= limit) & (np.abs(wr) <= limit)
     assert within.any() and (~within).any()
@@ -51,7 +53,11 @@ def test_saturation_never_reverses_u_or_omega(seed: int) -> None:
     np.testing.assert_array_equal(sr[within], wr[within])
 
     u, w = wheels_to_unicycle(wl, wr, R_WHEEL, AXLE)
-    us, ws = wheels_to_unicycle(sl, sr, R_WHEEL, AXLE)
+    us, ws = applied_over(wl, wr, Body(R_WHEEL, AXLE, limit, 0.1))
+    # the one spelling, element by element, is eq. (2) of the clipped wheels to the bit
+    assert np.array_equal(us, wheels_to_unicycle(sl, sr, R_WHEEL, AXLE)[0])
+    assert np.array_equal(ws, wheels_to_unicycle(sl, sr, R_WHEEL, AXLE)[1])
+    assert applied(float(wl[0]), float(wr[0]), Body(R_WHEEL, AXLE, limit, 0.1)) == (us[0], ws[0])
     assert (np.sign(us) * np.sign(u) >= 0).all()  # kept or zeroed, never reversed
     assert (np.sign(ws) * np.sign(w) >= 0).all()
     # u is zeroed only when both wheels saturate on the same side.

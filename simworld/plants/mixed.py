@@ -1,10 +1,10 @@
 """Virtual robots beside real ones: the config's simulated robots and its ROS 2 robots as one
-:class:`simworld.plant.Plant`.
+:class:`simworld.plants.base.Plant`.
 
 Each robot is driven by its ``[[robots]] plant`` (default ``[plant] kind``). The virtual ones
-are a :class:`simworld.plant.SimPlant` of the config restricted to them (eq. (1) by exact
+are a :class:`simworld.plants.sim.SimPlant` of the config restricted to them (eq. (1) by exact
 arcs, eq. (2), and ``[realism]``'s sensing and actuation terms, which apply to them only);
-the real ones are a :class:`simworld.ros2_plant.Ros2Plant`. The world's realtime tick
+the real ones are a :class:`simworld.plants.ros2.Ros2Plant`. The world's realtime tick
 protocol steps both each dt at the wall clock, so a virtual robot moves one dt of eq. (1) per
 dt of wall time, as the real ones do. Agents, leader and recorder see no difference: every
 robot's state goes out on the same keys, so real and virtual robots are each other's peers
@@ -20,8 +20,8 @@ from swarm.config.model import Config
 from swarm.config.ros2 import PlantKind
 from swarm.wire.messages import EventKind, TruePose
 
-from .plant import SimPlant
-from .ros2_plant import Ros2Plant
+from .ros2 import Ros2Plant
+from .sim import SimPlant
 
 __all__ = ["MixedPlant", "virtual_config"]
 

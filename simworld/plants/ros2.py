@@ -1,39 +1,18 @@
-"""The ROS 2 plant: real robots (or any ROS 2 base) over rmw_zenoh, behind :class:`Plant`.
+"""The ROS 2 plant: real robots (or any ROS 2 base) over rmw_zenoh, behind
+:class:`simworld.plants.base.Plant` — its IO; each robot's state is a pure machine
+(:class:`simworld.plants.real_robot.RealRobot`).
 
-Each robot's pose (``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``) becomes
-its state through :class:`swarm.law.ros2_frame.FrameMap`; each wheel command, saturated at
-``max_wheel_speed``, becomes (u, ω) by eq. (2) and a ``Twist`` (or ``TwistStamped``) of
-forward speed u·metres_per_unit and yaw rate ω. The world's tick protocol paces it at the
-wall clock and zeroes the wheels of a robot whose agent is lost or whose command is stale.
-
-Two trust domains: the plant's :class:`bus.ros2.node.Ros2Node` is a second Zenoh session, on the
-robots' router(s). Nothing of the run (keys, credentials, access rules) is declared there, and
-the only things taken from it are the poses made states here and the robots' ROS 2 graph.
-
-The graph (:mod:`bus.ros2.graph`, rmw_zenoh's liveliness tokens) decides what is sent, and
-whether the run may start: :meth:`Ros2Plant.preflight` waits until every robot's cmd topic is
-subscribed as a type the bridge sends (``cmd_type = "auto"``: the one the robot takes) and its
-pose topic is published and heard (:mod:`bus.ros2.preflight`), else names, per robot, what is
-there instead; only then :meth:`Ros2Plant.start` declares the command publishers and the
-guard. During the run a robot whose cmd subscription or pose publisher vanishes is stopped
-and treated as lost until both are back (``ros2_graph`` events); odometry whose publisher
-came back from a new session (the node restarted, its odometry from zero again) is not
-trusted again with ``frame = "start"``. At the last tick every robot's ``driven`` event says
-for how long it was driven; :meth:`Ros2Plant.undriven` names those never driven or gone at
-the end, and the world then exits non-zero.
-
-It never leaves a robot driving when it cannot be sure of the command:
-
-- a robot whose pose is lost (older than ``realtime.cmd_timeout``; with motion capture,
-  :data:`simworld.pose_loss.LOSS_FRAMES` frames of its stream) is sent zero velocity until a
-  pose arrives again (``stale_pose``, then ``pose_returned``);
-- a pose that moved farther, or turned more, than the wheel limit allows in the time since
-  the last one (plus ``ros2.jump_slack``) stops that robot for the rest of the run
-  (``pose_jump``): a motion-capture swap or glitch;
-- :meth:`close` (the run's end, SIGINT/SIGTERM, the launcher's death: the world's death
-  signal is SIGTERM for this plant) sends every robot zero velocity;
-- if the world process itself is SIGKILLed, :mod:`bus.ros2.guard` (a small process of its
-  own, started here) sees its pipe close and sends the zeros.
+Each robot's pose (``nav_msgs/msg/Odometry`` or ``geometry_msgs/msg/PoseStamped``) becomes its
+state through :class:`swarm.law.ros2_frame.FrameMap`; each wheel command becomes (u, ω)
+(:func:`swarm.law.physics.applied`: saturation, then eq. (2)) and a ``Twist`` (or
+``TwistStamped``). The plant's :class:`bus.ros2.node.Ros2Node` is a second Zenoh session on
+the robots' router(s): nothing of the run is declared there, only poses and the graph come
+back. The graph decides whether the run may start (:meth:`Ros2Plant.preflight`: every robot
+ready, :mod:`bus.ros2.preflight`, and no other driver on its command topic unless ``[ros2]
+shared``) and, during the run, which robots are held: zero velocity whenever the plant is
+unsure (a lost or jumping pose, a vanished graph), nothing while another node drives one
+(``[ros2] on_foreign``); :meth:`Ros2Plant.close` and the guard process
+(:mod:`bus.ros2.guard`) send zeros at the end however the world ends.
 """
 
 from __future__ import annotations
@@ -56,14 +35,14 @@ from bus.ros2.node import Ros2Node, Ros2Publisher
 from bus.ros2.preflight import Readiness, problem_line, readiness
 from bus.ros2.wire import ENTITY_KINDS
 from swarm.config.model import Config
-from swarm.config.ros2 import CmdType, PlantKind, PoseSource
-from swarm.law.control import wrap
-from swarm.law.kinematics import saturate_wheels
+from swarm.config.ros2 import CmdType, OnForeign, PlantKind, PoseSource
+from swarm.law.params import Body
+from swarm.law.physics import applied_over
 from swarm.law.ros2_frame import FrameMap
-from swarm.law.wheels import wheels_to_unicycle
 from swarm.wire.messages import NO_PEER, EventKind
 
 from .pose_loss import LOSS_FRAMES, FrameIntervals, loss_after
+from .real_robot import Hold, Limits, Note, RealRobot
 
 __all__ = ["Ros2Plant", "frame_maps", "velocities"]
 
@@ -85,10 +64,9 @@ def frame_maps(cfg: Config) -> dict[int, FrameMap]:
 
 
 def velocities(wheels: F64, cfg: Config) -> tuple[F64, F64]:
-    """Eq. (2) of the saturated wheel speeds: forward speed (m/s) and yaw rate (rad/s)."""
-    m = cfg.robot
-    wl, wr = saturate_wheels(wheels[:, 0], wheels[:, 1], m.max_wheel_speed)
-    u, omega = wheels_to_unicycle(wl, wr, m.wheel_radius, m.axle_length)
+    """What each row of wheel speeds makes (:func:`swarm.law.physics.applied`): forward
+    speed (m/s) and yaw rate (rad/s)."""
+    u, omega = applied_over(wheels[:, 0], wheels[:, 1], Body.of(cfg))
     return u * cfg.ros2.metres_per_unit, omega
 
 
@@ -118,7 +96,7 @@ class _Latest:
 
 class Ros2Plant(Closing):
     """The config's ROS 2 robots as the world's plant (realtime only: the config refuses
-    lockstep); alone, or beside simulated ones in :class:`simworld.mixed_plant.MixedPlant`."""
+    lockstep); alone, or beside simulated ones in :class:`simworld.plants.mixed.MixedPlant`."""
 
     @classmethod
     def open(cls, role: Role) -> Ros2Plant:
@@ -147,29 +125,18 @@ class Ros2Plant(Closing):
         """Each robot's readiness at the start: the type its commands go out as."""
         self.routers: dict[int, int] = {}
         """The router (index into ``[ros2] connect``) each robot's commands go out on."""
-        self.gone: dict[int, str] = {}
-        """Robots whose cmd subscription or pose publisher is gone now, and what is missing."""
-        self.restarted: set[int] = set()
-        """Robots whose odometry came back from a new node: stopped for the rest of the run."""
-        self._pose_zids: dict[int, set[str]] = {}
-        """The sessions each robot's pose has been published from."""
-        self.driven: dict[int, int] = dict.fromkeys(self.ids, 0)
-        """Ticks each robot was sent its command with its subscription there."""
-        self.gone_at: dict[int, float] = {}
-        """When (sim s) each robot now gone went."""
-        self._poses = np.zeros((len(self.ids), 3))
+        self.robots = {i: RealRobot(i, on_foreign=None if r.shared else r.on_foreign)
+                       for i in self.ids}
+        """Each robot's state (:class:`RealRobot`): why it is held, for how long driven."""
         self.sent = np.zeros((len(self.ids), 2))
         """(v m/s, ω rad/s) each robot was last sent: zero where the plant held it."""
-        self._taken: dict[int, float] = {}
-        """When the pose in the states arrived, per robot (monotonic s)."""
-        self.stale: set[int] = set()
-        self._lost_since: dict[int, float] = {}
-        """When the last pose before a loss arrived, per robot lost now (monotonic s)."""
-        self.jumped: set[int] = set()
         self.tick = 0
+        self.halted: str | None = None
+        """Why the plant stopped the run (``on_foreign = "stop"``), if it did."""
         m = cfg.robot
-        self._v_max = m.max_speed
-        self._w_max = 2 * m.max_speed / m.axle_length
+        self._limits = Limits(m.max_speed, 2 * m.max_speed / m.axle_length, r.jump_slack,
+                              cfg.run.length_unit)
+        self._poses = np.zeros((len(self.ids), 3))
         self._closed = False
         self._announced = False
         self._malformed = 0
@@ -195,18 +162,35 @@ class Ros2Plant(Closing):
 
     def preflight(self, timeout: float, cancelled: Callable[[], bool]) -> list[str]:
         """Wait up to ``timeout`` wall s for every robot to be ready; one line for each that
-        is not (empty: all are, and their command types are settled)."""
+        is not, or whose command topic another node publishes on (unless ``[ros2]
+        shared``). Empty: all are ready and free, and their command types are settled."""
         self.graph.wait(lambda: all(x.ready for x in self.readiness().values()), timeout,
                         cancelled)
         ready = self.readiness()
         entities = self.graph.entities()
-        lines = [problem_line(self.cfg.ros2, x, entities) for x in ready.values() if not x.ready]
-        if not lines:
-            self.ready = ready
-            r = self.cfg.ros2
-            self._pose_zids = {i: {e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
-                               for i in self.ids}
+        r = self.cfg.ros2
+        lines = [problem_line(r, x, entities) for x in ready.values() if not x.ready]
+        if lines:
+            return lines
+        self.ready = ready
+        if not r.shared:
+            lines = [f"robot {i}: {r.cmd_topic_of(i)} is already published on by "
+                     f"{', '.join(sorted(nodes))}: another run or a teleop drives it; stop "
+                     "it, or set [ros2] shared = true if sharing the robots is intended"
+                     for i in self.ids if (nodes := self._foreign(i))]
+        for i in self.ids:
+            self.robots[i].pose_sessions = {
+                e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
         return lines
+
+    def _foreign(self, robot: int) -> set[str]:
+        """The nodes with a publisher on ``robot``'s command topic, of the type it takes,
+        that are not this run's (not on the plant's or its guard's sessions), each named
+        with its session."""
+        ours = set(self.node.zids) | set(self.guard.zids if self.guard is not None else ())
+        return {f"{e.node_name} (session {e.zid})"
+                for e in self.graph.endpoints("MP", self.cfg.ros2.cmd_topic_of(robot))
+                if e.zid not in ours and e.ros_type == self.ready[robot].cmd_type}
 
     def start(self, guard: bool = True) -> None:
         """The command publishers, of each robot's type, and (``guard``) the guard (after
@@ -225,6 +209,10 @@ class Ros2Plant(Closing):
 
     def _event(self, kind: EventKind, robot: int, detail: str) -> None:
         self.role.event(kind, self.tick, self.tick * self.cfg.run.dt, peer=robot, detail=detail)
+
+    def _note(self, robot: int, note: Note | None) -> None:
+        if note is not None:
+            self._event(note.kind, robot, note.detail)
 
     def poses(self) -> F64:
         """The newest plausible pose of every robot, in the config's frame."""
@@ -245,60 +233,28 @@ class Ros2Plant(Closing):
         for row, i in enumerate(self.ids):
             if i not in latest:
                 continue
-            ros, arrived = latest[i]
-            if arrived != self._taken.get(i) and i not in self.jumped and i not in self.gone:
-                self._take(row, i, self.maps[i].to_config(*ros), arrived)
-            self._watch_loss(i, now - arrived, limits[i], arrived)
+            robot, (ros, arrived) = self.robots[i], latest[i]
+            self._note(i, robot.take(self.maps[i].to_config(*ros), arrived, self._limits))
+            if robot.pose is not None:
+                self._poses[row] = robot.pose
+            why = f"{LOSS_FRAMES} frames of its stream" if limits[i] < cap else "cmd_timeout"
+            self._note(i, robot.age(now - arrived, limits[i], arrived, why))
         return self._poses
 
-    def _watch_loss(self, i: int, age: float, limit: float, arrived: float) -> None:
-        """A pose older than ``limit`` (:func:`simworld.pose_loss.loss_after`) is lost: the
-        robot is sent zero velocity until one arrives again."""
-        if age > limit and i not in self.stale:
-            self.stale.add(i)
-            self._lost_since[i] = arrived
-            why = (f"{LOSS_FRAMES} frames of its stream" if limit < self.cfg.realtime.cmd_timeout
-                   else "cmd_timeout")
-            self._event(EventKind.STALE_POSE, i, f"no pose for {age:.3f} s (more than "
-                        f"{limit:.3f} s, {why}); robot sent zero velocity")
-        elif age <= limit and i in self.stale:
-            self.stale.discard(i)
-            gap = arrived - self._lost_since.pop(i)
-            self._event(EventKind.POSE_RETURNED, i,
-                        f"poses again after {gap:.3f} s without; robot driven again")
-
-    def _take(self, row: int, i: int, pose: tuple[float, float, float], arrived: float) -> None:
-        """Accept a new pose unless it is implausible after the one before."""
-        before = self._taken.get(i)
-        if before is not None:
-            span = arrived - before + self.cfg.ros2.jump_slack
-            px, py, pth = self._poses[row].tolist()
-            moved = math.hypot(pose[0] - px, pose[1] - py)
-            turned = abs(wrap(pose[2] - pth))
-            if moved > self._v_max * span or turned > self._w_max * span:
-                self.jumped.add(i)
-                self._event(EventKind.POSE_JUMP, i, (
-                    f"moved {moved:g} {self.cfg.run.length_unit} and turned {turned:.3f} rad "
-                    f"in {arrived - before:.3f} s (the wheels allow {self._v_max * span:g} "
-                    f"and {self._w_max * span:.3f}); robot stopped for the rest of the run"))
-                return
-        self._poses[row] = pose
-        self._taken[i] = arrived
-
     def step(self, wheels: F64) -> None:
-        """Send each robot its velocity for the next dt (zero where the plant is unsure)."""
+        """Send each robot its velocity for the next dt (zero where the plant is unsure,
+        nothing where another node drives it)."""
         v, omega = velocities(wheels, self.cfg)
         for row, i in enumerate(self.ids):
-            if (i in self.stale or i in self.jumped or i not in self._taken or i in self.gone
-                    or i in self.restarted):
-                self.sent[row] = 0.0, 0.0
-            else:
-                self.sent[row] = v[row], omega[row]
-                self.driven[i] += 1
-            self._send(i, *self.sent[row].tolist())
+            sent = self.robots[i].command(float(v[row]), float(omega[row]))
+            self.sent[row] = sent or (0.0, 0.0)
+            if sent is not None:
+                self._send(i, *sent)
         self.tick += 1
         if self.tick == self.cfg.steps:
-            self._report_driven()
+            dt, steps = self.cfg.run.dt, self.cfg.steps
+            for i in self.ids:
+                self._event(EventKind.DRIVEN, i, self.robots[i].account(dt, steps))
 
     def _router_of(self, robot: int) -> int:
         """The router robot ``robot``'s cmd subscription is seen on (the first, if several)."""
@@ -326,9 +282,9 @@ class Ros2Plant(Closing):
         return "; ".join(missing) or None
 
     def _watch_graph(self) -> None:
-        """After any change of the graph: a robot whose subscription or publisher went (even
-        if already back) is stopped and lost until both are there; odometry back from a new
-        session (``frame = "start"``) stops it for the rest of the run."""
+        """After any change of the graph, each robot's: its own subscription and publisher
+        (gone, back, back from a new session) and the other drivers on its command topic
+        (come, gone; with ``on_foreign = "stop"`` one coming stops the run)."""
         changes = self.graph.take_changes() if self.ready else []
         if not changes:
             return
@@ -341,64 +297,48 @@ class Ros2Plant(Closing):
             went = [e for c in changes if not c.alive and (
                 ((e := c.entity).kind == "MS" and e.topic == cmd and e.ros_type == cmd_type)
                 or (e.kind == "MP" and e.topic == pose))]
-            missing = self._missing(i)
-            if (missing is not None or went) and i not in self.gone:
-                what = missing or "; ".join(f"{e.topic}'s {ENTITY_KINDS[e.kind]} of "
-                                            f"{e.node_name} went" for e in went)
-                self.gone[i], self.gone_at[i] = what, t
-                self._event(EventKind.ROS2_GRAPH, i, f"{what} (its node died or rebooted?): "
-                            "robot stopped, lost until they return")
-            if missing is not None or i not in self.gone:
-                continue
-            del self.gone[i], self.gone_at[i]
-            zids = {e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
-            if r.pose_frame == "start" and not zids <= self._pose_zids[i]:
-                self.restarted.add(i)
-                self._event(EventKind.ROS2_GRAPH, i, (
-                    f"back, but {r.pose_topic_of(i)} comes from a new session: its odometry "
-                    "began again where the robot stands, no longer its start mark; robot "
-                    "stopped for the rest of the run"))
-            else:
-                self._event(EventKind.ROS2_GRAPH, i, "back: its subscriber and publisher are "
-                            "there again; driven again")
-            self._pose_zids[i] |= zids
+            went_text = "; ".join(f"{e.topic}'s {ENTITY_KINDS[e.kind]} of {e.node_name} went"
+                                  for e in went) or None
+            sessions = {e.zid for e in self.graph.endpoints("MP", pose)}
+            robot = self.robots[i]
+            for note in robot.graph(self._missing(i), went_text, t, pose, sessions,
+                                    r.pose_frame == "start"):
+                self._note(i, note)
+            for note in robot.foreign(self._foreign(i), cmd, t):
+                self._note(i, note)
+            if robot.drivers and not r.shared and r.on_foreign is OnForeign.STOP:
+                self._halt(f"robot {i}: {cmd} is published on by "
+                           f"{', '.join(sorted(robot.drivers))} (on_foreign = \"stop\")")
 
-    def _report_driven(self) -> None:
-        """Each robot's ``driven`` event: for how long it was driven of the run."""
-        dt, total = self.cfg.run.dt, self.cfg.steps * self.cfg.run.dt
-        for i in self.ids:
-            if self.driven[i] == 0:
-                what = "never driven"
-            else:
-                what = f"driven {self.driven[i] * dt:.2f} s of {total:g} s"
-            if i in self.gone:
-                what += f"; gone since t = {self.gone_at[i]:.2f} s ({self.gone[i]})"
-            elif i in self.restarted:
-                what += "; stopped after its node restarted"
-            self._event(EventKind.DRIVEN, i, what)
+    def _halt(self, why: str) -> None:
+        """Stop the run (the world's loop ends at its next tick; :meth:`close` sends the
+        zeros)."""
+        if self.halted is None:
+            self.halted = why
+            self.role.stopping.set()
 
     def undriven(self) -> list[str]:
         """The robots the run did not drive to its end: never driven, or whose subscription
         or publisher was gone at the end (their last command, a zero, reached nobody)."""
-        r = self.cfg.ros2
-        lines = []
-        for i in self.ids:
-            if self.driven[i] == 0:
+        r, lines = self.cfg.ros2, []
+        for i, robot in self.robots.items():
+            if robot.driven == 0:
                 lines.append(f"robot {i} was never driven: no command reached "
                              f"{r.cmd_topic_of(i)} while it had a subscriber")
-            elif i in self.gone:
-                lines.append(f"robot {i}: {self.gone[i]} since t = {self.gone_at[i]:.2f} s: "
-                             f"driven {self.driven[i] * self.cfg.run.dt:.2f} s, then lost")
+            elif robot.gone is not None:
+                lines.append(f"robot {i}: {robot.gone} since t = {robot.gone_at:.2f} s: "
+                             f"driven {robot.driven * self.cfg.run.dt:.2f} s, then lost")
         return lines
 
     def close(self) -> None:
-        """Zero velocity to every robot, then the guard (which sends its zeros too) and the
-        robots' session."""
+        """Zero velocity to every robot (but one another node drives), then the guard (which
+        sends its zeros too) and the robots' session."""
         if self._closed:
             return
         self._closed = True
         for i in self.ids:
-            self._send(i, 0.0, 0.0)
+            if self.robots[i].held is not Hold.TAKEN_OVER:
+                self._send(i, 0.0, 0.0)
         if self.guard is not None:
             self.guard.release()
         self.node.close()
