@@ -460,3 +460,77 @@ def test_swarm_ros2_graph_is_the_preflight_check(fleet_args: tuple[str, ...], tm
     assert any(ln.startswith("  robot 4: NOT READY: /robot4/cmd_vel has no subscriber; "
                              "/robot4/odom has no publisher") for ln in bad.stdout.splitlines())
     fleet.finish()
+
+
+def test_a_second_swarm_up_of_a_fleet_already_driven_is_refused(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """One driver per robot: while a run drives the fleet, a second `swarm up` of the same
+    config stops before its start, one line per robot naming the first run's nodes (its bridge
+    and its guard: the same names as its own, other sessions); the first runs on to its end."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0)
+    first = UpRun(cfg_path, tmp_path / "first", "--no-record")
+    up_runs.append(first)
+    first.wait_for(r"^all \d+ roles live")
+    first.wait_tick(20)
+    done, lines = _up_refused(cfg_path, tmp_path)
+    assert len(lines) == 3, done.stdout + done.stderr
+    for i, line in zip((1, 2, 3), lines, strict=True):
+        assert re.fullmatch(
+            rf"error: world: robot {i}: /robot{i}/cmd_vel is already published on by "
+            r"/swarm_bridge \(session \w+\), /swarm_bridge_guard \(session \w+\): another run "
+            r"or a teleop drives it; stop it, or set \[ros2\] shared = true if sharing the "
+            r"robots is intended", line), line
+        assert f"  {line}" in done.stderr, done.stderr
+    assert first.finish() == 0, first.output
+    rep = fleet.finish()
+    for r in rep["robots"].values():
+        assert r["last_command"] == [0.0, 0.0] and _moving(r["commands"], 0.0)
+    _wire_clean(rep)  # every command the robots got was the first run's
+
+
+def test_a_teleop_mid_run_is_named_takes_its_robot_over_and_hands_it_back(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """A person's teleop (ROBOTIS's zenoh-ros2-sdk, an rmw_zenoh we did not write) sends 40
+    commands to robot 1 mid-run: the run names it in an event, sends robot 1 nothing while
+    it publishes (robot 1 gets only the teleop's commands), drives it again once it has gone,
+    and the summary and `swarm log info` say who drove it when."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0)
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(40)
+    teleop = subprocess.run(
+        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
+         "--topic", "/robot1/cmd_vel", "--count", "40", "--rate", "10", "--speed", "0.05"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
+    t_on, t_off = (float(re.search(rf"teleop: {w} at (\S+)", teleop.stdout).group(1))  # type: ignore[union-attr]
+                   for w in ("publishing", "done"))
+    assert run.finish() == 0, run.output
+    rep = fleet.finish()
+    one = rep["robots"]["1"]["commands"]
+    grace = 1.0  # the token's way to the bridge and its next tick, on a loaded machine
+    swarm = [t for t, v, w in one if (v, w) != (0.05, 0.0)]
+    print(f"last swarm command {max(t for t in swarm if t <= t_off) - t_on:.3f} s after the "
+          f"teleop's token, first again {min(t for t in swarm if t > t_off) - t_off:.3f} s "
+          "after it went")
+    held = [(v, w) for t, v, w in one if t_on + grace <= t <= t_off]
+    assert len(held) >= 20 and set(held) == {(0.05, 0.0)}, held  # the teleop's, only
+    assert _moving([c for c in one if c[0] > t_off + grace and (c[1], c[2]) != (0.05, 0.0)],
+                   t_off)  # the swarm's again
+    assert rep["robots"]["1"]["last_command"] == [0.0, 0.0]
+    for i in ("2", "3"):  # driven throughout, by the swarm alone
+        assert _moving([c for c in rep["robots"][i]["commands"] if t_on + grace <= c[0] <= t_off],
+                       t_on)
+    came = r"/teleop_twist_keyboard \(session \w+\)"
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    assert re.search(rf"robot 1 \S+ s \(also driven by {came} from t = \S+ s to \S+ s\)",
+                     driven), driven
+    assert "foreign_driver 2" in next(ln for ln in run.lines if ln.startswith("events: "))
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
+                           str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
+    assert info.returncode == 0, info.stderr
+    assert re.search(rf"t = \S+ s robot 1: {came} publishes on /robot1/cmd_vel: the swarm "
+                     "sends it nothing until it goes", info.stdout), info.stdout
+    assert re.search(rf"t = \S+ s robot 1: {came} no longer publishes on /robot1/cmd_vel "
+                     r"\(since t = \S+ s\); handed back to the swarm", info.stdout), info.stdout
