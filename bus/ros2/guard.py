@@ -1,19 +1,13 @@
 """The ROS 2 plant's guard: zero velocity to every robot once the bridge is gone, however.
 
-A process that drives hardware can be SIGKILLed, and then no code of it runs: nothing it
-does on exit can stop the robots it was driving. So the bridge starts this small process
-and keeps a pipe to it open: the guard declares its own publishers on every robot's command
-topic (its own session on the robots' router, a node ``<node>_guard``), says ``ready``, and
-blocks reading the pipe. When the pipe closes — the bridge released it at its end, or the
-kernel closed it as the bridge died — it sends every robot one zero velocity and exits.
-SIGINT and SIGTERM (sent to the bridge's whole process group by ``swarm up``) are ignored:
-its job is precisely what is left to do after them. What stays uncovered: SIGKILL of the
-guard and the bridge together (the kill of a whole process group); a robot's own command
-timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there, where
-the base has one (``turtlebot3_node`` has none: a TurtleBot 3 holds its last command).
-
-``python -m bus.ros2.guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
-it); the pipe's end is the rest of stdin.
+A SIGKILLed bridge runs no code, so it cannot stop the robots it drove. The bridge starts this
+small process (``python -m bus.ros2.guard``, its task one JSON line on stdin) and keeps a pipe
+to it: the guard declares its own publishers on every robot's command topic (node
+``<node>_guard``), says ``ready`` with its session ids, and blocks on the pipe. When the pipe
+closes — released at the bridge's end, or closed by the kernel as the bridge died — it sends
+every robot one zero velocity and exits. SIGINT and SIGTERM are ignored: its job is what is
+left after them. Not covered: SIGKILL of the whole process group (a base's own command
+timeout is the last line there; ``turtlebot3_node`` has none).
 """
 
 from __future__ import annotations

@@ -113,7 +113,7 @@ class Ros2Config(_Table):
     jump_slack: _Positive = 0.2
     """A pose is implausible when it moved farther (or turned more) than the wheel limit
     allows in the time since the last one plus this many seconds."""
-    shared: bool = False
+    shared: Annotated[bool, Field(strict=True)] = False
     """Other publishers on the robots' command topics are intended (a teleop beside the
     swarm): a run is not refused for one, and one appearing is only reported. Default: a
     robot whose command topic has a publisher not of this run is refused before the start,

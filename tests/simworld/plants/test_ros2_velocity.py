@@ -10,7 +10,7 @@ import pytest
 from simworld.plants.ros2 import velocities
 from swarm.config.model import load_config
 
-TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
+TURTLEBOTS = Path(__file__).resolve().parents[3] / "configs" / "turtlebots.toml"
 
 
 def test_wheels_to_twist_by_eq_2_saturated_at_max_wheel_speed() -> None:

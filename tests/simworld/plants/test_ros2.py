@@ -29,7 +29,7 @@ from swarm.wire.codec import decode as decode_msg
 from swarm.wire.keys import Keys
 from swarm.wire.messages import Event, EventKind
 
-TURTLEBOTS = Path(__file__).resolve().parents[2] / "configs" / "turtlebots.toml"
+TURTLEBOTS = Path(__file__).resolve().parents[3] / "configs" / "turtlebots.toml"
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 ODOM = "nav_msgs/msg/Odometry"
 STAMPED = "geometry_msgs/msg/TwistStamped"

@@ -9,7 +9,7 @@ import pytest
 from simworld.plants.pose_loss import LOSS_FLOOR, LOSS_FRAMES, FrameIntervals, loss_after
 from swarm.wire.messages import EventKind
 
-from .test_ros2_plant import Rig, rig  # noqa: F401  (the fixture)
+from .test_ros2 import Rig, rig  # noqa: F401  (the fixture)
 
 CMD_TIMEOUT = 0.25
 

@@ -1,6 +1,6 @@
 """Virtual robots beside real ones: :class:`simworld.plants.mixed.MixedPlant` on a real Role
 over the loopback bus, its ROS 2 robots a :class:`simworld.plants.ros2.Ros2Plant` on the
-stand-in node of ``test_ros2_plant`` (CDR through rosbags), with a clock the test moves."""
+stand-in node of ``test_ros2`` (CDR through rosbags), with a clock the test moves."""
 
 from __future__ import annotations
 
@@ -21,9 +21,9 @@ from swarm.wire.codec import decode as decode_msg
 from swarm.wire.keys import Keys
 from swarm.wire.messages import Event, EventKind
 
-from .test_ros2_plant import _Clock, _Node
+from .test_ros2 import _Clock, _Node
 
-MIXED = Path(__file__).resolve().parents[2] / "configs" / "turtlebots_plus_virtual.toml"
+MIXED = Path(__file__).resolve().parents[3] / "configs" / "turtlebots_plus_virtual.toml"
 REAL, VIRTUAL = [1, 2, 3], list(range(4, 13))
 
 
