@@ -252,9 +252,13 @@ class Ros2Plant(Closing):
                 self._send(i, *sent)
         self.tick += 1
         if self.tick == self.cfg.steps:
-            dt, steps = self.cfg.run.dt, self.cfg.steps
-            for i in self.ids:
-                self._event(EventKind.DRIVEN, i, self.robots[i].account(dt, steps))
+            self._account()
+
+    def _account(self) -> None:
+        """Each robot's ``driven`` event: for how long it was driven, who else drove it."""
+        dt, steps = self.cfg.run.dt, self.cfg.steps
+        for i in self.ids:
+            self._event(EventKind.DRIVEN, i, self.robots[i].account(dt, steps))
 
     def _router_of(self, robot: int) -> int:
         """The router robot ``robot``'s cmd subscription is seen on (the first, if several)."""
@@ -312,9 +316,10 @@ class Ros2Plant(Closing):
 
     def _halt(self, why: str) -> None:
         """Stop the run (the world's loop ends at its next tick; :meth:`close` sends the
-        zeros)."""
+        zeros), each robot's account said first."""
         if self.halted is None:
             self.halted = why
+            self._account()
             self.role.stopping.set()
 
     def undriven(self) -> list[str]:

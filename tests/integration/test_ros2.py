@@ -534,3 +534,33 @@ def test_a_teleop_mid_run_is_named_takes_its_robot_over_and_hands_it_back(
                      "sends it nothing until it goes", info.stdout), info.stdout
     assert re.search(rf"t = \S+ s robot 1: {came} no longer publishes on /robot1/cmd_vel "
                      r"\(since t = \S+ s\); handed back to the swarm", info.stdout), info.stdout
+
+
+def test_on_foreign_stop_ends_the_run_when_a_teleop_appears(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """``on_foreign = "stop"``: a teleop appearing on robot 2's cmd_vel stops the run (every
+    robot sent zero velocity), which exits non-zero naming the robot and the node."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=30.0,
+                                        extra='on_foreign = "stop"')
+    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(40)
+    teleop = subprocess.run(
+        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
+         "--topic", "/robot2/cmd_vel", "--count", "10", "--rate", "10", "--speed", "0.05"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
+    t_on = float(re.search(r"teleop: publishing at (\S+)", teleop.stdout).group(1))  # type: ignore[union-attr]
+    assert run.finish() != 0, run.output
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    assert re.search(r"robot 2 \S+ s \(also driven by /teleop_twist_keyboard \(session \w+\) "
+                     r"from t = \S+ s\)", driven), driven
+    assert re.search(r"error: world: the run stopped: robot 2: /robot2/cmd_vel is published "
+                     r"on by /teleop_twist_keyboard \(session \w+\) \(on_foreign = \"stop\"\)",
+                     run.output), run.output
+    rep = fleet.finish()
+    for i in ("1", "3"):
+        assert rep["robots"][i]["last_command"] == [0.0, 0.0], i
+    two = rep["robots"]["2"]["commands"]
+    assert any(v == w == 0.0 for t, v, w in two if t >= t_on), "robot 2 never stopped"

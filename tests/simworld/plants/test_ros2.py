@@ -382,6 +382,9 @@ def test_on_foreign_stop_stops_the_run_and_shared_only_reports() -> None:
     stop.node.teleop(1)
     stop.plant.poses()
     assert stop.plant.role.stopping.is_set()
+    (account, *_) = stop.events(EventKind.DRIVEN)  # said at once: the run ends
+    assert account.detail.endswith("also driven by /teleop_twist_keyboard (session cc01) "
+                                   "from t = 0.00 s")
     assert stop.plant.halted == ('robot 1: /robot1/cmd_vel is published on by '
                                  '/teleop_twist_keyboard (session cc01) (on_foreign = "stop")')
     shared = _rig(_ros2(shared=True))
