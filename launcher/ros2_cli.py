@@ -3,7 +3,8 @@
 What the bridge would see on the robots' router(s), like ``ros2 node list`` and
 ``ros2 topic list -v`` without a ROS 2 install: the nodes, every topic with its types, hashes
 and endpoints, and for each robot of the config its pose rate and age and its cmd topic's
-subscribers, judged as the world judges them before a run (:mod:`bus.ros2.preflight`); the
+subscribers and any other node publishing on it, judged as the world judges them before a run
+(:mod:`bus.ros2.preflight`); the
 config's virtual robots (``plant = "sim"``) are not asked after. It declares no ROS 2 entity
 on the robots' side (no graph token; its pose subscribers are plain Zenoh ones). Exit 0 only
 when every real robot is ready.
@@ -19,7 +20,7 @@ from typing import Any
 
 from bus.args import CONFIG_HELP, config_or_report, number_above
 from bus.ros2.graph import GraphReader
-from bus.ros2.preflight import nodes_seen, readiness
+from bus.ros2.preflight import driven_clause, drivers, nodes_seen, readiness
 from bus.ros2.wire import Endpoint, qos_text
 from bus.session import SessionError
 from swarm.config.model import Config
@@ -77,19 +78,23 @@ def report(cfg: Config, reader: GraphReader, window: float) -> tuple[list[str], 
     for i in cfg.robot_ids_on(PlantKind.ROS2):
         arrivals = reader.arrivals(r.pose_topic_of(i))
         x = readiness(r, i, entities, bool(arrivals))
-        all_ready &= x.ready
+        others = drivers(r, i, entities, x.cmd_type)
+        all_ready &= x.ready and (r.shared or not others)
         pose = (f"pose {r.pose_topic_of(i)} {_rate(arrivals, window)}, last "
                 f"{now - arrivals[-1]:.2f} s ago" if arrivals
                 else f"pose {r.pose_topic_of(i)}: nothing heard")
         cmd = (f"cmd {r.cmd_topic_of(i)} subscribed as {x.cmd_type} by {', '.join(x.cmd_by)}"
                if x.cmd_type is not None else f"cmd {r.cmd_topic_of(i)}")
-        if x.ready:
-            lines.append(f"  robot {i}: ready; {pose}; {cmd}")
+        if x.ready and others and not r.shared:
+            lines.append(f"  robot {i}: TAKEN: {driven_clause(r, i, others)}; {pose}; {cmd}")
+        elif x.ready:
+            shared = f"; also published on by {', '.join(sorted(others))}" if others else ""
+            lines.append(f"  robot {i}: ready; {pose}; {cmd}{shared}")
         else:
             lines.append(f"  robot {i}: NOT READY: {'; '.join(x.problems)} "
                          f"({nodes_seen(r, i, entities)}); {pose}")
-    lines.append("every robot ready" if all_ready else "not every robot is ready: swarm up "
-                 "would stop before the start")
+    lines.append("every robot ready" if all_ready else "not every robot is ready and free: "
+                 "swarm up would stop before the start")
     return lines, all_ready
 
 

@@ -1,16 +1,19 @@
-"""Is each robot ready to be driven? Its ROS 2 graph against the config, before and during a run.
+"""Is each robot ready to be driven, and by this run alone? Its ROS 2 graph against the
+config, before and during a run.
 
 A robot is ready when its command topic has a subscription of a type the bridge sends (the
 config's ``[ros2] cmd_type``; with ``"auto"`` whichever of ``Twist`` and ``TwistStamped`` the
 robot subscribes, refused if it subscribes none or both), with the type hash of the bridge's
 definitions (a different one is a different Zenoh key: nothing would arrive), and its pose
-topic has a publisher of the pose type. Both :mod:`simworld.plants.ros2` (which refuses to start
-otherwise) and ``swarm ros2 graph`` (the lab's pre-flight check) ask here; nothing here talks
-to Zenoh.
+topic has a publisher of the pose type. It is free when no node but this run's publishes on
+its command topic as that type (:func:`drivers`; unless ``[ros2] shared``). Both
+:mod:`simworld.plants.ros2` (which refuses to start otherwise) and ``swarm ros2 graph`` (the
+lab's pre-flight check) ask here; nothing here talks to Zenoh.
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from swarm.config.ros2 import CmdType, Ros2Config
@@ -18,7 +21,8 @@ from swarm.config.ros2 import CmdType, Ros2Config
 from .messages import type_hash
 from .wire import Endpoint
 
-__all__ = ["Readiness", "nodes_seen", "problem_line", "readiness", "sendable"]
+__all__ = ["Readiness", "driven_clause", "driver_line", "drivers", "nodes_seen", "problem_line",
+           "readiness", "sendable"]
 
 SENDABLE = (CmdType.TWIST.value, CmdType.TWIST_STAMPED.value)
 """What ``cmd_type = "auto"`` chooses between."""
@@ -122,3 +126,24 @@ def problem_line(r: Ros2Config, ready: Readiness, entities: list[Endpoint]) -> s
     """The one line for a robot that is not ready."""
     return (f"robot {ready.robot}: " + "; ".join(ready.problems) + " ("
             + nodes_seen(r, ready.robot, entities) + ")")
+
+
+def drivers(r: Ros2Config, robot: int, entities: list[Endpoint], cmd_type: str | None,
+            ours: Collection[str] = ()) -> set[str]:
+    """The nodes, each named with its session, that publish on ``robot``'s command topic as
+    ``cmd_type`` (what reaches it) from a session not in ``ours`` (this run's)."""
+    return {f"{e.node_name} (session {e.zid})" for e in entities
+            if e.kind == "MP" and e.topic == r.cmd_topic_of(robot) and e.ros_type == cmd_type
+            and e.zid not in ours}
+
+
+def driven_clause(r: Ros2Config, robot: int, nodes: set[str]) -> str:
+    """Why a robot another node drives is refused (its line: :func:`driver_line`)."""
+    return (f"{r.cmd_topic_of(robot)} is already published on by {', '.join(sorted(nodes))}: "
+            "another run or a teleop drives it; stop it, or set [ros2] shared = true if "
+            "sharing the robots is intended")
+
+
+def driver_line(r: Ros2Config, robot: int, nodes: set[str]) -> str:
+    """The one line refusing a robot another node drives."""
+    return f"robot {robot}: {driven_clause(r, robot, nodes)}"

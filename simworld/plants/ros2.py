@@ -32,7 +32,7 @@ from bus.ros2.graph import Graph
 from bus.ros2.guard import Guard, GuardTask
 from bus.ros2.messages import PlanarPose, planar_pose, twist
 from bus.ros2.node import Ros2Node, Ros2Publisher
-from bus.ros2.preflight import Readiness, problem_line, readiness
+from bus.ros2.preflight import Readiness, driver_line, drivers, problem_line, readiness
 from bus.ros2.wire import ENTITY_KINDS
 from swarm.config.model import Config
 from swarm.config.ros2 import CmdType, OnForeign, PlantKind, PoseSource
@@ -174,23 +174,18 @@ class Ros2Plant(Closing):
             return lines
         self.ready = ready
         if not r.shared:
-            lines = [f"robot {i}: {r.cmd_topic_of(i)} is already published on by "
-                     f"{', '.join(sorted(nodes))}: another run or a teleop drives it; stop "
-                     "it, or set [ros2] shared = true if sharing the robots is intended"
-                     for i in self.ids if (nodes := self._foreign(i))]
+            lines = [driver_line(r, i, nodes) for i in self.ids if (nodes := self._foreign(i))]
         for i in self.ids:
             self.robots[i].pose_sessions = {
                 e.zid for e in self.graph.endpoints("MP", r.pose_topic_of(i))}
         return lines
 
     def _foreign(self, robot: int) -> set[str]:
-        """The nodes with a publisher on ``robot``'s command topic, of the type it takes,
-        that are not this run's (not on the plant's or its guard's sessions), each named
-        with its session."""
+        """The other drivers of ``robot`` (:func:`bus.ros2.preflight.drivers`): not on the
+        plant's or its guard's sessions."""
         ours = set(self.node.zids) | set(self.guard.zids if self.guard is not None else ())
-        return {f"{e.node_name} (session {e.zid})"
-                for e in self.graph.endpoints("MP", self.cfg.ros2.cmd_topic_of(robot))
-                if e.zid not in ours and e.ros_type == self.ready[robot].cmd_type}
+        return drivers(self.cfg.ros2, robot, self.graph.entities(), self.ready[robot].cmd_type,
+                       ours)
 
     def start(self, guard: bool = True) -> None:
         """The command publishers, of each robot's type, and (``guard``) the guard (after

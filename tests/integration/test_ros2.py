@@ -472,6 +472,14 @@ def test_a_second_swarm_up_of_a_fleet_already_driven_is_refused(
     up_runs.append(first)
     first.wait_for(r"^all \d+ roles live")
     first.wait_tick(20)
+    graph = subprocess.run([sys.executable, "-m", "launcher.cli", "ros2", "graph",
+                            str(cfg_path), "--wait", "1"], capture_output=True, text=True,
+                           cwd=ROOT, timeout=120)  # the lab's pre-flight check says so too
+    assert graph.returncode == 1, graph.stdout + graph.stderr
+    said = graph.stdout.splitlines()
+    assert all(any(ln.startswith(f"  robot {i}: TAKEN: /robot{i}/cmd_vel is already published "
+                                 "on by /swarm_bridge (session ") for ln in said)
+               for i in (1, 2, 3)), graph.stdout
     done, lines = _up_refused(cfg_path, tmp_path)
     assert len(lines) == 3, done.stdout + done.stderr
     for i, line in zip((1, 2, 3), lines, strict=True):

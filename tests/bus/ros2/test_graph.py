@@ -10,7 +10,7 @@ from zenoh_ros2_sdk.discovery import _parse_liveliness_keyexpr
 
 from bus.ros2.graph import Graph
 from bus.ros2.messages import type_hash
-from bus.ros2.preflight import problem_line, readiness
+from bus.ros2.preflight import driver_line, drivers, problem_line, readiness
 from bus.ros2.wire import QOS_RELIABLE, endpoint_token, node_token, parse_token, qos_text
 from swarm.config.model import load_config
 from swarm.config.ros2 import CmdType
@@ -96,3 +96,25 @@ def test_auto_refuses_a_cmd_topic_of_neither_type() -> None:
         "/robot1/cmd_vel is subscribed as geometry_msgs/msg/Accel by /robot1/turtlebot3_node; "
         "cmd_type \"auto\" sends only geometry_msgs/msg/Twist or TwistStamped — set [ros2] "
         "cmd_topic to a topic that takes one",)
+
+
+def test_drivers_are_the_other_sessions_publishers_of_the_type_the_robot_takes() -> None:
+    """What reaches robot 1's cmd_vel from elsewhere: a teleop and another run's bridge (the
+    same node name as ours, another session), not our own publisher, not one of the type the
+    robot does not take, not another robot's topic."""
+    r = load_config(TURTLEBOTS).ros2
+    pub = [("dd04", "/", "teleop_twist_keyboard", "/robot1/cmd_vel", STAMPED),
+           ("ff06", "/", "swarm_bridge", "/robot1/cmd_vel", STAMPED),
+           ("bb01", "/", "swarm_bridge", "/robot1/cmd_vel", STAMPED),  # this run's
+           ("ee05", "/", "teleop_twist_keyboard", "/robot1/cmd_vel", "geometry_msgs/msg/Twist"),
+           ("dd04", "/", "teleop_twist_keyboard", "/robot2/cmd_vel", STAMPED)]
+    entities = [e for z, ns, node, topic, t in pub
+                if (e := parse_token(endpoint_token("MP", 0, z, 0, 1, ns, node, topic, t,
+                                                    KEEP_LAST_10))) is not None]
+    found = drivers(r, 1, entities, STAMPED, ours={"bb01"})
+    assert found == {"/teleop_twist_keyboard (session dd04)", "/swarm_bridge (session ff06)"}
+    assert driver_line(r, 1, found) == (
+        "robot 1: /robot1/cmd_vel is already published on by /swarm_bridge (session ff06), "
+        "/teleop_twist_keyboard (session dd04): another run or a teleop drives it; stop it, or "
+        "set [ros2] shared = true if sharing the robots is intended")
+    assert drivers(r, 3, entities, STAMPED) == set()
