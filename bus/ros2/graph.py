@@ -73,6 +73,7 @@ class Graph:
             return set(self._where.get(entity.token, ()))
 
     def entities(self) -> list[Endpoint]:
+        """Every entity alive now, by token."""
         with self.lock:
             return sorted(self._alive.values(), key=lambda e: e.token)
 
@@ -81,9 +82,11 @@ class Graph:
         return [e for e in self.entities() if e.kind == kind and e.topic == topic]
 
     def nodes(self) -> list[Endpoint]:
+        """The nodes alive now."""
         return [e for e in self.entities() if e.kind == "NN"]
 
     def take_changes(self) -> list[Change]:
+        """The comings and goings since the last call."""
         with self.lock:
             out, self._changes = self._changes, []
         return out
@@ -146,5 +149,6 @@ class GraphReader:
             return list(self._arrivals.get(topic, []))
 
     def close(self) -> None:
+        """Close its sessions."""
         for session in self._sessions:
             session.close()

@@ -32,6 +32,8 @@ __all__ = ["Guard", "GuardTask", "main"]
 
 @dataclass(frozen=True)
 class GuardTask:
+    """What the guard is to stop: the robots' routers, its node's name, every command topic."""
+
     connect: list[str]
     domain_id: int
     node: str
@@ -81,6 +83,7 @@ class Guard:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The guard process: its publishers, ``ready``, the pipe's end, the zeros."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     task = GuardTask(**json.loads(sys.stdin.buffer.readline()))

@@ -103,10 +103,12 @@ class Ros2Publisher:
     _seq: itertools.count[int]
 
     def put(self, msg: Any) -> None:
+        """Publish a message of :attr:`ros_type`, numbered and stamped in its attachment."""
         att = Attachment(next(self._seq), time.time_ns(), self._gid)
         self._pub.put(encode(msg, self.ros_type), attachment=att.encode())
 
     def undeclare(self) -> None:
+        """Withdraw its graph token and its publisher."""
         self._token.undeclare()
         self._pub.undeclare()
 
@@ -244,5 +246,6 @@ class Ros2Node(Closing):
         self._keep += [session.declare_subscriber(key, first_only) for session in self._sessions]
 
     def close(self) -> None:
+        """Close every router's session (its tokens go with it)."""
         for session in self._sessions:
             session.close()

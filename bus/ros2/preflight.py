@@ -35,6 +35,9 @@ def sendable(r: Ros2Config) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class Readiness:
+    """One robot's readiness in the graph: the type its commands go out as, or what is
+    wrong."""
+
     robot: int
     cmd_type: str | None
     """The type its commands go out as (None: no subscription the bridge can serve)."""
@@ -45,6 +48,7 @@ class Readiness:
 
     @property
     def ready(self) -> bool:
+        """Nothing is wrong."""
         return not self.problems
 
 

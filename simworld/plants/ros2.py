@@ -82,6 +82,7 @@ class _Latest:
         self.frames = FrameIntervals()
 
     def on_pose(self, robot: int) -> Callable[[Any], None]:
+        """The pose subscription's callback for ``robot`` (a Zenoh thread: store only)."""
         def store(msg: Any) -> None:
             p = planar_pose(msg)
             if not all(map(math.isfinite, p)):

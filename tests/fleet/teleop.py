@@ -25,6 +25,7 @@ STAMPED = "geometry_msgs/msg/TwistStamped"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Declare, publish ``--count`` commands, close."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--router", required=True, metavar="HOST:PORT")
     p.add_argument("--topic", required=True)
