@@ -480,7 +480,9 @@ def test_a_second_swarm_up_of_a_fleet_already_driven_is_refused(
     assert all(any(ln.startswith(f"  robot {i}: TAKEN: /robot{i}/cmd_vel is already published "
                                  "on by /swarm_bridge (session ") for ln in said)
                for i in (1, 2, 3)), graph.stdout
+    t0 = time.monotonic()
     done, lines = _up_refused(cfg_path, tmp_path)
+    print(f"the second swarm up refused after {time.monotonic() - t0:.1f} s")
     assert len(lines) == 3, done.stdout + done.stderr
     for i, line in zip((1, 2, 3), lines, strict=True):
         assert re.fullmatch(
