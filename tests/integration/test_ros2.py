@@ -498,6 +498,20 @@ def test_a_second_swarm_up_of_a_fleet_already_driven_is_refused(
     _wire_clean(rep)  # every command the robots got was the first run's
 
 
+def _teleop(fleet: FleetRun, robot: int, count: int) -> tuple[float, float]:
+    """A teleop (tests/fleet/teleop.py) sending ``count`` commands of 0.05 m/s at 10 Hz to
+    robot ``robot``, to its end; when it began (its publisher declared) and ended
+    (CLOCK_MONOTONIC)."""
+    teleop = subprocess.run(
+        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
+         "--topic", f"/robot{robot}/cmd_vel", "--count", str(count), "--rate", "10",
+         "--speed", "0.05"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
+    on, off = (re.search(rf"teleop: {w} at (\S+)", teleop.stdout) for w in ("publishing", "done"))
+    assert on is not None and off is not None, teleop.stdout
+    return float(on.group(1)), float(off.group(1))
+
+
 def test_a_teleop_mid_run_is_named_takes_its_robot_over_and_hands_it_back(
         tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
     """A person's teleop (ROBOTIS's zenoh-ros2-sdk, an rmw_zenoh we did not write) sends 40
@@ -509,13 +523,7 @@ def test_a_teleop_mid_run_is_named_takes_its_robot_over_and_hands_it_back(
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
     run.wait_tick(40)
-    teleop = subprocess.run(
-        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
-         "--topic", "/robot1/cmd_vel", "--count", "40", "--rate", "10", "--speed", "0.05"],
-        capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
-    t_on, t_off = (float(re.search(rf"teleop: {w} at (\S+)", teleop.stdout).group(1))  # type: ignore[union-attr]
-                   for w in ("publishing", "done"))
+    t_on, t_off = _teleop(fleet, 1, 40)
     assert run.finish() == 0, run.output
     rep = fleet.finish()
     one = rep["robots"]["1"]["commands"]
@@ -556,12 +564,7 @@ def test_on_foreign_stop_ends_the_run_when_a_teleop_appears(
     up_runs.append(run)
     run.wait_for(r"^all \d+ roles live")
     run.wait_tick(40)
-    teleop = subprocess.run(
-        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
-         "--topic", "/robot2/cmd_vel", "--count", "10", "--rate", "10", "--speed", "0.05"],
-        capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
-    t_on = float(re.search(r"teleop: publishing at (\S+)", teleop.stdout).group(1))  # type: ignore[union-attr]
+    t_on, _ = _teleop(fleet, 2, 10)
     assert run.finish() != 0, run.output
     driven = next(ln for ln in run.lines if ln.startswith("driven: "))
     assert re.search(r"robot 2 \S+ s \(also driven by /teleop_twist_keyboard \(session \w+\) "
