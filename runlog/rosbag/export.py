@@ -98,7 +98,7 @@ half a millisecond of serialisation each."""
 
 _WARN = frozenset({EventKind.MISSED_DEADLINE, EventKind.MALFORMED, EventKind.STALE_COMMAND,
                    EventKind.ROBOT_LOST, EventKind.UNRESPONSIVE, EventKind.FAULT,
-                   EventKind.STALE_POSE})
+                   EventKind.STALE_POSE, EventKind.FOREIGN_DRIVER})
 _ERROR = frozenset({EventKind.COLLISION, EventKind.POSE_JUMP})
 
 
