@@ -16,18 +16,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from swarm.law.wheels import saturate
 
-__all__ = ["arc", "integrate", "saturate", "saturate_wheels"]
+__all__ = ["arc", "integrate", "saturate"]
 
 F64 = NDArray[np.float64]
 
 
-def saturate_wheels(w_left: ArrayLike, w_right: ArrayLike, limit: float) -> tuple[F64, F64]:
-    """:func:`swarm.law.wheels.saturate` (re-exported here) over arrays (clipping rounds
-    nothing, so it is the same to the bit)."""
-    return (
-        np.clip(np.asarray(w_left, dtype=float), -limit, limit),
-        np.clip(np.asarray(w_right, dtype=float), -limit, limit),
-    )
 
 
 def arc(x: float, y: float, th: float, u: float, omega: float, dt: float

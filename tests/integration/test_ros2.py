@@ -285,7 +285,7 @@ def test_kill_9_stops_every_robot(victim: str, tmp_path: Path, fleets: list[Flee
     SIGKILL of the world itself: its guard sees its pipe close and sends them."""
     fleet, run = _live_run(tmp_path, fleets, up_runs, robot_python, 40)
     world = psutil.Process(_pid_of(run.proc.pid, "simworld"))
-    guard = psutil.Process(_pid_of(world.pid, "bus.ros2_guard"))
+    guard = psutil.Process(_pid_of(world.pid, "bus.ros2.guard"))
     t_kill = time.monotonic()
     os.kill(run.proc.pid if victim == "swarm up" else world.pid, signal.SIGKILL)
     _, alive = psutil.wait_procs([world, guard], timeout=30)
@@ -483,3 +483,120 @@ def test_a_lab_that_requires_the_safety_filter_drives_the_fleet_through_it(
     assert all(c.intervened or (c.u, c.omega) == (c.nominal_u, c.nominal_omega) for c in cmds)
     assert any(c.nominal_u != 0.0 for c in cmds)  # a filtered command carries its nominal
     assert re.search(r"^safety filter: \d+ commands changed", run.output, re.M), run.output
+
+
+def test_a_second_swarm_up_of_a_fleet_already_driven_is_refused(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """One driver per robot: while a run drives the fleet, a second `swarm up` of the same
+    config stops before its start, one line per robot naming the first run's nodes (its bridge
+    and its guard: the same names as its own, other sessions); the first runs on to its end."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0)
+    first = UpRun(cfg_path, tmp_path / "first", "--no-record")
+    up_runs.append(first)
+    first.wait_for(r"^all \d+ roles live")
+    first.wait_tick(20)
+    graph = subprocess.run([sys.executable, "-m", "launcher.cli", "ros2", "graph",
+                            str(cfg_path), "--wait", "1"], capture_output=True, text=True,
+                           cwd=ROOT, timeout=120)  # the lab's pre-flight check says so too
+    assert graph.returncode == 1, graph.stdout + graph.stderr
+    said = graph.stdout.splitlines()
+    assert all(any(ln.startswith(f"  robot {i}: TAKEN: /robot{i}/cmd_vel is already published "
+                                 "on by /swarm_bridge (session ") for ln in said)
+               for i in (1, 2, 3)), graph.stdout
+    t0 = time.monotonic()
+    done, lines = _up_refused(cfg_path, tmp_path)
+    print(f"the second swarm up refused after {time.monotonic() - t0:.1f} s")
+    assert len(lines) == 3, done.stdout + done.stderr
+    for i, line in zip((1, 2, 3), lines, strict=True):
+        assert re.fullmatch(
+            rf"error: world: robot {i}: /robot{i}/cmd_vel is already published on by "
+            r"/swarm_bridge \(session \w+\), /swarm_bridge_guard \(session \w+\): another run "
+            r"or a teleop drives it; stop it, or set \[ros2\] shared = true if sharing the "
+            r"robots is intended", line), line
+        assert f"  {line}" in done.stderr, done.stderr
+    assert first.finish() == 0, first.output
+    rep = fleet.finish()
+    for r in rep["robots"].values():
+        assert r["last_command"] == [0.0, 0.0] and _moving(r["commands"], 0.0)
+    _wire_clean(rep)  # every command the robots got was the first run's
+
+
+def _teleop(fleet: FleetRun, robot: int, count: int) -> tuple[float, float]:
+    """A teleop (tests/fleet/teleop.py) sending ``count`` commands of 0.05 m/s at 10 Hz to
+    robot ``robot``, to its end; when it began (its publisher declared) and ended
+    (CLOCK_MONOTONIC)."""
+    teleop = subprocess.run(
+        [sys.executable, "-m", "tests.fleet.teleop", "--router", f"127.0.0.1:{fleet.port}",
+         "--topic", f"/robot{robot}/cmd_vel", "--count", str(count), "--rate", "10",
+         "--speed", "0.05"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert teleop.returncode == 0, teleop.stdout + teleop.stderr
+    on, off = (re.search(rf"teleop: {w} at (\S+)", teleop.stdout) for w in ("publishing", "done"))
+    assert on is not None and off is not None, teleop.stdout
+    return float(on.group(1)), float(off.group(1))
+
+
+def test_a_teleop_mid_run_is_named_takes_its_robot_over_and_hands_it_back(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """A person's teleop (ROBOTIS's zenoh-ros2-sdk, an rmw_zenoh we did not write) sends 40
+    commands to robot 1 mid-run: the run names it in an event, sends robot 1 nothing while
+    it publishes (robot 1 gets only the teleop's commands), drives it again once it has gone,
+    and the summary and `swarm log info` say who drove it when."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=20.0)
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(40)
+    t_on, t_off = _teleop(fleet, 1, 40)
+    assert run.finish() == 0, run.output
+    rep = fleet.finish()
+    one = rep["robots"]["1"]["commands"]
+    grace = 1.0  # the token's way to the bridge and its next tick, on a loaded machine
+    swarm = [t for t, v, w in one if (v, w) != (0.05, 0.0)]
+    print(f"last swarm command {max(t for t in swarm if t <= t_off) - t_on:.3f} s after the "
+          f"teleop's token, first again {min(t for t in swarm if t > t_off) - t_off:.3f} s "
+          "after it went")
+    held = [(v, w) for t, v, w in one if t_on + grace <= t <= t_off]
+    assert len(held) >= 20 and set(held) == {(0.05, 0.0)}, held  # the teleop's, only
+    assert _moving([c for c in one if c[0] > t_off + grace and (c[1], c[2]) != (0.05, 0.0)],
+                   t_off)  # the swarm's again
+    assert rep["robots"]["1"]["last_command"] == [0.0, 0.0]
+    for i in ("2", "3"):  # driven throughout, by the swarm alone
+        assert _moving([c for c in rep["robots"][i]["commands"] if t_on + grace <= c[0] <= t_off],
+                       t_on)
+    came = r"/teleop_twist_keyboard \(session \w+\)"
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    assert re.search(rf"robot 1 \S+ s \(also driven by {came} from t = \S+ s to \S+ s\)",
+                     driven), driven
+    assert "foreign_driver 2" in next(ln for ln in run.lines if ln.startswith("events: "))
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
+                           str(run.out / "log.mcap")], capture_output=True, text=True, cwd=ROOT)
+    assert info.returncode == 0, info.stderr
+    assert re.search(rf"t = \S+ s robot 1: {came} publishes on /robot1/cmd_vel: the swarm "
+                     "sends it nothing until it goes", info.stdout), info.stdout
+    assert re.search(rf"t = \S+ s robot 1: {came} no longer publishes on /robot1/cmd_vel "
+                     r"\(since t = \S+ s\); handed back to the swarm", info.stdout), info.stdout
+
+
+def test_on_foreign_stop_ends_the_run_when_a_teleop_appears(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun], robot_python: Path):
+    """``on_foreign = "stop"``: a teleop appearing on robot 2's cmd_vel stops the run (every
+    robot sent zero velocity), which exits non-zero naming the robot and the node."""
+    fleet, cfg_path = _fleet_and_config(tmp_path, fleets, robot_python, duration=30.0,
+                                        extra='on_foreign = "stop"')
+    run = UpRun(cfg_path, tmp_path / "run", "--no-record")
+    up_runs.append(run)
+    run.wait_for(r"^all \d+ roles live")
+    run.wait_tick(40)
+    t_on, _ = _teleop(fleet, 2, 10)
+    assert run.finish() != 0, run.output
+    driven = next(ln for ln in run.lines if ln.startswith("driven: "))
+    assert re.search(r"robot 2 \S+ s \(also driven by /teleop_twist_keyboard \(session \w+\) "
+                     r"from t = \S+ s\)", driven), driven
+    assert re.search(r"error: world: the run stopped: robot 2: /robot2/cmd_vel is published "
+                     r"on by /teleop_twist_keyboard \(session \w+\) \(on_foreign = \"stop\"\)",
+                     run.output), run.output
+    rep = fleet.finish()
+    for i in ("1", "3"):
+        assert rep["robots"][i]["last_command"] == [0.0, 0.0], i
+    two = rep["robots"]["2"]["commands"]
+    assert any(v == w == 0.0 for t, v, w in two if t >= t_on), "robot 2 never stopped"

@@ -1,19 +1,13 @@
 """The ROS 2 plant's guard: zero velocity to every robot once the bridge is gone, however.
 
-A process that drives hardware can be SIGKILLed, and then no code of it runs: nothing it
-does on exit can stop the robots it was driving. So the bridge starts this small process
-and keeps a pipe to it open: the guard declares its own publishers on every robot's command
-topic (its own session on the robots' router, a node ``<node>_guard``), says ``ready``, and
-blocks reading the pipe. When the pipe closes — the bridge released it at its end, or the
-kernel closed it as the bridge died — it sends every robot one zero velocity and exits.
-SIGINT and SIGTERM (sent to the bridge's whole process group by ``swarm up``) are ignored:
-its job is precisely what is left to do after them. What stays uncovered: SIGKILL of the
-guard and the bridge together (the kill of a whole process group); a robot's own command
-timeout (e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``) is the last line there, where
-the base has one (``turtlebot3_node`` has none: a TurtleBot 3 holds its last command).
-
-``python -m bus.ros2_guard`` reads its task as one JSON line on stdin (:class:`Guard` writes
-it); the pipe's end is the rest of stdin.
+A SIGKILLed bridge runs no code, so it cannot stop the robots it drove. The bridge starts this
+small process (``python -m bus.ros2.guard``, its task one JSON line on stdin) and keeps a pipe
+to it: the guard declares its own publishers on every robot's command topic (node
+``<node>_guard``), says ``ready`` with its session ids, and blocks on the pipe. When the pipe
+closes — released at the bridge's end, or closed by the kernel as the bridge died — it sends
+every robot one zero velocity and exits. SIGINT and SIGTERM are ignored: its job is what is
+left after them. Not covered: SIGKILL of the whole process group (a base's own command
+timeout is the last line there; ``turtlebot3_node`` has none).
 """
 
 from __future__ import annotations
@@ -28,14 +22,18 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from .ros2 import Ros2Node, encode, twist
-from .session import SessionError
+from bus.session import SessionError
+
+from .messages import encode, twist
+from .node import Ros2Node
 
 __all__ = ["Guard", "GuardTask", "main"]
 
 
 @dataclass(frozen=True)
 class GuardTask:
+    """What the guard is to stop: the robots' routers, its node's name, every command topic."""
+
     connect: list[str]
     domain_id: int
     node: str
@@ -49,26 +47,29 @@ class GuardTask:
 class Guard:
     """The bridge's handle on its guard process."""
 
-    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
+    def __init__(self, proc: subprocess.Popen[bytes], zids: list[str]) -> None:
         self._proc = proc
+        self.zids = zids
+        """Its sessions' ids: its publishers are this run's, not another driver."""
 
     @classmethod
     def start(cls, task: GuardTask, timeout: float) -> Guard:
         """Start the guard and wait until its publishers are declared; raises
         :class:`bus.session.SessionError` if it is not ready within ``timeout`` s."""
-        proc = subprocess.Popen([sys.executable, "-m", "bus.ros2_guard"],
+        proc = subprocess.Popen([sys.executable, "-m", "bus.ros2.guard"],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         assert proc.stdin is not None and proc.stdout is not None
         proc.stdin.write(json.dumps(asdict(task)).encode() + b"\n")
         proc.stdin.flush()
         ready, _, _ = select.select([proc.stdout], [], [], timeout)
         line = proc.stdout.readline() if ready else b""
-        if line.strip() != b"ready":
+        said = line.decode(errors="replace").split()
+        if said[:1] != ["ready"]:
             proc.kill()
             proc.wait()
             raise SessionError(f"the ROS 2 guard did not start within {timeout:g} s "
-                               f"({line.decode(errors='replace').strip() or 'no answer'})")
-        return cls(proc)
+                               f"({' '.join(said) or 'no answer'})")
+        return cls(proc, said[1:])
 
     def release(self, timeout: float = 5.0) -> None:
         """Close the pipe (the guard sends its zeros) and wait for it to end."""
@@ -82,6 +83,7 @@ class Guard:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The guard process: its publishers, ``ready``, the pipe's end, the zeros."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     task = GuardTask(**json.loads(sys.stdin.buffer.readline()))
@@ -98,7 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # rosbags generates a type's serializer at its first use (half a second): not
             # when the robots are waiting for their zeros.
             encode(twist(0.0, 0.0, ros_type), ros_type)
-        print("ready", flush=True)
+        print("ready", *node.zids, flush=True)
         while sys.stdin.buffer.read(4096):
             pass  # nothing else is ever written: this waits for the pipe's end
         for pub, ros_type in pubs:
