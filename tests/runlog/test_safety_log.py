@@ -15,7 +15,7 @@ import msgspec
 import pytest
 from rosbags.rosbag2 import Reader
 
-from bus.ros2 import TYPESTORE
+from bus.ros2.messages import TYPESTORE
 from runlog.logfile import read_log
 from runlog.rosbag.export import export
 from runlog.synthetic import runtime_messages
