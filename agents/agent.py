@@ -9,6 +9,7 @@ a tick costs one thread hand-over, not one per message.
 from __future__ import annotations
 
 import argparse
+import sys
 import threading
 import time
 from collections import Counter
@@ -21,6 +22,7 @@ from bus.role import Publisher, Role
 from swarm.analysis.timing import control_period_ticks
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
+from swarm.law.controller import Controller, ControllerError, load_controller
 from swarm.law.params import LawParams
 from swarm.wire.cells import CellTracker, cell_size, must_wait
 from swarm.wire.messages import (
@@ -105,8 +107,10 @@ class _Inbox:
 
 
 class _Agent:
-    def __init__(self, role: Role) -> None:
-        self.role = role
+    def __init__(self, role: Role, controller: Controller | None) -> None:
+        self.role, self.controller = role, controller
+        self.fault = ""
+        """The last command's controller fault ("" if none): one event per run of them."""
         cfg, keys, me = role.cfg, role.keys, role.id
         self.cfg, self.keys, self.me = cfg, keys, me
         self.law = LawParams.of(cfg)
@@ -196,11 +200,18 @@ class _Agent:
             peers = sorted((j, p) for j, p in ib.peers.items() if fresh(p) and j not in ib.lost)
             ref = ib.ref
         self.role.report_malformed(st.tick, st.t)
+        faults: list[str] = []
         cmd = control_step(self.me, st.tick, st.t, (st.x, st.y, st.theta),
-                           [j for j, _ in peers], [(p.x, p.y) for _, p in peers],
+                           [j for j, _ in peers], [(p.x, p.y, p.theta) for _, p in peers],
                            None if ref is None else Reference.of(ref), self.law,
+                           controller=self.controller, on_fault=faults.append,
                            peer_ticks=[p.tick for _, p in peers],
                            ref_tick=NO_PEER if ref is None else ref.tick)
+        fault = faults[0] if faults else ""
+        if fault and fault != self.fault:
+            self.role.event(EventKind.CONTROLLER_FAULT, st.tick, st.t, peer=self.me,
+                            detail=fault)
+        self.fault = fault
         # Events and status before the command: the world's final clock follows the last
         # commands, so nothing of the run's last tick comes after it on the wire.
         self._topology_events(st, cmd.neighbours, cmd.collision)
@@ -275,7 +286,12 @@ class _Agent:
 
 
 def run_agent(role: Role, args: argparse.Namespace) -> int:
-    agent = _Agent(role)
+    try:
+        controller = load_controller(role.cfg.controller)
+    except ControllerError as err:
+        print(f"error: agent {role.id}: {err}", file=sys.stderr)
+        return 1
+    agent = _Agent(role, controller)
     role.announce()
     if role.cfg.run.mode is Mode.LOCKSTEP:
         agent.run_lockstep()

@@ -35,15 +35,23 @@ _BIG_TRAJECTORY = 1 << 30
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from swarm.law.controller import ControllerError, load_controller
     from swarm.sim.trajectory import trajectory_bytes
 
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    try:
+        controller = load_controller(cfg.controller)
+    except ControllerError as err:
+        print(f"error: {args.config}: {err}", file=sys.stderr)
+        return 1
     size = trajectory_bytes(cfg)
+    law = ("" if controller is None else f"; controller {controller.name}, source SHA-256 "
+           f"{controller.sha256[:16]}..., params {dict(controller.params)}")
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
           f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
-          f"{_megabytes(size)})")
+          f"{_megabytes(size)}{law})")
     if size > _BIG_TRAJECTORY:
         print(f"warning: {args.config}: the run's trajectory takes {_megabytes(size)} of memory "
               "and as much in trajectory.npz", file=sys.stderr)
@@ -58,7 +66,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
     import time
 
     from swarm.analysis.metrics import format_summary, summarize
-    from swarm.sim.run import simulate
+    from swarm.law.controller import ControllerError
+    from swarm.sim.run import sim_path, simulate
 
     cfg = config_or_report(args.config)
     if cfg is None:
@@ -73,10 +82,23 @@ def cmd_sim(args: argparse.Namespace) -> int:
     except OSError as err:
         print(f"error: -o {out}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
+    faults: dict[int, tuple[int, str, int]] = {}
+
+    def fault(robot: int, tick: int, what: str) -> None:
+        first, why, n = faults.get(robot, (tick, what, 0))
+        faults[robot] = (first, why, n + 1)
+
     t0 = time.perf_counter()
-    traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress,
-                    exact=args.exact)
+    try:
+        traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None
+                        else args.progress, exact=args.exact, on_fault=fault)
+    except ControllerError as err:
+        print(f"error: {args.config}: {err}", file=sys.stderr)
+        return 1
     wall = time.perf_counter() - t0
+    for robot, (first, why, n) in sorted(faults.items()):
+        print(f"warning: robot {robot}: {why} at tick {first}; stopped for {n} of "
+              f"{cfg.steps} ticks", file=sys.stderr)
     try:
         traj.save(out)
     except OSError as err:
@@ -84,7 +106,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         return 1
     print(format_summary(summarize(traj)))
     rate = cfg.steps * len(cfg.robots) / wall
-    path = "exact per-robot path" if args.exact else "compiled path (numba)"
+    path = sim_path(cfg, args.exact)
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
     print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
     if cfg.realism.network:

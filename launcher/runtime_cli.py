@@ -8,7 +8,6 @@ Each role is runnable alone, on any host that reaches the Zenoh endpoint:
 from __future__ import annotations
 
 import argparse
-import hashlib
 import runpy
 import signal
 import sys
@@ -31,6 +30,7 @@ from bus.args import (
     tick_path_priority,
 )
 from bus.session import SessionError, zenoh_config
+from swarm.config.model import config_digest
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
@@ -110,16 +110,18 @@ def _run_config(args: argparse.Namespace, who: str = "") -> tuple[Config, bytes]
     """The validated config and its bytes, read once, if they are the run's
     (:func:`_run_files_problem`); else None, the reason printed in one line."""
     checked = checked_config(args.config)
-    if checked is not None and (problem := _run_files_problem(checked[1], args)) is not None:
+    if checked is not None and (problem := _run_files_problem(*checked, args)) is not None:
         print(f"error: {who}{args.config}: {problem}", file=sys.stderr)
         return None
     return checked
 
 
-def _run_files_problem(config_bytes: bytes, args: argparse.Namespace) -> str | None:
+def _run_files_problem(cfg: Config, config_bytes: bytes,
+                       args: argparse.Namespace) -> str | None:
     """Why this config is not the run's (None if it is): ``swarm secrets`` and ``swarm certs``
-    record the SHA-256 of the config they were made for, and every host runs that one."""
-    digest = hashlib.sha256(config_bytes).hexdigest()
+    record the SHA-256 of the config they were made for (:func:`config_digest`: with its
+    controller's source), and every host runs that one."""
+    digest = config_digest(cfg, config_bytes)
     for d in (args.secrets, args.certs):
         recorded = None if d is None else Path(d) / CONFIG_DIGEST_FILE
         if recorded is None or not recorded.is_file():
@@ -194,7 +196,7 @@ def _make_run_files(args: argparse.Namespace, what: str,
         router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id
         done = write(plan, args.output)
         (args.output / CONFIG_DIGEST_FILE).write_text(  # the config every role must have
-            f"{hashlib.sha256(config_bytes).hexdigest()}  {args.config}\n", encoding="utf-8")
+            f"{config_digest(cfg, config_bytes)}  {args.config}\n", encoding="utf-8")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1

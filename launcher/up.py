@@ -16,7 +16,6 @@ kernel (``bus.process.die_with_parent``).
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import re
@@ -43,7 +42,7 @@ from bus.session import SessionError, connect_retry, free_port
 from runlog.logfile import LogError, read_metadata
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing, late_warning
-from swarm.config.model import Config, FaultConfig, FaultKind, Mode, Restart
+from swarm.config.model import Config, FaultConfig, FaultKind, Mode, Restart, config_digest
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import decode, encode
 from swarm.wire.keys import Keys, new_run_id
@@ -248,7 +247,7 @@ class _Launch:
         else:
             where = self.auth_args((spec.name, i))
         cmd = [sys.executable, "-m", spec.module, str(self.config),
-               "--config-sha256", hashlib.sha256(self.config_bytes).hexdigest(),
+               "--config-sha256", config_digest(self.cfg, self.config_bytes),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]

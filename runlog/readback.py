@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Iterable, Iterator
+from pathlib import Path
 
 from swarm.config.model import Config, ConfigError, parse_config
+from swarm.law.controller import Controller, ControllerError, load_controller
 from swarm.sim.trajectory import NoStates, Trajectory, TrajectoryBuilder
 from swarm.wire.codec import decode
 from swarm.wire.keys import model_for
@@ -21,6 +23,7 @@ from .logfile import LogError, LogMessage, LogReadout
 
 __all__ = [
     "config_of",
+    "controller_of",
     "logged_messages",
     "trajectory_from",
     "trajectory_of",
@@ -39,6 +42,32 @@ def config_of(log: LogReadout) -> Config:
         raise LogError(f"{log.path}: config.toml attachment: {err}") from None
     except ConfigError as err:
         raise LogError(f"{log.path}: config.toml attachment: {err.problems[0]}") from None
+
+
+def controller_of(log: LogReadout, cfg: Config) -> Controller | None:
+    """The user controller the run of ``log`` ran (None: the paper's law), loaded from the
+    source its ``swarm.controller`` metadata names; LogError (one line) if that source is gone
+    or is not the one that ran (another SHA-256)."""
+    if cfg.controller is None:
+        return None
+    meta = log.metadata.get("swarm.controller", {})
+    c = cfg.controller
+    where = f"{log.path}: controller {c.function}"
+    if c.is_file:
+        if not meta.get("path"):
+            raise LogError(f"{where}: the log does not say where its source was")
+        c = c.model_copy(update={"function": f"{meta['path']}:{c.name}"})
+    try:
+        c = c.located(Path.cwd())
+    except ValueError as err:
+        raise LogError(f"{where}: {err}") from None
+    if c.source.sha256 != meta.get("sha256"):
+        raise LogError(f"{where}: {c.source.path} is not the source that ran (SHA-256 "
+                       f"{c.source.sha256[:16]}..., the log's {meta.get('sha256', '?')[:16]}...)")
+    try:
+        return load_controller(c)
+    except ControllerError as err:
+        raise LogError(f"{where}: {err}") from None
 
 
 def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:

@@ -139,6 +139,19 @@ def plant_metadata(cfg: Config) -> dict[str, str]:
             "virtual": encode(cfg.robot_ids_on(PlantKind.SIM)).decode()}
 
 
+def controller_metadata(cfg: Config) -> dict[str, str]:
+    """A user controller's name, source file, source SHA-256 and parameters (the codec's
+    encoding), so ``swarm replay --verify`` can find it and know it is the same code; empty
+    for the paper's law."""
+    c = cfg.controller
+    if c is None:
+        return {}
+    src = c.source
+    return {"function": c.function, "path": str(src.path), "sha256": src.sha256,
+            "module": src.module, "params": encode(c.params).decode(),
+            "budget": repr(c.budget)}
+
+
 class Recording:
     def __init__(
         self,
@@ -198,6 +211,8 @@ class Recording:
         })
         writer.metadata("swarm.config", config_metadata(cfg))
         writer.metadata("swarm.plant", plant_metadata(cfg))
+        if cfg.controller is not None:
+            writer.metadata("swarm.controller", controller_metadata(cfg))
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 

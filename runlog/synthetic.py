@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from swarm.law.control import Reference, control_step
+from swarm.law.controller import load_controller
 from swarm.law.params import LawParams
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.cells import cell_of, cell_size
@@ -25,6 +26,7 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
     """(key relative to the run root, message) in the order a lockstep tick publishes them."""
     cfg = traj.config
     law = LawParams.of(cfg)
+    controller = load_controller(cfg.controller)
     ids = [int(i) for i in traj.robot_ids]
     lids = [int(i) for i in traj.leader_ids]
     follower_row = {ids.index(int(f)): m for m, f in enumerate(traj.followers)}
@@ -59,4 +61,5 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],
-                q[others, :2].tolist(), ref, law, peer_ticks=[k] * len(others), ref_tick=k)
+                q[others].tolist(), ref, law, controller=controller,
+                peer_ticks=[k] * len(others), ref_tick=k)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
+from swarm.law.controller import Controller
 from swarm.law.params import LawParams
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
@@ -111,10 +112,11 @@ def _tick_of(m: LogMessage, base_ns: int, dt: float) -> int:
     return round((m.log_time - base_ns) / 1e9 / dt)
 
 
-def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelCommand | str:
+def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams,
+              controller: Controller | None) -> WheelCommand | str:
     own = tick.states[cmd_id]
     peer_ids = sorted(j for j in tick.poses if j != cmd_id)
-    peers = [(tick.poses[j].x, tick.poses[j].y) for j in peer_ids]
+    peers = [(tick.poses[j].x, tick.poses[j].y, tick.poses[j].theta) for j in peer_ids]
     ref = None
     lv = cfg.leader_of(cmd_id)
     if lv is not None:
@@ -123,12 +125,12 @@ def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelC
             return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
     return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
-                        ref, law, peer_ticks=[own.tick] * len(peer_ids),
+                        ref, law, controller=controller, peer_ticks=[own.tick] * len(peer_ids),
                         ref_tick=own.tick if ref is not None else NO_PEER)
 
 
 def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
-                   law: LawParams) -> WheelCommand | str:
+                   law: LawParams, controller: Controller | None) -> WheelCommand | str:
     """A realtime command recomputed from the inputs it records, or which is not logged."""
     own = by_tick[cmd.tick].states.get(cmd.id) if cmd.tick in by_tick else None
     if own is None:
@@ -140,7 +142,7 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
         pose = by_tick[tj].poses.get(j) if tj in by_tick else None
         if pose is None:
             return f"the pose of robot {j} at tick {tj} is not in the log"
-        peers.append((pose.x, pose.y))
+        peers.append((pose.x, pose.y, pose.theta))
     ref = None
     lv = cfg.leader_of(cmd.id)
     if lv is not None and cmd.ref_tick >= 0:
@@ -149,7 +151,8 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
             return f"the LeaderRef of leader {lv.id} at tick {cmd.ref_tick} is not in the log"
         ref = Reference.of(r)
     return control_step(cmd.id, own.tick, own.t, (own.x, own.y, own.theta), cmd.neighbours,
-                        peers, ref, law, peer_ticks=cmd.neighbour_ticks, ref_tick=cmd.ref_tick)
+                        peers, ref, law, controller=controller, peer_ticks=cmd.neighbour_ticks,
+                        ref_tick=cmd.ref_tick)
 
 
 def _whole(tick: _Inputs, cfg: Config) -> bool:
@@ -165,8 +168,11 @@ def _differences(want: WheelCommand, got: WheelCommand) -> str:
                      for f in fields)
 
 
-def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
-    """Check every command the log should hold (it must keep the tick topics and events)."""
+def verify_log(log: LogReadout, cfg: Config,
+               controller: Controller | None = None) -> VerifyResult:
+    """Check every command the log should hold (it must keep the tick topics and events),
+    recomputed with the paper's law or the run's ``controller``
+    (:func:`runlog.readback.controller_of`)."""
     base = int(log.metadata.get("swarm.recording", {}).get("log_time_base_ns", "0") or 0)
     by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
     res = VerifyResult()
@@ -213,7 +219,7 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                     i, k, "duplicated", f"{len(cmds)} commands, {same} identical"))
             if cfg.run.mode is Mode.REALTIME:
                 if cmds:
-                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law),
+                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law, controller),
                              UNVERIFIABLE)
                 continue
             if i not in tick.states:
@@ -225,7 +231,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                 if i not in tick.excused:
                     res.divergences.append(Divergence(i, k, "missing"))
             else:
-                _compare(res, cmds[0], _expected(i, tick, cfg, law), "no inputs")
+                _compare(res, cmds[0], _expected(i, tick, cfg, law, controller),
+                         "no inputs")
     return res
 
 

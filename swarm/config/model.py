@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from swarm.config.controller import ControllerConfig, controller_problems, run_digest
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
 from swarm.wire.keys import ROLES, Kind, route_of
@@ -32,6 +33,7 @@ __all__ = [
     "Config",
     "ConfigError",
     "Mode",
+    "config_digest",
     "load_config",
     "metres_per_unit",
     "parse_config",
@@ -270,6 +272,8 @@ class Config(_Model):
     ros2: Ros2Config = Ros2Config()
     realism: RealismConfig = RealismConfig()
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
+    controller: ControllerConfig | None = None
+    """A user's control law (:mod:`swarm.config.controller`); absent: the paper's."""
 
     @property
     def robot_ids(self) -> list[int]:
@@ -352,6 +356,7 @@ def _physics_problems(cfg: Config) -> list[str]:
             followers[lv.follower] = lv.id
 
     problems += _fault_problems(cfg)
+    problems += [] if cfg.controller is None else controller_problems(cfg.controller)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
                                  sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt,
                                  duration=cfg.run.duration)
@@ -555,20 +560,48 @@ def load_config(path: str | Path) -> Config:
 
 def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
     """Read a TOML config file once and validate it: the config and the very bytes it was
-    validated from (what ``swarm up`` hands every role, and the log records). With
-    ``sha256``, bytes of another SHA-256 are refused first, in one line: not the config that
-    was checked."""
+    validated from (what ``swarm up`` hands every role, and the log records). A
+    ``[controller]``'s file is relative to the config's directory, and its source must be
+    there. With ``sha256``, a config whose :func:`config_digest` is another is refused, in
+    one line: not the config (or not the controller's source) that was checked."""
     p = Path(path)
     data = _bytes_of(p)
-    if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
-        raise ConfigError([f"{p}: not the config that was checked (its SHA-256 is "
-                           f"{got[:16]}..., the checked one's {sha256[:16]}...)"])
+    try:
+        cfg = _parsed(p, data)
+    except ConfigError:
+        if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+            raise _not_checked(p, got, sha256, "") from None
+        raise
+    if sha256 is not None and (got := config_digest(cfg, data)) != sha256:
+        raise _not_checked(p, got, sha256, "" if cfg.controller is None
+                           else f" with the source of controller {cfg.controller.function}")
+    return cfg, data
+
+
+def _parsed(p: Path, data: bytes) -> Config:
     text = _text_of(p, data)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(doc), data
+        cfg = parse_config(doc)
+        if cfg.controller is None:
+            return cfg
+        return cfg.model_copy(update={"controller": cfg.controller.located(p.parent)})
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
+    except ValueError as err:
+        raise ConfigError([f"{p}: {err}"]) from None
+
+
+def _not_checked(p: Path, got: str, want: str, what: str) -> ConfigError:
+    return ConfigError([f"{p}: not the config that was checked (its SHA-256{what} is "
+                        f"{got[:16]}..., the checked one's {want[:16]}...)"])
+
+
+def config_digest(cfg: Config, data: bytes) -> str:
+    """The SHA-256 every role of the run of ``cfg`` (read from ``data``) must have: the
+    bytes', joined with its controller's source if it names one (ValueError if that source
+    is gone)."""
+    return run_digest(data, None if cfg.controller is None else cfg.controller.source)

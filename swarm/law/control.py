@@ -12,13 +12,16 @@ agent process does not load it. The gains and the body come in a
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 from swarm.law.gradient import gradient
 from swarm.law.params import Body, Gains, LawParams
 from swarm.law.wheels import unicycle_to_wheels
 from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
+
+if TYPE_CHECKING:
+    from swarm.law.controller import Controller
 
 __all__ = ["NO_REFERENCE", "Command", "Reference", "control_step", "robot_command", "steer",
            "wheel_command", "wrap"]
@@ -90,7 +93,7 @@ def steer(x: float, y: float, th: float, gx: float, gy: float, follows: bool, re
 
 def robot_command(
     pose: tuple[float, float, float],
-    peers_xy: Iterable[tuple[float, float]],
+    peers_xy: Iterable[Sequence[float]],
     ref: Reference | None,
     law: LawParams,
 ) -> Command:
@@ -114,26 +117,39 @@ def control_step(
     t: float,
     pose: tuple[float, float, float],
     peer_ids: Sequence[int],
-    peers_xy: Iterable[tuple[float, float]],
+    peers: Sequence[Sequence[float]],
     ref: Reference | None,
     law: LawParams,
     *,
+    controller: Controller | None = None,
+    on_fault: Callable[[str], None] | None = None,
     peer_ticks: Sequence[int] = (),
     ref_tick: int = NO_PEER,
 ) -> WheelCommand:
-    """Robot ``me``'s command at tick k: :func:`robot_command`, then :func:`wheel_command`,
-    with N_i (the peers given that were within R_s) in the order given.
+    """Robot ``me``'s command at tick k: its controller's (u, ω) — the paper's law
+    (:func:`robot_command`) or ``controller``, a user's (:mod:`swarm.law.controller`) — then
+    :func:`wheel_command`, with N_i (the peers given that were within R_s) in the order given.
 
     The one control step: the agent process publishes it, ``swarm sim`` applies it, the
-    synthetic logs and ``swarm replay --verify`` recompute it. Peers go in id order, so
-    every caller sums the neighbours identically. ``peer_ticks`` (as ``peer_ids``) and
-    ``ref_tick`` say which inputs it used; the command records those of its neighbours.
+    synthetic logs and ``swarm replay --verify`` recompute it. Peers are (x, y, θ) (the
+    paper's law uses x, y) and go in id order, so every caller sums the neighbours
+    identically. A user controller's fault (it raised, returned no number, overran its
+    budget) makes the command a stop, described to ``on_fault``. ``peer_ticks`` (as
+    ``peer_ids``) and ``ref_tick`` say which inputs it used; the command records those of
+    its neighbours.
     """
-    cmd = robot_command(pose, peers_xy, ref, law)
-    wl, wr = wheel_command(cmd.u, cmd.omega, law.body)
-    near = [n for n, inside in enumerate(cmd.neighbours) if inside]
-    return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=cmd.u, omega=cmd.omega,
-                        theta_d=cmd.theta_d, neighbours=[peer_ids[n] for n in near],
-                        collision=cmd.collision,
+    if controller is None:
+        cmd = robot_command(pose, peers, ref, law)
+        u, omega, theta_d, collision = cmd.u, cmd.omega, cmd.theta_d, cmd.collision
+        near = [n for n, inside in enumerate(cmd.neighbours) if inside]
+    else:
+        out = controller.command(me, tick, t, pose, peer_ids, peers, ref, law.field)
+        if out.fault and on_fault is not None:
+            on_fault(out.fault)
+        u, omega, theta_d, collision, near = out.u, out.omega, pose[2], out.collision, out.near
+    wl, wr = wheel_command(u, omega, law.body)
+    return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=u, omega=omega,
+                        theta_d=theta_d, neighbours=[peer_ids[n] for n in near],
+                        collision=collision,
                         neighbour_ticks=[peer_ticks[n] for n in near] if peer_ticks else [],
                         ref_tick=ref_tick if ref is not None else NO_PEER)

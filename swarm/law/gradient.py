@@ -13,7 +13,7 @@ paper configs); J' is in 1/length.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any, NamedTuple
 
 from swarm.law.params import Field
@@ -53,9 +53,10 @@ class Gradient(NamedTuple):
     """Some peer is at or inside the barrier c."""
 
 
-def gradient(xi: float, yi: float, peers_xy: Iterable[tuple[float, float]],
+def gradient(xi: float, yi: float, peers_xy: Iterable[Sequence[float]],
              f: Field) -> Gradient:
-    """∇_{r_i} V_i for robot i at (xi, yi) and peers at ``peers_xy``, (x, y) floats each.
+    """∇_{r_i} V_i for robot i at (xi, yi) and peers at ``peers_xy``, (x, y) floats each
+    (or (x, y, θ): the heading is not used).
 
     The sum is correctly rounded (math.fsum), so it does not depend on the order in which
     peers are given: an agent process, the exact sim and the compiled sim (which sums the
@@ -65,8 +66,8 @@ def gradient(xi: float, yi: float, peers_xy: Iterable[tuple[float, float]],
     fx: list[float] = []
     fy: list[float] = []
     collision = False
-    for px, py in peers_xy:
-        tx, ty, inside, hit = pair_force(xi - px, yi - py, f)
+    for p in peers_xy:
+        tx, ty, inside, hit = pair_force(xi - p[0], yi - p[1], f)
         near.append(inside)
         if inside:
             collision = collision or hit

@@ -205,6 +205,10 @@ class EventKind(StrEnum):
     DRIVEN = "driven"
     """At the end of a ROS 2 run, per robot: how long the world drove it (or that it never
     was)."""
+    CONTROLLER_FAULT = "controller_fault"
+    """A user's controller (``[controller]``) raised, returned no (u, ω) of finite numbers or
+    overran its budget: this robot's command is a stop (at the first tick of each run of
+    such ticks; ``detail`` names the controller and what it did)."""
 
 
 class Event(Message, frozen=True):

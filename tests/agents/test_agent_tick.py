@@ -10,6 +10,7 @@ import argparse
 import copy
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,8 +18,10 @@ import pytest
 from agents.agent import run_agent
 from bus.role import Role
 from bus.testing import LoopbackBus
+from swarm.config.controller import ControllerConfig
 from swarm.config.model import Config, parse_config
 from swarm.law.control import Reference, control_step
+from swarm.law.controller import load_controller
 from swarm.law.params import LawParams
 from swarm.wire import codec
 from swarm.wire.cells import cell_of, cell_size
@@ -224,3 +227,40 @@ def test_everything_of_the_last_tick_is_out_before_its_command(paper_dict: dict[
     assert status[-1][1].tick == cfg.steps and status[-1][0] < last_cmd, status
     assert all(k not in (KEYS.status(1), KEYS.event("agent", 1))
                for k, _ in run.bus.puts[last_cmd:]), run.bus.puts[last_cmd:]
+
+
+_FAILING_LAW = '''
+def control(robot, neighbours, reference, params):
+    if robot.tick in (1, 2, 4):
+        raise RuntimeError("bad tick")
+    return 5.0 + len(neighbours), 0.25 * robot.theta
+'''
+
+
+def _with_controller(paper_dict: dict[str, Any], tmp_path: Path) -> Config:
+    (tmp_path / "law.py").write_text(_FAILING_LAW, encoding="utf-8")
+    base = _config(paper_dict)
+    c = ControllerConfig(function="law.py:control").located(tmp_path)
+    return parse_config(base.model_dump()).model_copy(update={"controller": c})
+
+
+def test_the_agent_runs_the_user_controller_and_reports_its_faults(
+        paper_dict: dict[str, Any], tmp_path: Path, runs: list[_Run]):
+    cfg = _with_controller(paper_dict, tmp_path)
+    run = _Run(cfg)
+    runs.append(run)
+    controller = load_controller(cfg.controller)
+    n = -1
+    for k in range(6):
+        run.pose(2, k, 100.0, 0.0)
+        run.state(k, 0.0, 0.0, 0.3)
+        n, payload = run.bus.expect(KEYS.cmd(1), after=n + 1)
+        cmd = codec.decode(WheelCommand, payload, "cmd")
+        want = control_step(1, k, k * cfg.run.dt, (0.0, 0.0, 0.3), [2], [(100.0, 0.0, 0.0)],
+                            None, LawParams.of(cfg), controller=controller, peer_ticks=[k])
+        assert cmd == want
+        assert (cmd.u, cmd.omega) == ((0.0, 0.0) if k in (1, 2, 4) else (6.0, 0.075))
+    assert run.bus.expect(KEYS.pose(cell_of(0.0, 0.0, run.cell), 1))
+    faults = [e for e in run.events() if e.kind is EventKind.CONTROLLER_FAULT]
+    assert [(e.tick, e.peer) for e in faults] == [(1, 1), (4, 1)]  # one per run of faults
+    assert faults[0].detail == "controller law.py:control raised RuntimeError: bad tick"

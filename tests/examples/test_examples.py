@@ -1,0 +1,51 @@
+"""The shipped example controllers do what their docstrings claim, in ``swarm sim``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from tests.conftest import CONFIGS
+
+
+def _spread(xy: np.ndarray) -> float:
+    """The largest distance of a robot from the robots' centroid."""
+    return float(np.max(np.linalg.norm(xy - xy.mean(axis=0), axis=1)))
+
+
+def test_rendezvous_brings_the_robots_together():
+    """Consensus (Olfati-Saber & Murray 2004): from a spread of 150 cm and more, every robot
+    ends within 2 cm of the centroid, and the spread never grows much on the way (each robot
+    heads into the group's convex hull)."""
+    cfg = load_config(CONFIGS / "rendezvous.toml")
+    traj = simulate(cfg)
+    spread = [_spread(q[:, :2]) for q in traj.poses[::100]]
+    assert spread[0] > 150.0
+    assert spread[-1] < 2.0
+    assert max(spread) < spread[0] * 1.05
+
+
+def test_distance_formation_settles_at_the_bond_lengths():
+    """Krick, Broucke & Francis (2009): every bonded pair's distance ends within 0.5 cm of its
+    d_ij, from errors of tens of cm, and no two robots come within c."""
+    cfg = load_config(CONFIGS / "distance_formation.toml")
+    assert cfg.controller is not None
+    bonds = cfg.controller.params["bonds"]
+    traj = simulate(cfg)
+    ids = list(cfg.robot_ids)
+
+    def errors(k: int) -> list[float]:
+        q = traj.poses[k]
+        return [abs(math.dist(q[ids.index(i), :2], q[ids.index(j), :2]) - d)
+                for i, j, d in bonds]
+
+    assert max(errors(0)) > 20.0
+    assert max(errors(len(traj.t) - 1)) < 0.5
+    xy = traj.poses[:, :, :2]
+    gaps = [math.dist(xy[k, a], xy[k, b]) for k in range(0, len(traj.t), 10)
+            for a in range(len(ids)) for b in range(a)]
+    assert min(gaps) > cfg.potential.c
+
