@@ -53,11 +53,12 @@ def config_or_report(path: str) -> Config | None:
 
 
 def checked_config(path: str, sha256: str | None = None,
-                   who: str = "") -> tuple[Config, bytes] | None:
+                   who: str = "", base: str | None = None) -> tuple[Config, bytes] | None:
     """:func:`config_or_report` with the bytes it was read from, read once; with ``sha256``,
-    a file of other bytes is refused first (``who``, a role, names itself in that line)."""
+    a file of other bytes is refused first (``who``, a role, names itself in that line);
+    ``base``: the directory a ``[controller]`` file is relative to, if not the file's."""
     try:
-        cfg, data = read_config(path, sha256)
+        cfg, data = read_config(path, sha256, None if base is None else Path(base))
     except ConfigError as err:
         for line in err.problems:
             print(f"error: {who}{': ' if who else ''}{line}", file=sys.stderr)
@@ -198,7 +199,8 @@ def role_main(
         if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
             print(f"error: --{dest} {problem}", file=sys.stderr)
             return 1
-    checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}")
+    checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}",
+                             args.controller_dir)
     if checked is None:
         return 1
     cfg, args.config_bytes = checked

@@ -79,6 +79,9 @@ def add_role_arguments(p: argparse.ArgumentParser, *, first: str = "config",
                         "Zenoh settings in FILE (JSON; `swarm up` writes it)")
     p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
                    help="keep trying to reach the router for S seconds (default: fail at once)")
+    p.add_argument("--controller-dir", metavar="DIR", help=argparse.SUPPRESS)
+    """The directory a ``[controller]`` file is relative to: the checked config's own (the
+    launcher's roles read a copy of the config in the run directory)."""
 
 
 def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:

@@ -223,6 +223,10 @@ class _Launch:
         """The checked config's bytes, the file every role of this host reads."""
         self.config_bytes = (opts.config_bytes if opts.config_bytes is not None
                              else opts.config_path.read_bytes())
+        self.controller_dir = ([] if cfg.controller is None else
+                               ["--controller-dir", str(opts.config_path.parent.resolve())])
+        """Where the checked config's controller file is relative to (the roles read a copy
+        of the config, in the run directory)."""
         self.lock_fd: int | None = None
         """The run directory's lock (:mod:`launcher.rundir`), inherited by every role."""
 
@@ -250,7 +254,7 @@ class _Launch:
                "--config-sha256", config_digest(self.cfg, self.config_bytes),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
-               *spec.extra, *extra]
+               *self.controller_dir, *spec.extra, *extra]
         if self.opts.zenoh_config_file:
             cmd += ["--zenoh-config", self.opts.zenoh_config_file]
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,

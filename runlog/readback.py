@@ -65,9 +65,12 @@ def controller_of(log: LogReadout, cfg: Config) -> Controller | None:
         raise LogError(f"{where}: {c.source.path} is not the source that ran (SHA-256 "
                        f"{c.source.sha256[:16]}..., the log's {meta.get('sha256', '?')[:16]}...)")
     try:
-        return load_controller(c)
+        controller = load_controller(c)
     except ControllerError as err:
         raise LogError(f"{where}: {err}") from None
+    if controller is not None:
+        controller.name = cfg.controller.function  # as the run named it, faults included
+    return controller
 
 
 def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:

@@ -558,16 +558,18 @@ def load_config(path: str | Path) -> Config:
     return read_config(path)[0]
 
 
-def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
+def read_config(path: str | Path, sha256: str | None = None,
+                base: Path | None = None) -> tuple[Config, bytes]:
     """Read a TOML config file once and validate it: the config and the very bytes it was
     validated from (what ``swarm up`` hands every role, and the log records). A
-    ``[controller]``'s file is relative to the config's directory, and its source must be
-    there. With ``sha256``, a config whose :func:`config_digest` is another is refused, in
-    one line: not the config (or not the controller's source) that was checked."""
+    ``[controller]``'s file is relative to ``base``, by default the config's directory, and
+    its source must be there. With ``sha256``, a config whose :func:`config_digest` is
+    another is refused, in one line: not the config (or not the controller's source) that
+    was checked."""
     p = Path(path)
     data = _bytes_of(p)
     try:
-        cfg = _parsed(p, data)
+        cfg = _parsed(p, data, p.parent if base is None else base)
     except ConfigError:
         if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
             raise _not_checked(p, got, sha256, "") from None
@@ -578,7 +580,7 @@ def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, by
     return cfg, data
 
 
-def _parsed(p: Path, data: bytes) -> Config:
+def _parsed(p: Path, data: bytes, base: Path) -> Config:
     text = _text_of(p, data)
     try:
         doc = tomllib.loads(text)
@@ -588,7 +590,7 @@ def _parsed(p: Path, data: bytes) -> Config:
         cfg = parse_config(doc)
         if cfg.controller is None:
             return cfg
-        return cfg.model_copy(update={"controller": cfg.controller.located(p.parent)})
+        return cfg.model_copy(update={"controller": cfg.controller.located(base)})
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
     except ValueError as err:
