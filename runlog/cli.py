@@ -164,6 +164,9 @@ def _verify(path: str) -> int:
               f"commands of "
               f"{span} match{cut}; the rest of the run is not in it")
         return EXIT_INCOMPLETE
+    if res.over_budget:
+        print(f"note: {res.over_budget} commands were stops for calls over the controller's "
+              "budget (wall time: not recomputable, neither judged)")
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")
     print(f"all {res.checked} commands of {span} {whole} in every field "

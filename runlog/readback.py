@@ -8,6 +8,7 @@ the world applies them (saturation, then eq. (2)).
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -70,6 +71,7 @@ def controller_of(log: LogReadout, cfg: Config) -> Controller | None:
         raise LogError(f"{where}: {err}") from None
     if controller is not None:
         controller.name = cfg.controller.function  # as the run named it, faults included
+        controller.budget = math.inf  # recomputed as the function answers, however slowly
     return controller
 
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
-from swarm.law.controller import Controller
+from swarm.law.controller import OVERRAN, Controller
 from swarm.law.params import LawParams
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
@@ -91,6 +91,9 @@ class VerifyResult:
     """A lockstep log that does not reach the run's end: the tick its cut tail starts at."""
     cut: int = 0
     """Commands of the cut tail that are missing, or whose inputs are (neither judged)."""
+    over_budget: int = 0
+    """A user controller's calls over its budget (its agent said so, its command is a stop):
+    wall time, not a function of the inputs, so neither judged."""
 
     @property
     def first(self) -> Divergence | None:
@@ -177,6 +180,8 @@ def verify_log(log: LogReadout, cfg: Config,
     by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
     res = VerifyResult()
     events: list[Event] = []
+    faults: dict[int, list[tuple[int, bool]]] = {}
+    """Each agent's controller faults: (tick, whether it overran its budget)."""
     for m in log.messages:
         key = parse(m.topic)
         if key is None or key.model is None or key.kind is Kind.CLOCK:
@@ -198,6 +203,8 @@ def verify_log(log: LogReadout, cfg: Config,
             by_tick[msg.tick].cmds[msg.id].append(msg)
         elif isinstance(msg, Event) and msg.role == "world":
             events.append(msg)
+        elif isinstance(msg, Event) and msg.kind is EventKind.CONTROLLER_FAULT:
+            faults.setdefault(msg.id, []).append((msg.tick, OVERRAN in msg.detail))
     if cfg.run.mode is Mode.LOCKSTEP:
         _excuse(by_tick, events)
     # The states of tick cfg.steps are the run's last poses: nothing answers them.
@@ -220,7 +227,7 @@ def verify_log(log: LogReadout, cfg: Config,
             if cfg.run.mode is Mode.REALTIME:
                 if cmds:
                     _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law, controller),
-                             UNVERIFIABLE)
+                             UNVERIFIABLE, faults)
                 continue
             if i not in tick.states:
                 res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
@@ -232,15 +239,28 @@ def verify_log(log: LogReadout, cfg: Config,
                     res.divergences.append(Divergence(i, k, "missing"))
             else:
                 _compare(res, cmds[0], _expected(i, tick, cfg, law, controller),
-                         "no inputs")
+                         "no inputs", faults)
     return res
 
 
+def _overran(faults: list[tuple[int, bool]], cmd: WheelCommand) -> bool:
+    """Whether ``cmd`` is the stop of a call over its controller's budget: a stop, and the
+    latest fault its agent reported at or before its tick (one event per run of faults) was
+    an overrun."""
+    if (cmd.u, cmd.omega, cmd.w_left, cmd.w_right) != (0.0, 0.0, 0.0, 0.0) or cmd.extras:
+        return False
+    latest = [over for tick, over in faults if tick <= cmd.tick]
+    return bool(latest) and latest[-1]
+
+
 def _compare(res: VerifyResult, logged: WheelCommand, want: WheelCommand | str,
-             no_inputs: str) -> None:
+             no_inputs: str, faults: dict[int, list[tuple[int, bool]]]) -> None:
     if isinstance(want, str):
         d = Divergence(logged.id, logged.tick, no_inputs, want)
         (res.unverifiable if no_inputs == UNVERIFIABLE else res.divergences).append(d)
+        return
+    if want != logged and _overran(faults.get(logged.id, []), logged):
+        res.over_budget += 1
         return
     res.checked += 1
     if want != logged:

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from swarm.law.gradient import gradient
 from swarm.law.params import Body, Gains, LawParams
 from swarm.law.wheels import unicycle_to_wheels
-from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
+from swarm.wire.messages import NO_PEER, Extra, LeaderRef, WheelCommand
 
 if TYPE_CHECKING:
     from swarm.law.controller import Controller
@@ -133,8 +133,9 @@ def control_step(
     The one control step: the agent process publishes it, ``swarm sim`` applies it, the
     synthetic logs and ``swarm replay --verify`` recompute it. Peers are (x, y, θ) (the
     paper's law uses x, y) and go in id order, so every caller sums the neighbours
-    identically. A user controller's fault (it raised, returned no number, overran its
-    budget) makes the command a stop, described to ``on_fault``. ``peer_ticks`` (as
+    identically. A user controller's extras go into the command; its fault (it raised,
+    returned no number, overran its budget) makes the command a stop, described to
+    ``on_fault``. ``peer_ticks`` (as
     ``peer_ids``) and ``ref_tick`` say which inputs it used; the command records those of
     its neighbours.
     """
@@ -142,14 +143,16 @@ def control_step(
         cmd = robot_command(pose, peers, ref, law)
         u, omega, theta_d, collision = cmd.u, cmd.omega, cmd.theta_d, cmd.collision
         near = [n for n, inside in enumerate(cmd.neighbours) if inside]
+        extras = []
     else:
         out = controller.command(me, tick, t, pose, peer_ids, peers, ref, law.field)
         if out.fault and on_fault is not None:
             on_fault(out.fault)
         u, omega, theta_d, collision, near = out.u, out.omega, pose[2], out.collision, out.near
+        extras = [Extra(name=k, value=v) for k, v in out.extras]
     wl, wr = wheel_command(u, omega, law.body)
     return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=u, omega=omega,
                         theta_d=theta_d, neighbours=[peer_ids[n] for n in near],
                         collision=collision,
                         neighbour_ticks=[peer_ticks[n] for n in near] if peer_ticks else [],
-                        ref_tick=ref_tick if ref is not None else NO_PEER)
+                        ref_tick=ref_tick if ref is not None else NO_PEER, extras=extras)

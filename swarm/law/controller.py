@@ -34,13 +34,18 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 from swarm.config.controller import ControllerConfig
 from swarm.law.control import wrap
+from swarm.wire.messages import LIMIT
 
 if TYPE_CHECKING:
     from swarm.law.control import Reference
     from swarm.law.params import Field
 
-__all__ = ["Controller", "ControllerError", "Neighbour", "Outcome", "Robot", "load_controller",
-           "toward"]
+__all__ = ["OVERRAN", "Controller", "ControllerError", "Neighbour", "Outcome", "Robot",
+           "load_controller", "toward"]
+
+
+OVERRAN = "overran its budget"
+"""How a fault of a call over its budget is described (``swarm replay --verify`` reads it)."""
 
 
 class ControllerError(Exception):
@@ -210,7 +215,7 @@ class Controller:
         took = time.perf_counter() - start
         if took > self.budget:
             return self._fault(near, collision,
-                               f"overran its budget of {self.budget * 1e3:g} ms per call")
+                               f"{OVERRAN} of {self.budget * 1e3:g} ms per call")
         return self._checked(out, near, collision)
 
     def _checked(self, out: Any, near: list[int], collision: bool) -> Outcome:
@@ -221,15 +226,16 @@ class Controller:
         for name, v in zip(("u", "omega"), out[:2], strict=False):
             if isinstance(v, bool) or not isinstance(v, int | float):
                 return self._fault(near, collision, f"returned {name} = {v!r}, not a number")
-            if not math.isfinite(v):
-                return self._fault(near, collision, f"returned {name} = {v!r}")
+            if not abs(v) <= LIMIT:
+                return self._fault(near, collision, f"returned {name} = {v!r}" + (
+                    f", beyond ±{LIMIT:g}, the wire's range" if math.isfinite(v) else ""))
         extras: tuple[tuple[str, float], ...] = ()
         if len(out) == 3:
             if not isinstance(out[2], Mapping):
                 return self._fault(near, collision, "returned extras that are not a mapping")
             for k, v in out[2].items():
                 if not isinstance(k, str) or isinstance(v, bool) or not isinstance(
-                        v, int | float) or not math.isfinite(v):
+                        v, int | float) or not abs(v) <= LIMIT:
                     return self._fault(near, collision, f"returned extras[{k!r}] = {v!r}, not "
                                                         "a finite number named by a string")
             extras = tuple(sorted((k, float(v)) for k, v in out[2].items()))

@@ -30,6 +30,7 @@ __all__ = [
     "AgentStatus",
     "Event",
     "EventKind",
+    "Extra",
     "LeaderRef",
     "Message",
     "MessageError",
@@ -93,6 +94,13 @@ class Pose(_PoseSample, frozen=True):
     """agent i → peers, under its spatial cell: its pose at tick k."""
 
 
+class Extra(Message, frozen=True):
+    """A named figure a user's controller returned with its command (``(u, ω, extras)``)."""
+
+    name: str
+    value: Real
+
+
 class WheelCommand(Message, frozen=True):
     """agent i → world: wheel speeds for tick k (inverse of eq. (2)), and their origin."""
 
@@ -112,6 +120,8 @@ class WheelCommand(Message, frozen=True):
     realtime the latest pose the agent had (so ``swarm replay --verify`` can recompute it)."""
     ref_tick: Annotated[int, Meta(ge=NO_PEER)] = NO_PEER
     """The tick of the leader reference it used; -1: none (not a follower, or none yet)."""
+    extras: list[Extra] = []
+    """A user controller's extras (``[controller]``), by name; none for the paper's law."""
 
 
 class LeaderRef(Message, frozen=True):

@@ -11,6 +11,8 @@ from pathlib import Path
 from runlog.synthetic import runtime_messages
 from swarm.config.model import read_config
 from swarm.sim.run import simulate
+from swarm.wire.keys import TOPICS
+from swarm.wire.messages import Event, EventKind, Message
 
 from .conftest import ROOT, Scenario, short_config, write_log
 
@@ -29,14 +31,15 @@ def control(robot, neighbours, reference, params):
 '''
 
 
-def _log(tmp_path: Path, code: str) -> Path:
+def _log(tmp_path: Path, code: str, table: str = "",
+         extra: list[tuple[str, Message]] | None = None) -> Path:
     (tmp_path / "law.py").write_text(code, encoding="utf-8")
     path = short_config(tmp_path / "c.toml", duration=0.5)
-    path.write_text(path.read_text() + '\n[controller]\nfunction = "law.py:control"\n')
+    path.write_text(path.read_text() + f'\n[controller]\nfunction = "law.py:control"\n{table}')
     cfg, _ = read_config(path)
     traj = simulate(cfg)
     return write_log(tmp_path / "log.mcap",
-                     Scenario(path, cfg, traj, list(runtime_messages(traj))))
+                     Scenario(path, cfg, traj, list(runtime_messages(traj)) + (extra or [])))
 
 
 def _verify(log: Path) -> subprocess.CompletedProcess[str]:
@@ -64,3 +67,30 @@ def test_another_source_under_the_same_name_is_refused(tmp_path: Path) -> None:
     assert done.returncode == 1
     line, = done.stderr.splitlines()
     assert "controller law.py:control:" in line and "is not the source that ran" in line
+
+
+_SLOW_ONCE = """
+import time
+
+def control(robot, neighbours, reference, params):
+    if robot.id == 1 and robot.tick == 3:
+        time.sleep(0.05)
+    return 1.0, 0.0
+"""
+
+
+def test_a_call_over_its_budget_is_neither_judged_nor_a_divergence(tmp_path: Path) -> None:
+    """Robot 1's call of tick 3 overran its 10 ms budget in the run: its command is a stop,
+    its agent said so. Verify recomputes the function's answer (no budget), finds the stop
+    instead, and counts it as a call over the budget because the agent's event says so."""
+    said = Event(role="agent", id=1, tick=3, t=0.03, kind=EventKind.CONTROLLER_FAULT, peer=1,
+                 detail="controller law.py:control overran its budget of 10 ms per call")
+    log = _log(tmp_path, _SLOW_ONCE, "budget = 0.01\n", [(TOPICS.event("agent", 1), said)])
+    done = _verify(log)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "note: 1 commands were stops for calls over the controller's budget" in done.stdout
+    assert "all 149 commands" in done.stdout
+    unsaid = tmp_path / "unsaid"  # the same run without the agent's event
+    unsaid.mkdir()
+    done = _verify(_log(unsaid, _SLOW_ONCE, "budget = 0.01\n"))
+    assert done.returncode == 1 and "robot 1, tick 3: command differs" in done.stdout

@@ -15,6 +15,7 @@ from swarm.law.control import Reference, control_step
 from swarm.law.controller import ControllerError, Neighbour, Robot, load_controller, toward
 from swarm.law.params import LawParams
 from swarm.law.wheels import wheels_to_unicycle
+from swarm.wire.messages import Extra
 from tests.conftest import CONFIGS
 
 _GOOD = '''
@@ -111,6 +112,7 @@ def test_the_controller_is_given_its_neighbours_within_R_s_in_id_order(tmp_path:
     assert nbrs == (Neighbour(2, R - 1e-9, 0.0, 0.1), Neighbour(5, 10.0, 10.0, 0.3))
     assert given == ref
     assert (cmd.u, cmd.omega, cmd.neighbours, cmd.collision) == (1.0, -0.5, [2, 5], True)
+    assert cmd.extras == [Extra(name="n", value=2.0)]  # logged with the command
     # (u, ω) become the wheels by eq. (2)'s inverse, as the paper's law's do.
     b = law.body
     assert wheels_to_unicycle(cmd.w_left, cmd.w_right, b.r, b.L) == pytest.approx((1.0, -0.5))
@@ -126,6 +128,7 @@ def test_the_controller_is_given_its_neighbours_within_R_s_in_id_order(tmp_path:
     ("return None", "returned NoneType"),
     ("return 1.0, 1.0, {'e': float('nan')}", "returned extras['e'] = nan"),
     ("return 1.0, 1.0, [1]", "returned extras that are not a mapping"),
+    ("return 1e300, 1.0", "returned u = 1e+300, beyond ±"),
     ("import time; time.sleep(0.05); return 1.0, 1.0", "overran its budget of 10 ms per call"),
 ])
 def test_a_misbehaving_controller_stops_its_robot_and_says_why(tmp_path: Path, body: str,
