@@ -129,6 +129,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
                  f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
                  + ("" if show_config else " (--config prints the TOML)"))
     lines += _plants(cfg)
+    lines += _controller(log, cfg)
     if show_config:
         text = log.attachment("config.toml") or b""
         lines += ["  " + ln for ln in text.decode("utf-8", "replace").splitlines()]
@@ -147,6 +148,25 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
     lines.append("summary:")
     lines += ["  " + ln for ln in format_summary(summarize(traj)).splitlines()]
     return "\n".join(lines)
+
+
+def _controller(log: LogReadout, cfg: Config) -> list[str]:
+    """A user controller's name, source and params, and its faults per robot (the first
+    said of each; one event per run of faults)."""
+    if cfg.controller is None:
+        return []
+    meta = log.metadata.get("swarm.controller", {})
+    lines = [f"controller: {cfg.controller.function} ({meta.get('path', '?')}, SHA-256 "
+             f"{meta.get('sha256', '?')[:16]}...), params {meta.get('params', '{}')}"]
+    events, _ = _events(log, (EventKind.CONTROLLER_FAULT,))
+    first: dict[int, Event] = {}
+    counts: dict[int, int] = {}
+    for e in events:
+        first.setdefault(e.id, e)
+        counts[e.id] = counts.get(e.id, 0) + 1
+    lines += [f"  robot {i}: {counts[i]} runs of faulty calls, the first at t = {e.t:.3f} s: "
+              f"{e.detail}" for i, e in sorted(first.items())]
+    return lines
 
 
 def _plants(cfg: Config) -> list[str]:
@@ -170,7 +190,8 @@ _EFFECTS = (EventKind.STALE_COMMAND, EventKind.MISSED_DEADLINE, EventKind.ROBOT_
 """What a fault can do to the run, as the world and the agents log it."""
 _ROS2 = (EventKind.PLANT, EventKind.ROS2_GRAPH, EventKind.DRIVEN)
 """A ROS 2 run's account of its robots (:func:`_ros2_robots`)."""
-_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in _INCIDENTS + _EFFECTS + _ROS2)
+_INCIDENT_TOPICS = frozenset(f"/events/{k.value}" for k in (*_INCIDENTS, *_EFFECTS, *_ROS2,
+                                                             EventKind.CONTROLLER_FAULT))
 
 
 def _events(log: LogReadout, kinds: tuple[EventKind, ...]) -> tuple[list[Event], int]:

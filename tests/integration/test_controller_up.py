@@ -49,3 +49,37 @@ def test_lockstep_with_a_user_controller_equals_swarm_sim_and_its_log_verifies(
     assert verify.returncode == 0, verify.stdout + verify.stderr
     assert f"all {cfg.steps * 4} commands" in verify.stdout
     assert "controller my_law.py:control" in verify.stdout
+
+
+_FAILS_FOR_ROBOT_2 = '''
+def control(robot, neighbours, reference, params):
+    if robot.id == 2 and robot.tick >= 50:
+        raise ValueError("robot 2 refuses")
+    return 10.0, 0.2
+'''
+
+
+def test_a_controller_that_raises_stops_its_robot_and_the_run_says_so(
+        tmp_path: Path, up_runs: list[UpRun]):
+    (tmp_path / "law.py").write_text(_FAILS_FOR_ROBOT_2, encoding="utf-8")
+    cfg_path = variant(CONFIGS / "one_leader.toml", tmp_path / "c.toml", run={"duration": 2.0},
+                       tables='[controller]\nfunction = "law.py:control"\n')
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    assert "controller_fault 1" in run.output  # the summary's event counts
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    np.testing.assert_array_equal(traj.poses, simulate(load_config(cfg_path)).poses)
+    ids = traj.robot_ids.tolist()
+    two, one = ids.index(2), ids.index(1)
+    assert (traj.poses[51:, two] == traj.poses[51, two]).all()  # stopped from tick 50 on
+    assert not (traj.poses[51:, one] == traj.poses[51, one]).all()  # the others drive on
+    info = subprocess.run([sys.executable, "-m", "launcher.cli", "log", "info",
+                           str(run.out / "log.mcap")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert ("robot 2: 1 runs of faulty calls, the first at t = 0.500 s: controller "
+            "law.py:control raised ValueError: robot 2 refuses") in info.stdout
+    verify = subprocess.run([sys.executable, "-m", "launcher.cli", "replay", "--verify",
+                             str(run.out / "log.mcap")], cwd=ROOT, capture_output=True,
+                            text=True, timeout=300)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
