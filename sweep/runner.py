@@ -55,13 +55,18 @@ class SweepOutcome:
 
 
 def _base(path: Path) -> tuple[bytes, dict[str, Any]]:
-    """The config's bytes and TOML document; the config itself must be valid."""
+    """The config's bytes and TOML document; the config itself must be valid. A
+    ``[controller]`` file is named by its absolute path in the document, so every point
+    (parsed wherever it runs) finds the one beside the config."""
     try:
-        load_config(path)
+        cfg = load_config(path)
     except ConfigError as err:
         raise SweepError("\n".join(err.problems)) from None
     data = path.read_bytes()
-    return data, tomllib.loads(data.decode("utf-8-sig"))
+    doc = tomllib.loads(data.decode("utf-8-sig"))
+    if cfg.controller is not None and cfg.controller.is_file:
+        doc["controller"]["function"] = f"{cfg.controller.source.path}:{cfg.controller.name}"
+    return data, doc
 
 
 BIG = 100_000
