@@ -49,3 +49,24 @@ def test_distance_formation_settles_at_the_bond_lengths():
             for a in range(len(ids)) for b in range(a)]
     assert min(gaps) > cfg.potential.c
 
+
+
+def test_the_controllers_page_example_runs_as_written(tmp_path):
+    """docs/controllers.md's first law and config table, as a user copies them: checked,
+    simulated, the robots brought closer together."""
+    import re
+
+    from swarm.config.model import read_config
+    from swarm.law.controller import load_controller
+
+    page = (CONFIGS.parent / "docs" / "controllers.md").read_text(encoding="utf-8")
+    (tmp_path / "my_law.py").write_text(re.findall(r"```python\n(.*?)```", page, re.S)[0])
+    table = re.findall(r"```toml\n(.*?)```", page, re.S)[0]
+    text = (CONFIGS / "one_leader.toml").read_text().replace("[[leaders]]", "[[unused]]")
+    text = text[:text.index("[[unused]]")].replace("duration = 120.0", "duration = 30.0")
+    (tmp_path / "my.toml").write_text(text + "\n" + table)
+    cfg, _ = read_config(tmp_path / "my.toml")
+    c = load_controller(cfg.controller)
+    assert c is not None and dict(c.params) == {"gain": 0.3, "turn_gain": 2.0}
+    traj = simulate(cfg)
+    assert _spread(traj.poses[-1, :, :2]) < 0.5 * _spread(traj.poses[0, :, :2])
