@@ -65,3 +65,30 @@ def test_across_hosts_a_config_other_than_the_runs_is_refused_by_launcher_and_ro
     router = _run(tmp_path, "-m", "launcher.cli", "router", str(b), "--listen",
                   "tcp/127.0.0.1:9", "--run-id", "lab1", "--secrets", "secrets")
     _one_error(router, "router", str(b), "not the config the run's files were made for")
+
+
+def test_across_hosts_another_controller_source_under_the_same_name_is_refused(
+        tmp_path: Path) -> None:
+    """The config names ``law.py``; a host whose ``law.py`` is another file is another run:
+    its launcher and its roles refuse, one line each, though the config's bytes are the
+    run's."""
+    (tmp_path / "law.py").write_text("def control(robot, neighbours, reference, params):\n"
+                                     "    return 1.0, 0.0\n")
+    a = tmp_path / "a.toml"
+    a.write_text((CONFIGS / "two_leaders.toml").read_text()
+                 + '\n[controller]\nfunction = "law.py:control"\n')
+    made = _run(tmp_path, "-m", "launcher.cli", "secrets", str(a), "--run-id", "lab1",
+                "-o", "secrets")
+    assert made.returncode == 0, made.stderr
+    digest = (tmp_path / "secrets" / "config.sha256").read_text().split()[0]
+    assert digest != hashlib.sha256(a.read_bytes()).hexdigest()  # the source joins it
+    (tmp_path / "law.py").write_text("def control(robot, neighbours, reference, params):\n"
+                                     "    return 2.0, 0.0\n")
+    host = _run(tmp_path, "-m", "launcher.cli", "up", str(a), "--roles", "agent:1",
+                "--connect", "tcp/127.0.0.1:9", "--run-id", "lab1", "--secrets", "secrets",
+                "--no-progress")
+    _one_error(host, str(a), "not the config the run's files were made for")
+    role = _run(tmp_path, "-m", "agents", str(a), "--credentials", "secrets/agent-1.json",
+                "--connect", "tcp/127.0.0.1:9", "--run-id", "lab1", "--id", "1")
+    _one_error(role, "agent 1", "not the config that was checked",
+               "with the source of controller law.py:control")
