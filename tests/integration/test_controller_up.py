@@ -83,3 +83,22 @@ def test_a_controller_that_raises_stops_its_robot_and_the_run_says_so(
                              str(run.out / "log.mcap")], cwd=ROOT, capture_output=True,
                             text=True, timeout=300)
     assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def test_realtime_with_a_user_controller_verifies(tmp_path: Path, up_runs: list[UpRun]):
+    """Realtime: each agent runs the controller on the latest data at its control rate; every
+    command the log holds the inputs of recomputes to the logged one (a realtime publisher
+    drops rather than blocks, so some may be unverifiable, never different)."""
+    shutil.copy(ROOT / "examples" / "distance_formation.py", tmp_path / "my_law.py")
+    cfg_path = variant(CONFIGS / "distance_formation.toml", tmp_path / "rt.toml",
+                       run={"duration": 4.0, "mode": "realtime"})
+    cfg_path.write_text(cfg_path.read_text().replace(
+        "../examples/distance_formation.py:control", "my_law.py:control"))
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    verify = subprocess.run([sys.executable, "-m", "launcher.cli", "replay", "--verify",
+                             str(run.out / "log.mcap")], cwd=ROOT, capture_output=True,
+                            text=True, timeout=300)
+    assert verify.returncode in (0, 3), verify.stdout + verify.stderr  # 3: some unverifiable
+    assert "DIVERGENCE" not in verify.stdout and "match" in verify.stdout
