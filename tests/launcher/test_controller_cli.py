@@ -25,13 +25,18 @@ def _config(tmp_path: Path, code: str, params: str = "") -> Path:
     return path
 
 
+def _refused(cfg: Path) -> str:
+    """``swarm check``'s one line about ``cfg``, which it must refuse."""
+    done = _swarm(cfg.parent, "check", str(cfg))
+    assert done.returncode == 1
+    line, = done.stderr.splitlines()
+    return line
+
+
 def test_check_names_a_parameter_the_controller_does_not_take(tmp_path: Path) -> None:
     cfg = _config(tmp_path, 'PARAMS = {"k": 1.0}\n\ndef control(robot, neighbours, reference, '
                             'params):\n    return 0.0, 0.0\n', params="kk = 2.0")
-    done = _swarm(tmp_path, "check", str(cfg))
-    assert done.returncode == 1
-    line, = done.stderr.splitlines()
-    assert "controller.params.kk: not a parameter of controller law.py:control" in line
+    assert "controller.params.kk: not a parameter of controller law.py:control" in _refused(cfg)
 
 
 def test_check_accepts_a_controller_and_names_it(tmp_path: Path) -> None:
@@ -45,10 +50,7 @@ def test_check_accepts_a_controller_and_names_it(tmp_path: Path) -> None:
 def test_check_refuses_a_missing_controller_file(tmp_path: Path) -> None:
     cfg = _config(tmp_path, "")
     (tmp_path / "law.py").unlink()
-    done = _swarm(tmp_path, "check", str(cfg))
-    assert done.returncode == 1
-    line, = done.stderr.splitlines()
-    assert "controller.function: 'law.py:control': cannot read" in line
+    assert "controller.function: 'law.py:control': cannot read" in _refused(cfg)
 
 
 def test_sim_of_a_controller_that_raises_stops_the_robot_in_one_line(tmp_path: Path) -> None:
