@@ -62,12 +62,19 @@ def _port(text: str) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    from swarm.law.controller import ControllerError, load_controller
+
     from .up import LaunchError, UpOptions, up
 
     checked = _run_config(args)
     if checked is None:
         return 1
     cfg, config_bytes = checked
+    try:  # as every agent will, before any starts
+        load_controller(cfg.controller)
+    except ControllerError as err:
+        print(f"error: {args.config}: {err}", file=sys.stderr)
+        return 1
     if args.insecure and (args.connect or args.secrets or args.certs):
         print("error: --insecure: only for a run on this launcher's own router", file=sys.stderr)
         return 1

@@ -29,6 +29,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from numbers import Real
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -224,9 +225,9 @@ class Controller:
             return self._fault(near, collision, f"returned {what}, not (u, omega) or "
                                                 "(u, omega, extras)")
         for name, v in zip(("u", "omega"), out[:2], strict=False):
-            if isinstance(v, bool) or not isinstance(v, int | float):
+            if isinstance(v, bool) or not isinstance(v, Real):
                 return self._fault(near, collision, f"returned {name} = {v!r}, not a number")
-            if not abs(v) <= LIMIT:
+            if not abs(float(v)) <= LIMIT:
                 return self._fault(near, collision, f"returned {name} = {v!r}" + (
                     f", beyond ±{LIMIT:g}, the wire's range" if math.isfinite(v) else ""))
         extras: tuple[tuple[str, float], ...] = ()
@@ -235,10 +236,10 @@ class Controller:
                 return self._fault(near, collision, "returned extras that are not a mapping")
             for k, v in out[2].items():
                 if not isinstance(k, str) or isinstance(v, bool) or not isinstance(
-                        v, int | float) or not abs(v) <= LIMIT:
+                        v, Real) or not abs(float(v)) <= LIMIT:
                     return self._fault(near, collision, f"returned extras[{k!r}] = {v!r}, not "
                                                         "a finite number named by a string")
-            extras = tuple(sorted((k, float(v)) for k, v in out[2].items()))
+            extras = tuple(sorted((k, float(v)) for k, v in out[2].items()))  # numpy's too
         return Outcome(float(out[0]), float(out[1]), near, collision, extras, "")
 
     def _fault(self, near: list[int], collision: bool, why: str) -> Outcome:

@@ -71,3 +71,12 @@ def test_sim_of_a_controller_that_raises_stops_the_robot_in_one_line(tmp_path: P
     traj = np.load(out)
     u = traj["u"]
     assert (u[50:, 1] == 0.0).all() and (u[:50, 1] != 0.0).all() and (u[:, 0] != 0.0).all()
+
+
+def test_up_refuses_a_controller_it_cannot_call_before_starting_anything(tmp_path: Path) -> None:
+    cfg = _config(tmp_path, "def control(robot):\n    return 0.0, 0.0\n")
+    done = _swarm(tmp_path, "up", str(cfg), "--no-progress")
+    assert done.returncode == 1, done.stdout
+    line, = done.stderr.splitlines()
+    assert "controller.function: control(robot) cannot be called as control(robot, " in line
+    assert not (tmp_path / "runs").exists()  # no run directory, no process

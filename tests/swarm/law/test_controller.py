@@ -129,6 +129,7 @@ def test_the_controller_is_given_its_neighbours_within_R_s_in_id_order(tmp_path:
     ("return 1.0, 1.0, {'e': float('nan')}", "returned extras['e'] = nan"),
     ("return 1.0, 1.0, [1]", "returned extras that are not a mapping"),
     ("return 1e300, 1.0", "returned u = 1e+300, beyond ±"),
+    ("return complex(1, 1), 0.0", "returned u = (1+1j), not a number"),
     ("import time; time.sleep(0.05); return 1.0, 1.0", "overran its budget of 10 ms per call"),
 ])
 def test_a_misbehaving_controller_stops_its_robot_and_says_why(tmp_path: Path, body: str,
@@ -143,6 +144,22 @@ def test_a_misbehaving_controller_stops_its_robot_and_says_why(tmp_path: Path, b
     assert (cmd.u, cmd.omega, cmd.w_left, cmd.w_right) == (0.0, 0.0, 0.0, 0.0)
     assert cmd.neighbours == [2]
     assert len(told) == 1 and told[0].startswith(f"controller law.py:control {says}")
+
+
+def test_numbers_of_other_real_types_are_taken_as_floats(tmp_path: Path):
+    """What numpy returns (np.float32, np.int64) or a Fraction is a real number: taken."""
+    code = """
+from fractions import Fraction
+import numpy as np
+
+def control(robot, neighbours, reference, params):
+    return np.float32(0.5), Fraction(1, 4), {"k": np.int64(3)}
+"""
+    cfg, _ = read_config(_write(tmp_path, code))
+    cmd = control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [], [], None, LawParams.of(cfg),
+                       controller=load_controller(cfg.controller))
+    assert (cmd.u, cmd.omega, cmd.extras) == (0.5, 0.25, [Extra(name="k", value=3.0)])
+    assert type(cmd.u) is float
 
 
 def test_the_run_digest_joins_the_controllers_source(tmp_path: Path):
