@@ -22,7 +22,9 @@ import numpy as np
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
+from swarm.config.model import load_config
 from swarm.law.control import control_step, robot_command, wheel_command
+from swarm.law.controller import load_controller
 from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
 from swarm.wire.cells import must_wait
@@ -69,12 +71,17 @@ def micro(work: Path) -> dict[str, float]:
         cmd = robot_command((0.0, 0.0, 0.3), peers, None, law)
         return wheel_command(cmd.u, cmd.omega, law.body)
 
+    user = load_controller(load_config(ROOT / "configs" / "distance_formation.toml").controller)
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
         out[f"robot_command + wheel_command, {k} peers"] = _us(partial(command, peers), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
                     law), 1000)
+        posed = [(x, y, 0.0) for x, y in peers]
+        out[f"control_step, a user's controller (examples/distance_formation), {k} peers"] = _us(
+            partial(control_step, 1, 1, 0.01, (0.0, 0.0, 0.3), list(range(2, k + 2)), posed,
+                    None, law, controller=user), 1000)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(
         lambda: must_wait(0.0, 0.0, known, plan.R_s, plan.v_max, plan.dt))
