@@ -53,6 +53,19 @@ def test_a_pure_controllers_log_verifies(tmp_path: Path) -> None:
     assert "all 150 commands" in done.stdout and "controller law.py:control" in done.stdout
 
 
+def test_a_module_controllers_log_verifies(tmp_path: Path) -> None:
+    """``"package.module:name"``: the log names the module's file; verify imports the module
+    again (here from the checkout, as the run did) and checks its source's digest."""
+    path = short_config(tmp_path / "c.toml", duration=0.5)
+    path.write_text(path.read_text() + '\n[controller]\nfunction = "examples.rendezvous:control"\n')
+    cfg, _ = read_config(path)
+    traj = simulate(cfg)
+    log = write_log(tmp_path / "log.mcap", Scenario(path, cfg, traj, list(runtime_messages(traj))))
+    done = _verify(log)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "controller examples.rendezvous:control" in done.stdout
+
+
 def test_a_controller_with_state_is_reported_as_not_pure(tmp_path: Path) -> None:
     done = _verify(_log(tmp_path, _IMPURE))
     assert done.returncode == 1
