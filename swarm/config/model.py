@@ -18,7 +18,14 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    model_serializer,
+)
 
 from swarm.config.controller import ControllerConfig, controller_problems, run_digest
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
@@ -273,7 +280,16 @@ class Config(_Model):
     realism: RealismConfig = RealismConfig()
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
     controller: ControllerConfig | None = None
-    """A user's control law (:mod:`swarm.config.controller`); absent: the paper's."""
+    """A user's control law (:mod:`swarm.config.controller`); absent: the paper's, and left
+    out of the config's dumps (a trajectory's ``config_json``, the log's metadata), which
+    stay what they were before there were controllers."""
+
+    @model_serializer(mode="wrap")
+    def _without_absent_controller(self, handler: SerializerFunctionWrapHandler) -> Any:
+        out = handler(self)
+        if self.controller is None and isinstance(out, dict):
+            out.pop("controller", None)
+        return out
 
     @property
     def robot_ids(self) -> list[int]:
