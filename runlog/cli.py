@@ -126,7 +126,7 @@ def _verify(path: str) -> int:
     from swarm.config.model import Mode
 
     from .logfile import read_log
-    from .readback import config_of, controller_of
+    from .readback import config_of
     from .topics import tick_topic
     from .verify import verify_log
 
@@ -134,10 +134,9 @@ def _verify(path: str) -> int:
         log = read_log(path, keep=lambda t: tick_topic(t) or t.startswith("event/"))
         log.require_undamaged()
         cfg = config_of(log)
-        controller = controller_of(log, cfg)
+        res = verify_log(log, cfg)
     except LogError as err:
         return _error(str(err))
-    res = verify_log(log, cfg, controller)
     if res.checked == 0 and not res.divergences:
         return _error(f"{path}: no WheelCommand messages to verify")
     span = f"ticks {res.first_tick} to {res.last_tick} of {cfg.steps}"
@@ -146,8 +145,8 @@ def _verify(path: str) -> int:
         kinds = Counter(d.kind for d in res.divergences)
         print(f"{len(res.divergences)} divergences in {span} ({res.checked} commands "
               "recomputed): " + ", ".join(f"{n} {k}" for k, n in kinds.most_common()))
-        if controller is not None and kinds["differs"]:
-            print(f"controller {controller.name} is not a pure function of its inputs: "
+        if res.controller is not None and kinds["differs"]:
+            print(f"controller {res.controller} is not a pure function of its inputs: "
                   f"{kinds['differs']} of its commands recomputed from the logged inputs differ "
                   "(state kept between calls, randomness, the clock, or a call over its budget)")
         return 1
@@ -171,7 +170,7 @@ def _verify(path: str) -> int:
              "(realtime: each from the inputs it records) match")
     print(f"all {res.checked} commands of {span} {whole} in every field "
           "(recomputed with swarm.law.control.control_step from the logged inputs"
-          f"{'' if controller is None else ', controller ' + controller.name})")
+          f"{'' if res.controller is None else ', controller ' + res.controller})")
     return 0
 
 

@@ -49,6 +49,7 @@ from swarm.wire.messages import (
 )
 
 from .logfile import LogMessage, LogReadout
+from .readback import controller_of
 
 __all__ = ["UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
 
@@ -91,6 +92,8 @@ class VerifyResult:
     """A lockstep log that does not reach the run's end: the tick its cut tail starts at."""
     cut: int = 0
     """Commands of the cut tail that are missing, or whose inputs are (neither judged)."""
+    controller: str | None = None
+    """The user controller recomputed (its name), or None: the paper's law."""
     over_budget: int = 0
     """A user controller's calls over its budget (its agent said so, its command is a stop):
     wall time, not a function of the inputs, so neither judged."""
@@ -171,14 +174,14 @@ def _differences(want: WheelCommand, got: WheelCommand) -> str:
                      for f in fields)
 
 
-def verify_log(log: LogReadout, cfg: Config,
-               controller: Controller | None = None) -> VerifyResult:
+def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
     """Check every command the log should hold (it must keep the tick topics and events),
-    recomputed with the paper's law or the run's ``controller``
-    (:func:`runlog.readback.controller_of`)."""
+    recomputed with the paper's law or the run's controller, found from the log
+    (:func:`runlog.readback.controller_of`: LogError if it cannot be)."""
+    controller = controller_of(log, cfg)
     base = int(log.metadata.get("swarm.recording", {}).get("log_time_base_ns", "0") or 0)
     by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
-    res = VerifyResult()
+    res = VerifyResult(controller=None if controller is None else controller.name)
     events: list[Event] = []
     faults: dict[int, list[tuple[int, bool]]] = {}
     """Each agent's controller faults: (tick, whether it overran its budget)."""

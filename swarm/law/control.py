@@ -6,7 +6,9 @@ The one spelling of these equations: :func:`steer` (and :func:`wrap`), in plain 
 ``math``'s functions are the C library's, never numpy's run-time-dispatched SIMD kernels,
 so the result does not depend on the CPU's vector extensions; there is no numpy here, so an
 agent process does not load it. The gains and the body come in a
-:class:`swarm.law.params.LawParams` its caller builds once from the config.
+:class:`swarm.law.params.LawParams` its caller builds once from the config. A user's
+controller (``[controller]``, :mod:`swarm.law.controller`) takes the paper's law's place in
+:func:`control_step`, the one place any controller's (u, ω) becomes a wheel command.
 """
 
 from __future__ import annotations
@@ -135,9 +137,8 @@ def control_step(
     paper's law uses x, y) and go in id order, so every caller sums the neighbours
     identically. A user controller's extras go into the command; its fault (it raised,
     returned no number, overran its budget) makes the command a stop, described to
-    ``on_fault``. ``peer_ticks`` (as
-    ``peer_ids``) and ``ref_tick`` say which inputs it used; the command records those of
-    its neighbours.
+    ``on_fault``. ``peer_ticks`` (as ``peer_ids``) and ``ref_tick`` say which inputs it
+    used; the command records those of its neighbours.
     """
     if controller is None:
         cmd = robot_command(pose, peers, ref, law)
