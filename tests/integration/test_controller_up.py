@@ -3,6 +3,7 @@ bit, and the run's log verifies with the controller's commands recomputed from i
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -10,12 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
-from runlog.logfile import read_metadata
+from bus.session import free_port
+from runlog.logfile import read_log, read_metadata
+from runlog.readback import logged_messages
 from swarm.config.model import load_config
+from swarm.config.ros2 import PlantKind
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
+from swarm.wire.messages import WheelCommand
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
+from .test_ros2 import FleetRun, _moving, fleets, robot_python  # noqa: F401  (the fixtures)
 
 
 def test_lockstep_with_a_user_controller_equals_swarm_sim_and_its_log_verifies(
@@ -102,3 +108,41 @@ def test_realtime_with_a_user_controller_verifies(tmp_path: Path, up_runs: list[
                             text=True, timeout=300)
     assert verify.returncode in (0, 3), verify.stdout + verify.stderr  # 3: some unverifiable
     assert "DIVERGENCE" not in verify.stdout and "match" in verify.stdout
+
+
+_CONSTANT = '''
+PARAMS = {"u": 5.0, "omega": 0.1}
+
+def control(robot, neighbours, reference, params):
+    return params["u"], params["omega"], {"neighbours": len(neighbours)}
+'''
+
+
+def test_real_and_virtual_robots_run_the_user_controller(
+        tmp_path: Path, fleets: list[FleetRun], up_runs: list[UpRun],  # noqa: F811
+        robot_python: Path):  # noqa: F811
+    """The stand-in fleet's three TurtleBots beside nine virtual robots: every agent, of a real
+    robot or a virtual one, sends the user controller's (u, ω) (and its extras), and the
+    TurtleBots were driven by them."""
+    (tmp_path / "law.py").write_text(_CONSTANT, encoding="utf-8")
+    text = (CONFIGS / "turtlebots_plus_virtual.toml").read_text()
+    text = re.sub(r"(?m)^connect = .*$", f'connect = ["tcp/127.0.0.1:{free_port()}"]', text)
+    text = re.sub(r"(?m)^duration = .*$", "duration = 8.0", text)
+    path = tmp_path / "tpv.toml"
+    path.write_text(text + '\n[controller]\nfunction = "law.py:control"\n')
+    cfg = load_config(path)
+    real = cfg.robot_ids_on(PlantKind.ROS2)
+    fleet = FleetRun(path, tmp_path, robot_python)
+    fleets.append(fleet)
+    run = UpRun(path, tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    rep = fleet.finish()
+    assert sorted(map(int, rep["robots"])) == real
+    for robot, r in rep["robots"].items():
+        assert _moving(r["commands"], 0.0), robot
+    cmds = [m for m in logged_messages(read_log(run.out / "log.mcap"))
+            if isinstance(m, WheelCommand)]
+    assert {c.id for c in cmds} == set(cfg.robot_ids)
+    assert all((c.u, c.omega) == (5.0, 0.1) for c in cmds)
+    assert all([e.name for e in c.extras] == ["neighbours"] for c in cmds)
