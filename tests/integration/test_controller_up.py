@@ -22,6 +22,7 @@ from swarm.wire.messages import WheelCommand
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 from .test_ros2 import FleetRun, _moving, fleets, robot_python  # noqa: F401  (the fixtures)
+from .test_virtual_robots import run_beside_fleet
 
 
 def test_lockstep_with_a_user_controller_equals_swarm_sim_and_its_log_verifies(
@@ -132,12 +133,7 @@ def test_real_and_virtual_robots_run_the_user_controller(
     path.write_text(text + '\n[controller]\nfunction = "law.py:control"\n')
     cfg = load_config(path)
     real = cfg.robot_ids_on(PlantKind.ROS2)
-    fleet = FleetRun(path, tmp_path, robot_python)
-    fleets.append(fleet)
-    run = UpRun(path, tmp_path / "run")
-    up_runs.append(run)
-    assert run.finish() == 0, run.output
-    rep = fleet.finish()
+    run, rep = run_beside_fleet(path, tmp_path, robot_python, fleets, up_runs)
     assert sorted(map(int, rep["robots"])) == real
     for robot, r in rep["robots"].items():
         assert _moving(r["commands"], 0.0), robot

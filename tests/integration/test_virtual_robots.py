@@ -42,6 +42,18 @@ def _config(tmp: Path, port: int, extra: str) -> Path:
     return path
 
 
+def run_beside_fleet(path: Path, tmp: Path, python: Path, started: list[FleetRun],
+                     up_runs: list[UpRun]) -> tuple[UpRun, dict]:
+    """``swarm up`` of ``path`` with the stand-in fleet (on the robots' ``python``) playing its
+    real robots, both to their ends: the run (exited 0) and the fleet's report."""
+    fleet = FleetRun(path, tmp, python)
+    started.append(fleet)
+    run = UpRun(path, tmp / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    return run, fleet.finish()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("extra", ["", REALISM], ids=["ideal", "realism"])
 def test_three_turtlebots_and_nine_virtual_robots_form_one_formation(
@@ -52,13 +64,8 @@ def test_three_turtlebots_and_nine_virtual_robots_form_one_formation(
     cfg = load_config(path)
     real, virtual = cfg.robot_ids_on(PlantKind.ROS2), cfg.robot_ids_on(PlantKind.SIM)
     assert (real, len(virtual)) == ([1, 2, 3], 9)
-    fleet = FleetRun(path, tmp_path, robot_python)
-    fleets.append(fleet)
-    run = UpRun(path, tmp_path / "run")
-    up_runs.append(run)
-    assert run.finish() == 0, run.output
-    rep = fleet.finish()
-    print("\n".join(run.lines[-16:-13] + fleet.lines[-4:]))
+    run, rep = run_beside_fleet(path, tmp_path, robot_python, fleets, up_runs)
+    print("\n".join(run.lines[-16:-13]))
 
     # The fleet played the real robots only; each was driven, and stopped at the end.
     assert sorted(map(int, rep["robots"])) == real
