@@ -533,8 +533,11 @@ def _describe(err: ValidationError) -> list[str]:
     return lines
 
 
-def parse_config(data: dict[str, Any]) -> Config:
-    """Validate a parsed TOML document; raise ConfigError listing every problem."""
+def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
+    """Validate a parsed TOML document; raise ConfigError listing every problem. With
+    ``base`` (the directory of the file the document came from), a ``[controller]`` file is
+    found relative to it now (one line if it is not there); else it is looked for, when
+    needed, relative to the working directory."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as err:
@@ -542,7 +545,12 @@ def parse_config(data: dict[str, Any]) -> Config:
     problems = _physics_problems(cfg)
     if problems:
         raise ConfigError(problems)
-    return cfg
+    if base is None or cfg.controller is None:
+        return cfg
+    try:
+        return cfg.model_copy(update={"controller": cfg.controller.located(base)})
+    except ValueError as err:
+        raise ConfigError([str(err)]) from None
 
 
 def _bytes_of(p: Path) -> bytes:
@@ -603,14 +611,9 @@ def _parsed(p: Path, data: bytes, base: Path) -> Config:
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        cfg = parse_config(doc)
-        if cfg.controller is None:
-            return cfg
-        return cfg.model_copy(update={"controller": cfg.controller.located(base)})
+        return parse_config(doc, base)
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
-    except ValueError as err:
-        raise ConfigError([f"{p}: {err}"]) from None
 
 
 def _not_checked(p: Path, got: str, want: str, what: str) -> ConfigError:

@@ -30,7 +30,5 @@ def test_a_sweep_of_controller_params_runs_the_controller_beside_the_config(tmp_
     assert rows[0]["min_distance"] != rows[1]["min_distance"]
     doc = tomllib.loads(CONFIG.read_text())
     doc["controller"]["params"]["gain"], doc["run"]["duration"] = 4e-4, 5.0
-    cfg = parse_config(doc)
-    assert cfg.controller is not None
-    cfg = cfg.model_copy(update={"controller": cfg.controller.located(CONFIG.parent)})
+    cfg = parse_config(doc, CONFIG.parent)
     assert float(rows[1]["min_distance"]) == summarize(simulate(cfg)).min_distance

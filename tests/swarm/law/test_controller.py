@@ -188,3 +188,19 @@ def test_toward_drives_along_the_velocity_and_turns_to_it(theta: float):
     err = abs(math.remainder(theta - goal, math.tau))
     assert abs(math.remainder(theta + 1e-3 * omega - goal, math.tau)) < err
     assert toward(theta, 0.0, 0.0, 1.0)[1] == 0.0
+
+
+def test_a_document_parsed_with_its_directory_finds_its_controller_there(tmp_path: Path):
+    """``parse_config(doc, base)``: what a tool that edits the TOML document before parsing
+    it (a sweep point, an override) uses, so the file is the one beside the config."""
+    import tomllib
+
+    from swarm.config.model import parse_config
+
+    path = _write(tmp_path, _GOOD)
+    doc = tomllib.loads(path.read_text())
+    cfg = parse_config(doc, tmp_path)
+    assert cfg.controller is not None
+    assert cfg.controller.source.path == (tmp_path / "law.py").resolve()
+    with pytest.raises(ConfigError, match=r"controller\.function: 'law\.py:control': cannot"):
+        parse_config(doc, tmp_path / "elsewhere")
