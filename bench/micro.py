@@ -24,9 +24,10 @@ import numpy as np
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
-from swarm.config.model import Config
+from swarm.config.model import Config, load_config
 from swarm.config.safety import SafetyConfig
 from swarm.law.control import control_step, robot_command, safe_command, wheel_command
+from swarm.law.controller import load_controller
 from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
 from swarm.law.safety import INTERVENED, PASSED
@@ -74,12 +75,17 @@ def micro(work: Path) -> dict[str, float]:
         cmd = robot_command((0.0, 0.0, 0.3), peers, None, law)
         return wheel_command(cmd.u, cmd.omega, law.body)
 
+    user = load_controller(load_config(ROOT / "configs" / "distance_formation.toml").controller)
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
         out[f"robot_command + wheel_command, {k} peers"] = _us(partial(command, peers), 1000)
         out[f"control_step (+ WheelCommand), {k} peers"] = _us(
             partial(control_step, 0, 1, 0.01, (0.0, 0.0, 0.3), list(range(k)), peers, None,
                     law), 1000)
+        posed = [(x, y, 0.0) for x, y in peers]
+        out[f"control_step, a user's controller (examples/distance_formation), {k} peers"] = _us(
+            partial(control_step, 1, 1, 0.01, (0.0, 0.0, 0.3), list(range(2, k + 2)), posed,
+                    None, law, controller=user), 1000)
     out |= _safety_costs(bc.cfg.model_copy(update={"safety": SafetyConfig(radius=35.0)}), rng)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(
@@ -99,21 +105,22 @@ def _safety_costs(cfg: Config, rng: np.random.Generator) -> dict[str, float]:
     the control step with it."""
     law = LawParams.of(cfg)
     reach = math.sqrt(law.safety.reach2)
-    far = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(60, 2))
-           if math.hypot(x, y) > reach][:20]
-    far_th = rng.uniform(-math.pi, math.pi, len(far)).tolist()
-    near, near_th = [(0.0, 50.0), (30.0, 40.0)], [math.pi, -2.0]
+    xy = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(60, 2))
+          if math.hypot(x, y) > reach][:20]
+    far = [(x, y, th) for (x, y), th in
+           zip(xy, rng.uniform(-math.pi, math.pi, len(xy)).tolist(), strict=True)]
+    near = [(0.0, 50.0, math.pi), (30.0, 40.0, -2.0)]
     pose = (0.0, 0.0, 0.0)
-    assert safe_command(70.0, 0.0, pose, near, near_th, law)[2] == INTERVENED
-    assert safe_command(70.0, 0.0, pose, far, far_th, law)[2] == PASSED
+    assert safe_command(70.0, 0.0, pose, near, law)[2] == INTERVENED
+    assert safe_command(70.0, 0.0, pose, far, law)[2] == PASSED
     return {
         f"safety filter, {len(far)} peers none near (passes)": _us(
-            partial(safe_command, 70.0, 0.0, pose, far, far_th, law), 1000),
+            partial(safe_command, 70.0, 0.0, pose, far, law), 1000),
         "safety filter, 2 neighbours closing in (QP solved)": _us(
-            partial(safe_command, 70.0, 0.0, pose, near, near_th, law), 1000),
+            partial(safe_command, 70.0, 0.0, pose, near, law), 1000),
         f"control_step with [safety], {len(far)} peers none near": _us(
-            partial(control_step, 0, 1, 0.01, pose, list(range(len(far))), far, None, law,
-                    peers_theta=far_th), 1000),
+            partial(control_step, 0, 1, 0.01, pose, list(range(len(far))), far, None, law),
+            1000),
     }
 
 

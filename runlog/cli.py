@@ -134,9 +134,9 @@ def _verify(path: str) -> int:
         log = read_log(path, keep=lambda t: tick_topic(t) or t.startswith("event/"))
         log.require_undamaged()
         cfg = config_of(log)
+        res = verify_log(log, cfg)
     except LogError as err:
         return _error(str(err))
-    res = verify_log(log, cfg)
     if res.checked == 0 and not res.divergences:
         return _error(f"{path}: no WheelCommand messages to verify")
     span = f"ticks {res.first_tick} to {res.last_tick} of {cfg.steps}"
@@ -145,6 +145,10 @@ def _verify(path: str) -> int:
         kinds = Counter(d.kind for d in res.divergences)
         print(f"{len(res.divergences)} divergences in {span} ({res.checked} commands "
               "recomputed): " + ", ".join(f"{n} {k}" for k, n in kinds.most_common()))
+        if res.controller is not None and kinds["differs"]:
+            print(f"controller {res.controller} is not a pure function of its inputs: "
+                  f"{kinds['differs']} of its commands recomputed from the logged inputs differ "
+                  "(state kept between calls, randomness, the clock, or a call over its budget)")
         return 1
     if res.unverifiable:
         print(f"UNVERIFIABLE: {len(res.unverifiable)} commands' inputs are not all in the log "
@@ -159,10 +163,14 @@ def _verify(path: str) -> int:
               f"commands of "
               f"{span} match{cut}; the rest of the run is not in it")
         return EXIT_INCOMPLETE
+    if res.over_budget:
+        print(f"note: {res.over_budget} commands were stops for calls over the controller's "
+              "budget (wall time: not recomputable, neither judged)")
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")
     print(f"all {res.checked} commands of {span} {whole} in every field "
-          "(recomputed with swarm.law.control.control_step from the logged inputs)")
+          "(recomputed with swarm.law.control.control_step from the logged inputs"
+          f"{'' if res.controller is None else ', controller ' + res.controller})")
     return 0
 
 

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
+from swarm.law.controller import OVERRAN, Controller
 from swarm.law.params import LawParams
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
@@ -48,6 +49,7 @@ from swarm.wire.messages import (
 )
 
 from .logfile import LogMessage, LogReadout
+from .readback import controller_of
 
 __all__ = ["UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
 
@@ -90,6 +92,11 @@ class VerifyResult:
     """A lockstep log that does not reach the run's end: the tick its cut tail starts at."""
     cut: int = 0
     """Commands of the cut tail that are missing, or whose inputs are (neither judged)."""
+    controller: str | None = None
+    """The user controller recomputed (its name), or None: the paper's law."""
+    over_budget: int = 0
+    """A user controller's calls over its budget (its agent said so, its command is a stop):
+    wall time, not a function of the inputs, so neither judged."""
 
     @property
     def first(self) -> Divergence | None:
@@ -111,10 +118,11 @@ def _tick_of(m: LogMessage, base_ns: int, dt: float) -> int:
     return round((m.log_time - base_ns) / 1e9 / dt)
 
 
-def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelCommand | str:
+def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams,
+              controller: Controller | None) -> WheelCommand | str:
     own = tick.states[cmd_id]
     peer_ids = sorted(j for j in tick.poses if j != cmd_id)
-    peers = [(tick.poses[j].x, tick.poses[j].y) for j in peer_ids]
+    peers = [(tick.poses[j].x, tick.poses[j].y, tick.poses[j].theta) for j in peer_ids]
     ref = None
     lv = cfg.leader_of(cmd_id)
     if lv is not None:
@@ -123,26 +131,24 @@ def _expected(cmd_id: int, tick: _Inputs, cfg: Config, law: LawParams) -> WheelC
             return f"no LeaderRef of leader {lv.id} at this tick in the log"
         ref = Reference.of(r)
     return control_step(cmd_id, own.tick, own.t, (own.x, own.y, own.theta), peer_ids, peers,
-                        ref, law, peers_theta=[tick.poses[j].theta for j in peer_ids],
-                        peer_ticks=[own.tick] * len(peer_ids),
+                        ref, law, controller=controller, peer_ticks=[own.tick] * len(peer_ids),
                         ref_tick=own.tick if ref is not None else NO_PEER)
 
 
 def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
-                   law: LawParams) -> WheelCommand | str:
+                   law: LawParams, controller: Controller | None) -> WheelCommand | str:
     """A realtime command recomputed from the inputs it records, or which is not logged."""
     own = by_tick[cmd.tick].states.get(cmd.id) if cmd.tick in by_tick else None
     if own is None:
         return f"its state (tick {cmd.tick}) is not in the log"
     if len(cmd.neighbour_ticks) != len(cmd.neighbours):
         return "it does not record its inputs' ticks (a log of an older swarm)"
-    peers, headings = [], []
+    peers = []
     for j, tj in zip(cmd.neighbours, cmd.neighbour_ticks, strict=True):
         pose = by_tick[tj].poses.get(j) if tj in by_tick else None
         if pose is None:
             return f"the pose of robot {j} at tick {tj} is not in the log"
-        peers.append((pose.x, pose.y))
-        headings.append(pose.theta)
+        peers.append((pose.x, pose.y, pose.theta))
     ref = None
     lv = cfg.leader_of(cmd.id)
     if lv is not None and cmd.ref_tick >= 0:
@@ -151,7 +157,7 @@ def _from_recorded(cmd: WheelCommand, by_tick: dict[int, _Inputs], cfg: Config,
             return f"the LeaderRef of leader {lv.id} at tick {cmd.ref_tick} is not in the log"
         ref = Reference.of(r)
     return control_step(cmd.id, own.tick, own.t, (own.x, own.y, own.theta), cmd.neighbours,
-                        peers, ref, law, peers_theta=headings, peer_ticks=cmd.neighbour_ticks,
+                        peers, ref, law, controller=controller, peer_ticks=cmd.neighbour_ticks,
                         ref_tick=cmd.ref_tick)
 
 
@@ -169,11 +175,16 @@ def _differences(want: WheelCommand, got: WheelCommand) -> str:
 
 
 def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
-    """Check every command the log should hold (it must keep the tick topics and events)."""
+    """Check every command the log should hold (it must keep the tick topics and events),
+    recomputed with the paper's law or the run's controller, found from the log
+    (:func:`runlog.readback.controller_of`: LogError if it cannot be)."""
+    controller = controller_of(log, cfg)
     base = int(log.metadata.get("swarm.recording", {}).get("log_time_base_ns", "0") or 0)
     by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
-    res = VerifyResult()
+    res = VerifyResult(controller=None if controller is None else controller.name)
     events: list[Event] = []
+    faults: dict[int, list[tuple[int, bool]]] = {}
+    """Each agent's controller faults: (tick, whether it overran its budget)."""
     for m in log.messages:
         key = parse(m.topic)
         if key is None or key.model is None or key.kind is Kind.CLOCK:
@@ -195,6 +206,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
             by_tick[msg.tick].cmds[msg.id].append(msg)
         elif isinstance(msg, Event) and msg.role == "world":
             events.append(msg)
+        elif isinstance(msg, Event) and msg.kind is EventKind.CONTROLLER_FAULT:
+            faults.setdefault(msg.id, []).append((msg.tick, OVERRAN in msg.detail))
     if cfg.run.mode is Mode.LOCKSTEP:
         _excuse(by_tick, events)
     # The states of tick cfg.steps are the run's last poses: nothing answers them.
@@ -216,8 +229,8 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                     i, k, "duplicated", f"{len(cmds)} commands, {same} identical"))
             if cfg.run.mode is Mode.REALTIME:
                 if cmds:
-                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law),
-                             UNVERIFIABLE)
+                    _compare(res, cmds[0], _from_recorded(cmds[0], by_tick, cfg, law, controller),
+                             UNVERIFIABLE, faults)
                 continue
             if i not in tick.states:
                 res.divergences.append(Divergence(i, k, "unasked", "it answers no logged state"))
@@ -228,15 +241,29 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
                 if i not in tick.excused:
                     res.divergences.append(Divergence(i, k, "missing"))
             else:
-                _compare(res, cmds[0], _expected(i, tick, cfg, law), "no inputs")
+                _compare(res, cmds[0], _expected(i, tick, cfg, law, controller),
+                         "no inputs", faults)
     return res
 
 
+def _overran(faults: list[tuple[int, bool]], cmd: WheelCommand) -> bool:
+    """Whether ``cmd`` is the stop of a call over its controller's budget: a stop, and the
+    latest fault its agent reported at or before its tick (one event per run of faults) was
+    an overrun."""
+    if (cmd.u, cmd.omega, cmd.w_left, cmd.w_right) != (0.0, 0.0, 0.0, 0.0) or cmd.extras:
+        return False
+    latest = [over for tick, over in faults if tick <= cmd.tick]
+    return bool(latest) and latest[-1]
+
+
 def _compare(res: VerifyResult, logged: WheelCommand, want: WheelCommand | str,
-             no_inputs: str) -> None:
+             no_inputs: str, faults: dict[int, list[tuple[int, bool]]]) -> None:
     if isinstance(want, str):
         d = Divergence(logged.id, logged.tick, no_inputs, want)
         (res.unverifiable if no_inputs == UNVERIFIABLE else res.divergences).append(d)
+        return
+    if want != logged and _overran(faults.get(logged.id, []), logged):
+        res.over_budget += 1
         return
     res.checked += 1
     if want != logged:

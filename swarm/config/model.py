@@ -18,8 +18,16 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    model_serializer,
+)
 
+from swarm.config.controller import ControllerConfig, controller_problems, run_digest
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
 from swarm.config.safety import SafetyConfig, safety_problems
@@ -33,6 +41,7 @@ __all__ = [
     "Config",
     "ConfigError",
     "Mode",
+    "config_digest",
     "load_config",
     "metres_per_unit",
     "parse_config",
@@ -273,6 +282,20 @@ class Config(_Model):
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
     safety: SafetyConfig | None = None
     """The barrier-certificate safety filter (:mod:`swarm.law.safety`); None: off."""
+    controller: ControllerConfig | None = None
+    """A user's control law (:mod:`swarm.config.controller`); absent: the paper's."""
+
+    @model_serializer(mode="wrap")
+    def _without_absent_tables(self, handler: SerializerFunctionWrapHandler) -> Any:
+        """An absent ``[controller]`` or ``[safety]`` is left out of the config's dumps (a
+        trajectory's ``config_json``, the log's metadata), which stay what they were before
+        those tables existed."""
+        out = handler(self)
+        if isinstance(out, dict):
+            for table in ("controller", "safety"):
+                if getattr(self, table) is None:
+                    out.pop(table, None)
+        return out
 
     @property
     def robot_ids(self) -> list[int]:
@@ -355,6 +378,7 @@ def _physics_problems(cfg: Config) -> list[str]:
             followers[lv.follower] = lv.id
 
     problems += _fault_problems(cfg)
+    problems += [] if cfg.controller is None else controller_problems(cfg.controller)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
                                  sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt,
                                  duration=cfg.run.duration)
@@ -523,8 +547,11 @@ def _describe(err: ValidationError) -> list[str]:
     return lines
 
 
-def parse_config(data: dict[str, Any]) -> Config:
-    """Validate a parsed TOML document; raise ConfigError listing every problem."""
+def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
+    """Validate a parsed TOML document; raise ConfigError listing every problem. With
+    ``base`` (the directory of the file the document came from), a ``[controller]`` file is
+    found relative to it now (one line if it is not there); else it is looked for, when
+    needed, relative to the working directory."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as err:
@@ -532,7 +559,12 @@ def parse_config(data: dict[str, Any]) -> Config:
     problems = _physics_problems(cfg)
     if problems:
         raise ConfigError(problems)
-    return cfg
+    if base is None or cfg.controller is None:
+        return cfg
+    try:
+        return cfg.model_copy(update={"controller": cfg.controller.located(base)})
+    except ValueError as err:
+        raise ConfigError([str(err)]) from None
 
 
 def _bytes_of(p: Path) -> bytes:
@@ -564,22 +596,47 @@ def load_config(path: str | Path) -> Config:
     return read_config(path)[0]
 
 
-def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
+def read_config(path: str | Path, sha256: str | None = None,
+                base: Path | None = None) -> tuple[Config, bytes]:
     """Read a TOML config file once and validate it: the config and the very bytes it was
-    validated from (what ``swarm up`` hands every role, and the log records). With
-    ``sha256``, bytes of another SHA-256 are refused first, in one line: not the config that
+    validated from (what ``swarm up`` hands every role, and the log records). A
+    ``[controller]``'s file is relative to ``base``, by default the config's directory, and
+    its source must be there. With ``sha256``, a config whose :func:`config_digest` is
+    another is refused, in one line: not the config (or not the controller's source) that
     was checked."""
     p = Path(path)
     data = _bytes_of(p)
-    if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
-        raise ConfigError([f"{p}: not the config that was checked (its SHA-256 is "
-                           f"{got[:16]}..., the checked one's {sha256[:16]}...)"])
+    try:
+        cfg = _parsed(p, data, p.parent if base is None else base)
+    except ConfigError:
+        if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+            raise _not_checked(p, got, sha256, "") from None
+        raise
+    if sha256 is not None and (got := config_digest(cfg, data)) != sha256:
+        raise _not_checked(p, got, sha256, "" if cfg.controller is None
+                           else f" with the source of controller {cfg.controller.function}")
+    return cfg, data
+
+
+def _parsed(p: Path, data: bytes, base: Path) -> Config:
     text = _text_of(p, data)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(doc), data
+        return parse_config(doc, base)
     except ConfigError as err:
         raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
+
+
+def _not_checked(p: Path, got: str, want: str, what: str) -> ConfigError:
+    return ConfigError([f"{p}: not the config that was checked (its SHA-256{what} is "
+                        f"{got[:16]}..., the checked one's {want[:16]}...)"])
+
+
+def config_digest(cfg: Config, data: bytes) -> str:
+    """The SHA-256 every role of the run of ``cfg`` (read from ``data``) must have: the
+    bytes', joined with its controller's source if it names one (ValueError if that source
+    is gone)."""
+    return run_digest(data, None if cfg.controller is None else cfg.controller.source)

@@ -6,20 +6,25 @@ The one spelling of these equations: :func:`steer` (and :func:`wrap`), in plain 
 ``math``'s functions are the C library's, never numpy's run-time-dispatched SIMD kernels,
 so the result does not depend on the CPU's vector extensions; there is no numpy here, so an
 agent process does not load it. The gains and the body come in a
-:class:`swarm.law.params.LawParams` its caller builds once from the config.
+:class:`swarm.law.params.LawParams` its caller builds once from the config. A user's
+controller (``[controller]``, :mod:`swarm.law.controller`) takes the paper's law's place in
+:func:`control_step`, the one place any controller's (u, ω) becomes a wheel command.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 from swarm.law.gradient import gradient
 from swarm.law.params import Body, Gains, LawParams
 from swarm.law.safety import PASSED, STOPPED, safety_filter
 from swarm.law.wheels import unicycle_to_wheels
-from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
+from swarm.wire.messages import NO_PEER, Extra, LeaderRef, WheelCommand
+
+if TYPE_CHECKING:
+    from swarm.law.controller import Controller
 
 __all__ = ["NO_REFERENCE", "Command", "Reference", "control_step", "robot_command",
            "safe_command", "steer", "wheel_command", "wrap"]
@@ -91,7 +96,7 @@ def steer(x: float, y: float, th: float, gx: float, gy: float, follows: bool, re
 
 def robot_command(
     pose: tuple[float, float, float],
-    peers_xy: Iterable[tuple[float, float]],
+    peers_xy: Iterable[Sequence[float]],
     ref: Reference | None,
     law: LawParams,
 ) -> Command:
@@ -115,46 +120,61 @@ def control_step(
     t: float,
     pose: tuple[float, float, float],
     peer_ids: Sequence[int],
-    peers_xy: Sequence[tuple[float, float]],
+    peers: Sequence[Sequence[float]],
     ref: Reference | None,
     law: LawParams,
     *,
-    peers_theta: Sequence[float] = (),
+    controller: Controller | None = None,
+    on_fault: Callable[[str], None] | None = None,
     peer_ticks: Sequence[int] = (),
     ref_tick: int = NO_PEER,
 ) -> WheelCommand:
-    """Robot ``me``'s command at tick k: :func:`robot_command`, then :func:`wheel_command`,
-    with N_i (the peers given that were within R_s) in the order given.
+    """Robot ``me``'s command at tick k: its controller's (u, ω) — the paper's law
+    (:func:`robot_command`) or ``controller``, a user's (:mod:`swarm.law.controller`) — then
+    :func:`wheel_command`, with N_i (the peers given that were within R_s) in the order given.
 
     The one control step: the agent process publishes it, ``swarm sim`` applies it, the
-    synthetic logs and ``swarm replay --verify`` recompute it. Peers go in id order, so
-    every caller sums the neighbours identically. ``peer_ticks`` (as ``peer_ids``) and
-    ``ref_tick`` say which inputs it used; the command records those of its neighbours.
-    With ``law.safety`` on, the law's (u, ω) goes through :func:`safe_command` first (it needs
-    the peers' headings, ``peers_theta``, as ``peer_ids``).
+    synthetic logs and ``swarm replay --verify`` recompute it. Peers are (x, y, θ) (the
+    paper's law uses x, y) and go in id order, so every caller sums the neighbours
+    identically. A user controller's extras go into the command; its fault (it raised,
+    returned no number, overran its budget) makes the command a stop, described to
+    ``on_fault``. With ``law.safety`` on, the controller's (u, ω) — whichever controller —
+    goes through :func:`safe_command` before it becomes wheel speeds. ``peer_ticks`` (as
+    ``peer_ids``) and ``ref_tick`` say which inputs it used; the command records those of its
+    neighbours.
     """
-    cmd = robot_command(pose, peers_xy, ref, law)
-    u, omega, verdict = safe_command(cmd.u, cmd.omega, pose, peers_xy, peers_theta, law)
+    if controller is None:
+        cmd = robot_command(pose, peers, ref, law)
+        nominal_u, nominal_omega = cmd.u, cmd.omega
+        theta_d, collision = cmd.theta_d, cmd.collision
+        near = [n for n, inside in enumerate(cmd.neighbours) if inside]
+        extras = []
+    else:
+        out = controller.command(me, tick, t, pose, peer_ids, peers, ref, law.field)
+        if out.fault and on_fault is not None:
+            on_fault(out.fault)
+        nominal_u, nominal_omega = out.u, out.omega
+        theta_d, collision, near = pose[2], out.collision, out.near
+        extras = [Extra(name=k, value=v) for k, v in out.extras]
+    u, omega, verdict = safe_command(nominal_u, nominal_omega, pose, peers, law)
     wl, wr = wheel_command(u, omega, law.body)
-    near = [n for n, inside in enumerate(cmd.neighbours) if inside]
     filtered = law.safety.on
     return WheelCommand(id=me, tick=tick, t=t, w_left=wl, w_right=wr, u=u, omega=omega,
-                        theta_d=cmd.theta_d, neighbours=[peer_ids[n] for n in near],
-                        collision=cmd.collision,
+                        theta_d=theta_d, neighbours=[peer_ids[n] for n in near],
+                        collision=collision,
                         neighbour_ticks=[peer_ticks[n] for n in near] if peer_ticks else [],
-                        ref_tick=ref_tick if ref is not None else NO_PEER,
-                        nominal_u=cmd.u if filtered else 0.0,
-                        nominal_omega=cmd.omega if filtered else 0.0,
+                        ref_tick=ref_tick if ref is not None else NO_PEER, extras=extras,
+                        nominal_u=nominal_u if filtered else 0.0,
+                        nominal_omega=nominal_omega if filtered else 0.0,
                         intervened=verdict != PASSED, stopped=verdict == STOPPED)
 
 
 def safe_command(u: float, omega: float, pose: tuple[float, float, float],
-                 peers_xy: Sequence[tuple[float, float]], peers_theta: Sequence[float],
-                 law: LawParams) -> tuple[float, float, int]:
+                 peers: Sequence[Sequence[float]], law: LawParams) -> tuple[float, float, int]:
     """Any controller's (u, ω) through the safety filter (:mod:`swarm.law.safety`) against
-    the peers at ``peers_xy`` heading ``peers_theta``: the filtered (u, ω) and the verdict
-    (``PASSED``, ``INTERVENED``, ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
+    the peers at (x, y, θ): the filtered (u, ω) and the verdict (``PASSED``, ``INTERVENED``,
+    ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
     if not law.safety.on:
         return u, omega, PASSED
-    peers = [(x, y, th) for (x, y), th in zip(peers_xy, peers_theta, strict=True)]
-    return safety_filter(u, omega, pose, peers, law.safety, law.body)
+    return safety_filter(u, omega, pose, [(p[0], p[1], p[2]) for p in peers], law.safety,
+                         law.body)

@@ -30,6 +30,7 @@ __all__ = [
     "AgentStatus",
     "Event",
     "EventKind",
+    "Extra",
     "LeaderRef",
     "Message",
     "MessageError",
@@ -93,6 +94,13 @@ class Pose(_PoseSample, frozen=True):
     """agent i → peers, under its spatial cell: its pose at tick k."""
 
 
+class Extra(Message, frozen=True):
+    """A named figure a user's controller returned with its command (``(u, ω, extras)``)."""
+
+    name: str
+    value: Real
+
+
 class WheelCommand(Message, frozen=True):
     """agent i → world: wheel speeds for tick k (inverse of eq. (2)), and their origin."""
 
@@ -121,6 +129,8 @@ class WheelCommand(Message, frozen=True):
     """The safety filter changed the controller's command (``stopped`` included)."""
     stopped: bool = False
     """No command kept every safety constraint: the filter stopped the robot (u = ω = 0)."""
+    extras: list[Extra] = []
+    """A user controller's extras (``[controller]``), by name; none for the paper's law."""
 
 
 class LeaderRef(Message, frozen=True):
@@ -221,6 +231,10 @@ class EventKind(StrEnum):
     SAFETY_STOP = "safety_stop"
     """No command kept every ``[safety]`` constraint: the agent stopped its robot (said once
     when the stop begins; each stopped command says ``stopped``)."""
+    CONTROLLER_FAULT = "controller_fault"
+    """A user's controller (``[controller]``) raised, returned no (u, ω) of finite numbers or
+    overran its budget: this robot's command is a stop (at the first tick of each run of
+    such ticks; ``detail`` names the controller and what it did)."""
 
 
 class Event(Message, frozen=True):
