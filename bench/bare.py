@@ -31,8 +31,9 @@ unchecked. What it does share is what fixes the pattern itself, so that both sid
 same bytes on the same keys: the keys (``swarm.wire.keys``), the cell geometry
 (``swarm.wire.cells``), the codec, the session settings (``bus.session``), the wait for the
 agents' tokens (``Link.await_tokens``) and the role command line, death signal and stop
-(``bus.process``: the same as every role's, but ``PLAN`` where a role takes its config, and
-SIGTERM as its death signal). None of them loads pydantic or numpy (a test checks it).
+(``bus.cmdline``, ``bus.process``: the same as every role's, but ``PLAN`` where a role takes
+its config, and SIGTERM as its death signal). None of them loads pydantic or numpy (a test
+checks it).
 """
 
 from __future__ import annotations
@@ -54,9 +55,10 @@ from typing import Any
 
 import zenoh
 
+from bus.cmdline import RoleArgs
 from bus.link import Link
 from bus.priority import realtime_priority
-from bus.process import add_role_arguments, die_with_parent, stop_on_signals
+from bus.process import die_with_parent, stop_on_signals
 from bus.session import open_session, zenoh_config
 from swarm.wire.cells import CellTracker, cell_of, must_wait
 from swarm.wire.codec import decode_any, encode
@@ -347,8 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.bare",
                                  description=(__doc__ or "").split("\n", 1)[0])
     ap.add_argument("role", choices=["world", "agent", "echo"])
-    add_role_arguments(ap, first="plan", first_help="the run's BarePlan JSON (echo: -)",
-                       death_signal=signal.SIGTERM)
+    RoleArgs.add_arguments(ap, first="plan", first_help="the run's BarePlan JSON (echo: -)",
+                           death_signal=signal.SIGTERM)
     ap.add_argument("--replay", help="world: publish these poses (JSON, ticks x robots x 3)")
     ap.add_argument("--handoff", default="indirect", choices=HANDOFFS, help="echo only")
     ap.add_argument("--priority", type=int, default=0, metavar="P",

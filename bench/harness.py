@@ -28,6 +28,7 @@ from typing import Any
 import psutil
 
 from bus.access import client_auth, read_credentials
+from bus.cmdline import RoleArgs
 from bus.link import Link, OnStamped
 from bus.process import stop_escalating
 from bus.session import connect_retry, free_port
@@ -279,10 +280,14 @@ class _Launch:
             self.root = os.getpid()  # the bare processes are the bench's own children
             plan = self.bc.plan.dump(self.bc.path.with_suffix(".plan.json"))
             endpoint = f"tcp/127.0.0.1:{free_port()}"
-            tail = [str(plan), "--connect", endpoint, "--run-id", self.run_id,
-                    *(x for x in self.side.flags if x != "--listen")]
-            world = [*BARE, "world", *tail, *(["--replay", str(replay)] if replay else [])]
-            agents = [[*BARE, "agent", *tail, "--id", str(i)] for i in self.bc.plan.ids]
+            flags = [x for x in self.side.flags if x != "--listen"]
+
+            def bare(role: str, i: int = 0) -> list[str]:
+                args = RoleArgs(endpoint=endpoint, run_id=self.run_id, id=i, input=str(plan))
+                return [*BARE, role, *args.argv(), *flags]
+
+            world = [*bare("world"), *(["--replay", str(replay)] if replay else [])]
+            agents = [bare("agent", i) for i in self.bc.plan.ids]
             self.later = [(a, False) for a in agents]
             if "--listen" in self.side.flags:
                 self.others = {self.root: "bench (observer)"}

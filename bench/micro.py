@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bus.cmdline import RoleArgs
 from bus.link import Link
 from bus.process import stop_escalating
 from bus.session import free_port
@@ -98,8 +99,9 @@ def _zenoh_costs(payload: bytes) -> dict[str, float]:
         router.subscribe(ECHO_BACK, lambda key, b: got.set())
         ping = router.publisher(ECHO_PING, block=False)
         for handoff in HANDOFFS:
-            child = subprocess.Popen([*BARE, "echo", "-", "--connect", ep, "--run-id", "-",
-                                      "--handoff", handoff], stdout=subprocess.PIPE,
+            echo = RoleArgs(endpoint=ep, run_id="-", input="-")
+            child = subprocess.Popen([*BARE, "echo", *echo.argv(), "--handoff", handoff],
+                                     stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, cwd=ROOT)
             try:  # the echo's token is declared after its subscriber
                 router.await_tokens(ECHO_ALIVE, bool, 20)

@@ -2,7 +2,7 @@
 
 ``python -m agents CONFIG --connect tcp/10.0.0.5:7447 --run-id lab1 --id 3`` (or
 ``swarm agent ...``) parses the arguments every role takes
-(:func:`bus.process.add_role_arguments`) plus the role's own, loads the
+(:class:`bus.cmdline.RoleArgs`) plus the role's own, loads the
 config (every problem one ``error:`` line), opens the :class:`~bus.role.Role` and runs the
 role's body with it. A user mistake is one line and exit code 1, never a traceback.
 """
@@ -11,29 +11,26 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
-import os
 import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
+from swarm.config.argtypes import CONFIG_HELP, output_problem, run_id
 from swarm.config.model import Config, ConfigError, Mode, read_config
-from swarm.wire.keys import Member, run_id_problem
 
 from .access import AccessError
+from .cmdline import RoleArgs
 from .priority import realtime_priority
-from .process import CONFIG_HELP, RUN_ID_HELP, add_role_arguments
-from .role import Role, RoleArgs
+from .role import Role
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["CONFIG_DIGEST_FILE", "CONFIG_HELP", "RUN_ID_HELP", "Member", "checked_config",
-           "config_or_report", "format_members",
-           "number_above", "output_problem", "parse_members", "role_main", "run_id",
+__all__ = ["CONFIG_DIGEST_FILE", "RoleBody", "checked_config", "config_or_report", "role_main",
            "tick_path_priority"]
 
 
 RoleBody = Callable[[Role, argparse.Namespace], int]
+"""A role's body: its opened :class:`~bus.role.Role` and its parsed arguments -> exit code."""
 
 _OUTPUTS = ("output", "trajectory")
 """The arguments naming a file a role writes (the recorder's log, a trajectory): checked
@@ -83,71 +80,6 @@ def _run_digest(args: argparse.Namespace) -> str | None:
     return None
 
 
-def number_above(low: float, kind: type[int] | type[float], *,
-                 inclusive: bool = False) -> Callable[[str], float]:
-    """An argparse type: a finite number (``kind``) above ``low`` (or equal, with
-    ``inclusive``)."""
-    def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text} is not a finite number")
-        if value < low or (value == low and not inclusive):
-            raise argparse.ArgumentTypeError(
-                f"{text} must be {'at least' if inclusive else 'above'} {low:g}")
-        return value
-    return parse
-
-
-def run_id(text: str) -> str:
-    """An argparse type: a run id (:func:`swarm.wire.keys.run_id_problem`)."""
-    if (problem := run_id_problem(text)) is not None:
-        raise argparse.ArgumentTypeError(problem)
-    return text
-
-
-def _same(a: Path, b: Path) -> bool:
-    if a.exists() and b.exists():
-        return os.path.samefile(a, b)
-    return a.resolve() == b.resolve()
-
-
-def output_problem(path: Path, inputs: dict[str, str | Path | None]) -> str | None:
-    """Why a command may not write ``path`` (None if it may): it is one of its ``inputs``
-    (what -> path; None: not given), or its directory does not exist (it is not made)."""
-    for what, given in inputs.items():
-        if given is not None and _same(path, Path(given)):
-            return f"{path}: is the {what} ({given}); write the output elsewhere"
-    parent = path.parent
-    if not parent.is_dir():
-        return f"{path}: cannot write: its directory {parent} does not exist"
-    return None
-
-
-def parse_members(text: str) -> list[Member]:
-    """``"recorder:0,leader:0,agent:1-3"`` -> [(recorder, 0), (leader, 0), (agent, 1), ...];
-    a name without ids means id 0. Raises ValueError naming the bad item."""
-    out: list[Member] = []
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        name, _, ids = item.partition(":")
-        lo, _, hi = (ids or "0").partition("-")
-        try:
-            first, last = int(lo), int(hi or lo)
-        except ValueError:
-            raise ValueError(f"{item!r}: ids must be N or N-M") from None
-        if not name or last < first:
-            raise ValueError(f"{item!r}: expected ROLE[:N[-M]]")
-        out += [(name, i) for i in range(first, last + 1)]
-    return out
-
-
-def format_members(members: Iterable[Member]) -> str:
-    """The inverse of :func:`parse_members` (one item per member)."""
-    return ",".join(f"{name}:{i}" for name, i in members)
-
-
 def tick_path_priority(cfg: Config, who: str) -> None:
     """In a realtime run, ``SCHED_FIFO`` at ``[realtime] priority`` for a process on the tick
     path (a world, an agent, the leader, a standalone router: :mod:`bus.priority`), ``who``
@@ -160,11 +92,8 @@ def tick_path_priority(cfg: Config, who: str) -> None:
 
 def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"swarm {name}", description=description)
-    add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id,
-                       session=True)
-    p.add_argument("--config-sha256", metavar="HEX",
-                   help="refuse to join unless the config's bytes have this SHA-256 (swarm up "
-                        "gives every role the one it checked)")
+    RoleArgs.add_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id,
+                           session=True)
     return p
 
 
@@ -202,11 +131,7 @@ def role_main(
     if checked is None:
         return 1
     cfg, args.config_bytes = checked
-    role_args = RoleArgs(endpoint=args.connect, run_id=args.run_id,
-                         zenoh_config_file=args.zenoh_config, credentials=args.credentials,
-                         certs=args.certs, router=args.router,
-                         connect_timeout=args.connect_timeout,
-                         parent_pid=args.parent_pid, death_signal=args.death_signal)
+    role_args = RoleArgs.of(args)
     if tick_path:
         tick_path_priority(cfg, f"{name} {args.id}")
     with ExitStack() as stack:

@@ -1,8 +1,5 @@
 """A role process's plumbing, and its launcher's: what needs neither a config nor Zenoh.
 
-- :func:`add_role_arguments`: the one command line of a role process (``--connect``,
-  ``--run-id``, ``--id``, the death signal its launcher asks for, and how its session
-  reaches the run: ``--router``, ``--credentials``, ``--certs``, ...);
 - :func:`die_with_parent`: the kernel's signal to the process when its launcher dies;
 - :func:`stop_on_signals`: SIGINT and SIGTERM only set a stop flag, which the loop checks;
 - :func:`stop_escalating`: how a launcher stops its children — SIGINT, then SIGTERM, then
@@ -10,14 +7,12 @@
 
 The roles (through :mod:`bus.args` and :class:`bus.role.Role`), ``swarm up`` and the
 benchmark, its bare-Zenoh baseline included, all use these; this module imports only the
-standard library, so the baseline stays bare. The baseline takes the command line without
-the session's options (``session=False``): it opens its own plain Zenoh session, with no
-credentials, certificates or router settings.
+standard library, so the baseline stays bare. The command line itself is
+:class:`bus.cmdline.RoleArgs`.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import ctypes
 import os
@@ -29,56 +24,17 @@ import time
 from collections.abc import Callable, Sequence
 from types import FrameType
 
-__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "STOP_STEPS", "add_role_arguments", "die_with_parent",
-           "stop_escalating", "stop_on_signals"]
+__all__ = ["RECORDER_FINISH", "STOP_STEPS", "die_with_parent", "stop_escalating",
+           "stop_on_signals"]
 
 _PR_SET_PDEATHSIG = 1
 
 STOP_STEPS = ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0))
 """The stop escalation: each signal, then how long to wait for it (seconds)."""
 
-
-def _signal(name: str) -> signal.Signals:
-    try:
-        return signal.Signals[name if name.startswith("SIG") else f"SIG{name}"]
-    except KeyError:
-        raise argparse.ArgumentTypeError(f"unknown signal {name!r}") from None
-
-
-CONFIG_HELP = "the run's TOML config (swarm check validates it)"
-RUN_ID_HELP = "the run's id: its keys live under swarm/<run-id>/"
-
-
-def add_role_arguments(p: argparse.ArgumentParser, *, first: str = "config",
-                       first_help: str | None = None,
-                       id_help: str = "this instance's id (0: a run has one)",
-                       run_id_type: Callable[[str], str] = str,
-                       death_signal: signal.Signals = signal.SIGKILL,
-                       session: bool = False) -> None:
-    """The arguments every role process takes: its input (``first``), where the run is, which
-    instance it is, (hidden: the launcher's) whom to die with and by which signal, and with
-    ``session`` how its session joins the run (what :class:`bus.role.RoleArgs` holds)."""
-    p.add_argument(first, help=first_help)
-    p.add_argument("--connect", required=True, metavar="ENDPOINT",
-                   help="Zenoh endpoint of the run's router, e.g. tcp/127.0.0.1:7447")
-    p.add_argument("--run-id", required=True, type=run_id_type, help=RUN_ID_HELP)
-    p.add_argument("--id", type=int, default=0, help=id_help)
-    p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--death-signal", type=_signal, default=death_signal, help=argparse.SUPPRESS)
-    if not session:
-        return
-    p.add_argument("--zenoh-config", metavar="FILE",
-                   help="a Zenoh config file (json5), the config's [zenoh] table applied on top")
-    p.add_argument("--certs", metavar="DIR",
-                   help="the run's certificates (`swarm certs`): mutual TLS with the router")
-    p.add_argument("--credentials", metavar="FILE",
-                   help="this role's user/password for the run's router (a file only its "
-                        "owner can read; `swarm up` makes one per role)")
-    p.add_argument("--router", metavar="FILE",
-                   help="be the run's router, listening on the --connect endpoint, with the "
-                        "Zenoh settings in FILE (JSON; `swarm up` writes it)")
-    p.add_argument("--connect-timeout", type=float, default=0.0, metavar="S",
-                   help="keep trying to reach the router for S seconds (default: fail at once)")
+RECORDER_FINISH = 30.0
+"""Seconds the run's clock and its launcher give the recorder, after the final clock, to
+finish its file before they stop waiting for it."""
 
 
 def die_with_parent(parent_pid: int, sig: signal.Signals = signal.SIGKILL) -> None:

@@ -38,34 +38,15 @@ from swarm.wire.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
 from .closing import Closing
+from .cmdline import RoleArgs
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 from .process import die_with_parent, stop_on_signals
 from .session import connect_retry, read_settings
 
-__all__ = ["OnRaw", "Publisher", "Refusal", "Role", "RoleArgs"]
+__all__ = ["OnRaw", "Publisher", "Refusal", "Role"]
 
 M = TypeVar("M", bound=Message)
-
-
-@dataclass(frozen=True)
-class RoleArgs:
-    """Where a role process finds its run (the arguments every role takes)."""
-
-    endpoint: str
-    run_id: str
-    zenoh_config_file: str | None = None
-    credentials: str | None = None
-    """This role's user and password for the run's router (a 0600 file, bus.access)."""
-    certs: str | None = None
-    """The run's certificates directory: mutual TLS, this role by its own certificate."""
-    router: str | None = None
-    """Be the run's router, listening on ``endpoint``, with the Zenoh settings in this JSON
-    file (who may connect, the access rules: written by ``swarm up``)."""
-    connect_timeout: float = 0.0
-    """Keep trying to reach the router for this long (0: fail at once)."""
-    parent_pid: int | None = None
-    death_signal: signal.Signals = signal.SIGKILL
 
 
 @dataclass

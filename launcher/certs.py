@@ -21,7 +21,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from bus.access import CA_FILE, ROUTER, cert_files, username, write_private
-from bus.args import Member
+from swarm.wire.keys import Member
 
 __all__ = ["write_certs"]
 

@@ -11,9 +11,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
+from bus.args import config_or_report
 from launcher.ros2_cli import register_ros2_commands
 from runlog.cli import register_log_commands
+from swarm.config.argtypes import CONFIG_HELP, number_above, output_problem
 from sweep.cli import register_sweep_command
 
 from .registry import role_named

@@ -17,10 +17,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from bus.args import CONFIG_HELP, config_or_report, number_above
+from bus.args import config_or_report
 from bus.ros2_graph import Endpoint, GraphReader, qos_text
 from bus.ros2_preflight import nodes_seen, readiness
 from bus.session import SessionError
+from swarm.config.argtypes import CONFIG_HELP, number_above
 from swarm.config.model import Config
 from swarm.config.ros2 import PlantKind
 

@@ -18,19 +18,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bus.access import AccessError
-from bus.args import (
-    CONFIG_DIGEST_FILE,
+from bus.args import CONFIG_DIGEST_FILE, checked_config, config_or_report, tick_path_priority
+from bus.session import SessionError, zenoh_config
+from swarm.config.argtypes import (
     CONFIG_HELP,
     RUN_ID_HELP,
-    checked_config,
-    config_or_report,
     number_above,
     output_problem,
     parse_members,
     run_id,
-    tick_path_priority,
 )
-from bus.session import SessionError, zenoh_config
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from bus.access import acl, dictionary, new_credentials, router_auth, tls_router, username
-from bus.args import Member
 from swarm.config.model import Config
+from swarm.wire.keys import Member
 
 from .registry import RoleSpec
 

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bus.args import number_above, run_id
+from swarm.config.argtypes import number_above, run_id
 
 from .logfile import LogError
 

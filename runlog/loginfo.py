@@ -6,9 +6,9 @@ import re
 from datetime import UTC, datetime
 from pathlib import Path
 
-from bus.args import output_problem
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing
+from swarm.config.argtypes import output_problem
 from swarm.config.model import Config, Mode
 from swarm.config.ros2 import PlantKind
 from swarm.wire.codec import decode, decode_any

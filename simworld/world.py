@@ -10,9 +10,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from bus.args import parse_members, role_main
+from bus.args import role_main
+from bus.process import RECORDER_FINISH
 from bus.role import Role
 from bus.session import SessionError
+from swarm.config.argtypes import parse_members
 from swarm.config.model import Mode
 from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import NoStates, TrajectoryBuilder
@@ -24,7 +26,6 @@ from .tick import TickServer
 
 __all__ = ["add_clock_arguments", "main", "run_clock", "run_world"]
 
-_RECORDER_FINISH = 30.0
 """Seconds a clock waits at the end for the run's recorders to finish their logs."""
 
 
@@ -64,14 +65,14 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
 
 def _await_recorders(role: Role, ids: set[int]) -> None:
     """After the final clock, until the run's recorders have finished their logs (their
-    tokens gone; at most ``_RECORDER_FINISH`` s): on one host this session is the run's
+    tokens gone; at most ``bus.process.RECORDER_FINISH`` s): on one host this session is the run's
     router, and closing it would cut a recorder off while the run's last messages are still
     on their way to it, every member seemingly leaving the run in its log."""
     if not ids or role.stopping.is_set():
         return
     tokens = {role.keys.alive("recorder", i) for i in ids}
     role.link.await_tokens(role.keys.alive_all("recorder"), lambda alive: not alive & tokens,
-                           _RECORDER_FINISH, role.stopping.is_set)
+                           RECORDER_FINISH, role.stopping.is_set)
 
 
 def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:

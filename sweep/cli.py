@@ -10,7 +10,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from bus.args import number_above
+from swarm.config.argtypes import number_above
 
 from .grid import Field, SweepError, parse_set
 

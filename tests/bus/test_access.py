@@ -36,10 +36,9 @@ from bus.access import (
     router_auth,
     username,
 )
-from bus.args import Member
 from bus.session import SessionError, free_port, open_session, zenoh_config
 from swarm.config.model import Config, load_config
-from swarm.wire.keys import Keys
+from swarm.wire.keys import Keys, Member
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
 RUN = "acl-test"
