@@ -86,6 +86,26 @@ class Refusal(StrEnum):
     """A tick beyond the run's last."""
 
 
+class _Since:
+    """One report's worth of refusals: those counted since the last report, at most one
+    report every :data:`REFUSALS_EVERY` seconds (a flood is a few lines a second)."""
+
+    def __init__(self) -> None:
+        self._seen: Counter[tuple[str, Refusal]] = Counter()
+        self._at = -REFUSALS_EVERY
+
+    def take(self, refusals: Counter[tuple[str, Refusal]], now: float,
+             force: bool = False) -> Counter[tuple[str, Refusal]]:
+        """The refusals new since the last take that returned any (none while the last
+        report is too recent, unless ``force``). Called under the role's refusal lock."""
+        if not force and now - self._at < REFUSALS_EVERY:
+            return Counter()
+        new = refusals - self._seen
+        if new:
+            self._seen, self._at = refusals.copy(), now
+        return new
+
+
 class _Refused(Exception):
     def __init__(self, reason: Refusal, detail: str) -> None:
         super().__init__(detail)
@@ -112,10 +132,8 @@ class Role(Closing):
         self.refusals: Counter[tuple[str, Refusal]] = Counter()
         """Refused payloads by (topic, reason)."""
         self._last_detail: dict[tuple[str, Refusal], str] = {}
-        self._logged: Counter[tuple[str, Refusal]] = Counter()
-        self._logged_at = -REFUSALS_EVERY
-        self._reported: Counter[tuple[str, Refusal]] = Counter()
-        self._reported_at = -REFUSALS_EVERY
+        self._logged = _Since()
+        self._reported = _Since()
         self._bad_lock = threading.Lock()
         self.faults = Faults(cfg, name, rid)
         """The config's faults this role injects (drop, delay, partition)."""
@@ -235,16 +253,11 @@ class Role(Closing):
     def log_refusals(self, out: IO[str] | None = None, *, force: bool = False) -> None:
         """Print the refusals since the last report, one line per (topic, reason) with its
         count and latest detail, at most every REFUSALS_EVERY seconds (``force``: now)."""
-        now = time.monotonic()
-        if not force and now - self._logged_at < REFUSALS_EVERY:
-            return
         with self._bad_lock:
-            new = self.refusals - self._logged
-            if not new:
-                return
-            self._logged = self.refusals.copy()
+            new = self._logged.take(self.refusals, time.monotonic(), force)
             detail = {k: self._last_detail[k] for k in new}
-        self._logged_at = now
+        if not new:
+            return
         out = sys.stderr if out is None else out
         lines = new.most_common()
         for (topic, reason), n in lines[:_REFUSAL_LINES]:
@@ -283,17 +296,10 @@ class Role(Closing):
         """Publish one ``malformed`` event per (key, reason) refused since the last report,
         with how many and the latest one's detail, at most every :data:`REFUSALS_EVERY`
         seconds: a flood of forgeries is a few events a second, not one per payload."""
-        now = time.monotonic()
         with self._bad_lock:
-            if now - self._reported_at < REFUSALS_EVERY:
-                return
-            new = self.refusals - self._reported
-            if not new:
-                return
-            self._reported = self.refusals.copy()
+            new = self._reported.take(self.refusals, time.monotonic())
             details = [(n, self._last_detail[key]) for key in self.refusals
                        if (n := new[key])]  # in the order they were first refused
-        self._reported_at = now
         for n, detail in details:
             self.event(EventKind.MALFORMED, tick, t,
                        detail=detail if n == 1 else f"{n} refused like this: {detail}")

@@ -17,7 +17,7 @@ from bus.testing import LoopbackBus
 from swarm.config.model import Config, parse_config
 from swarm.wire import codec
 from swarm.wire.keys import Keys
-from swarm.wire.messages import Message, Pose, WorldClock
+from swarm.wire.messages import Event, EventKind, Message, Pose, WorldClock
 
 KEYS = Keys("t")
 
@@ -111,3 +111,26 @@ def test_the_raw_subscription_passes_the_same_fault_gates(paper_dict: dict[str, 
         bus.put(KEYS.pose((0, 0), 3), _pose(3, round(t / cfg.run.dt), t))
     assert [msg.t for _, msg, _ in heard.raw if msg is not None] == [0.5, 2.5]
     assert [msg.t for msg in heard.typed] == [0.5, 2.5]
+
+
+def test_refusals_are_published_as_events_at_most_once_a_second_apart_from_the_log(
+        paper_dict: dict[str, Any]):
+    cfg = _config(paper_dict)
+    bus = LoopbackBus()
+    role = Role("agent", 1, cfg, KEYS, bus.link())
+    role.subscribe(KEYS.all_poses, Pose, lambda _: None)
+    events: list[Event] = []
+    bus.link().subscribe(KEYS.event("agent", 1),
+                         lambda key, payload: events.append(codec.decode(Event, payload, key)))
+    for tick in range(60):
+        bus.put(KEYS.pose((0, 0), 2), _pose(3, tick))
+    role.report_malformed(5, 0.5)
+    assert [(e.kind, e.tick, e.detail) for e in events] == [
+        (EventKind.MALFORMED, 5, "60 refused like this: pose/0/0/2: Pose of id 3 on the key "
+                                 "of id 2")]
+    bus.put(KEYS.pose((0, 0), 2), _pose(3, 61))
+    role.report_malformed(6, 0.6)  # within the second: nothing more
+    assert len(events) == 1
+    out = io.StringIO()
+    role.log_refusals(out)  # the log has its own report: all 61, not only what is new
+    assert out.getvalue().startswith("agent 1: refused 61 on pose/0/0/2 (wrong id")
