@@ -79,6 +79,8 @@ def header(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], di
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m bench``: run the sections asked for, print the tables, write the JSON; the exit
+    code."""
     ap = _parser()
     args = ap.parse_args(argv)
     only = {s.strip() for s in args.only.split(",") if s.strip()} - (

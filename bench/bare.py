@@ -10,30 +10,20 @@ session the benchmark opens (or, ``--listen``, of the bare world's), as ``swarm 
 ``PLAN`` is the run's :class:`BarePlan` (JSON, derived from the validated config by the
 harness); ``echo`` is :mod:`bench.micro`'s round-trip probe of one thread hand-over.
 
-The pattern per tick k, on the runtime's keys: the world puts ``world/clock`` (k) and
-``robot/<i>/state`` (k); in lockstep it waits for every ``robot/<i>/cmd`` (k), in realtime it
-paces ticks at ``dt / time_scale`` wall seconds. Agent i, on state(k), moves its cell
-subscriptions (``CellTracker``), puts ``pose/<cx>/<cy>/<i>`` (k), waits in lockstep for the
-pose(k) of exactly the peers the runtime waits for (``must_wait``), then puts its cmd(k);
-in realtime it decimates to ``control_rate`` and answers at once. With ``--replay`` the
-world publishes a recorded runtime trajectory's poses, so the agents cross the same cells and
-wait for the same peers as in that run. Threads are the runtime's: callbacks decode and
-store under one condition, the main thread waits and publishes.
+The pattern per tick k is the runtime's, on its keys: the world puts the clock and every
+state, in lockstep waits for every command; each agent moves its cell subscriptions, puts its
+pose, in lockstep waits for exactly the peers the runtime waits for (``must_wait``), then
+puts its command (realtime: decimated to ``control_rate``). ``--replay`` publishes a
+recorded run's poses, so the agents cross the same cells. Callbacks store under one
+condition; the main thread waits and publishes.
 
-What it must not share with the product, and why: it is the yardstick the runtime's cost is
-measured against, so nothing that costs per message or per tick in the runtime may run here
-too — no :class:`bus.role.Role` (typed messages, admission checks, fault gates, refusal
-counts), no :class:`bus.link.Link` on the tick path (its variants need Zenoh options
-``Link`` does not offer: express, callbacks on Zenoh's thread, peer mode), no pydantic
-config, no numpy, no control law, no events or status messages, no recorder. Payloads are
-the codec's encoding of plain dicts with the messages' fields (the same sizes), decoded
-unchecked. What it does share is what fixes the pattern itself, so that both sides move the
-same bytes on the same keys: the keys (``swarm.wire.keys``), the cell geometry
-(``swarm.wire.cells``), the codec, the session settings (``bus.session``), the wait for the
-agents' tokens (``Link.await_tokens``) and the role command line, death signal and stop
-(``bus.cmdline``, ``bus.process``: the same as every role's, but ``PLAN`` where a role takes
-its config, and SIGTERM as its death signal). None of them loads pydantic or numpy (a test
-checks it).
+It is the yardstick the runtime's cost is measured against, so nothing that costs per
+message or per tick in the runtime runs here: no ``Role``, no ``Link`` on the tick path (its
+variants need Zenoh options ``Link`` lacks), no pydantic, no numpy, no law, no events, no
+recorder; payloads are plain dicts of the messages' fields, decoded unchecked. It shares only
+what fixes the pattern: the keys, the cells, the codec, the session settings, the token wait
+and the role command line (``bus.cmdline``, ``bus.process``). None of them loads pydantic or
+numpy (a test checks it).
 """
 
 from __future__ import annotations
@@ -95,11 +85,13 @@ class BarePlan:
     peer_timeout: float
 
     def dump(self, path: Path) -> Path:
+        """Write the plan as JSON to ``path`` (what the bare processes load); ``path``."""
         path.write_text(json.dumps(asdict(self)))
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> BarePlan:
+        """The plan :meth:`dump` wrote."""
         raw = json.loads(Path(path).read_text())
         starts = {int(i): (float(s[0]), float(s[1]), float(s[2]))
                   for i, s in raw.pop("starts").items()}
@@ -116,22 +108,28 @@ class Net:
             self._kw["congestion_control"] = zenoh.CongestionControl.BLOCK
 
     def publisher(self, key: str) -> zenoh.Publisher:
+        """A publisher on ``key`` with this variant's options."""
         return self.session.declare_publisher(key, **self._kw)
 
     def put(self, key: str, payload: bytes) -> None:
+        """One put on ``key`` with this variant's options (no declared publisher)."""
         self.session.put(key, payload, **self._kw)
 
     def subscribe(self, key: str, fn: OnSample) -> zenoh.Subscriber[None]:
+        """A subscriber on ``key``; ``--direct``: its callback on Zenoh's own thread."""
         if self.args.direct:
             return self.session.declare_subscriber(key, zenoh.handlers.Callback(
                 fn, indirect=False))
         return self.session.declare_subscriber(key, fn)
 
     def token(self, key: str) -> zenoh.LivelinessToken:
+        """A liveliness token on ``key``."""
         return self.session.liveliness().declare_token(key)
 
 
 def run_world(plan: BarePlan, net: Net, keys: Keys, stop: threading.Event) -> Json:
+    """The bare world's loop: clock and states each tick, in lockstep waiting for every command;
+    its figures."""
     ids, replay = plan.ids, net.args.replay
     # JSON [[[x, y, theta] per robot in id order] per tick], read before tick 0
     poses = decode_any(Path(replay).read_bytes()) if replay else [[list(plan.starts[i])
@@ -223,6 +221,8 @@ class _Inbox:
 
 
 def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Event) -> Json:
+    """Bare agent ``me``'s loop: on each state its pose under its cell, in lockstep the wait for
+    the peers the runtime waits for, then its command; its figures."""
     ib = _Inbox(me)
     tracker = CellTracker(plan.cell_size, *plan.starts[me][:2])
     starts = {j: (s[0], s[1]) for j, s in plan.starts.items() if j != me}
@@ -346,6 +346,7 @@ def run_echo(session: zenoh.Session, handoff: str, stop: threading.Event) -> Jso
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m bench.bare ROLE ...``: one bare process; prints its ``RESULT`` line."""
     ap = argparse.ArgumentParser(prog="python -m bench.bare",
                                  description=(__doc__ or "").split("\n", 1)[0])
     ap.add_argument("role", choices=["world", "agent", "echo"])

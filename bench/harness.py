@@ -136,6 +136,8 @@ class Quiet:
     log: list[float] = field(default_factory=list)  # the load (cores) before each run
 
     def wait(self) -> None:
+        """Wait (up to ``max_wait``) until the machine's other work has quietened, so a run is not
+        measured in another's wake."""
         until = time.monotonic() + self.max_wait
         while True:
             busy = psutil.cpu_percent(interval=0.5) / 100 * (os.cpu_count() or 1)

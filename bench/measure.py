@@ -69,6 +69,8 @@ class Heard:
 
     @property
     def router_stamped(self) -> bool:
+        """Every message heard carries the router's timestamp (the latency figures can be on its
+        clock)."""
         return bool(self.raw) and all(x[3] is not None for x in self.raw)
 
     def messages(self, router: bool = False) -> list[tuple[float, Json]]:
@@ -108,6 +110,8 @@ def final_clock(clock: Heard) -> float | None:
 
 @dataclass(frozen=True)
 class ProcCpu:
+    """One process's CPU time at a snapshot: its role, user + system s, system s, by thread
+    group."""
     role: str
     cpu: float  # user + sys s
     sys: float
@@ -116,6 +120,7 @@ class ProcCpu:
 
 @dataclass(frozen=True)
 class CpuSnapshot:
+    """Every role process's CPU time, and the machine's, at one moment."""
     t: float
     procs: dict[int, ProcCpu]
     system_busy: float  # CPU s the whole machine has been busy
@@ -154,6 +159,7 @@ def cpu_snapshot(pids: Pids) -> CpuSnapshot:
 
 
 def cpu_per_tick(a: CpuSnapshot, b: CpuSnapshot, ticks: int) -> CpuUsage | None:
+    """CPU ms per tick by role between two snapshots ``ticks`` apart (None for no ticks)."""
     if ticks <= 0:
         return None
     roles: dict[str, float] = defaultdict(float)

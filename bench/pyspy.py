@@ -40,6 +40,8 @@ def _short(frame: str) -> str:
 
 
 def summarize_raw(path: Path, seconds: float, rate: int, top: int = 14) -> PySpySummary:
+    """A py-spy raw profile as the functions that held the most samples (self and inclusive) and
+    the busy fraction of one core."""
     selfc, incl, threads = Counter[str](), Counter[str](), Counter[str]()
     for line in path.read_text().splitlines():
         stack, _, count = line.rpartition(" ")

@@ -25,10 +25,12 @@ _ENTRY = re.compile(r"(_run_code|_run_module|<module>|main|cmd_|_run_role|Thread
 
 
 def write_json(r: Report, path: Path) -> None:
+    """The report as JSON at ``path`` (the keys tests/bench/test_keys.py pins)."""
     path.write_text(json.dumps(dataclasses.asdict(r), indent=1, default=str))
 
 
 def f(v: Any, nd: int = 1) -> str:
+    """A figure for a table cell: ``-`` for none, a float to ``nd`` decimals."""
     return "-" if v is None else f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
@@ -162,6 +164,7 @@ def _profiled(which: str, p: Profiled | None) -> None:
 
 
 def print_report(r: Report) -> None:
+    """The report's tables on stdout, section by section, with the targets' verdicts."""
     if load := r.machine.get("load_processes"):
         print(f"machine made busy: {load} CPU-bound processes ran throughout (--load)")
     if (m := r.main) is not None:

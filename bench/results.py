@@ -29,6 +29,7 @@ class CpuUsage:
 
 @dataclass(frozen=True)
 class RoleMemory:
+    """Resident memory of one role's processes: how many, the mean and the largest, MB."""
     n: int
     rss_mb_mean: float
     rss_mb_max: float
@@ -54,6 +55,7 @@ class LatencyStats:
 
 @dataclass(frozen=True)
 class Latency:
+    """State → command latency: on the router's stamps, and at the observer's callbacks."""
     router: LatencyStats  # timed by the router's stamps (the primary figure)
     arrival: LatencyStats  # the same pairs timed at the observer's callbacks
 
@@ -81,12 +83,14 @@ class Received:
 
 @dataclass(frozen=True)
 class Phase:
+    """One phase of a tick's work: p50 and mean, µs."""
     p50_us: float | None
     mean_us: float
 
 
 @dataclass
 class PySpySummary:
+    """A py-spy profile of one process, summarised."""
     samples: int
     busy_fraction_of_one_core: float | None  # samples holding the GIL / (s x rate)
     threads: dict[str, int]
@@ -124,10 +128,12 @@ class SimRow:
 
     @property
     def command_rate(self) -> float | None:
+        """Robot-steps per second of the whole ``swarm sim`` command (None when not run)."""
         return self.robot_steps / self.command_s if self.command_s else None
 
     @property
     def inproc_rate(self) -> float | None:
+        """Robot-steps per second of the simulation alone, in process (None when not run)."""
         return self.robot_steps / self.inproc_sim_s if self.inproc_sim_s else None
 
 
@@ -193,6 +199,7 @@ class LockstepRow:
 
 @dataclass
 class RealtimeResult:
+    """One realtime run: its size and rates, and the control timing measured."""
     N: int
     control_rate_hz: float
     dt: float
@@ -216,6 +223,7 @@ class RealtimeResult:
 
 @dataclass
 class ProfileResult:
+    """py-spy profiles of the runtime's and the baseline's busiest processes."""
     method: str
     runtime: Profiled | None
     baseline: Profiled | None
@@ -226,6 +234,7 @@ class ProfileResult:
 
 @dataclass(frozen=True)
 class ImportMemory:
+    """What importing one module costs a fresh interpreter: RSS and USS, MB, or why not measured."""
     rss_mb: float | None = None
     uss_mb: float | None = None
     error: str | None = None
@@ -246,6 +255,7 @@ class TargetResult:
 
 @dataclass
 class Report:
+    """Every figure of one ``python -m bench`` run, as written to its JSON."""
     code: dict[str, Any]
     machine: dict[str, Any]
     commands: dict[str, str]

@@ -85,6 +85,7 @@ class Context:
 
     def run(self, bc: BenchConfig, side: Side, tag: str, topics: Sequence[Topic] = (),
             **kw: Any) -> RunResult:
+        """One measured run of ``bc`` by ``side``, in its own work directory ``tag``."""
         return run(bc, side, self.work / tag, topics, quiet=self.quiet, **kw)
 
 

@@ -57,6 +57,7 @@ def measure(jobs: int, duration: float, seeds: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python bench/sweep_speed.py``: a sweep's points per second by worker count."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", default=f"1,{len(os.sched_getaffinity(0))}",
                     help="worker counts to measure, comma-separated")

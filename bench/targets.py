@@ -24,6 +24,7 @@ _OPS = {">=": operator.ge, "<=": operator.le, "<": operator.lt}
 
 @dataclass(frozen=True)
 class Target:
+    """One target of the brief: what is measured, the bound, where its verdict is shown."""
     name: str
     quantity: str  # what is measured, in words
     op: Literal[">=", "<=", "<"]
@@ -37,10 +38,12 @@ class Target:
 
     @property
     def requirement(self) -> str:
+        """The bound in words: ``>= 10 Hz``, ``<= 1.5x baseline``."""
         return (f"{self.op} {self.threshold:g}{'x baseline' if self.ratio_vs_baseline else ''}"
                 f"{self.unit}")
 
     def check(self, r: Report) -> TargetResult | None:
+        """The verdict on this report (None when its section did not run)."""
         v = self.value(r)
         section, _, n = self.where.partition(" N=")
         rows = getattr(r, section)  # did the section run (then a missing figure is a miss)?
@@ -68,6 +71,7 @@ def _main(figure: str) -> Figure:
 
 
 def over(a: float | None, b: float | None) -> float | None:
+    """``a / b``, None when either is missing or zero."""
     return a / b if a and b else None
 
 

@@ -18,22 +18,9 @@ Every member also publishes its own ``event/<role>/<id>`` and declares its own l
 token ``alive/<role>/<id>``, nothing else under ``alive/``. All keys are under
 ``swarm/<run_id>/``: a member of one run has no rights in another run on the same router.
 
-How Zenoh 1.10 applies the rules (measured): a publication must be allowed twice — ``put``
-on *ingress* for the publisher's user and ``put`` on *egress* for each receiver's; a
-subscription needs ``declare_subscriber`` on ingress, and a rule only covers a subscription
-whose key expression it *includes* (``pose/*/*/*`` covers ``pose/3/4/*``, ``robot/1/state``
-does not cover ``robot/*/state``); liveliness needs ``liveliness_token`` on ingress for the
-token's owner, ``declare_liveliness_subscriber`` on ingress and ``liveliness_token`` on
-egress for a watcher (a watcher's history needs no ``liveliness_query``). What is denied is
-dropped silently at the router: the sender's put does not fail, a denied subscription just
-receives nothing. Every member is told of the run's subscriptions (``declare_subscriber``
-on egress for ``swarm/<run_id>/**``): a Zenoh client drops publications for which it knows
-no subscriber, and a rule covers only the declarations whose key expression it includes, so
-anything narrower (say, the keys a member publishes) hides the recorder's ``**`` and the
-agents' ``pose/<cx>/<cy>/*`` from the publishers, which then send nothing (measured). What
-this tells a member is who listens where — not what anyone says.
-The router's own session (the launcher's) is not a remote user: it hears
-what the rules let in and its puts reach only the receivers allowed to hear them.
+Zenoh's rules are subtle (a put is checked on ingress and on egress; a rule covers only the
+key expressions it includes; every member must be told of the run's subscriptions): how
+Zenoh 1.10 applies them, as measured, is in docs/benchmarks.md ("Zenoh's access control").
 
 User names are ``<role>-<id>`` for every role instance (``agent-3``, ``world-0``).
 """
@@ -186,6 +173,7 @@ def client_auth(cred: Credentials) -> dict[str, Any]:
 
 
 def write_private(path: Path, text: str) -> None:
+    """Write ``text`` to a new file only its owner can read (0600); refuses to replace one."""
     try:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except OSError as err:

@@ -13,7 +13,8 @@ class Closing(ABC):
     Link.open(...) as link:`` closes the link however the block is left."""
 
     @abstractmethod
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release what it holds (sessions, subscriptions); once."""
 
     def __enter__(self) -> Self:
         return self

@@ -49,15 +49,18 @@ OnToken = Callable[[str, bool], None]
 class Subscription(Protocol):
     """Anything declared on a link that can be withdrawn: subscriber, token."""
 
-    def undeclare(self) -> None: ...
+    def undeclare(self) -> None:
+        """Withdraw it from the network."""
 
 
 class RawPublisher(Protocol):
     """Puts payload bytes on one key."""
 
-    def put(self, payload: bytes) -> None: ...
+    def put(self, payload: bytes) -> None:
+        """Put one payload."""
 
-    def undeclare(self) -> None: ...
+    def undeclare(self) -> None:
+        """Withdraw the publisher."""
 
 
 class Transport(Protocol):
@@ -65,23 +68,32 @@ class Transport(Protocol):
     :class:`bus.testing.LoopbackLink` in one process for tests."""
 
     @property
-    def zid(self) -> str: ...
+    def zid(self) -> str:
+        """The session's Zenoh id."""
 
-    def publisher(self, key: str, *, block: bool) -> RawPublisher: ...
+    def publisher(self, key: str, *, block: bool) -> RawPublisher:
+        """A publisher on ``key`` (``block``: wait on a full queue rather than drop)."""
 
-    def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription: ...
+    def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
+        """``on_bytes(key, payload)`` for every sample on ``key``."""
 
-    def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription: ...
+    def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription:
+        """As :meth:`subscribe`, with the router's timestamp of each sample."""
 
-    def declare_token(self, key: str) -> Subscription: ...
+    def declare_token(self, key: str) -> Subscription:
+        """A liveliness token on ``key``."""
 
     def watch_tokens(self, key: str, on_token: OnToken, *, history: bool = True
-                     ) -> Subscription: ...
+                     ) -> Subscription:
+        """``on_token(key, alive)`` as tokens under ``key`` come and go (``history``: those alive
+        now too)."""
 
     def await_tokens(self, key: str, want: Callable[[set[str]], bool], timeout: float,
-                     cancelled: Callable[[], bool] = ...) -> bool: ...
+                     cancelled: Callable[[], bool] = ...) -> bool:
+        """Block until ``want(alive tokens)``; False on timeout or when ``cancelled()``."""
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Close the session."""
 
 
 @dataclass
@@ -119,12 +131,15 @@ class Link(Closing):
         return _ZenohPublisher(self._session.declare_publisher(key, congestion_control=cc))
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
+        """``on_bytes(key, payload)`` for every sample on ``key``, on Zenoh's callback thread."""
         def on_sample(sample: zenoh.Sample) -> None:
             on_bytes(str(sample.key_expr), sample.payload.to_bytes())
 
         return self._session.declare_subscriber(key, on_sample)
 
     def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription:
+        """As :meth:`subscribe`, with the router's timestamp of each sample (ns, None if
+        unstamped)."""
         def on_sample(sample: zenoh.Sample) -> None:
             ts = sample.timestamp
             on_stamped(str(sample.key_expr), sample.payload.to_bytes(),
@@ -133,6 +148,7 @@ class Link(Closing):
         return self._session.declare_subscriber(key, on_sample)
 
     def declare_token(self, key: str) -> Subscription:
+        """A liveliness token on ``key``, until undeclared."""
         return self._session.liveliness().declare_token(key)
 
     def watch_tokens(self, key: str, on_token: OnToken, *, history: bool = True) -> Subscription:

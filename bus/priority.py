@@ -2,13 +2,9 @@
 
 On a busy machine the state → command trip is a chain of thread wake-ups in three processes
 (the world's router, the agent's Zenoh and callback threads, its loop, and back), and under
-the OS's normal time-sharing each wake-up may wait behind whatever else is runnable. Measured
-(issue 20, 2 cores, two CPU-bound processes beside an N = 12 run at 50 Hz): most of the
-product's tail was the state waiting to be delivered to the agent (p99 44 ms against 10 ms
-bare) and the command waiting to reach the world's router (43 against 7 ms), not its Python
-work; with the world and the agents under ``SCHED_FIFO`` every wake-up on the tick path runs
-before any time-shared process, and the tail falls below the bare baseline's (p99 116-200 ms
-at normal scheduling -> 4.7-6.3 ms, bare 14.6-18.2 ms; README, "Realtime on a busy machine").
+the OS's normal time-sharing each wake-up may wait behind whatever else is runnable; under
+``SCHED_FIFO`` every wake-up on the tick path runs before any time-shared process
+(measured: docs/benchmarks.md, "Realtime on a busy machine").
 
 A process calls :func:`realtime_priority` before it opens its session: the policy is set on
 each of its threads (one may have started at import: numpy's BLAS), and every thread started

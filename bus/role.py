@@ -57,10 +57,12 @@ class Publisher(Generic[M]):
     _gate: Callable[[Message], bool] | None = None
 
     def put(self, msg: M) -> None:
+        """Encode ``msg`` and put it, unless a fault drops it."""
         if self._gate is None or self._gate(msg):
             self._raw.put(codec.encode(msg))
 
     def undeclare(self) -> None:
+        """Withdraw the publisher."""
         self._raw.undeclare()
 
 
@@ -330,10 +332,12 @@ class Role(Closing):
 
     def event(self, kind: EventKind, tick: int, t: float, peer: int = NO_PEER,
               detail: str = "") -> None:
+        """Publish one of this role's events (``event/<role>/<id>``)."""
         self._events.put(Event(role=self.name, id=self.id, tick=tick, t=t, kind=kind,
                                peer=peer, detail=detail))
 
     def close(self) -> None:
+        """Withdraw the liveliness token and close the session."""
         if self._token is not None:
             self._token.undeclare()
         self.link.close()

@@ -96,6 +96,7 @@ def zenoh_config(
 
 
 def open_session(conf: zenoh.Config) -> zenoh.Session:
+    """A Zenoh session; SessionError with Zenoh's reason when it cannot open."""
     try:
         return zenoh.open(conf)
     except zenoh.ZError as err:

@@ -62,6 +62,8 @@ class _Publisher:
 
 @dataclass
 class LoopbackBus:
+    """An in-process bus: every put delivered synchronously to the matching subscribers, tokens to
+    the matching watchers."""
     lock: threading.RLock = field(default_factory=threading.RLock)
     changed: threading.Condition = field(init=False)
     subs: dict[int, tuple[zenoh.KeyExpr, Callable[..., None]]] = field(default_factory=dict)
@@ -94,6 +96,7 @@ class LoopbackBus:
             return hit
 
     def link(self, zid: str = "loopback") -> LoopbackLink:
+        """A transport on this bus, as a role's session would be."""
         return LoopbackLink(self, zid)
 
     def _declare(self, table: dict[int, tuple[zenoh.KeyExpr, Callable[..., None]]], key: str,
@@ -110,6 +113,8 @@ class LoopbackBus:
             return [cb for expr, cb in table.values() if expr.intersects(ke)]
 
     def put(self, key: str, payload: bytes) -> None:
+        """Deliver ``payload`` on ``key`` to every matching subscriber now (and keep it in
+        :attr:`puts`)."""
         with self.lock:
             self.puts.append((key, payload))
             self.changed.notify_all()
@@ -117,12 +122,14 @@ class LoopbackBus:
             cb(key, payload)
 
     def declare(self, key: str) -> None:
+        """A liveliness token appears on ``key``."""
         with self.lock:
             self.tokens.append(key)
         for cb in self._matching(self.watchers, key):
             cb(key, True)
 
     def withdraw(self, key: str) -> None:
+        """The token on ``key`` goes (its watchers told when the last one does)."""
         with self.lock:
             self.tokens.remove(key)
             gone = key not in self.tokens
@@ -139,9 +146,11 @@ class LoopbackLink:
     zid: str = "loopback"
 
     def publisher(self, key: str, *, block: bool) -> _Publisher:
+        """A publisher putting on the bus (never blocks, never drops)."""
         return _Publisher(self.bus, key)
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
+        """``on_bytes(key, payload)`` for every put on a matching key."""
         return self.bus._declare(self.bus.subs, key, on_bytes)
 
     def subscribe_stamped(self, key: str, on_stamped: OnStamped) -> Subscription:
@@ -149,11 +158,14 @@ class LoopbackLink:
         return self.subscribe(key, lambda k, b: on_stamped(k, b, None))
 
     def declare_token(self, key: str) -> Subscription:
+        """A liveliness token on the bus."""
         self.bus.declare(key)
         return _Token(self.bus, key)
 
     def watch_tokens(self, key: str, on_token: OnToken, *, history: bool = True
                      ) -> Subscription:
+        """``on_token(key, alive)`` as matching tokens come and go (``history``: those there now
+        too)."""
         decl = self.bus._declare(self.bus.watchers, key, on_token)
         if history:
             expr = zenoh.KeyExpr(key)
@@ -165,7 +177,9 @@ class LoopbackLink:
 
     def await_tokens(self, key: str, want: Callable[[set[str]], bool], timeout: float,
                      cancelled: Callable[[], bool] = lambda: False) -> bool:
+        """Block until ``want(alive tokens)``; False on timeout or when ``cancelled()``."""
         return await_tokens(self, key, want, timeout, cancelled)
 
     def close(self) -> None:
+        """Nothing to close in process."""
         pass

@@ -36,6 +36,7 @@ _BIG_TRAJECTORY = 1 << 30
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """``swarm check``: the config validated, one line per problem; its size on success."""
     from swarm.sim.trajectory import trajectory_bytes
 
     cfg = config_or_report(args.config)
@@ -56,6 +57,7 @@ def _megabytes(size: int) -> str:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    """``swarm sim``: the whole closed loop in one process, its trajectory saved and summarised."""
     import time
 
     from swarm.analysis.metrics import format_summary, summarize
@@ -95,6 +97,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
+    """``swarm gen``: a config of N robots at seeded random starts."""
     from swarm.config.generate import GenerateError, generate_config
 
     if args.groups > args.n:
@@ -170,6 +173,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``swarm ...``: a role command (``swarm agent ...``) or a subcommand; the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     spec = role_named(argv[0]) if argv else None
     if spec is not None:

@@ -38,6 +38,7 @@ class RunDir:
 
     @property
     def path(self) -> Path:
+        """The lock file, ``<out>/lock``."""
         return self.out / LOCK_NAME
 
     def _lock(self, fd: int) -> None:

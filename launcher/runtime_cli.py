@@ -59,6 +59,7 @@ def _port(text: str) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    """``swarm up``: the config checked, then the run (:func:`launcher.up.up`)."""
     from .up import LaunchError, UpOptions, up
 
     checked = _run_config(args)
@@ -158,6 +159,7 @@ def _run_dir_problem(out: Path, args: argparse.Namespace, run_dir: RunDir) -> st
 
 
 def cmd_acl(args: argparse.Namespace) -> int:
+    """``swarm acl``: the run's access rules, as a standalone zenohd takes them."""
     from bus.access import acl_json5
 
     from .secrets import members, plan_of, profiles
@@ -206,6 +208,7 @@ def _make_run_files(args: argparse.Namespace, what: str,
 
 
 def cmd_secrets(args: argparse.Namespace) -> int:
+    """``swarm secrets``: a run's credentials, for runs across hosts."""
     from .secrets import members, write_secrets
 
     def write(plan: Plan, out: Path) -> str:
@@ -217,6 +220,7 @@ def cmd_secrets(args: argparse.Namespace) -> int:
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
+    """``swarm certs``: a run's CA and per-member certificates (mutual TLS)."""
     from .certs import write_certs
     from .secrets import members
 
@@ -229,6 +233,7 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 
 def cmd_router(args: argparse.Namespace) -> int:
+    """``swarm router``: a standalone router for a run across hosts, only its members let in."""
     from bus.link import Link
 
     from .secrets import plan_of, router_overrides
@@ -264,6 +269,7 @@ def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
 
 
 def register_runtime_commands(add: Callable[..., Any]) -> None:
+    """Add ``up``, ``acl``, ``secrets``, ``certs`` and ``router`` through ``add``."""
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config", help=CONFIG_HELP)
     sp.add_argument("--out", type=Path, metavar="DIR",

@@ -50,6 +50,7 @@ def profiles(plan: Plan) -> dict[str, str]:
 
 
 def credentials_file(directory: Path, member: Member) -> Path:
+    """Where ``member``'s credentials are in a secrets ``directory``."""
     return directory / f"{username(*member)}.json"
 
 

@@ -140,6 +140,11 @@ def plant_metadata(cfg: Config) -> dict[str, str]:
 
 
 class Recording:
+    """One run's log as it is recorded: each sample heard (with its key, payload and stamp)
+    written to the MCAP file with the channels derived from it, counted, and with
+    ``keep_trajectory`` kept for the run's trajectory; no Zenoh, no threads (the recorder
+    role feeds it)."""
+
     def __init__(
         self,
         writer: LogWriter,

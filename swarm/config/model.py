@@ -92,6 +92,8 @@ class _Model(BaseModel):
 
 
 class RunConfig(_Model):
+    """The ``[run]`` table: how long, at which period, in which time mode, with which seed."""
+
     duration: Positive
     """Simulated time to run, in the config's time unit (s)."""
     dt: Positive
@@ -252,6 +254,9 @@ class FaultConfig(_Model):
 
 
 class Config(_Model):
+    """A whole validated config (one TOML file): every table, cross-checked (``parse_config``,
+    ``load_config``); what every role, both simulators and the tools read."""
+
     run: RunConfig
     potential: PotentialConfig
     formation: FormationGains
