@@ -5,6 +5,8 @@ is ``slow``; elsewhere a test says so with ``@pytest.mark.slow`` itself."""
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 import tomllib
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -14,11 +16,23 @@ import pytest
 
 from swarm.config.model import Config, parse_config
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository's root (the checkout under test)."""
+CONFIGS = ROOT / "configs"
+SWARM = [sys.executable, "-m", "launcher.cli"]
+"""The ``swarm`` command, run by this interpreter (so of the checkout it imports)."""
 _PROCESS_TREES = Path(__file__).resolve().parent / "integration"
 
 Pose = Sequence[float]
 ConfigFactory = Callable[..., Config]
+
+
+def swarm(*args: str, cwd: Path = ROOT, timeout: float = 300,
+          **kw: Any) -> subprocess.CompletedProcess[str]:
+    """``swarm ARGS`` as a user runs it, in ``cwd``, its output captured as text (``kw``: more
+    of :func:`subprocess.run`'s arguments)."""
+    return subprocess.run([*SWARM, *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=timeout, **kw)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

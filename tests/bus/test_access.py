@@ -40,7 +40,9 @@ from bus.session import SessionError, free_port, open_session, zenoh_config
 from swarm.config.model import Config, load_config
 from swarm.wire.keys import Keys, Member
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+from ..conftest import CONFIGS
+
+CONFIG = CONFIGS / "two_leaders.toml"
 RUN = "acl-test"
 MEMBERS: list[Member] = [("world", 0), ("leader", 0), ("recorder", 0),
                          ("agent", 1), ("agent", 2), ("agent", 3)]

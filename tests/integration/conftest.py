@@ -25,8 +25,7 @@ from bus.session import open_session, zenoh_config
 from launcher.up import OBSERVER
 from swarm.wire.keys import Keys, new_run_id
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "configs"
+from ..conftest import ROOT
 
 
 def variant(src: Path, dst: Path, run: dict[str, object] | None = None,

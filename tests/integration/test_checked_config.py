@@ -15,7 +15,8 @@ import pytest
 from runlog.logfile import read_log
 from runlog.readback import config_of
 
-from .conftest import CONFIGS, ROOT, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import variant
 
 
 @pytest.mark.slow

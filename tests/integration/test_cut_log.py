@@ -4,19 +4,13 @@ divergence — the log itself and ``swarm log recover``'s copy of it (issue 28, 
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import psutil
 import pytest
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
-
-
-def _swarm(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True,
-                          text=True, cwd=ROOT, timeout=300)
+from ..conftest import CONFIGS, swarm
+from .conftest import UpRun, variant
 
 
 @pytest.mark.slow
@@ -34,9 +28,9 @@ def test_the_log_of_a_recorder_killed_mid_run_is_incomplete(tmp_path: Path,
     assert "the recorder failed: run stopped" in run.output
     log = tmp_path / "run" / "log.mcap"
     copy = tmp_path / "recovered.mcap"
-    assert _swarm("log", "recover", str(log), str(copy)).returncode == 0
+    assert swarm("log", "recover", str(log), str(copy)).returncode == 0
     for path in (log, copy):
-        out = _swarm("replay", "--verify", str(path))
+        out = swarm("replay", "--verify", str(path))
         assert out.returncode == 3, out.stdout + out.stderr
         assert out.stdout.startswith("INCOMPLETE: "), out.stdout
         assert "DIVERGENCE" not in out.stdout

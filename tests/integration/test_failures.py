@@ -17,7 +17,8 @@ from swarm.config.model import load_config
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, UpRun, variant
+from ..conftest import CONFIGS
+from .conftest import UpRun, variant
 from .test_lockstep import _roles_of
 
 

@@ -12,7 +12,8 @@ from runlog.logfile import read_log
 from runlog.readback import logged_messages
 from swarm.wire.messages import WheelCommand
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun, variant
 
 FAULTS = """
 [realtime]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import contextlib
 import os
 import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,12 +15,8 @@ import pytest
 
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, ROOT, variant
-
-
-def _swarm(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True,
-                          text=True, cwd=ROOT, timeout=300)
+from ..conftest import CONFIGS, swarm
+from .conftest import variant
 
 
 @contextlib.contextmanager
@@ -48,17 +43,17 @@ def _used(path: Path) -> int:
 def test_a_run_that_fits_the_disk_once_is_not_failed_by_a_second_save(tmp_path: Path) -> None:
     cfg = variant(CONFIGS / "two_leaders.toml", tmp_path / "a.toml", run={"duration": 20.0})
     with _tmpfs(tmp_path / "roomy", 256 << 20) as disk:
-        first = _swarm("up", str(cfg), "--out", str(disk / "run"), "--no-progress")
+        first = swarm("up", str(cfg), "--out", str(disk / "run"), "--no-progress")
         assert first.returncode == 0, first.stdout + first.stderr
         used = _used(disk)
         traj = (disk / "run" / "trajectory.npz").stat().st_size
     # Room for the run and half its trajectory again: a second save cannot fit.
     with _tmpfs(tmp_path / "tight", used + traj // 2) as disk:
-        done = _swarm("up", str(cfg), "--out", str(disk / "run"), "--no-progress")
+        done = swarm("up", str(cfg), "--out", str(disk / "run"), "--no-progress")
         assert done.returncode == 0, done.stdout + done.stderr
         assert "cannot write" not in done.stderr
         assert len(Trajectory.load(disk / "run" / "trajectory.npz").t) == 2001
-        verify = _swarm("replay", "--verify", str(disk / "run" / "log.mcap"))
+        verify = swarm("replay", "--verify", str(disk / "run" / "log.mcap"))
         assert verify.returncode == 0, verify.stdout + verify.stderr
 
 
@@ -73,9 +68,9 @@ def test_an_agent_paused_past_the_runs_end_leaves_a_finished_run(tmp_path: Path)
                   tables='[[faults]]\nkind = "pause"\nat = 2.0\nduration = 20.0\n'
                          'target = "agent:3"\n')
     out = tmp_path / "run"
-    done = _swarm("up", str(cfg), "--out", str(out), "--no-progress")
+    done = swarm("up", str(cfg), "--out", str(out), "--no-progress")
     assert done.returncode == 0, done.stdout + done.stderr
     world = (out / "roles" / "world.log").read_text()
     assert "Traceback" not in world and "error:" not in world, world
-    verify = _swarm("replay", "--verify", str(out / "log.mcap"))
+    verify = swarm("replay", "--verify", str(out / "log.mcap"))
     assert verify.returncode == 0, verify.stdout + verify.stderr

@@ -16,7 +16,8 @@ from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.cells import block, cell_of, cell_size
 
-from .conftest import CONFIGS, UpRun, variant
+from ..conftest import CONFIGS
+from .conftest import UpRun, variant
 
 
 def _roles_of(pid: int) -> dict[str, list[int]]:

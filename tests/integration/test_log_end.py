@@ -11,7 +11,8 @@ from pathlib import Path
 from runlog.logfile import read_log
 from swarm.config.model import load_config
 
-from .conftest import CONFIGS, ROOT, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import variant
 
 RUNS = 3
 

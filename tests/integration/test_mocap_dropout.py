@@ -16,7 +16,8 @@ import pytest
 from bus.session import free_port
 from swarm.config.model import load_config
 
-from .conftest import CONFIGS, ROOT, UpRun
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun
 from .test_ros2 import FleetRun, _first_zero_after, fleets, robot_python  # noqa: F401  (the fixtures)
 
 TICK = 0.05  # configs/turtlebots.toml's run.dt: a loss is acted on at the next tick

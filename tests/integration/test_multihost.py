@@ -13,7 +13,6 @@ import os
 import secrets
 import shutil
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -26,9 +25,9 @@ from swarm.config.model import load_config
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, ROOT, variant
+from ..conftest import CONFIGS, ROOT, SWARM
+from .conftest import variant
 
-SWARM = [sys.executable, "-m", "launcher.cli"]
 HOSTS = ("hub", "base", "robots1", "robots2")
 
 

@@ -19,7 +19,8 @@ from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.messages import Message, Pose, TruePose, WheelCommand
 
-from .conftest import CONFIGS, UpRun, variant
+from ..conftest import CONFIGS
+from .conftest import UpRun, variant
 
 SENSING = """
 [realism]

@@ -16,7 +16,8 @@ from swarm.analysis.metrics import summarize
 from swarm.config.model import load_config
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun, variant
 
 TIME_SCALE = 3.0
 DURATION = 60.0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 from runlog.logfile import read_log
@@ -12,9 +11,8 @@ from runlog.topics import trajectory_topic
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.config.model import load_config
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
-
-SWARM = [sys.executable, "-m", "launcher.cli"]
+from ..conftest import CONFIGS, ROOT, SWARM
+from .conftest import UpRun, variant
 
 
 def test_lockstep_run_log_is_finished_complete_and_verifies(tmp_path: Path,

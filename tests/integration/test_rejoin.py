@@ -12,7 +12,8 @@ import pytest
 from swarm.config.model import load_config
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, UpRun, variant
+from ..conftest import CONFIGS
+from .conftest import UpRun, variant
 from .test_failures import _events
 from .test_lockstep import _roles_of
 

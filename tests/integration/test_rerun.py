@@ -8,7 +8,8 @@ from pathlib import Path
 
 from swarm.sim.trajectory import Trajectory
 
-from .conftest import CONFIGS, ROOT, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import variant
 
 
 def test_a_second_run_in_the_same_out_directory_starts_and_replaces_the_first(tmp_path: Path):

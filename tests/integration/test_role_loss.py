@@ -16,7 +16,8 @@ from pathlib import Path
 from bus.session import free_port
 from swarm.wire.keys import new_run_id
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun, variant
 
 
 def test_a_killed_leader_stops_the_run_at_once(tmp_path: Path, up_runs: list[UpRun]):

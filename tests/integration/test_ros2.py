@@ -34,7 +34,8 @@ from swarm.wire.codec import encode
 from swarm.wire.messages import WheelCommand
 from tests.fleet import robot_env
 
-from .conftest import CONFIGS, ROOT, UpRun
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun
 
 CMD_TIMEOUT = 0.25  # configs/turtlebots.toml's realtime.cmd_timeout
 

@@ -7,8 +7,6 @@ from __future__ import annotations
 import fcntl
 import os
 import signal
-import subprocess
-import sys
 import threading
 from pathlib import Path
 
@@ -17,12 +15,8 @@ import pytest
 
 from runlog.logfile import read_log
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
-
-
-def _swarm(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "launcher.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+from ..conftest import CONFIGS, swarm
+from .conftest import UpRun, variant
 
 
 def _running(p: psutil.Process) -> bool:
@@ -47,7 +41,7 @@ def test_a_second_up_on_a_running_directory_is_refused_and_the_first_run_is_whol
     run.wait_for(r"^all \d+ roles live")
     files = _tree(out)
     for extra in (["--overwrite"], [], ["--run-id", run.run_id, "--overwrite"]):
-        second = _swarm("up", str(other), "--out", str(out), "--no-progress", *extra)
+        second = swarm("up", str(other), "--out", str(out), "--no-progress", *extra)
         assert second.returncode == 1, second.stdout + second.stderr
         assert second.stdout == "" and "Traceback" not in second.stderr
         line, = second.stderr.splitlines()
@@ -58,11 +52,11 @@ def test_a_second_up_on_a_running_directory_is_refused_and_the_first_run_is_whol
     log = read_log(out / "log.mcap")
     assert log.finished
     assert log.metadata["swarm.recording"]["run_id"] == run.run_id
-    verify = _swarm("replay", "--verify", str(out / "log.mcap"))
+    verify = swarm("replay", "--verify", str(out / "log.mcap"))
     assert verify.returncode == 0, verify.stdout + verify.stderr
     assert "of 12000 present once and match" in verify.stdout
     # The run has ended: the directory is free, and --overwrite replaces it.
-    again = _swarm("up", str(other), "--out", str(out), "--no-progress", "--overwrite")
+    again = swarm("up", str(other), "--out", str(out), "--no-progress", "--overwrite")
     assert again.returncode == 0, again.stdout + again.stderr
 
 
@@ -98,7 +92,7 @@ def test_the_lock_outlives_a_killed_launcher_until_its_last_role_ends(
     finally:
         os.close(fd)
     assert read_log(out / "log.mcap").footer  # the recorder finished it after the launcher died
-    again = _swarm("up", str(variant(CONFIGS / "two_leaders.toml", tmp_path / "c.toml",
+    again = swarm("up", str(variant(CONFIGS / "two_leaders.toml", tmp_path / "c.toml",
                                      run={"duration": 1.0})),
                    "--out", str(out), "--no-progress", "--overwrite")
     assert again.returncode == 0, again.stdout + again.stderr

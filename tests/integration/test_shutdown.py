@@ -10,7 +10,8 @@ from pathlib import Path
 import psutil
 import pytest
 
-from .conftest import CONFIGS, UpRun, variant
+from ..conftest import CONFIGS
+from .conftest import UpRun, variant
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])

@@ -10,7 +10,6 @@ import os
 import re
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +26,12 @@ from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import decode, encode
 from swarm.wire.messages import Event, Pose, WheelCommand, WorldClock
 
-from .conftest import CONFIGS, ROOT, UpRun, variant
+from ..conftest import CONFIGS, ROOT, SWARM
+from .conftest import UpRun, variant
 from .test_failures import _events
 from .test_lockstep import _roles_of
 
 BLOCK = zenoh.CongestionControl.BLOCK
-SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def _cmd(robot: int, tick: int, w: float) -> bytes:

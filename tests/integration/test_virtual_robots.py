@@ -23,7 +23,8 @@ from swarm.config.ros2 import PlantKind
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.messages import WheelCommand
 
-from .conftest import CONFIGS, ROOT, UpRun
+from ..conftest import CONFIGS, ROOT
+from .conftest import UpRun
 from .test_ros2 import FleetRun, _moving, fleets, robot_python  # noqa: F401  (the fixtures)
 
 DURATION = 30.0  # s: the formation is formed by 20 s (`swarm sim`: configs/ comment)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
-from pathlib import Path
 
 import zenoh
 
@@ -14,8 +12,9 @@ from launcher.registry import ROLES
 from launcher.secrets import LAUNCHER, OBSERVER
 from swarm.config.model import load_config
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
-SWARM = [sys.executable, "-m", "launcher.cli"]
+from ..conftest import CONFIGS, SWARM
+
+CONFIG = CONFIGS / "two_leaders.toml"
 
 
 def test_swarm_acl_prints_the_routers_rules_for_every_role_of_the_config():

@@ -18,7 +18,9 @@ from launcher.secrets import members, plan_of, router_overrides
 from swarm.config.model import load_config
 from swarm.wire.keys import Keys
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+from ..conftest import CONFIGS
+
+CONFIG = CONFIGS / "two_leaders.toml"
 RUN = "tls-test"
 keys = Keys(RUN)
 

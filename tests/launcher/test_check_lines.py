@@ -3,16 +3,9 @@ cannot convert for Foxglove, a wheel lag longer than the run, a one-robot run's 
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-
-
-def _swarm(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "launcher.cli", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=120)
+from ..conftest import CONFIGS, swarm
 
 
 def _config(tmp_path: Path, old: str, new: str, extra: str = "") -> Path:
@@ -25,12 +18,12 @@ def _config(tmp_path: Path, old: str, new: str, extra: str = "") -> Path:
 
 def test_a_length_unit_by_its_name_converts_and_an_unknown_one_is_refused(tmp_path: Path) -> None:
     named = _config(tmp_path, 'length_unit = "cm"', 'length_unit = "centimetres"')
-    assert _swarm(tmp_path, "check", str(named)).returncode == 0
+    assert swarm("check", str(named), cwd=tmp_path).returncode == 0
     from runlog.derive import metres_per_unit
 
     assert metres_per_unit("centimetres") == 0.01
     odd = _config(tmp_path, 'length_unit = "cm"', 'length_unit = "furlongs"')
-    done = _swarm(tmp_path, "check", str(odd))
+    done = swarm("check", str(odd), cwd=tmp_path)
     assert done.returncode == 1
     line, = done.stderr.splitlines()
     assert "run.length_unit: 'furlongs' is not a length unit" in line
@@ -39,7 +32,7 @@ def test_a_length_unit_by_its_name_converts_and_an_unknown_one_is_refused(tmp_pa
 def test_a_wheel_lag_longer_than_the_run_is_refused(tmp_path: Path) -> None:
     cfg = _config(tmp_path, "duration = 120.0", "duration = 10.0",
                   "\n[realism]\nwheel_lag = 1e9\n")
-    done = _swarm(tmp_path, "check", str(cfg))
+    done = swarm("check", str(cfg), cwd=tmp_path)
     assert done.returncode == 1, done.stdout
     line, = done.stderr.splitlines()
     assert "realism.wheel_lag: 1e+09 s is not shorter than the run" in line
@@ -51,7 +44,7 @@ def test_a_one_robot_run_names_no_minimum_distance(tmp_path: Path) -> None:
     cfg = tmp_path / "one.toml"
     cfg.write_text(head.replace("duration = 120.0", "duration = 1.0")
                    + "[[robots]]\nid = 1\nstart = [0.0, 0.0, 0.0]\n")
-    done = _swarm(tmp_path, "sim", str(cfg), "-o", str(tmp_path / "one.npz"))
+    done = swarm("sim", str(cfg), "-o", str(tmp_path / "one.npz"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "minimum distance: none (one robot: no pair to collide)" in done.stdout
     assert "inf" not in done.stdout

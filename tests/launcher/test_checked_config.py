@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+from ..conftest import CONFIGS
 
 
 def _run(cwd: Path, *cmd: str) -> subprocess.CompletedProcess[str]:

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from swarm.config.model import load_config
 
-SWARM = [sys.executable, "-m", "launcher.cli"]
+from ..conftest import SWARM
 
 
 def _gen(*args: str) -> subprocess.CompletedProcess[str]:

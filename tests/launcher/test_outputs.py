@@ -8,17 +8,11 @@ directory made.
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-
-
-def _swarm(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "launcher.cli", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=120)
+from ..conftest import CONFIGS, swarm
 
 
 def _one_line(done: subprocess.CompletedProcess[str], code: int, *parts: str) -> str:
@@ -51,14 +45,14 @@ def _tree(root: Path) -> dict[str, bytes | None]:
 
 def test_sim_output_may_not_be_its_config(tmp_path: Path, config: Path) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "sim", str(config), "-o", "cfg.toml"), 1,
+    _one_line(swarm("sim", str(config), "-o", "cfg.toml", cwd=tmp_path), 1,
               "-o cfg.toml", "is the config")
     assert _tree(tmp_path) == before
 
 
 def test_sim_output_in_a_missing_directory_is_refused(tmp_path: Path, config: Path) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "sim", str(config), "-o", "no/such/dir/x.npz"), 1,
+    _one_line(swarm("sim", str(config), "-o", "no/such/dir/x.npz", cwd=tmp_path), 1,
               "-o no/such/dir/x.npz", "no/such/dir", "does not exist")
     assert _tree(tmp_path) == before
 
@@ -68,7 +62,7 @@ def test_up_refuses_an_existing_run_directory(tmp_path: Path, config: Path) -> N
     run.mkdir()
     (run / "log.mcap").write_bytes(b"a previous run's log")
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "up", str(config), "--out", "run"), 1,
+    _one_line(swarm("up", str(config), "--out", "run", cwd=tmp_path), 1,
               "--out run", "exists", "--overwrite")
     assert _tree(tmp_path) == before
 
@@ -76,7 +70,7 @@ def test_up_refuses_an_existing_run_directory(tmp_path: Path, config: Path) -> N
 @pytest.mark.parametrize("out", ["no/such/run", "cfg.toml"])
 def test_up_refuses_an_out_it_cannot_make(tmp_path: Path, config: Path, out: str) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "up", str(config), "--out", out), 1, f"--out {out}")
+    _one_line(swarm("up", str(config), "--out", out, cwd=tmp_path), 1, f"--out {out}")
     assert _tree(tmp_path) == before
 
 
@@ -86,7 +80,7 @@ def test_up_overwrite_refuses_a_run_directory_holding_an_input(tmp_path: Path) -
     cfg = run / "secrets" / "cfg.toml"  # swarm up removes a previous run's secrets
     cfg.write_text((CONFIGS / "one_leader.toml").read_text())
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "up", str(cfg), "--out", "run", "--overwrite"), 1,
+    _one_line(swarm("up", str(cfg), "--out", "run", "--overwrite", cwd=tmp_path), 1,
               "--out run", "holds an input", str(cfg))
     assert _tree(tmp_path) == before
 
@@ -95,7 +89,7 @@ def test_up_overwrite_refuses_a_run_directory_holding_an_input(tmp_path: Path) -
 def test_up_refuses_a_run_id_that_is_not_one_key_chunk(tmp_path: Path, config: Path,
                                                         run_id: str) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "up", str(config), "--run-id", run_id), 2,
+    _one_line(swarm("up", str(config), "--run-id", run_id, cwd=tmp_path), 2,
               "argument --run-id", "one key chunk")
     assert _tree(tmp_path) == before
 
@@ -111,13 +105,13 @@ def test_replay_refuses_a_bad_option_before_opening_anything(tmp_path: Path, arg
                                                              why: str) -> None:
     log = tmp_path / "log.mcap"
     log.write_bytes(b"")  # never read: the arguments are refused first
-    _one_line(_swarm(tmp_path, "replay", str(log), *args), 2, why)
+    _one_line(swarm("replay", str(log), *args, cwd=tmp_path), 2, why)
 
 
 def test_a_role_may_not_write_over_its_config(tmp_path: Path, config: Path) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, "recorder", str(config), "--connect", "tcp/127.0.0.1:9",
-                     "--run-id", "x", "-o", str(config)), 1, "--output", "is the config")
+    _one_line(swarm("recorder", str(config), "--connect", "tcp/127.0.0.1:9", "--run-id", "x",
+                    "-o", str(config), cwd=tmp_path), 1, "--output", "is the config")
     assert _tree(tmp_path) == before
 
 
@@ -125,6 +119,6 @@ def test_a_role_may_not_write_over_its_config(tmp_path: Path, config: Path) -> N
 def test_run_files_in_a_missing_directory_are_refused(tmp_path: Path, config: Path,
                                                       command: str) -> None:
     before = _tree(tmp_path)
-    _one_line(_swarm(tmp_path, command, str(config), "--run-id", "r1", "-o", "no/such/dir"), 1,
+    _one_line(swarm(command, str(config), "--run-id", "r1", "-o", "no/such/dir", cwd=tmp_path), 1,
               "-o no/such/dir", "its directory no/such does not exist")
     assert _tree(tmp_path) == before

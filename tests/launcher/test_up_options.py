@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+from ..conftest import CONFIGS
+
+CONFIG = CONFIGS / "two_leaders.toml"
 
 
 @pytest.mark.parametrize(("args", "why"), [

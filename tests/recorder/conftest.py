@@ -27,8 +27,8 @@ from runlog.logfile import LogError, LogReadout, read_log
 from swarm.wire.codec import encode
 from swarm.wire.keys import Keys, new_run_id
 from swarm.wire.messages import Message, WorldClock
+from tests.conftest import ROOT
 from tests.runlog.conftest import (
-    ROOT,
     Scenario,
     good_log,
     scenario,
@@ -37,7 +37,7 @@ from tests.runlog.conftest import (
     write_log,
 )
 
-__all__ = ["ROOT", "Scenario", "good_log", "scenario", "short_config", "viewer_modules",
+__all__ = ["Scenario", "good_log", "scenario", "short_config", "viewer_modules",
            "write_log"]
 
 

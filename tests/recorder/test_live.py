@@ -41,7 +41,8 @@ from tests.runlog.viewer_harness import (
     shots_dir,
 )
 
-from .conftest import ROOT, Scenario, publish, short_config, wait_for_token
+from ..conftest import ROOT
+from .conftest import Scenario, publish, short_config, wait_for_token
 
 
 class Client:

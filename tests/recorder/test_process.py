@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
-import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -18,17 +17,8 @@ from swarm.wire.codec import decode_any, encode
 from swarm.wire.keys import Keys, new_run_id
 from swarm.wire.messages import Pose
 
-from .conftest import (
-    ROOT,
-    RecorderProc,
-    Scenario,
-    publish,
-    wait_for_log,
-    wire_count,
-    write_log,
-)
-
-SWARM = [sys.executable, "-m", "launcher.cli"]
+from ..conftest import ROOT, SWARM
+from .conftest import RecorderProc, Scenario, publish, wait_for_log, wire_count, write_log
 
 
 def _all_wire(n: int) -> Any:

@@ -24,8 +24,8 @@ from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import encode
 from swarm.wire.messages import Message
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "configs"
+from ..conftest import CONFIGS
+
 DURATION = 1.5
 """Seconds of the §6.2 run the tests record: 150 ticks, about 1,800 wire messages."""
 

@@ -14,7 +14,8 @@ from runlog.logfile import read_log
 from runlog.verify import verify_log
 from swarm.wire.messages import RobotState, WheelCommand
 
-from .conftest import ROOT, Scenario, write_log
+from ..conftest import ROOT
+from .conftest import Scenario, write_log
 
 
 def _verify(path: Path) -> subprocess.CompletedProcess[str]:

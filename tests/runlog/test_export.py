@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import subprocess
-import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -27,9 +26,9 @@ from swarm.law.wheels import wheels_to_unicycle
 from swarm.wire.codec import encode
 from swarm.wire.messages import Event, EventKind, RobotState, TruePose, WheelCommand
 
-from .conftest import ROOT, Scenario, write_log
+from ..conftest import ROOT, SWARM
+from .conftest import Scenario, write_log
 
-SWARM = [sys.executable, "-m", "launcher.cli"]
 CM = 0.01
 
 

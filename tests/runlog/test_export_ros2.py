@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ from runlog.logfile import read_log
 from runlog.recording import CDR, ROS2MSG
 from swarm.config.model import load_config
 
+from ..conftest import SWARM
 from ..integration.conftest import UpRun, up_runs  # noqa: F401 (the fixture)
 from ..integration.test_ros2 import (  # noqa: F401 (the fixtures)
     FleetRun,
@@ -32,7 +32,6 @@ from .viewer_harness import check, shots_dir
 
 pytestmark = pytest.mark.slow  # the stand-in fleet and a `swarm up` process tree
 
-SWARM = [sys.executable, "-m", "launcher.cli"]
 
 
 def test_the_robots_own_messages_are_in_the_log_and_the_bag(

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import ROOT
+from ..conftest import ROOT
 from .viewer_harness import (
     LEADER_RGB,
     ROBOT_RGB,

@@ -27,7 +27,8 @@ from swarm.wire.messages import (
     TruePose,
 )
 
-from .conftest import ROOT, Scenario
+from ..conftest import ROOT
+from .conftest import Scenario
 from .schema_rules import foxglove_problems, validate
 
 

@@ -28,13 +28,8 @@ from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from swarm.wire.messages import WheelCommand
 
-from .conftest import ROOT, Scenario, short_config, write_log
-
-SWARM = ["swarm"]
-
-
-def _swarm(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*SWARM, *args], capture_output=True, text=True, cwd=ROOT, timeout=180)
+from ..conftest import swarm
+from .conftest import Scenario, short_config, write_log
 
 
 def _flip_a_bit_in_a_chunk(src: Path, dst: Path, seed: int) -> int:
@@ -87,7 +82,7 @@ def test_a_flipped_bit_is_found_and_named(good_log: Path, flipped: tuple[Path, i
 
 def test_log_info_never_calls_a_damaged_log_finished(flipped: tuple[Path, int]):
     path, held = flipped
-    out = _swarm("log", "info", str(path))
+    out = swarm("log", "info", str(path))
     assert out.returncode == 0, out.stderr
     assert "finished: yes" not in out.stdout
     assert "finished: NO, DAMAGED: 1 damaged part(s)" in out.stdout
@@ -97,7 +92,7 @@ def test_log_info_never_calls_a_damaged_log_finished(flipped: tuple[Path, int]):
 def test_recover_salvages_around_a_damaged_chunk_and_says_what_it_dropped(
         good_log: Path, flipped: tuple[Path, int], tmp_path: Path):
     path, held = flipped
-    out = _swarm("log", "recover", str(path), str(tmp_path / "fixed.mcap"))
+    out = swarm("log", "recover", str(path), str(tmp_path / "fixed.mcap"))
     assert out.returncode == 0, out.stderr
     good = read_log(good_log)
     assert "damaged, 1 part(s) dropped" in out.stdout and "finished already" not in out.stdout
@@ -121,7 +116,7 @@ def test_plot_and_replay_refuse_a_damaged_log_in_one_line(flipped: tuple[Path, i
         [tool[0], str(path), *tool[1:]]
     if tool[0] == "log":
         args += ["-o", str(tmp_path / "plots")]
-    out = _swarm(*args)
+    out = swarm(*args)
     assert out.returncode == 1, out.stdout
     assert out.stderr.startswith("error: ") and out.stderr.strip().count("\n") == 0
     assert "damaged" in out.stderr and "swarm log recover" in out.stderr
@@ -135,7 +130,7 @@ def test_a_message_on_an_unknown_channel_is_skipped_not_fatal(good_log: Path, tm
     log = read_log(path)
     assert [d.what for d in log.damage] == ["message on unknown channel 13824"]
     assert log.message_count == src.message_count and not log.finished
-    out = _swarm("log", "recover", str(path), str(tmp_path / "fixed.mcap"))
+    out = swarm("log", "recover", str(path), str(tmp_path / "fixed.mcap"))
     assert out.returncode == 0, out.stderr
     assert "dropped: message on unknown channel 13824" in out.stdout
     assert read_log(tmp_path / "fixed.mcap").message_count == src.message_count
@@ -166,7 +161,7 @@ def _commands(msgs: list[LogMessage], robot: int) -> list[int]:
 
 
 def _verify(path: Path) -> subprocess.CompletedProcess[str]:
-    return _swarm("replay", str(path), "--verify")
+    return swarm("replay", str(path), "--verify")
 
 
 def test_verify_finds_a_deleted_command(good_log: Path, tmp_path: Path, scenario: Scenario):
@@ -245,8 +240,7 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     """`swarm up` in realtime (real processes, real Zenoh), then --verify of its log: every
     command recomputed from the state, poses and reference it says it used."""
     cfg = short_config(tmp_path / "rt.toml", duration=4.0, mode="realtime")
-    up = subprocess.run([*SWARM, "up", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"],
-                        capture_output=True, text=True, cwd=ROOT, timeout=300)
+    up = swarm("up", str(cfg), "--out", str(tmp_path / "run"), "--no-progress")
     assert up.returncode == 0, up.stdout[-2000:] + up.stderr[-2000:]
     log = tmp_path / "run" / "log.mcap"
     readout = read_log(log)
@@ -260,7 +254,7 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     assert len(re.findall(r"^  robot \d: \d+ commands at [\d.]+ Hz", up.stdout, re.M)) == 3
     assert readout.counts["/timing/commands"] == len(cmds)
     assert readout.metadata["swarm.timing"]["commands"] == str(len(cmds))
-    assert timing.group(0) in _swarm("log", "info", str(log)).stdout
+    assert timing.group(0) in swarm("log", "info", str(log)).stdout
     # ... timed on the router's stamps (each wire message's publish_time), not on when the
     # recorder got round to them (log_time): every command's latency is its publish_time
     # less its state's.
@@ -277,7 +271,7 @@ def test_a_real_realtime_run_verifies_from_the_inputs_its_commands_record(tmp_pa
     for tm in answered:
         key = (tm["id"], tm["tick"])
         assert tm["latency_ms"] == pytest.approx((cmd_at[key] - state_at[key]) / 1e6, abs=1e-9)
-    plots = _swarm("log", "plot", str(log), "-o", str(tmp_path / "plots"))
+    plots = swarm("log", "plot", str(log), "-o", str(tmp_path / "plots"))
     assert plots.returncode == 0 and (tmp_path / "plots" / "timing.png").stat().st_size > 0
     stale = [c for c in (msgspec.json.decode(m.data, type=WheelCommand) for m in cmds)
              if c.neighbour_ticks and min(c.neighbour_ticks) < c.tick]

@@ -16,7 +16,8 @@ from runlog.loginfo import describe
 from swarm.config.model import load_config
 from swarm.wire.messages import LeaderRef, RobotState
 
-from .conftest import CONFIGS, ROOT, Scenario
+from ..conftest import CONFIGS, ROOT
+from .conftest import Scenario
 
 
 def test_the_shipped_layout_is_the_one_for_the_paper_run():

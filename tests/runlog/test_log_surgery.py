@@ -23,7 +23,7 @@ from mcap.writer import Writer
 
 from runlog.logfile import read_log
 
-from .conftest import ROOT
+from ..conftest import swarm
 
 
 def _swarm(*args: str, fsize: int | None = None) -> subprocess.CompletedProcess[str]:
@@ -31,8 +31,7 @@ def _swarm(*args: str, fsize: int | None = None) -> subprocess.CompletedProcess[
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))  # type: ignore[arg-type]
 
-    return subprocess.run(["swarm", *args], capture_output=True, text=True, cwd=ROOT,
-                          timeout=180, preexec_fn=None if fsize is None else limit)
+    return swarm(*args, preexec_fn=None if fsize is None else limit)
 
 
 def _info(path: Path) -> str:

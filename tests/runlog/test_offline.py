@@ -6,7 +6,6 @@ import json
 import math
 import struct
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -29,11 +28,9 @@ from swarm.wire.codec import decode, encode, model_schema_bytes, schema_name
 from swarm.wire.keys import model_for
 from swarm.wire.messages import Event, WheelCommand
 
-from .conftest import ROOT, Scenario, write_log
+from ..conftest import ROOT, SWARM
+from .conftest import Scenario, write_log
 from .schema_rules import validate
-
-SWARM = [sys.executable, "-m", "launcher.cli"]
-
 
 # -- round trip --------------------------------------------------------------------------
 

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import struct
 import subprocess
-import sys
 from pathlib import Path
 
-from .conftest import ROOT
-
-SWARM = [sys.executable, "-m", "launcher.cli"]
+from ..conftest import ROOT, SWARM
 
 
 def _png_size(path: Path) -> tuple[int, int]:

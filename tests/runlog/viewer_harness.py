@@ -26,7 +26,7 @@ import pytest
 
 from runlog.layout import shipped_layout_path
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 __all__ = ["LEADER_RGB", "ROBOT_RGB", "check", "count_pixels", "fresh_run", "rfc3339",
            "shots_dir", "viewer_modules"]

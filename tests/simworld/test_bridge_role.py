@@ -22,7 +22,8 @@ from swarm.config.model import load_config
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 
-from ..integration.conftest import CONFIGS, ROOT, variant
+from ..conftest import CONFIGS, ROOT
+from ..integration.conftest import variant
 
 
 def test_a_bridge_role_stands_in_for_the_world(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,

@@ -16,8 +16,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-ROOT = CONFIGS.parent
+from ..conftest import CONFIGS, ROOT
 
 
 class _Sweep:

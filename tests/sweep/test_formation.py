@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from pathlib import Path
 from typing import Any
 
 from swarm.analysis.metrics import summarize
@@ -14,7 +13,7 @@ from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from sweep.figures import FIGURES, figures_of
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+from ..conftest import CONFIGS
 
 
 def _row(doc: dict[str, Any]) -> dict[str, str]:

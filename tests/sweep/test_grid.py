@@ -10,7 +10,7 @@ import pytest
 
 from sweep.grid import SweepError, cell_text, parse_set, points_of, read_points
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+from ..conftest import CONFIGS
 
 
 @pytest.fixture(scope="module")

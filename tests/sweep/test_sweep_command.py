@@ -27,9 +27,11 @@ from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from sweep.figures import FIGURES, figures_of
 
+from ..conftest import CONFIGS
+
 pytestmark = pytest.mark.slow  # the real `swarm sweep` on a process pool and a Dask cluster
 
-CONFIG = Path(__file__).resolve().parents[2] / "configs" / "two_leaders.toml"
+CONFIG = CONFIGS / "two_leaders.toml"
 GRID = ["--set", "formation.k_a=0.5,0.75,1", "--set", "tracking.k1=0.1,0.4,1.5", "--seeds", "3"]
 POINTS = 27
 SWARM = [sys.executable, "-m", "launcher.cli", "sweep", str(CONFIG), *GRID, "--no-progress"]

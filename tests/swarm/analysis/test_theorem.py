@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,7 +17,8 @@ from swarm.law.gradient import gradient
 from swarm.law.params import Field
 from swarm.sim.run import simulate
 
-ROOT = Path(__file__).resolve().parents[3]
+from ...conftest import ROOT
+
 PAPER = ["one_leader", "two_leaders"]
 
 

@@ -24,12 +24,13 @@ from pathlib import Path
 
 import pytest
 
+from ...conftest import ROOT
+
 try:
     from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 except ImportError:  # numpy < 2
     from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 
-ROOT = Path(__file__).resolve().parents[3]
 
 TRANSCENDENTAL = ("sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh",
                   "tanh", "arcsinh", "arccosh", "arctanh", "exp", "exp2", "expm1", "log",

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,8 +18,9 @@ from swarm.law.params import NO_ACTUATION, Actuation
 from swarm.law.sensing import readings
 from swarm.sim.run import simulate
 
+from ...conftest import ROOT
+
 ConfigFactory = Callable[..., Config]
-ROOT = Path(__file__).resolve().parents[3]
 
 EVERY_TERM = {"pose_sigma": 1.0, "heading_sigma": 0.02, "pose_rate": 30.0, "pose_latency": 0.05,
               "outlier_rate": 0.02, "outlier_sigma": 10.0, "wheel_lag": 0.1,

@@ -17,7 +17,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,7 +24,9 @@ import pytest
 from swarm.config.model import load_config
 from swarm.wire.cells import CellTracker, block, cell_of, cell_size, must_wait
 
-CONFIG = Path(__file__).resolve().parents[3] / "configs" / "two_leaders.toml"
+from ...conftest import CONFIGS
+
+CONFIG = CONFIGS / "two_leaders.toml"
 
 Cell = tuple[int, int]
 
