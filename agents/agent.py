@@ -9,13 +9,12 @@ a tick costs one thread hand-over, not one per message.
 from __future__ import annotations
 
 import argparse
-import threading
-import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 
 from bus.args import role_main
+from bus.barrier import TickBarrier
 from bus.link import Subscription
 from bus.role import Publisher, Role
 from swarm.analysis.timing import control_period_ticks
@@ -40,12 +39,12 @@ __all__ = ["main", "run_agent"]
 _STATUS_EVERY = 1.0  # sim seconds between AgentStatus messages
 
 
-class _Inbox:
+class _Inbox(TickBarrier):
     """What the callbacks store, under one lock; the loop waits on its condition."""
 
     def __init__(self, me: int, leader: int | None) -> None:
+        super().__init__()
         self.me, self.leader = me, leader
-        self.cond = threading.Condition()
         self.state: RobotState | None = None
         self.peers: dict[int, Pose] = {}
         self.ref: LeaderRef | None = None
@@ -53,12 +52,12 @@ class _Inbox:
         self.lost: set[int] = set()
         self.leader_gone = False
         """The leader's token went: no reference will come, the last one is held."""
-        self.await_tick = -1
-        self.awaiting: set[int] = set()
         self.wake_from = 0
         """The first tick whose state wakes the loop (realtime skips the ticks between)."""
 
-    def _complete(self) -> bool:
+    def complete(self) -> bool:
+        """Every awaited peer's pose came, and the leader's reference of the tick (or the
+        leader is gone: its last reference is held)."""
         ref_ok = (self.leader is None or self.leader_gone
                   or (self.ref is not None and self.ref.tick >= self.await_tick))
         return not self.awaiting and ref_ok
@@ -75,24 +74,19 @@ class _Inbox:
         with self.cond:
             self.peers[msg.id] = msg
             self.received[msg.id] += 1
-            if msg.tick >= self.await_tick and msg.id in self.awaiting:
-                self.awaiting.discard(msg.id)
-                if self._complete():
-                    self.cond.notify()
+            self.arrived(msg.id, msg.tick)
 
     def on_ref(self, msg: LeaderRef) -> None:
         with self.cond:
             self.ref = msg
-            if self._complete():
+            if self.complete():
                 self.cond.notify()
 
     def on_alive(self, peer: int, alive: bool) -> None:
         with self.cond:
             if not alive:
                 self.lost.add(peer)
-                self.awaiting.discard(peer)
-                if self._complete():
-                    self.cond.notify()
+                self.gone(peer)
             else:
                 self.lost.discard(peer)
 
@@ -100,7 +94,7 @@ class _Inbox:
         """The leader role's token (a vital role: the launcher stops the run without it)."""
         with self.cond:
             self.leader_gone = not alive
-            if self._complete():
+            if self.complete():
                 self.cond.notify()
 
 
@@ -179,15 +173,8 @@ class _Agent:
             else:
                 known = {j: (p.x, p.y) for j, p in ib.peers.items() if p.tick >= k - 1}
             need = must_wait(st.x, st.y, known, self.cfg.potential.R_s, self.v_max, self.cfg.run.dt)
-            ib.await_tick = k
-            ib.awaiting = {j for j in need - ib.lost if j not in ib.peers or ib.peers[j].tick < k}
-            deadline = time.monotonic() + self.cfg.lockstep.deadline
-            while not ib._complete() and not self.role.stopping.is_set():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                ib.cond.wait(min(left, 0.2))
-        return True
+            ib.expect(k, (j for j in need - ib.lost if j not in ib.peers or ib.peers[j].tick < k))
+            return ib.wait(self.cfg.lockstep.deadline, self.role.stopping.is_set)
 
     def _control(self, st: RobotState, fresh: Callable[[Pose], bool]) -> None:
         """Eqs. (19)-(22) from the peers ``fresh`` keeps; publish cmd(k) and topology."""

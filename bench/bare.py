@@ -45,6 +45,7 @@ from typing import Any
 
 import zenoh
 
+from bus.barrier import TickBarrier
 from bus.cmdline import RoleArgs
 from bus.link import Link
 from bus.priority import realtime_priority
@@ -192,13 +193,13 @@ def run_world(plan: BarePlan, net: Net, keys: Keys, stop: threading.Event) -> Js
     return {"ticks": k + 1, "missed": missed, "wall": time.monotonic() - start}
 
 
-class _Inbox:
+class _Inbox(TickBarrier):
     def __init__(self, me: int) -> None:
-        self.me, self.cond = me, threading.Condition()
+        super().__init__()
+        self.me = me
         self.state: Json | None = None
         self.peers: dict[int, Json] = {}
         self.received: dict[int, int] = {}
-        self.await_tick, self.awaiting = -1, set[int]()
 
     def on_state(self, sample: zenoh.Sample) -> None:
         m = decode_any(sample.payload.to_bytes())
@@ -214,10 +215,7 @@ class _Inbox:
                     continue
                 self.peers[j] = p
                 self.received[j] = self.received.get(j, 0) + 1
-                if p["tick"] >= self.await_tick and j in self.awaiting:
-                    self.awaiting.discard(j)
-                    if not self.awaiting:
-                        self.cond.notify()
+                self.arrived(j, p["tick"])
 
 
 def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Event) -> Json:
@@ -276,14 +274,10 @@ def run_agent(plan: BarePlan, net: Net, keys: Keys, me: int, stop: threading.Eve
                 known = starts if tick == 0 else {
                     j: (p["x"], p["y"]) for j, p in ib.peers.items() if p["tick"] >= tick - 1}
                 need = must_wait(x, y, known, plan.R_s, plan.v_max, plan.dt)
-                ib.await_tick = tick
-                ib.awaiting = {j for j in need if j not in ib.peers or ib.peers[j]["tick"] < tick}
-                until = time.monotonic() + plan.deadline
-                while ib.awaiting and not stop.is_set():
-                    if (left := until - time.monotonic()) <= 0:
-                        missed += 1
-                        break
-                    ib.cond.wait(min(left, 0.2))
+                ib.expect(tick, (j for j in need
+                                 if j not in ib.peers or ib.peers[j]["tick"] < tick))
+                if not ib.wait(plan.deadline, stop.is_set):
+                    missed += 1
                 nbrs = sorted(j for j, p in ib.peers.items() if p["tick"] == tick)
             else:
                 nbrs = sorted(j for j, p in ib.peers.items() if t - p["t"] <= plan.peer_timeout)

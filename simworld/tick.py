@@ -16,12 +16,12 @@ wheels).
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable, Iterable
 
 import numpy as np
 
+from bus.barrier import TickBarrier
 from bus.role import Publisher, Role
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
@@ -31,19 +31,17 @@ from .plant import Plant
 __all__ = ["TickServer"]
 
 
-class _Inbox:
+class _Inbox(TickBarrier):
     """What the callbacks store, under one lock. In lockstep the loop is woken once per
     tick, when the last awaited command (or the loss of its robot) arrives."""
 
     def __init__(self) -> None:
-        self.cond = threading.Condition()
+        super().__init__()
         self.cmds: dict[int, WheelCommand] = {}
         self.members: list[tuple[int, bool]] = []
         """Agent tokens come and gone, in arrival order: (robot, alive)."""
         self.lost: set[int] = set()
         """Robots whose token is gone now (not waited for even before the loop sees it)."""
-        self.await_tick = -1
-        self.awaiting: set[int] = set()
         self.refs: list[LeaderRef] = []
         """Leader references heard since the loop last took them (when keeping the run)."""
         self.refs_awaited: int | None = None
@@ -59,10 +57,7 @@ class _Inbox:
     def on_cmd(self, msg: WheelCommand) -> None:
         with self.cond:
             self.cmds[msg.id] = msg
-            if msg.tick >= self.await_tick and msg.id in self.awaiting:
-                self.awaiting.discard(msg.id)
-                if not self.awaiting:
-                    self.cond.notify()
+            self.arrived(msg.id, msg.tick)
 
     def on_alive(self, robot: int, alive: bool) -> None:
         with self.cond:
@@ -71,9 +66,7 @@ class _Inbox:
                 self.lost.discard(robot)
                 return
             self.lost.add(robot)
-            self.awaiting.discard(robot)
-            if not self.awaiting:
-                self.cond.notify()
+            self.gone(robot)
 
 
 class TickServer:
@@ -232,16 +225,10 @@ class TickServer:
                 return
             self._membership(k)
             with ib.cond:
-                ib.await_tick = k
-                ib.awaiting = self.live - ib.lost - self.silent
+                ib.expect(k, self.live - ib.lost - self.silent)
             self._publish(k)
-            until = time.monotonic() + deadline
             with ib.cond:
-                while ib.awaiting and not self.role.stopping.is_set():
-                    left = until - time.monotonic()
-                    if left <= 0:
-                        break
-                    ib.cond.wait(min(left, 0.2))
+                ib.wait(deadline, self.role.stopping.is_set)
             cmds = self._take(k)
             for i in sorted(self.live):
                 self._apply_lockstep(i, k, cmds.get(i))
