@@ -11,6 +11,10 @@ token, and the world (which also waits for the launcher's) runs the configured d
 escalates SIGINT → SIGTERM → SIGKILL per process group with timeouts, also when the launcher
 is interrupted; when it is killed outright, every role gets its spec's death signal from the
 kernel (``bus.process.die_with_parent``).
+
+The steps are here; the plan is :mod:`launcher.plan`, the processes :mod:`launcher.children`,
+the kill and pause faults :mod:`launcher.faults`, the launcher's session
+:mod:`launcher.observer`, the final report :mod:`launcher.report`.
 """
 
 from __future__ import annotations

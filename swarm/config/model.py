@@ -7,22 +7,22 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import itertools
 import math
 import tomllib
-import typing
-from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
+from swarm.config.faults import FaultConfig, FaultKind, fault_problems
+from swarm.config.problems import describe
+from swarm.config.realism import NetKind, RealismConfig, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
-from swarm.wire.keys import ROLES, Kind, route_of
+from swarm.config.spacing import starts_within
+from swarm.wire.keys import route_of
 from swarm.wire.messages import LIMIT
 
 __all__ = [
@@ -31,12 +31,13 @@ __all__ = [
     "MAX_TICKS",
     "Config",
     "ConfigError",
+    "FaultConfig",
+    "FaultKind",
     "Mode",
     "load_config",
     "metres_per_unit",
     "parse_config",
     "read_config",
-    "starts_within",
 ]
 
 _METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
@@ -210,49 +211,6 @@ class LaunchConfig(_Model):
     """Wall seconds before a restart."""
 
 
-class FaultKind(StrEnum):
-    KILL = "kill"
-    """SIGKILL the target's process (by its launcher)."""
-    PAUSE = "pause"
-    """SIGSTOP the target's process for ``duration``, then SIGCONT (by its launcher)."""
-    DROP = "drop"
-    """Drop ``fraction`` of the target's publications of ``keys`` (in its Role seam)."""
-    DELAY = "delay"
-    """Hold each of the target's publications ``ms`` milliseconds (in its Role seam)."""
-    PARTITION = "partition"
-    """No message between robots of different ``groups`` (in every agent's Role seam)."""
-
-
-class FaultConfig(_Model):
-    """One fault injected into a run, at a sim time, reproducibly (drops draw from a
-    generator seeded by ``run.seed`` and the fault's index)."""
-
-    at: Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
-    """Sim seconds."""
-    kind: FaultKind
-    target: str = ""
-    """``ROLE:ID``, e.g. ``agent:3`` (kill, pause, drop, delay)."""
-    duration: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] | None = None
-    """Sim seconds (pause, drop, delay, partition)."""
-    fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 1.0
-    """drop: the share of publications dropped."""
-    keys: list[Annotated[Kind, kind_among((*NET_KINDS, Kind.EVENT))]] | None = None
-    """drop, delay: the kinds of key dropped or held (default: all of them)."""
-    ms: Positive | None = None
-    """delay: milliseconds."""
-    groups: list[list[int]] = []
-    """partition: robot ids per side."""
-
-    @property
-    def until(self) -> float:
-        return self.at + (self.duration or 0.0)
-
-    def member(self) -> tuple[str, int] | None:
-        """The target as (role, id), None if it is not of that form."""
-        role, _, rid = self.target.partition(":")
-        return (role, int(rid)) if role and rid.isdigit() else None
-
-
 class Config(_Model):
     """A whole validated config (one TOML file): every table, cross-checked (``parse_config``,
     ``load_config``); what every role, both simulators and the tools read."""
@@ -356,7 +314,7 @@ def _physics_problems(cfg: Config) -> list[str]:
         else:
             followers[lv.follower] = lv.id
 
-    problems += _fault_problems(cfg)
+    problems += fault_problems(cfg.faults, set(cfg.robot_ids), cfg.run.duration)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
                                  sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt,
                                  duration=cfg.run.duration)
@@ -405,124 +363,12 @@ def _reach_problems(cfg: Config) -> list[str]:
     return problems
 
 
-def starts_within(xy: Sequence[Sequence[float]], c: float) -> list[tuple[int, int, float]]:
-    """(a, b, d) for the points a < b (list indices) d <= c apart, in order of (a, b).
-
-    d is sqrt(dx*dx + dy*dy), the control law's distance. The robots are binned in square
-    cells of side 2c (wider if the coordinates are over 2^30 cells across, so every cell
-    index is a finite integer), so a pair that close is in the same or adjacent cells:
-    linear in the number of robots, and no numpy (every role validates its config; an agent
-    has no other use for it)."""
-    extent = max((abs(v) for p in xy for v in p[:2]), default=0.0)
-    side = max(2 * c, extent * 2.0**-30)
-    cells: dict[tuple[int, int], list[int]] = {}
-    for a, (x, y) in enumerate(xy):
-        cells.setdefault((math.floor(x / side), math.floor(y / side)), []).append(a)
-    close = []
-    for (cx, cy), members in cells.items():
-        near = [b for dx, dy in itertools.product((-1, 0, 1), repeat=2)
-                for b in cells.get((cx + dx, cy + dy), ())]
-        for a in members:
-            xa, ya = xy[a]
-            for b in near:
-                if b > a:
-                    dx, dy = xa - xy[b][0], ya - xy[b][1]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    if d <= c:
-                        close.append((a, b, d))
-    return sorted(close)
-
-
-def _fault_problems(cfg: Config) -> list[str]:
-    """What each fault kind needs, and that its targets are in the run."""
-    problems: list[str] = []
-    ids = set(cfg.robot_ids)
-    for k, f in enumerate(cfg.faults):
-        where = f"faults[{k}]"
-        needs_target = f.kind is not FaultKind.PARTITION
-        if needs_target:
-            m = f.member()
-            if m is None:
-                problems.append(f"{where}.target: {f.target!r} is not ROLE:ID (e.g. agent:3)")
-            elif m[0] == "agent" and m[1] not in ids:
-                problems.append(f"{where}.target: robot {m[1]} is not in the config")
-            elif m[0] not in ROLES:
-                problems.append(f"{where}.target: unknown role {m[0]!r}")
-        if f.kind is not FaultKind.KILL and f.duration is None:
-            problems.append(f"{where}.duration: a {f.kind.value} fault needs one")
-        if f.kind is FaultKind.DELAY and f.ms is None:
-            problems.append(f"{where}.ms: a delay fault needs one")
-        if f.kind is FaultKind.PARTITION:
-            seen = [i for g in f.groups for i in g]
-            if len(f.groups) < 2 or len(seen) != len(set(seen)):
-                problems.append(f"{where}.groups: needs two or more disjoint groups of robots")
-            problems += [f"{where}.groups: robot {i} is not in the config"
-                         for i in sorted(set(seen) - ids)]
-        if f.at > cfg.run.duration:
-            problems.append(f"{where}.at: {f.at:g} is after the run's end ({cfg.run.duration:g})")
-    return problems
-
-
-def _model_in(tp: Any) -> type[BaseModel] | None:
-    """The model a field holds, looking inside list[...] and the like."""
-    if isinstance(tp, type) and issubclass(tp, BaseModel):
-        return tp
-    for arg in typing.get_args(tp):
-        if (m := _model_in(arg)) is not None:
-            return m
-    return None
-
-
-def _keys_at(loc: tuple[int | str, ...]) -> list[str]:
-    """The keys the table at ``loc`` accepts (empty if ``loc`` is not a table)."""
-    model: type[BaseModel] | None = Config
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        field = model.model_fields.get(part) if model is not None else None
-        model = _model_in(field.annotation) if field is not None else None
-    return list(model.model_fields) if model is not None else []
-
-
-def _describe(err: ValidationError) -> list[str]:
-    """One line per problem. A misspelt key is one problem, not an unknown key plus a missing
-    one: it is reported once, with the key it most likely means."""
-    errors = err.errors()
-    missing = {tuple(e["loc"]) for e in errors if e["type"] == "missing"}
-    meant: dict[int, str] = {}
-    for k, e in enumerate(errors):
-        if e["type"] != "extra_forbidden" or not isinstance(e["loc"][-1], str):
-            continue
-        parent, key = tuple(e["loc"][:-1]), e["loc"][-1]
-        gone = [name for name in _keys_at(parent) if (*parent, name) in missing]
-        close = (difflib.get_close_matches(key, gone, n=1, cutoff=0.6)
-                 or difflib.get_close_matches(key, _keys_at(parent), n=1, cutoff=0.6))
-        if close:
-            meant[k] = close[0]
-            missing.discard((*parent, close[0]))
-
-    lines = []
-    for k, e in enumerate(errors):
-        loc = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in e["loc"]).lstrip(".")
-        if e["type"] == "extra_forbidden":
-            hint = f" (did you mean {meant[k]}?)" if k in meant else ""
-            lines.append(f"{loc}: unknown key{hint}")
-        elif LIMIT in (e.get("ctx") or {}).values():
-            lines.append(f"{loc}: {e['input']:g} is beyond ±{LIMIT:g}, the wire's range "
-                         "(the largest number a message carries)")
-        elif e["type"] == "missing" and tuple(e["loc"]) not in missing:
-            continue  # reported as the misspelling above
-        else:
-            lines.append(f"{loc or '(top level)'}: {e['msg']}")
-    return lines
-
-
 def parse_config(data: dict[str, Any]) -> Config:
     """Validate a parsed TOML document; raise ConfigError listing every problem."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_describe(err)) from None
+        raise ConfigError(describe(err, Config)) from None
     problems = _physics_problems(cfg)
     if problems:
         raise ConfigError(problems)

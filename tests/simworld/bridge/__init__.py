@@ -4,8 +4,9 @@ It is what a robot owner writes: a :class:`simworld.plant.Plant` (here robots th
 an explicit Euler step of eq. (1), so its motion is distinguishable from the simulated
 world's exact arcs) and a ``python -m`` entry that runs it under the world's tick protocol.
 With one registry entry — ``RoleSpec("bridge", "tests.simworld.bridge", clock=True,
-rights="world")`` in place of the world's: it drives the run, and may publish the states and
-the clock (``bus.access.PROFILES``) — ``swarm up`` runs the swarm on it.
+rights="world", arguments=clock_arguments)`` in place of the world's: it drives the run, takes
+a clock's arguments, and may publish the states and the clock (``bus.access.PROFILES``) —
+``swarm up`` runs the swarm on it.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The config's start-spacing check (swarm.config.model.starts_within) against every pair."""
+"""The config's start-spacing check (swarm.config.spacing.starts_within) against every pair."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm.config.model import starts_within
+from swarm.config.spacing import starts_within
 
 
 def _every_pair(xy: list[tuple[float, float]], c: float) -> list[tuple[int, int, float]]:
