@@ -17,7 +17,6 @@ from bus.args import role_main
 from bus.barrier import TickBarrier
 from bus.link import Subscription
 from bus.role import Publisher, Role
-from swarm.analysis.timing import control_period_ticks
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
 from swarm.law.params import LawParams
@@ -244,7 +243,7 @@ class _Agent:
         staggered (robot i's phase is its index modulo the world ticks per control period),
         so they do not all wake on the same world tick and queue behind each other."""
         rt = self.cfg.realtime
-        every = control_period_ticks(self.cfg)
+        every = self.cfg.control_period_ticks
         phase = self.cfg.robot_ids.index(self.me) % every
         self.inbox.wake_from = (-phase) % every
         tick = -1

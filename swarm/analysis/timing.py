@@ -7,8 +7,8 @@ sample without a stamp is timed at its arrival), whether it came later than one
 control period (a robot would have driven a whole period on the previous command), and
 whether it was computed on a stale neighbour (a pose more than one control period older than
 its state). From them: each robot's achieved control rate, latency p50 / p99 / max, and the
-counts. Pure, and no numpy (the agent reads :func:`control_period_ticks`): the recorder
-feeds it, ``swarm log info`` and ``swarm up`` print it.
+counts. Pure, and no numpy: the recorder feeds it, ``swarm log info`` and ``swarm up`` print
+it.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 from swarm.config.model import Config
 
-__all__ = ["RobotTiming", "Timing", "control_period_ticks", "format_timing", "late_warning",
+__all__ = ["RobotTiming", "Timing", "format_timing", "late_warning",
            "percentile"]
 
 
@@ -31,11 +31,6 @@ def percentile(data: Sequence[float], q: int) -> float:
     if len(data) < 2:
         return data[0] if len(data) else math.nan
     return statistics.quantiles(data, n=100, method="inclusive")[q - 1]
-
-
-def control_period_ticks(cfg: Config) -> int:
-    """World ticks per control period (the agents' stagger)."""
-    return max(1, round(1.0 / (cfg.realtime.control_rate * cfg.run.dt)))
 
 
 @dataclass
@@ -63,7 +58,7 @@ class Timing:
     """Accumulates commands' timing over a realtime run."""
 
     def __init__(self, cfg: Config) -> None:
-        self.period_ticks = control_period_ticks(cfg)
+        self.period_ticks = cfg.control_period_ticks
         self.period_ms = 1e3 / cfg.realtime.control_rate / cfg.realtime.time_scale
         """One control period in wall milliseconds."""
         self.robots: dict[int, RobotTiming] = {}

@@ -245,7 +245,13 @@ class Config(_Model):
 
     @property
     def steps(self) -> int:
+        """The run's ticks: duration / dt."""
         return round(self.run.duration / self.run.dt)
+
+    @property
+    def control_period_ticks(self) -> int:
+        """World ticks per realtime control period (the agents' stagger)."""
+        return max(1, round(1.0 / (self.realtime.control_rate * self.run.dt)))
 
     def leader_of(self, robot_id: int) -> LeaderConfig | None:
         return next((lv for lv in self.leaders if lv.follower == robot_id), None)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from swarm.analysis.timing import Timing, control_period_ticks, format_timing, late_warning
+from swarm.analysis.timing import Timing, format_timing, late_warning
 from swarm.config.model import Config
 
 MS = 1_000_000
@@ -15,7 +15,7 @@ MS = 1_000_000
 def test_latency_late_and_stale_per_robot(make_config: Callable[..., Config]) -> None:
     cfg = make_config([(0.0, 0.0, 0.0), (125.0, 0.0, 0.0)], run={"mode": "realtime", "dt": 0.01})
     assert cfg.realtime.control_rate == 50.0 and cfg.realtime.time_scale == 1.0
-    assert control_period_ticks(cfg) == 2
+    assert cfg.control_period_ticks == 2
     t = Timing(cfg)
     assert t.period_ms == 20.0
     # robot 1: 100 commands 20 ms apart, latencies 1..100 ms; robot 2: one with no state heard
