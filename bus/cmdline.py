@@ -5,8 +5,8 @@ role process takes (:func:`bus.args.role_main` parses it), what ``swarm up`` sta
 role with and what the benchmark starts its bare baseline with (``bench.bare``: a plan where
 a role takes its config, and no session options). One dataclass holds it, adds it to a
 parser (:meth:`RoleArgs.add_arguments`), reads it back (:meth:`RoleArgs.of`) and turns it
-into an argv (:meth:`RoleArgs.argv`), so the three cannot drift apart. No Zenoh, no config:
-the bare baseline imports it.
+into an argv (:meth:`RoleArgs.argv`), so the three cannot drift apart. Only the standard
+library: the bare baseline imports it.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from swarm.config.argtypes import RUN_ID_HELP
+__all__ = ["RUN_ID_HELP", "RoleArgs"]
 
-__all__ = ["RoleArgs"]
+RUN_ID_HELP = "the run's id: its keys live under swarm/<run-id>/"
 
 
 def _signal(name: str) -> signal.Signals:

@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING, Any
 
 from bus.access import AccessError
 from bus.args import CONFIG_DIGEST_FILE, checked_config, config_or_report, tick_path_priority
+from bus.cmdline import RUN_ID_HELP
 from bus.session import SessionError, zenoh_config
 from swarm.config.argtypes import (
     CONFIG_HELP,
-    RUN_ID_HELP,
     number_above,
     output_problem,
     parse_members,

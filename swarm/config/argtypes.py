@@ -15,11 +15,10 @@ from pathlib import Path
 
 from swarm.wire.keys import Member, run_id_problem
 
-__all__ = ["CONFIG_HELP", "RUN_ID_HELP", "format_members", "number_above", "output_problem",
+__all__ = ["CONFIG_HELP", "format_members", "number_above", "output_problem",
            "parse_members", "run_id"]
 
 CONFIG_HELP = "the run's TOML config (swarm check validates it)"
-RUN_ID_HELP = "the run's id: its keys live under swarm/<run-id>/"
 
 
 def number_above(low: float, kind: type[int] | type[float], *,
