@@ -25,7 +25,10 @@ from bus.session import open_session, zenoh_config
 from launcher.up import OBSERVER
 from swarm.wire.keys import Keys, new_run_id
 
-from ..conftest import ROOT
+# Re-exported (the tests here have long imported them from this conftest): defined once, in
+# tests/conftest.py.
+from ..conftest import CONFIGS as CONFIGS
+from ..conftest import ROOT as ROOT
 
 
 def variant(src: Path, dst: Path, run: dict[str, object] | None = None,

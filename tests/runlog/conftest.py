@@ -24,7 +24,10 @@ from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import encode
 from swarm.wire.messages import Message
 
-from ..conftest import CONFIGS
+# Re-exported (the tests here have long imported them from this conftest): defined once, in
+# tests/conftest.py.
+from ..conftest import CONFIGS as CONFIGS
+from ..conftest import ROOT as ROOT
 
 DURATION = 1.5
 """Seconds of the §6.2 run the tests record: 150 ticks, about 1,800 wire messages."""
