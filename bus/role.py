@@ -38,34 +38,15 @@ from swarm.wire.messages import NO_PEER, Event, EventKind, Message, MessageError
 
 from .access import client_auth, read_credentials, tls_client
 from .closing import Closing
+from .cmdline import RoleArgs
 from .faults import Faults
 from .link import Link, RawPublisher, Subscription, Transport
 from .process import die_with_parent, stop_on_signals
 from .session import connect_retry, read_settings
 
-__all__ = ["OnRaw", "Publisher", "Refusal", "Role", "RoleArgs"]
+__all__ = ["OnRaw", "Publisher", "Refusal", "Role"]
 
 M = TypeVar("M", bound=Message)
-
-
-@dataclass(frozen=True)
-class RoleArgs:
-    """Where a role process finds its run (the arguments every role takes)."""
-
-    endpoint: str
-    run_id: str
-    zenoh_config_file: str | None = None
-    credentials: str | None = None
-    """This role's user and password for the run's router (a 0600 file, bus.access)."""
-    certs: str | None = None
-    """The run's certificates directory: mutual TLS, this role by its own certificate."""
-    router: str | None = None
-    """Be the run's router, listening on ``endpoint``, with the Zenoh settings in this JSON
-    file (who may connect, the access rules: written by ``swarm up``)."""
-    connect_timeout: float = 0.0
-    """Keep trying to reach the router for this long (0: fail at once)."""
-    parent_pid: int | None = None
-    death_signal: signal.Signals = signal.SIGKILL
 
 
 @dataclass
@@ -76,10 +57,12 @@ class Publisher(Generic[M]):
     _gate: Callable[[Message], bool] | None = None
 
     def put(self, msg: M) -> None:
+        """Encode ``msg`` and put it, unless a fault drops it."""
         if self._gate is None or self._gate(msg):
             self._raw.put(codec.encode(msg))
 
     def undeclare(self) -> None:
+        """Withdraw the publisher."""
         self._raw.undeclare()
 
 
@@ -103,6 +86,26 @@ class Refusal(StrEnum):
     """An id that is none of the config's robots or leaders."""
     PAST_END = "tick past the run's end"
     """A tick beyond the run's last."""
+
+
+class _Since:
+    """One report's worth of refusals: those counted since the last report, at most one
+    report every :data:`REFUSALS_EVERY` seconds (a flood is a few lines a second)."""
+
+    def __init__(self) -> None:
+        self._seen: Counter[tuple[str, Refusal]] = Counter()
+        self._at = -REFUSALS_EVERY
+
+    def take(self, refusals: Counter[tuple[str, Refusal]], now: float,
+             force: bool = False) -> Counter[tuple[str, Refusal]]:
+        """The refusals new since the last take that returned any (none while the last
+        report is too recent, unless ``force``). Called under the role's refusal lock."""
+        if not force and now - self._at < REFUSALS_EVERY:
+            return Counter()
+        new = refusals - self._seen
+        if new:
+            self._seen, self._at = refusals.copy(), now
+        return new
 
 
 class _Refused(Exception):
@@ -131,10 +134,8 @@ class Role(Closing):
         self.refusals: Counter[tuple[str, Refusal]] = Counter()
         """Refused payloads by (topic, reason)."""
         self._last_detail: dict[tuple[str, Refusal], str] = {}
-        self._logged: Counter[tuple[str, Refusal]] = Counter()
-        self._logged_at = -REFUSALS_EVERY
-        self._reported: Counter[tuple[str, Refusal]] = Counter()
-        self._reported_at = -REFUSALS_EVERY
+        self._logged = _Since()
+        self._reported = _Since()
         self._bad_lock = threading.Lock()
         self.faults = Faults(cfg, name, rid)
         """The config's faults this role injects (drop, delay, partition)."""
@@ -254,16 +255,11 @@ class Role(Closing):
     def log_refusals(self, out: IO[str] | None = None, *, force: bool = False) -> None:
         """Print the refusals since the last report, one line per (topic, reason) with its
         count and latest detail, at most every REFUSALS_EVERY seconds (``force``: now)."""
-        now = time.monotonic()
-        if not force and now - self._logged_at < REFUSALS_EVERY:
-            return
         with self._bad_lock:
-            new = self.refusals - self._logged
-            if not new:
-                return
-            self._logged = self.refusals.copy()
+            new = self._logged.take(self.refusals, time.monotonic(), force)
             detail = {k: self._last_detail[k] for k in new}
-        self._logged_at = now
+        if not new:
+            return
         out = sys.stderr if out is None else out
         lines = new.most_common()
         for (topic, reason), n in lines[:_REFUSAL_LINES]:
@@ -302,17 +298,10 @@ class Role(Closing):
         """Publish one ``malformed`` event per (key, reason) refused since the last report,
         with how many and the latest one's detail, at most every :data:`REFUSALS_EVERY`
         seconds: a flood of forgeries is a few events a second, not one per payload."""
-        now = time.monotonic()
         with self._bad_lock:
-            if now - self._reported_at < REFUSALS_EVERY:
-                return
-            new = self.refusals - self._reported
-            if not new:
-                return
-            self._reported = self.refusals.copy()
+            new = self._reported.take(self.refusals, time.monotonic())
             details = [(n, self._last_detail[key]) for key in self.refusals
                        if (n := new[key])]  # in the order they were first refused
-        self._reported_at = now
         for n, detail in details:
             self.event(EventKind.MALFORMED, tick, t,
                        detail=detail if n == 1 else f"{n} refused like this: {detail}")
@@ -343,10 +332,12 @@ class Role(Closing):
 
     def event(self, kind: EventKind, tick: int, t: float, peer: int = NO_PEER,
               detail: str = "") -> None:
+        """Publish one of this role's events (``event/<role>/<id>``)."""
         self._events.put(Event(role=self.name, id=self.id, tick=tick, t=t, kind=kind,
                                peer=peer, detail=detail))
 
     def close(self) -> None:
+        """Withdraw the liveliness token and close the session."""
         if self._token is not None:
             self._token.undeclare()
         self.link.close()

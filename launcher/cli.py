@@ -11,9 +11,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
+from bus.args import config_or_report
 from launcher.ros2_cli import register_ros2_commands
 from runlog.cli import register_log_commands
+from swarm.config.argtypes import CONFIG_HELP, number_above, output_problem
 from sweep.cli import register_sweep_command
 
 from .registry import role_named
@@ -35,6 +36,7 @@ _BIG_TRAJECTORY = 1 << 30
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """``swarm check``: the config validated, one line per problem; its size on success."""
     from swarm.law.controller import ControllerError, load_controller
     from swarm.sim.trajectory import trajectory_bytes
 
@@ -63,6 +65,7 @@ def _megabytes(size: int) -> str:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    """``swarm sim``: the whole closed loop in one process, its trajectory saved and summarised."""
     import time
 
     from swarm.analysis.metrics import format_summary, summarize
@@ -116,6 +119,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
+    """``swarm gen``: a config of N robots at seeded random starts."""
     from swarm.config.generate import GenerateError, generate_config
 
     if args.groups > args.n:
@@ -191,6 +195,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``swarm ...``: a role command (``swarm agent ...``) or a subcommand; the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     spec = role_named(argv[0]) if argv else None
     if spec is not None:

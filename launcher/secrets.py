@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from bus.access import acl, dictionary, new_credentials, router_auth, tls_router, username
-from bus.args import Member
 from swarm.config.model import Config
+from swarm.wire.keys import Member
 
 from .registry import RoleSpec
 
@@ -50,6 +50,7 @@ def profiles(plan: Plan) -> dict[str, str]:
 
 
 def credentials_file(directory: Path, member: Member) -> Path:
+    """Where ``member``'s credentials are in a secrets ``directory``."""
     return directory / f"{username(*member)}.json"
 
 
