@@ -1,8 +1,9 @@
-"""The leader process: integrates every virtual leader, eq. (1) with (u_rlv, ω_rlv).
+"""The leader process: drives every virtual leader on its path.
 
 Driven by the world's clock in both time modes: on WorldClock(k) it advances every leader
-to tick k (the same :func:`swarm.law.kinematics.integrate` call per tick as ``swarm sim``) and
-publishes each one's LeaderRef(k) to the robot that tracks it. The world's final clock is
+to tick k (:func:`swarm.law.paths.references`, the function both sims' references are made
+by) and publishes each one's LeaderRef(k), pose and (u_rlv, ω_rlv), to the robot that tracks
+it. The world's final clock is
 its end marker, not a tick: nothing answers it, so nothing of the run follows it on the wire.
 """
 
@@ -14,8 +15,7 @@ from collections.abc import Sequence
 
 from bus.args import role_main
 from bus.role import Publisher, Role
-from swarm.config.starts import initial_leaders
-from swarm.law.kinematics import integrate
+from swarm.law.paths import courses, references
 from swarm.wire.messages import LeaderRef, WorldClock
 
 __all__ = ["main", "run_leader"]
@@ -24,7 +24,8 @@ __all__ = ["main", "run_leader"]
 def run_leader(role: Role, args: argparse.Namespace) -> int:
     cfg, keys = role.cfg, role.keys
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
-    poses, lu, lw = initial_leaders(cfg)
+    drives = [references(c, cfg.run.dt) for c in courses(cfg)]
+    refs = [next(d) for d in drives]
     pubs: list[Publisher[LeaderRef]] = [role.publisher(keys.ref(lv.id)) for lv in lvs]
     clock: queue.SimpleQueue[WorldClock] = queue.SimpleQueue()
     sub = role.subscribe(keys.clock, WorldClock, clock.put)
@@ -39,12 +40,12 @@ def run_leader(role: Role, args: argparse.Namespace) -> int:
         if msg.tick < tick or msg.final:
             continue  # the final clock marks the run's end; its tick was answered already
         while tick < msg.tick:
-            poses = integrate(poses, lu, lw, cfg.run.dt)
+            refs = [next(d) for d in drives]
             tick += 1
         for m, lv in enumerate(lvs):
-            x, y, th = poses[m].tolist()
-            pubs[m].put(LeaderRef(id=lv.id, follower=lv.follower, tick=tick, t=msg.t, x=x, y=y,
-                                  theta=th, u=lv.u, omega=lv.omega))
+            r = refs[m]
+            pubs[m].put(LeaderRef(id=lv.id, follower=lv.follower, tick=tick, t=msg.t, x=r.x,
+                                  y=r.y, theta=r.theta, u=r.u, omega=r.omega))
     sub.undeclare()
     return 0
 

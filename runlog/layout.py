@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from swarm.config.model import Config, ConfigError, load_config
-from swarm.config.starts import initial_leaders, initial_poses
-from swarm.law.kinematics import integrate
+from swarm.config.starts import initial_poses
+from swarm.sim.references import leader_references
 
 from .derive import metres_per_unit
 from .logfile import LogError, read_log
@@ -68,16 +68,10 @@ def fits_shipped(cfg: Config) -> bool:
 
 def _extent(cfg: Config) -> tuple[float, float, float]:
     """Centre (x, y) and half-size of the square the run's robots and leaders stay in, in
-    metres: from the start poses and the leaders' paths (constant u, ω: eq. (1) exactly)."""
+    metres: from the start poses and the leaders' paths."""
     scale = metres_per_unit(cfg.run.length_unit) or 1.0
-    points = [initial_poses(cfg)[:, :2]]
-    poses, u, omega = initial_leaders(cfg)
-    steps = 200
-    dt = cfg.run.duration / steps
-    for _ in range(steps):
-        poses = integrate(poses, u, omega, dt)
-        points.append(poses[:, :2])
-    xy = np.concatenate(points) * scale
+    leaders = leader_references(cfg)[0][:, :, :2].reshape(-1, 2)
+    xy = np.concatenate([initial_poses(cfg)[:, :2], leaders]) * scale
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     centre = (lo + hi) / 2
     margin = cfg.potential.r_d * scale

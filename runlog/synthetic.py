@@ -13,6 +13,7 @@ from collections.abc import Iterator
 
 from swarm.law.control import Reference, control_step
 from swarm.law.params import LawParams
+from swarm.sim.references import leader_references
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.cells import cell_of, cell_size
 from swarm.wire.keys import TOPICS
@@ -31,6 +32,7 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
     lvs = {lv.id: lv for lv in cfg.leaders}
     cell = cell_size(cfg.potential.R_s, cfg.robot.max_speed, cfg.run.dt)
     steps = len(traj.t) - 1
+    _, lu, lw = leader_references(cfg, steps)
     for k in range(steps + 1):
         t = float(traj.t[k])
         q = traj.poses[k]
@@ -41,8 +43,8 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
         for m, lid in enumerate(lids):
             x, y, th = (float(v) for v in traj.leaders[k, m])
             lv = lvs[lid]
-            yield TOPICS.ref(lid), LeaderRef(id=lid, follower=lv.follower, tick=k, t=t,
-                                                 x=x, y=y, theta=th, u=lv.u, omega=lv.omega)
+            yield TOPICS.ref(lid), LeaderRef(id=lid, follower=lv.follower, tick=k, t=t, x=x, y=y,
+                                             theta=th, u=float(lu[k, m]), omega=float(lw[k, m]))
         for col, i in enumerate(ids):
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.pose(cell_of(x, y, cell), i), Pose(id=i, tick=k, t=t, x=x, y=y, theta=th)
@@ -53,9 +55,8 @@ def runtime_messages(traj: Trajectory) -> Iterator[tuple[str, Message]]:
             m_row = follower_row.get(col)
             ref = None
             if m_row is not None:
-                lv = lvs[lids[m_row]]
                 lx, ly, lth = (float(v) for v in traj.leaders[k, m_row])
-                ref = Reference(lx, ly, lth, lv.u, lv.omega)
+                ref = Reference(lx, ly, lth, float(lu[k, m_row]), float(lw[k, m_row]))
             x, y, th = (float(v) for v in q[col])
             yield TOPICS.cmd(i), control_step(
                 i, k, t, (x, y, th), [ids[c] for c in others],

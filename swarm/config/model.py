@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from swarm.config.paths import Lemniscate, Segment, Waypoints, path_problems, top_speed
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
 from swarm.wire.keys import ROLES, Kind, route_of
@@ -32,6 +33,7 @@ __all__ = [
     "Config",
     "ConfigError",
     "Mode",
+    "config_warnings",
     "load_config",
     "metres_per_unit",
     "parse_config",
@@ -155,12 +157,18 @@ class RobotConfig(_Model):
 
 
 class LeaderConfig(_Model):
+    """A virtual leader: its start and its path (one of u and omega, segments, waypoints,
+    lemniscate: :mod:`swarm.config.paths`)."""
+
     id: Id
     start: Pose
-    u: Finite
-    """u_rlv, linear velocity of the virtual leader."""
-    omega: Finite
-    """ω_rlv, angular velocity of the virtual leader (rad/s)."""
+    u: Finite | None = None
+    """u_rlv, linear velocity of the virtual leader (constant)."""
+    omega: Finite | None = None
+    """ω_rlv, angular velocity of the virtual leader (rad/s, constant)."""
+    segments: list[Segment] | None = None
+    waypoints: Waypoints | None = None
+    lemniscate: Lemniscate | None = None
     follower: Annotated[int, Field(le=MAX_ID, strict=True)]
     """Id of the robot that tracks this virtual leader."""
 
@@ -350,6 +358,10 @@ def _physics_problems(cfg: Config) -> list[str]:
             )
         else:
             followers[lv.follower] = lv.id
+        problems += path_problems(
+            f"leaders[{k}]", lv.start, lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate,
+            r=cfg.robot.wheel_radius, axle=cfg.robot.axle_length,
+            limit=cfg.robot.max_wheel_speed, dt=cfg.run.dt, duration=cfg.run.duration)
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
@@ -369,19 +381,31 @@ def _physics_problems(cfg: Config) -> list[str]:
             f"{d:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
         )
 
-    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
-        if (la.u, la.omega) != (lb.u, lb.omega):
-            problems.append(
-                f"leaders[{kb}]: (u, omega) = ({lb.u:g}, {lb.omega:g}) differs from "
-                f"leaders[{ka}] ({la.u:g}, {la.omega:g}); §6.2 needs equal velocities"
-            )
-        off = math.dist(la.start[:2], lb.start[:2])
-        if not math.isclose(off, pot.r_d, rel_tol=_OFFSET_RTOL):
-            problems.append(
-                f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
-                f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
-            )
     return problems
+
+
+def config_warnings(cfg: Config) -> list[str]:
+    """What a valid config does that the paper does not guarantee, one line each (``swarm
+    check`` prints them): §6.2 keeps the formation's orientation with two leaders exactly r_d
+    apart on equal paths; other leaders (two groups each behind its own, different paths) run,
+    without that guarantee."""
+    lines = []
+    r_d = cfg.potential.r_d
+    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
+        if _path_of(la) != _path_of(lb):
+            lines.append(f"leaders[{kb}]: its path differs from leaders[{ka}]'s: §6.2's "
+                         "orientation guarantee needs equal velocities")
+        off = math.dist(la.start[:2], lb.start[:2])
+        if not math.isclose(off, r_d, rel_tol=_OFFSET_RTOL):
+            lines.append(f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
+                         f"are {off:g} apart: §6.2's orientation guarantee needs "
+                         f"||r_lvij|| = r_d = {r_d:g}")
+    return lines
+
+
+def _path_of(lv: LeaderConfig) -> tuple[Any, ...]:
+    """What makes two leaders' velocities equal at every tick (their paths' definitions)."""
+    return (lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate)
 
 
 def _reach_problems(cfg: Config) -> list[str]:
@@ -389,7 +413,9 @@ def _reach_problems(cfg: Config) -> list[str]:
     its top speed: a pose the wire refuses would silently take the robot out of the run."""
     problems = []
     movers = [(f"robots[{k}]", r.start, cfg.robot.max_speed) for k, r in enumerate(cfg.robots)]
-    movers += [(f"leaders[{k}]", lv.start, abs(lv.u)) for k, lv in enumerate(cfg.leaders)]
+    movers += [(f"leaders[{k}]", lv.start, top_speed(lv.start, lv.u, lv.omega, lv.segments,
+                                                     lv.waypoints, lv.lemniscate))
+               for k, lv in enumerate(cfg.leaders)]
     for where, (x, y, _), speed in movers:
         reach = max(abs(x), abs(y)) + speed * cfg.run.duration
         if reach > LIMIT:

@@ -44,21 +44,21 @@ def _readings(poses: F64, seen: Readings, k: int) -> list[tuple[float, float, fl
 
 
 def simulate_fast(
-    cfg: Config, law: LawParams, q0: F64, leaders0: F64, lu: F64, lw: F64, follower_rows: I64,
+    cfg: Config, law: LawParams, q0: F64, leaders: F64, lu: F64, lw: F64, follower_rows: I64,
     *, progress: bool = False,
 ) -> Trajectory:
     """The closed loop of all robots under ``law`` (``LawParams.of(cfg)``): the ticks between
     two rebuilds of the neighbour list in :mod:`swarm.sim.kernel`'s compiled loop.
 
-    ``q0`` (n, 3) start poses in id order; ``leaders0`` (m, 3), ``lu``, ``lw`` the virtual
-    leaders in id order and ``follower_rows`` (m,) the row of each one's follower.
+    ``q0`` (n, 3) start poses in id order; ``leaders`` (steps + 1, m, 3), ``lu``, ``lw``
+    (steps + 1, m) the virtual leaders' references in id order
+    (:func:`swarm.sim.references.leader_references`) and ``follower_rows`` (m,) the row of
+    each one's follower.
     """
     run = kernel()
     n, steps = len(cfg.robot_ids), cfg.steps
     poses = np.empty((steps + 1, n, 3))
     poses[0] = q0
-    leaders = np.empty((steps + 1, len(lu), 3))
-    leaders[0] = leaders0
     seen = readings(cfg)
     sensed = poses
     if seen.senses:  # the readings, as the kernel makes them; tick 0's for the first list

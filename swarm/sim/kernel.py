@@ -5,14 +5,14 @@ There is no second spelling of the law here: :func:`_run` calls, per neighbour p
 :func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)),
 :func:`swarm.law.control.wheel_command` (the inverse of eq. (2)),
 :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2), the exact arc of eq. (1)),
-:func:`swarm.law.sensing.sensed_pose` (the readings), and per virtual leader
-:func:`swarm.law.kinematics.arc` — the very functions the agent process and ``swarm sim
---exact`` run, compiled by :func:`compiled` from their own code, with the same
-:class:`swarm.law.params.LawParams`. Each robot's Σ_j is :mod:`swarm.sim.sums`'
+:func:`swarm.law.sensing.sensed_pose` (the readings) — the very functions the agent
+process and ``swarm sim --exact`` run, compiled by :func:`compiled` from their own code, with the
+same :class:`swarm.law.params.LawParams`. Each robot's Σ_j is :mod:`swarm.sim.sums`'
 exactly-``math.fsum`` sum. Its arguments are a few named tuples, which numba takes as they
 are: what it fills (:class:`Tracks`), the neighbour list (:class:`Pairs`), the virtual
 leaders (:class:`Leaders`), the readings (:class:`swarm.law.sensing.Readings`), the wheels'
-state (:class:`Wheels`) and the law's parameters.
+state (:class:`Wheels`) and the law's parameters. The virtual leaders' references come made
+(:func:`swarm.sim.references.leader_references`, the leader process's own function).
 
 Why the result is the per-robot path's to the bit, on any CPU: the law uses +, -, *, /,
 sqrt, min, max (correctly rounded everywhere) and ``math``'s sin, cos, atan2, which numba
@@ -47,7 +47,6 @@ from numpy.typing import NDArray
 from swarm.law import actuation, control, gradient, kinematics, params, physics, sensing, wheels
 from swarm.law.control import NO_REFERENCE, Reference, steer, wheel_command
 from swarm.law.gradient import pair_force
-from swarm.law.kinematics import arc
 from swarm.law.params import LawParams
 from swarm.law.physics import robot_step, wheel_step
 from swarm.law.sensing import Readings, sensed_pose
@@ -84,16 +83,16 @@ class Tracks(NamedTuple):
     omega: F64
     """(steps, N): the ω applied over each tick."""
     leaders: F64
-    """(steps + 1, M, 3): the virtual leaders' poses."""
+    """(steps + 1, M, 3): the virtual leaders' poses (given: :mod:`swarm.law.paths`)."""
 
 
 class Leaders(NamedTuple):
-    """The virtual leaders' inputs."""
+    """The virtual leaders' references (their poses are :class:`Tracks`' ``leaders``)."""
 
     u: F64
-    """(M,): each leader's u_rlv."""
+    """(steps + 1, M): each leader's u_rlv at each tick."""
     omega: F64
-    """(M,): each leader's ω_rlv."""
+    """(steps + 1, M): each leader's ω_rlv at each tick."""
     of: I64
     """(N,): the leader each robot follows, or -1."""
 
@@ -124,9 +123,10 @@ class Wheels(NamedTuple):
 
 def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
          readings: Readings, wheels: Wheels, law: LawParams) -> int:
-    """Advance ``out``'s poses and leaders from tick k up to ``k_end``, filling the applied
-    u, ω and, when ``readings.senses``, the readings; stop early, returning the tick, when a
-    robot's reading has moved out of the ``pairs``' reach (the list is then stale).
+    """Advance ``out``'s poses from tick k up to ``k_end`` (the leaders' are given), filling
+    the applied u, ω and, when ``readings.senses``, the readings; stop early, returning the
+    tick, when a robot's reading has moved out of the ``pairs``' reach (the list is then
+    stale).
 
     Realism (:mod:`swarm.law.sensing`, :mod:`swarm.law.actuation`): tick k's readings are the
     true poses of tick ``readings.source[k]`` plus frame ``readings.frame[k]``'s noise; when the
@@ -144,7 +144,7 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
     lagged, slip = wheels.lagged, wheels.slip
     f, gains, b, act = law.field, law.gains, law.body, law.actuation
     actuates = act.lags or act.quantum > 0.0 or act.slips
-    n, m, npairs = poses.shape[1], lead.shape[1], len(first)
+    n, npairs = poses.shape[1], len(first)
     fx_p, fy_p = np.empty(npairs), np.empty(npairs)
     partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
     while k < k_end:
@@ -181,7 +181,8 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
             lv = leader_of[a]
             ref = NO_REFERENCE
             if lv >= 0:
-                ref = Reference(lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv])
+                ref = Reference(lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[k, lv],
+                                lw[k, lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
             wl, wr = wheel_command(u, omega, b)
             if actuates:
@@ -192,9 +193,6 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
             else:  # robot_step without a term: the saturated command, exactly
                 nxt[a, 0], nxt[a, 1], nxt[a, 2], u_out[k, a], w_out[k, a] = wheel_step(
                     truth[a, 0], truth[a, 1], truth[a, 2], wl, wr, b)
-        for lv in range(m):
-            lead[k + 1, lv, 0], lead[k + 1, lv, 1], lead[k + 1, lv, 2] = arc(
-                lead[k, lv, 0], lead[k, lv, 1], lead[k, lv, 2], lu[lv], lw[lv], b.dt)
         k += 1
     return k
 

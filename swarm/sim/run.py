@@ -3,7 +3,7 @@
 Two paths, one law. The exact path (``simulate(cfg, exact=True)``, ``swarm sim --exact``)
 calls the same functions as the distributed roles — :func:`swarm.law.control.control_step` per
 robot (peers in id order), the world's :class:`swarm.sim.robots.Robots` for the robots and
-:func:`swarm.law.kinematics.integrate` for the virtual leaders — so a lockstep run of the
+:func:`swarm.law.paths.references` for the virtual leaders — so a lockstep run of the
 processes reproduces it bit for bit: it is the reference. The default path,
 :func:`swarm.sim.fast.simulate_fast`, runs those same functions compiled, over a spatial
 neighbour search, its neighbour sums exactly ``math.fsum``'s: it equals the exact path to the
@@ -16,11 +16,11 @@ import numpy as np
 from tqdm import tqdm
 
 from swarm.config.model import Config
-from swarm.config.starts import initial_leaders, initial_poses
+from swarm.config.starts import initial_poses
 from swarm.law.control import Reference, control_step
-from swarm.law.kinematics import integrate
 from swarm.law.params import LawParams
 from swarm.sim.fast import simulate_fast
+from swarm.sim.references import leader_references
 from swarm.sim.robots import Robots
 from swarm.sim.trajectory import Trajectory
 
@@ -36,7 +36,7 @@ def simulate(cfg: Config, *, progress: bool = False, exact: bool = False) -> Tra
     ids = cfg.robot_ids
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
     rows = np.array([ids.index(lv.follower) for lv in lvs], dtype=np.int64)
-    return simulate_fast(cfg, law, initial_poses(cfg), *initial_leaders(cfg), rows,
+    return simulate_fast(cfg, law, initial_poses(cfg), *leader_references(cfg), rows,
                          progress=progress)
 
 
@@ -52,8 +52,7 @@ def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Tr
     poses = np.empty((steps + 1, n, 3))
     sensed = np.empty((steps + 1, n, 3))
     poses[0], sensed[0] = robots.truth, robots.sensed()
-    leaders = np.empty((steps + 1, len(lvs), 3))
-    leaders[0], lu, lw = initial_leaders(cfg)
+    leaders, lu, lw = leader_references(cfg)
     u_applied = np.empty((steps, n))
     w_applied = np.empty((steps, n))
     wl, wr = np.empty(n), np.empty(n)
@@ -72,7 +71,7 @@ def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Tr
             ref = None
             if row is not None:
                 x, y, th = leaders[k, row].tolist()
-                ref = Reference(x, y, th, float(lu[row]), float(lw[row]))
+                ref = Reference(x, y, th, float(lu[k, row]), float(lw[k, row]))
             x, y, th = q[i].tolist()
             near = d2[i] < reach2
             cmd = control_step(ids[i], k, t, (x, y, th), id_arr[near].tolist(),
@@ -81,6 +80,5 @@ def simulate_exact(cfg: Config, law: LawParams, *, progress: bool = False) -> Tr
         robots.step(wl, wr)
         poses[k + 1], sensed[k + 1] = robots.truth, robots.sensed()
         u_applied[k], w_applied[k] = robots.applied.T
-        leaders[k + 1] = integrate(leaders[k], lu, lw, dt)
 
     return Trajectory.of_run(cfg, poses, u_applied, w_applied, leaders, sensed)

@@ -28,6 +28,8 @@ class Case:
 
 
 ONE, TWO = "one_leader.toml", "two_leaders.toml"
+_LEADER_VELOCITIES = ("u = 15.0                      # u_rlv, cm/s (Table 2)\n"
+                      "omega = -0.1                  # ω_rlv, rad/s (Table 2)")
 
 CASES: dict[str, Case] = {
     "c_not_below_r_d": Case(TWO, (("c = 35.0 ", "c = 80.0 "),),
@@ -52,10 +54,23 @@ CASES: dict[str, Case] = {
                                          (("leaders[1].follower", "robot 7"),)),
     "bad_toml": Case(ONE, (("[run]", "[run"),),
                      (("invalid TOML", "line 5"),)),
-    "leaders_different_velocities": Case(TWO, (("# C_lv2\nu = 15.0", "# C_lv2\nu = 20.0"),),
-                                         (("leaders[1]", "u", "20", "15"),)),
-    "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
-                                  (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+    "leader_too_fast": Case(ONE, (("u = 15.0 ", "u = 100.0 "),),
+                            (("leaders[0]", "speed of 100", "robot.max_wheel_speed"),)),
+    "leader_turn_too_tight": Case(ONE, (("omega = -0.1 ", "omega = -8.0 "),),
+                                  (("leaders[0]", "turn of -8", "tighter"),)),
+    "segment_with_nan": Case(ONE, ((_LEADER_VELOCITIES,
+                                    "segments = [{ duration = 20.0, u = nan, omega = 0.0 }]"),),
+                             (("leaders[0].segments[0].u", "finite"),)),
+    "waypoints_closer_than_a_tick": Case(
+        ONE, ((_LEADER_VELOCITIES, "waypoints = { points = [[0.0, 0.1], [100.0, 100.0]], "
+               "speed = 15.0 }"),),
+        (("leaders[0].waypoints.points[0]", "0.1 from its start", "a tick's travel"),)),
+    "two_paths": Case(ONE, (("u = 15.0 ", "segments = [{ duration = 1.0, u = 1.0, omega = 0.0 }]"
+                             "\nu = 15.0 "),),
+                      (("leaders[0]", "one path", "u, omega, segments"),)),
+    "lemniscate_too_fast": Case(ONE, ((_LEADER_VELOCITIES,
+                                       "lemniscate = { a = 500.0, period = 20.0 }"),),
+                                (("leaders[0]", "speed of 222", "max_wheel_speed"),)),
     "duplicate_robot_ids": Case(TWO, (("id = 3\n", "id = 2\n"),),
                                 (("robots", "id 2", "2 times"),)),
     "duplicate_leader_ids": Case(TWO, (("id = 2\nstart = [80.0", "id = 1\nstart = [80.0"),),
@@ -93,6 +108,15 @@ CASES: dict[str, Case] = {
                               (("zenoh.mode", "banana", "router", "client"),)),
 }
 
+
+
+WARNINGS: dict[str, Case] = {
+    # §6.2's condition for keeping the orientation, not for running: warned, not refused.
+    "leaders_different_velocities": Case(TWO, (("# C_lv2\nu = 15.0", "# C_lv2\nu = 20.0"),),
+                                         (("leaders[1]", "path differs", "leaders[0]"),)),
+    "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
+                                  (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+}
 
 
 @dataclass(frozen=True)
@@ -133,7 +157,7 @@ def _edit(text: str, old: str, new: str) -> str:
 def results(tmp_path_factory: pytest.TempPathFactory, configs_dir: Path) -> dict[str, Result]:
     tmp = tmp_path_factory.mktemp("configs")
     paths: dict[str, Path] = {}
-    for name, case in CASES.items():
+    for name, case in (CASES | {f"warn_{k}": c for k, c in WARNINGS.items()}).items():
         text = (configs_dir / case.base).read_text(encoding="utf-8")
         for old, new in case.edits:
             text = _edit(text, old, new)
@@ -183,6 +207,16 @@ def test_broken_config_gives_one_line_per_problem(results: dict[str, Result], na
         hits = [line for line in unmatched if all(part in line for part in parts)]
         assert hits, (parts, lines)
         unmatched.remove(hits[0])
+
+
+@pytest.mark.parametrize("name", list(WARNINGS))
+def test_warned_config_runs(results: dict[str, Result], name: str) -> None:
+    r = results[f"warn_{name}"]
+    assert r.returncode == 0, r.stderr
+    assert ": ok (3 robots" in r.stdout
+    lines = [line.removeprefix(f"warning: {r.path}: ") for line in r.stderr.splitlines()]
+    (parts,) = WARNINGS[name].expect
+    assert len(lines) == 1 and all(part in lines[0] for part in parts), lines
 
 
 def test_missing_file(results: dict[str, Result]) -> None:

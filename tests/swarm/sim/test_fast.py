@@ -23,13 +23,14 @@ from launcher.cli import main as swarm_main
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.config.generate import generate_config
 from swarm.config.model import Config, load_config, parse_config
-from swarm.config.starts import initial_leaders, initial_poses
+from swarm.config.starts import initial_poses
 from swarm.law import control, gradient, kinematics, physics
 from swarm.law.params import LawParams
 from swarm.sim import sums
 from swarm.sim.fast import SKIN, simulate_fast
 from swarm.sim.kernel import compiled
 from swarm.sim.neighbours import VerletList, candidate_pairs, pairs_within
+from swarm.sim.references import leader_references
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 
@@ -46,7 +47,7 @@ def _fast(cfg: Config) -> Trajectory:
     ids = cfg.robot_ids
     rows = np.array([ids.index(lv.follower) for lv in sorted(cfg.leaders, key=lambda v: v.id)],
                     dtype=np.int64)
-    return simulate_fast(cfg, LawParams.of(cfg), initial_poses(cfg), *initial_leaders(cfg), rows)
+    return simulate_fast(cfg, LawParams.of(cfg), initial_poses(cfg), *leader_references(cfg), rows)
 
 
 def _assert_equal(a: Trajectory, b: Trajectory) -> None:
