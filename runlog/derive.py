@@ -7,7 +7,8 @@ complete (a state of tick k + 2 or later has arrived, or the recording ends):
   (``leader_<l>``) under ``world``; ``/robots/<i>/pose``, ``/leaders/<l>/pose``
   (foxglove.PoseInFrame), for the 3D panel's pose arrows;
 - ``/scene/links`` (foxglove.SceneUpdate): a line per robot pair closer than R_s, and a line
-  from each follower to its leader (E_p);
+  from each follower to its leader (E_p); with ``[[obstacles]]``, their outlines (the entity
+  ``obstacles``, at the first tick and once a simulated second after);
 - ``/plot/distances``: ``d_<a>_<b>`` for every pair closer than R_s, with r_d and the
   residual band r_d ± band; ``/plot/tracking``: ``e_<l>`` = |E_p| of leader l (eq. (16)) and,
   for two leaders, the formation orientation error; ``/plot/potential``: V of eq. (3), in
@@ -29,6 +30,7 @@ where the leader keeps its own ticks, the latest one received.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -38,6 +40,7 @@ import msgspec
 from swarm.analysis.potential import potential_of_distances
 from swarm.analysis.timing import Timing
 from swarm.config.model import Config, Mode, metres_per_unit
+from swarm.config.obstacles import outline
 from swarm.wire.codec import encode, model_schema_bytes, schema_bytes, schema_name
 from swarm.wire.messages import Event, EventKind, LeaderRef, Message, RobotState, WheelCommand
 
@@ -56,6 +59,7 @@ ticks ahead of any message of tick k (it waits for every cmd(k), and cmd(k) need
 
 _LINK_COLOR = (0.2, 0.6, 1.0, 0.8)
 _TRACK_COLOR = (1.0, 0.5, 0.1, 0.9)
+_OBSTACLE_COLOR = (0.85, 0.2, 0.2, 1.0)
 
 
 class Record(NamedTuple):
@@ -139,6 +143,8 @@ class Deriver:
         """(robot, tick) -> the state's arrival and router stamp, until its command comes."""
         self.late = 0
         """Messages of a tick already derived (still written raw, not derived again)."""
+        self._obstacles_due = 0.0
+        """Sim time at or after which the obstacles' outlines are drawn again."""
 
     # -- input ------------------------------------------------------------------------------
 
@@ -248,6 +254,7 @@ class Deriver:
             fg.line_entity(ns, "neighbour_links", links, _LINK_COLOR, 2.0,
                            {"R_s": f"{pot.R_s:g} {self.cfg.run.length_unit}"}),
             fg.line_entity(ns, "tracking_errors", tracks, _TRACK_COLOR, 1.0),
+            *self._obstacles(ns, tick.t),
         ])))
         out.append(self._json("/plot/distances", "swarm.plot.Distances", ns, dist))
         if len(track) > 1:
@@ -257,6 +264,18 @@ class Deriver:
             out.append(self._json("/plot/potential", "swarm.plot.Potential", ns,
                                   {"t": tick.t, "V": v}))
         return out
+
+    def _obstacles(self, ns: int, t: float) -> list[dict[str, Any]]:
+        """The obstacles' outlines (in metres), when due: they never move, so once a second
+        keeps them drawn wherever a viewer seeks to without a copy in every tick."""
+        if not self.cfg.obstacles or t < self._obstacles_due:
+            return []
+        self._obstacles_due = math.floor(t) + 1.0
+        m = self.scale
+        edges = [((ax * m, ay * m), (bx * m, by * m)) for ob in self.cfg.obstacles
+                 for (ax, ay), (bx, by) in itertools.pairwise(outline(ob))]
+        return [fg.line_entity(ns, "obstacles", edges, _OBSTACLE_COLOR, 3.0,
+                               {"obstacles": str(len(self.cfg.obstacles))})]
 
     def _orientation_error(self, tick: _Tick, refs: dict[int, LeaderRef],
                            lids: list[int]) -> float | None:

@@ -25,11 +25,13 @@ from matplotlib.figure import Figure
 
 from swarm.analysis.metrics import BOND_FACTOR, orientation_error, tracking_errors
 from swarm.analysis.potential import total_potential
+from swarm.config.model import Config
+from swarm.config.obstacles import outline
 from swarm.sim.trajectory import Trajectory
 
 from .topics import CommandTiming
 
-__all__ = ["plot_trajectory"]
+__all__ = ["draw_obstacles", "plot_trajectory"]
 
 _ALL_PAIRS_UP_TO = 6
 """Robots up to which every pair's distance is drawn; beyond, only the bonded pairs."""
@@ -69,6 +71,7 @@ def _trajectories(traj: Trajectory, out: Path, unit: str) -> Path:
                 label=f"virtual leader {lid} (→ robot {int(traj.followers[m])})")
         ax.plot(q[0, 0], q[0, 1], "o", color="0.3", mfc="white", ms=6)
         ax.plot(q[-1, 0], q[-1, 1], "s", color="0.3", ms=5)
+    draw_obstacles(ax, traj.config)
     ax.plot([], [], "o", color="k", mfc="white", label="start")
     ax.plot([], [], "s", color="k", label="end (arrow: heading)")
     ax.set_xlabel(f"x ({unit})")
@@ -80,6 +83,14 @@ def _trajectories(traj: Trajectory, out: Path, unit: str) -> Path:
     ax.set_title(f"Trajectories, {len(traj.robot_ids)} robots, {n_l} virtual "
                  f"leader{'s' if n_l != 1 else ''}")
     return _save(fig, out / "trajectories.png")
+
+
+def draw_obstacles(ax: Axes, cfg: Config) -> None:
+    """The config's obstacles, filled, on a plot in the config's frame and unit."""
+    for k, ob in enumerate(cfg.obstacles):
+        xy = np.array(outline(ob))
+        ax.fill(xy[:, 0], xy[:, 1], color="0.6", alpha=0.6, lw=0,
+                label="obstacles" if k == 0 else None)
 
 
 def _pairs(traj: Trajectory) -> list[tuple[int, int]]:

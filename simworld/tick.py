@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from bus.role import Publisher, Role
+from swarm.config.obstacles import gap
 from swarm.sim.trajectory import TrajectoryBuilder
 from swarm.wire.messages import EventKind, LeaderRef, RobotState, TruePose, WheelCommand, WorldClock
 
@@ -107,6 +108,8 @@ class TickServer:
         self.truth_pubs: dict[int, Publisher[TruePose]] = {} if truth is None else {
             i: role.publisher(self.keys.truth(i)) for i in self.ids}
         self.clock_pub: Publisher[WorldClock] = role.publisher(self.keys.clock)
+        self.inside: set[int] = set()
+        """Robots whose centre is inside an obstacle now."""
         # Tokens lost while starting up are stored too, and handled at tick 0.
         self._keep = [
             role.subscribe(self.keys.cmd("*"), WheelCommand, self.inbox.on_cmd),
@@ -138,11 +141,28 @@ class TickServer:
             self.state_pubs[i].put(state)
             if self.record is not None:
                 self.record.add(state)
+        xy = {i: (float(poses[self.row[i], 0]), float(poses[self.row[i], 1])) for i in self.live}
         for truth in [] if self.truth is None else self.truth():
             if truth.id in self.live:
                 self.truth_pubs[truth.id].put(truth)
+                xy[truth.id] = (truth.x, truth.y)
                 if self.record is not None:
                     self.record.add(truth)
+        if self.cfg.obstacles:
+            self._contacts(tick, t, xy)
+
+    def _contacts(self, tick: int, t: float, xy: dict[int, tuple[float, float]]) -> None:
+        """An ``obstacle_contact`` event when a robot's centre (its truth, where the world
+        knows it) enters an obstacle."""
+        for i, (x, y) in sorted(xy.items()):
+            hit = next((k for k, ob in enumerate(self.cfg.obstacles)
+                        if gap(x, y, ob.segment) <= ob.radius), None)
+            if hit is None:
+                self.inside.discard(i)
+            elif i not in self.inside:
+                self.inside.add(i)
+                self.role.event(EventKind.OBSTACLE_CONTACT, tick, t, peer=i,
+                                detail=f"its centre is inside obstacles[{hit}]")
 
     def _publish_final(self) -> None:
         """The end marker: a recorder that sees it knows it has heard the whole run."""

@@ -17,7 +17,8 @@ Topics (``<i>`` a robot id, ``<l>`` a virtual leader id; every frame under ``wor
 - ``/formation/markers`` (visualization_msgs/msg/MarkerArray), at most :data:`MARKER_RATE`
   per sim second: each robot's arrow and R_s rim and each leader's arrow, frame-locked in
   their own frames (so they move with ``/tf`` at every tick), and the links between robots
-  within R_s, coloured by their distance to r_d (:func:`.messages.link_colour`);
+  within R_s, coloured by their distance to r_d (:func:`.messages.link_colour`), and the
+  outline of each ``[[obstacles]]`` entry;
 - ``/swarm/events`` (diagnostic_msgs/msg/DiagnosticArray): every Event a role published, one
   status each (level by kind, name ``<role> <id>``, hardware id the robot it is about);
   ``/swarm/summary`` (DiagnosticArray): the run's summary once, at its end. DiagnosticArray
@@ -62,6 +63,7 @@ from tqdm import tqdm
 from bus.ros2 import TYPESTORE, encode, twist
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.config.model import Config, Mode
+from swarm.config.obstacles import outline
 from swarm.config.ros2 import PlantKind
 from swarm.law.kinematics import saturate
 from swarm.law.ros2_frame import FrameMap
@@ -99,7 +101,7 @@ half a millisecond of serialisation each."""
 _WARN = frozenset({EventKind.MISSED_DEADLINE, EventKind.MALFORMED, EventKind.STALE_COMMAND,
                    EventKind.ROBOT_LOST, EventKind.UNRESPONSIVE, EventKind.FAULT,
                    EventKind.STALE_POSE})
-_ERROR = frozenset({EventKind.COLLISION, EventKind.POSE_JUMP})
+_ERROR = frozenset({EventKind.COLLISION, EventKind.POSE_JUMP, EventKind.OBSTACLE_CONTACT})
 
 
 @dataclass
@@ -282,9 +284,12 @@ class _Exporter:
                 if d < pot.R_s:
                     links.append((pa, pb, d))
         m = self.scale
+        obstacles = [[self.frame_of(x, y, 0.0) for x, y in outline(ob)]
+                     for ob in self.cfg.obstacles]
         self.bag.write("/formation/markers", ros.MARKER_ARRAY, ns, ros.formation_markers(
             ns, [i for i, _, _ in robots], [lid for lid, _ in leaders], links,
-            size=pot.r_d * m, sensing=pot.R_s * m, r_d=pot.r_d, band=pot.band_halfwidth))
+            size=pot.r_d * m, sensing=pot.R_s * m, r_d=pot.r_d, band=pot.band_halfwidth,
+            obstacles=obstacles))
 
     # -- per message ------------------------------------------------------------------------
 

@@ -55,6 +55,7 @@ Link = tuple[RosPose, RosPose, float]
 ROBOT_RGBA = (0x3F / 255, 0xA9 / 255, 0xF5 / 255, 1.0)
 LEADER_RGBA = (0xFF / 255, 0x8C / 255, 0x1A / 255, 1.0)
 DISC_RGBA = (0.25, 0.66, 0.96, 0.5)
+OBSTACLE_RGBA = (0.85, 0.2, 0.2, 1.0)
 _RIM = 64
 """Segments of a sensing disc's rim."""
 
@@ -122,12 +123,13 @@ def _marker(ns: int, frame: str, space: str, mid: int, kind: int, pose: RosPose,
 
 def formation_markers(ns: int, robots: Sequence[int], leaders: Sequence[int],
                       links: Sequence[Link], *, size: float, sensing: float, r_d: float,
-                      band: float) -> Any:
+                      band: float, obstacles: Sequence[Sequence[RosPose]] = ()) -> Any:
     """One scene: an arrow along the heading for each robot (blue) and virtual leader
     (orange) and the rim of each robot's sensing disc, radius R_s (``sensing``, m), frame-locked in
     their own frames (``robot<i>``, ``leader<l>``: they move with ``/tf``), and the links
-    between robots within R_s, in ``world``, coloured by :func:`link_colour`. ``size``: r_d
-    in metres (an arrow is half of it long)."""
+    between robots within R_s, in ``world``, coloured by :func:`link_colour`; each obstacle's
+    outline (``obstacles``: closed polygons in ``world``), red. ``size``: r_d in metres (an
+    arrow is half of it long)."""
     arrow = (size / 2, size / 12, size / 12)
     here = (0.0, 0.0, 0.0)
     out = [_marker(ns, f"robot{i}", "robots", i, _Marker.ARROW, here, arrow, ROBOT_RGBA,
@@ -150,6 +152,9 @@ def formation_markers(ns: int, robots: Sequence[int], leaders: Sequence[int],
     if not links:  # no pair within R_s: the links drawn before must go
         links_marker.action = _Marker.DELETE
     out.append(links_marker)
+    out += [_marker(ns, WORLD, "obstacles", k, _Marker.LINE_STRIP, here, (size / 20, 0.0, 0.0),
+                    OBSTACLE_RGBA, points=[point(x=p[0], y=p[1], z=0.0) for p in ring])
+            for k, ring in enumerate(obstacles)]
     return _T[MARKER_ARRAY](markers=out)
 
 

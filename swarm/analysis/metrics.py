@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm.analysis.obstacles import ObstacleSummary, obstacle_summary
 from swarm.analysis.per_row import per_row
 from swarm.analysis.residuals import Residuals, residuals
 from swarm.law.control import wrap
@@ -52,6 +53,8 @@ class Summary:
     tail_band: tuple[float, float] | None
     """The smallest and largest bonded distance over the last quarter: the residual band the
     distances chatter in (None: no bonded pair)."""
+    obstacles: ObstacleSummary | None = None
+    """The closest approach to an obstacle and the contacts (None: no obstacle)."""
 
 
 def _rows(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,6 +229,7 @@ def summarize(traj: Trajectory) -> Summary:
         min_distance=dmin, min_pair=(ids[amin], ids[bmin]) if n > 1 else (ids[0], ids[0]),
         min_time=float(t[kmin]), tracking=tracking, orientation_error=orientation,
         duration=float(t[-1]), robots=n, residuals=residuals(traj), tail_band=tail_band,
+        obstacles=obstacle_summary(cfg, t, poses, ids),
     )
 
 
@@ -257,6 +261,10 @@ def format_summary(s: Summary) -> str:
     for lid, fid, final, worst in s.tracking:
         lines.append(f"leader {lid} -> robot {fid}: |E_p| final {final:.2f}, "
                      f"max over last quarter {worst:.2f}")
+    if s.obstacles is not None:
+        o = s.obstacles
+        lines.append(f"closest to an obstacle {o.clearance:.2f} from its surface (robot {o.robot}"
+                     f", obstacles[{o.obstacle}] at t = {o.time:.2f} s); contacts: {o.contacts}")
     if s.orientation_error is not None:
         fin, worst = s.orientation_error
         lines.append(f"formation orientation error: final {math.degrees(fin):.2f} deg, "

@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_problems
 from swarm.config.paths import Lemniscate, Segment, Waypoints, path_problems, top_speed
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
@@ -278,6 +279,10 @@ class Config(_Model):
     ros2: Ros2Config = Ros2Config()
     realism: RealismConfig = RealismConfig()
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
+    obstacles: list[ObstacleConfig] = []
+    """Static discs and walls in the field (:mod:`swarm.config.obstacles`)."""
+    avoidance: AvoidanceConfig = AvoidanceConfig()
+    """The gains of the law's obstacle term (:mod:`swarm.law.obstacles`)."""
 
     @property
     def robot_ids(self) -> list[int]:
@@ -373,6 +378,11 @@ def _physics_problems(cfg: Config) -> list[str]:
         "")
     problems += ros2_problems(cfg.ros2, source=source, realtime=cfg.run.mode is Mode.REALTIME,
                               time_scale=cfg.realtime.time_scale, robot_ids=real)
+    problems += obstacle_problems(
+        cfg.obstacles, cfg.avoidance,
+        [(f"robots[{k}]", (r.start[0], r.start[1])) for k, r in enumerate(cfg.robots)]
+        + [(f"leaders[{k}]", (lv.start[0], lv.start[1])) for k, lv in enumerate(cfg.leaders)],
+        pot.r_d, pot.R_s)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):

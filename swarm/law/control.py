@@ -16,6 +16,7 @@ from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
 from swarm.law.gradient import gradient
+from swarm.law.obstacles import with_obstacles
 from swarm.law.params import Body, Gains, LawParams
 from swarm.law.wheels import unicycle_to_wheels
 from swarm.wire.messages import NO_PEER, LeaderRef, WheelCommand
@@ -95,10 +96,12 @@ def robot_command(
     law: LawParams,
 ) -> Command:
     """(u_i, ω_i) for robot i from its pose, its peers' positions (x, y) and its leader:
-    :func:`swarm.law.gradient.gradient`, then :func:`steer`."""
+    :func:`swarm.law.gradient.gradient` and the obstacles' terms
+    (:func:`swarm.law.obstacles.with_obstacles`), then :func:`steer`."""
     x, y, th = pose
     g = gradient(x, y, peers_xy, law.field)
-    u, omega, theta_d = steer(x, y, th, g.gx, g.gy, ref is not None,
+    gx, gy = with_obstacles(x, y, g.gx, g.gy, law.obstacles)
+    u, omega, theta_d = steer(x, y, th, gx, gy, ref is not None,
                               NO_REFERENCE if ref is None else ref, law.gains)
     return Command(u, omega, theta_d, g.neighbours, g.collision)
 

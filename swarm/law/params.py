@@ -12,13 +12,14 @@ speeds in rad/s.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 if TYPE_CHECKING:
     from swarm.config.model import Config, PotentialConfig
 
-__all__ = ["COLLISION_MARGIN", "NO_ACTUATION", "Actuation", "Body", "Field", "Gains",
-           "LawParams", "coefficients"]
+__all__ = ["COLLISION_MARGIN", "NO_ACTUATION", "NO_OBSTACLES", "Actuation", "Body", "Field",
+           "Gains", "LawParams", "Obstacles", "coefficients", "eq29_coefficients"]
 
 COLLISION_MARGIN = 1e-3
 """How far above the barrier a distance d <= c is evaluated, relative to r_d - c: a huge but
@@ -27,8 +28,13 @@ finite repulsion, never NaN or infinity (the wheel-speed limit bounds what it do
 
 def coefficients(p: PotentialConfig) -> tuple[float, float]:
     """a_1 and a_2 of eq. (29)."""
-    den = p.r_d - 2 * p.c + p.R_s
-    return 1.0 / den, (p.R_s - p.c) * (p.r_d - p.c) / den
+    return eq29_coefficients(p.c, p.r_d, p.R_s)
+
+
+def eq29_coefficients(c: float, r_d: float, R_s: float) -> tuple[float, float]:
+    """a_1 and a_2 of eq. (29) for a barrier at c and J' zero at r_d and R_s."""
+    den = r_d - 2 * c + R_s
+    return 1.0 / den, (R_s - c) * (r_d - c) / den
 
 
 class Field(NamedTuple):
@@ -104,15 +110,51 @@ NO_ACTUATION = Actuation(False, 0.0, 1.0, 0.0, False)
 """Wheels that turn at the saturated command (a config without actuation terms)."""
 
 
+class Obstacles(NamedTuple):
+    """The obstacles as segments (ax, ay)-(bx, by) with a radius (a disc: a = b), and the
+    constants of their term (:mod:`swarm.law.obstacles`): tuples in Python, arrays in the
+    compiled loop."""
+
+    ax: Sequence[float]
+    ay: Sequence[float]
+    bx: Sequence[float]
+    by: Sequence[float]
+    radius: Sequence[float]
+    gain: float
+    clearance: float
+    reach: float
+    floor: float
+    a1: float
+    a2: float
+
+    @classmethod
+    def of(cls, cfg: Config) -> Obstacles:
+        av, pot = cfg.avoidance, cfg.potential
+        reach = av.reach if av.reach is not None else pot.r_d
+        c = av.clearance
+        a1, a2 = eq29_coefficients(c, reach, pot.R_s)  # c -> clearance, r_d -> reach
+        segs = [ob.segment for ob in cfg.obstacles]
+        return cls(tuple(s[0] for s in segs), tuple(s[1] for s in segs),
+                   tuple(s[2] for s in segs), tuple(s[3] for s in segs),
+                   tuple(float(ob.radius) for ob in cfg.obstacles), av.gain, c, reach,
+                   COLLISION_MARGIN * (reach - c), a1, a2)
+
+
+NO_OBSTACLES = Obstacles((), (), (), (), (), 1.0, 0.0, 1.0, 1e-3, 1.0, 0.0)
+"""An empty field (the law without obstacles)."""
+
+
 class LawParams(NamedTuple):
     """Every parameter of the law of one run: the pair term, the gains, the body and tick,
-    the wheels' actuation."""
+    the wheels' actuation, the obstacles."""
 
     field: Field
     gains: Gains
     body: Body
     actuation: Actuation
+    obstacles: Obstacles = NO_OBSTACLES
 
     @classmethod
     def of(cls, cfg: Config) -> LawParams:
-        return cls(Field.of(cfg.potential), Gains.of(cfg), Body.of(cfg), Actuation.of(cfg))
+        return cls(Field.of(cfg.potential), Gains.of(cfg), Body.of(cfg), Actuation.of(cfg),
+                   Obstacles.of(cfg))

@@ -13,6 +13,9 @@ any CPU (``tests/swarm/sim/test_fast.py``, ``tests/swarm/sim/test_exactness.py``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import cast
+
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
@@ -43,6 +46,11 @@ def _readings(poses: F64, seen: Readings, k: int) -> list[tuple[float, float, fl
                                                   strict=True)]
 
 
+def _floats(v: Sequence[float]) -> Sequence[float]:
+    """A tuple of floats as the array the compiled loop indexes alike."""
+    return cast("Sequence[float]", np.asarray(v, dtype=float).reshape(-1))
+
+
 def simulate_fast(
     cfg: Config, law: LawParams, q0: F64, leaders: F64, lu: F64, lw: F64, follower_rows: I64,
     *, progress: bool = False,
@@ -56,6 +64,10 @@ def simulate_fast(
     each one's follower.
     """
     run = kernel()
+    o = law.obstacles  # the compiled loop takes them as arrays (an empty tuple has no type)
+    law = law._replace(obstacles=o._replace(
+        ax=_floats(o.ax), ay=_floats(o.ay), bx=_floats(o.bx), by=_floats(o.by),
+        radius=_floats(o.radius)))
     n, steps = len(cfg.robot_ids), cfg.steps
     poses = np.empty((steps + 1, n, 3))
     poses[0] = q0

@@ -2,6 +2,7 @@
 
 There is no second spelling of the law here: :func:`_run` calls, per neighbour pair,
 :func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
+:func:`swarm.law.obstacles.with_obstacles` (the obstacles' terms),
 :func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)),
 :func:`swarm.law.control.wheel_command` (the inverse of eq. (2)),
 :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2), the exact arc of eq. (1)),
@@ -44,9 +45,20 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from swarm.law import actuation, control, gradient, kinematics, params, physics, sensing, wheels
+from swarm.law import (
+    actuation,
+    control,
+    gradient,
+    kinematics,
+    obstacles,
+    params,
+    physics,
+    sensing,
+    wheels,
+)
 from swarm.law.control import NO_REFERENCE, Reference, steer, wheel_command
 from swarm.law.gradient import pair_force
+from swarm.law.obstacles import with_obstacles
 from swarm.law.params import LawParams
 from swarm.law.physics import robot_step, wheel_step
 from swarm.law.sensing import Readings, sensed_pose
@@ -59,8 +71,8 @@ F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
 _NO_SVML = "NUMBA_DISABLE_INTEL_SVML"
-_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, params,
-                                      physics, sensing, sums, wheels))
+_LAW = frozenset(m.__name__ for m in (actuation, control, gradient, kinematics, obstacles,
+                                      params, physics, sensing, sums, wheels))
 
 
 def _law_digest() -> str:
@@ -178,6 +190,7 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
             if not ok:
                 gy = exact_sum(fy_p, a, terms, i_ptr, j_ptr, by_j, partials)
             x, y, th = q[a, 0], q[a, 1], q[a, 2]
+            gx, gy = with_obstacles(x, y, gx, gy, law.obstacles)
             lv = leader_of[a]
             ref = NO_REFERENCE
             if lv >= 0:

@@ -205,6 +205,8 @@ class EventKind(StrEnum):
     DRIVEN = "driven"
     """At the end of a ROS 2 run, per robot: how long the world drove it (or that it never
     was)."""
+    OBSTACLE_CONTACT = "obstacle_contact"
+    """A robot's (true) centre entered one of the config's obstacles (``[[obstacles]]``)."""
 
 
 class Event(Message, frozen=True):

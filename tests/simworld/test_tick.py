@@ -247,3 +247,20 @@ def test_bad_commands_are_refused_and_reported(paper_dict: dict[str, Any]):
            if e.kind is EventKind.MALFORMED]
     assert len(bad) == 2 and "not a WheelCommand" in bad[0]
     assert "WheelCommand of id 2 on the key of id 1" in bad[1]
+
+
+def test_a_robot_entering_an_obstacle_is_an_event_once_per_entry(paper_dict: dict[str, Any]):
+    """Robot 1 moves +10 per tick through x = 0, 10, ..., 60: inside the disc around 25
+    (radius 6) at x = 20 and 30 (one entry, at tick 2), inside the one around 50 at tick 5."""
+    data = copy.deepcopy(paper_dict)
+    data["robots"] = [{"id": 1, "start": [0.0, 0.0, 0.0]}, {"id": 2, "start": [100.0, 0.0, 0.0]}]
+    data["leaders"] = []
+    data["run"] = {**data["run"], "duration": 0.06}
+    data["obstacles"] = [{"center": [25.0, 0.0], "radius": 6.0},
+                         {"center": [50.0, 0.0], "radius": 1.0}]
+    world = _World(parse_config(data), lambda st: _cmd(st, 10.0 if st.id == 1 else 0.0))
+    world.finish()
+    events = [e for e in world.of(KEYS.event("world", 0), Event)
+              if e.kind is EventKind.OBSTACLE_CONTACT]
+    assert [(e.tick, e.peer, e.detail) for e in events] == [
+        (2, 1, "its centre is inside obstacles[0]"), (5, 1, "its centre is inside obstacles[1]")]

@@ -31,6 +31,10 @@ ONE, TWO = "one_leader.toml", "two_leaders.toml"
 _LEADER_VELOCITIES = ("u = 15.0                      # u_rlv, cm/s (Table 2)\n"
                       "omega = -0.1                  # ω_rlv, rad/s (Table 2)")
 
+def _obstacles(*tables: str) -> str:
+    return "".join(f"[[obstacles]]\n{t}\n" for t in tables)
+
+
 CASES: dict[str, Case] = {
     "c_not_below_r_d": Case(TWO, (("c = 35.0 ", "c = 80.0 "),),
                             (("potential.c", "r_d"),)),
@@ -50,6 +54,18 @@ CASES: dict[str, Case] = {
                             (("run.dt", "number"),)),
     "string_in_start": Case(ONE, (("start = [125.0, 0.0, 0.0]", 'start = ["125", 0.0, 0.0]'),),
                             (("robots[1].start[0]", "number"),)),
+    "obstacles_overlap": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [300.0, 300.0]\nradius = 30.0", "ends = [[330.0, 200.0], [330.0, 400.0]]\n"
+        "radius = 5.0")),), (("obstacles[0], obstacles[1]", "overlap"),)),
+    "robot_starts_in_obstacle": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [120.0, 10.0]\nradius = 20.0")),),
+        (("robots[1].start", "inside obstacles[0]"),)),
+    "obstacle_of_two_shapes": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [500.0, 500.0]\nends = [[0.0, 600.0], [10.0, 600.0]]\nradius = 5.0")),),
+        (("obstacles[0]", "center", "ends", "both"),)),
+    "avoidance_beyond_R_s": Case(ONE, (("follower = 1", "follower = 1\n[avoidance]\n"
+                                        "reach = 600.0"),),
+                                 (("avoidance.reach", "R_s"),)),
     "leader_follows_missing_robot": Case(TWO, (("follower = 2", "follower = 7"),),
                                          (("leaders[1].follower", "robot 7"),)),
     "bad_toml": Case(ONE, (("[run]", "[run"),),
