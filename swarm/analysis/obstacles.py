@@ -40,7 +40,8 @@ def clearances(cfg: Config, poses: np.ndarray) -> np.ndarray:
                   where=den > 0)
     s = np.clip(s, 0.0, 1.0)
     radius = np.array([ob.radius for ob in cfg.obstacles], dtype=float)
-    return np.hypot(x - (ax + s * dx), y - (ay + s * dy)) - radius
+    ex, ey = x - (ax + s * dx), y - (ay + s * dy)
+    return np.sqrt(ex * ex + ey * ey) - radius  # sqrt: correctly rounded on every CPU
 
 
 def obstacle_summary(cfg: Config, t: np.ndarray, poses: np.ndarray, ids: list[int]

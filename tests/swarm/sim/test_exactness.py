@@ -76,7 +76,10 @@ data["realism"] = dict(pose_sigma=5.0, heading_sigma=0.02, pose_rate=30.0, pose_
                        outlier_rate=0.02, outlier_sigma=10.0, wheel_lag=0.1,
                        wheel_quantum=0.05, slip=0.1)
 real = parse_config(data)
-for cfg in (two, many, real):
+scenes = [load_config(p) for p in sys.argv[2:]]  # leaders on paths, obstacles
+scenes = [c.model_copy(update={{"run": c.run.model_copy(update={{"duration": 30.0}})}})
+          for c in scenes]
+for cfg in (two, many, real, *scenes):
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
     for name in ("poses", "leaders", "u", "omega", "sensed"):
         assert np.array_equal(getattr(fast, name), getattr(exact, name)), name
@@ -93,13 +96,16 @@ def test_exact_and_fast_paths_call_no_numpy_transcendental(tmp_path: Path) -> No
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
            "NUMBA_DISABLE_INTEL_SVML": "1"}
     out = subprocess.run([sys.executable, "-c", _STUBBED_RUN,
-                          str(ROOT / "configs" / "two_leaders.toml")],
+                          *(str(ROOT / "configs" / name) for name in (
+                              "two_leaders.toml", "patrol_gap.toml", "lemniscate.toml",
+                              "schedule_turn.toml"))],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[:4] == ["3 robots, 500 ticks: equal",
+    assert out.stdout.split("\n")[:7] == ["3 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks, realism: equal",
-                                          "3 summaries"]
+                                          *["3 robots, 3000 ticks: equal"] * 3,
+                                          "6 summaries"]
 
 
 def _levels() -> list[tuple[str, ...]]:
