@@ -21,7 +21,15 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_problems
-from swarm.config.paths import Lemniscate, Segment, Waypoints, path_problems, top_speed
+from swarm.config.paths import (
+    Lemniscate,
+    Segment,
+    Waypoints,
+    default_turn_rate,
+    path_problems,
+    plan_of,
+    top_speed,
+)
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
 from swarm.wire.keys import ROLES, Kind, route_of
@@ -402,7 +410,7 @@ def config_warnings(cfg: Config) -> list[str]:
     lines = []
     r_d = cfg.potential.r_d
     for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
-        if _path_of(la) != _path_of(lb):
+        if _path_of(la, cfg) != _path_of(lb, cfg):
             lines.append(f"leaders[{kb}]: its path differs from leaders[{ka}]'s: §6.2's "
                          "orientation guarantee needs equal velocities")
         off = math.dist(la.start[:2], lb.start[:2])
@@ -413,9 +421,14 @@ def config_warnings(cfg: Config) -> list[str]:
     return lines
 
 
-def _path_of(lv: LeaderConfig) -> tuple[Any, ...]:
-    """What makes two leaders' velocities equal at every tick (their paths' definitions)."""
-    return (lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate)
+def _path_of(lv: LeaderConfig, cfg: Config) -> tuple[Any, ...]:
+    """What makes two leaders' velocities equal at every tick: their pieces (a waypoint
+    plan's depend on the start), or their lemniscate and start heading."""
+    if lv.lemniscate is not None:
+        return lv.lemniscate, lv.start[2]
+    m = cfg.robot
+    return plan_of(lv.start, lv.u, lv.omega, lv.segments, lv.waypoints,
+                   default_turn_rate(m.wheel_radius, m.max_wheel_speed, m.axle_length)), None
 
 
 def _reach_problems(cfg: Config) -> list[str]:

@@ -27,8 +27,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from swarm.wire.messages import LIMIT
 
-__all__ = ["AfterLast", "Lemniscate", "Piece", "Plan", "Segment", "Waypoints", "figure_eight",
-           "path_problems", "plan_of"]
+__all__ = ["AfterLast", "Lemniscate", "Piece", "Plan", "Segment", "Waypoints",
+           "default_turn_rate", "figure_eight", "path_problems", "plan_of", "top_speed"]
 
 _Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
 _Finite = Annotated[float, Field(ge=-LIMIT, le=LIMIT, allow_inf_nan=False, strict=True)]
@@ -96,6 +96,12 @@ class Plan(NamedTuple):
     once: tuple[Piece, ...]
     cycle: tuple[Piece, ...]
     hold: tuple[float, float]
+
+
+def default_turn_rate(r: float, limit: float, axle: float) -> float:
+    """|ω| of a waypoint turn unless given: half the rate the wheels allow, 2 r w_max / L
+    (eq. (2) with the wheels at ±w_max)."""
+    return r * limit / axle
 
 
 def heading_to(dx: float, dy: float) -> float:
@@ -216,7 +222,7 @@ def path_problems(where: str, start: tuple[float, float, float], u: float | None
             here = p
         if waypoints.after is AfterLast.LOOP and len(waypoints.points) < 2:
             problems.append(f"{where}.waypoints.after: a loop needs two points or more")
-    plan = plan_of(start, u, omega, segments, waypoints, r * limit / axle)
+    plan = plan_of(start, u, omega, segments, waypoints, default_turn_rate(r, limit, axle))
     pieces = [*plan.once, *plan.cycle, Piece(math.inf, *plan.hold)]
     if lemniscate is not None:  # sampled at every tick of one lap (or of the run)
         ticks = min(round(lemniscate.period / dt), round(duration / dt), 100_000)

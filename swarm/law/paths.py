@@ -18,7 +18,7 @@ import math
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, NamedTuple
 
-from swarm.config.paths import Lemniscate, Plan, figure_eight, plan_of
+from swarm.config.paths import Lemniscate, Plan, default_turn_rate, figure_eight, plan_of
 from swarm.law.control import Reference
 from swarm.law.kinematics import arc
 
@@ -40,7 +40,8 @@ class Course(NamedTuple):
         m = cfg.robot
         start = (float(lv.start[0]), float(lv.start[1]), float(lv.start[2]))
         return cls(start, plan_of(start, lv.u, lv.omega, lv.segments, lv.waypoints,
-                                  m.wheel_radius * m.max_wheel_speed / m.axle_length),
+                                  default_turn_rate(m.wheel_radius, m.max_wheel_speed,
+                                                    m.axle_length)),
                    lv.lemniscate)
 
 

@@ -27,5 +27,7 @@ def leader_references(cfg: Config, steps: int | None = None, dt: float | None = 
     dt = cfg.run.dt if dt is None else dt
     out = np.empty((steps + 1, len(cfg.leaders), 5))
     for m, course in enumerate(courses(cfg)):
-        out[:, m, :] = list(itertools.islice(references(course, dt), steps + 1))
+        ticks = itertools.islice(references(course, dt), steps + 1)
+        out[:, m, :] = np.fromiter(itertools.chain.from_iterable(ticks), dtype=float,
+                                   count=5 * (steps + 1)).reshape(steps + 1, 5)
     return out[:, :, :3].copy(), out[:, :, 3].copy(), out[:, :, 4].copy()

@@ -132,6 +132,12 @@ WARNINGS: dict[str, Case] = {
                                          (("leaders[1]", "path differs", "leaders[0]"),)),
     "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
                                   (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+    # Two groups' leaders, one on a schedule: each group follows its own; no orientation claim.
+    "leaders_on_different_paths": Case(TWO, (("# C_lv2\nu = 15.0\nomega = -0.1", "# C_lv2\n"
+                                              "segments = [{ duration = 9.0, u = 15.0, "
+                                              "omega = -0.1 }, { duration = 1.0, u = 5.0, "
+                                              "omega = 0.0 }]"),),
+                                       (("leaders[1]", "path differs", "leaders[0]"),)),
 }
 
 
