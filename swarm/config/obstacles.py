@@ -64,6 +64,10 @@ class AvoidanceConfig(_Model):
     clearance: _NonNegative = 0.0
     """Distance from the surface of the term's barrier (where it would be infinite)."""
 
+    def reach_with(self, r_d: float) -> float:
+        """``reach``, or its default r_d."""
+        return self.reach if self.reach is not None else r_d
+
 
 def gap(px: float, py: float, seg: tuple[float, float, float, float]) -> float:
     """Distance from (px, py) to the segment ``seg``."""
@@ -125,7 +129,7 @@ def obstacle_problems(obstacles: list[ObstacleConfig], avoidance: AvoidanceConfi
             if d <= ob.radius:
                 problems.append(f"{where}.start: ({x:g}, {y:g}) is inside obstacles[{k}] "
                                 f"({ob.radius - d:g} from its surface)")
-    reach = avoidance.reach if avoidance.reach is not None else r_d
+    reach = avoidance.reach_with(r_d)
     if reach > R_s:
         problems.append(f"avoidance.reach: {reach:g} is beyond potential.R_s = {R_s:g}: an agent "
                         "reacts only to what is within R_s")

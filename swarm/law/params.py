@@ -130,7 +130,7 @@ class Obstacles(NamedTuple):
     @classmethod
     def of(cls, cfg: Config) -> Obstacles:
         av, pot = cfg.avoidance, cfg.potential
-        reach = av.reach if av.reach is not None else pot.r_d
+        reach = av.reach_with(pot.r_d)
         c = av.clearance
         a1, a2 = eq29_coefficients(c, reach, pot.R_s)  # c -> clearance, r_d -> reach
         segs = [ob.segment for ob in cfg.obstacles]
