@@ -66,6 +66,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
+    steered = [k for k, lv in enumerate(cfg.leaders) if lv.steer is not None]
+    if steered:
+        print(f"error: {args.config}: leaders[{steered[0]}].steer: a steered leader is driven "
+              "live at run time; swarm sim cannot make its references (swarm up runs it)",
+              file=sys.stderr)
+        return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
     problem = output_problem(out, {"config": args.config})
     if problem is not None:

@@ -2,29 +2,58 @@
 
 Driven by the world's clock in both time modes: on WorldClock(k) it advances every leader
 to tick k (:func:`swarm.law.paths.references`, the function both sims' references are made
-by) and publishes each one's LeaderRef(k), pose and (u_rlv, ω_rlv), to the robot that tracks
-it. The world's final clock is
-its end marker, not a tick: nothing answers it, so nothing of the run follows it on the wire.
+by; a steered leader by :func:`swarm.law.paths.steered` and :mod:`leader.steer`) and
+publishes each one's LeaderRef(k), pose and (u_rlv, ω_rlv), to the robot that tracks it. The
+world's final clock is its end marker, not a tick: nothing answers it, so nothing of the run
+follows it on the wire.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import queue
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Sequence
 
 from bus.args import role_main
 from bus.role import Publisher, Role
-from swarm.law.paths import courses, references
+from bus.ros2_graph import Graph
+from bus.session import SessionError
+from swarm.law.control import Reference
+from swarm.law.paths import courses, references, steered
 from swarm.wire.messages import LeaderRef, WorldClock
+
+from .steer import Joystick, open_node
 
 __all__ = ["main", "run_leader"]
 
 
 def run_leader(role: Role, args: argparse.Namespace) -> int:
+    cfg = role.cfg
+    with contextlib.ExitStack() as stack:
+        drives = []
+        graph = Graph()
+        node = None
+        for course in courses(cfg):
+            if course.steer is None:
+                drives.append(references(course, cfg.run.dt))
+                continue
+            if node is None:  # one node for every steered leader
+                try:
+                    node = stack.enter_context(open_node(cfg, graph))
+                except SessionError as err:
+                    print(f"error: {role.name}: the ROS 2 router: {err}", file=sys.stderr)
+                    return 1
+            pad = Joystick(cfg, course.steer, node, graph)
+            drives.append(steered(course.start, cfg.run.dt, pad.velocity))
+        return _drive(role, drives)
+
+
+def _drive(role: Role, drives: list[Iterator[Reference]]) -> int:
+    """Each leader's reference of every tick of the world's clock, published."""
     cfg, keys = role.cfg, role.keys
     lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
-    drives = [references(c, cfg.run.dt) for c in courses(cfg)]
     refs = [next(d) for d in drives]
     pubs: list[Publisher[LeaderRef]] = [role.publisher(keys.ref(lv.id)) for lv in lvs]
     clock: queue.SimpleQueue[WorldClock] = queue.SimpleQueue()

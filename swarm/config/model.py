@@ -24,6 +24,7 @@ from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_pro
 from swarm.config.paths import (
     Lemniscate,
     Segment,
+    Steer,
     Waypoints,
     default_turn_rate,
     path_problems,
@@ -178,6 +179,7 @@ class LeaderConfig(_Model):
     segments: list[Segment] | None = None
     waypoints: Waypoints | None = None
     lemniscate: Lemniscate | None = None
+    steer: Steer | None = None
     follower: Annotated[int, Field(le=MAX_ID, strict=True)]
     """Id of the robot that tracks this virtual leader."""
 
@@ -373,8 +375,9 @@ def _physics_problems(cfg: Config) -> list[str]:
             followers[lv.follower] = lv.id
         problems += path_problems(
             f"leaders[{k}]", lv.start, lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate,
-            r=cfg.robot.wheel_radius, axle=cfg.robot.axle_length,
-            limit=cfg.robot.max_wheel_speed, dt=cfg.run.dt, duration=cfg.run.duration)
+            lv.steer, r=cfg.robot.wheel_radius, axle=cfg.robot.axle_length,
+            limit=cfg.robot.max_wheel_speed, dt=cfg.run.dt, duration=cfg.run.duration,
+            realtime=cfg.run.mode is Mode.REALTIME)
 
     problems += _fault_problems(cfg)
     problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
@@ -424,6 +427,8 @@ def config_warnings(cfg: Config) -> list[str]:
 def _path_of(lv: LeaderConfig, cfg: Config) -> tuple[Any, ...]:
     """What makes two leaders' velocities equal at every tick: their pieces (a waypoint
     plan's depend on the start), or their lemniscate and start heading."""
+    if lv.steer is not None:
+        return lv.steer, None
     if lv.lemniscate is not None:
         return lv.lemniscate, lv.start[2]
     m = cfg.robot
@@ -436,8 +441,8 @@ def _reach_problems(cfg: Config) -> list[str]:
     its top speed: a pose the wire refuses would silently take the robot out of the run."""
     problems = []
     movers = [(f"robots[{k}]", r.start, cfg.robot.max_speed) for k, r in enumerate(cfg.robots)]
-    movers += [(f"leaders[{k}]", lv.start, top_speed(lv.start, lv.u, lv.omega, lv.segments,
-                                                     lv.waypoints, lv.lemniscate))
+    movers += [(f"leaders[{k}]", lv.start, top_speed(lv.u, lv.segments, lv.waypoints,
+                                                     lv.lemniscate, lv.steer, cfg.robot.max_speed))
                for k, lv in enumerate(cfg.leaders)]
     for where, (x, y, _), speed in movers:
         reach = max(abs(x), abs(y)) + speed * cfg.run.duration

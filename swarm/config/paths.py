@@ -8,7 +8,9 @@ A leader drives one of four paths, given in its table in place of ``u`` and ``om
 - ``waypoints = { points, speed, dwell, turn_rate, after }`` — driven as a unicycle: turn in
   place at ``turn_rate`` towards the next point, drive straight to it at ``speed``, wait
   ``dwell`` s; after the last point ``stop`` (stand still) or ``loop`` (on to the first again);
-- ``lemniscate = { a, period }`` — a figure eight (Gerono's lemniscate) through ``start``.
+- ``lemniscate = { a, period }`` — a figure eight (Gerono's lemniscate) through ``start``;
+- ``steer = { topic, share, timeout }`` — steered live from a ROS 2 ``geometry_msgs/msg/Twist``
+  topic (a joystick, ``teleop_twist_keyboard``), realtime only (:mod:`leader.steer`).
 
 The first three are a sequence of constant-(u, ω) pieces (:func:`pieces`), which
 :mod:`swarm.law.paths` integrates with eq. (1)'s exact arc; the lemniscate is a formula in
@@ -27,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from swarm.wire.messages import LIMIT
 
-__all__ = ["AfterLast", "Lemniscate", "Piece", "Plan", "Segment", "Waypoints",
+__all__ = ["AfterLast", "Lemniscate", "Piece", "Plan", "Segment", "Steer", "Waypoints",
            "default_turn_rate", "figure_eight", "path_problems", "plan_of", "top_speed"]
 
 _Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
@@ -79,6 +81,25 @@ class Lemniscate(_Model):
     """Half-length of the figure (length unit)."""
     period: _Positive
     """Seconds per lap."""
+
+
+class Steer(_Model):
+    """A leader steered live: its (u, ω) from the latest Twist on ``topic`` (over rmw_zenoh,
+    on the ``[ros2]`` router: ``linear.x`` in m/s, ``angular.z`` in rad/s, REP 103), scaled
+    down to at most ``share`` of the wheels' limit, zero once no publisher of the topic is
+    left (or, with ``timeout``, once no Twist came for that many wall seconds)."""
+
+    topic: Annotated[str, Field(pattern=r"^/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+                     ] = "/cmd_vel"
+    share: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False, strict=True)] = 0.5
+    """The largest share of the wheel limit the reference takes ((|u| + |ω| L/2)/r at most
+    share · max_wheel_speed): the followers need the rest to correct their errors."""
+    timeout: _Positive | None = None
+
+    @property
+    def ros_topic(self) -> str:
+        """The topic's fully qualified name."""
+        return self.topic if self.topic.startswith("/") else f"/{self.topic}"
 
 
 class Piece(NamedTuple):
@@ -194,16 +215,21 @@ def _wheel_problem(where: str, u: float, omega: float, r: float, half_axle: floa
 
 def path_problems(where: str, start: tuple[float, float, float], u: float | None,
                   omega: float | None, segments: list[Segment] | None,
-                  waypoints: Waypoints | None, lemniscate: Lemniscate | None, *,
-                  r: float, axle: float, limit: float, dt: float, duration: float) -> list[str]:
+                  waypoints: Waypoints | None, lemniscate: Lemniscate | None,
+                  steer: Steer | None, *, r: float, axle: float, limit: float, dt: float,
+                  duration: float, realtime: bool) -> list[str]:
     """One line per reason this leader's path cannot be followed by robots whose wheels turn
     at most ``limit`` rad/s (radius ``r``, axle ``axle``), in ticks of ``dt``."""
     given = [name for name, v in (("u", u), ("omega", omega), ("segments", segments),
-                                  ("waypoints", waypoints), ("lemniscate", lemniscate))
-             if v is not None]
-    if given not in (["u", "omega"], ["segments"], ["waypoints"], ["lemniscate"]):
-        return [f"{where}: give one path: u and omega, segments, waypoints or lemniscate "
-                f"(given: {', '.join(given) or 'none'})"]
+                                  ("waypoints", waypoints), ("lemniscate", lemniscate),
+                                  ("steer", steer)) if v is not None]
+    if given not in (["u", "omega"], ["segments"], ["waypoints"], ["lemniscate"], ["steer"]):
+        return [f"{where}: give one path: u and omega, segments, waypoints, lemniscate or "
+                f"steer (given: {', '.join(given) or 'none'})"]
+    if steer is not None:
+        return [] if realtime else [
+            f'{where}.steer: a steered leader needs run.mode = "realtime" (its references come '
+            "from a person at run time: lockstep and swarm sim cannot reproduce them)"]
     if segments == []:
         return [f"{where}.segments: needs at least one segment"]
     problems = []
@@ -235,10 +261,11 @@ def path_problems(where: str, start: tuple[float, float, float], u: float | None
     return problems
 
 
-def top_speed(start: tuple[float, float, float], u: float | None, omega: float | None,
-              segments: list[Segment] | None, waypoints: Waypoints | None,
-              lemniscate: Lemniscate | None) -> float:
-    """The leader's largest |u| (a bound on how far it can go)."""
+def top_speed(u: float | None, segments: list[Segment] | None, waypoints: Waypoints | None,
+              lemniscate: Lemniscate | None, steer: Steer | None, max_speed: float) -> float:
+    """The leader's largest |u| (a bound on how far it can go); ``max_speed`` the wheels'."""
+    if steer is not None:
+        return steer.share * max_speed
     if lemniscate is not None:
         return lemniscate.a * math.tau / lemniscate.period * math.sqrt(2.0)
     if waypoints is not None:
