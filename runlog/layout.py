@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from swarm.config.model import Config, ConfigError, load_config
+from swarm.config.obstacles import outline
 from swarm.config.starts import initial_poses
 from swarm.sim.references import leader_references
 
@@ -68,10 +69,15 @@ def fits_shipped(cfg: Config) -> bool:
 
 def _extent(cfg: Config) -> tuple[float, float, float]:
     """Centre (x, y) and half-size of the square the run's robots and leaders stay in, in
-    metres: from the start poses and the leaders' paths."""
+    metres: from the start poses, the leaders' paths (a steered one's start) and the
+    obstacles."""
     scale = metres_per_unit(cfg.run.length_unit) or 1.0
-    leaders = leader_references(cfg)[0][:, :, :2].reshape(-1, 2)
-    xy = np.concatenate([initial_poses(cfg)[:, :2], leaders]) * scale
+    driven = cfg.model_copy(update={"leaders": [lv for lv in cfg.leaders if lv.steer is None]})
+    leaders = leader_references(driven)[0][:, :, :2].reshape(-1, 2)
+    fixed = [lv.start[:2] for lv in cfg.leaders if lv.steer is not None]
+    fixed += [p for ob in cfg.obstacles for p in outline(ob)]
+    xy = np.concatenate([initial_poses(cfg)[:, :2], leaders,
+                         np.array(fixed, dtype=float).reshape(-1, 2)]) * scale
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     centre = (lo + hi) / 2
     margin = cfg.potential.r_d * scale
