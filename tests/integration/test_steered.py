@@ -10,28 +10,20 @@ from pathlib import Path
 
 from bus.session import free_port
 from runlog.logfile import read_log
+from tests.leader.standins import started
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
 
 TOPIC = "/teleop/cmd_vel"
 
 
-def _started(cmd: list[str], ready: str) -> subprocess.Popen[str]:
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    assert proc.stdout is not None
-    line = proc.stdout.readline()  # blocks until the process says it is up (or dies)
-    assert line.startswith(ready), line
-    return proc
-
-
 def test_a_steered_run_follows_the_teleop_and_verifies(tmp_path: Path,
                                                        up_runs: list[UpRun]) -> None:
     port = free_port()
-    procs = [_started([sys.executable, "-m", "tests.fleet.router", f"tcp/127.0.0.1:{port}"],
+    procs = [started([sys.executable, "-m", "tests.fleet.router", f"tcp/127.0.0.1:{port}"],
                       "router:")]
     try:
-        procs.append(_started([sys.executable, "-m", "tests.leader.teleop", str(port), TOPIC],
+        procs.append(started([sys.executable, "-m", "tests.leader.teleop", str(port), TOPIC],
                               "teleop: up"))
         teleop = procs[-1]
         assert teleop.stdin is not None

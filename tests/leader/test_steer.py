@@ -8,12 +8,10 @@ from __future__ import annotations
 import argparse
 import copy
 import math
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -29,7 +27,8 @@ from swarm.wire import codec
 from swarm.wire.keys import Keys
 from swarm.wire.messages import LeaderRef, WorldClock
 
-ROOT = Path(__file__).resolve().parents[2]
+from .standins import started
+
 KEYS = Keys("steer")
 TOPIC = "/teleop/cmd_vel"
 
@@ -62,15 +61,6 @@ def test_a_steered_leader_is_refused_in_lockstep(paper_dict: dict[str, Any]) -> 
         "from a person at run time: lockstep and swarm sim cannot reproduce them)"]
 
 
-def _started(cmd: list[str], ready: str) -> subprocess.Popen[str]:
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    assert proc.stdout is not None
-    line = proc.stdout.readline()  # blocks until the process says it is up (or dies)
-    assert line.startswith(ready), line
-    return proc
-
-
 class _Clock:
     """Plays the world: one WorldClock per call, answered by the leader's LeaderRef."""
 
@@ -101,7 +91,7 @@ class _Clock:
 def test_the_leader_follows_the_teleop_within_limits_and_stops_when_it_goes(
         paper_dict: dict[str, Any]) -> None:
     port = free_port()
-    router = _started([sys.executable, "-m", "tests.fleet.router", f"tcp/127.0.0.1:{port}"],
+    router = started([sys.executable, "-m", "tests.fleet.router", f"tcp/127.0.0.1:{port}"],
                       "router:")
     teleop = None
     bus = LoopbackBus()
@@ -113,7 +103,7 @@ def test_the_leader_follows_the_teleop_within_limits_and_stops_when_it_goes(
         assert role.link.await_tokens(KEYS.alive("leader", 0), bool, 30.0)
         clock = _Clock(bus)
         assert clock.tick().u == 0.0  # no publisher yet: standing
-        teleop = _started([sys.executable, "-m", "tests.leader.teleop", str(port), TOPIC],
+        teleop = started([sys.executable, "-m", "tests.leader.teleop", str(port), TOPIC],
                           "teleop: up")
         assert teleop.stdin is not None
         teleop.stdin.write("0.1 0.2\n")  # 0.1 m/s = 10 cm/s, 0.2 rad/s: within the share
