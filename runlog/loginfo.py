@@ -123,8 +123,9 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"config: {err}")
         lines += foxglove_hint(log.path)
         return "\n".join(lines)
+    obstacles = f"{len(cfg.obstacles)} obstacles, " if cfg.obstacles else ""
     lines.append(f"config: {len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
-                 f"dt = {cfg.run.dt:g} s, duration {cfg.run.duration:g} s, "
+                 f"{obstacles}dt = {cfg.run.dt:g} s, duration {cfg.run.duration:g} s, "
                  f"{cfg.run.mode.value}; r_d = {cfg.potential.r_d:g}, R_s = "
                  f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
                  + ("" if show_config else " (--config prints the TOML)"))
