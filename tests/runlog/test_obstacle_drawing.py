@@ -11,12 +11,15 @@ from typing import Any
 import matplotlib.pyplot as plt
 import pytest
 
+from runlog import foxglove as fg
 from runlog.derive import Deriver
 from runlog.plot import draw_obstacles
 from runlog.rosbag.messages import formation_markers
 from swarm.config.model import Config, parse_config
 from swarm.config.obstacles import gap, outline
 from swarm.wire.messages import RobotState
+
+from .schema_rules import validate
 
 
 @pytest.fixture
@@ -54,6 +57,9 @@ def test_the_scene_draws_them_in_metres_once_a_second(cfg: Config) -> None:
     rings = [outline(ob) for ob in cfg.obstacles]
     assert len(points) == sum(2 * (len(r) - 1) for r in rings)  # each edge's two ends
     assert points[0] == pytest.approx((rings[0][0][0] * 0.01, rings[0][0][1] * 0.01))
+    schema = json.loads(fg.SCHEMA_DATA[fg.SCENE_UPDATE])  # what Foxglove's reader is given
+    for scene in scenes[:2]:
+        validate(scene, schema, "/scene/links")
 
 
 def test_the_bags_markers_carry_each_outline(cfg: Config) -> None:
