@@ -28,18 +28,26 @@ import math
 from swarm.law.gradient import dJ
 from swarm.law.params import Obstacles
 
-__all__ = ["obstacle_force", "with_obstacles"]
+__all__ = ["obstacle_force", "surface", "with_obstacles"]
 
 
-def obstacle_force(x: float, y: float, j: int, o: Obstacles) -> tuple[float, float, bool]:
-    """Obstacle j's term of ∇V_i for robot i at (x, y), and whether it is within reach."""
+def surface(x: float, y: float, j: int, o: Obstacles) -> tuple[float, float, float, float]:
+    """Obstacle j seen from (x, y): the distance to its surface (< 0 inside), and (ex, ey)
+    from the nearest point of its core segment to (x, y), of length ``dist`` (its surface's
+    normal there, unnormalised): (d, ex, ey, dist). What a constraint on obstacles needs too
+    (a safety filter's)."""
     ax, ay = o.ax[j], o.ay[j]
     dx, dy = o.bx[j] - ax, o.by[j] - ay
     den = dx * dx + dy * dy
     s = 0.0 if den == 0.0 else min(max(((x - ax) * dx + (y - ay) * dy) / den, 0.0), 1.0)
     ex, ey = x - (ax + s * dx), y - (ay + s * dy)
     dist = math.sqrt(ex * ex + ey * ey)
-    d = dist - o.radius[j]
+    return dist - o.radius[j], ex, ey, dist
+
+
+def obstacle_force(x: float, y: float, j: int, o: Obstacles) -> tuple[float, float, bool]:
+    """Obstacle j's term of ∇V_i for robot i at (x, y), and whether it is within reach."""
+    d, ex, ey, dist = surface(x, y, j, o)
     if not d < o.reach:
         return 0.0, 0.0, False
     if dist == 0.0:
