@@ -168,7 +168,7 @@ class RobotConfig(_Model):
 
 class LeaderConfig(_Model):
     """A virtual leader: its start and its path (one of u and omega, segments, waypoints,
-    lemniscate: :mod:`swarm.config.paths`)."""
+    lemniscate, steer: :mod:`swarm.config.paths`)."""
 
     id: Id
     start: Pose

@@ -250,10 +250,11 @@ def path_problems(where: str, start: tuple[float, float, float], u: float | None
             problems.append(f"{where}.waypoints.after: a loop needs two points or more")
     plan = plan_of(start, u, omega, segments, waypoints, default_turn_rate(r, limit, axle))
     pieces = [*plan.once, *plan.cycle, Piece(math.inf, *plan.hold)]
-    if lemniscate is not None:  # sampled at every tick of one lap (or of the run)
-        ticks = min(round(lemniscate.period / dt), round(duration / dt), 100_000)
-        pieces = [Piece(dt, *figure_eight(lemniscate, start, k * dt)[3:])
-                  for k in range(ticks + 1)]
+    if lemniscate is not None:  # one lap (or the run), at every tick or 100,000 times
+        span = min(lemniscate.period, duration)
+        n = min(max(round(span / dt), 1), 100_000)
+        pieces = [Piece(dt, *figure_eight(lemniscate, start, span * k / n)[3:])
+                  for k in range(n + 1)]
     for piece in pieces:
         problem = _wheel_problem(where, piece.u, piece.omega, r, axle / 2, limit)
         if problem is not None:
