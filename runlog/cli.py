@@ -161,8 +161,10 @@ def _verify(path: str) -> int:
         return EXIT_INCOMPLETE
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")
+    refs = ("" if not res.references else f"; its {res.references} leader references equal "
+            "their paths' (swarm.law.paths.references)")
     print(f"all {res.checked} commands of {span} {whole} in every field "
-          "(recomputed with swarm.law.control.control_step from the logged inputs)")
+          f"(recomputed with swarm.law.control.control_step from the logged inputs){refs}")
     return 0
 
 

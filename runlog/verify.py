@@ -18,6 +18,10 @@ than block) is counted as unverifiable, never as a match. Which commands should 
 checkable in realtime (an agent controls at its rate, on its clock); duplicates and
 malformed commands still are.
 
+Both modes: every virtual leader's LeaderRef of tick k must be the reference its path gives at
+tick k (:func:`swarm.law.paths.references`, what the leader process and both sims compute from
+the config), in every field; a steered leader's come from a person and are only used.
+
 A log that is not finished says which ticks it covers, and is not called a match. A log that
 does not reach the run's end (a recorder killed mid-run, the run stopped early, ``swarm log
 recover``'s copy of such a log) is cut somewhere in its last ticks: a lockstep tick's
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 from swarm.config.model import Config, Mode
 from swarm.law.control import Reference, control_step
 from swarm.law.params import LawParams
+from swarm.law.paths import courses, references
 from swarm.wire.codec import decode
 from swarm.wire.keys import Kind, parse
 from swarm.wire.messages import (
@@ -49,7 +54,7 @@ from swarm.wire.messages import (
 
 from .logfile import LogMessage, LogReadout
 
-__all__ = ["UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
+__all__ = ["REFERENCE", "UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
 
 _WORLD_GAVE_UP = frozenset({EventKind.UNRESPONSIVE, EventKind.ROBOT_LOST})
 _WORLD_TOOK_BACK = frozenset({EventKind.RESPONSIVE, EventKind.ROBOT_REJOINED})
@@ -57,6 +62,8 @@ _WORLD_TOOK_BACK = frozenset({EventKind.RESPONSIVE, EventKind.ROBOT_REJOINED})
 
 UNVERIFIABLE = "unverifiable"
 """A realtime command whose inputs are not all in the log: neither a match nor a divergence."""
+REFERENCE = "reference differs from its path"
+"""A LeaderRef that is not the reference its leader's path gives at its tick."""
 
 
 @dataclass(frozen=True)
@@ -65,20 +72,23 @@ class Divergence:
     tick: int
     """-1 where unknown (a malformed realtime command: log times are wall times)."""
     kind: str
-    """"differs", "missing", "duplicated", "malformed", "unasked", "no inputs" or
-    :data:`UNVERIFIABLE`."""
+    """"differs", "missing", "duplicated", "malformed", "unasked", "no inputs",
+    :data:`UNVERIFIABLE`, or :data:`REFERENCE` (``robot``: the leader's follower)."""
     detail: str = ""
 
     def describe(self) -> str:
         what = f"{self.kind}: {self.detail}" if self.detail else self.kind
         tick = "?" if self.tick < 0 else self.tick
-        return f"robot {self.robot}, tick {tick}: command {what}"
+        noun = "its leader's" if self.kind == REFERENCE else "command"
+        return f"robot {self.robot}, tick {tick}: {noun} {what}"
 
 
 @dataclass
 class VerifyResult:
     checked: int = 0
     """Commands recomputed and compared."""
+    references: int = 0
+    """Leader references recomputed from their paths and compared."""
     divergences: list[Divergence] = field(default_factory=list)
     first_tick: int | None = None
     last_tick: int | None = None
@@ -199,6 +209,7 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
     state_ticks = [k for k, t in ticks.items() if t.states]
     if state_ticks:
         res.first_tick, res.last_tick = min(state_ticks), max(state_ticks)
+    _check_references(res, by_tick, cfg)
     law = LawParams.of(cfg)
     final = by_tick.get(cfg.steps)
     if cfg.run.mode is Mode.LOCKSTEP and (final is None or not final.states):
@@ -227,6 +238,30 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
             else:
                 _compare(res, cmds[0], _expected(i, tick, cfg, law), "no inputs")
     return res
+
+
+def _check_references(res: VerifyResult, by_tick: dict[int, _Inputs], cfg: Config) -> None:
+    """Every logged LeaderRef of a leader on a path against its path's reference."""
+    logged = sorted(k for k, t in by_tick.items() if t.refs)
+    lvs = sorted(cfg.leaders, key=lambda lv: lv.id)
+    for lv, course in zip(lvs, courses(cfg), strict=True):
+        if course.steer is not None or not logged:
+            continue
+        path = references(course, cfg.run.dt)
+        k = 0
+        want = next(path)
+        for tick in logged:
+            got = by_tick[tick].refs.get(lv.id)
+            if got is None:
+                continue
+            while k < tick:
+                want, k = next(path), k + 1
+            res.references += 1
+            fields = [f"{name} logged {getattr(got, name)!r}, path {getattr(want, name)!r}"
+                      for name in Reference._fields if getattr(got, name) != getattr(want, name)]
+            if fields:
+                res.divergences.append(Divergence(lv.follower, tick, REFERENCE,
+                                                  f"leader {lv.id}: " + "; ".join(fields)))
 
 
 def _compare(res: VerifyResult, logged: WheelCommand, want: WheelCommand | str,
