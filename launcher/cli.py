@@ -35,6 +35,7 @@ _BIG_TRAJECTORY = 1 << 30
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from swarm.analysis.obstacles import leaders_through_obstacles
     from swarm.config.model import config_warnings
     from swarm.sim.trajectory import trajectory_bytes
 
@@ -45,7 +46,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
           f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
           f"{_megabytes(size)})")
-    for line in config_warnings(cfg):
+    for line in config_warnings(cfg) + leaders_through_obstacles(cfg):
         print(f"warning: {args.config}: {line}", file=sys.stderr)
     if size > _BIG_TRAJECTORY:
         print(f"warning: {args.config}: the run's trajectory takes {_megabytes(size)} of memory "

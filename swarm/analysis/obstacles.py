@@ -13,8 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm.config.model import Config
+from swarm.sim.references import leader_references
 
-__all__ = ["ObstacleSummary", "clearances", "obstacle_summary"]
+__all__ = ["ObstacleSummary", "clearances", "leaders_through_obstacles", "obstacle_summary"]
+
+_PATH_SAMPLES = 20_000
+"""Points of each leader's path :func:`leaders_through_obstacles` looks at, at most."""
 
 
 @dataclass(frozen=True)
@@ -54,3 +58,27 @@ def obstacle_summary(cfg: Config, t: np.ndarray, poses: np.ndarray, ids: list[in
     inside = c <= 0
     contacts = int(np.count_nonzero(inside[1:] & ~inside[:-1]) + np.count_nonzero(inside[0]))
     return ObstacleSummary(float(c[k, i, o]), ids[int(i)], int(o), float(t[k]), contacts)
+
+
+def leaders_through_obstacles(cfg: Config) -> list[str]:
+    """One line per leader whose path runs through an obstacle (where its follower cannot
+    follow: the obstacle term keeps the robot out, and the leader does not avoid obstacles),
+    from its path sampled at most :data:`_PATH_SAMPLES` times (a warning, not exact)."""
+    driven = [(k, lv) for k, lv in enumerate(cfg.leaders) if lv.steer is None]
+    if not cfg.obstacles or not driven:
+        return []
+    steps = min(cfg.steps, _PATH_SAMPLES)
+    dt = cfg.run.duration / steps
+    only = cfg.model_copy(update={"leaders": [lv for _, lv in driven]})
+    order = sorted(range(len(driven)), key=lambda m: driven[m][1].id)  # references: id order
+    poses = leader_references(only, steps, dt)[0]
+    c = clearances(cfg, poses)
+    lines = []
+    for col, m in enumerate(order):
+        inside = np.argwhere(c[:, col, :] <= 0)
+        if len(inside):
+            k, o = inside[0]
+            lines.append(f"leaders[{driven[m][0]}]: its path runs through obstacles[{o}] (at "
+                         f"t = {k * dt:.1f} s): its follower cannot follow it there (the "
+                         "leader does not avoid obstacles)")
+    return lines

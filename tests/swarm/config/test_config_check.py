@@ -132,6 +132,10 @@ WARNINGS: dict[str, Case] = {
                                          (("leaders[1]", "path differs", "leaders[0]"),)),
     "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
                                   (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+    # §6.1's leader circles (150, 0) at radius 150: a disc on its circle is in its way.
+    "leader_through_obstacle": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [150.0, 150.0]\nradius = 20.0")),),
+        (("leaders[0]", "runs through obstacles[0]", "t = 14.4 s", "cannot follow"),)),
     # Two groups' leaders, one on a schedule: each group follows its own; no orientation claim.
     "leaders_on_different_paths": Case(TWO, (("# C_lv2\nu = 15.0\nomega = -0.1", "# C_lv2\n"
                                               "segments = [{ duration = 9.0, u = 15.0, "
