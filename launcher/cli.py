@@ -37,6 +37,8 @@ _BIG_TRAJECTORY = 1 << 30
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``swarm check``: the config validated, one line per problem; its size on success."""
+    from swarm.analysis.obstacles import leaders_through_obstacles
+    from swarm.config.model import config_warnings
     from swarm.law.controller import ControllerError, load_controller
     from swarm.sim.trajectory import trajectory_bytes
 
@@ -54,6 +56,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
           f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
           f"{_megabytes(size)}{law})")
+    for line in config_warnings(cfg) + leaders_through_obstacles(cfg):
+        print(f"warning: {args.config}: {line}", file=sys.stderr)
     if size > _BIG_TRAJECTORY:
         print(f"warning: {args.config}: the run's trajectory takes {_megabytes(size)} of memory "
               "and as much in trajectory.npz", file=sys.stderr)
@@ -74,6 +78,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
     cfg = config_or_report(args.config)
     if cfg is None:
+        return 1
+    steered = [k for k, lv in enumerate(cfg.leaders) if lv.steer is not None]
+    if steered:
+        print(f"error: {args.config}: leaders[{steered[0]}].steer: a steered leader is driven "
+              "live at run time; swarm sim cannot make its references (swarm up runs it)",
+              file=sys.stderr)
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
     problem = output_problem(out, {"config": args.config})

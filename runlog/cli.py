@@ -168,9 +168,11 @@ def _verify(path: str) -> int:
               "budget (wall time: not recomputable, neither judged)")
     whole = ("present once and match" if cfg.run.mode is Mode.LOCKSTEP else
              "(realtime: each from the inputs it records) match")
+    refs = ("" if not res.references else f"; its {res.references} leader references equal "
+            "their paths' (swarm.law.paths.references)")
     print(f"all {res.checked} commands of {span} {whole} in every field "
           "(recomputed with swarm.law.control.control_step from the logged inputs"
-          f"{'' if res.controller is None else ', controller ' + res.controller})")
+          f"{'' if res.controller is None else ', controller ' + res.controller}){refs}")
     return 0
 
 

@@ -26,6 +26,17 @@ from pydantic import (
 
 from swarm.config.controller import ControllerConfig, controller_problems, run_digest
 from swarm.config.faults import FaultConfig, FaultKind, fault_problems
+from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_problems
+from swarm.config.paths import (
+    Lemniscate,
+    Segment,
+    Steer,
+    Waypoints,
+    default_turn_rate,
+    path_problems,
+    plan_of,
+    top_speed,
+)
 from swarm.config.problems import describe
 from swarm.config.realism import NetKind, RealismConfig, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
@@ -44,6 +55,7 @@ __all__ = [
     "FaultKind",
     "Mode",
     "config_digest",
+    "config_warnings",
     "load_config",
     "metres_per_unit",
     "parse_config",
@@ -168,12 +180,19 @@ class RobotConfig(_Model):
 
 
 class LeaderConfig(_Model):
+    """A virtual leader: its start and its path (one of u and omega, segments, waypoints,
+    lemniscate, steer: :mod:`swarm.config.paths`)."""
+
     id: Id
     start: Pose
-    u: Finite
-    """u_rlv, linear velocity of the virtual leader."""
-    omega: Finite
-    """ω_rlv, angular velocity of the virtual leader (rad/s)."""
+    u: Finite | None = None
+    """u_rlv, linear velocity of the virtual leader (constant)."""
+    omega: Finite | None = None
+    """ω_rlv, angular velocity of the virtual leader (rad/s, constant)."""
+    segments: list[Segment] | None = None
+    waypoints: Waypoints | None = None
+    lemniscate: Lemniscate | None = None
+    steer: Steer | None = None
     follower: Annotated[int, Field(le=MAX_ID, strict=True)]
     """Id of the robot that tracks this virtual leader."""
 
@@ -243,6 +262,10 @@ class Config(_Model):
     ros2: Ros2Config = Ros2Config()
     realism: RealismConfig = RealismConfig()
     """Sensing, actuation and network imperfections (:mod:`swarm.realism`); all off."""
+    obstacles: list[ObstacleConfig] = []
+    """Static discs and walls in the field (:mod:`swarm.config.obstacles`)."""
+    avoidance: AvoidanceConfig = AvoidanceConfig()
+    """The gains of the law's obstacle term (:mod:`swarm.law.obstacles`)."""
     safety: SafetyConfig | None = None
     """The barrier-certificate safety filter (:mod:`swarm.law.safety`); None: off."""
     controller: ControllerConfig | None = None
@@ -345,6 +368,11 @@ def _physics_problems(cfg: Config) -> list[str]:
             )
         else:
             followers[lv.follower] = lv.id
+        problems += path_problems(
+            f"leaders[{k}]", lv.start, lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate,
+            lv.steer, r=cfg.robot.wheel_radius, axle=cfg.robot.axle_length,
+            limit=cfg.robot.max_wheel_speed, dt=cfg.run.dt, duration=cfg.run.duration,
+            realtime=cfg.run.mode is Mode.REALTIME)
 
     problems += fault_problems(cfg.faults, set(cfg.robot_ids), cfg.run.duration)
     problems += [] if cfg.controller is None else controller_problems(cfg.controller)
@@ -365,6 +393,11 @@ def _physics_problems(cfg: Config) -> list[str]:
             cfg.run.dt, 1 / cfg.realtime.control_rate),
         close_starts=starts_within([r.start[:2] for r in cfg.robots], sf.radius)
         if sf is not None and sf.radius > 0 else [])
+    problems += obstacle_problems(
+        cfg.obstacles, cfg.avoidance,
+        [(f"robots[{k}]", (r.start[0], r.start[1])) for k, r in enumerate(cfg.robots)]
+        + [(f"leaders[{k}]", (lv.start[0], lv.start[1])) for k, lv in enumerate(cfg.leaders)],
+        pot.r_d, pot.R_s)
     if not pot.c < pot.r_d:
         return problems  # the distance checks below need a valid barrier
     for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):
@@ -373,19 +406,38 @@ def _physics_problems(cfg: Config) -> list[str]:
             f"{d:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
         )
 
-    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
-        if (la.u, la.omega) != (lb.u, lb.omega):
-            problems.append(
-                f"leaders[{kb}]: (u, omega) = ({lb.u:g}, {lb.omega:g}) differs from "
-                f"leaders[{ka}] ({la.u:g}, {la.omega:g}); §6.2 needs equal velocities"
-            )
-        off = math.dist(la.start[:2], lb.start[:2])
-        if not math.isclose(off, pot.r_d, rel_tol=_OFFSET_RTOL):
-            problems.append(
-                f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
-                f"are {off:g} apart; §6.2 needs ||r_lvij|| = r_d = {pot.r_d:g}"
-            )
     return problems
+
+
+def config_warnings(cfg: Config) -> list[str]:
+    """What a valid config does that the paper does not guarantee, one line each (``swarm
+    check`` prints them): §6.2 keeps the formation's orientation with two leaders exactly r_d
+    apart on equal paths; other leaders (two groups each behind its own, different paths) run,
+    without that guarantee."""
+    lines = []
+    r_d = cfg.potential.r_d
+    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
+        if _path_of(la, cfg) != _path_of(lb, cfg):
+            lines.append(f"leaders[{kb}]: its path differs from leaders[{ka}]'s: §6.2's "
+                         "orientation guarantee needs equal velocities")
+        off = math.dist(la.start[:2], lb.start[:2])
+        if not math.isclose(off, r_d, rel_tol=_OFFSET_RTOL):
+            lines.append(f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
+                         f"are {off:g} apart: §6.2's orientation guarantee needs "
+                         f"||r_lvij|| = r_d = {r_d:g}")
+    return lines
+
+
+def _path_of(lv: LeaderConfig, cfg: Config) -> tuple[Any, ...]:
+    """What makes two leaders' velocities equal at every tick: their pieces (a waypoint
+    plan's depend on the start), or their lemniscate and start heading."""
+    if lv.steer is not None:
+        return lv.steer, None
+    if lv.lemniscate is not None:
+        return lv.lemniscate, lv.start[2]
+    m = cfg.robot
+    return plan_of(lv.start, lv.u, lv.omega, lv.segments, lv.waypoints,
+                   default_turn_rate(m.wheel_radius, m.max_wheel_speed, m.axle_length)), None
 
 
 def _reach_problems(cfg: Config) -> list[str]:
@@ -393,7 +445,9 @@ def _reach_problems(cfg: Config) -> list[str]:
     its top speed: a pose the wire refuses would silently take the robot out of the run."""
     problems = []
     movers = [(f"robots[{k}]", r.start, cfg.robot.max_speed) for k, r in enumerate(cfg.robots)]
-    movers += [(f"leaders[{k}]", lv.start, abs(lv.u)) for k, lv in enumerate(cfg.leaders)]
+    movers += [(f"leaders[{k}]", lv.start, top_speed(lv.u, lv.segments, lv.waypoints,
+                                                     lv.lemniscate, lv.steer, cfg.robot.max_speed))
+               for k, lv in enumerate(cfg.leaders)]
     for where, (x, y, _), speed in movers:
         reach = max(abs(x), abs(y)) + speed * cfg.run.duration
         if reach > LIMIT:

@@ -235,6 +235,8 @@ class EventKind(StrEnum):
     """A user's controller (``[controller]``) raised, returned no (u, ω) of finite numbers or
     overran its budget: this robot's command is a stop (at the first tick of each run of
     such ticks; ``detail`` names the controller and what it did)."""
+    OBSTACLE_CONTACT = "obstacle_contact"
+    """A robot's (true) centre entered one of the config's obstacles (``[[obstacles]]``)."""
 
 
 class Event(Message, frozen=True):

@@ -28,6 +28,12 @@ class Case:
 
 
 ONE, TWO = "one_leader.toml", "two_leaders.toml"
+_LEADER_VELOCITIES = ("u = 15.0                      # u_rlv, cm/s (Table 2)\n"
+                      "omega = -0.1                  # ω_rlv, rad/s (Table 2)")
+
+def _obstacles(*tables: str) -> str:
+    return "".join(f"[[obstacles]]\n{t}\n" for t in tables)
+
 
 CASES: dict[str, Case] = {
     "c_not_below_r_d": Case(TWO, (("c = 35.0 ", "c = 80.0 "),),
@@ -48,14 +54,39 @@ CASES: dict[str, Case] = {
                             (("run.dt", "number"),)),
     "string_in_start": Case(ONE, (("start = [125.0, 0.0, 0.0]", 'start = ["125", 0.0, 0.0]'),),
                             (("robots[1].start[0]", "number"),)),
+    "obstacles_overlap": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [300.0, 300.0]\nradius = 30.0", "ends = [[330.0, 200.0], [330.0, 400.0]]\n"
+        "radius = 5.0")),), (("obstacles[0], obstacles[1]", "overlap"),)),
+    "robot_starts_in_obstacle": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [120.0, 10.0]\nradius = 20.0")),),
+        (("robots[1].start", "inside obstacles[0]"),)),
+    "obstacle_of_two_shapes": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [500.0, 500.0]\nends = [[0.0, 600.0], [10.0, 600.0]]\nradius = 5.0")),),
+        (("obstacles[0]", "center", "ends", "both"),)),
+    "avoidance_beyond_R_s": Case(ONE, (("follower = 1", "follower = 1\n[avoidance]\n"
+                                        "reach = 600.0"),),
+                                 (("avoidance.reach", "R_s"),)),
     "leader_follows_missing_robot": Case(TWO, (("follower = 2", "follower = 7"),),
                                          (("leaders[1].follower", "robot 7"),)),
     "bad_toml": Case(ONE, (("[run]", "[run"),),
                      (("invalid TOML", "line 5"),)),
-    "leaders_different_velocities": Case(TWO, (("# C_lv2\nu = 15.0", "# C_lv2\nu = 20.0"),),
-                                         (("leaders[1]", "u", "20", "15"),)),
-    "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
-                                  (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+    "leader_too_fast": Case(ONE, (("u = 15.0 ", "u = 100.0 "),),
+                            (("leaders[0]", "speed of 100", "robot.max_wheel_speed"),)),
+    "leader_turn_too_tight": Case(ONE, (("omega = -0.1 ", "omega = -8.0 "),),
+                                  (("leaders[0]", "turn of -8", "tighter"),)),
+    "segment_with_nan": Case(ONE, ((_LEADER_VELOCITIES,
+                                    "segments = [{ duration = 20.0, u = nan, omega = 0.0 }]"),),
+                             (("leaders[0].segments[0].u", "finite"),)),
+    "waypoints_closer_than_a_tick": Case(
+        ONE, ((_LEADER_VELOCITIES, "waypoints = { points = [[0.0, 0.1], [100.0, 100.0]], "
+               "speed = 15.0 }"),),
+        (("leaders[0].waypoints.points[0]", "0.1 from its start", "a tick's travel"),)),
+    "two_paths": Case(ONE, (("u = 15.0 ", "segments = [{ duration = 1.0, u = 1.0, omega = 0.0 }]"
+                             "\nu = 15.0 "),),
+                      (("leaders[0]", "one path", "u, omega, segments"),)),
+    "lemniscate_too_fast": Case(ONE, ((_LEADER_VELOCITIES,
+                                       "lemniscate = { a = 500.0, period = 20.0 }"),),
+                                (("leaders[0]", "speed of 222", "max_wheel_speed"),)),
     "duplicate_robot_ids": Case(TWO, (("id = 3\n", "id = 2\n"),),
                                 (("robots", "id 2", "2 times"),)),
     "duplicate_leader_ids": Case(TWO, (("id = 2\nstart = [80.0", "id = 1\nstart = [80.0"),),
@@ -93,6 +124,25 @@ CASES: dict[str, Case] = {
                               (("zenoh.mode", "banana", "router", "client"),)),
 }
 
+
+
+WARNINGS: dict[str, Case] = {
+    # §6.2's condition for keeping the orientation, not for running: warned, not refused.
+    "leaders_different_velocities": Case(TWO, (("# C_lv2\nu = 15.0", "# C_lv2\nu = 20.0"),),
+                                         (("leaders[1]", "path differs", "leaders[0]"),)),
+    "leaders_not_r_d_apart": Case(TWO, (("[80.0, 125.0, 0.0]", "[100.0, 125.0, 0.0]"),),
+                                  (("leaders[0].start", "leaders[1].start", "100", "r_d"),)),
+    # §6.1's leader circles (150, 0) at radius 150: a disc on its circle is in its way.
+    "leader_through_obstacle": Case(ONE, (("follower = 1", "follower = 1\n" + _obstacles(
+        "center = [150.0, 150.0]\nradius = 20.0")),),
+        (("leaders[0]", "runs through obstacles[0]", "t = 14.4 s", "cannot follow"),)),
+    # Two groups' leaders, one on a schedule: each group follows its own; no orientation claim.
+    "leaders_on_different_paths": Case(TWO, (("# C_lv2\nu = 15.0\nomega = -0.1", "# C_lv2\n"
+                                              "segments = [{ duration = 9.0, u = 15.0, "
+                                              "omega = -0.1 }, { duration = 1.0, u = 5.0, "
+                                              "omega = 0.0 }]"),),
+                                       (("leaders[1]", "path differs", "leaders[0]"),)),
+}
 
 
 @dataclass(frozen=True)
@@ -133,7 +183,7 @@ def _edit(text: str, old: str, new: str) -> str:
 def results(tmp_path_factory: pytest.TempPathFactory, configs_dir: Path) -> dict[str, Result]:
     tmp = tmp_path_factory.mktemp("configs")
     paths: dict[str, Path] = {}
-    for name, case in CASES.items():
+    for name, case in (CASES | {f"warn_{k}": c for k, c in WARNINGS.items()}).items():
         text = (configs_dir / case.base).read_text(encoding="utf-8")
         for old, new in case.edits:
             text = _edit(text, old, new)
@@ -183,6 +233,16 @@ def test_broken_config_gives_one_line_per_problem(results: dict[str, Result], na
         hits = [line for line in unmatched if all(part in line for part in parts)]
         assert hits, (parts, lines)
         unmatched.remove(hits[0])
+
+
+@pytest.mark.parametrize("name", list(WARNINGS))
+def test_warned_config_runs(results: dict[str, Result], name: str) -> None:
+    r = results[f"warn_{name}"]
+    assert r.returncode == 0, r.stderr
+    assert ": ok (3 robots" in r.stdout
+    lines = [line.removeprefix(f"warning: {r.path}: ") for line in r.stderr.splitlines()]
+    (parts,) = WARNINGS[name].expect
+    assert len(lines) == 1 and all(part in lines[0] for part in parts), lines
 
 
 def test_missing_file(results: dict[str, Result]) -> None:
