@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -53,33 +54,67 @@ def cmd_recover(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from swarm.wire.codec import decode
-    from swarm.wire.messages import MessageError
+    from .figures import FigureError, all_figures, timing_figure
+    from .plot import load_run, write_figures
 
-    from .logfile import read_log
-    from .plot import plot_timing, plot_trajectory
-    from .readback import config_of, trajectory_of
-    from .topics import TIMING_TOPIC, CommandTiming, trajectory_topic
-
+    if args.label is not None and len(args.label) != len(args.runs):
+        return _error(f"--label: {len(args.label)} labels for {len(args.runs)} runs (one each)")
     try:
-        log = read_log(args.log, keep=lambda t: trajectory_topic(t) or t == TIMING_TOPIC)
-        log.require_undamaged()
-        traj = trajectory_of(log, config_of(log))
-        files = plot_trajectory(traj, args.output, unit=args.unit)
-        timing = log.metadata.get("swarm.timing")
-        samples = [decode(CommandTiming, m.data, m.topic) for m in log.messages
-                   if m.topic == TIMING_TOPIC]
-        if timing and samples:
-            files.append(plot_timing(samples, float(timing["period_ms"]), args.output))
-    except MessageError as err:
-        return _error(f"{args.log}: {err}")
-    except LogError as err:
+        runs = [load_run(r) for r in args.runs]
+        trajs = [r.trajectory for r in runs]
+        figures = all_figures(trajs, labels=args.label, unit=args.unit, size=args.size,
+                              snapshots=args.snapshots or (), pairs=args.pairs)
+        if len(runs) == 1 and runs[0].timing is not None:
+            figures["timing"] = timing_figure(*runs[0].timing, size=args.size)
+    except (LogError, FigureError) as err:
         return _error(str(err))
+    try:
+        files = write_figures(figures, args.output, fmt=args.format, dpi=args.dpi)
     except OSError as err:
         return _error(f"{args.output}: cannot write ({err.strerror})")
     for f in files:
         print(f"wrote {f}")
     return 0
+
+
+def _times(text: str) -> list[float]:
+    """``--snapshots 0,10,30``: times in s."""
+    try:
+        times = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: times in s, like 0,10,30") from None
+    if not times or not all(math.isfinite(t) for t in times):
+        raise argparse.ArgumentTypeError(f"{text!r}: times in s, like 0,10,30")
+    return times
+
+
+def add_plot_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``swarm plot`` and ``swarm log plot`` (one command, two names)."""
+    from .figures import SIZES
+    from .plot import FORMATS
+
+    p.add_argument("runs", nargs="+", metavar="RUN",
+                   help="a log (MCAP), a trajectory (.npz of swarm sim or swarm up) or a run "
+                        "directory; several are overlaid (the first solid, the next dashed)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="the directory the figures go into (made if missing)")
+    p.add_argument("--unit", help="draw lengths in this unit, converting the values (m, cm, mm, "
+                                  "...; default: the config's run.length_unit)")
+    p.add_argument("--format", choices=FORMATS, default="png", help="file format (default png)")
+    p.add_argument("--size", choices=list(SIZES), default="screen",
+                   help="figure size and font: screen (8 x 4.5 in), page (7 in wide, a "
+                        "paper's text width), column (3.5 in, one column of two); default "
+                        "screen")
+    p.add_argument("--dpi", type=number_above(0, float), default=200.0,
+                   help="resolution of a PNG (default 200)")
+    p.add_argument("--snapshots", type=_times, metavar="T,T,...",
+                   help="draw the formation at these times (s) on the trajectory plot: robots "
+                        "as triangles along their heading, bonded links, leaders")
+    p.add_argument("--pairs", choices=("bonded", "all"), default="bonded",
+                   help="the distance plot's pairs: those bonded at the end (closer than 1.5 "
+                        "r_d; default) or all")
+    p.add_argument("--label", action="append", metavar="NAME",
+                   help="a run's name in the legend, once per RUN (default run 1, run 2, ...)")
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -166,6 +201,10 @@ def _verify(path: str) -> int:
     return 0
 
 
+PLOT_HELP = ("figures like the paper's Figs. 6-9 of a log, a trajectory .npz or a run "
+             "directory (and a realtime log's timing); several runs overlaid")
+
+
 def register_log_commands(add: Callable[..., Any]) -> None:
     """Adds the log subcommands to the `swarm` parser."""
     sp = add("log", None, "inspect, recover and plot MCAP logs written by `swarm recorder`")
@@ -186,11 +225,8 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     p.add_argument("output", help="the finished copy to write (not the input)")
     p.set_defaults(fn=cmd_recover)
 
-    p = tool("plot", "PNG figures like the paper's Figs. 6-9 (and a realtime run's timing)")
-    p.add_argument("log", help="the MCAP log")
-    p.add_argument("-o", "--output", required=True, metavar="DIR",
-                   help="the directory the PNG files go into")
-    p.add_argument("--unit", help="axis length unit (default: the config's run.length_unit)")
+    p = tool("plot", PLOT_HELP)
+    add_plot_arguments(p)
     p.set_defaults(fn=cmd_plot)
 
     p = tool("export", "write a log as a ROS 2 bag (rosbag2, MCAP storage, CDR): /tf, poses, "
@@ -205,6 +241,8 @@ def register_log_commands(add: Callable[..., Any]) -> None:
                    help="also write a Foxglove Studio layout for the bag (a 3D panel: /tf "
                         "frames and the markers)")
     p.set_defaults(fn=cmd_export)
+
+    add_plot_arguments(add("plot", cmd_plot, PLOT_HELP))
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")
     sp.add_argument("log", help="the MCAP log")

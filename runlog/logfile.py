@@ -50,8 +50,8 @@ from mcap.writer import CompressionType, Writer
 import swarm
 from swarm.wire.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
 
-__all__ = ["Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "read_log",
-           "read_metadata"]
+__all__ = ["RUN_LOG", "Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "log_file",
+           "read_log", "read_metadata"]
 
 LIBRARY = f"swarm-recorder/{swarm.__version__}"
 
@@ -299,6 +299,22 @@ def _crc(stream: IO[bytes], begin: int, end: int) -> int:
     return crc
 
 
+RUN_LOG = "log.mcap"
+"""A run directory's log (``swarm up`` writes ``runs/<config>-<run id>/log.mcap``)."""
+
+
+def log_file(path: str | Path) -> Path:
+    """The log ``path`` names: the file itself, or a run directory's :data:`RUN_LOG`, so a
+    run directory is accepted wherever a log is. LogError for a directory without one."""
+    p = Path(path)
+    if not p.is_dir():
+        return p
+    if (p / RUN_LOG).is_file():
+        return p / RUN_LOG
+    raise LogError(f"{p}: a directory with no {RUN_LOG} (a run directory of swarm up "
+                   "--no-record has a trajectory.npz only)")
+
+
 def read_log(
     path: str | Path, *, keep: Callable[[str], bool] | Iterable[str] | None = None
 ) -> LogReadout:
@@ -307,7 +323,7 @@ def read_log(
     ``keep`` is a predicate on topic names, a collection of topics, or None for every message.
     A file whose tail is truncated is read up to its last complete record.
     """
-    p = Path(path)
+    p = log_file(path)
     if callable(keep):
         wanted: Callable[[str], bool] = keep
     elif keep is None:
@@ -435,10 +451,10 @@ def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
     """One metadata record of a finished log, through its summary's index (without reading
     the messages); None if the log has none of that name or no readable summary."""
     try:
-        with open(path, "rb") as f:
+        with open(log_file(path), "rb") as f:
             for rec in make_reader(f).iter_metadata():
                 if rec.name == name:
                     return dict(rec.metadata)
-    except (OSError, *_TAIL_ERRORS):
+    except (OSError, LogError, *_TAIL_ERRORS):
         return None
     return None

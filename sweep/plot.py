@@ -1,4 +1,5 @@
-"""A sweep's figures: one PNG per swept field (matplotlib, Agg backend).
+"""A sweep's figures: one PNG per swept field (matplotlib Figures without pyplot: the
+caller's backend is never changed).
 
 Six panels (:data:`sweep.figures.PLOTTED`: band width, settle time, minimum distance,
 |E_p|, and Theorem 1's residuals ‖∇V‖ and |e_3|) against the field's values. Each
@@ -17,12 +18,8 @@ import statistics
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from .figures import PLOTTED
 from .grid import Point, Value, cell_text
@@ -77,7 +74,8 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
         xs = ([float(v) for v in values[j]] if numeric
               else [float(k) for k in range(len(values[j]))])
         others = [k for k in swept if k != j]
-        fig, axes = plt.subplots(3, 2, figsize=(11, 10.5), sharex=True)
+        fig = Figure(figsize=(11, 10.5))
+        axes = fig.subplots(3, 2, sharex=True)
         for ax, (column, label) in zip(axes.flat, PLOTTED.items(), strict=True):
             groups: dict[str, list[list[float]]] = {}
             for p, row in zip(points, figures, strict=True):
@@ -97,5 +95,4 @@ def plot_sweep(title: str, paths: Sequence[str], points: Sequence[Point],
         fig.tight_layout()
         files.append(out / f"{path}.png")
         fig.savefig(files[-1], dpi=_DPI)
-        plt.close(fig)
     return files

@@ -82,7 +82,7 @@ from swarm.wire.messages import (
 )
 
 from ..derive import TICK_LAG, metres_per_unit
-from ..logfile import LogError, LogReadout
+from ..logfile import LogError, LogReadout, log_file
 from ..readback import config_of
 from ..recording import CDR, ROS2MSG
 from . import messages as ros
@@ -387,7 +387,7 @@ def export(log_path: str | Path, out: str | Path, *, metres: float | None = None
     damaged or without its config, an unknown length unit without ``metres``, or a
     directory that exists or cannot be made."""
     t0 = time.perf_counter()
-    src, dst = Path(log_path), Path(out)
+    src, dst = log_file(log_path), Path(out)
     if dst.exists():
         raise LogError(f"{dst}: exists already (the bag is written into a new directory)")
     cfg, head, total, verbatim = _summary(src)

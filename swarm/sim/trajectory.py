@@ -5,12 +5,16 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 ====================  ==============  =====================================================
 ``t``                 (K+1,)          sim time of each sample (s)
 ``robot_ids``         (N,)            robot ids, the order of every robot axis
-``poses``             (K+1, N, 3)     x, y, θ of each robot (config units; θ unwrapped)
+``poses``             (K+1, N, 3)     x, y, θ of each robot (config units; θ in rad,
+                                      unwrapped, 0 along +y: heading [−sin θ, cos θ])
 ``u``, ``omega``      (K, N)          (u, ω) applied over tick k, after the wheel limit
 ``leader_ids``        (M,)            virtual leader ids
 ``followers``         (M,)            id of the robot that tracks each leader
-``leaders``           (K+1, M, 3)     x, y, θ of each virtual leader
+``leaders``           (K+1, M, 3)     x, y, θ of each virtual leader (θ as ``poses``)
 ``config_json``       ()              the validated config, as JSON text
+``overrides``         (S,)            the ``--set PATH=VALUE`` overrides applied to the
+                                      config file, as given (``config_json`` has them)
+``theta``             ()              θ's convention, in words (:data:`THETA_CONVENTION`)
 ``sensed``            (K+1, N, 3)     with ``[realism]`` sensing only: the pose each robot
                                       was told (``poses`` is then the true one)
 ====================  ==============  =====================================================
@@ -18,6 +22,7 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 
 from __future__ import annotations
 
+import zipfile
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +36,17 @@ from swarm.law.kinematics import saturate_wheels
 from swarm.law.wheels import wheels_to_unicycle
 from swarm.wire.messages import LeaderRef, Message, RobotState, TruePose, WheelCommand
 
-__all__ = ["NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes"]
+__all__ = ["THETA_CONVENTION", "NoStates", "NotATrajectory", "Trajectory", "TrajectoryBuilder",
+           "trajectory_bytes"]
+
+THETA_CONVENTION = ("theta: radians, unwrapped; theta = 0 points along +y and the heading is "
+                    "R(theta) = [-sin theta, cos theta] (the paper's eq. (1)), counter-clockwise "
+                    "positive")
+"""θ's convention, carried in every ``.npz`` (``theta``) so the file says it itself."""
+
+
+class NotATrajectory(ValueError):
+    """A file that is not a trajectory ``.npz`` (:meth:`Trajectory.load`); one line."""
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -56,6 +71,8 @@ class Trajectory:
     leaders: F64
     config: Config
     sensed: F64 | None = None
+    overrides: tuple[str, ...] = ()
+    """The ``--set PATH=VALUE`` overrides the config was loaded with (``config`` has them)."""
 
     def save(self, path: str | Path) -> None:
         """Write the file whole or not at all: into a temporary file, then renamed.
@@ -77,7 +94,8 @@ class Trajectory:
         arrays: dict[str, Any] = {
             "t": self.t, "robot_ids": self.robot_ids, "poses": self.poses, "u": self.u,
             "omega": self.omega, "leader_ids": self.leader_ids, "followers": self.followers,
-            "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json())}
+            "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json()),
+            "overrides": np.array(self.overrides, dtype=str), "theta": np.array(THETA_CONVENTION)}
         if self.sensed is not None:
             arrays["sensed"] = self.sensed
         np.savez(path, **arrays)
@@ -127,19 +145,39 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        with np.load(path) as z:
-            return cls(
-                t=z["t"],
-                robot_ids=z["robot_ids"],
-                poses=z["poses"],
-                u=z["u"],
-                omega=z["omega"],
-                leader_ids=z["leader_ids"],
-                followers=z["followers"],
-                leaders=z["leaders"],
-                config=Config.model_validate_json(str(z["config_json"])),
-                sensed=z["sensed"] if "sensed" in z.files else None,
-            )
+        """Read a file :meth:`save` wrote. Raises OSError if it cannot be read, and
+        NotATrajectory (one line) for anything but a trajectory."""
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise NotATrajectory(f"{path}: not a trajectory .npz ({err})") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise NotATrajectory(f"{path}: a single numpy array, not a trajectory .npz")
+        with z:
+            missing = [k for k in _ARRAYS if k not in z.files]
+            if missing:
+                raise NotATrajectory(f"{path}: not a trajectory .npz (no {', '.join(missing)})")
+            try:
+                traj = cls(
+                    t=z["t"], robot_ids=z["robot_ids"], poses=z["poses"], u=z["u"],
+                    omega=z["omega"], leader_ids=z["leader_ids"], followers=z["followers"],
+                    leaders=z["leaders"], config=Config.model_validate_json(str(z["config_json"])),
+                    sensed=z["sensed"] if "sensed" in z.files else None,
+                    overrides=tuple(str(o) for o in z["overrides"]) if "overrides" in z.files
+                    else ())
+            except (ValueError, zipfile.BadZipFile) as err:  # pydantic's errors among them
+                first = str(err).splitlines()[0]
+                raise NotATrajectory(f"{path}: not a trajectory .npz ({first})") from None
+        k, n = len(traj.t), len(traj.robot_ids)
+        if traj.poses.shape != (k, n, 3) or traj.leaders.shape[::2] != (k, 3):
+            raise NotATrajectory(f"{path}: not a trajectory .npz (poses {traj.poses.shape} "
+                                 f"for {k} samples of {n} robots)")
+        return traj
+
+
+_ARRAYS = ("t", "robot_ids", "poses", "u", "omega", "leader_ids", "followers", "leaders",
+           "config_json")
+"""The arrays every trajectory .npz has."""
 
 
 def _ffill(a: F64) -> F64:
