@@ -19,6 +19,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from swarm.config.model import Config, ConfigError, Mode, read_config
+from swarm.config.overrides import Override, OverrideError, overrides_of, parse_override
 from swarm.wire.keys import Member, run_id_problem
 
 from .access import AccessError
@@ -27,10 +28,10 @@ from .process import CONFIG_HELP, RUN_ID_HELP, add_role_arguments
 from .role import Role, RoleArgs
 from .session import SessionError, zenoh_table_problems
 
-__all__ = ["CONFIG_DIGEST_FILE", "CONFIG_HELP", "RUN_ID_HELP", "Member", "checked_config",
-           "config_or_report", "format_members",
-           "number_above", "output_problem", "parse_members", "role_main", "run_id",
-           "tick_path_priority"]
+__all__ = ["CONFIG_DIGEST_FILE", "CONFIG_HELP", "RUN_ID_HELP", "Member",
+           "add_override_arguments", "checked_config", "config_or_report", "format_members",
+           "number_above", "output_problem", "overrides_or_report", "parse_members", "role_main",
+           "run_id", "tick_path_priority"]
 
 
 RoleBody = Callable[[Role, argparse.Namespace], int]
@@ -45,19 +46,21 @@ CONFIG_DIGEST_FILE = "config.sha256"
 SHA-256 of the config they were made for, which every role of the run must have."""
 
 
-def config_or_report(path: str) -> Config | None:
-    """The validated config, or None after printing each problem as one `error:` line; its
-    ``[zenoh]`` table too, as Zenoh reads it (the core does not import Zenoh)."""
-    checked = checked_config(path)
+def config_or_report(path: str, overrides: Sequence[Override] = ()) -> Config | None:
+    """The validated config (with ``overrides`` set), or None after printing each problem as
+    one `error:` line; its ``[zenoh]`` table too, as Zenoh reads it (the core does not import
+    Zenoh)."""
+    checked = checked_config(path, overrides=overrides)
     return None if checked is None else checked[0]
 
 
-def checked_config(path: str, sha256: str | None = None,
-                   who: str = "") -> tuple[Config, bytes] | None:
+def checked_config(path: str, sha256: str | None = None, who: str = "",
+                   overrides: Sequence[Override] = ()) -> tuple[Config, bytes] | None:
     """:func:`config_or_report` with the bytes it was read from, read once; with ``sha256``,
-    a file of other bytes is refused first (``who``, a role, names itself in that line)."""
+    a file of other bytes or other overrides is refused first (``who``, a role, names itself
+    in that line)."""
     try:
-        cfg, data = read_config(path, sha256)
+        cfg, data = read_config(path, sha256, overrides)
     except ConfigError as err:
         for line in err.problems:
             print(f"error: {who}{': ' if who else ''}{line}", file=sys.stderr)
@@ -81,6 +84,36 @@ def _run_digest(args: argparse.Namespace) -> str | None:
         except (OSError, UnicodeDecodeError, IndexError):
             continue
     return None
+
+
+def _override(text: str) -> Override:
+    """An argparse type: ``PATH=VALUE`` (:func:`swarm.config.overrides.parse_override`)."""
+    try:
+        return parse_override(text)
+    except OverrideError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def add_override_arguments(p: argparse.ArgumentParser) -> None:
+    """``--set PATH=VALUE`` (repeatable), ``--seed N``, ``--duration S``: config fields set on
+    the command line (``swarm check``, ``sim``, ``up``), validated as the file is."""
+    p.add_argument("--set", type=_override, action="append", default=[], metavar="PATH=VALUE",
+                   help="set a config field (a dotted path, a TOML value: formation.k_a=1, "
+                        "robots[0].start=[0,0,0]), validated as the file is and recorded in "
+                        "the log and the .npz; repeatable")
+    p.add_argument("--seed", type=int, metavar="N", help="set run.seed")
+    p.add_argument("--duration", type=number_above(0, float), metavar="S",
+                   help="set run.duration, in simulated seconds")
+
+
+def overrides_or_report(args: argparse.Namespace) -> list[Override] | None:
+    """The overrides :func:`add_override_arguments` parsed, as one list; None after one
+    ``error:`` line for a field set twice."""
+    try:
+        return overrides_of([o.text for o in args.set], seed=args.seed, duration=args.duration)
+    except OverrideError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return None
 
 
 def number_above(low: float, kind: type[int] | type[float], *,
@@ -163,8 +196,11 @@ def _parser(name: str, description: str, id_help: str) -> argparse.ArgumentParse
     add_role_arguments(p, first_help=CONFIG_HELP, id_help=id_help, run_id_type=run_id,
                        session=True)
     p.add_argument("--config-sha256", metavar="HEX",
-                   help="refuse to join unless the config's bytes have this SHA-256 (swarm up "
-                        "gives every role the one it checked)")
+                   help="refuse to join unless the config's bytes (and --set) have this "
+                        "SHA-256 (swarm up gives every role the one it checked)")
+    p.add_argument("--set", type=_override, action="append", default=[], metavar="PATH=VALUE",
+                   help="a config field set on the launcher's command line (swarm up passes "
+                        "each on)")
     return p
 
 
@@ -198,7 +234,7 @@ def role_main(
         if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
             print(f"error: --{dest} {problem}", file=sys.stderr)
             return 1
-    checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}")
+    checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}", args.set)
     if checked is None:
         return 1
     cfg, args.config_bytes = checked

@@ -11,7 +11,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bus.args import CONFIG_HELP, config_or_report, number_above, output_problem
+from bus.args import (
+    CONFIG_HELP,
+    add_override_arguments,
+    config_or_report,
+    number_above,
+    output_problem,
+    overrides_or_report,
+)
 from launcher.ros2_cli import register_ros2_commands
 from runlog.cli import register_log_commands
 from sweep.cli import register_sweep_command
@@ -37,11 +44,13 @@ _BIG_TRAJECTORY = 1 << 30
 def cmd_check(args: argparse.Namespace) -> int:
     from swarm.sim.trajectory import trajectory_bytes
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    overrides = overrides_or_report(args)
+    cfg = None if overrides is None else config_or_report(args.config, overrides)
+    if cfg is None or overrides is None:
         return 1
     size = trajectory_bytes(cfg)
-    print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
+    set_ = "".join(f" --set {o.text}" for o in overrides)
+    print(f"{args.config}{set_}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
           f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
           f"{_megabytes(size)})")
     if size > _BIG_TRAJECTORY:
@@ -55,13 +64,15 @@ def _megabytes(size: int) -> str:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    import dataclasses
     import time
 
     from swarm.analysis.metrics import format_summary, summarize
     from swarm.sim.run import simulate
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    overrides = overrides_or_report(args)
+    cfg = None if overrides is None else config_or_report(args.config, overrides)
+    if cfg is None or overrides is None:
         return 1
     out = Path(args.output or Path(args.config).with_suffix(".sim.npz").name)
     problem = output_problem(out, {"config": args.config})
@@ -77,6 +88,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     traj = simulate(cfg, progress=sys.stderr.isatty() if args.progress is None else args.progress,
                     exact=args.exact)
     wall = time.perf_counter() - t0
+    traj = dataclasses.replace(traj, overrides=tuple(o.text for o in overrides))
     try:
         traj.save(out)
     except OSError as err:
@@ -125,11 +137,12 @@ def _parser() -> argparse.ArgumentParser:
         name: str, fn: Callable[[argparse.Namespace], int] | None, help: str, **kw: Any
     ) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help, description=help, **kw)
-        sp.set_defaults(fn=fn)
+        sp.set_defaults(fn=fn, parser=sp)
         return sp
 
     sp = add("check", cmd_check, "validate a config; one line per problem")
     sp.add_argument("config", help="the TOML config to check")
+    add_override_arguments(sp)
 
     sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
     sp.add_argument("config", help=CONFIG_HELP)
@@ -141,6 +154,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--exact", action="store_true",
                     help="the per-robot reference path (swarm.law.control.control_step per robot, "
                          "what a lockstep run equals bit for bit) instead of the compiled one")
+    add_override_arguments(sp)
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
     sp.add_argument("n", type=number_above(1, int, inclusive=True),
@@ -173,7 +187,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = role_named(argv[0]) if argv else None
     if spec is not None:
         return run_role_command(spec, argv[1:])
-    args = _parser().parse_args(argv)
+    args, unknown = _parser().parse_known_args(argv)
+    if unknown:  # the subcommand's usage, not the top level's
+        args.parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return int(args.fn(args))
     except KeyboardInterrupt:

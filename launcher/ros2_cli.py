@@ -104,6 +104,7 @@ def register_ros2_commands(add: Callable[..., Any]) -> None:
     line = ("pre-flight: the robots' ROS 2 graph (nodes, topics, types, hashes), each robot's "
             "pose rate and age and cmd subscription; exit 0 only when every robot is ready")
     p = sub.add_parser("graph", help=line, description=line)
+    p.set_defaults(parser=p)
     p.add_argument("config", help=CONFIG_HELP)
     p.add_argument("--wait", type=number_above(0, float), default=2.0, metavar="S",
                    help="seconds to listen before reporting (default 2)")

@@ -22,15 +22,18 @@ from bus.args import (
     CONFIG_DIGEST_FILE,
     CONFIG_HELP,
     RUN_ID_HELP,
+    add_override_arguments,
     checked_config,
     config_or_report,
     number_above,
     output_problem,
+    overrides_or_report,
     parse_members,
     run_id,
     tick_path_priority,
 )
 from bus.session import SessionError, zenoh_config
+from swarm.config.overrides import Override
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
@@ -64,8 +67,9 @@ def _port(text: str) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from .up import LaunchError, UpOptions, up
 
-    checked = _run_config(args)
-    if checked is None:
+    overrides = overrides_or_report(args)
+    checked = None if overrides is None else _run_config(args, overrides=overrides)
+    if checked is None or overrides is None:
         return 1
     cfg, config_bytes = checked
     if args.insecure and (args.connect or args.secrets or args.certs):
@@ -98,7 +102,8 @@ def cmd_up(args: argparse.Namespace) -> int:
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
-                     certs_dir=args.certs, live=args.live, insecure=args.insecure)
+                     certs_dir=args.certs, live=args.live, insecure=args.insecure,
+                     overrides=tuple(overrides))
     try:
         return up(cfg, opts, run_dir=run_dir)
     except (SessionError, LaunchError) as err:
@@ -106,10 +111,11 @@ def cmd_up(args: argparse.Namespace) -> int:
         return 1
 
 
-def _run_config(args: argparse.Namespace, who: str = "") -> tuple[Config, bytes] | None:
-    """The validated config and its bytes, read once, if they are the run's
-    (:func:`_run_files_problem`); else None, the reason printed in one line."""
-    checked = checked_config(args.config)
+def _run_config(args: argparse.Namespace, who: str = "",
+                overrides: Sequence[Override] = ()) -> tuple[Config, bytes] | None:
+    """The validated config (``overrides`` set) and its file's bytes, read once, if they are
+    the run's (:func:`_run_files_problem`); else None, the reason printed in one line."""
+    checked = checked_config(args.config, overrides=overrides)
     if checked is not None and (problem := _run_files_problem(checked[1], args)) is not None:
         print(f"error: {who}{args.config}: {problem}", file=sys.stderr)
         return None
@@ -269,6 +275,7 @@ def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config", help=CONFIG_HELP)
+    add_override_arguments(sp)
     sp.add_argument("--out", type=Path, metavar="DIR",
                     help="the run's directory, new or empty, in an existing directory "
                          "(default runs/<config>-<run id>)")

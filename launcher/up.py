@@ -16,7 +16,6 @@ kernel (``bus.process.die_with_parent``).
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import re
@@ -44,6 +43,7 @@ from runlog.logfile import LogError, read_metadata
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing, late_warning
 from swarm.config.model import Config, FaultConfig, FaultKind, Mode, Restart
+from swarm.config.overrides import Override, config_digest
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import decode, encode
 from swarm.wire.keys import Keys, new_run_id
@@ -84,6 +84,9 @@ class UpOptions:
     """No credentials and no access rules on this launcher's router (to measure their cost)."""
     live: int | None = None
     """Serve the live view (Foxglove WebSocket) on this port (0: a free one; None: no)."""
+    overrides: tuple[Override, ...] = ()
+    """``--set``, ``--seed``, ``--duration``: set on the config file's document; every role
+    is given them with the file and checks both (:func:`swarm.config.overrides.config_digest`)."""
 
 
 @dataclass
@@ -248,7 +251,8 @@ class _Launch:
         else:
             where = self.auth_args((spec.name, i))
         cmd = [sys.executable, "-m", spec.module, str(self.config),
-               "--config-sha256", hashlib.sha256(self.config_bytes).hexdigest(),
+               "--config-sha256", config_digest(self.config_bytes, self.opts.overrides),
+               *(a for o in self.opts.overrides for a in ("--set", o.text)),
                "--connect", self.endpoint, "--run-id", self.run_id, "--id", str(i), *where,
                "--parent-pid", str(os.getpid()), "--death-signal", spec.death_signal.name,
                *spec.extra, *extra]

@@ -94,7 +94,8 @@ def _open_log(cfg: Config, args: argparse.Namespace, stack: ExitStack) -> str | 
     try:
         args.recording = Recording(writer, cfg, run_id=args.run_id, config_text=config_text,
                                    config_path=str(args.config), endpoint=args.connect,
-                                   keep_trajectory=args.trajectory is not None)
+                                   keep_trajectory=args.trajectory is not None,
+                                   overrides=[o.text for o in args.set])
     except LogError as err:
         writer.close()
         return str(err)
@@ -207,7 +208,7 @@ def _save_trajectory(rec: Recording, path: Path | None) -> int:
     if path is None or rec.trajectory is None:
         return 0
     try:
-        rec.trajectory.build(rec.cfg).save(path)
+        rec.trajectory.build(rec.cfg, rec.overrides).save(path)
     except NoStates:
         return _error(f"{rec.writer.path}: no robot/<i>/state messages: no trajectory")
     except OSError as err:

@@ -211,7 +211,9 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     sub = sp.add_subparsers(dest="log_command", required=True)
 
     def tool(name: str, line: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=line, description=line)
+        p = sub.add_parser(name, help=line, description=line)
+        p.set_defaults(parser=p)  # its usage for a wrong option
+        return p
 
     p = tool("info", "what a log holds: whether it is finished and whole, channels and counts, "
                      "duration, config, faults and their effects, realtime timing, the summary")

@@ -16,7 +16,7 @@ from swarm.wire.messages import NO_PEER, Event, EventKind, MessageError
 
 from .layout import fits_shipped, shipped_layout_path
 from .logfile import LogError, LogReadout, LogWriter, read_log
-from .readback import config_of, logged_messages, trajectory_of
+from .readback import config_of, logged_messages, overrides_in, trajectory_of
 from .realism import format_sensed, sensed_errors
 from .topics import is_wire, trajectory_topic
 
@@ -128,6 +128,9 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
                  f"{cfg.run.mode.value}; r_d = {cfg.potential.r_d:g}, R_s = "
                  f"{cfg.potential.R_s:g}, c = {cfg.potential.c:g}"
                  + ("" if show_config else " (--config prints the TOML)"))
+    if set_ := overrides_in(log):
+        lines.append("  set on the command line (on top of the TOML): "
+                     + " ".join(f"--set {o}" for o in set_))
     lines += _plants(cfg)
     if show_config:
         text = log.attachment("config.toml") or b""

@@ -9,19 +9,22 @@ the world applies them (saturation, then eq. (2)).
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 
 from swarm.config.model import Config, ConfigError, parse_config
+from swarm.config.overrides import OverrideError, apply_overrides, parse_override
 from swarm.sim.trajectory import NoStates, Trajectory, TrajectoryBuilder
 from swarm.wire.codec import decode
 from swarm.wire.keys import model_for
 from swarm.wire.messages import Message, MessageError
 
 from .logfile import LogError, LogMessage, LogReadout
+from .recording import OVERRIDES_METADATA
 
 __all__ = [
     "config_of",
     "logged_messages",
+    "overrides_in",
     "trajectory_from",
     "trajectory_of",
     "wire_messages",
@@ -29,16 +32,25 @@ __all__ = [
 
 
 def config_of(log: LogReadout) -> Config:
-    """The run's config, from the verbatim TOML attachment."""
+    """The run's config, from the verbatim TOML attachment and the overrides set on it."""
     text = log.attachment("config.toml")
     if text is None:
         raise LogError(f"{log.path}: no config.toml attachment (not written by swarm recorder?)")
     try:
-        return parse_config(tomllib.loads(text.decode("utf-8")))
+        doc = tomllib.loads(text.decode("utf-8"))
+        return parse_config(apply_overrides(doc, [parse_override(o) for o in overrides_in(log)]))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
         raise LogError(f"{log.path}: config.toml attachment: {err}") from None
     except ConfigError as err:
         raise LogError(f"{log.path}: config.toml attachment: {err.problems[0]}") from None
+    except OverrideError as err:
+        raise LogError(f"{log.path}: {OVERRIDES_METADATA}: {err}") from None
+
+
+def overrides_in(log: LogReadout) -> list[str]:
+    """The ``--set PATH=VALUE`` texts the run set on top of its config file, in order."""
+    record = log.metadata.get(OVERRIDES_METADATA, {})
+    return [record[k] for k in sorted(record, key=int)]
 
 
 def wire_messages(log: LogReadout) -> Iterator[tuple[LogMessage, Message]]:
@@ -59,15 +71,16 @@ def logged_messages(log: LogReadout) -> Iterator[Message]:
 
 def trajectory_of(log: LogReadout, cfg: Config) -> Trajectory:
     """The Trajectory the log's states, commands and leader references describe."""
-    return trajectory_from(logged_messages(log), cfg, str(log.path))
+    return trajectory_from(logged_messages(log), cfg, str(log.path), overrides_in(log))
 
 
-def trajectory_from(messages: Iterable[Message], cfg: Config, source: str) -> Trajectory:
+def trajectory_from(messages: Iterable[Message], cfg: Config, source: str,
+                    overrides: Sequence[str] = ()) -> Trajectory:
     """The Trajectory that states, commands and leader references describe (a log's)."""
     b = TrajectoryBuilder()
     for msg in messages:
         b.add(msg)
     try:
-        return b.build(cfg)
+        return b.build(cfg, overrides)
     except NoStates:
         raise LogError(f"{source}: no robot/<i>/state messages") from None

@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib.metadata
 import math
 import time
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import swarm
@@ -38,8 +39,12 @@ from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
 from .topics import Malformed, Membership
 
-__all__ = ["CDR", "FLUSH_INTERVAL", "ROS2MSG", "Liveliness", "Recording", "RosSample", "Sample",
-           "decode_sample"]
+__all__ = ["CDR", "FLUSH_INTERVAL", "OVERRIDES_METADATA", "ROS2MSG", "Liveliness", "Recording",
+           "RosSample", "Sample", "decode_sample"]
+
+OVERRIDES_METADATA = "swarm.overrides"
+"""The metadata record of the ``--set PATH=VALUE`` texts set on top of the config attachment
+(keys ``0``, ``1``, ... in the order applied); absent when there were none."""
 
 CDR = "cdr"
 """The message encoding of the ROS 2 messages a log keeps verbatim."""
@@ -150,9 +155,12 @@ class Recording:
         config_path: str = "",
         endpoint: str = "",
         keep_trajectory: bool = False,
+        overrides: Sequence[str] = (),
     ) -> None:
         self.writer = writer
         self.cfg = cfg
+        self.overrides = list(overrides)
+        """The ``--set PATH=VALUE`` texts ``cfg`` was loaded with (``swarm.overrides``)."""
         self.run_id = run_id
         self.lockstep = cfg.run.mode == Mode.LOCKSTEP
         started = time.time_ns()
@@ -198,6 +206,8 @@ class Recording:
         })
         writer.metadata("swarm.config", config_metadata(cfg))
         writer.metadata("swarm.plant", plant_metadata(cfg))
+        if overrides:  # the attachment is the file verbatim; these were set on top of it
+            writer.metadata(OVERRIDES_METADATA, {str(k): o for k, o in enumerate(overrides)})
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 

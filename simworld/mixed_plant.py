@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel
 
 from swarm.config.model import Config
 from swarm.config.ros2 import PlantKind
@@ -30,9 +31,10 @@ F64 = NDArray[np.float64]
 
 def virtual_config(cfg: Config) -> Config:
     """``cfg`` with its simulated robots only: what the virtual robots' SimPlant integrates
-    (its ``[realism]`` draws are theirs alone)."""
+    (its ``[realism]`` draws are theirs alone). A part of a config, not one to validate (a
+    leader may follow a real robot), so pydantic's own unvalidated copy."""
     sim = set(cfg.robot_ids_on(PlantKind.SIM))
-    return cfg.model_copy(update={"robots": [rc for rc in cfg.robots if rc.id in sim]})
+    return BaseModel.model_copy(cfg, update={"robots": [rc for rc in cfg.robots if rc.id in sim]})
 
 
 class MixedPlant:

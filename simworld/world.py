@@ -59,7 +59,8 @@ def run_clock(role: Role, args: argparse.Namespace, plant: Plant) -> int:
     else:
         server.run_realtime()
     _await_recorders(role, {i for name, i in args.await_members if name == "recorder"})
-    return 0 if record is None else _save(record, role, args.trajectory)
+    return 0 if record is None else _save(record, role, args.trajectory,
+                                          [o.text for o in args.set])
 
 
 def _await_recorders(role: Role, ids: set[int]) -> None:
@@ -74,9 +75,9 @@ def _await_recorders(role: Role, ids: set[int]) -> None:
                            _RECORDER_FINISH, role.stopping.is_set)
 
 
-def _save(record: TrajectoryBuilder, role: Role, path: Path) -> int:
+def _save(record: TrajectoryBuilder, role: Role, path: Path, overrides: list[str]) -> int:
     try:
-        record.build(role.cfg).save(path)
+        record.build(role.cfg, overrides).save(path)
     except NoStates:
         return 0  # stopped before tick 0: nothing to save
     except OSError as err:

@@ -11,8 +11,9 @@ from typing import Any
 from tqdm import tqdm
 
 from bus.args import number_above
+from swarm.config.overrides import OverrideError
 
-from .grid import Field, SweepError, parse_set
+from .grid import Field, parse_set
 
 __all__ = ["register_sweep_command"]
 
@@ -23,7 +24,7 @@ def _field(text: str) -> Field:
     """An argparse type: ``PATH=V1,V2,...``."""
     try:
         return parse_set(text)
-    except SweepError as err:
+    except OverrideError as err:  # a SweepError, or a malformed path or value
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
@@ -44,7 +45,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         done = run_sweep(sweep, jobs=jobs, cluster=args.cluster, progress=progress,
                          say=lambda line: tqdm.write(line, file=sys.stderr))
-    except SweepError as err:
+    except OverrideError as err:  # a SweepError, or a malformed path or value
         for line in str(err).splitlines():
             print(f"error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT

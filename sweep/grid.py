@@ -6,7 +6,8 @@ A *field* is a dotted path into the config's TOML document — ``formation.k_a``
 every ``--set``, in the order given, the last varying fastest); ``--points FILE.csv`` gives a
 list (a header of paths, one point per row). Both together: every listed point times the grid.
 ``--seeds S`` sets ``run.seed`` to 0..S-1 for each (innermost). Values are TOML (``0.5``,
-``[0, 125, 0]``, ``"lockstep"``; a bare word is a string).
+``[0, 125, 0]``, ``"lockstep"``; a bare word is a string): the grammar of
+:mod:`swarm.config.overrides`, which ``swarm sim --set`` and the others share.
 
 Nothing here knows a config's tables: a path is applied to the document as it is, and the
 point is then validated by :func:`swarm.config.model.parse_config`, so a table another change adds
@@ -20,7 +21,6 @@ import copy
 import csv
 import hashlib
 import math
-import re
 import tomllib
 import typing
 from collections.abc import Iterable, Sequence
@@ -29,22 +29,15 @@ from pathlib import Path
 from typing import Any
 
 from swarm.config.model import ConfigError, parse_config
+from swarm.config.overrides import OverrideError, Value, cell_text, path_parts, set_path, toml_value
 
 __all__ = ["Field", "Point", "Points", "SweepError", "axes", "cell_text", "check", "parse_set",
            "points_of", "read_points"]
 
-_KEY = r"[A-Za-z_][A-Za-z0-9_-]*"
-_SEGMENT = re.compile(rf"({_KEY})((?:\[\d+\])*)")
-_INDEX = re.compile(r"\[(\d+)\]")
-_BARE_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
-
-
-class SweepError(Exception):
-    """A sweep that cannot be run: one line per problem, each naming what is wrong."""
-
-
-Value = Any
-"""A TOML value: bool, int, float, str, a list of them, an inline table."""
+class SweepError(OverrideError):
+    """A sweep that cannot be run: one line per problem, each naming what is wrong (a
+    malformed path or value is the :class:`~swarm.config.overrides.OverrideError` it is on
+    every command)."""
 
 
 @dataclass(frozen=True)
@@ -68,65 +61,18 @@ class Point:
         return ", ".join([*parts, *([] if self.seed is None else [f"seed {self.seed}"])])
 
 
-def cell_text(value: Value) -> str:
-    """A value as the table writes it: TOML's spelling (``0.5``, ``true``, ``[0, 125, 0]``),
-    floats in Python's shortest round-trip form, a string bare at the top level."""
-    if isinstance(value, str):
-        return value
-    return _toml(value)
-
-
-def _toml(value: Value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, int | float):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
-    return str(value)  # dates and times: TOML's own text
-
-
-def _path_parts(path: str) -> list[str | int]:
-    """``robots[0].start`` -> ["robots", 0, "start"]; SweepError for anything else."""
-    parts: list[str | int] = []
-    for segment in path.split("."):
-        m = _SEGMENT.fullmatch(segment)
-        if m is None:
-            raise SweepError(f"{path!r}: not a dotted path (like formation.k_a or "
-                             "robots[0].start)")
-        parts.append(m.group(1))
-        parts += [int(i) for i in _INDEX.findall(m.group(2))]
-    return parts
-
-
-def _value(text: str, where: str) -> Value:
-    """One TOML value, or a bare word as a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        if _BARE_WORD.fullmatch(text.strip()):
-            return text.strip()
-        raise SweepError(f"{where}: {text.strip()!r} is not a TOML value") from None
-
-
 def _values(text: str, where: str) -> list[Value]:
     """``0.5,1`` or ``[0, 125, 0],[10, 125, 0]``: as a TOML array's items, else comma by
     comma (bare words allowed)."""
     try:
         values: list[Value] = tomllib.loads(f"v = [{text}]")["v"]
     except tomllib.TOMLDecodeError:
-        values = [_value(item, where) for item in text.split(",")]
+        values = [toml_value(item, where) for item in text.split(",")]
     return values
 
 
 def _checked(path: str, values: Sequence[Value], where: str) -> Field:
-    _path_parts(path)
+    path_parts(path)
     if not values:
         raise SweepError(f"{where}: no values")
     texts = [cell_text(v) for v in values]
@@ -158,7 +104,7 @@ def read_points(path: Path) -> tuple[list[str], list[tuple[Value, ...]]]:
         raise SweepError(f"--points {path}: expected a header of paths and at least one row")
     header = [h.strip() for h in rows[0]]
     for h in header:
-        _path_parts(h)
+        path_parts(h)
     if len(set(header)) < len(header):
         raise SweepError(f"--points {path}: a path is in the header twice")
     points = []
@@ -166,39 +112,10 @@ def read_points(path: Path) -> tuple[list[str], list[tuple[Value, ...]]]:
         where = f"--points {path}, line {line}"
         if len(row) != len(header):
             raise SweepError(f"{where}: {len(row)} cells for {len(header)} paths")
-        points.append(tuple(_value(c, where) for c in row))
+        points.append(tuple(toml_value(c, where) for c in row))
     if len({tuple(cell_text(v) for v in p) for p in points}) < len(points):
         raise SweepError(f"--points {path}: a point is listed twice")
     return header, points
-
-
-def _assign(doc: dict[str, Any], path: str, value: Value) -> None:
-    """Set ``path`` in the TOML document ``doc`` (in place). A missing table or key is made
-    (``realism.pose_sigma`` with no ``[realism]`` yet); a list entry must exist."""
-    parts = _path_parts(path)
-    node: Any = doc
-    walked = ""
-    for part, nxt in zip(parts, [*parts[1:], None], strict=True):
-        if isinstance(part, int):
-            if not isinstance(node, list):
-                raise SweepError(f"{path}: {walked} is not a list")
-            if part >= len(node):
-                raise SweepError(f"{path}: {walked}[{part}] does not exist ({walked} has "
-                                 f"{len(node)} entries)")
-            where = f"{walked}[{part}]"
-        else:
-            if not isinstance(node, dict):
-                raise SweepError(f"{path}: {walked} is not a table")
-            where = f"{walked}.{part}" if walked else part
-        if nxt is None:
-            node[part] = value
-        else:
-            if isinstance(part, str) and part not in node:
-                if isinstance(nxt, int):
-                    raise SweepError(f"{path}: {where} does not exist")
-                node[part] = {}
-            node = node[part]
-        walked = where
 
 
 class Points(Sequence[Point]):
@@ -238,9 +155,9 @@ class Points(Sequence[Point]):
         """The point's TOML document: the config's, with the point's values set."""
         doc = copy.deepcopy(self.base)
         for path, value in zip(self.paths, point.values, strict=True):
-            _assign(doc, path, value)
+            set_path(doc, path, value)
         if point.seed is not None:
-            _assign(doc, "run.seed", point.seed)
+            set_path(doc, "run.seed", point.seed)
         return doc
 
     def key(self, point: Point) -> tuple[str, ...]:

@@ -21,8 +21,10 @@ from pathlib import Path
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from swarm.config.overrides import Value, cell_text
+
 from .figures import PLOTTED
-from .grid import Point, Value, cell_text
+from .grid import Point
 
 __all__ = ["plot_sweep"]
 

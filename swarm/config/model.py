@@ -8,18 +8,23 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 from __future__ import annotations
 
 import difflib
-import hashlib
 import itertools
 import math
 import tomllib
 import typing
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from swarm.config.overrides import (
+    Override,
+    OverrideError,
+    apply_overrides,
+    config_digest,
+)
 from swarm.config.realism import NET_KINDS, NetKind, RealismConfig, kind_among, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
 from swarm.wire.keys import ROLES, Kind, route_of
@@ -275,6 +280,25 @@ class Config(_Model):
     def robot_ids(self) -> list[int]:
         return sorted(r.id for r in self.robots)
 
+    def updated(self, values: Mapping[str, Any]) -> Config:
+        """A copy with fields set by dotted path (``{"potential.c": 30, "robots[0].start":
+        [0, 0, 0]}``), validated exactly as a file is (:func:`parse_config`): ConfigError,
+        one line per problem, for what the file would be refused for."""
+        doc = self.model_dump(mode="json")
+        overrides = [Override(path, value) for path, value in values.items()]
+        try:
+            return parse_config(apply_overrides(doc, overrides))
+        except OverrideError as err:
+            raise ConfigError([str(err)]) from None
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None,
+                   deep: bool = False) -> Config:
+        """pydantic's copy, but ``update`` is validated (:meth:`updated`): pydantic's own
+        skips validation, so ``update={"potential": ...}`` with c > r_d would run."""
+        if not update:
+            return super().model_copy(deep=deep)
+        return self.updated({k: _plain(v) for k, v in update.items()})
+
     def robot_ids_on(self, kind: PlantKind) -> list[int]:
         """The robots driven through ``kind`` (their own ``plant``, else ``[plant] kind``),
         in id order."""
@@ -308,6 +332,15 @@ class Config(_Model):
         (:data:`swarm.wire.keys.ROUTES`): every agent, or the one instance of its role."""
         role = route_of(kind).by
         return [f"{role}:{i}" for i in (self.robot_ids if role == "agent" else [0])]
+
+
+def _plain(value: Any) -> Any:
+    """A model (or a list of them) as the TOML document's tables, for :func:`parse_config`."""
+    if isinstance(value, BaseModel):
+        return value.model_dump(mode="json")
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _physics_problems(cfg: Config) -> list[str]:
@@ -553,14 +586,17 @@ def load_config(path: str | Path) -> Config:
     return read_config(path)[0]
 
 
-def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, bytes]:
-    """Read a TOML config file once and validate it: the config and the very bytes it was
-    validated from (what ``swarm up`` hands every role, and the log records). With
-    ``sha256``, bytes of another SHA-256 are refused first, in one line: not the config that
-    was checked."""
+def read_config(path: str | Path, sha256: str | None = None,
+                overrides: Sequence[Override] = ()) -> tuple[Config, bytes]:
+    """Read a TOML config file once and validate it, with ``overrides`` set in its document
+    first (:mod:`swarm.config.overrides`: validated exactly as the file is): the config and
+    the very bytes it was validated from (what ``swarm up`` hands every role, and the log
+    records). With ``sha256``, a file and overrides of another digest
+    (:func:`~swarm.config.overrides.config_digest`) are refused first, in one line: not the
+    config that was checked."""
     p = Path(path)
     data = _bytes_of(p)
-    if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+    if sha256 is not None and (got := config_digest(data, overrides)) != sha256:
         raise ConfigError([f"{p}: not the config that was checked (its SHA-256 is "
                            f"{got[:16]}..., the checked one's {sha256[:16]}...)"])
     text = _text_of(p, data)
@@ -569,6 +605,20 @@ def read_config(path: str | Path, sha256: str | None = None) -> tuple[Config, by
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(doc), data
+        return parse_config(apply_overrides(doc, overrides)), data
+    except OverrideError as err:
+        raise ConfigError([f"--set {err}"]) from None
     except ConfigError as err:
-        raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
+        raise ConfigError([_attributed(line, p, overrides) for line in err.problems]) from None
+
+
+def _attributed(line: str, p: Path, overrides: Sequence[Override]) -> str:
+    """A problem line prefixed with where it comes from: the ``--set`` that set its field,
+    else the file."""
+    field = line.partition(":")[0]
+    for o in overrides:
+        if field == o.path or any(x.startswith(y + c) for x, y in ((field, o.path),
+                                                                   (o.path, field))
+                                  for c in ".["):
+            return f"--set {o.text}: {line}"
+    return f"{p}: {line}"

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import zipfile
 from collections import defaultdict
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -223,10 +224,11 @@ class TrajectoryBuilder:
         elif isinstance(msg, TruePose):
             self.truth[msg.tick][msg.id] = (msg.x, msg.y, msg.theta, msg.u, msg.omega)
 
-    def build(self, cfg: Config) -> Trajectory:
+    def build(self, cfg: Config, overrides: Sequence[str] = ()) -> Trajectory:
         """Samples are the ticks with a state of some robot (a last tick with fewer states
         than the one before was cut short, and is dropped); a robot or leader missing at some
-        tick keeps its last pose (the world stops publishing a robot it has lost)."""
+        tick keeps its last pose (the world stops publishing a robot it has lost).
+        ``overrides``: the ``--set`` texts ``cfg`` was loaded with, for the record."""
         states = self.states
         robot_ids = sorted({i for tk in states.values() for i in tk})
         if not robot_ids:
@@ -257,8 +259,9 @@ class TrajectoryBuilder:
                 r = refs.get(lv.id)
                 if r is not None:
                     leaders[row, col] = r
-        return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
+        traj = Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
                                        [lv.id for lv in lvs], leaders.reshape(kk, m, 3), truth)
+        return replace(traj, overrides=tuple(overrides))
 
     def _truth(self, ks: list[int], robot_ids: list[int]) -> tuple[F64, F64, F64]:
         """The true poses at ticks ``ks`` and the (u, ω) applied from each to the next."""

@@ -282,12 +282,16 @@ def test_a_log_whose_config_names_an_unknown_unit_is_refused_in_one_line(tmp_pat
     assert 'length_unit = "ell"' in text
     import tomllib
 
+    from pydantic import BaseModel
+
     from swarm.config.model import parse_config
 
     # A log written before the config refused unknown units (an older swarm): its model is
     # built here as that version's config did, bypassing today's check.
     base = parse_config(tomllib.loads(scenario.config_path.read_text()))
-    cfg = base.model_copy(update={"run": base.run.model_copy(update={"length_unit": "ell"})})
+    # pydantic's own copy, which validates nothing (Config.model_copy validates its update)
+    cfg = BaseModel.model_copy(base, update={
+        "run": base.run.model_copy(update={"length_unit": "ell"})})
     writer = LogWriter(tmp_path / "ell.mcap")
     rec = Recording(writer, cfg, run_id="ell", config_text=text.encode())
     for topic, msg in scenario.messages[:100]:

@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import pytest
+from pydantic import BaseModel
 
 from runlog.derive import Deriver, metres_per_unit
 from runlog.layout import fits_shipped, layout, layout_text, main, shipped_layout_path
@@ -74,7 +75,8 @@ def test_length_units(unit: str, scale: float):
 
 
 def test_an_unknown_unit_is_written_unconverted_and_says_so(scenario: Scenario):
-    cfg = scenario.cfg.model_copy(update={"run": scenario.cfg.run.model_copy(
+    # a config today's check refuses (an older log's): pydantic's own, unvalidated copy
+    cfg = BaseModel.model_copy(scenario.cfg, update={"run": scenario.cfg.run.model_copy(
         update={"length_unit": "furlong"})})
     d = Deriver(cfg)
     assert not d.metric and d.scale == 1.0

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from swarm.config.overrides import OverrideError
 from sweep.grid import SweepError, cell_text, parse_set, points_of, read_points
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -43,7 +44,7 @@ def test_a_cell_is_the_value_as_toml_spells_it(value: Any, text: str) -> None:
     ("formation.k_a=", "no values"),
 ])
 def test_a_bad_set_is_one_line_naming_it(arg: str, problem: str) -> None:
-    with pytest.raises(SweepError) as err:
+    with pytest.raises(OverrideError) as err:
         parse_set(arg)
     assert problem in str(err.value) and "\n" not in str(err.value)
 
@@ -70,7 +71,7 @@ def test_list_entries_and_new_tables_are_paths(base: dict[str, Any]) -> None:
     assert docs[0]["robots"][0]["start"] == [0.0, 130.0, 0.0]
     assert docs[1]["potential"]["band"] == 30
     # a table the config does not have is made, and the config's own check refuses it
-    with pytest.raises(SweepError, match=r"^weather.wind=0: weather: unknown key"):
+    with pytest.raises(OverrideError, match=r"^weather.wind=0: weather: unknown key"):
         points_of(base, None, [parse_set("weather.wind=0,0.5")], seeds=None)
 
 
@@ -100,7 +101,7 @@ def test_a_bad_point_is_one_line(base: dict[str, Any], arg: str, line: str) -> N
     """Every point with k_a = -1 fails alike: one line, naming the first such point, not one
     per point."""
     grid = [parse_set(arg), parse_set("tracking.k1=0.1,0.2")]
-    with pytest.raises(SweepError) as err:
+    with pytest.raises(OverrideError) as err:
         points_of(base, None, grid, seeds=3)
     assert str(err.value).startswith(line) and "\n" not in str(err.value), str(err.value)
 
@@ -108,7 +109,7 @@ def test_a_bad_point_is_one_line(base: dict[str, Any], arg: str, line: str) -> N
 def test_seeds_and_a_swept_run_seed_conflict(base: dict[str, Any]) -> None:
     with pytest.raises(SweepError, match=r"run\.seed: swept by --set or --points and by --seeds"):
         points_of(base, None, [parse_set("run.seed=1,2")], seeds=2)
-    with pytest.raises(SweepError, match=r"formation\.k_a: swept twice"):
+    with pytest.raises(OverrideError, match=r"formation\.k_a: swept twice"):
         points_of(base, None, [parse_set("formation.k_a=1"), parse_set("formation.k_a=2")],
                   seeds=None)
 
@@ -135,5 +136,5 @@ def test_a_list_of_points_times_the_grid(base: dict[str, Any], tmp_path: Path) -
 def test_a_bad_points_file_is_one_line(tmp_path: Path, text: str, problem: str) -> None:
     f = tmp_path / "points.csv"
     f.write_text(text)
-    with pytest.raises(SweepError, match=problem):
+    with pytest.raises(OverrideError, match=problem):
         read_points(f)
