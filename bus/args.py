@@ -110,7 +110,7 @@ def overrides_or_report(args: argparse.Namespace) -> list[Override] | None:
     """The overrides :func:`add_override_arguments` parsed, as one list; None after one
     ``error:`` line for a field set twice."""
     try:
-        return overrides_of([o.text for o in args.set], seed=args.seed, duration=args.duration)
+        return overrides_of(args.set, seed=args.seed, duration=args.duration)
     except OverrideError as err:
         print(f"error: {err}", file=sys.stderr)
         return None

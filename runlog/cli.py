@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bus.args import number_above, run_id
+from bus.args import number_above, output_problem, run_id
 
 from .logfile import LogError
 
@@ -74,6 +74,26 @@ def cmd_plot(args: argparse.Namespace) -> int:
         return _error(f"{args.output}: cannot write ({err.strerror})")
     for f in files:
         print(f"wrote {f}")
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import animate
+    from .figures import FigureError
+    from .plot import load_run
+
+    out = Path(args.output)
+    if (problem := output_problem(out, {"run": args.run})) is not None:
+        return _error(f"-o {problem}")
+    try:
+        traj = load_run(args.run).trajectory
+        path = animate(traj, out, speed=args.speed, fps=args.fps, unit=args.unit,
+                       progress=sys.stderr.isatty() if args.progress is None else args.progress)
+    except (LogError, FigureError) as err:
+        return _error(str(err))
+    except OSError as err:
+        return _error(f"-o {out}: cannot write ({err.strerror})")
+    print(f"wrote {path}")
     return 0
 
 
@@ -245,6 +265,21 @@ def register_log_commands(add: Callable[..., Any]) -> None:
     p.set_defaults(fn=cmd_export)
 
     add_plot_arguments(add("plot", cmd_plot, PLOT_HELP))
+
+    sp = add("animate", cmd_animate, "a run as a video (.mp4) or an animated .gif: robots, "
+             "their R_s links as they switch, the band, leaders and their paths, a clock")
+    sp.add_argument("run", metavar="RUN", help="a log (MCAP), a trajectory .npz or a run "
+                                               "directory")
+    sp.add_argument("-o", "--output", required=True, metavar="FILE.mp4|FILE.gif",
+                    help="the video to write (its directory must exist)")
+    sp.add_argument("--speed", type=number_above(0, float), default=1.0, metavar="X",
+                    help="sim seconds per video second (default 1: real time; 10: ten times "
+                         "faster)")
+    sp.add_argument("--fps", type=number_above(0, float), default=25.0,
+                    help="frames per second (default 25)")
+    sp.add_argument("--unit", help="draw lengths in this unit, converting the values")
+    sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="show a progress bar (default: when stderr is a terminal)")
 
     sp = add("replay", cmd_replay, "republish a log's messages on Zenoh, or --verify it")
     sp.add_argument("log", help="the MCAP log")

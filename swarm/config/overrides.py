@@ -46,7 +46,8 @@ class Override:
 
     @property
     def text(self) -> str:
-        return f"{self.path}={cell_text(self.value)}"
+        """``PATH=VALUE`` in TOML's spelling (a string quoted), which parses back to it."""
+        return f"{self.path}={_toml(self.value)}"
 
 
 def cell_text(value: Value) -> str:
@@ -106,11 +107,12 @@ def parse_override(text: str) -> Override:
     return Override(path, toml_value(rhs, f"--set {text}"))
 
 
-def overrides_of(sets: Iterable[str] = (), *, seed: int | None = None,
+def overrides_of(sets: Iterable[str | Override] = (), *, seed: int | None = None,
                  duration: float | None = None) -> list[Override]:
-    """The command line's ``--set`` texts, ``--seed`` and ``--duration`` as overrides, in that
-    order; OverrideError for a malformed one or a path given twice."""
-    out = [parse_override(s) for s in sets]
+    """The command line's ``--set`` texts (or overrides made already), ``--seed`` and
+    ``--duration`` as overrides, in that order; OverrideError for a malformed one or a path
+    given twice."""
+    out = [s if isinstance(s, Override) else parse_override(s) for s in sets]
     if seed is not None:
         out.append(Override("run.seed", seed))
     if duration is not None:
