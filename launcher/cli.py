@@ -98,7 +98,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
     rate = cfg.steps * len(cfg.robots) / wall
     path = "exact per-robot path" if args.exact else "compiled path (numba)"
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
-    print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
+    print(f"trajectories: {out} (numpy.load, or swarmlab.read; arrays in docs/python.md; "
+          "theta = 0 along +y)")
     if cfg.realism.network:
         print("note: realism.loss and realism.delay_ms act on the messages between processes "
               "(swarm up); swarm sim has none, so they were not applied")
@@ -112,6 +113,10 @@ def cmd_gen(args: argparse.Namespace) -> int:
         print(f"error: --groups {args.groups}: more groups than robots ({args.n})",
               file=sys.stderr)
         return 1
+    out = Path(args.output)
+    if (out.exists() or out.is_symlink()) and not args.force:
+        print(f"error: -o {out}: exists already (--force replaces it)", file=sys.stderr)
+        return 1
     try:
         text = generate_config(
             args.n, seed=args.seed, spacing=args.spacing, groups=args.groups, gap=args.gap,
@@ -121,7 +126,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 1
     try:
-        Path(args.output).write_text(text, encoding="utf-8")
+        out.write_text(text, encoding="utf-8")
     except OSError as err:
         print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
@@ -172,6 +177,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=number_above(0, float), default=60.0, metavar="S",
                     help="the run's length, in simulated seconds (default 60)")
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
+    sp.add_argument("--force", action="store_true", help="replace the -o file if it exists")
 
     from launcher.runtime_cli import register_runtime_commands
 

@@ -7,9 +7,11 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 
 from __future__ import annotations
 
+import copy
 import difflib
 import itertools
 import math
+import re
 import tomllib
 import typing
 from collections.abc import Mapping, Sequence
@@ -546,15 +548,98 @@ def _describe(err: ValidationError) -> list[str]:
 
 
 def parse_config(data: dict[str, Any]) -> Config:
-    """Validate a parsed TOML document; raise ConfigError listing every problem."""
+    """Validate a parsed TOML document; raise ConfigError listing every problem: those of
+    single fields, and the relations between the fields that are valid (a negative k1 does
+    not hide c > r_d)."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_describe(err)) from None
+        lines = _describe(err)
+        stand_in = _stand_in(data, err)
+        if stand_in is not None:
+            cfg, replaced = stand_in
+            lines += [line for line in _physics_problems(cfg) if not _about(line, replaced)]
+        raise ConfigError(lines) from None
     problems = _physics_problems(cfg)
     if problems:
         raise ConfigError(problems)
     return cfg
+
+
+_STAND_INS: dict[str, Any] = {"missing": 1.0, "tuple_type": [0.0, 0.0, 0.0],
+                              "too_short": [0.0, 0.0, 0.0], "too_long": [0.0, 0.0, 0.0],
+                              "int_type": 1, "int_parsing": 1, "string_type": "x",
+                              "bool_type": False, "list_type": [], "dict_type": {},
+                              "model_type": {}}
+"""What stands in for a value pydantic refused, by the kind of refusal (else 1.0: most fields
+are positive numbers). Only so that the other fields' relations can be checked."""
+
+
+def _stand_in(data: dict[str, Any], err: ValidationError) -> tuple[Config, list[str]] | None:
+    """The document with every refused value replaced by one that passes (an unknown key
+    removed), validated, and the replaced fields' dotted paths; None if no such stand-in is
+    found in a few rounds (a missing table takes one round per level)."""
+    doc = copy.deepcopy(data)
+    replaced: list[str] = []
+    for _ in range(5):
+        for e in err.errors():
+            loc, kind = tuple(e["loc"]), e["type"]
+            if kind.startswith("enum") and isinstance(e.get("ctx"), dict):
+                value: Any = str(e["ctx"].get("expected", "")).split("'")[1:2] or [None]
+                value = value[0]
+            else:
+                value = _STAND_INS.get(kind, 1.0)
+            if not _put(doc, loc, None if kind == "extra_forbidden" else value):
+                return None
+            replaced.append("".join(f"[{p}]" if isinstance(p, int) else f".{p}"
+                                    for p in loc).lstrip("."))
+        try:
+            return Config.model_validate(doc), replaced
+        except ValidationError as again:
+            err = again
+    return None
+
+
+def _put(doc: Any, loc: tuple[int | str, ...], value: Any) -> bool:
+    """Set (``value`` None: delete) ``loc`` in the document; False where it cannot."""
+    node = doc
+    for part, nxt in itertools.pairwise(loc):
+        if isinstance(node, dict):
+            node = node.setdefault(part, [] if isinstance(nxt, int) else {})
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            return False
+    last = loc[-1] if loc else None
+    if isinstance(node, dict) and isinstance(last, str):
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+        return True
+    if isinstance(node, list) and isinstance(last, int) and value is not None:
+        if last == len(node):  # a missing entry at the end: a list too short
+            node.append(value)
+        elif last < len(node):
+            node[last] = value
+        else:
+            return False
+        return True
+    return False
+
+
+def _about(line: str, paths: Sequence[str]) -> bool:
+    """Whether a problem line concerns one of ``paths`` (a stand-in's field): named before
+    its colon, or its name in the text."""
+    head = line.partition(": ")[0].split(", ")
+    for path in paths:
+        if any(h == path or h.startswith((path + ".", path + "[")) or
+               path.startswith((h + ".", h + "[")) for h in head):
+            return True
+        leaf = path.rsplit(".", 1)[-1].split("[")[0]
+        if re.search(rf"(?<![\w.]){re.escape(leaf)}(?![\w])", line):
+            return True
+    return False
 
 
 def _bytes_of(p: Path) -> bytes:

@@ -2,7 +2,9 @@
 
 The only definition of each message: every role imports these, and the recorder writes
 their JSON schemas into the MCAP file (``jsonschema`` encoding), so a log is
-self-describing. Lengths in the config's unit, angles in rad, time in sim seconds.
+self-describing. Lengths in the config's unit, angles in rad, time in sim seconds; a pose's
+θ is eq. (1)'s: θ = 0 points along +y, the heading is R(θ) = [−sin θ, cos θ], counter-
+clockwise positive (a leader's likewise).
 
 Nothing on the bus is trusted because it arrived: decoding (:func:`swarm.wire.codec.decode`)
 refuses unknown fields, NaN and ±inf (JSON's ``NaN``/``Infinity`` literals, and ``null`` where

@@ -51,3 +51,15 @@ def test_gen_refuses_a_swarm_that_cannot_be_made(tmp_path: Path, args: list[str]
     res = _gen(*args, "-o", str(out))
     assert res.returncode == 1 and res.stderr.startswith(says), res.stderr
     assert len(res.stderr.splitlines()) == 1 and not out.exists()
+
+
+def test_an_existing_file_is_kept_unless_forced(tmp_path: Path):
+    out = tmp_path / "mine.toml"
+    out.write_text("# my own config\n")
+    res = _gen("3", "-o", str(out))
+    assert res.returncode == 1
+    assert res.stderr == f"error: -o {out}: exists already (--force replaces it)\n"
+    assert out.read_text() == "# my own config\n"
+    res = _gen("3", "-o", str(out), "--force")
+    assert res.returncode == 0, res.stderr
+    assert "[[robots]]" in out.read_text()

@@ -36,7 +36,7 @@ def test_sim_records_the_overrides_in_the_npz(tmp_path: Path):
 @pytest.mark.parametrize("command", ["check", "sim", "up"])
 @pytest.mark.parametrize(("args", "line"), [
     (["--set", "potential.c=200"], "error: --set potential.c=200: potential.c: must be < r_d"),
-    (["--set", "formation.k_a=x"], "error: --set formation.k_a=x: formation.k_a: Input should "
+    (["--set", "formation.k_a=x"], "error: --set formation.k_a=\"x\": formation.k_a: Input should "
                                    "be a valid number"),
     (["--seed", "1", "--set", "run.seed=2"], "error: run.seed: set twice"),
 ])
