@@ -50,6 +50,7 @@ SIZES: dict[str, tuple[tuple[float, float], float]] = {
 text width), in one column of a two-column paper."""
 
 _LINESTYLES = ("-", "--", ":", "-.")
+_LEADER_GREYS = ("0.1", "0.5", "0.7")
 _LABELLED_IN_LEGEND = 10
 """Pairs up to which the distance plot names them in its legend; beyond, at each line's end."""
 
@@ -225,13 +226,17 @@ def trajectory_figure(runs: Runs, *, labels: Sequence[str] | None = None,
             ax.plot(p[-1, 0], p[-1, 1], "s", color=c, ms=4)
         for m, lid in enumerate(traj.leader_ids.tolist()):
             q = f * traj.leaders[:, m, :2]
-            ax.plot(q[:, 0], q[:, 1], ls, color="0.3", lw=0.8, gid=f"leader {lid}",
+            ax.plot(q[:, 0], q[:, 1], ls, color=_LEADER_GREYS[m % len(_LEADER_GREYS)], lw=0.8,
+                    gid=f"leader {lid}",
                     label=(f"leader {lid} (→ robot {int(traj.followers[m])})" if k == 0
                            else None))
         for t in snapshots:
             _snapshot(ax, traj, sample_at(traj, t), f, 0.035 * max(span, 1e-9), colors)
     ax.plot([], [], "o", color="k", mfc="white", label="start")
     ax.plot([], [], "s", color="k", label="end")
+    if snapshots:
+        ax.plot([], [], "^", color="0.6", mec="k", label="robot at a snapshot (heading)")
+        ax.plot([], [], "*", color="k", label="leader at a snapshot")
     fr.run_legend(ax)
     ax.set_xlabel(f"x ({fr.unit})")
     ax.set_ylabel(f"y ({fr.unit})")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
 import pytest
 
@@ -113,3 +114,19 @@ def test_an_agent_id_is_its_robot(monkeypatch: pytest.MonkeyPatch) -> None:
     (action,) = [a for a in _role_parser("agent", monkeypatch)._actions
                  if "--id" in a.option_strings]
     assert action.help and "robot" in action.help
+
+
+def test_every_command_and_option_is_in_the_documentation(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each subcommand and each option its --help lists appears in README.md or a page of
+    docs/ (the README's tables link every page)."""
+    root = Path(__file__).resolve().parents[2]
+    text = "\n".join(p.read_text() for p in [root / "README.md", *root.glob("docs/*.md")])
+    missing = [f"swarm {name}" for name in _subcommands() if f"swarm {name}" not in text]
+    for name, p in _parsers(monkeypatch):
+        for action in p._actions:
+            if action.help == argparse.SUPPRESS or action.dest == "help":
+                continue
+            if action.option_strings and not any(o in text for o in action.option_strings):
+                missing.append(f"swarm {name} {action.option_strings[-1]}")
+    assert not missing, "not in README.md nor docs/: " + "; ".join(missing)

@@ -47,3 +47,13 @@ def test_the_pages_examples_run(monkeypatch: pytest.MonkeyPatch, capsys: pytest.
 def test_the_pages_examples_run_with_swarm_up(monkeypatch: pytest.MonkeyPatch):
     ns = _run(_blocks(with_up=True), monkeypatch)
     assert (ns["processes"].directory / "log.mcap").is_file()
+
+
+def test_the_readmes_three_lines_run(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
+    (code,) = [m.group(2) for m in _BLOCK.finditer((ROOT / "README.md").read_text())]
+    assert len(code.strip().splitlines()) == 3
+    (tmp_path / "configs").symlink_to(ROOT / "configs")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MPLBACKEND", "agg")
+    exec(compile(code, "README.md", "exec"), {})
+    assert (tmp_path / "distances.pdf").read_bytes().startswith(b"%PDF")
