@@ -24,7 +24,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
@@ -53,6 +52,10 @@ _LINESTYLES = ("-", "--", ":", "-.")
 _LEADER_GREYS = ("0.1", "0.5", "0.7")
 _LABELLED_IN_LEGEND = 10
 """Pairs up to which the distance plot names them in its legend; beyond, at each line's end."""
+_NAMED_IN_LEGEND = 8
+"""Robots up to which the trajectory plot names them in its legend; beyond, at each end."""
+_NARROW = 5.0
+"""A figure narrower than this (in) has no room beside its axes for a legend."""
 
 Runs = Trajectory | Sequence[Trajectory]
 """One run, or several to overlay (the first is the reference: its config sets r_d, c, ...)."""
@@ -130,10 +133,14 @@ class _Frame:
         return unit_factor(traj, self.unit)
 
     def figure(self) -> tuple[Figure, Axes]:
-        with rc_context({"font.size": self.font, "legend.fontsize": self.font * 0.8}):
-            fig = Figure(figsize=self.size, layout="constrained")
-            ax = fig.add_subplot()
-        return fig, ax
+        fig = Figure(figsize=self.size, layout="constrained")
+        return fig, fig.add_subplot()
+
+    def finish(self, fig: Figure) -> Figure:
+        """The size's fonts on every text (tick labels are made when drawn, so a style
+        context at creation would not reach them)."""
+        _fonts(fig, self.font)
+        return fig
 
     def style(self, k: int) -> str:
         return _LINESTYLES[k % len(_LINESTYLES)]
@@ -146,6 +153,34 @@ class _Frame:
         if len(self.runs) > 1:
             for k, label in enumerate(self.labels):
                 ax.plot([], [], self.style(k), color="k", label=label)
+
+
+def _fonts(fig: Figure, size: float) -> None:
+    """Title, labels and ticks at ``size``; legends and annotations smaller."""
+    for ax in fig.axes:
+        ax.title.set_fontsize(size * 1.1)
+        ax.xaxis.label.set_fontsize(size)
+        ax.yaxis.label.set_fontsize(size)
+        ax.tick_params(labelsize=size * 0.9)
+        if (legend := ax.get_legend()) is not None:
+            for text in legend.get_texts():
+                text.set_fontsize(size * 0.8)
+        for text in ax.texts:
+            text.set_fontsize(size * 0.7)
+
+
+def _spread(ys: Sequence[float], top: float) -> list[float]:
+    """Label heights near ``ys`` (a line's label beside its end, where many ends meet), in
+    the same order, at least 3 % of ``top`` apart (less if there are too many), within
+    [0, top]."""
+    gap = min(0.03 * top, 0.95 * top / max(len(ys), 1))
+    order = sorted(range(len(ys)), key=lambda i: ys[i])
+    out = [0.0] * len(ys)
+    last = -np.inf
+    for i in order:
+        out[i] = last = max(ys[i], last + gap)
+    over = max(0.0, max(out, default=0.0) - 0.98 * top)
+    return [y - over for y in out]
 
 
 def _colors(n: int) -> list[str]:
@@ -214,6 +249,7 @@ def trajectory_figure(runs: Runs, *, labels: Sequence[str] | None = None,
     fig, ax = fr.figure()
     ref = fr.runs[0]
     colors = _colors(len(ref.robot_ids))
+    named = len(ref.robot_ids) <= _NAMED_IN_LEGEND  # else each id beside its path's end
     span = fr.factor * float(np.ptp(ref.poses[:, :, :2])) if ref.poses.size else 1.0
     for k, traj in enumerate(fr.runs):
         f, ls = fr.factor_of(traj), fr.style(k)
@@ -221,9 +257,12 @@ def trajectory_figure(runs: Runs, *, labels: Sequence[str] | None = None,
             c = colors[col % len(colors)]
             p = f * traj.poses[:, col, :2]
             ax.plot(p[:, 0], p[:, 1], ls, color=c, lw=1.2, gid=f"robot {rid}",
-                    label=f"robot {rid}" if k == 0 else None)
+                    label=f"robot {rid}" if k == 0 and named else None)
             ax.plot(p[0, 0], p[0, 1], "o", color=c, mfc="white", ms=5)
             ax.plot(p[-1, 0], p[-1, 1], "s", color=c, ms=4)
+            if k == 0 and not named:
+                ax.annotate(str(rid), (p[-1, 0], p[-1, 1]), xytext=(3, 3), color=c,
+                            textcoords="offset points")
         for m, lid in enumerate(traj.leader_ids.tolist()):
             q = f * traj.leaders[:, m, :2]
             ax.plot(q[:, 0], q[:, 1], ls, color=_LEADER_GREYS[m % len(_LEADER_GREYS)], lw=0.8,
@@ -242,11 +281,14 @@ def trajectory_figure(runs: Runs, *, labels: Sequence[str] | None = None,
     ax.set_ylabel(f"y ({fr.unit})")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+    if fr.size[0] < _NARROW:  # one column: the legend below, not beside
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=2, borderaxespad=0)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     n_l = len(ref.leader_ids)
     ax.set_title(f"Trajectories, {len(ref.robot_ids)} robots, {n_l} virtual "
                  f"leader{'s' if n_l != 1 else ''}")
-    return fig
+    return fr.finish(fig)
 
 
 def _time_axes(ax: Axes, fr: _Frame, ylabel: str, title: str, *, from_zero: bool = False,
@@ -280,6 +322,8 @@ def distance_figure(runs: Runs, *, labels: Sequence[str] | None = None,
               [(a, b) for a in range(n) for b in range(a + 1, n)])
     colors = _colors(len(chosen))
     in_legend = len(chosen) <= _LABELLED_IN_LEGEND
+    ends: list[tuple[str, float, float, str]] = []
+    """Beyond the legend's pairs: each line's name, end and colour, labelled beside it."""
     for k, traj in enumerate(fr.runs):
         f, cols = fr.factor_of(traj), traj.robot_ids.tolist()
         for (a, b), c in zip(chosen, colors, strict=True):
@@ -291,9 +335,7 @@ def distance_figure(runs: Runs, *, labels: Sequence[str] | None = None,
             ax.plot(traj.t, d, fr.style(k), color=c, lw=1.0, gid=f"pair {name}",
                     label=f"‖r_{ids[a]} − r_{ids[b]}‖" if in_legend and k == 0 else None)
             if not in_legend and k == 0:
-                ax.annotate(name, (float(traj.t[-1]), float(d[-1])), xytext=(2, 0),
-                            textcoords="offset points", fontsize="x-small", color=c,
-                            va="center", annotation_clip=False)
+                ends.append((name, float(traj.t[-1]), float(d[-1]), c))
     pot, f = ref.config.potential, fr.factor
     band = pot.band_halfwidth
     ax.axhline(f * pot.r_d, color="k", lw=0.8, gid="r_d", label=f"r_d = {f * pot.r_d:g} {fr.unit}")
@@ -305,7 +347,14 @@ def distance_figure(runs: Runs, *, labels: Sequence[str] | None = None,
     what = "bonded pairs" if pairs == "bonded" else "all pairs"
     _time_axes(ax, fr, f"distance ({fr.unit})", f"Distances between robots ({what})",
                from_zero=True)
-    return fig
+    if ends:  # each line named in a column right of the run's end, inside the axes
+        span = float(ref.t[-1] - ref.t[0])
+        ax.set_xlim(float(ref.t[0]), float(ref.t[-1]) + 0.1 * span)
+        heights = _spread([y for _, _, y, _ in ends], ax.get_ylim()[1])
+        for (name, t, y, c), h in zip(ends, heights, strict=True):
+            ax.annotate(name, (t, y), xytext=(t + 0.03 * span, h), color=c, va="center",
+                        arrowprops={"arrowstyle": "-", "color": c, "lw": 0.4, "relpos": (0, 0.5)})
+    return fr.finish(fig)
 
 
 def tracking_figure(runs: Runs, *, labels: Sequence[str] | None = None,
@@ -322,7 +371,7 @@ def tracking_figure(runs: Runs, *, labels: Sequence[str] | None = None,
                     label=f"leader {lid} → robot {fid}" if k == 0 else None)
     fr.run_legend(ax)
     _time_axes(ax, fr, f"|E_p| ({fr.unit})", "Tracking errors, eq. (16)", from_zero=True)
-    return fig
+    return fr.finish(fig)
 
 
 def orientation_figure(runs: Runs, *, labels: Sequence[str] | None = None,
@@ -345,7 +394,7 @@ def orientation_figure(runs: Runs, *, labels: Sequence[str] | None = None,
     _time_axes(ax, fr, "orientation error (deg)",
                f"Formation orientation: robots {f0}→{f1} vs leaders "
                f"{int(ref.leader_ids[0])}→{int(ref.leader_ids[1])}")
-    return fig
+    return fr.finish(fig)
 
 
 def potential_figure(runs: Runs, *, labels: Sequence[str] | None = None,
@@ -362,7 +411,7 @@ def potential_figure(runs: Runs, *, labels: Sequence[str] | None = None,
     fr.run_legend(ax)
     unit = fr.runs[0].config.run.length_unit
     _time_axes(ax, fr, f"V, eq. (3) (lengths in {unit})", "Formation potential")
-    return fig
+    return fr.finish(fig)
 
 
 def timing_figure(samples: Sequence[CommandTiming], period_ms: float, *,
@@ -371,9 +420,8 @@ def timing_figure(samples: Sequence[CommandTiming], period_ms: float, *,
     marked (a command above it came after the robot had driven a whole period on the
     previous one)."""
     inches, font = SIZES[size] if isinstance(size, str) else (size, SIZES["screen"][1])
-    with rc_context({"font.size": font, "legend.fontsize": font * 0.8}):
-        fig = Figure(figsize=inches, layout="constrained")
-        ax = fig.add_subplot()
+    fig = Figure(figsize=inches, layout="constrained")
+    ax = fig.add_subplot()
     for i in sorted({s.id for s in samples}):
         mine = [s for s in samples if s.id == i and s.latency_ms >= 0]
         ax.plot([s.t for s in mine], [s.latency_ms for s in mine], ".", ms=2.5,
@@ -386,6 +434,7 @@ def timing_figure(samples: Sequence[CommandTiming], period_ms: float, *,
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best")
     ax.set_title("Realtime control: each command's latency from its state")
+    _fonts(fig, font)
     return fig
 
 
