@@ -36,9 +36,9 @@ from swarm.sim.trajectory import Trajectory
 
 from .topics import CommandTiming
 
-__all__ = ["SIZES", "FigureError", "Runs", "all_figures", "distance_figure",
-           "orientation_figure", "potential_figure", "timing_figure", "tracking_figure",
-           "trajectory_figure", "unit_factor"]
+__all__ = ["SIZES", "FigureError", "Runs", "all_figures", "bonded_pairs", "distance_figure",
+           "orientation_figure", "potential_figure", "robot_triangle", "sample_at",
+           "timing_figure", "tracking_figure", "trajectory_figure", "unit_factor"]
 
 SIZES: dict[str, tuple[tuple[float, float], float]] = {
     "screen": ((8.0, 4.5), 10.0),
@@ -190,14 +190,9 @@ def _colors(n: int) -> list[str]:
     return [cycle[i % len(cycle)] for i in range(n)]
 
 
-def heading(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """R(θ) = [−sin θ, cos θ] of eq. (1): θ = 0 points along +y."""
-    return -np.sin(theta), np.cos(theta)
-
-
 def robot_triangle(x: float, y: float, theta: float, size: float) -> np.ndarray:
-    """The corners of a robot's triangle: its apex ``size`` ahead along R(θ), its base
-    behind, half as wide."""
+    """The corners of a robot's triangle: its apex ``size`` ahead along its heading R(θ) =
+    [−sin θ, cos θ] of eq. (1) (θ = 0 along +y), its base behind, 0.8 ``size`` wide."""
     hx, hy = -np.sin(theta), np.cos(theta)
     nx, ny = hy, -hx  # R_n of eq. (18): the heading turned −90°
     bx, by = x - 0.5 * size * hx, y - 0.5 * size * hy

@@ -85,7 +85,7 @@ class _World:
         link.subscribe = subscribe  # type: ignore[method-assign]
         role = Role("world", 0, cfg, KEYS, link)
         args = argparse.Namespace(await_members=[], startup_timeout=10.0,
-                                  trajectory=trajectory)
+                                  trajectory=trajectory, set=[])
         self.code: list[int] = []
         self.thread = threading.Thread(
             target=lambda: self.code.append(run_clock(role, args, self.plant)))

@@ -39,7 +39,8 @@ def test_file_is_plain_numpy(traj: Trajectory, tmp_path) -> None:
     path = tmp_path / "run.npz"
     traj.save(path)
     with np.load(path, allow_pickle=False) as z:
-        assert sorted(z.files) == sorted([*ARRAYS, "config_json"])
+        assert sorted(z.files) == sorted([*ARRAYS, "config_json", "overrides", "theta"])
+        assert z["overrides"].tolist() == [] and "theta = 0 points along +y" in str(z["theta"])
         k, n, m = len(traj.t) - 1, len(traj.robot_ids), len(traj.leader_ids)
         assert z["poses"].shape == (k + 1, n, 3)
         assert z["u"].shape == z["omega"].shape == (k, n)
