@@ -8,7 +8,6 @@ Each role is runnable alone, on any host that reaches the Zenoh endpoint:
 from __future__ import annotations
 
 import argparse
-import hashlib
 import runpy
 import signal
 import sys
@@ -33,7 +32,7 @@ from bus.args import (
     tick_path_priority,
 )
 from bus.session import SessionError, zenoh_config
-from swarm.config.overrides import Override
+from swarm.config.overrides import Override, config_digest
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
@@ -116,16 +115,19 @@ def _run_config(args: argparse.Namespace, who: str = "",
     """The validated config (``overrides`` set) and its file's bytes, read once, if they are
     the run's (:func:`_run_files_problem`); else None, the reason printed in one line."""
     checked = checked_config(args.config, overrides=overrides)
-    if checked is not None and (problem := _run_files_problem(checked[1], args)) is not None:
+    if checked is not None and (
+            problem := _run_files_problem(checked[1], args, overrides)) is not None:
         print(f"error: {who}{args.config}: {problem}", file=sys.stderr)
         return None
     return checked
 
 
-def _run_files_problem(config_bytes: bytes, args: argparse.Namespace) -> str | None:
+def _run_files_problem(config_bytes: bytes, args: argparse.Namespace,
+                       overrides: Sequence[Override] = ()) -> str | None:
     """Why this config is not the run's (None if it is): ``swarm secrets`` and ``swarm certs``
-    record the SHA-256 of the config they were made for, and every host runs that one."""
-    digest = hashlib.sha256(config_bytes).hexdigest()
+    record the SHA-256 of the config (and the overrides) they were made for, and every host
+    runs that one."""
+    digest = config_digest(config_bytes, overrides)
     for d in (args.secrets, args.certs):
         recorded = None if d is None else Path(d) / CONFIG_DIGEST_FILE
         if recorded is None or not recorded.is_file():
@@ -188,8 +190,9 @@ def _make_run_files(args: argparse.Namespace, what: str,
     """``swarm secrets`` / ``swarm certs``: the run's files for every member, made once."""
     from .secrets import plan_of, router_overrides
 
-    checked = checked_config(args.config)
-    if checked is None:
+    overrides = overrides_or_report(args)
+    checked = None if overrides is None else checked_config(args.config, overrides=overrides)
+    if checked is None or overrides is None:
         return 1
     cfg, config_bytes = checked
     if (problem := output_problem(args.output, {"config": args.config})) is not None:
@@ -200,7 +203,8 @@ def _make_run_files(args: argparse.Namespace, what: str,
         router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id
         done = write(plan, args.output)
         (args.output / CONFIG_DIGEST_FILE).write_text(  # the config every role must have
-            f"{hashlib.sha256(config_bytes).hexdigest()}  {args.config}\n", encoding="utf-8")
+            f"{config_digest(config_bytes, overrides)}  {args.config}"
+            + "".join(f" --set {o.text}" for o in overrides) + "\n", encoding="utf-8")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
@@ -242,7 +246,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from .secrets import plan_of, router_overrides
 
-    checked = _run_config(args, "router: ")
+    sets = overrides_or_report(args)
+    checked = None if sets is None else _run_config(args, "router: ", sets)
     if checked is None:
         return 1
     cfg = checked[0]
@@ -270,6 +275,7 @@ def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
                     help="the directory to make (it must not exist yet)")
+    add_override_arguments(sp)  # the run's config is the file with these set
 
 
 def register_runtime_commands(add: Callable[..., Any]) -> None:
@@ -319,6 +325,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
 
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
     sp.add_argument("config", help=CONFIG_HELP)
+    add_override_arguments(sp)
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     who = sp.add_mutually_exclusive_group(required=True)

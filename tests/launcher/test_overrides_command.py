@@ -75,3 +75,18 @@ def test_a_role_refuses_overrides_its_launcher_did_not_check():
         capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 1
     assert "not the config that was checked" in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_a_run_across_hosts_is_made_for_its_overrides(tmp_path: Path):
+    made = _swarm("secrets", str(ONE), "--run-id", "lab1", "-o", str(tmp_path / "s"),
+                  "--set", "formation.k_a=2")
+    assert made.returncode == 0, made.stderr
+    data = ONE.read_bytes()
+    digest = config_digest(data, [parse_override("formation.k_a=2")])
+    assert (tmp_path / "s" / "config.sha256").read_text().split()[0] == digest
+    # a router (or a launcher) of the run with other overrides, or none, is refused
+    for args in (["--set", "formation.k_a=3"], []):
+        done = _swarm("router", str(ONE), "--listen", "tcp/127.0.0.1:9", "--run-id", "lab1",
+                      "--secrets", str(tmp_path / "s"), *args)
+        assert done.returncode == 1
+        assert "not the config the run's files were made for" in done.stderr, done.stderr
