@@ -18,6 +18,7 @@ from pathlib import Path
 
 from swarm.config.argtypes import CONFIG_HELP, output_problem, run_id
 from swarm.config.model import Config, ConfigError, Mode, read_config
+from swarm.config.overrides import Override, OverrideError, parse_override
 
 from .access import AccessError
 from .cmdline import RoleArgs
@@ -42,20 +43,23 @@ CONFIG_DIGEST_FILE = "config.sha256"
 SHA-256 of the config they were made for, which every role of the run must have."""
 
 
-def config_or_report(path: str) -> Config | None:
-    """The validated config, or None after printing each problem as one `error:` line; its
-    ``[zenoh]`` table too, as Zenoh reads it (the core does not import Zenoh)."""
-    checked = checked_config(path)
+def config_or_report(path: str, overrides: Sequence[Override] = ()) -> Config | None:
+    """The validated config (with ``overrides`` set), or None after printing each problem as
+    one `error:` line; its ``[zenoh]`` table too, as Zenoh reads it (the core does not import
+    Zenoh)."""
+    checked = checked_config(path, overrides=overrides)
     return None if checked is None else checked[0]
 
 
-def checked_config(path: str, sha256: str | None = None,
-                   who: str = "", base: str | None = None) -> tuple[Config, bytes] | None:
+def checked_config(path: str, sha256: str | None = None, who: str = "",
+                   base: str | None = None,
+                   overrides: Sequence[Override] = ()) -> tuple[Config, bytes] | None:
     """:func:`config_or_report` with the bytes it was read from, read once; with ``sha256``,
-    a file of other bytes is refused first (``who``, a role, names itself in that line);
-    ``base``: the directory a ``[controller]`` file is relative to, if not the file's."""
+    a file of other bytes or other overrides is refused first (``who``, a role, names itself
+    in that line); ``base``: the directory a ``[controller]`` file is relative to, if not the
+    file's."""
     try:
-        cfg, data = read_config(path, sha256, None if base is None else Path(base))
+        cfg, data = read_config(path, sha256, None if base is None else Path(base), overrides)
     except ConfigError as err:
         for line in err.problems:
             print(f"error: {who}{': ' if who else ''}{line}", file=sys.stderr)
@@ -128,8 +132,13 @@ def role_main(
         if path is not None and (problem := output_problem(Path(path), inputs)) is not None:
             print(f"error: --{dest} {problem}", file=sys.stderr)
             return 1
+    try:  # as typed objects from here on (the recorder and the world record their texts)
+        args.set = overrides = [parse_override(text) for text in args.set]
+    except OverrideError as err:
+        print(f"error: {name} {args.id}: --set {err}", file=sys.stderr)
+        return 1
     checked = checked_config(args.config, _run_digest(args), f"{name} {args.id}",
-                             args.controller_dir)
+                             args.controller_dir, overrides)
     if checked is None:
         return 1
     cfg, args.config_bytes = checked

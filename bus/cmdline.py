@@ -56,6 +56,9 @@ class RoleArgs:
     config_sha256: str | None = None
     """Refuse to join unless the config's digest (``swarm.config.model.config_digest``: its
     bytes, and a ``[controller]``'s source) is this."""
+    overrides: tuple[str, ...] = ()
+    """``--set PATH=VALUE`` each: config fields set on the launcher's command line, which the
+    role sets on the file's document as the launcher did (and the digest covers)."""
     controller_dir: str | None = None
     """The directory a ``[controller]`` file is relative to: the checked config's own (the
     launcher's roles read a copy of the config, in the run directory; hidden)."""
@@ -97,6 +100,9 @@ class RoleArgs:
         p.add_argument("--config-sha256", metavar="HEX",
                        help="refuse to join unless the config's bytes have this SHA-256 "
                             "(swarm up gives every role the one it checked)")
+        p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                       help="a config field set on the launcher's command line (swarm up "
+                            "passes each on)")
         p.add_argument("--controller-dir", metavar="DIR", help=argparse.SUPPRESS)
 
     @classmethod
@@ -110,6 +116,7 @@ class RoleArgs:
                    certs=getattr(ns, "certs", None), router=getattr(ns, "router", None),
                    connect_timeout=getattr(ns, "connect_timeout", 0.0),
                    config_sha256=getattr(ns, "config_sha256", None),
+                   overrides=tuple(getattr(ns, "set", ())),
                    controller_dir=getattr(ns, "controller_dir", None))
 
     def argv(self) -> list[str]:
@@ -129,4 +136,6 @@ class RoleArgs:
         for flag, value in options.items():
             if value is not None:
                 out += [flag, value]
+        for text in self.overrides:
+            out += ["--set", text]
         return out

@@ -14,7 +14,13 @@ from typing import Any
 from bus.args import config_or_report
 from launcher.ros2_cli import register_ros2_commands
 from runlog.cli import register_log_commands
-from swarm.config.argtypes import CONFIG_HELP, number_above, output_problem
+from swarm.config.argtypes import (
+    CONFIG_HELP,
+    add_override_arguments,
+    number_above,
+    output_problem,
+    overrides_or_report,
+)
 from sweep.cli import register_sweep_command
 
 from .registry import role_named
@@ -42,8 +48,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     from swarm.law.controller import ControllerError, load_controller
     from swarm.sim.trajectory import trajectory_bytes
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    overrides = overrides_or_report(args)
+    cfg = None if overrides is None else config_or_report(args.config, overrides)
+    if cfg is None or overrides is None:
         return 1
     try:
         controller = load_controller(cfg.controller)
@@ -53,7 +60,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     size = trajectory_bytes(cfg)
     law = ("" if controller is None else f"; controller {controller.name}, source SHA-256 "
            f"{controller.sha256[:16]}..., params {dict(controller.params)}")
-    print(f"{args.config}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual leaders, "
+    set_ = "".join(f" --set {o.text}" for o in overrides)
+    print(f"{args.config}{set_}: ok ({len(cfg.robots)} robots, {len(cfg.leaders)} virtual "
+          "leaders, "
           f"{cfg.steps} ticks of {cfg.run.dt:g} s, {cfg.run.mode.value}; trajectory "
           f"{_megabytes(size)}{law})")
     for line in config_warnings(cfg) + leaders_through_obstacles(cfg):
@@ -70,14 +79,16 @@ def _megabytes(size: int) -> str:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """``swarm sim``: the whole closed loop in one process, its trajectory saved and summarised."""
+    import dataclasses
     import time
 
     from swarm.analysis.metrics import format_summary, summarize
     from swarm.law.controller import ControllerError
     from swarm.sim.run import sim_path, simulate
 
-    cfg = config_or_report(args.config)
-    if cfg is None:
+    overrides = overrides_or_report(args)
+    cfg = None if overrides is None else config_or_report(args.config, overrides)
+    if cfg is None or overrides is None:
         return 1
     steered = [k for k, lv in enumerate(cfg.leaders) if lv.steer is not None]
     if steered:
@@ -112,6 +123,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     for robot, (first, why, n) in sorted(faults.items()):
         print(f"warning: robot {robot}: {why} at tick {first}; stopped for {n} of "
               f"{cfg.steps} ticks", file=sys.stderr)
+    traj = dataclasses.replace(traj, overrides=tuple(o.text for o in overrides))
     try:
         traj.save(out)
     except OSError as err:
@@ -121,7 +133,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
     rate = cfg.steps * len(cfg.robots) / wall
     path = sim_path(cfg, args.exact)
     print(f"{cfg.steps} ticks in {wall:.2f} s wall ({rate:,.0f} robot-steps/s, {path})")
-    print(f"trajectories: {out} (numpy.load; arrays documented in the README)")
+    print(f"trajectories: {out} (numpy.load, or swarmlab.read; arrays in docs/python.md; "
+          "theta = 0 along +y)")
     if cfg.realism.network:
         print("note: realism.loss and realism.delay_ms act on the messages between processes "
               "(swarm up); swarm sim has none, so they were not applied")
@@ -136,6 +149,10 @@ def cmd_gen(args: argparse.Namespace) -> int:
         print(f"error: --groups {args.groups}: more groups than robots ({args.n})",
               file=sys.stderr)
         return 1
+    out = Path(args.output)
+    if (out.exists() or out.is_symlink()) and not args.force:
+        print(f"error: -o {out}: exists already (--force replaces it)", file=sys.stderr)
+        return 1
     try:
         text = generate_config(
             args.n, seed=args.seed, spacing=args.spacing, groups=args.groups, gap=args.gap,
@@ -145,7 +162,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 1
     try:
-        Path(args.output).write_text(text, encoding="utf-8")
+        out.write_text(text, encoding="utf-8")
     except OSError as err:
         print(f"error: {args.output}: cannot write ({err.strerror})", file=sys.stderr)
         return 1
@@ -161,11 +178,12 @@ def _parser() -> argparse.ArgumentParser:
         name: str, fn: Callable[[argparse.Namespace], int] | None, help: str, **kw: Any
     ) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help, description=help, **kw)
-        sp.set_defaults(fn=fn)
+        sp.set_defaults(fn=fn, parser=sp)
         return sp
 
     sp = add("check", cmd_check, "validate a config; one line per problem")
     sp.add_argument("config", help="the TOML config to check")
+    add_override_arguments(sp)
 
     sp = add("sim", cmd_sim, "run the whole closed loop in one process and print the summary")
     sp.add_argument("config", help=CONFIG_HELP)
@@ -177,6 +195,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--exact", action="store_true",
                     help="the per-robot reference path (swarm.law.control.control_step per robot, "
                          "what a lockstep run equals bit for bit) instead of the compiled one")
+    add_override_arguments(sp)
 
     sp = add("gen", cmd_gen, "write a config with N robots at seeded random starts")
     sp.add_argument("n", type=number_above(1, int, inclusive=True),
@@ -194,6 +213,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=number_above(0, float), default=60.0, metavar="S",
                     help="the run's length, in simulated seconds (default 60)")
     sp.add_argument("--leader", action="store_true", help="robot 1 tracks a virtual leader")
+    sp.add_argument("--force", action="store_true", help="replace the -o file if it exists")
 
     from launcher.runtime_cli import register_runtime_commands
 
@@ -210,7 +230,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = role_named(argv[0]) if argv else None
     if spec is not None:
         return run_role_command(spec, argv[1:])
-    args = _parser().parse_args(argv)
+    args, unknown = _parser().parse_known_args(argv)
+    if unknown:  # the subcommand's usage, not the top level's
+        args.parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return int(args.fn(args))
     except KeyboardInterrupt:

@@ -19,6 +19,7 @@ from bus.access import client_auth, read_credentials, tls_client
 from bus.cmdline import RoleArgs
 from bus.session import free_port
 from swarm.config.model import Config, config_digest
+from swarm.config.overrides import Override
 from swarm.wire.keys import Keys, Member, new_run_id
 
 from .registry import Launching, RoleSpec
@@ -57,6 +58,9 @@ class UpOptions:
     """No credentials and no access rules on this launcher's router (to measure their cost)."""
     live: int | None = None
     """Serve the live view (Foxglove WebSocket) on this port (0: a free one; None: no)."""
+    overrides: tuple[Override, ...] = ()
+    """``--set``, ``--seed``, ``--duration``: set on the config file's document; every role
+    is given them with the file and checks both (:func:`swarm.config.model.config_digest`)."""
 
 
 class RunPlan:
@@ -137,7 +141,8 @@ class RunPlan:
         router = self.clock_routes and spec.clock
         role = RoleArgs(
             endpoint=self.endpoint, run_id=self.run_id, id=i, input=str(self.config),
-            config_sha256=config_digest(self.cfg, self.config_bytes),
+            config_sha256=config_digest(self.cfg, self.config_bytes, self.opts.overrides),
+            overrides=tuple(o.text for o in self.opts.overrides),
             controller_dir=None if self.cfg.controller is None
             else str(self.opts.config_path.parent.resolve()),
             parent_pid=os.getpid(), death_signal=spec.death_signal,

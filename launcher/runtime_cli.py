@@ -22,12 +22,15 @@ from bus.cmdline import RUN_ID_HELP
 from bus.session import SessionError, zenoh_config
 from swarm.config.argtypes import (
     CONFIG_HELP,
+    add_override_arguments,
     number_above,
     output_problem,
+    overrides_or_report,
     parse_members,
     run_id,
 )
 from swarm.config.model import config_digest
+from swarm.config.overrides import Override
 from swarm.wire.keys import new_run_id
 
 from .registry import ROLES, RoleSpec
@@ -64,8 +67,9 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     from .up import LaunchError, UpOptions, up
 
-    checked = _run_config(args)
-    if checked is None:
+    overrides = overrides_or_report(args)
+    checked = None if overrides is None else _run_config(args, overrides=overrides)
+    if checked is None or overrides is None:
         return 1
     cfg, config_bytes = checked
     try:  # as every agent will, before any starts
@@ -103,7 +107,8 @@ def cmd_up(args: argparse.Namespace) -> int:
                      zenoh_config_file=args.zenoh_config, progress=args.progress,
                      startup_timeout=args.startup_timeout, record=not args.no_record,
                      roles=args.roles, connect=args.connect, secrets_dir=args.secrets,
-                     certs_dir=args.certs, live=args.live, insecure=args.insecure)
+                     certs_dir=args.certs, live=args.live, insecure=args.insecure,
+                     overrides=tuple(overrides))
     try:
         return up(cfg, opts, run_dir=run_dir)
     except (SessionError, LaunchError) as err:
@@ -111,22 +116,24 @@ def cmd_up(args: argparse.Namespace) -> int:
         return 1
 
 
-def _run_config(args: argparse.Namespace, who: str = "") -> tuple[Config, bytes] | None:
-    """The validated config and its bytes, read once, if they are the run's
-    (:func:`_run_files_problem`); else None, the reason printed in one line."""
-    checked = checked_config(args.config)
-    if checked is not None and (problem := _run_files_problem(*checked, args)) is not None:
+def _run_config(args: argparse.Namespace, who: str = "",
+                overrides: Sequence[Override] = ()) -> tuple[Config, bytes] | None:
+    """The validated config (``overrides`` set) and its file's bytes, read once, if they are
+    the run's (:func:`_run_files_problem`); else None, the reason printed in one line."""
+    checked = checked_config(args.config, overrides=overrides)
+    if checked is not None and (
+            problem := _run_files_problem(*checked, args, overrides)) is not None:
         print(f"error: {who}{args.config}: {problem}", file=sys.stderr)
         return None
     return checked
 
 
-def _run_files_problem(cfg: Config, config_bytes: bytes,
-                       args: argparse.Namespace) -> str | None:
+def _run_files_problem(cfg: Config, config_bytes: bytes, args: argparse.Namespace,
+                       overrides: Sequence[Override] = ()) -> str | None:
     """Why this config is not the run's (None if it is): ``swarm secrets`` and ``swarm certs``
-    record the SHA-256 of the config they were made for (:func:`config_digest`: with its
-    controller's source), and every host runs that one."""
-    digest = config_digest(cfg, config_bytes)
+    record the SHA-256 of the config they were made for (:func:`config_digest`: with the
+    overrides and its controller's source), and every host runs that one."""
+    digest = config_digest(cfg, config_bytes, overrides)
     for d in (args.secrets, args.certs):
         recorded = None if d is None else Path(d) / CONFIG_DIGEST_FILE
         if recorded is None or not recorded.is_file():
@@ -190,8 +197,9 @@ def _make_run_files(args: argparse.Namespace, what: str,
     """``swarm secrets`` / ``swarm certs``: the run's files for every member, made once."""
     from .secrets import plan_of, router_overrides
 
-    checked = checked_config(args.config)
-    if checked is None:
+    overrides = overrides_or_report(args)
+    checked = None if overrides is None else checked_config(args.config, overrides=overrides)
+    if checked is None or overrides is None:
         return 1
     cfg, config_bytes = checked
     if (problem := output_problem(args.output, {"config": args.config})) is not None:
@@ -202,7 +210,8 @@ def _make_run_files(args: argparse.Namespace, what: str,
         router_overrides(cfg, args.run_id, plan)  # the rules can be made for this run id
         done = write(plan, args.output)
         (args.output / CONFIG_DIGEST_FILE).write_text(  # the config every role must have
-            f"{config_digest(cfg, config_bytes)}  {args.config}\n", encoding="utf-8")
+            f"{config_digest(cfg, config_bytes, overrides)}  {args.config}"
+            + "".join(f" --set {o.text}" for o in overrides) + "\n", encoding="utf-8")
     except AccessError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
@@ -247,7 +256,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from .secrets import plan_of, router_overrides
 
-    checked = _run_config(args, "router: ")
+    sets = overrides_or_report(args)
+    checked = None if sets is None else _run_config(args, "router: ", sets)
     if checked is None:
         return 1
     cfg = checked[0]
@@ -275,12 +285,14 @@ def _run_files_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     sp.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
                     help="the directory to make (it must not exist yet)")
+    add_override_arguments(sp)  # the run's config is the file with these set
 
 
 def register_runtime_commands(add: Callable[..., Any]) -> None:
     """Add ``up``, ``acl``, ``secrets``, ``certs`` and ``router`` through ``add``."""
     sp = add("up", cmd_up, "run every role as its own OS process and print the summary")
     sp.add_argument("config", help=CONFIG_HELP)
+    add_override_arguments(sp)
     sp.add_argument("--out", type=Path, metavar="DIR",
                     help="the run's directory, new or empty, in an existing directory "
                          "(default runs/<config>-<run id>)")
@@ -324,6 +336,7 @@ def register_runtime_commands(add: Callable[..., Any]) -> None:
 
     sp = add("router", cmd_router, "a standalone router for a run across hosts")
     sp.add_argument("config", help=CONFIG_HELP)
+    add_override_arguments(sp)
     sp.add_argument("--listen", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     sp.add_argument("--run-id", required=True, type=run_id, help=RUN_ID_HELP)
     who = sp.add_mutually_exclusive_group(required=True)

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
 from swarm.config.model import Config, ConfigError, load_config
 from swarm.config.obstacles import outline
@@ -72,7 +73,8 @@ def _extent(cfg: Config) -> tuple[float, float, float]:
     metres: from the start poses, the leaders' paths (a steered one's start) and the
     obstacles."""
     scale = metres_per_unit(cfg.run.length_unit) or 1.0
-    driven = cfg.model_copy(update={"leaders": [lv for lv in cfg.leaders if lv.steer is None]})
+    driven = BaseModel.model_copy(  # a part of a checked config: not checked again
+        cfg, update={"leaders": [lv for lv in cfg.leaders if lv.steer is None]})
     leaders = leader_references(driven)[0][:, :, :2].reshape(-1, 2)
     fixed = [lv.start[:2] for lv in cfg.leaders if lv.steer is not None]
     fixed += [p for ob in cfg.obstacles for p in outline(ob)]

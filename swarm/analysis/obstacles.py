@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import BaseModel
 
 from swarm.config.model import Config
 from swarm.sim.references import leader_references
@@ -69,7 +70,7 @@ def leaders_through_obstacles(cfg: Config) -> list[str]:
         return []
     steps = min(cfg.steps, _PATH_SAMPLES)
     dt = cfg.run.duration / steps
-    only = cfg.model_copy(update={"leaders": [lv for _, lv in driven]})
+    only = BaseModel.model_copy(cfg, update={"leaders": [lv for _, lv in driven]})
     order = sorted(range(len(driven)), key=lambda m: driven[m][1].id)  # references: id order
     poses = leader_references(only, steps, dt)[0]
     c = clearances(cfg, poses)

@@ -10,13 +10,15 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from swarm.config.overrides import Override, OverrideError, overrides_of, parse_override
 from swarm.wire.keys import Member, run_id_problem
 
-__all__ = ["CONFIG_HELP", "format_members", "number_above", "output_problem",
-           "parse_members", "run_id"]
+__all__ = ["CONFIG_HELP", "add_override_arguments", "format_members", "number_above",
+           "output_problem", "overrides_or_report", "parse_members", "run_id"]
 
 CONFIG_HELP = "the run's TOML config (swarm check validates it)"
 
@@ -84,3 +86,33 @@ def parse_members(text: str) -> list[Member]:
 def format_members(members: Iterable[Member]) -> str:
     """The inverse of :func:`parse_members` (one item per member)."""
     return ",".join(f"{name}:{i}" for name, i in members)
+
+
+def _override(text: str) -> Override:
+    """An argparse type: ``PATH=VALUE`` (:func:`swarm.config.overrides.parse_override`)."""
+    try:
+        return parse_override(text)
+    except OverrideError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def add_override_arguments(p: argparse.ArgumentParser) -> None:
+    """``--set PATH=VALUE`` (repeatable), ``--seed N``, ``--duration S``: config fields set on
+    the command line (``swarm check``, ``sim``, ``up``), validated as the file is."""
+    p.add_argument("--set", type=_override, action="append", default=[], metavar="PATH=VALUE",
+                   help="set a config field (a dotted path, a TOML value: formation.k_a=1, "
+                        "robots[0].start=[0,0,0]), validated as the file is and recorded in "
+                        "the log and the .npz; repeatable")
+    p.add_argument("--seed", type=int, metavar="N", help="set run.seed")
+    p.add_argument("--duration", type=number_above(0, float), metavar="S",
+                   help="set run.duration, in simulated seconds")
+
+
+def overrides_or_report(args: argparse.Namespace) -> list[Override] | None:
+    """The overrides :func:`add_override_arguments` parsed, as one list; None after one
+    ``error:`` line for a field set twice."""
+    try:
+        return overrides_of(args.set, seed=args.seed, duration=args.duration)
+    except OverrideError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return None

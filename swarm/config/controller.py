@@ -117,12 +117,12 @@ def locate(c: ControllerConfig) -> ControllerSource:
     return ControllerSource(path.resolve(), hashlib.sha256(data).hexdigest(), module)
 
 
-def run_digest(config_bytes: bytes, source: ControllerSource | None) -> str:
-    """The SHA-256 every role of a run must have: the config's bytes', and with a controller
-    that of the config and the controller's source together (so the same config naming other
-    code is another run)."""
-    h = hashlib.sha256(config_bytes)
+def run_digest(config: str, source: ControllerSource | None) -> str:
+    """The SHA-256 every role of a run must have: the config's own (``config``, of its file
+    and overrides: :func:`swarm.config.overrides.file_digest`), and with a controller that of
+    the config's and the controller's source together (so the same config naming other code
+    is another run)."""
     if source is None:
-        return h.hexdigest()
-    h.update(b"\0controller\0" + bytes.fromhex(source.sha256))
-    return h.hexdigest()
+        return config
+    return hashlib.sha256(bytes.fromhex(config) + b"\0controller\0"
+                          + bytes.fromhex(source.sha256)).hexdigest()

@@ -7,10 +7,12 @@ the field it concerns, one line each, by :func:`load_config` raising :class:`Con
 
 from __future__ import annotations
 
-import hashlib
+import copy
 import itertools
 import math
+import re
 import tomllib
+from collections.abc import Mapping, Sequence
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -27,6 +29,7 @@ from pydantic import (
 from swarm.config.controller import ControllerConfig, controller_problems, run_digest
 from swarm.config.faults import FaultConfig, FaultKind, fault_problems
 from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_problems
+from swarm.config.overrides import Override, OverrideError, apply_overrides, file_digest
 from swarm.config.paths import (
     Lemniscate,
     Segment,
@@ -287,6 +290,25 @@ class Config(_Model):
     def robot_ids(self) -> list[int]:
         return sorted(r.id for r in self.robots)
 
+    def updated(self, values: Mapping[str, Any]) -> Config:
+        """A copy with fields set by dotted path (``{"potential.c": 30, "robots[0].start":
+        [0, 0, 0]}``), validated exactly as a file is (:func:`parse_config`): ConfigError,
+        one line per problem, for what the file would be refused for."""
+        doc = self.model_dump(mode="json")
+        overrides = [Override(path, value) for path, value in values.items()]
+        try:
+            return parse_config(apply_overrides(doc, overrides))
+        except OverrideError as err:
+            raise ConfigError([str(err)]) from None
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None,
+                   deep: bool = False) -> Config:
+        """pydantic's copy, but ``update`` is validated (:meth:`updated`): pydantic's own
+        skips validation, so ``update={"potential": ...}`` with c > r_d would run."""
+        if not update:
+            return super().model_copy(deep=deep)
+        return self.updated({k: _plain(v) for k, v in update.items()})
+
     def robot_ids_on(self, kind: PlantKind) -> list[int]:
         """The robots driven through ``kind`` (their own ``plant``, else ``[plant] kind``),
         in id order."""
@@ -326,6 +348,15 @@ class Config(_Model):
         (:data:`swarm.wire.keys.ROUTES`): every agent, or the one instance of its role."""
         role = route_of(kind).by
         return [f"{role}:{i}" for i in (self.robot_ids if role == "agent" else [0])]
+
+
+def _plain(value: Any) -> Any:
+    """A model (or a list of them) as the TOML document's tables, for :func:`parse_config`."""
+    if isinstance(value, BaseModel):
+        return value.model_dump(mode="json")
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _physics_problems(cfg: Config) -> list[str]:
@@ -459,23 +490,106 @@ def _reach_problems(cfg: Config) -> list[str]:
 
 
 def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
-    """Validate a parsed TOML document; raise ConfigError listing every problem. With
-    ``base`` (the directory of the file the document came from), a ``[controller]`` file is
-    found relative to it now (one line if it is not there); else it is looked for, when
-    needed, relative to the working directory."""
+    """Validate a parsed TOML document; raise ConfigError listing every problem: those of
+    single fields, and the relations between the fields that are valid (a negative k1 does
+    not hide c > r_d). With ``base`` (the directory of the file the document came from), a
+    ``[controller]`` file is found relative to it now (one line if it is not there); else it
+    is looked for, when needed, relative to the working directory."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(describe(err, Config)) from None
+        lines = describe(err, Config)
+        stand_in = _stand_in(data, err)
+        if stand_in is not None:
+            cfg, replaced = stand_in
+            lines += [line for line in _physics_problems(cfg) if not _about(line, replaced)]
+        raise ConfigError(lines) from None
     problems = _physics_problems(cfg)
     if problems:
         raise ConfigError(problems)
     if base is None or cfg.controller is None:
         return cfg
     try:
-        return cfg.model_copy(update={"controller": cfg.controller.located(base)})
+        # pydantic's own copy: the table is valid, and what located() found is kept
+        return BaseModel.model_copy(cfg, update={"controller": cfg.controller.located(base)})
     except ValueError as err:
         raise ConfigError([str(err)]) from None
+
+
+_STAND_INS: dict[str, Any] = {"missing": 1.0, "tuple_type": [0.0, 0.0, 0.0],
+                              "too_short": [0.0, 0.0, 0.0], "too_long": [0.0, 0.0, 0.0],
+                              "int_type": 1, "int_parsing": 1, "string_type": "x",
+                              "bool_type": False, "list_type": [], "dict_type": {},
+                              "model_type": {}}
+"""What stands in for a value pydantic refused, by the kind of refusal (else 1.0: most fields
+are positive numbers). Only so that the other fields' relations can be checked."""
+
+
+def _stand_in(data: dict[str, Any], err: ValidationError) -> tuple[Config, list[str]] | None:
+    """The document with every refused value replaced by one that passes (an unknown key
+    removed), validated, and the replaced fields' dotted paths; None if no such stand-in is
+    found in a few rounds (a missing table takes one round per level)."""
+    doc = copy.deepcopy(data)
+    replaced: list[str] = []
+    for _ in range(5):
+        for e in err.errors():
+            loc, kind = tuple(e["loc"]), e["type"]
+            if kind.startswith("enum") and isinstance(e.get("ctx"), dict):
+                value: Any = str(e["ctx"].get("expected", "")).split("'")[1:2] or [None]
+                value = value[0]
+            else:
+                value = _STAND_INS.get(kind, 1.0)
+            if not _put(doc, loc, None if kind == "extra_forbidden" else value):
+                return None
+            replaced.append("".join(f"[{p}]" if isinstance(p, int) else f".{p}"
+                                    for p in loc).lstrip("."))
+        try:
+            return Config.model_validate(doc), replaced
+        except ValidationError as again:
+            err = again
+    return None
+
+
+def _put(doc: Any, loc: tuple[int | str, ...], value: Any) -> bool:
+    """Set (``value`` None: delete) ``loc`` in the document; False where it cannot."""
+    node = doc
+    for part, nxt in itertools.pairwise(loc):
+        if isinstance(node, dict):
+            node = node.setdefault(part, [] if isinstance(nxt, int) else {})
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            return False
+    last = loc[-1] if loc else None
+    if isinstance(node, dict) and isinstance(last, str):
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+        return True
+    if isinstance(node, list) and isinstance(last, int) and value is not None:
+        if last == len(node):  # a missing entry at the end: a list too short
+            node.append(value)
+        elif last < len(node):
+            node[last] = value
+        else:
+            return False
+        return True
+    return False
+
+
+def _about(line: str, paths: Sequence[str]) -> bool:
+    """Whether a problem line concerns one of ``paths`` (a stand-in's field): named before
+    its colon, or its name in the text."""
+    head = line.partition(": ")[0].split(", ")
+    for path in paths:
+        if any(h == path or h.startswith((path + ".", path + "[")) or
+               path.startswith((h + ".", h + "[")) for h in head):
+            return True
+        leaf = path.rsplit(".", 1)[-1].split("[")[0]
+        if re.search(rf"(?<![\w.]){re.escape(leaf)}(?![\w])", line):
+            return True
+    return False
 
 
 def _bytes_of(p: Path) -> bytes:
@@ -508,37 +622,53 @@ def load_config(path: str | Path) -> Config:
 
 
 def read_config(path: str | Path, sha256: str | None = None,
-                base: Path | None = None) -> tuple[Config, bytes]:
-    """Read a TOML config file once and validate it: the config and the very bytes it was
-    validated from (what ``swarm up`` hands every role, and the log records). A
-    ``[controller]``'s file is relative to ``base``, by default the config's directory, and
-    its source must be there. With ``sha256``, a config whose :func:`config_digest` is
-    another is refused, in one line: not the config (or not the controller's source) that
-    was checked."""
+                base: Path | None = None, overrides: Sequence[Override] = ()
+                ) -> tuple[Config, bytes]:
+    """Read a TOML config file once and validate it, with ``overrides`` set in its document
+    first (:mod:`swarm.config.overrides`: validated exactly as the file is): the config and
+    the very bytes it was validated from (what ``swarm up`` hands every role, and the log
+    records). A ``[controller]``'s file is relative to ``base``, by default the config's
+    directory, and its source must be there. With ``sha256``, a config whose
+    :func:`config_digest` (its bytes, the overrides, a controller's source) is another is
+    refused, in one line: not the config that was checked."""
     p = Path(path)
     data = _bytes_of(p)
     try:
-        cfg = _parsed(p, data, p.parent if base is None else base)
+        cfg = _parsed(p, data, p.parent if base is None else base, overrides)
     except ConfigError:
-        if sha256 is not None and (got := hashlib.sha256(data).hexdigest()) != sha256:
+        if sha256 is not None and (got := file_digest(data, overrides)) != sha256:
             raise _not_checked(p, got, sha256, "") from None
         raise
-    if sha256 is not None and (got := config_digest(cfg, data)) != sha256:
+    if sha256 is not None and (got := config_digest(cfg, data, overrides)) != sha256:
         raise _not_checked(p, got, sha256, "" if cfg.controller is None
                            else f" with the source of controller {cfg.controller.function}")
     return cfg, data
 
 
-def _parsed(p: Path, data: bytes, base: Path) -> Config:
+def _parsed(p: Path, data: bytes, base: Path, overrides: Sequence[Override]) -> Config:
     text = _text_of(p, data)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"{p}: invalid TOML: {err}"]) from None
     try:
-        return parse_config(doc, base)
+        return parse_config(apply_overrides(doc, overrides), base)
+    except OverrideError as err:
+        raise ConfigError([f"--set {err}"]) from None
     except ConfigError as err:
-        raise ConfigError([f"{p}: {line}" for line in err.problems]) from None
+        raise ConfigError([_attributed(line, p, overrides) for line in err.problems]) from None
+
+
+def _attributed(line: str, p: Path, overrides: Sequence[Override]) -> str:
+    """A problem line prefixed with where it comes from: the ``--set`` that set its field,
+    else the file."""
+    field = line.partition(":")[0]
+    for o in overrides:
+        if field == o.path or any(x.startswith(y + c) for x, y in ((field, o.path),
+                                                                   (o.path, field))
+                                  for c in ".["):
+            return f"--set {o.text}: {line}"
+    return f"{p}: {line}"
 
 
 def _not_checked(p: Path, got: str, want: str, what: str) -> ConfigError:
@@ -546,8 +676,10 @@ def _not_checked(p: Path, got: str, want: str, what: str) -> ConfigError:
                         f"{got[:16]}..., the checked one's {want[:16]}...)"])
 
 
-def config_digest(cfg: Config, data: bytes) -> str:
-    """The SHA-256 every role of the run of ``cfg`` (read from ``data``) must have: the
-    bytes', joined with its controller's source if it names one (ValueError if that source
-    is gone)."""
-    return run_digest(data, None if cfg.controller is None else cfg.controller.source)
+def config_digest(cfg: Config, data: bytes, overrides: Sequence[Override] = ()) -> str:
+    """The SHA-256 every role of the run of ``cfg`` (read from ``data``, with ``overrides``)
+    must have: the file's bytes', with the overrides' texts
+    (:func:`swarm.config.overrides.file_digest`), joined with its controller's source if it
+    names one (ValueError if that source is gone)."""
+    return run_digest(file_digest(data, overrides),
+                      None if cfg.controller is None else cfg.controller.source)

@@ -5,12 +5,16 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 ====================  ==============  =====================================================
 ``t``                 (K+1,)          sim time of each sample (s)
 ``robot_ids``         (N,)            robot ids, the order of every robot axis
-``poses``             (K+1, N, 3)     x, y, θ of each robot (config units; θ unwrapped)
+``poses``             (K+1, N, 3)     x, y, θ of each robot (config units; θ in rad,
+                                      unwrapped, 0 along +y: heading [−sin θ, cos θ])
 ``u``, ``omega``      (K, N)          (u, ω) applied over tick k, after the wheel limit
 ``leader_ids``        (M,)            virtual leader ids
 ``followers``         (M,)            id of the robot that tracks each leader
-``leaders``           (K+1, M, 3)     x, y, θ of each virtual leader
+``leaders``           (K+1, M, 3)     x, y, θ of each virtual leader (θ as ``poses``)
 ``config_json``       ()              the validated config, as JSON text
+``overrides``         (S,)            the ``--set PATH=VALUE`` overrides applied to the
+                                      config file, as given (``config_json`` has them)
+``theta``             ()              θ's convention, in words (:data:`THETA_CONVENTION`)
 ``sensed``            (K+1, N, 3)     with ``[realism]`` sensing only: the pose each robot
                                       was told (``poses`` is then the true one)
 ``safety``            (K, N) int8     with ``[safety]`` only: the filter's verdict on each
@@ -21,8 +25,10 @@ Arrays (K ticks, N robots in id order, M virtual leaders in id order):
 
 from __future__ import annotations
 
+import zipfile
 from collections import defaultdict
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +41,18 @@ from swarm.law.physics import applied_over
 from swarm.law.safety import INTERVENED, PASSED, STOPPED
 from swarm.wire.messages import LeaderRef, Message, RobotState, TruePose, WheelCommand
 
-__all__ = ["NO_COMMAND", "NoStates", "Trajectory", "TrajectoryBuilder", "trajectory_bytes",
-           "verdict_of"]
+__all__ = ["NO_COMMAND", "THETA_CONVENTION", "NoStates", "NotATrajectory", "Trajectory",
+           "TrajectoryBuilder", "trajectory_bytes", "verdict_of"]
+
+THETA_CONVENTION = ("theta: radians, unwrapped; theta = 0 points along +y and the heading is "
+                    "R(theta) = [-sin theta, cos theta] (the paper's eq. (1)), counter-clockwise "
+                    "positive")
+"""θ's convention, carried in every ``.npz`` (``theta``) so the file says it itself."""
+
+
+class NotATrajectory(ValueError):
+    """A file that is not a trajectory ``.npz`` (:meth:`Trajectory.load`); one line."""
+
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -72,6 +88,8 @@ class Trajectory:
     config: Config
     sensed: F64 | None = None
     safety: I8 | None = None
+    overrides: tuple[str, ...] = ()
+    """The ``--set PATH=VALUE`` overrides the config was loaded with (``config`` has them)."""
 
     def save(self, path: str | Path) -> None:
         """Write the file whole or not at all: into a temporary file, then renamed.
@@ -93,7 +111,8 @@ class Trajectory:
         arrays: dict[str, Any] = {
             "t": self.t, "robot_ids": self.robot_ids, "poses": self.poses, "u": self.u,
             "omega": self.omega, "leader_ids": self.leader_ids, "followers": self.followers,
-            "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json())}
+            "leaders": self.leaders, "config_json": np.array(self.config.model_dump_json()),
+            "overrides": np.array(self.overrides, dtype=str), "theta": np.array(THETA_CONVENTION)}
         if self.sensed is not None:
             arrays["sensed"] = self.sensed
         if self.safety is not None:
@@ -147,20 +166,40 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        with np.load(path) as z:
-            return cls(
-                t=z["t"],
-                robot_ids=z["robot_ids"],
-                poses=z["poses"],
-                u=z["u"],
-                omega=z["omega"],
-                leader_ids=z["leader_ids"],
-                followers=z["followers"],
-                leaders=z["leaders"],
-                config=Config.model_validate_json(str(z["config_json"])),
-                sensed=z["sensed"] if "sensed" in z.files else None,
-                safety=z["safety"] if "safety" in z.files else None,
-            )
+        """Read a file :meth:`save` wrote. Raises OSError if it cannot be read, and
+        NotATrajectory (one line) for anything but a trajectory."""
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise NotATrajectory(f"{path}: not a trajectory .npz ({err})") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise NotATrajectory(f"{path}: a single numpy array, not a trajectory .npz")
+        with z:
+            missing = [k for k in _ARRAYS if k not in z.files]
+            if missing:
+                raise NotATrajectory(f"{path}: not a trajectory .npz (no {', '.join(missing)})")
+            try:
+                traj = cls(
+                    t=z["t"], robot_ids=z["robot_ids"], poses=z["poses"], u=z["u"],
+                    omega=z["omega"], leader_ids=z["leader_ids"], followers=z["followers"],
+                    leaders=z["leaders"], config=Config.model_validate_json(str(z["config_json"])),
+                    sensed=z["sensed"] if "sensed" in z.files else None,
+                    safety=z["safety"] if "safety" in z.files else None,
+                    overrides=tuple(str(o) for o in z["overrides"]) if "overrides" in z.files
+                    else ())
+            except (ValueError, zipfile.BadZipFile) as err:  # pydantic's errors among them
+                first = str(err).splitlines()[0]
+                raise NotATrajectory(f"{path}: not a trajectory .npz ({first})") from None
+        k, n = len(traj.t), len(traj.robot_ids)
+        if traj.poses.shape != (k, n, 3) or traj.leaders.shape[::2] != (k, 3):
+            raise NotATrajectory(f"{path}: not a trajectory .npz (poses {traj.poses.shape} "
+                                 f"for {k} samples of {n} robots)")
+        return traj
+
+
+_ARRAYS = ("t", "robot_ids", "poses", "u", "omega", "leader_ids", "followers", "leaders",
+           "config_json")
+"""The arrays every trajectory .npz has."""
 
 
 def _ffill(a: F64) -> F64:
@@ -207,10 +246,11 @@ class TrajectoryBuilder:
         elif isinstance(msg, TruePose):
             self.truth[msg.tick][msg.id] = (msg.x, msg.y, msg.theta, msg.u, msg.omega)
 
-    def build(self, cfg: Config) -> Trajectory:
+    def build(self, cfg: Config, overrides: Sequence[str] = ()) -> Trajectory:
         """Samples are the ticks with a state of some robot (a last tick with fewer states
         than the one before was cut short, and is dropped); a robot or leader missing at some
-        tick keeps its last pose (the world stops publishing a robot it has lost)."""
+        tick keeps its last pose (the world stops publishing a robot it has lost).
+        ``overrides``: the ``--set`` texts ``cfg`` was loaded with, for the record."""
         states = self.states
         robot_ids = sorted({i for tk in states.values() for i in tk})
         if not robot_ids:
@@ -242,9 +282,10 @@ class TrajectoryBuilder:
                 r = refs.get(lv.id)
                 if r is not None:
                     leaders[row, col] = r
-        return Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
+        traj = Trajectory.from_samples(cfg, t, robot_ids, poses, wl, wr,
                                        [lv.id for lv in lvs], leaders.reshape(kk, m, 3), truth,
                                        verdicts)
+        return replace(traj, overrides=tuple(overrides))
 
     def _truth(self, ks: list[int], robot_ids: list[int]) -> tuple[F64, F64, F64]:
         """The true poses at ticks ``ks`` and the (u, ω) applied from each to the next."""

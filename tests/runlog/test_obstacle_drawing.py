@@ -8,15 +8,16 @@ import json
 import math
 from typing import Any
 
-import matplotlib.pyplot as plt
+import numpy as np
 import pytest
 
 from runlog import foxglove as fg
 from runlog.derive import Deriver
-from runlog.plot import draw_obstacles
+from runlog.figures import trajectory_figure
 from runlog.rosbag.messages import formation_markers
 from swarm.config.model import Config, parse_config
 from swarm.config.obstacles import gap, outline
+from swarm.sim.run import simulate
 from swarm.wire.messages import RobotState
 
 from .schema_rules import validate
@@ -73,8 +74,11 @@ def test_the_bags_markers_carry_each_outline(cfg: Config) -> None:
         assert math.isclose(m.points[3].x, ring[3][0]) and math.isclose(m.points[3].y, ring[3][1])
 
 
-def test_the_plot_fills_them(cfg: Config) -> None:
-    fig, ax = plt.subplots()
-    draw_obstacles(ax, cfg)
-    assert len(ax.patches) == len(cfg.obstacles)
-    plt.close(fig)
+def test_the_plot_fills_them_in_its_unit(cfg: Config) -> None:
+    traj = simulate(cfg.model_copy(update={"run": {**cfg.run.model_dump(), "duration": 0.1}}))
+    for unit, factor in (("cm", 1.0), ("m", 0.01)):
+        ax = trajectory_figure(traj, unit=unit).axes[0]
+        drawn = [p for p in ax.patches if str(p.get_gid()).startswith("obstacle ")]
+        assert len(drawn) == len(cfg.obstacles)
+        for patch, ob in zip(drawn, cfg.obstacles, strict=True):
+            assert np.allclose(patch.get_xy()[:-1], factor * np.array(outline(ob))[:-1])
