@@ -18,7 +18,6 @@ import pytest
 from agents.agent import run_agent
 from bus.role import Role
 from bus.testing import LoopbackBus
-from swarm.config.controller import ControllerConfig
 from swarm.config.model import Config, parse_config
 from swarm.law.control import Reference, control_step
 from swarm.law.controller import load_controller
@@ -260,8 +259,8 @@ def control(robot, neighbours, reference, params):
 def _with_controller(paper_dict: dict[str, Any], tmp_path: Path) -> Config:
     (tmp_path / "law.py").write_text(_FAILING_LAW, encoding="utf-8")
     base = _config(paper_dict)
-    c = ControllerConfig(function="law.py:control").located(tmp_path)
-    return parse_config(base.model_dump()).model_copy(update={"controller": c})
+    return parse_config({**base.model_dump(), "controller": {"function": "law.py:control"}},
+                        tmp_path)
 
 
 def test_the_agent_runs_the_user_controller_and_reports_its_faults(

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.config.overrides import config_digest, parse_override
+from swarm.config.overrides import file_digest, parse_override
 
 ROOT = Path(__file__).resolve().parents[2]
 SWARM = [sys.executable, "-m", "launcher.cli"]
@@ -68,7 +68,7 @@ def test_check_says_what_was_set():
 
 def test_a_role_refuses_overrides_its_launcher_did_not_check():
     data = ONE.read_bytes()
-    checked = config_digest(data, [parse_override("formation.k_a=2")])
+    checked = file_digest(data, [parse_override("formation.k_a=2")])
     done = subprocess.run(
         [sys.executable, "-m", "agents", str(ONE), "--config-sha256", checked, "--set",
          "formation.k_a=3", "--connect", "tcp/127.0.0.1:9", "--run-id", "t1", "--id", "1"],
@@ -82,7 +82,7 @@ def test_a_run_across_hosts_is_made_for_its_overrides(tmp_path: Path):
                   "--set", "formation.k_a=2")
     assert made.returncode == 0, made.stderr
     data = ONE.read_bytes()
-    digest = config_digest(data, [parse_override("formation.k_a=2")])
+    digest = file_digest(data, [parse_override("formation.k_a=2")])
     assert (tmp_path / "s" / "config.sha256").read_text().split()[0] == digest
     # a router (or a launcher) of the run with other overrides, or none, is refused
     for args in (["--set", "formation.k_a=3"], []):

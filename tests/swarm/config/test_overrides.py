@@ -13,7 +13,7 @@ from swarm.config.overrides import (
     Override,
     OverrideError,
     apply_overrides,
-    config_digest,
+    file_digest,
     overrides_of,
     parse_override,
 )
@@ -79,16 +79,16 @@ def test_read_config_validates_overrides_as_the_file_and_names_the_set():
 
 def test_the_digest_covers_the_file_and_the_overrides():
     data = ONE.read_bytes()
-    plain = config_digest(data)
+    plain = file_digest(data)
     assert plain == hashlib.sha256(data).hexdigest()
     k2 = [parse_override("formation.k_a=2")]
-    assert config_digest(data, k2) not in (plain, config_digest(data, [
+    assert file_digest(data, k2) not in (plain, file_digest(data, [
         parse_override("formation.k_a=3")]))
-    read_config(ONE, config_digest(data, k2), k2)
+    read_config(ONE, file_digest(data, k2), overrides=k2)
     with pytest.raises(ConfigError, match="not the config that was checked"):
-        read_config(ONE, plain, k2)
+        read_config(ONE, plain, overrides=k2)
     with pytest.raises(ConfigError, match="not the config that was checked"):
-        read_config(ONE, config_digest(data, k2))
+        read_config(ONE, file_digest(data, k2))
 
 
 def test_a_copy_of_a_config_is_validated():
