@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from swarm.wire.messages import LIMIT
 
-__all__ = ["SafetyConfig", "reach", "safety_problems"]
+__all__ = ["SafetyConfig", "reach", "safety_problems", "top_speed"]
 
 _NonNegative = Annotated[float, Field(ge=0, le=LIMIT, allow_inf_nan=False, strict=True)]
 _Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
@@ -45,13 +45,20 @@ class SafetyConfig(BaseModel):
         return axle_length / 4 if self.projection is None else self.projection
 
 
+def top_speed(v_max: float, kappa: float) -> float:
+    """z_max = v_max max(1, 1/κ): the largest ‖z‖, z = (u, d ω), within the four wheel rows
+    |z_1 ± κ z_2| ≤ v_max (the farthest of their rhombus' corners (±v_max, 0), (0, ±v_max/κ)):
+    the top speed of the filter's projected point."""
+    return v_max * max(1.0, 1.0 / kappa)
+
+
 def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> float:
     """The centres' distance beyond which a neighbour's constraint cannot bind: the filter
     looks no farther (:func:`swarm.law.safety.barrier_row`). With D the projected points'
     distance, the half constraint's bound γ/2 (D² - (radius + 2d)²) is at least what any
     command within the wheel limits asks, 2 D z_max with z_max = v_max max(1, 1/κ), once
     D ≥ D* = 2 z_max/γ + sqrt((2 z_max/γ)² + (radius + 2d)²); the centres are then D* + 2d."""
-    z_max = v_max * max(1.0, 1.0 / kappa)
+    z_max = top_speed(v_max, kappa)
     lead = 2 * z_max / gain
     return lead + math.sqrt(lead * lead + (radius + 2 * d) ** 2) + 2 * d
 

@@ -175,9 +175,9 @@ def control_step(
 def safe_command(u: float, omega: float, pose: tuple[float, float, float],
                  peers: Sequence[Sequence[float]], law: LawParams) -> tuple[float, float, int]:
     """Any controller's (u, ω) through the safety filter (:mod:`swarm.law.safety`) against
-    the peers at (x, y, θ): the filtered (u, ω) and the verdict (``PASSED``, ``INTERVENED``,
-    ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
+    the peers at (x, y, θ) and the obstacles: the filtered (u, ω) and the verdict
+    (``PASSED``, ``INTERVENED``, ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
     if not law.safety.on:
         return u, omega, PASSED
     return safety_filter(u, omega, pose, [(p[0], p[1], p[2]) for p in peers], law.safety,
-                         law.body)
+                         law.body, law.obstacles)

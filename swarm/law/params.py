@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
-from swarm.config.safety import reach
+from swarm.config.safety import reach, top_speed
 
 if TYPE_CHECKING:
     from swarm.config.model import Config, PotentialConfig
@@ -117,7 +117,10 @@ class Safety(NamedTuple):
     """The safety filter's constants (:mod:`swarm.law.safety`), from ``[safety]``: whether it
     is ``on``, the projection distance d, γ/2, the projected points' squared safety distance
     (radius + 2d)², the squared centres' distance a neighbour's constraint can bind within
-    (:func:`swarm.config.safety.reach`), and the wheel rows' κ = L/(2d) and v_max = r ω_max."""
+    (:func:`swarm.config.safety.reach`), the wheel rows' κ = L/(2d) and v_max = r ω_max, an
+    obstacle's margin radius + d beyond its own radius, and the top speed of the projected
+    point within the wheel limits, z_max = v_max max(1, 1/κ) (an obstacle's row binds only
+    within what it can cover: :func:`swarm.law.safety.obstacle_row`)."""
 
     on: bool
     d: float
@@ -126,6 +129,8 @@ class Safety(NamedTuple):
     reach2: float
     kappa: float
     v_max: float
+    margin: float
+    z_max: float
 
     @classmethod
     def of(cls, cfg: Config) -> Safety:
@@ -136,10 +141,10 @@ class Safety(NamedTuple):
         kappa = cfg.robot.axle_length / (2 * d)
         far = reach(s.radius, d, s.gain, cfg.robot.max_speed, kappa)
         return cls(True, d, s.gain / 2, (s.radius + 2 * d) ** 2, far * far, kappa,
-                   cfg.robot.max_speed)
+                   cfg.robot.max_speed, s.radius + d, top_speed(cfg.robot.max_speed, kappa))
 
 
-NO_SAFETY = Safety(False, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+NO_SAFETY = Safety(False, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 """No filter (a config without ``[safety]``)."""
 
 

@@ -24,6 +24,29 @@ and j its own (Δ → -Δ); together they are the pair's condition. A neighbour 
 beyond the reach of :func:`swarm.config.safety.reach` cannot make its row bind within the
 wheel limits, and is left out (:func:`barrier_row`).
 
+**The obstacle constraint.** An obstacle o (:mod:`swarm.law.obstacles`: the points within
+ρ_o of a core segment, a disc's of one point) does not move, so robot i takes the WHOLE
+condition, not half. With q_o the core's point nearest p_i, e = p_i - q_o (both from
+:func:`swarm.law.obstacles.surface` at p_i) and
+
+    h_io = ‖e‖² - (ρ_o + r + d)²,
+
+keeping h_io ≥ 0 keeps p_i at least ρ_o + r + d from the core, so the centre, within d of
+p_i, at least ρ_o + r from it: r from the obstacle's surface (r = ``radius`` as for a pair;
+the pair's h_ij is this with a core of one point moving, ρ = 0 and the neighbour's own d). The
+squared distance to a convex set is differentiable with gradient 2e, so dh_io/dt = 2e·v_i and
+dh/dt ≥ -γ h is
+
+    -2 e·v_i ≤ γ h_io,   i.e.   a·z ≤ b,  a = (-2 e·R(θ_i), -2 e·R'(θ_i)),  b = γ h_io,
+
+the pair row's a with e for Δ and twice its b. The row can bind only if some z within the
+wheel limits breaks it: |a·z| ≤ 2‖e‖ z_max (a·z = -2 v·e, ‖v‖ = ‖z‖ ≤ z_max, the top speed
+of :func:`swarm.config.safety.top_speed`), so an obstacle with γ h_io ≥ 2‖e‖ z_max is left
+out (:func:`obstacle_row`); with the defaults on the paper robot that is beyond about 47 cm
+from its surface. Obstacles come after the neighbours, in the config's order; with none, or without
+``[safety]``, nothing changes. On the core itself (e = 0, h < 0) the row is 0·z ≤ b < 0: no
+candidate is feasible, and the robot stops.
+
 **The wheel limits.** |ω_e|, |ω_d| ≤ ω_max through the inverse of eq. (2),
 ω_e = (u - Lω/2)/r_w, ω_d = (-u - Lω/2)/r_w: four rows ±z_1 ± κ z_2 ≤ v_max, κ = L/(2d),
 v_max = r_w ω_max (:func:`wheel_rows`).
@@ -39,10 +62,11 @@ exactly by enumerating the active sets (:func:`solve`): none (ẑ itself), each 
 (ẑ - (a_k·ẑ - b_k)/‖a_k‖² a_k, when a_k·ẑ > b_k), each pair (k, l) of non-parallel rows (the
 lines' intersection, Cramer's rule); the feasible candidate of least cost is the optimum
 (every candidate that is feasible costs at least the optimum's, and the optimum is one of
-them); ties keep the first in that order (rows in neighbour id order), so the result is one
-deterministic function of the inputs. Feasibility allows :data:`TOLERANCE` relative to the
-row's magnitudes (a candidate on a line is on it only to rounding). No feasible candidate: the
-polygon is empty (possible only once some h_ij < 0), and the robot stops (u = ω = 0,
+them); ties keep the first in that order (rows in neighbour id order, then the obstacles'),
+so the result is one deterministic function of the inputs. Feasibility allows
+:data:`TOLERANCE` relative to the row's magnitudes (a candidate on a line is on it only to
+rounding). No feasible candidate: the
+polygon is empty (possible only once some h_ij or h_io < 0), and the robot stops (u = ω = 0,
 ``STOPPED``). Otherwise ``INTERVENED`` with u = z_1, ω = z_2 / d. Lengths in the config's
 unit, γ in 1/s.
 """
@@ -52,11 +76,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, MutableSequence, Sequence
 
-from swarm.law.params import Body, Safety
+from swarm.law.obstacles import surface
+from swarm.law.params import NO_OBSTACLES, Body, Obstacles, Safety
 from swarm.law.wheels import saturate, unicycle_to_wheels, wheels_to_unicycle
 
 __all__ = ["INTERVENED", "PASSED", "STOPPED", "TOLERANCE", "barrier_row", "feasible",
-           "filter_rows", "safety_filter", "solve", "wheel_rows"]
+           "filter_rows", "obstacle_row", "safety_filter", "solve", "wheel_rows"]
 
 PASSED = 0
 """The law's command kept every constraint and went to the wheels untouched."""
@@ -84,6 +109,20 @@ def barrier_row(x: float, y: float, s: float, c: float, xj: float, yj: float, th
     ey = dy + d * c - d * math.cos(thj)
     return (2.0 * (ex * s - ey * c), 2.0 * (ex * c + ey * s),
             sf.half_gain * (ex * ex + ey * ey - sf.R2), True)
+
+
+def obstacle_row(x: float, y: float, s: float, c: float, j: int, o: Obstacles, sf: Safety
+                 ) -> tuple[float, float, float, bool]:
+    """Obstacle j's whole constraint a·z ≤ b on robot i at (x, y) with heading sin θ_i = s,
+    cos θ_i = c: (a_1, a_2, b, True); or (0, 0, 0, False) when it cannot bind within the
+    wheel limits (the module's docstring)."""
+    d = sf.d
+    _, ex, ey, dist = surface(x - d * s, y + d * c, j, o)  # e = p - q_o, p = (x, y) + d R(θ)
+    far = o.radius[j] + sf.margin
+    b = 2.0 * sf.half_gain * (ex * ex + ey * ey - far * far)
+    if not b < 2.0 * dist * sf.z_max:
+        return 0.0, 0.0, 0.0, False
+    return 2.0 * (ex * s - ey * c), 2.0 * (ex * c + ey * s), b, True
 
 
 def wheel_rows(a1: MutableSequence[float], a2: MutableSequence[float],
@@ -162,21 +201,18 @@ def filter_rows(u: float, omega: float, a1: MutableSequence[float],
 
 
 def safety_filter(u: float, omega: float, pose: tuple[float, float, float],
-                  peers: Iterable[tuple[float, float, float]], sf: Safety, body: Body
-                  ) -> tuple[float, float, int]:
-    """Robot i's (u, ω) through the filter, from its pose and its neighbours' (x, y, θ) in id
-    order: :func:`barrier_row` for each, then :func:`filter_rows`."""
+                  peers: Iterable[tuple[float, float, float]], sf: Safety, body: Body,
+                  obstacles: Obstacles = NO_OBSTACLES) -> tuple[float, float, int]:
+    """Robot i's (u, ω) through the filter, from its pose, its neighbours' (x, y, θ) in id
+    order and the obstacles: :func:`barrier_row` for each neighbour, :func:`obstacle_row`
+    for each obstacle in order, then :func:`filter_rows`."""
     x, y, th = pose
     s, c = math.sin(th), math.cos(th)
-    a1: list[float] = []
-    a2: list[float] = []
-    b: list[float] = []
-    for xj, yj, thj in peers:
-        p, q, r, binds = barrier_row(x, y, s, c, xj, yj, thj, sf)
-        if binds:
-            a1.append(p)
-            a2.append(q)
-            b.append(r)
+    rows = [barrier_row(x, y, s, c, xj, yj, thj, sf) for xj, yj, thj in peers]
+    rows += [obstacle_row(x, y, s, c, j, obstacles, sf) for j in range(len(obstacles.radius))]
+    a1 = [p for p, _, _, binds in rows if binds]
+    a2 = [q for _, q, _, binds in rows if binds]
+    b = [r for _, _, r, binds in rows if binds]
     m = len(a1)
     room = [0.0] * _WHEEL_ROWS
     a1 += room

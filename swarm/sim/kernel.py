@@ -4,9 +4,9 @@ There is no second spelling of the law here: :func:`_run` calls, per neighbour p
 :func:`swarm.law.gradient.pair_force` (eq. (4) with (28)-(29)) and, per robot,
 :func:`swarm.law.obstacles.with_obstacles` (the obstacles' terms),
 :func:`swarm.law.control.steer` (eqs. (5)-(7), (16)-(22)), with ``[safety]``
-:func:`swarm.law.safety.barrier_row` per neighbour (in id order) and
-:func:`swarm.law.safety.filter_rows`, :func:`swarm.law.control.wheel_command` (the inverse of
-eq. (2)),
+:func:`swarm.law.safety.barrier_row` per neighbour (in id order),
+:func:`swarm.law.safety.obstacle_row` per obstacle and :func:`swarm.law.safety.filter_rows`,
+:func:`swarm.law.control.wheel_command` (the inverse of eq. (2)),
 :func:`swarm.law.physics.robot_step` (the wheels' actuation, eq. (2), the exact arc of eq. (1)),
 :func:`swarm.law.sensing.sensed_pose` (the readings) — the very functions the agent
 process and ``swarm sim --exact`` run, compiled by :func:`compiled` from their own code, with the
@@ -62,9 +62,9 @@ from swarm.law import (
 from swarm.law.control import NO_REFERENCE, Reference, steer, wheel_command
 from swarm.law.gradient import pair_force
 from swarm.law.obstacles import with_obstacles
-from swarm.law.params import LawParams, Safety
+from swarm.law.params import LawParams, Obstacles, Safety
 from swarm.law.physics import robot_step, wheel_step
-from swarm.law.safety import barrier_row, filter_rows
+from swarm.law.safety import barrier_row, filter_rows, obstacle_row
 from swarm.law.sensing import Readings, sensed_pose
 from swarm.sim import sums
 from swarm.sim.sums import exact_sum, force_sums, rounded
@@ -165,7 +165,8 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
     actuates = act.lags or act.quantum > 0.0 or act.slips
     n, npairs = poses.shape[1], len(first)
     fx_p, fy_p = np.empty(npairs), np.empty(npairs)
-    rows = np.empty((3, n + 4))  # the safety filter's rows a_1, a_2, b (swarm.law.safety)
+    obs = law.obstacles
+    rows = np.empty((3, n + len(obs.radius) + 4))  # the safety filter's a_1, a_2, b
     partials = np.empty(64)  # fsum's partials: non-overlapping doubles, at most ~40
     while k < k_end:
         truth = poses[k]
@@ -206,7 +207,7 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
                                 lw[k, lv])
             u, omega, _ = steer(x, y, th, gx, gy, lv >= 0, ref, gains)
             if sf.on:
-                nrows = _barrier_rows(a, q, first, second, i_ptr, j_ptr, by_j, rows, sf)
+                nrows = _barrier_rows(a, q, first, second, i_ptr, j_ptr, by_j, rows, sf, obs)
                 u, omega, out.safety[k, a] = filter_rows(u, omega, rows[0], rows[1], rows[2],
                                                          nrows, sf, b)
             wl, wr = wheel_command(u, omega, b)
@@ -223,11 +224,12 @@ def _run(k: int, k_end: int, out: Tracks, pairs: Pairs, leaders: Leaders,
 
 
 def _barrier_rows(a: int, q: F64, first: I64, second: I64, i_ptr: I64, j_ptr: I64, by_j: I64,
-                  rows: F64, sf: Safety) -> int:
+                  rows: F64, sf: Safety, obs: Obstacles) -> int:
     """Robot a's safety rows (:func:`swarm.law.safety.barrier_row`) from its candidates, in
     id order as the agent gives its peers: the pairs with a second (their firsts ascending,
-    as the pairs are sorted) merged with those with a first (their seconds ascending); the
-    count of rows written."""
+    as the pairs are sorted) merged with those with a first (their seconds ascending); then
+    the obstacles' (:func:`swarm.law.safety.obstacle_row`), in order; the count of rows
+    written."""
     x, y = q[a, 0], q[a, 1]
     s, c = math.sin(q[a, 2]), math.cos(q[a, 2])
     t, t_end, p, p_end = j_ptr[a], j_ptr[a + 1], i_ptr[a], i_ptr[a + 1]
@@ -240,6 +242,11 @@ def _barrier_rows(a: int, q: F64, first: I64, second: I64, i_ptr: I64, j_ptr: I6
             j = second[p]
             p += 1
         r1, r2, rb, binds = barrier_row(x, y, s, c, q[j, 0], q[j, 1], q[j, 2], sf)
+        if binds:
+            rows[0, count], rows[1, count], rows[2, count] = r1, r2, rb
+            count += 1
+    for j in range(len(obs.radius)):
+        r1, r2, rb, binds = obstacle_row(x, y, s, c, j, obs, sf)
         if binds:
             rows[0, count], rows[1, count], rows[2, count] = r1, r2, rb
             count += 1
