@@ -40,7 +40,7 @@ from swarm.config.paths import (
 from swarm.config.problems import describe
 from swarm.config.realism import NetKind, RealismConfig, realism_problems
 from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
-from swarm.config.safety import SafetyConfig, safety_problems
+from swarm.config.safety import SafetyConfig, safety_problems, start_margins
 from swarm.config.spacing import starts_within
 from swarm.wire.keys import route_of
 from swarm.wire.messages import LIMIT
@@ -393,6 +393,8 @@ def _physics_problems(cfg: Config) -> list[str]:
             cfg.run.dt, 1 / cfg.realtime.control_rate),
         close_starts=starts_within([r.start[:2] for r in cfg.robots], sf.radius)
         if sf is not None and sf.radius > 0 else [])
+    problems += start_margins(sf, cfg.robot.axle_length, [
+        (f"robots[{k}]", r.start) for k, r in enumerate(cfg.robots)], cfg.obstacles)
     problems += obstacle_problems(
         cfg.obstacles, cfg.avoidance,
         [(f"robots[{k}]", (r.start[0], r.start[1])) for k, r in enumerate(cfg.robots)]

@@ -21,9 +21,10 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from swarm.config.obstacles import ObstacleConfig, gap
 from swarm.wire.messages import LIMIT
 
-__all__ = ["SafetyConfig", "reach", "safety_problems", "top_speed"]
+__all__ = ["SafetyConfig", "reach", "safety_problems", "start_margins", "top_speed"]
 
 _NonNegative = Annotated[float, Field(ge=0, le=LIMIT, allow_inf_nan=False, strict=True)]
 _Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
@@ -61,6 +62,31 @@ def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> f
     z_max = top_speed(v_max, kappa)
     lead = 2 * z_max / gain
     return lead + math.sqrt(lead * lead + (radius + 2 * d) ** 2) + 2 * d
+
+
+def start_margins(s: SafetyConfig | None, axle_length: float,
+                  starts: list[tuple[str, tuple[float, float, float]]],
+                  obstacles: list[ObstacleConfig]) -> list[str]:
+    """A robot starting with its projected point inside an obstacle's margin, one line each:
+    its row is then broken at the first tick (h_io < 0, :mod:`swarm.law.safety`), and a robot
+    that cannot back out of it fast enough stops there for good (the obstacle never moves
+    away). Outside every margin, standing still keeps every row. ``starts``: (where, pose)."""
+    if s is None:
+        return []
+    d = s.distance(axle_length)
+    problems = []
+    for where, (x, y, th) in starts:
+        px, py = x - d * math.sin(th), y + d * math.cos(th)
+        for k, ob in enumerate(obstacles):
+            if (ob.center is None) == (ob.ends is None):
+                continue  # of no shape or two: obstacle_problems says so
+            if gap(px, py, ob.segment) < ob.radius + s.radius + d:
+                problems.append(
+                    f"{where}.start: the centre {gap(x, y, ob.segment) - ob.radius:g} from "
+                    f"obstacles[{k}]'s surface puts the point {d:g} ahead of it within "
+                    f"safety.radius + projection = {s.radius:g} + {d:g} of that surface, where "
+                    "the safety filter may stop the robot for good: start it farther away")
+    return problems
 
 
 def safety_problems(s: SafetyConfig | None, *, r_d: float, R_s: float, axle_length: float,

@@ -44,6 +44,24 @@ def test_safety_table_is_checked_one_line_each() -> None:
 
 
 
+def test_a_start_inside_an_obstacles_margin_is_refused_with_the_filter_only() -> None:
+    """Robot 2 starts at (125, 0) heading +y, its projected point (125, 4): a disc of radius
+    20 at (89.5, 44.6) puts that point 53.9 from the disc's centre, inside 20 + 35 + 4."""
+    doc = _doc()
+    doc["obstacles"] = [{"center": [89.5, 44.6], "radius": 20.0}]
+    with pytest.raises(ConfigError) as err:
+        parse_config(doc)
+    assert err.value.problems == [
+        "robots[1].start: the centre 37.0036 from obstacles[0]'s surface puts the point 4 ahead "
+        "of it within safety.radius + projection = 35 + 4 of that surface, where the safety "
+        "filter may stop the robot for good: start it farther away"]
+    del doc["safety"]
+    assert parse_config(doc).obstacles  # the law's term alone: nothing to refuse
+    doc["safety"] = {"radius": 35.0}
+    doc["obstacles"] = [{"center": [89.5, 55.0], "radius": 20.0}]  # 60.6 from (125, 4)
+    assert parse_config(doc).safety is not None
+
+
 def test_a_gain_that_could_close_the_margin_between_two_commands_is_refused() -> None:
     doc = _doc(gain=60.0)
     doc["run"] = {**doc["run"], "mode": "realtime"}  # type: ignore[dict-item]

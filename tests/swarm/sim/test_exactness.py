@@ -78,7 +78,7 @@ data["realism"] = dict(pose_sigma=5.0, heading_sigma=0.02, pose_rate=30.0, pose_
                        wheel_quantum=0.05, slip=0.1)
 real = parse_config(data)
 head_on = load_config(sys.argv[2])  # the safety filter acting
-scenes = [load_config(p) for p in sys.argv[3:]]  # leaders on paths, obstacles
+scenes = [load_config(p) for p in sys.argv[3:]]  # leaders on paths, obstacles (and the filter)
 scenes = [c.model_copy(update={{"run": c.run.model_copy(update={{"duration": 30.0}})}})
           for c in scenes]
 for cfg in (two, many, real, head_on, *scenes):
@@ -101,15 +101,17 @@ def test_exact_and_fast_paths_call_no_numpy_transcendental(tmp_path: Path) -> No
     out = subprocess.run([sys.executable, "-c", _STUBBED_RUN,
                           *(str(ROOT / "configs" / name) for name in (
                               "two_leaders.toml", "head_on.toml", "patrol_gap.toml",
-                              "lemniscate.toml", "schedule_turn.toml"))],
+                              "lemniscate.toml", "schedule_turn.toml",
+                              "obstacle_safety.toml"))],
                          env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[:8] == ["3 robots, 500 ticks: equal",
+    assert out.stdout.split("\n")[:9] == ["3 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks: equal",
                                           "30 robots, 500 ticks, realism: equal",
                                           "2 robots, 2000 ticks, safety: equal",
                                           *["3 robots, 3000 ticks: equal"] * 3,
-                                          "7 summaries"]
+                                          "3 robots, 3000 ticks, safety: equal",
+                                          "8 summaries"]
 
 
 def _levels() -> list[tuple[str, ...]]:

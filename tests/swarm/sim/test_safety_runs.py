@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from swarm.analysis.metrics import format_summary, summarize
+from swarm.analysis.obstacles import clearances
 from swarm.config.model import Config, parse_config
 from swarm.law.safety import INTERVENED, STOPPED
 from swarm.sim.run import simulate
@@ -70,6 +71,28 @@ def test_swarm50_keeps_the_radius() -> None:
     s = summarize(traj)
     assert s.min_distance >= RADIUS
     assert s.safety is not None and s.safety.stopped == 0
+
+
+def test_an_obstacle_in_a_robots_way_is_kept_out_by_the_filter_alone() -> None:
+    """configs/obstacle_safety.toml: §6.1's formation, a disc on robot 3's path, the law's
+    obstacle term all but off. Without ``[safety]`` robot 3 drives in; with it no centre
+    comes closer than the radius to the disc's surface, no robot is stopped, and the fast sim
+    equals the per-robot path to the bit (the filter acting on the disc)."""
+    off = simulate(_config("obstacle_safety", safety=None))
+    assert clearances(off.config, off.poses).min() < 0.0
+    assert (s_off := summarize(off)).obstacles is not None and s_off.obstacles.contacts > 0
+    cfg = _config("obstacle_safety", safety={"radius": RADIUS})
+    assert cfg == parse_config(tomllib.loads((CONFIGS / "obstacle_safety.toml").read_text()))
+    fast, exact = simulate(cfg), simulate(cfg, exact=True)
+    for field in ("poses", "u", "omega", "leaders", "safety"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(exact, field), field)
+    near = clearances(cfg, fast.poses)
+    assert RADIUS <= near.min() < RADIUS + 2 * 4.0  # it came to the margin and kept it
+    s = summarize(fast)
+    print(format_summary(s))
+    assert s.obstacles is not None and s.obstacles.contacts == 0
+    assert s.safety is not None and s.safety.intervened > 100 and s.safety.stopped == 0
+    assert s.min_distance >= RADIUS
 
 
 def _boxed_in() -> Config:
