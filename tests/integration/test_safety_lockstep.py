@@ -1,7 +1,8 @@
 """The safety filter in a real lockstep run (one OS process per robot over Zenoh): the same
-poses and verdicts as ``swarm sim`` bit for bit while it intervenes, every filtered command in
-the log with its nominal (u, ω), recomputed by ``swarm replay --verify``, counted by the
-summary and ``swarm log info``."""
+poses and verdicts as ``swarm sim`` bit for bit while it intervenes — between robots
+(head_on) and against an obstacle (obstacle_safety) — every filtered command in the log with
+its nominal (u, ω), recomputed by ``swarm replay --verify``, counted by the summary and
+``swarm log info``."""
 
 from __future__ import annotations
 
@@ -10,9 +11,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from runlog.logfile import read_log
 from swarm.analysis.metrics import summarize
+from swarm.analysis.obstacles import clearances
 from swarm.config.model import load_config
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
@@ -27,9 +30,14 @@ def _swarm(*args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, timeout=300)
 
 
-def test_head_on_lockstep_equals_swarm_sim_and_verifies(tmp_path: Path, up_runs: list[UpRun]):
-    cfg_path = variant(CONFIGS / "head_on.toml", tmp_path / "head_on.toml",
-                       run={"duration": 8.0})
+@pytest.mark.parametrize(("name", "duration"), [
+    ("head_on", 8.0),  # two robots braking for each other
+    ("obstacle_safety", 28.0),  # robot 1 held off the disc from t = 23.2 s to 27.0 s
+])
+def test_filtered_lockstep_equals_swarm_sim_and_verifies(
+        name: str, duration: float, tmp_path: Path, up_runs: list[UpRun]) -> None:
+    cfg_path = variant(CONFIGS / f"{name}.toml", tmp_path / f"{name}.toml",
+                       run={"duration": duration})
     run = UpRun(cfg_path, tmp_path / "run")
     up_runs.append(run)
     assert run.finish() == 0, run.output
@@ -41,6 +49,8 @@ def test_head_on_lockstep_equals_swarm_sim_and_verifies(tmp_path: Path, up_runs:
     s = summarize(traj)
     assert s.safety is not None and s.safety.intervened > 100
     assert s.min_distance >= 35.0
+    if traj.config.obstacles:
+        assert clearances(traj.config, traj.poses).min() >= 35.0
     assert f"safety filter: {s.safety.intervened} commands changed" in run.output
 
     log = read_log(run.out / "log.mcap")
