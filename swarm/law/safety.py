@@ -208,11 +208,21 @@ def safety_filter(u: float, omega: float, pose: tuple[float, float, float],
     for each obstacle in order, then :func:`filter_rows`."""
     x, y, th = pose
     s, c = math.sin(th), math.cos(th)
-    rows = [barrier_row(x, y, s, c, xj, yj, thj, sf) for xj, yj, thj in peers]
-    rows += [obstacle_row(x, y, s, c, j, obstacles, sf) for j in range(len(obstacles.radius))]
-    a1 = [p for p, _, _, binds in rows if binds]
-    a2 = [q for _, q, _, binds in rows if binds]
-    b = [r for _, _, r, binds in rows if binds]
+    a1: list[float] = []
+    a2: list[float] = []
+    b: list[float] = []
+    for xj, yj, thj in peers:
+        p, q, r, binds = barrier_row(x, y, s, c, xj, yj, thj, sf)
+        if binds:
+            a1.append(p)
+            a2.append(q)
+            b.append(r)
+    for j in range(len(obstacles.radius)):
+        p, q, r, binds = obstacle_row(x, y, s, c, j, obstacles, sf)
+        if binds:
+            a1.append(p)
+            a2.append(q)
+            b.append(r)
     m = len(a1)
     room = [0.0] * _WHEEL_ROWS
     a1 += room
