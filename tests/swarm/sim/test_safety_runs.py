@@ -76,16 +76,14 @@ def test_swarm50_keeps_the_radius() -> None:
 def test_an_obstacle_in_a_robots_way_is_kept_out_by_the_filter_alone() -> None:
     """configs/obstacle_safety.toml: §6.1's formation, a disc on robot 3's path, the law's
     obstacle term all but off. Without ``[safety]`` robot 3 drives in; with it no centre
-    comes closer than the radius to the disc's surface, no robot is stopped, and the fast sim
-    equals the per-robot path to the bit (the filter acting on the disc)."""
+    comes closer than the radius to the disc's surface and no robot is stopped (the fast sim
+    equals the per-robot path: :func:`test_fast_equals_exact_with_the_filter_acting`)."""
     off = simulate(_config("obstacle_safety", safety=None))
     assert clearances(off.config, off.poses).min() < 0.0
     assert (s_off := summarize(off)).obstacles is not None and s_off.obstacles.contacts > 0
     cfg = _config("obstacle_safety", safety={"radius": RADIUS})
     assert cfg == parse_config(tomllib.loads((CONFIGS / "obstacle_safety.toml").read_text()))
-    fast, exact = simulate(cfg), simulate(cfg, exact=True)
-    for field in ("poses", "u", "omega", "leaders", "safety"):
-        np.testing.assert_array_equal(getattr(fast, field), getattr(exact, field), field)
+    fast = simulate(cfg)
     near = clearances(cfg, fast.poses)
     assert RADIUS <= near.min() < RADIUS + 2 * 4.0  # it came to the margin and kept it
     s = summarize(fast)
@@ -122,7 +120,7 @@ def test_a_boxed_in_robot_is_stopped_and_counted() -> None:
 
 
 @pytest.mark.exactness
-@pytest.mark.parametrize("case", ["head_on", "swarm12", "boxed_in"])
+@pytest.mark.parametrize("case", ["head_on", "swarm12", "boxed_in", "obstacle_safety"])
 def test_fast_equals_exact_with_the_filter_acting(case: str) -> None:
     cfg = {
         "head_on": lambda: _config("head_on", safety={"radius": RADIUS}),
@@ -130,6 +128,7 @@ def test_fast_equals_exact_with_the_filter_acting(case: str) -> None:
         "swarm12": lambda: _config("swarm12", safety={"radius": RADIUS, "gain": 2.0},
                                    duration=20.0),
         "boxed_in": _boxed_in,  # rows with h < 0, and stops
+        "obstacle_safety": lambda: _config("obstacle_safety", safety={"radius": RADIUS}),
     }[case]()
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
     assert exact.safety is not None and (exact.safety >= INTERVENED).sum() > 10
