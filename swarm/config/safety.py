@@ -21,9 +21,10 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from swarm.config.obstacles import ObstacleConfig, gap
 from swarm.wire.messages import LIMIT
 
-__all__ = ["SafetyConfig", "reach", "safety_problems"]
+__all__ = ["SafetyConfig", "reach", "safety_problems", "start_margins", "top_speed"]
 
 _NonNegative = Annotated[float, Field(ge=0, le=LIMIT, allow_inf_nan=False, strict=True)]
 _Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=True)]
@@ -45,15 +46,47 @@ class SafetyConfig(BaseModel):
         return axle_length / 4 if self.projection is None else self.projection
 
 
+def top_speed(v_max: float, kappa: float) -> float:
+    """z_max = v_max max(1, 1/κ): the largest ‖z‖, z = (u, d ω), within the four wheel rows
+    |z_1 ± κ z_2| ≤ v_max (the farthest of their rhombus' corners (±v_max, 0), (0, ±v_max/κ)):
+    the top speed of the filter's projected point."""
+    return v_max * max(1.0, 1.0 / kappa)
+
+
 def reach(radius: float, d: float, gain: float, v_max: float, kappa: float) -> float:
     """The centres' distance beyond which a neighbour's constraint cannot bind: the filter
     looks no farther (:func:`swarm.law.safety.barrier_row`). With D the projected points'
     distance, the half constraint's bound γ/2 (D² - (radius + 2d)²) is at least what any
     command within the wheel limits asks, 2 D z_max with z_max = v_max max(1, 1/κ), once
     D ≥ D* = 2 z_max/γ + sqrt((2 z_max/γ)² + (radius + 2d)²); the centres are then D* + 2d."""
-    z_max = v_max * max(1.0, 1.0 / kappa)
+    z_max = top_speed(v_max, kappa)
     lead = 2 * z_max / gain
     return lead + math.sqrt(lead * lead + (radius + 2 * d) ** 2) + 2 * d
+
+
+def start_margins(s: SafetyConfig | None, axle_length: float,
+                  starts: list[tuple[str, tuple[float, float, float]]],
+                  obstacles: list[ObstacleConfig]) -> list[str]:
+    """A robot starting with its projected point inside an obstacle's margin, one line each:
+    its row is then broken at the first tick (h_io < 0, :mod:`swarm.law.safety`), and a robot
+    that cannot back out of it fast enough stops there for good (the obstacle never moves
+    away). Outside every margin, standing still keeps every row. ``starts``: (where, pose)."""
+    if s is None:
+        return []
+    d = s.distance(axle_length)
+    problems = []
+    for where, (x, y, th) in starts:
+        px, py = x - d * math.sin(th), y + d * math.cos(th)
+        for k, ob in enumerate(obstacles):
+            if (ob.center is None) == (ob.ends is None):
+                continue  # of no shape or two: obstacle_problems says so
+            if gap(px, py, ob.segment) < ob.radius + s.radius + d:
+                problems.append(
+                    f"{where}.start: the centre {gap(x, y, ob.segment) - ob.radius:g} from "
+                    f"obstacles[{k}]'s surface puts the point {d:g} ahead of it within "
+                    f"safety.radius + projection = {s.radius:g} + {d:g} of that surface, where "
+                    "the safety filter may stop the robot for good: start it farther away")
+    return problems
 
 
 def safety_problems(s: SafetyConfig | None, *, r_d: float, R_s: float, axle_length: float,

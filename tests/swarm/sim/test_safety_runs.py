@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from swarm.analysis.metrics import format_summary, summarize
+from swarm.analysis.obstacles import clearances
 from swarm.config.model import Config, parse_config
 from swarm.law.safety import INTERVENED, STOPPED
 from swarm.sim.run import simulate
@@ -72,6 +73,26 @@ def test_swarm50_keeps_the_radius() -> None:
     assert s.safety is not None and s.safety.stopped == 0
 
 
+def test_an_obstacle_in_a_robots_way_is_kept_out_by_the_filter_alone() -> None:
+    """configs/obstacle_safety.toml: §6.1's formation, a disc on robot 3's path, the law's
+    obstacle term all but off. Without ``[safety]`` robot 3 drives in; with it no centre
+    comes closer than the radius to the disc's surface and no robot is stopped (the fast sim
+    equals the per-robot path: :func:`test_fast_equals_exact_with_the_filter_acting`)."""
+    off = simulate(_config("obstacle_safety", safety=None))
+    assert clearances(off.config, off.poses).min() < 0.0
+    assert (s_off := summarize(off)).obstacles is not None and s_off.obstacles.contacts > 0
+    cfg = _config("obstacle_safety", safety={"radius": RADIUS})
+    assert cfg == parse_config(tomllib.loads((CONFIGS / "obstacle_safety.toml").read_text()))
+    fast = simulate(cfg)
+    near = clearances(cfg, fast.poses)
+    assert RADIUS <= near.min() < RADIUS + 2 * 4.0  # it came to the margin and kept it
+    s = summarize(fast)
+    print(format_summary(s))
+    assert s.obstacles is not None and s.obstacles.contacts == 0
+    assert s.safety is not None and s.safety.intervened > 100 and s.safety.stopped == 0
+    assert s.min_distance >= RADIUS
+
+
 def _boxed_in() -> Config:
     """Robot 1 with a neighbour 40 away on each side, all inside the projected points' safety
     distance (35 + 2 x 4): no command moves robot 1 away from all four fast enough, so it is
@@ -99,7 +120,7 @@ def test_a_boxed_in_robot_is_stopped_and_counted() -> None:
 
 
 @pytest.mark.exactness
-@pytest.mark.parametrize("case", ["head_on", "swarm12", "boxed_in"])
+@pytest.mark.parametrize("case", ["head_on", "swarm12", "boxed_in", "obstacle_safety"])
 def test_fast_equals_exact_with_the_filter_acting(case: str) -> None:
     cfg = {
         "head_on": lambda: _config("head_on", safety={"radius": RADIUS}),
@@ -107,6 +128,7 @@ def test_fast_equals_exact_with_the_filter_acting(case: str) -> None:
         "swarm12": lambda: _config("swarm12", safety={"radius": RADIUS, "gain": 2.0},
                                    duration=20.0),
         "boxed_in": _boxed_in,  # rows with h < 0, and stops
+        "obstacle_safety": lambda: _config("obstacle_safety", safety={"radius": RADIUS}),
     }[case]()
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
     assert exact.safety is not None and (exact.safety >= INTERVENED).sum() > 10
