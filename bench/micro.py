@@ -27,7 +27,7 @@ from bus.process import stop_escalating
 from bus.session import free_port
 from swarm.config.model import Config, load_config
 from swarm.config.safety import SafetyConfig
-from swarm.law.control import control_step, robot_command, safe_command, wheel_command
+from swarm.law.control import Reference, control_step, robot_command, safe_command, wheel_command
 from swarm.law.controller import load_controller
 from swarm.law.params import LawParams
 from swarm.law.physics import step_robots
@@ -77,6 +77,8 @@ def micro(work: Path) -> dict[str, float]:
         return wheel_command(cmd.u, cmd.omega, law.body)
 
     user = load_controller(load_config(ROOT / "configs" / "distance_formation.toml").controller)
+    policy = load_controller(load_config(ROOT / "configs" / "policy.toml").controller)
+    lead = Reference(50.0, 80.0, 0.2, 15.0, -0.05)
     for k in (2, 20):
         peers = [(float(x), float(y)) for x, y in rng.uniform(-400, 400, size=(k, 2))]
         out[f"robot_command + wheel_command, {k} peers"] = _us(partial(command, peers), 1000)
@@ -87,6 +89,9 @@ def micro(work: Path) -> dict[str, float]:
         out[f"control_step, a user's controller (examples/distance_formation), {k} peers"] = _us(
             partial(control_step, 1, 1, 0.01, (0.0, 0.0, 0.3), list(range(2, k + 2)), posed,
                     None, law, controller=user), 1000)
+        out[f"control_step, the learned policy (examples/policy, an MLP), {k} peers"] = _us(
+            partial(control_step, 1, 1, 0.01, (0.0, 0.0, 0.3), list(range(2, k + 2)), posed,
+                    lead, law, controller=policy), 1000)
     out |= _safety_costs(bc.cfg.model_copy(update={"safety": SafetyConfig(radius=35.0)}), rng)
     known = {j: (float(x), float(y)) for j, (x, y) in enumerate(rng.uniform(-600, 600, (20, 2)))}
     out["must_wait, 20 known peers"] = _us(

@@ -13,9 +13,11 @@ declares in ``PARAMS`` (a module without ``PARAMS`` takes none). ``extras`` maps
 numbers. It is called by :func:`swarm.law.control.control_step`, like the paper's law.
 
 :func:`load_controller` imports it once and checks it (the function, its signature, the
-params it takes), one line per problem; :meth:`Controller.command` calls it and turns what goes
-wrong (it raises, returns NaN or a non-number or another arity, takes longer than its
-``budget``) into a fault: the command is a stop and the fault is described, never raised.
+params it takes, and its module's own ``check(params)`` if it has one, whose ValueError
+"name: why" becomes ``controller.params.name: why``), one line per problem;
+:meth:`Controller.command` calls it and turns what goes wrong (it raises, returns NaN
+or a non-number or another arity, takes longer than its ``budget``) into a fault: the
+command is a stop and the fault is described, never raised.
 No numpy here (the agent's law); the user's module may load what it likes.
 """
 
@@ -42,7 +44,7 @@ if TYPE_CHECKING:
     from swarm.law.params import Field
 
 __all__ = ["OVERRAN", "Controller", "ControllerError", "Neighbour", "Outcome", "Robot",
-           "load_controller", "toward"]
+           "load_controller", "toward", "within"]
 
 
 OVERRAN = "overran its budget"
@@ -191,6 +193,12 @@ class Controller:
             pass  # a builtin without a signature: called and judged at run time
         self.fn: Callable[..., Any] = fn
         self.params = _params(c, getattr(module, "PARAMS", None))
+        check = getattr(module, "check", None)
+        if callable(check):
+            try:
+                check(self.params)
+            except ValueError as err:  # the module's own one line on its params
+                raise ControllerError(f"controller.params.{err}") from None
 
     def command(self, me: int, tick: int, t: float, pose: tuple[float, float, float],
                 peer_ids: Sequence[int], peers: Sequence[Sequence[float]],
@@ -198,19 +206,10 @@ class Controller:
         """Call the controller on robot ``me``'s inputs: the peers given (in id order) within
         R_s, with d the law's distance (:func:`swarm.law.gradient.pair_force`'s)."""
         x, y, th = pose
-        near: list[int] = []
-        nbrs: list[Neighbour] = []
-        collision = False
-        for n, p in enumerate(peers):
-            dx, dy = x - p[0], y - p[1]
-            d = math.sqrt(dx * dx + dy * dy)
-            if d < f.R_s:
-                near.append(n)
-                nbrs.append(Neighbour(peer_ids[n], p[0], p[1], p[2]))
-                collision = collision or d <= f.c
+        near, nbrs, collision = within(pose, peer_ids, peers, f)
         start = time.perf_counter()
         try:
-            out = self.fn(Robot(me, tick, t, x, y, th), tuple(nbrs), ref, self.params)
+            out = self.fn(Robot(me, tick, t, x, y, th), nbrs, ref, self.params)
         except Exception as err:  # the user's code: whatever it raises stops this robot
             return self._fault(near, collision, f"raised {type(err).__name__}: {err}")
         took = time.perf_counter() - start
@@ -244,6 +243,26 @@ class Controller:
 
     def _fault(self, near: list[int], collision: bool, why: str) -> Outcome:
         return Outcome(0.0, 0.0, near, collision, (), f"controller {self.name} {why}")
+
+
+def within(pose: tuple[float, float, float], peer_ids: Sequence[int],
+           peers: Sequence[Sequence[float]], f: Field
+           ) -> tuple[list[int], tuple[Neighbour, ...], bool]:
+    """The peers at (x, y, θ) a controller at ``pose`` is given: their positions in
+    ``peers`` and :class:`Neighbour` (distance < R_s, with d as
+    :func:`swarm.law.gradient.pair_force` has it), and whether one is within c."""
+    x, y = pose[0], pose[1]
+    near: list[int] = []
+    nbrs: list[Neighbour] = []
+    collision = False
+    for n, p in enumerate(peers):
+        dx, dy = x - p[0], y - p[1]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d < f.R_s:
+            near.append(n)
+            nbrs.append(Neighbour(peer_ids[n], p[0], p[1], p[2]))
+            collision = collision or d <= f.c
+    return near, tuple(nbrs), collision
 
 
 def toward(theta: float, vx: float, vy: float, k_omega: float) -> tuple[float, float]:

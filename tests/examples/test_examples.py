@@ -70,3 +70,23 @@ def test_the_controllers_page_example_runs_as_written(tmp_path):
     assert c is not None and dict(c.params) == {"gain": 0.3, "turn_gain": 2.0}
     traj = simulate(cfg)
     assert _spread(traj.poses[-1, :, :2]) < 0.5 * _spread(traj.poses[0, :, :2])
+
+
+def test_the_shipped_policy_holds_the_formation_behind_its_leader():
+    """configs/policy.toml's trained MLP (examples/train_policy.py, docs/learning.md): over
+    the second half of its 30 s, every pair of the three robots stays within r_d ± band
+    (80 ± 20 cm), robot 1 within 30 cm of its virtual leader, and no two come within c."""
+    from swarm.analysis.metrics import tracking_errors
+
+    cfg = load_config(CONFIGS / "policy.toml")
+    traj = simulate(cfg)
+    half = len(traj.t) // 2
+    xy = traj.poses[:, :, :2]
+    d = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)
+    pairs = d[:, [0, 0, 1], [1, 2, 2]]
+    p = cfg.potential
+    assert np.abs(pairs[half:] - p.r_d).max() < p.band
+    assert pairs.min() > p.c
+    (_, follower, err), = tracking_errors(traj)
+    assert follower == 1 and err[len(err) // 2:].max() < 30.0
+    assert err[0] < 1.0 and traj.poses[-1, 0, 1] > 200.0  # it went with the leader

@@ -1,0 +1,61 @@
+"""The shipped learned policy as processes: one agent per robot runs examples/policy.py in
+`swarm up`; lockstep gives `swarm sim`'s poses bit for bit and its log verifies, every
+command recomputed with the policy; realtime's log verifies too."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from runlog.logfile import read_metadata
+from swarm.config.model import load_config
+from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
+
+from .conftest import CONFIGS, ROOT, UpRun, variant
+
+
+def _policy_config(tmp_path: Path, **run: object) -> Path:
+    """configs/policy.toml, shortened, in ``tmp_path``: the controller named by its absolute
+    path (its weights are found beside it, as the config's own names them)."""
+    path = variant(CONFIGS / "policy.toml", tmp_path / "policy.toml", run=run)
+    path.write_text(path.read_text().replace(
+        '"../examples/policy.py:control"', f'"{ROOT / "examples" / "policy.py"}:control"'))
+    return path
+
+
+def _verify(run: UpRun) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "launcher.cli", "replay", "--verify",
+                           str(run.out / "log.mcap")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_lockstep_with_the_policy_equals_swarm_sim_and_its_log_verifies(
+        tmp_path: Path, up_runs: list[UpRun]):
+    cfg_path = _policy_config(tmp_path, duration=10.0)
+    cfg = load_config(cfg_path)
+    run = UpRun(cfg_path, tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    ref = simulate(cfg)
+    assert traj.poses.shape == ref.poses.shape == (cfg.steps + 1, 3, 3)
+    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
+    assert "controller_fault" not in run.output and "missed_deadline" not in run.output
+    meta = read_metadata(run.out / "log.mcap", "swarm.controller")
+    assert meta is not None and meta["path"] == str(ROOT / "examples" / "policy.py")
+    verify = _verify(run)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert f"all {cfg.steps * 3} commands" in verify.stdout
+
+
+def test_realtime_with_the_policy_verifies(tmp_path: Path, up_runs: list[UpRun]):
+    run = UpRun(_policy_config(tmp_path, duration=4.0, mode="realtime"), tmp_path / "run")
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    verify = _verify(run)
+    assert verify.returncode in (0, 3), verify.stdout + verify.stderr  # 3: some unverifiable
+    assert "DIVERGENCE" not in verify.stdout and "match" in verify.stdout
