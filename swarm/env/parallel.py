@@ -145,13 +145,24 @@ class SwarmEnv(ParallelEnv):  # type: ignore[misc]  # pettingzoo ships no type h
     def step(self, actions: dict[str, Any]) -> tuple[dict[str, F64], dict[str, float],
                                                      dict[str, bool], dict[str, bool],
                                                      dict[str, dict[str, Any]]]:
-        """One tick with each robot's (u, ω) (clipped to :attr:`limits`; a robot without an
-        action is given (0, 0))."""
+        """One tick with each robot's (u, ω) (a robot without an action is given (0, 0))."""
+        agents = self.agents
+        rewards = self.tick([actions.get(a, (0.0, 0.0)) for a in self.possible_agents])
+        done = self.robots.tick >= self.cfg.steps
+        obs = self._observations()
+        self.agents = [] if done else list(agents)
+        return (obs, {a: float(r) for a, r in zip(self.possible_agents, rewards, strict=True)
+                      if a in agents},
+                {a: False for a in agents}, {a: done for a in agents}, {a: {} for a in agents})
+
+    def tick(self, actions: Sequence[Sequence[float]]) -> list[float]:
+        """One tick with (u, ω) per robot in id order, each clipped to :attr:`limits`, as
+        a controller's goes in :func:`swarm.law.control.control_step` (the safety filter,
+        then wheel speeds): the rewards, in id order."""
         n = len(self.ids)
         wl, wr = np.empty(n), np.empty(n)
         q = self.sensed.tolist()
-        for i, agent in enumerate(self.possible_agents):
-            a = actions.get(agent, (0.0, 0.0))
+        for i, a in enumerate(actions):
             u = min(max(float(a[0]), -self.limits[0]), self.limits[0])
             omega = min(max(float(a[1]), -self.limits[1]), self.limits[1])
             peers = q[:i] + q[i + 1:]
@@ -160,16 +171,8 @@ class SwarmEnv(ParallelEnv):  # type: ignore[misc]  # pettingzoo ships no type h
         self.robots.step(wl, wr)
         self.lead = integrate(self.lead, self.lu, self.lw, self.cfg.run.dt)
         self.sensed = self.robots.sensed()
-        tick = self.robots.tick
-        rewards = self.reward_fn(RewardView(self.episode, tick, self.robots.truth, self.lead,
-                                            self.leader_of))
-        done = tick >= self.cfg.steps
-        agents = self.agents
-        obs = self._observations()
-        self.agents = [] if done else list(agents)
-        return (obs, {a: float(r) for a, r in zip(self.possible_agents, rewards, strict=True)
-                      if a in agents},
-                {a: False for a in agents}, {a: done for a in agents}, {a: {} for a in agents})
+        return [float(r) for r in self.reward_fn(RewardView(
+            self.episode, self.robots.tick, self.robots.truth, self.lead, self.leader_of))]
 
     def observe_robot(self, i: int) -> list[float]:
         """Robot row ``i``'s observation at this tick, as plain floats."""

@@ -10,7 +10,8 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from swarm.config.model import load_config
-from swarm.env import COLLISION_PENALTY, RewardView, default_reward, parallel_env
+from swarm.env import COLLISION_PENALTY, BatchEnv, RewardView, default_reward, parallel_env
+from swarm.law.policy import obs_size
 from swarm.sim.run import simulate
 from tests.conftest import CONFIGS
 
@@ -128,3 +129,23 @@ def test_episodes_are_truncated_at_the_runs_duration():
         _, _, term, trunc, _ = env.step({a: (0.0, 0.0) for a in env.agents})
         assert not any(term.values()) and all(trunc.values()) == (k == cfg.steps - 1)
     assert env.agents == []
+
+
+def test_the_batched_form_steps_each_episode_as_the_per_robot_form_does():
+    cfg = load_config(CONFIGS / "two_leaders_realistic.toml")
+    many = BatchEnv(cfg, 3, start_jitter=(10.0, 0.2))
+    obs = many.reset(seed=5)
+    n, dim = len(cfg.robot_ids), obs_size(4)
+    assert obs.shape == (3, n, dim)
+    acts = np.random.default_rng(1).uniform(-1, 1, (20, 3, n, 2)) * many.limits
+    singles = [parallel_env(cfg, start_jitter=(10.0, 0.2)) for _ in range(3)]
+    firsts = [env.reset(seed=5 + j)[0] for j, env in enumerate(singles)]
+    assert all(np.array_equal(obs[j], np.stack(list(firsts[j].values()))) for j in range(3))
+    for k in range(20):
+        obs, rew, done = many.step(acts[k])
+        for j, env in enumerate(singles):
+            o, r, _, _, _ = env.step(dict(zip(env.possible_agents, acts[k, j], strict=True)))
+            assert np.array_equal(obs[j], np.stack(list(o.values())))
+            assert rew[j].tolist() == list(r.values())
+    assert not done
+    assert not np.array_equal(obs[0], obs[1])  # other seeds, other episodes
