@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm.config.model import load_config
-from swarm.env import BatchEnv, parallel_env
+from swarm.env import BatchEnv, SwarmEnv, parallel_env
 from swarm.law.policy import load_policy
 
 from .harness import ROOT
@@ -48,13 +48,13 @@ def measure(ticks: int, batch: int) -> list[dict[str, float | int | str]]:
         env = parallel_env(cfg, neighbours=policy.neighbours)
         acts = np.random.default_rng(0).uniform(-1, 1, (ticks, batch, n, 2)) * env.limits
 
-        def per_robot(env=env, acts=acts) -> int:
+        def per_robot(env: SwarmEnv = env, acts: np.ndarray = acts) -> int:
             env.reset(seed=0)
             for k in range(ticks):
                 env.step(dict(zip(env.possible_agents, acts[k, 0], strict=True)))
             return ticks
 
-        def with_policy(env=env) -> int:
+        def with_policy(env: SwarmEnv = env) -> int:
             env.reset(seed=0)
             for _ in range(ticks):
                 env.step({a: policy.act(env.observe_robot(i))
@@ -63,7 +63,7 @@ def measure(ticks: int, batch: int) -> list[dict[str, float | int | str]]:
 
         many = BatchEnv(cfg, batch, neighbours=policy.neighbours)
 
-        def batched(many=many, acts=acts) -> int:
+        def batched(many: BatchEnv = many, acts: np.ndarray = acts) -> int:
             many.reset(seed=0)
             for k in range(ticks):
                 many.step(acts[k])
