@@ -25,6 +25,22 @@ from .test_ros2 import FleetRun, _moving, fleets, robot_python  # noqa: F401  (t
 from .test_virtual_robots import run_beside_fleet
 
 
+def lockstep_equals_sim(cfg_path: Path, out: Path, up_runs: list[UpRun]) -> UpRun:
+    """`swarm up` of ``cfg_path`` (lockstep) into ``out``, finished: its poses are `swarm
+    sim`'s bit for bit, they moved, and no controller faulted nor deadline was missed."""
+    run = UpRun(cfg_path, out)
+    up_runs.append(run)
+    assert run.finish() == 0, run.output
+    traj = Trajectory.load(run.out / "trajectory.npz")
+    cfg = load_config(cfg_path)
+    ref = simulate(cfg)
+    assert traj.poses.shape == ref.poses.shape == (cfg.steps + 1, len(cfg.robots), 3)
+    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
+    assert not np.array_equal(traj.poses[-1], traj.poses[0])  # it did move them
+    assert "controller_fault" not in run.output and "missed_deadline" not in run.output
+    return run
+
+
 def test_lockstep_with_a_user_controller_equals_swarm_sim_and_its_log_verifies(
         tmp_path: Path, up_runs: list[UpRun]):
     # The example, as a user's own file beside their config (the roles read a copy of the
@@ -35,15 +51,7 @@ def test_lockstep_with_a_user_controller_equals_swarm_sim_and_its_log_verifies(
     cfg_path.write_text(cfg_path.read_text().replace(
         "../examples/distance_formation.py:control", "my_law.py:control"))
     cfg = load_config(cfg_path)
-    run = UpRun(cfg_path, tmp_path / "run")
-    up_runs.append(run)
-    assert run.finish() == 0, run.output
-    traj = Trajectory.load(run.out / "trajectory.npz")
-    ref = simulate(cfg)
-    assert traj.poses.shape == ref.poses.shape == (cfg.steps + 1, 4, 3)
-    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
-    assert not np.array_equal(traj.poses[-1], traj.poses[0])  # it did move them
-    assert "controller_fault" not in run.output and "missed_deadline" not in run.output
+    run = lockstep_equals_sim(cfg_path, tmp_path / "run", up_runs)
 
     meta = read_metadata(run.out / "log.mcap", "swarm.controller")
     assert meta is not None

@@ -8,14 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from runlog.logfile import read_metadata
 from swarm.config.model import load_config
-from swarm.sim.run import simulate
-from swarm.sim.trajectory import Trajectory
 
 from .conftest import CONFIGS, ROOT, UpRun, variant
+from .test_controller_up import lockstep_equals_sim
 
 
 def _policy_config(tmp_path: Path, **run: object) -> Path:
@@ -37,14 +34,7 @@ def test_lockstep_with_the_policy_equals_swarm_sim_and_its_log_verifies(
         tmp_path: Path, up_runs: list[UpRun]):
     cfg_path = _policy_config(tmp_path, duration=10.0)
     cfg = load_config(cfg_path)
-    run = UpRun(cfg_path, tmp_path / "run")
-    up_runs.append(run)
-    assert run.finish() == 0, run.output
-    traj = Trajectory.load(run.out / "trajectory.npz")
-    ref = simulate(cfg)
-    assert traj.poses.shape == ref.poses.shape == (cfg.steps + 1, 3, 3)
-    np.testing.assert_array_equal(traj.poses, ref.poses)  # bit for bit
-    assert "controller_fault" not in run.output and "missed_deadline" not in run.output
+    run = lockstep_equals_sim(cfg_path, tmp_path / "run", up_runs)
     meta = read_metadata(run.out / "log.mcap", "swarm.controller")
     assert meta is not None and meta["path"] == str(ROOT / "examples" / "policy.py")
     verify = _verify(run)
