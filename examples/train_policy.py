@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.config.model import load_config
+from swarm.config.model import ConfigError, load_config
 from swarm.env import parallel_env
 from swarm.law.policy import Mlp, obs_size
 
@@ -85,7 +85,11 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args(argv)
 
-    cfg = load_config(a.config)
+    try:
+        cfg = load_config(a.config)
+    except ConfigError as err:
+        print("\n".join(f"error: {line}" for line in err.problems), file=sys.stderr)
+        return 1
     env = parallel_env(cfg)
     k, scale = env.k, np.array(env.limits) * 0.5
     shapes = _shapes(obs_size(k), a.hidden)
