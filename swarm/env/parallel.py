@@ -23,9 +23,14 @@ from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
-from pettingzoo import ParallelEnv
+
+try:
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+except ModuleNotFoundError as err:  # the learn extra is not installed
+    raise ModuleNotFoundError(f"swarm.env needs pettingzoo and gymnasium ({err}): pip "
+                              "install -e '.[learn]'") from None
 
 from swarm.config.model import Config, load_config
 from swarm.config.starts import initial_leaders
