@@ -95,3 +95,28 @@ def test_a_bad_weights_file_is_refused_in_one_line(tmp_path: Path):
         load_policy(tmp_path / "w.json")
     with pytest.raises(PolicyError, match="No such file"):
         load_policy(tmp_path / "none.json")
+
+
+def test_the_policy_controller_loads_no_numpy_into_its_agent():
+    """An agent running examples/policy.py loads what load_controller and the controller
+    import: a fresh interpreter doing just that, and a command, has no numpy (nor the env)."""
+    import subprocess
+    import sys
+
+    from tests.conftest import CONFIGS
+
+    code = ("import sys\n"
+            "from swarm.config.model import load_config\n"
+            "from swarm.law.control import control_step\n"
+            "from swarm.law.controller import load_controller\n"
+            "from swarm.law.params import LawParams\n"
+            f"cfg = load_config({str(CONFIGS / 'policy.toml')!r})\n"
+            "c = load_controller(cfg.controller)\n"
+            "cmd = control_step(1, 0, 0.0, (0.0, 0.0, 0.0), [2], [(80.0, 0.0, 0.0)], None,\n"
+            "                   LawParams.of(cfg), controller=c)\n"
+            "print(cmd.u != 0.0, sorted(m for m in sys.modules if m.split('.')[0] in\n"
+            "      ('numpy', 'pettingzoo', 'gymnasium') or m.startswith('swarm.env')))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "True []"
