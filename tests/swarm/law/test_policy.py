@@ -120,3 +120,28 @@ def test_the_policy_controller_loads_no_numpy_into_its_agent():
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "True []"
+
+
+def test_the_policys_run_calls_no_numpy_transcendental_and_is_the_same():
+    """Exact on any CPU: `swarm sim` of the shipped policy, in an interpreter whose numpy
+    transcendental functions raise, gives this interpreter's poses to the bit."""
+    import hashlib
+    import subprocess
+    import sys
+
+    from swarm.config.model import load_config
+    from swarm.sim.run import simulate
+    from tests.conftest import CONFIGS
+    from tests.swarm.sim.test_exactness import STUBS
+
+    path = str(CONFIGS / "policy.toml")
+    code = STUBS + ("import hashlib\n"
+                    "from swarm.config.model import load_config\n"
+                    "from swarm.sim.run import simulate\n"
+                    f"poses = simulate(load_config({path!r})).poses\n"
+                    "print(hashlib.sha256(poses.tobytes()).hexdigest())\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    here = simulate(load_config(path)).poses
+    assert done.stdout.strip() == hashlib.sha256(here.tobytes()).hexdigest()

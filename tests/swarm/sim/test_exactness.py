@@ -40,7 +40,7 @@ TRANSCENDENTAL = ("sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", 
 # Run in a fresh interpreter: the stubs go in before swarm is imported, and numba compiles
 # the law with them in place (an empty cache), so a numpy transcendental in a compiled law
 # function fails its compilation too.
-_STUBBED_RUN = f"""
+STUBS = f"""
 import sys, tomllib
 import numpy as np
 import numba
@@ -60,7 +60,11 @@ except AssertionError:
     pass
 else:
     sys.exit("the stubs do not bite")
+"""
+"""A fresh interpreter's first lines: numpy's transcendental functions replaced by stubs that
+raise (what follows must call none)."""
 
+_STUBBED_RUN = STUBS + """
 from swarm.config.model import load_config, parse_config
 from swarm.config.generate import generate_config
 from swarm.analysis.metrics import summarize
@@ -69,7 +73,7 @@ from sweep.figures import figures_of
 
 rows = []
 two = load_config(sys.argv[1])
-two = two.model_copy(update={{"run": two.run.model_copy(update={{"duration": 5.0}})}})
+two = two.model_copy(update={"run": two.run.model_copy(update={"duration": 5.0})})
 many = parse_config(tomllib.loads(generate_config(
     30, seed=3, spacing=150.0, groups=1, gap=2000.0, duration=5.0, leader=True, argv="test")))
 data = many.model_dump(mode="json")
