@@ -16,21 +16,26 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from bus.args import config_or_report
-from bus.ros2.graph import GraphReader
-from bus.ros2.preflight import driven_clause, drivers, nodes_seen, readiness
-from bus.ros2.wire import Endpoint, qos_text
-from bus.session import SessionError
 from swarm.config.argtypes import CONFIG_HELP, number_above
-from swarm.config.model import Config
-from swarm.config.ros2 import PlantKind
+
+if TYPE_CHECKING:
+    from bus.ros2.graph import GraphReader
+    from bus.ros2.wire import Endpoint
+    from swarm.config.model import Config
 
 __all__ = ["cmd_graph", "register_ros2_commands"]
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
+    # Imported here, not at the top: every `swarm` command builds this one's parser, and the
+    # ROS 2 side (rosbags' type stores, Zenoh) is only this command's.
+    from bus.args import config_or_report
+    from bus.ros2.graph import GraphReader
+    from bus.session import SessionError
+    from swarm.config.ros2 import PlantKind
+
     cfg = config_or_report(args.config)
     if cfg is None:
         return 1
@@ -57,6 +62,10 @@ def cmd_graph(args: argparse.Namespace) -> int:
 
 def report(cfg: Config, reader: GraphReader, window: float) -> tuple[list[str], bool]:
     """The graph and each robot's readiness, as lines; whether every robot is ready."""
+    from bus.ros2.preflight import driven_clause, drivers, nodes_seen, readiness
+    from bus.ros2.wire import qos_text
+    from swarm.config.ros2 import PlantKind
+
     r = cfg.ros2
     entities = reader.graph.entities()
     now = reader.clock()
