@@ -20,7 +20,7 @@ from swarm.analysis.per_row import per_row
 from swarm.analysis.residuals import Residuals, residuals
 from swarm.law.control import wrap
 from swarm.law.safety import INTERVENED, STOPPED
-from swarm.sim.neighbours import doubling_spans, pairs_within, verlet_spans
+from swarm.sim.neighbours import doubling_spans, pair_order, pairs_within, verlet_spans
 from swarm.sim.trajectory import Trajectory
 
 __all__ = ["SafetyCounts", "Summary", "format_summary", "orientation_error", "safety_counts",
@@ -146,7 +146,7 @@ def _min_closer(poses: np.ndarray, reach: float) -> Closest:
     for k, end, i, j in verlet_spans(poses, reach, reach, _CHUNK):
         if len(i):
             a, b = np.minimum(i, j), np.maximum(i, j)
-            order = np.lexsort((b, a))
+            order = pair_order(a, b, poses.shape[1])
             best = _first_min(poses, a[order], b[order], k, end, best)
     return best if best[0] < reach else _NONE
 

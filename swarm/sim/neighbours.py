@@ -25,7 +25,8 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["VerletList", "candidate_pairs", "doubling_spans", "pairs_within", "verlet_spans"]
+__all__ = ["VerletList", "candidate_pairs", "doubling_spans", "pair_order", "pairs_within",
+           "verlet_spans"]
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -86,12 +87,19 @@ def _distance(xy: F64, i: I64, j: I64) -> F64:
     return np.sqrt(dx * dx + dy * dy)
 
 
+def pair_order(i: I64, j: I64, n: int) -> I64:
+    """The order that sorts distinct pairs (i, j) of robots 0..n-1 by i, then j: what
+    ``np.lexsort((j, i))`` gives (the key i·n + j is one integer per pair, so no two tie and
+    any sort agrees), in one integer sort, about twice as fast."""
+    return np.argsort(i * n + j)
+
+
 def pairs_within(xy: F64, radius: float) -> tuple[I64, I64]:
     """Every unordered pair (i, j), i < j, with d_ij < ``radius``, sorted by (i, j)."""
     i, j = candidate_pairs(xy, radius)
     keep = _distance(xy, i, j) < radius
     lo, hi = np.minimum(i[keep], j[keep]), np.maximum(i[keep], j[keep])
-    order = np.lexsort((hi, lo))
+    order = pair_order(lo, hi, len(xy))
     return lo[order], hi[order]
 
 
@@ -138,7 +146,7 @@ class VerletList:
         keep = _distance(xy, i, j) < reach
         # Sorted by i, then j: neighbouring memory for the gathers of the next ticks.
         i, j = i[keep], j[keep]
-        order = np.lexsort((j, i))
+        order = pair_order(i, j, len(xy))
         self._i, self._j = i[order], j[order]
         self._anchor = xy.copy()
         self.rebuilds += 1
