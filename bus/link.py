@@ -20,7 +20,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -96,17 +95,6 @@ class Transport(Protocol):
         """Close the session."""
 
 
-@dataclass
-class _ZenohPublisher:
-    _pub: zenoh.Publisher
-
-    def put(self, payload: bytes) -> None:
-        self._pub.put(payload)
-
-    def undeclare(self) -> None:
-        self._pub.undeclare()
-
-
 class Link(Closing):
     """An open Zenoh session (a client of the run's router, or the router itself)."""
 
@@ -126,9 +114,10 @@ class Link(Closing):
         return str(self._session.info.zid())
 
     def publisher(self, key: str, *, block: bool) -> RawPublisher:
-        """``block``: a full queue makes ``put`` wait (nothing is dropped) rather than drop."""
+        """``block``: a full queue makes ``put`` wait (nothing is dropped) rather than drop.
+        Zenoh's own publisher, unwrapped: its ``put`` is on every message's path."""
         cc = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
-        return _ZenohPublisher(self._session.declare_publisher(key, congestion_control=cc))
+        return self._session.declare_publisher(key, congestion_control=cc)
 
     def subscribe(self, key: str, on_bytes: OnBytes) -> Subscription:
         """``on_bytes(key, payload)`` for every sample on ``key``, on Zenoh's callback thread."""

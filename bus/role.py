@@ -131,6 +131,8 @@ class Role(Closing):
         """The signal that set ``stopping`` (SIGINT, SIGTERM), if one did."""
         self.malformed = 0
         """Payloads refused by :meth:`subscribe` and :meth:`subscribe_raw` so far."""
+        self._reported_malformed = 0
+        """:attr:`malformed` at the last :meth:`report_malformed` that published any."""
         self.refusals: Counter[tuple[str, Refusal]] = Counter()
         """Refused payloads by (topic, reason)."""
         self._last_detail: dict[tuple[str, Refusal], str] = {}
@@ -298,8 +300,12 @@ class Role(Closing):
         """Publish one ``malformed`` event per (key, reason) refused since the last report,
         with how many and the latest one's detail, at most every :data:`REFUSALS_EVERY`
         seconds: a flood of forgeries is a few events a second, not one per payload."""
+        if self.malformed == self._reported_malformed:
+            return  # nothing refused since the last report: the every-tick case, lock-free
         with self._bad_lock:
             new = self._reported.take(self.refusals, time.monotonic())
+            if new:
+                self._reported_malformed = self.malformed
             details = [(n, self._last_detail[key]) for key in self.refusals
                        if (n := new[key])]  # in the order they were first refused
         for n, detail in details:
