@@ -29,7 +29,7 @@ from swarm.law.params import LawParams
 from swarm.sim import sums
 from swarm.sim.fast import SKIN, simulate_fast
 from swarm.sim.kernel import compiled
-from swarm.sim.neighbours import VerletList, candidate_pairs, pairs_within
+from swarm.sim.neighbours import VerletList, candidate_pairs, pair_order, pairs_within
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 
@@ -125,6 +125,17 @@ def test_fewer_than_two_robots() -> None:
     for n in (0, 1):
         i, j = candidate_pairs(np.zeros((n, 2)), 500.0)
         assert len(i) == len(j) == 0
+
+
+def test_pair_order_is_lexsorts_order() -> None:
+    """Distinct pairs in any order (both orientations, every robot's first and last): the one
+    integer key sorts them exactly as np.lexsort((j, i)) does."""
+    rng = np.random.default_rng(3)
+    n = 500
+    pairs = {(int(a), int(b)) for a, b in rng.integers(0, n, (4000, 2)) if a != b}
+    pairs |= {(0, n - 1), (n - 1, 0), (n - 1, n - 2)}
+    i, j = (np.array(c, dtype=np.int64) for c in zip(*rng.permutation(sorted(pairs)), strict=True))
+    assert np.array_equal(pair_order(i, j, n), np.lexsort((j, i)))
 
 
 def test_verlet_list_contains_every_close_pair_while_robots_move() -> None:
