@@ -203,6 +203,12 @@ def print_report(r: Report) -> None:
               f"baseline {f(p.baseline_ticks_per_s_while_profiled)}\n  method: {p.method}")
         _profiled("runtime", p.runtime)
         _profiled("baseline", p.baseline)
+        for at in p.more_sizes:
+            print(f"\n== 5. profile, N={at.n} lockstep ==\n  ticks/s while profiled: runtime "
+                  f"{f(at.runtime_ticks_per_s_while_profiled)}, baseline "
+                  f"{f(at.baseline_ticks_per_s_while_profiled)}")
+            _profiled("runtime", at.runtime)
+            _profiled("baseline", at.baseline)
         for which, phases in p.anatomy.items():
             table(list(phases.items()), [("p50 µs", "1.p50_us", 0), ("mean µs", "1.mean_us", 0),
                                          (f"anatomy, {which} (router stamps)", "0", 0)])

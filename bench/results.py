@@ -222,14 +222,26 @@ class RealtimeResult:
 
 
 @dataclass
+class ProfiledAt:
+    """py-spy profiles of the runtime's and the baseline's busiest processes at one more N."""
+    n: int
+    runtime: Profiled | None
+    baseline: Profiled | None
+    runtime_ticks_per_s_while_profiled: float | None
+    baseline_ticks_per_s_while_profiled: float | None
+
+
+@dataclass
 class ProfileResult:
-    """py-spy profiles of the runtime's and the baseline's busiest processes."""
+    """py-spy profiles of the runtime's and the baseline's busiest processes (N = 3; the
+    larger sizes in ``more_sizes``)."""
     method: str
     runtime: Profiled | None
     baseline: Profiled | None
     runtime_ticks_per_s_while_profiled: float | None
     baseline_ticks_per_s_while_profiled: float | None
     anatomy: dict[str, dict[str, Phase]] = field(default_factory=dict)
+    more_sizes: list[ProfiledAt] = field(default_factory=list)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from .results import (
     Latency,
     LockstepRow,
     MainJobResult,
+    ProfiledAt,
     ProfileResult,
     RealtimeResult,
     Report,
@@ -225,26 +226,42 @@ def main_job(ctx: Context, config: Path, steps: int, repeats: int,
                          ticks_per_s=steps / rec, recorder_overhead=(rec - norec) / rec)
 
 
-def profile_section(ctx: Context, seconds: float, seed: int,
-                    anatomy_duration: float = 3.0) -> ProfileResult:
-    """py-spy --gil on the world, agent 1 and the launcher of an N = 3 run, then the run is
-    stopped; and the tick anatomy of N = 3 runs, heard whole."""
+PROFILE_SIZES = (3, 12)
+"""The lockstep sizes the profile section records (the first with the tick anatomy)."""
+
+
+def _profiled_at(ctx: Context, n: int, seconds: float, seed: int) -> ProfiledAt:
+    """py-spy --gil on the world, the lowest-id agent and the launcher of an N-robot run and
+    of the bare baseline's, each run stopped after."""
     # 300 s: long enough never to end first (the run is stopped)
-    bc = write_config(ctx.work / "prof_n3.toml", 3, spacing=200, duration=300.0, seed=seed)
+    bc = write_config(ctx.work / f"prof_n{n}.toml", n, spacing=200, duration=300.0, seed=seed)
     prof = {}
     for name, side in (("runtime", UP), ("baseline", BASELINE)):
-        r = prof[name] = ctx.run(bc, side, f"prof_{name}", timeout=seconds + 60, cpu=False,
+        label = name if n == PROFILE_SIZES[0] else f"{name}_n{n}"
+        r = prof[name] = ctx.run(bc, side, f"prof_{label}", timeout=seconds + 60, cpu=False,
                                  profile=(PROFILE_FROM_TICK / bc.plan.steps,
-                                          PySpyProfiler(seconds, ctx.results, name)))
+                                          PySpyProfiler(seconds, ctx.results, label)))
         if r.profile is not None:
             per_tick(r.profile, r.clock.ticks_per_s)
+    return ProfiledAt(n=n, runtime=prof["runtime"].profile, baseline=prof["baseline"].profile,
+                      runtime_ticks_per_s_while_profiled=prof["runtime"].clock.ticks_per_s,
+                      baseline_ticks_per_s_while_profiled=prof["baseline"].clock.ticks_per_s)
+
+
+def profile_section(ctx: Context, seconds: float, seed: int,
+                    anatomy_duration: float = 3.0) -> ProfileResult:
+    """py-spy --gil on the world, agent 1 and the launcher of lockstep runs at each of
+    :data:`PROFILE_SIZES` beside the bare baseline's; and the tick anatomy of N = 3 runs,
+    heard whole."""
+    first, *more = (_profiled_at(ctx, n, seconds, seed) for n in PROFILE_SIZES)
     out = ProfileResult(
         method=f"py-spy record --nonblocking --gil -r 250, {seconds:g} s, world + agent 1 + "
                f"launcher at once, from tick ~{PROFILE_FROM_TICK}; "
                "busy = samples holding the GIL / (s x rate)",
-        runtime=prof["runtime"].profile, baseline=prof["baseline"].profile,
-        runtime_ticks_per_s_while_profiled=prof["runtime"].clock.ticks_per_s,
-        baseline_ticks_per_s_while_profiled=prof["baseline"].clock.ticks_per_s)
+        runtime=first.runtime, baseline=first.baseline,
+        runtime_ticks_per_s_while_profiled=first.runtime_ticks_per_s_while_profiled,
+        baseline_ticks_per_s_while_profiled=first.baseline_ticks_per_s_while_profiled,
+        more_sizes=more)
     # the tick anatomy: an observer that hears every message of the tick
     topics = (Topic.STATE, Topic.POSE, Topic.CMD)
     bc = write_config(ctx.work / "anat_n3.toml", 3, spacing=200, duration=anatomy_duration,
