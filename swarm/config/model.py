@@ -2,15 +2,13 @@
 
 Units are whatever the config file uses consistently; the paper configs use centimetres and
 seconds (k_g multiplies a gradient in 1/cm). Every problem is reported with the dotted path of
-the field it concerns, one line each, by :func:`load_config` raising :class:`ConfigError`.
+the field it concerns, one line each, by :func:`load_config` raising :class:`ConfigError`:
+the single fields' (:mod:`swarm.config.problems`), the relations between them
+(:mod:`swarm.config.checks`).
 """
 
 from __future__ import annotations
 
-import copy
-import itertools
-import math
-import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from enum import StrEnum
@@ -26,25 +24,18 @@ from pydantic import (
     model_serializer,
 )
 
-from swarm.config.controller import ControllerConfig, controller_problems, run_digest
-from swarm.config.faults import FaultConfig, FaultKind, fault_problems
-from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig, obstacle_problems
+from swarm.config.basics import MAX_ID, MAX_TICKS, ConfigError, Mode, metres_per_unit
+from swarm.config.checks import config_warnings, physics_problems
+from swarm.config.controller import ControllerConfig, run_digest
+from swarm.config.faults import FaultConfig, FaultKind
+from swarm.config.files import MAX_CONFIG_BYTES, bytes_of, text_of
+from swarm.config.obstacles import AvoidanceConfig, ObstacleConfig
 from swarm.config.overrides import Override, OverrideError, apply_overrides, file_digest
-from swarm.config.paths import (
-    Lemniscate,
-    Segment,
-    Steer,
-    Waypoints,
-    default_turn_rate,
-    path_problems,
-    plan_of,
-    top_speed,
-)
-from swarm.config.problems import describe
-from swarm.config.realism import NetKind, RealismConfig, realism_problems
-from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config, ros2_problems
-from swarm.config.safety import SafetyConfig, safety_problems, start_margins
-from swarm.config.spacing import starts_within
+from swarm.config.paths import Lemniscate, Segment, Steer, Waypoints
+from swarm.config.problems import about, describe, stand_in
+from swarm.config.realism import NetKind, RealismConfig
+from swarm.config.ros2 import PlantConfig, PlantKind, Ros2Config
+from swarm.config.safety import SafetyConfig
 from swarm.wire.keys import route_of
 from swarm.wire.messages import LIMIT
 
@@ -65,29 +56,6 @@ __all__ = [
     "read_config",
 ]
 
-_METRES = {"m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
-           "cm": 0.01, "centimetre": 0.01, "centimeter": 0.01, "centimetres": 0.01,
-           "centimeters": 0.01, "mm": 0.001, "millimetre": 0.001, "millimeter": 0.001,
-           "millimetres": 0.001, "millimeters": 0.001, "um": 1e-6, "µm": 1e-6, "km": 1000.0,
-           "dm": 0.1, "in": 0.0254, "inch": 0.0254, "inches": 0.0254, "ft": 0.3048,
-           "foot": 0.3048, "feet": 0.3048}
-
-
-def metres_per_unit(unit: str) -> float | None:
-    """How many metres one ``unit`` is (``cm`` → 0.01); None for a unit it does not know."""
-    return _METRES.get(unit.strip().lower())
-
-
-MAX_TICKS = 10_000_000
-"""The most ticks a run may have (run.duration / run.dt): a day at dt = 0.01 s, 1.2 GB of
-trajectory for three robots, hours of a lockstep run. A config beyond it is a typo."""
-MAX_ID = 2**31 - 1
-"""The largest robot or leader id: an int32, so every id fits the wire (msgspec's int64),
-the trajectory's arrays and a JSON number in a browser (2^53) with room to spare."""
-MAX_CONFIG_BYTES = 16 << 20
-"""A config is text of a few kB (100,000 robots from ``swarm gen`` take 7 MB): a larger file
-is not one, and is not read further (``swarm check /dev/zero`` stops at once)."""
-
 # Strict: a TOML string ("0.01") or boolean (true) where a number belongs is an error, not
 # silently converted; integers are still accepted for floats. Every number stays within
 # the wire's range (swarm.wire.messages.LIMIT), so no config value is one a message refuses.
@@ -95,22 +63,6 @@ Positive = Annotated[float, Field(gt=0, le=LIMIT, allow_inf_nan=False, strict=Tr
 Finite = Annotated[float, Field(ge=-LIMIT, le=LIMIT, allow_inf_nan=False, strict=True)]
 Pose = tuple[Finite, Finite, Finite]
 Id = Annotated[int, Field(ge=0, le=MAX_ID, strict=True)]
-
-# Two leaders' offset must equal r_d (§6.2); a relative tolerance absorbs decimal rounding.
-_OFFSET_RTOL = 1e-6
-
-
-class ConfigError(Exception):
-    """A config that cannot be run; ``problems`` holds one line per problem."""
-
-    def __init__(self, problems: list[str]) -> None:
-        super().__init__("\n".join(problems))
-        self.problems = problems
-
-
-class Mode(StrEnum):
-    LOCKSTEP = "lockstep"
-    REALTIME = "realtime"
 
 
 class _Model(BaseModel):
@@ -359,138 +311,6 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _physics_problems(cfg: Config) -> list[str]:
-    """Checks no single field can make: the relations §6 and Definition 1 require."""
-    problems: list[str] = []
-    if metres_per_unit(cfg.run.length_unit) is None:
-        problems.append(f"run.length_unit: {cfg.run.length_unit!r} is not a length unit the "
-                        "log can put Foxglove's 3D channels in metres from (one of m, cm, mm, "
-                        "um, dm, km, in, ft, or their names)")
-    if cfg.run.dt > cfg.run.duration:
-        problems.append(f"run.dt: {cfg.run.dt:g} is longer than run.duration "
-                        f"({cfg.run.duration:g}): the run would have no tick")
-    ticks = cfg.run.duration / cfg.run.dt
-    if ticks > MAX_TICKS:
-        problems.append(f"run.duration / run.dt: {cfg.run.duration:g} / {cfg.run.dt:g} = "
-                        f"{ticks:.3g} ticks, more than a run may have ({MAX_TICKS:,})")
-    else:
-        problems += _reach_problems(cfg)
-    pot = cfg.potential
-    if not pot.c < pot.r_d:
-        problems.append(f"potential.c: must be < r_d (c = {pot.c}, r_d = {pot.r_d})")
-    if not pot.r_d < pot.R_s:
-        problems.append(f"potential.r_d: must be < R_s (r_d = {pot.r_d}, R_s = {pot.R_s})")
-
-    ids = [r.id for r in cfg.robots]
-    for rid in sorted({i for i in ids if ids.count(i) > 1}):
-        problems.append(f"robots: id {rid} is used {ids.count(rid)} times")
-    lids = [lv.id for lv in cfg.leaders]
-    for lid in sorted({i for i in lids if lids.count(i) > 1}):
-        problems.append(f"leaders: id {lid} is used {lids.count(lid)} times")
-
-    followers: dict[int, int] = {}
-    for k, lv in enumerate(cfg.leaders):
-        if lv.follower not in ids:
-            problems.append(f"leaders[{k}].follower: robot {lv.follower} does not exist")
-        elif lv.follower in followers:
-            problems.append(
-                f"leaders[{k}].follower: robot {lv.follower} already follows leader "
-                f"{followers[lv.follower]}"
-            )
-        else:
-            followers[lv.follower] = lv.id
-        problems += path_problems(
-            f"leaders[{k}]", lv.start, lv.u, lv.omega, lv.segments, lv.waypoints, lv.lemniscate,
-            lv.steer, r=cfg.robot.wheel_radius, axle=cfg.robot.axle_length,
-            limit=cfg.robot.max_wheel_speed, dt=cfg.run.dt, duration=cfg.run.duration,
-            realtime=cfg.run.mode is Mode.REALTIME)
-
-    problems += fault_problems(cfg.faults, set(cfg.robot_ids), cfg.run.duration)
-    problems += [] if cfg.controller is None else controller_problems(cfg.controller)
-    problems += realism_problems(cfg.realism, lockstep=cfg.run.mode is Mode.LOCKSTEP,
-                                 sim_plant=bool(cfg.robot_ids_on(PlantKind.SIM)), dt=cfg.run.dt,
-                                 duration=cfg.run.duration)
-    real = cfg.robot_ids_on(PlantKind.ROS2)
-    source = "plant.kind" if cfg.plant.kind is PlantKind.ROS2 else next(
-        (f"robots[{k}].plant" for k, rc in enumerate(cfg.robots) if rc.plant is PlantKind.ROS2),
-        "")
-    problems += ros2_problems(cfg.ros2, source=source, realtime=cfg.run.mode is Mode.REALTIME,
-                              time_scale=cfg.realtime.time_scale, robot_ids=real)
-    sf = cfg.safety
-    problems += safety_problems(
-        sf, r_d=pot.r_d, R_s=pot.R_s, axle_length=cfg.robot.axle_length,
-        v_max=cfg.robot.max_speed, ids=ids, real_robots=real, require=cfg.ros2.require_safety,
-        period=cfg.run.dt if cfg.run.mode is Mode.LOCKSTEP else max(
-            cfg.run.dt, 1 / cfg.realtime.control_rate),
-        close_starts=starts_within([r.start[:2] for r in cfg.robots], sf.radius)
-        if sf is not None and sf.radius > 0 else [])
-    problems += start_margins(sf, cfg.robot.axle_length, [
-        (f"robots[{k}]", r.start) for k, r in enumerate(cfg.robots)], cfg.obstacles)
-    problems += obstacle_problems(
-        cfg.obstacles, cfg.avoidance,
-        [(f"robots[{k}]", (r.start[0], r.start[1])) for k, r in enumerate(cfg.robots)]
-        + [(f"leaders[{k}]", (lv.start[0], lv.start[1])) for k, lv in enumerate(cfg.leaders)],
-        pot.r_d, pot.R_s)
-    if not pot.c < pot.r_d:
-        return problems  # the distance checks below need a valid barrier
-    for a, b, d in starts_within([r.start[:2] for r in cfg.robots], pot.c):
-        problems.append(
-            f"robots[{a}].start, robots[{b}].start: robots {ids[a]} and {ids[b]} start "
-            f"{d:g} apart, not farther than c = {pot.c:g} (infinite barrier)"
-        )
-
-    return problems
-
-
-def config_warnings(cfg: Config) -> list[str]:
-    """What a valid config does that the paper does not guarantee, one line each (``swarm
-    check`` prints them): §6.2 keeps the formation's orientation with two leaders exactly r_d
-    apart on equal paths; other leaders (two groups each behind its own, different paths) run,
-    without that guarantee."""
-    lines = []
-    r_d = cfg.potential.r_d
-    for (ka, la), (kb, lb) in itertools.combinations(enumerate(cfg.leaders), 2):
-        if _path_of(la, cfg) != _path_of(lb, cfg):
-            lines.append(f"leaders[{kb}]: its path differs from leaders[{ka}]'s: §6.2's "
-                         "orientation guarantee needs equal velocities")
-        off = math.dist(la.start[:2], lb.start[:2])
-        if not math.isclose(off, r_d, rel_tol=_OFFSET_RTOL):
-            lines.append(f"leaders[{ka}].start, leaders[{kb}].start: leaders {la.id} and {lb.id} "
-                         f"are {off:g} apart: §6.2's orientation guarantee needs "
-                         f"||r_lvij|| = r_d = {r_d:g}")
-    return lines
-
-
-def _path_of(lv: LeaderConfig, cfg: Config) -> tuple[Any, ...]:
-    """What makes two leaders' velocities equal at every tick: their pieces (a waypoint
-    plan's depend on the start), or their lemniscate and start heading."""
-    if lv.steer is not None:
-        return lv.steer, None
-    if lv.lemniscate is not None:
-        return lv.lemniscate, lv.start[2]
-    m = cfg.robot
-    return plan_of(lv.start, lv.u, lv.omega, lv.segments, lv.waypoints,
-                   default_turn_rate(m.wheel_radius, m.max_wheel_speed, m.axle_length)), None
-
-
-def _reach_problems(cfg: Config) -> list[str]:
-    """Every robot and leader stays within the wire's range (±LIMIT) for the whole run, at
-    its top speed: a pose the wire refuses would silently take the robot out of the run."""
-    problems = []
-    movers = [(f"robots[{k}]", r.start, cfg.robot.max_speed) for k, r in enumerate(cfg.robots)]
-    movers += [(f"leaders[{k}]", lv.start, top_speed(lv.u, lv.segments, lv.waypoints,
-                                                     lv.lemniscate, lv.steer, cfg.robot.max_speed))
-               for k, lv in enumerate(cfg.leaders)]
-    for where, (x, y, _), speed in movers:
-        reach = max(abs(x), abs(y)) + speed * cfg.run.duration
-        if reach > LIMIT:
-            problems.append(
-                f"{where}.start: starting at ({x:g}, {y:g}) at up to {speed:g} per s for "
-                f"{cfg.run.duration:g} s, it can reach {reach:.3g}, beyond ±{LIMIT:g}, the "
-                "wire's range")
-    return problems
-
-
 def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
     """Validate a parsed TOML document; raise ConfigError listing every problem: those of
     single fields, and the relations between the fields that are valid (a negative k1 does
@@ -501,12 +321,12 @@ def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
         cfg = Config.model_validate(data)
     except ValidationError as err:
         lines = describe(err, Config)
-        stand_in = _stand_in(data, err)
-        if stand_in is not None:
-            cfg, replaced = stand_in
-            lines += [line for line in _physics_problems(cfg) if not _about(line, replaced)]
+        standing = stand_in(Config, data, err)
+        if standing is not None:
+            cfg, replaced = standing
+            lines += [line for line in physics_problems(cfg) if not about(line, replaced)]
         raise ConfigError(lines) from None
-    problems = _physics_problems(cfg)
+    problems = physics_problems(cfg)
     if problems:
         raise ConfigError(problems)
     if base is None or cfg.controller is None:
@@ -516,106 +336,6 @@ def parse_config(data: dict[str, Any], base: Path | None = None) -> Config:
         return BaseModel.model_copy(cfg, update={"controller": cfg.controller.located(base)})
     except ValueError as err:
         raise ConfigError([str(err)]) from None
-
-
-_STAND_INS: dict[str, Any] = {"missing": 1.0, "tuple_type": [0.0, 0.0, 0.0],
-                              "too_short": [0.0, 0.0, 0.0], "too_long": [0.0, 0.0, 0.0],
-                              "int_type": 1, "int_parsing": 1, "string_type": "x",
-                              "bool_type": False, "list_type": [], "dict_type": {},
-                              "model_type": {}}
-"""What stands in for a value pydantic refused, by the kind of refusal (else 1.0: most fields
-are positive numbers). Only so that the other fields' relations can be checked."""
-
-
-def _stand_in(data: dict[str, Any], err: ValidationError) -> tuple[Config, list[str]] | None:
-    """The document with every refused value replaced by one that passes (an unknown key
-    removed), validated, and the replaced fields' dotted paths; None if no such stand-in is
-    found in a few rounds (a missing table takes one round per level)."""
-    doc = copy.deepcopy(data)
-    replaced: list[str] = []
-    for _ in range(5):
-        for e in err.errors():
-            loc, kind = tuple(e["loc"]), e["type"]
-            if kind.startswith("enum") and isinstance(e.get("ctx"), dict):
-                value: Any = str(e["ctx"].get("expected", "")).split("'")[1:2] or [None]
-                value = value[0]
-            else:
-                value = _STAND_INS.get(kind, 1.0)
-            if not _put(doc, loc, None if kind == "extra_forbidden" else value):
-                return None
-            replaced.append("".join(f"[{p}]" if isinstance(p, int) else f".{p}"
-                                    for p in loc).lstrip("."))
-        try:
-            return Config.model_validate(doc), replaced
-        except ValidationError as again:
-            err = again
-    return None
-
-
-def _put(doc: Any, loc: tuple[int | str, ...], value: Any) -> bool:
-    """Set (``value`` None: delete) ``loc`` in the document; False where it cannot."""
-    node = doc
-    for part, nxt in itertools.pairwise(loc):
-        if isinstance(node, dict):
-            node = node.setdefault(part, [] if isinstance(nxt, int) else {})
-        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
-            node = node[part]
-        else:
-            return False
-    last = loc[-1] if loc else None
-    if isinstance(node, dict) and isinstance(last, str):
-        if value is None:
-            node.pop(last, None)
-        else:
-            node[last] = value
-        return True
-    if isinstance(node, list) and isinstance(last, int) and value is not None:
-        if last == len(node):  # a missing entry at the end: a list too short
-            node.append(value)
-        elif last < len(node):
-            node[last] = value
-        else:
-            return False
-        return True
-    return False
-
-
-def _about(line: str, paths: Sequence[str]) -> bool:
-    """Whether a problem line concerns one of ``paths`` (a stand-in's field): named before
-    its colon, or its name in the text."""
-    head = line.partition(": ")[0].split(", ")
-    for path in paths:
-        if any(h == path or h.startswith((path + ".", path + "[")) or
-               path.startswith((h + ".", h + "[")) for h in head):
-            return True
-        leaf = path.rsplit(".", 1)[-1].split("[")[0]
-        if re.search(rf"(?<![\w.]){re.escape(leaf)}(?![\w])", line):
-            return True
-    return False
-
-
-def _bytes_of(p: Path) -> bytes:
-    """The file's bytes, read once, at most :data:`MAX_CONFIG_BYTES`; ConfigError (one
-    line) for anything else."""
-    try:
-        with p.open("rb") as f:
-            data = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as err:
-        raise ConfigError([f"{p}: cannot read ({err.strerror})"]) from None
-    if len(data) > MAX_CONFIG_BYTES:
-        raise ConfigError([f"{p}: not a config: more than {MAX_CONFIG_BYTES >> 20} MiB"])
-    return data
-
-
-def _text_of(p: Path, data: bytes) -> str:
-    """The config's text: UTF-8, with or without a byte-order mark; ConfigError (one line)
-    for anything else."""
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        utf16 = data[:2] in (b"\xff\xfe", b"\xfe\xff")
-        raise ConfigError([f"{p}: not UTF-8 text{' (UTF-16? save it as UTF-8)' if utf16 else ''}"
-                           f": byte {data[err.start]:#04x} at offset {err.start}"]) from None
 
 
 def load_config(path: str | Path) -> Config:
@@ -634,7 +354,7 @@ def read_config(path: str | Path, sha256: str | None = None,
     :func:`config_digest` (its bytes, the overrides, a controller's source) is another is
     refused, in one line: not the config that was checked."""
     p = Path(path)
-    data = _bytes_of(p)
+    data = bytes_of(p)
     try:
         cfg = _parsed(p, data, p.parent if base is None else base, overrides)
     except ConfigError:
@@ -648,7 +368,7 @@ def read_config(path: str | Path, sha256: str | None = None,
 
 
 def _parsed(p: Path, data: bytes, base: Path, overrides: Sequence[Override]) -> Config:
-    text = _text_of(p, data)
+    text = text_of(p, data)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

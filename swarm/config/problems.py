@@ -1,17 +1,25 @@
 """A config's validation errors as one line per problem, with "did you mean" for a misspelt
-key (pydantic reports it as an unknown key plus a missing one: here it is one line)."""
+key (pydantic reports it as an unknown key plus a missing one: here it is one line); and the
+stand-ins that let the relations between the valid fields be checked in the same pass
+(``stand_in``, ``about``), so ``swarm check`` reports every problem at once."""
 
 from __future__ import annotations
 
+import copy
 import difflib
+import itertools
+import re
 import typing
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
 from swarm.wire.messages import LIMIT
 
-__all__ = ["describe"]
+__all__ = ["about", "describe", "stand_in"]
+
+M = TypeVar("M", bound=BaseModel)
 
 
 def _model_in(tp: Any) -> type[BaseModel] | None:
@@ -67,3 +75,80 @@ def describe(err: ValidationError, root: type[BaseModel]) -> list[str]:
         else:
             lines.append(f"{loc or '(top level)'}: {e['msg']}")
     return lines
+
+
+_STAND_INS: dict[str, Any] = {"missing": 1.0, "tuple_type": [0.0, 0.0, 0.0],
+                              "too_short": [0.0, 0.0, 0.0], "too_long": [0.0, 0.0, 0.0],
+                              "int_type": 1, "int_parsing": 1, "string_type": "x",
+                              "bool_type": False, "list_type": [], "dict_type": {},
+                              "model_type": {}}
+"""What stands in for a value pydantic refused, by the kind of refusal (else 1.0: most fields
+are positive numbers). Only so that the other fields' relations can be checked."""
+
+
+def stand_in(root: type[M], data: dict[str, Any], err: ValidationError
+             ) -> tuple[M, list[str]] | None:
+    """The document with every refused value replaced by one that passes (an unknown key
+    removed), validated as ``root``, and the replaced fields' dotted paths; None if no such
+    stand-in is found in a few rounds (a missing table takes one round per level)."""
+    doc = copy.deepcopy(data)
+    replaced: list[str] = []
+    for _ in range(5):
+        for e in err.errors():
+            loc, kind = tuple(e["loc"]), e["type"]
+            if kind.startswith("enum") and isinstance(e.get("ctx"), dict):
+                value: Any = str(e["ctx"].get("expected", "")).split("'")[1:2] or [None]
+                value = value[0]
+            else:
+                value = _STAND_INS.get(kind, 1.0)
+            if not _put(doc, loc, None if kind == "extra_forbidden" else value):
+                return None
+            replaced.append("".join(f"[{p}]" if isinstance(p, int) else f".{p}"
+                                    for p in loc).lstrip("."))
+        try:
+            return root.model_validate(doc), replaced
+        except ValidationError as again:
+            err = again
+    return None
+
+
+def _put(doc: Any, loc: tuple[int | str, ...], value: Any) -> bool:
+    """Set (``value`` None: delete) ``loc`` in the document; False where it cannot."""
+    node = doc
+    for part, nxt in itertools.pairwise(loc):
+        if isinstance(node, dict):
+            node = node.setdefault(part, [] if isinstance(nxt, int) else {})
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            return False
+    last = loc[-1] if loc else None
+    if isinstance(node, dict) and isinstance(last, str):
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+        return True
+    if isinstance(node, list) and isinstance(last, int) and value is not None:
+        if last == len(node):  # a missing entry at the end: a list too short
+            node.append(value)
+        elif last < len(node):
+            node[last] = value
+        else:
+            return False
+        return True
+    return False
+
+
+def about(line: str, paths: Sequence[str]) -> bool:
+    """Whether a problem line concerns one of ``paths`` (a stand-in's field): named before
+    its colon, or its name in the text."""
+    head = line.partition(": ")[0].split(", ")
+    for path in paths:
+        if any(h == path or h.startswith((path + ".", path + "[")) or
+               path.startswith((h + ".", h + "[")) for h in head):
+            return True
+        leaf = path.rsplit(".", 1)[-1].split("[")[0]
+        if re.search(rf"(?<![\w.]){re.escape(leaf)}(?![\w])", line):
+            return True
+    return False
