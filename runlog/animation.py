@@ -26,7 +26,7 @@ from matplotlib.patches import Polygon
 from swarm.sim.neighbours import pairs_within
 from swarm.sim.trajectory import Trajectory
 
-from .figures import FigureError, robot_triangle, unit_factor
+from .drawing import FigureError, robot_triangle, unit_factor
 
 __all__ = ["FORMATS", "animate", "frame_samples"]
 

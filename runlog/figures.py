@@ -28,13 +28,12 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from swarm.analysis.metrics import BOND_FACTOR, orientation_error, tracking_errors
+from swarm.analysis.metrics import orientation_error, tracking_errors
 from swarm.analysis.potential import total_potential
-from swarm.config.model import metres_per_unit
 from swarm.config.obstacles import outline
-from swarm.sim.neighbours import pairs_within
 from swarm.sim.trajectory import Trajectory
 
+from .drawing import FigureError, bonded_pairs, robot_triangle, sample_at, unit_factor
 from .topics import CommandTiming
 
 __all__ = ["SIZES", "FigureError", "Runs", "all_figures", "bonded_pairs", "distance_figure",
@@ -60,26 +59,6 @@ _NARROW = 5.0
 
 Runs = Trajectory | Sequence[Trajectory]
 """One run, or several to overlay (the first is the reference: its config sets r_d, c, ...)."""
-
-
-class FigureError(ValueError):
-    """A figure that cannot be drawn as asked (an unknown unit, no such time); one line."""
-
-
-def unit_factor(traj: Trajectory, unit: str | None) -> float:
-    """How many ``unit`` one of the run's length unit is (cm → m: 0.01); 1 for None.
-
-    Raises FigureError for a unit :func:`swarm.config.model.metres_per_unit` does not know."""
-    if unit is None:
-        return 1.0
-    to, have = metres_per_unit(unit), metres_per_unit(traj.config.run.length_unit)
-    if to is None:
-        raise FigureError(f"unit {unit!r}: not a length unit (one of m, cm, mm, um, dm, km, in, "
-                          "ft, or their names)")
-    if have is None:
-        raise FigureError(f"the run's length unit {traj.config.run.length_unit!r} is unknown, "
-                          "so it cannot be converted")
-    return have / to
 
 
 def _runs(runs: Runs) -> list[Trajectory]:
@@ -189,32 +168,6 @@ def _colors(n: int) -> list[str]:
 
     cycle = rcParams["axes.prop_cycle"].by_key()["color"]
     return [cycle[i % len(cycle)] for i in range(n)]
-
-
-def robot_triangle(x: float, y: float, theta: float, size: float) -> np.ndarray:
-    """The corners of a robot's triangle: its apex ``size`` ahead along its heading R(θ) =
-    [−sin θ, cos θ] of eq. (1) (θ = 0 along +y), its base behind, 0.8 ``size`` wide."""
-    hx, hy = -np.sin(theta), np.cos(theta)
-    nx, ny = hy, -hx  # R_n of eq. (18): the heading turned −90°
-    bx, by = x - 0.5 * size * hx, y - 0.5 * size * hy
-    w = 0.4 * size
-    return np.array([[x + size * hx, y + size * hy], [bx + w * nx, by + w * ny],
-                     [bx - w * nx, by - w * ny]])
-
-
-def sample_at(traj: Trajectory, t: float) -> int:
-    """The sample nearest to time ``t``; FigureError outside the run."""
-    if not traj.t[0] - 1e-9 <= t <= traj.t[-1] + 1e-9:
-        raise FigureError(f"snapshot at t = {t:g} s: outside the run ({traj.t[0]:g} to "
-                          f"{traj.t[-1]:g} s)")
-    return int(np.argmin(np.abs(traj.t - t)))
-
-
-def bonded_pairs(traj: Trajectory, k: int = -1) -> list[tuple[int, int]]:
-    """The bonded pairs (columns) at sample ``k``: closer than BOND_FACTOR r_d, as the summary
-    counts them."""
-    a, b = pairs_within(traj.poses[k, :, :2], BOND_FACTOR * traj.config.potential.r_d)
-    return list(zip(a.tolist(), b.tolist(), strict=True))
 
 
 def _snapshot(ax: Axes, traj: Trajectory, k: int, f: float, size: float,

@@ -20,16 +20,11 @@ from __future__ import annotations
 
 import contextlib
 import os
-import struct
 import zlib
-from collections import Counter
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
-import zstandard
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import (
     Attachment,
@@ -48,16 +43,14 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 import swarm
-from swarm.wire.codec import MESSAGE_ENCODING, SCHEMA_ENCODING, decode_any
+from swarm.wire.codec import MESSAGE_ENCODING, SCHEMA_ENCODING
+
+from .readout import READ_ERRORS, Damage, LogError, LogMessage, LogReadout
 
 __all__ = ["RUN_LOG", "Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "log_file",
            "read_log", "read_metadata"]
 
 LIBRARY = f"swarm-recorder/{swarm.__version__}"
-
-
-class LogError(Exception):
-    """A log that cannot be written or read; the message is one line for the user."""
 
 
 def _why(err: OSError) -> str:
@@ -163,115 +156,6 @@ class LogWriter:
                 self._file.unlink()
 
 
-@dataclass(frozen=True)
-class LogMessage:
-    topic: str
-    schema_name: str
-    log_time: int
-    publish_time: int
-    sequence: int
-    data: bytes
-
-    def json(self) -> Any:
-        """The message as plain values (:func:`swarm.wire.codec.decode_any`)."""
-        return decode_any(self.data)
-
-
-@dataclass
-class Damage:
-    """One damaged part of a log, skipped by the reader."""
-
-    what: str
-    """What was wrong, e.g. "damaged chunk (...)", "message on unknown channel 13824"."""
-    offset: int
-    """Where in the file (bytes)."""
-    messages: int = 0
-    """How many messages it held (from the chunk's message index), where known."""
-    channels: dict[str, int] = field(default_factory=dict)
-    """Topic -> messages lost, where the index names them."""
-    start_time: int | None = None
-    end_time: int | None = None
-    """The log times (ns) of the messages lost, where known."""
-    repeated: int = 0
-    """Messages skipped as copies of messages read before (a repeated chunk): not lost."""
-
-    def describe(self) -> str:
-        span = ("" if self.start_time is None or self.end_time is None
-                else f", log time {self.start_time / 1e9:.3f} to {self.end_time / 1e9:.3f} s")
-        lost = f": {self.messages:,} messages lost" if self.messages else ""
-        if self.repeated:
-            lost = f": {self.repeated:,} messages repeated, read once"
-        chans = ("" if not self.channels else " (" + ", ".join(
-            f"{t} {n:,}" for t, n in sorted(self.channels.items())) + ")")
-        return f"{self.what} at byte {self.offset:,}{lost}{span}{chans}"
-
-
-@dataclass
-class LogReadout:
-    """What a (possibly unfinished) log holds, read from its start."""
-
-    path: Path
-    size: int
-    library: str = ""
-    schemas: dict[int, Schema] = field(default_factory=dict)
-    channels: dict[int, Channel] = field(default_factory=dict)
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    attachments: list[Attachment] = field(default_factory=list)
-    counts: Counter[str] = field(default_factory=Counter)
-    messages: list[LogMessage] = field(default_factory=list)
-    """The messages of the topics asked for, in file order."""
-    first_time: int | None = None
-    last_time: int | None = None
-    data_end: bool = False
-    footer: bool = False
-    """The footer was read: the writer finished the file."""
-    summary: bool = False
-    """A summary section (schemas, channels, statistics, indexes) was read before the footer."""
-    damage: list[Damage] = field(default_factory=list)
-    """What the reader found damaged and skipped, in file order."""
-    truncated: str | None = None
-    """Why reading stopped before a footer (a writer killed mid-run), else None."""
-    readable_bytes: int = 0
-    """Bytes up to the end of the last complete record."""
-
-    @property
-    def finished(self) -> bool:
-        """Finished by its writer and undamaged: nothing of it was lost."""
-        return self.footer and not self.damage
-
-    @property
-    def message_count(self) -> int:
-        return sum(self.counts.values())
-
-    @property
-    def lost_messages(self) -> int:
-        """Messages known to be in damaged parts."""
-        return sum(d.messages for d in self.damage)
-
-    def require_undamaged(self) -> None:
-        """Raise the one-line :class:`LogError` of a damaged log (a truncated tail is not
-        damage: what is before it is whole)."""
-        if self.damage:
-            more = f" (and {len(self.damage) - 1} more)" if len(self.damage) > 1 else ""
-            raise LogError(f"{self.path}: damaged: {self.damage[0].describe()}{more}; "
-                           "`swarm log recover` salvages the rest into a new file")
-
-    def topic_schema(self) -> dict[str, str]:
-        out = {}
-        for ch in self.channels.values():
-            sch = self.schemas.get(ch.schema_id)
-            out[ch.topic] = sch.name if sch is not None else ""
-        return out
-
-    def attachment(self, name: str) -> bytes | None:
-        return next((a.data for a in self.attachments if a.name == name), None)
-
-
-# What a truncated tail or a damaged record can raise while the streaming reader decodes it
-# (the library's CRCValidationError is a ValueError).
-_TAIL_ERRORS = (McapError, struct.error, EOFError, ValueError, zstandard.ZstdError)
-
-
 def _reason(err: Exception) -> str:
     return f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
 
@@ -280,7 +164,7 @@ def _messages_in(chunk: Chunk) -> int:
     """How many messages a (repeated) chunk holds; 0 if it does not decode."""
     try:
         return sum(isinstance(r, Message) for r in breakup_chunk(chunk, validate_crc=True))
-    except _TAIL_ERRORS:
+    except READ_ERRORS:
         return 0
 
 
@@ -390,7 +274,7 @@ def read_log(
                         continue
                     try:
                         inner = breakup_chunk(rec, validate_crc=True)
-                    except _TAIL_ERRORS as err:
+                    except READ_ERRORS as err:
                         bad_chunk = Damage(f"damaged chunk ({_reason(err)})", at,
                                            start_time=rec.message_start_time,
                                            end_time=rec.message_end_time)
@@ -430,7 +314,7 @@ def read_log(
                     elif rec.summary_crc and rec.summary_start and rec.summary_crc != _crc(
                             stream, rec.summary_start, at + 1 + 8 + 8 + 8):
                         out.damage.append(Damage("summary CRC mismatch", rec.summary_start))
-        except _TAIL_ERRORS as err:
+        except READ_ERRORS as err:
             if out.readable_bytes == 0 and not out.library:
                 raise LogError(f"{p}: not an MCAP file ({err})") from None
             out.truncated = _reason(err)
@@ -455,6 +339,6 @@ def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
             for rec in make_reader(f).iter_metadata():
                 if rec.name == name:
                     return dict(rec.metadata)
-    except (OSError, LogError, *_TAIL_ERRORS):
+    except (OSError, LogError, *READ_ERRORS):
         return None
     return None

@@ -45,19 +45,12 @@ of the log's messages is held); a tick is written once its states are complete (
 from __future__ import annotations
 
 import math
-import os
 import shutil
-import struct
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import zstandard
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
-from mcap.writer import MCAP0_MAGIC
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
@@ -87,10 +80,11 @@ from swarm.wire.messages import (
 )
 
 from ..derive import TICK_LAG, metres_per_unit
-from ..logfile import LogError, LogReadout, log_file
-from ..readback import config_of
+from ..logfile import LogError, log_file
+from ..readout import READ_ERRORS
 from ..recording import CDR, ROS2MSG
 from . import messages as ros
+from .source import log_messages, log_summary
 
 __all__ = ["MARKER_RATE", "Export", "export"]
 
@@ -360,49 +354,6 @@ class _Exporter:
             ns, level, "swarm summary", text.splitlines()[0], "", values))
 
 
-_READ_ERRORS = (McapError, struct.error, EOFError, ValueError, zstandard.ZstdError)
-"""What the mcap library raises on a file that is not a whole MCAP (its CRC check's error is
-a ValueError)."""
-
-
-def _unfinished(src: Path) -> LogError:
-    return LogError(f"{src}: not finished (no summary and footer: its recorder did not end "
-                    "it); `swarm log recover` writes a finished copy to export")
-
-
-def _summary(src: Path) -> tuple[Config, LogReadout, int, frozenset[str]]:
-    """The log's config, metadata and attachments, and its message count, from its summary
-    (a finished log's index: nothing of its messages is read)."""
-    try:
-        with open(src, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None or summary.statistics is None:
-                raise _unfinished(src)
-            head = LogReadout(path=src, size=os.fstat(f.fileno()).st_size,
-                              attachments=list(reader.iter_attachments()),
-                              metadata={m.name: dict(m.metadata)
-                                        for m in reader.iter_metadata()})
-    except OSError as err:
-        raise LogError(f"{src}: cannot read ({err.strerror})") from None
-    except _READ_ERRORS as err:
-        with open(src, "rb") as f:
-            if f.read(len(MCAP0_MAGIC)) != MCAP0_MAGIC:
-                raise LogError(f"{src}: not an MCAP file ({err})") from None
-        raise _unfinished(src) from None
-    verbatim = frozenset(ch.topic for ch in summary.channels.values()
-                         if ch.message_encoding == CDR and ch.schema_id in summary.schemas
-                         and summary.schemas[ch.schema_id].encoding == ROS2MSG)
-    return config_of(head), head, summary.statistics.message_count, verbatim
-
-
-def _messages(src: Path) -> Iterator[tuple[Any, Any, Any]]:
-    """(schema, channel, message) in file order, one chunk in memory at a time, every
-    chunk's CRC checked."""
-    with open(src, "rb") as f:
-        yield from NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False)
-
-
 def export(log_path: str | Path, out: str | Path, *, metres: float | None = None,
            progress: bool = False) -> Export:
     """Write the finished log at ``log_path`` as the rosbag2 directory ``out`` (new), in
@@ -415,7 +366,7 @@ def export(log_path: str | Path, out: str | Path, *, metres: float | None = None
     src, dst = log_file(log_path), Path(out)
     if dst.exists():
         raise LogError(f"{dst}: exists already (the bag is written into a new directory)")
-    cfg, head, total, verbatim = _summary(src)
+    cfg, head, total, verbatim = log_summary(src)
     scale = scale_of(cfg, metres)
     writer = Writer(dst, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
@@ -440,7 +391,7 @@ def export(log_path: str | Path, out: str | Path, *, metres: float | None = None
     try:
         with tqdm(total=total, desc="export", unit="msg", disable=not progress, leave=False,
                   mininterval=0.5) as bar:
-            for schema, channel, m in _messages(src):
+            for schema, channel, m in log_messages(src):
                 n += 1
                 if n % 4096 == 0:
                     bar.update(4096)
@@ -453,7 +404,7 @@ def export(log_path: str | Path, out: str | Path, *, metres: float | None = None
     except BaseException as err:
         writer.abort()
         shutil.rmtree(dst, ignore_errors=True)
-        if isinstance(err, _READ_ERRORS):
+        if isinstance(err, READ_ERRORS):
             raise LogError(f"{src}: damaged after {n:,} messages ({err}); `swarm log "
                            "recover` salvages the rest") from None
         if isinstance(err, OSError):
