@@ -12,6 +12,7 @@ import sys
 from dataclasses import dataclass
 
 from runlog.logfile import LogError, read_metadata
+from runlog.metadata import TIMING
 from swarm.analysis.metrics import format_summary, summarize
 from swarm.analysis.timing import format_timing, late_warning
 from swarm.config.model import Mode
@@ -88,7 +89,7 @@ def _driven(detail: str) -> str:
 def _timing(plan: RunPlan) -> None:
     """A realtime run's control timing, from the recorder's ``swarm.timing``, and a warning
     when more commands than ``[realtime] late_warning`` came later than one period."""
-    timing = read_metadata(plan.log_path, "swarm.timing")
+    timing = read_metadata(plan.log_path, TIMING)
     if not timing:
         return
     for line in format_timing(timing):

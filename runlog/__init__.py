@@ -6,9 +6,9 @@ use it. Modules: :mod:`~runlog.topics` (what each channel holds), :mod:`~runlog.
 (Foxglove well-known schemas), :mod:`~runlog.derive` (per-tick derived channels, pure),
 :mod:`~runlog.recording` (samples -> file, no Zenoh), :mod:`~runlog.logfile` (MCAP writing
 and tolerant reading), :mod:`~runlog.readback` (a log back into Config and Trajectory),
+:mod:`~runlog.metadata` (the log's metadata records: names and keys, once),
 :mod:`~runlog.verify`, :mod:`~runlog.replay`, :mod:`~runlog.plot`, :mod:`~runlog.layout`
-(the Foxglove layout), :mod:`~runlog.synthetic` (a run as the wire messages it makes),
-:mod:`~runlog.cli` (the ``swarm log`` and ``swarm replay`` commands).
+(the Foxglove layout), :mod:`~runlog.cli` (the ``swarm log`` and ``swarm replay`` commands).
 Heavy modules (matplotlib, Zenoh) are imported only by the commands that need them.
 """
 

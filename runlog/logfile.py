@@ -21,7 +21,7 @@ from __future__ import annotations
 import contextlib
 import os
 import zlib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import IO
 
@@ -45,6 +45,7 @@ from mcap.writer import CompressionType, Writer
 import swarm
 from swarm.wire.codec import MESSAGE_ENCODING, SCHEMA_ENCODING
 
+from .metadata import MetadataRecord
 from .readout import READ_ERRORS, Damage, LogError, LogMessage, LogReadout
 
 __all__ = ["RUN_LOG", "Damage", "LogError", "LogMessage", "LogReadout", "LogWriter", "log_file",
@@ -115,8 +116,9 @@ class LogWriter:
         except OSError as err:
             raise self._cannot_write(err) from None
 
-    def metadata(self, name: str, data: dict[str, str]) -> None:
-        self._guard(lambda: self._mcap.add_metadata(name, data))
+    def metadata(self, name: str, data: Mapping[str, str] | MetadataRecord) -> None:
+        """One metadata record (:mod:`runlog.metadata`: its name and keys): flat strings."""
+        self._guard(lambda: self._mcap.add_metadata(name, {k: str(v) for k, v in data.items()}))
 
     def attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
         self._guard(lambda: self._mcap.add_attachment(log_time, log_time, name, media_type, data))

@@ -16,6 +16,15 @@ from swarm.wire.messages import NO_PEER, Event, EventKind, MessageError
 
 from .layout import fits_shipped, shipped_layout_path
 from .logfile import LogError, LogReadout, LogWriter, read_log
+from .metadata import (
+    RECOVERY,
+    TIMING,
+    RecoveryRecord,
+    controller_in,
+    recording_end_in,
+    recording_in,
+    time_base_ns,
+)
 from .readback import config_of, logged_messages, overrides_in, trajectory_of
 from .realism import format_sensed, sensed_errors
 from .topics import is_wire, trajectory_topic
@@ -72,10 +81,10 @@ def _refused(text: str) -> list[str]:
 def describe(path: str | Path, *, show_config: bool = False) -> str:
     """The text ``swarm log info`` prints."""
     log = read_log(path, keep=lambda t: trajectory_topic(t) or t in _INCIDENT_TOPICS)
-    rec = log.metadata.get("swarm.recording", {})
-    end = log.metadata.get("swarm.recording.end")
+    rec = recording_in(log.metadata)
+    end = recording_end_in(log.metadata)
     wall = rec.get("log_time") == "wall_time_ns"
-    base = int(rec.get("log_time_base_ns", "0") or 0)
+    base = time_base_ns(log.metadata)
     lines = [f"file: {log.path} ({log.size:,} bytes, written by {log.library or 'unknown'})"]
     if log.finished:
         lines.append(("finished: yes (summary and footer present, every CRC checked)"
@@ -102,7 +111,7 @@ def describe(path: str | Path, *, show_config: bool = False) -> str:
         lines.append(f"time: {_seconds(log.first_time, wall, base)} to "
                      f"{_seconds(log.last_time, wall, base)}; duration "
                      f"{(log.last_time - log.first_time) / 1e9:.3f} s")
-    timing = log.metadata.get("swarm.timing")
+    timing = log.metadata.get(TIMING)
     if timing:
         lines += format_timing(timing)
     if end:
@@ -159,7 +168,7 @@ def _controller(log: LogReadout, cfg: Config) -> list[str]:
     said of each; one event per run of faults)."""
     if cfg.controller is None:
         return []
-    meta = log.metadata.get("swarm.controller", {})
+    meta = controller_in(log.metadata)
     lines = [f"controller: {cfg.controller.function} ({meta.get('path', '?')}, SHA-256 "
              f"{meta.get('sha256', '?')[:16]}...), params {meta.get('params', '{}')}"]
     events, _ = _events(log, (EventKind.CONTROLLER_FAULT,))
@@ -299,7 +308,7 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
             writer.metadata(name, data)
         for att in log.attachments:
             writer.attachment(att.name, att.media_type, att.data, att.log_time)
-        writer.metadata("swarm.recovery", {
+        recovery: RecoveryRecord = {
             "source": str(log.path),
             "source_bytes": str(log.size),
             "readable_bytes": str(log.readable_bytes),
@@ -309,7 +318,8 @@ def recover(src: str | Path, dst: str | Path) -> LogReadout:
             "damaged_parts": str(len(log.damage)),
             "messages_lost": str(log.lost_messages),
             "damage": "; ".join(d.describe() for d in log.damage),
-        })
+        }
+        writer.metadata(RECOVERY, recovery)
         schema_data = {s.name: s.data for s in log.schemas.values()}
         # each channel in its own encodings (a ROS 2 plant's kept messages are CDR, ros2msg)
         encodings = {ch.topic: {"encoding": ch.message_encoding, "schema_encoding":

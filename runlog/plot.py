@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from swarm.sim.trajectory import NotATrajectory, Trajectory
 
 from .logfile import RUN_LOG, LogError, LogReadout, read_log
+from .metadata import TIMING
 from .topics import TIMING_TOPIC, CommandTiming, trajectory_topic
 
 __all__ = ["FORMATS", "LoadedRun", "load_run", "write_figures"]
@@ -75,7 +76,7 @@ def _from_log(log: LogReadout) -> LoadedRun:
 
     log.require_undamaged()
     traj = trajectory_of(log, config_of(log))
-    timing = log.metadata.get("swarm.timing")
+    timing = log.metadata.get(TIMING)
     try:
         samples = [decode(CommandTiming, m.data, m.topic) for m in log.messages
                    if m.topic == TIMING_TOPIC]

@@ -22,7 +22,7 @@ from swarm.wire.keys import model_for
 from swarm.wire.messages import Message, MessageError
 
 from .logfile import LogError, LogMessage, LogReadout
-from .recording import OVERRIDES_METADATA
+from .metadata import OVERRIDES, controller_in
 
 __all__ = [
     "config_of",
@@ -48,12 +48,12 @@ def config_of(log: LogReadout) -> Config:
     except ConfigError as err:
         raise LogError(f"{log.path}: config.toml attachment: {err.problems[0]}") from None
     except OverrideError as err:
-        raise LogError(f"{log.path}: {OVERRIDES_METADATA}: {err}") from None
+        raise LogError(f"{log.path}: {OVERRIDES}: {err}") from None
 
 
 def overrides_in(log: LogReadout) -> list[str]:
     """The ``--set PATH=VALUE`` texts the run set on top of its config file, in order."""
-    record = log.metadata.get(OVERRIDES_METADATA, {})
+    record = log.metadata.get(OVERRIDES, {})
     return [record[k] for k in sorted(record, key=int)]
 
 
@@ -63,7 +63,7 @@ def controller_of(log: LogReadout, cfg: Config) -> Controller | None:
     or is not the one that ran (another SHA-256)."""
     if cfg.controller is None:
         return None
-    meta = log.metadata.get("swarm.controller", {})
+    meta = controller_in(log.metadata)
     c = cfg.controller
     where = f"{log.path}: controller {c.function}"
     if c.is_file:

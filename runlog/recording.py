@@ -27,6 +27,8 @@ import time
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
+from mcap.well_known import MessageEncoding, SchemaEncoding
+
 import swarm
 from swarm.config.model import Config, Mode
 from swarm.config.ros2 import PlantKind
@@ -37,19 +39,23 @@ from swarm.wire.messages import Message, MessageError, WheelCommand, WorldClock
 
 from .derive import METRIC_TOPICS, Deriver, Record
 from .logfile import LogWriter
+from .metadata import (
+    CONFIG,
+    CONTROLLER,
+    OVERRIDES,
+    PLANT,
+    RECORDING,
+    RECORDING_END,
+    TIMING,
+    ControllerRecord,
+    PlantRecord,
+    RecordingEndRecord,
+    RecordingRecord,
+)
 from .topics import Malformed, Membership
 
-__all__ = ["CDR", "FLUSH_INTERVAL", "OVERRIDES_METADATA", "ROS2MSG", "Liveliness", "Recording",
+__all__ = ["FLUSH_INTERVAL", "Liveliness", "Recording",
            "RosSample", "Sample", "decode_sample"]
-
-OVERRIDES_METADATA = "swarm.overrides"
-"""The metadata record of the ``--set PATH=VALUE`` texts set on top of the config attachment
-(keys ``0``, ``1``, ... in the order applied); absent when there were none."""
-
-CDR = "cdr"
-"""The message encoding of the ROS 2 messages a log keeps verbatim."""
-ROS2MSG = "ros2msg"
-"""Their schema encoding: the type's ROS 2 message definition."""
 
 FLUSH_INTERVAL = 0.5
 """Wall seconds between chunk flushes at most (the promise is: at least every second)."""
@@ -137,24 +143,24 @@ def config_metadata(cfg: Config) -> dict[str, str]:
     return out
 
 
-def plant_metadata(cfg: Config) -> dict[str, str]:
+def plant_metadata(cfg: Config) -> PlantRecord:
     """Which robots are real (driven over ROS 2) and which virtual (simulated by the world),
     as id lists in the codec's encoding."""
-    return {"real": encode(cfg.robot_ids_on(PlantKind.ROS2)).decode(),
-            "virtual": encode(cfg.robot_ids_on(PlantKind.SIM)).decode()}
+    return PlantRecord(real=encode(cfg.robot_ids_on(PlantKind.ROS2)).decode(),
+                       virtual=encode(cfg.robot_ids_on(PlantKind.SIM)).decode())
 
 
-def controller_metadata(cfg: Config) -> dict[str, str]:
+def controller_metadata(cfg: Config) -> ControllerRecord:
     """A user controller's name, source file, source SHA-256 and parameters (the codec's
     encoding), so ``swarm replay --verify`` can find it and know it is the same code; empty
     for the paper's law."""
     c = cfg.controller
     if c is None:
-        return {}
+        return ControllerRecord()
     src = c.source
-    return {"function": c.function, "path": str(src.path), "sha256": src.sha256,
-            "module": src.module, "params": encode(c.params).decode(),
-            "budget": repr(c.budget)}
+    return ControllerRecord(function=c.function, path=str(src.path), sha256=src.sha256,
+                            module=src.module, params=encode(c.params).decode(),
+                            budget=repr(c.budget))
 
 
 class Recording:
@@ -197,7 +203,7 @@ class Recording:
                        "ros2": 0}
         unit = cfg.run.length_unit
         metric = self.deriver.metric
-        writer.metadata("swarm.recording", {
+        record: RecordingRecord = {
             "run_id": run_id,
             "key_prefix": Keys(run_id).key(""),
             "mode": cfg.run.mode.value,
@@ -221,13 +227,14 @@ class Recording:
             "config_file": config_path,
             "endpoint": endpoint,
             "started_wall_ns": str(started),
-        })
-        writer.metadata("swarm.config", config_metadata(cfg))
-        writer.metadata("swarm.plant", plant_metadata(cfg))
+        }
+        writer.metadata(RECORDING, record)
+        writer.metadata(CONFIG, config_metadata(cfg))
+        writer.metadata(PLANT, plant_metadata(cfg))
         if cfg.controller is not None:
-            writer.metadata("swarm.controller", controller_metadata(cfg))
+            writer.metadata(CONTROLLER, controller_metadata(cfg))
         if overrides:  # the attachment is the file verbatim; these were set on top of it
-            writer.metadata(OVERRIDES_METADATA, {str(k): o for k, o in enumerate(overrides)})
+            writer.metadata(OVERRIDES, {str(k): o for k, o in enumerate(overrides)})
         writer.attachment("config.toml", "application/toml", config_text, started)
         writer.flush()
 
@@ -328,8 +335,8 @@ class Recording:
 
     def _ros(self, s: RosSample) -> None:
         self.counts["ros2"] += 1
-        cid = self.writer.channel(s.topic, s.ros_type, s.definition, encoding=CDR,
-                                  schema_encoding=ROS2MSG)
+        cid = self.writer.channel(s.topic, s.ros_type, s.definition, encoding=MessageEncoding.CDR,
+                                  schema_encoding=SchemaEncoding.ROS2)
         self.writer.write(cid, self._log_time(None, s.wall), s.payload,
                           s.wall if s.stamp is None else s.stamp)
 
@@ -357,14 +364,18 @@ class Recording:
         wall = time.time_ns()
         for rec in self.deriver.finish():
             self._write_record(rec, wall)
-        self.writer.metadata("swarm.recording.end", {
-            **{k: str(v) for k, v in self.counts.items()},
+        c = self.counts
+        end: RecordingEndRecord = {
+            "samples": str(c["samples"]), "malformed": str(c["malformed"]),
+            "unknown_key": str(c["unknown_key"]), "liveliness": str(c["liveliness"]),
+            "ros2": str(c["ros2"]),
             "late": str(self.deriver.late),
             "messages_written": str(self.writer.messages),
             "stopped_by": reason,
             "refused": encode(dict(sorted((refused or {}).items()))).decode(),
             "finished_wall_ns": str(wall),
-        })
+        }
+        self.writer.metadata(RECORDING_END, end)
         if self.deriver.timing is not None:
-            self.writer.metadata("swarm.timing", self.deriver.timing.metadata())
+            self.writer.metadata(TIMING, self.deriver.timing.metadata())
         self.writer.finish()

@@ -20,6 +20,7 @@ from bus.session import SessionError, free_port
 from swarm.wire.keys import Keys, new_run_id, parse
 
 from .logfile import LogError, read_log
+from .metadata import recording_in
 from .topics import is_wire
 
 __all__ = ["replay"]
@@ -47,7 +48,7 @@ def replay(
         print(f"error: {path}: no swarm wire messages to replay{others}: not a log `swarm "
               "recorder` wrote?", file=sys.stderr)
         return 1
-    rid = run_id or log.metadata.get("swarm.recording", {}).get("run_id") or new_run_id()
+    rid = run_id or recording_in(log.metadata).get("run_id") or new_run_id()
     keys = Keys(rid)
     if endpoint is None:
         endpoint, mode = f"tcp/127.0.0.1:{free_port()}", "router"

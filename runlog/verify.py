@@ -54,6 +54,7 @@ from swarm.wire.messages import (
 )
 
 from .logfile import LogMessage, LogReadout
+from .metadata import time_base_ns
 from .readback import controller_of
 
 __all__ = ["REFERENCE", "UNVERIFIABLE", "Divergence", "VerifyResult", "verify_log"]
@@ -189,7 +190,7 @@ def verify_log(log: LogReadout, cfg: Config) -> VerifyResult:
     recomputed with the paper's law or the run's controller, found from the log
     (:func:`runlog.readback.controller_of`: LogError if it cannot be)."""
     controller = controller_of(log, cfg)
-    base = int(log.metadata.get("swarm.recording", {}).get("log_time_base_ns", "0") or 0)
+    base = time_base_ns(log.metadata)
     by_tick: dict[int, _Inputs] = defaultdict(_Inputs)
     res = VerifyResult(controller=None if controller is None else controller.name)
     events: list[Event] = []

@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mcap.well_known import MessageEncoding, SchemaEncoding
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
@@ -81,8 +82,8 @@ from swarm.wire.messages import (
 
 from ..derive import TICK_LAG, metres_per_unit
 from ..logfile import LogError, log_file
+from ..metadata import recording_in
 from ..readout import READ_ERRORS
-from ..recording import CDR, ROS2MSG
 from . import messages as ros
 from .source import log_messages, log_summary
 
@@ -370,7 +371,7 @@ def export(log_path: str | Path, out: str | Path, *, metres: float | None = None
     scale = scale_of(cfg, metres)
     writer = Writer(dst, version=ROS2_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    rec = head.metadata.get("swarm.recording", {})
+    rec = recording_in(head.metadata)
     for key, value in {
         "swarm.config.toml": (head.attachment("config.toml") or b"").decode("utf-8"),
         "swarm.run_id": rec.get("run_id", ""),
@@ -419,7 +420,8 @@ _WANTED = frozenset({Kind.STATE, Kind.TRUTH, Kind.REF, Kind.CMD, Kind.EVENT})
 def _take(ex: _Exporter, bag: _Bag, schema: Any, channel: Any, m: Any) -> None:
     """One message of the log: a wire message of a kind the bag holds, or a ROS 2 message
     the recorder kept verbatim."""
-    if channel.message_encoding == CDR and schema is not None and schema.encoding == ROS2MSG:
+    if (channel.message_encoding == MessageEncoding.CDR and schema is not None
+            and schema.encoding == SchemaEncoding.ROS2):
         bag.raw(channel.topic, schema.name, ex.stamp(m.log_time, m.publish_time), m.data,
                 msgdef=schema.data.decode())
         return

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from mcap.reader import NonSeekingReader, make_reader
+from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import MCAP0_MAGIC
 
 from swarm.config.model import Config
@@ -17,7 +18,6 @@ from swarm.config.model import Config
 from ..logfile import LogError
 from ..readback import config_of
 from ..readout import READ_ERRORS, LogReadout
-from ..recording import CDR, ROS2MSG
 
 __all__ = ["log_messages", "log_summary"]
 
@@ -48,8 +48,9 @@ def log_summary(src: Path) -> tuple[Config, LogReadout, int, frozenset[str]]:
                 raise LogError(f"{src}: not an MCAP file ({err})") from None
         raise _unfinished(src) from None
     verbatim = frozenset(ch.topic for ch in summary.channels.values()
-                         if ch.message_encoding == CDR and ch.schema_id in summary.schemas
-                         and summary.schemas[ch.schema_id].encoding == ROS2MSG)
+                         if ch.message_encoding == MessageEncoding.CDR
+                         and ch.schema_id in summary.schemas
+                         and summary.schemas[ch.schema_id].encoding == SchemaEncoding.ROS2)
     return config_of(head), head, summary.statistics.message_count, verbatim
 
 

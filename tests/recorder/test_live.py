@@ -27,7 +27,6 @@ from websockets.sync.client import ClientConnection, connect
 
 from recorder.live import PROTOCOL, LiveFeed, LiveServer
 from runlog.recording import decode_sample
-from runlog.synthetic import runtime_messages
 from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from swarm.wire.codec import encode
@@ -40,6 +39,7 @@ from tests.runlog.viewer_harness import (
     count_pixels,
     shots_dir,
 )
+from tests.synthetic import runtime_messages
 
 from ..conftest import ROOT
 from .conftest import Scenario, publish, short_config, wait_for_token

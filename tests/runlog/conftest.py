@@ -17,12 +17,12 @@ import pytest
 
 from runlog.logfile import LogWriter
 from runlog.recording import Recording, decode_sample
-from runlog.synthetic import runtime_messages
 from swarm.config.model import Config, parse_config
 from swarm.sim.run import simulate
 from swarm.sim.trajectory import Trajectory
 from swarm.wire.codec import encode
 from swarm.wire.messages import Message
+from tests.synthetic import runtime_messages
 
 # Re-exported (the tests here have long imported them from this conftest): defined once, in
 # tests/conftest.py.

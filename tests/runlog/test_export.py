@@ -318,7 +318,7 @@ def test_recover_keeps_a_cdr_channel_cdr(tmp_path: Path, scenario: Scenario):
     from bus.ros2.messages import twist
     from runlog.logfile import read_log
     from runlog.loginfo import recover
-    from runlog.recording import CDR, ROS2MSG, RosSample
+    from runlog.recording import RosSample
 
     writer = LogWriter(tmp_path / "cut.mcap")
     rec = Recording(writer, scenario.cfg, run_id="cdr",
@@ -334,7 +334,7 @@ def test_recover_keeps_a_cdr_channel_cdr(tmp_path: Path, scenario: Scenario):
     recover(tmp_path / "cut.mcap", tmp_path / "fixed.mcap")
     log = read_log(tmp_path / "fixed.mcap")
     ch = next(c for c in log.channels.values() if c.topic == "/robot1/cmd_vel")
-    assert (ch.message_encoding, log.schemas[ch.schema_id].encoding) == (CDR, ROS2MSG)
+    assert (ch.message_encoding, log.schemas[ch.schema_id].encoding) == ("cdr", "ros2msg")
     msgs, _ = _read(export(tmp_path / "fixed.mcap", tmp_path / "bag").path)
     assert [bytes(TYPESTORE.serialize_cdr(m, ros_type)) for _, m in msgs["/robot1/cmd_vel"]] \
         == sent

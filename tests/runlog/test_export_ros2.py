@@ -17,7 +17,6 @@ from rosbags.rosbag2 import Reader
 
 from bus.ros2.messages import TYPESTORE
 from runlog.logfile import read_log
-from runlog.recording import CDR, ROS2MSG
 from swarm.config.model import load_config
 
 from ..conftest import SWARM
@@ -52,7 +51,7 @@ def test_the_robots_own_messages_are_in_the_log_and_the_bag(
                                 (r.cmd_topic_of(i), cmd_type)):
             ch = channels[topic]
             schema = log.schemas[ch.schema_id]
-            assert (ch.message_encoding, schema.encoding, schema.name) == (CDR, ROS2MSG,
+            assert (ch.message_encoding, schema.encoding, schema.name) == ("cdr", "ros2msg",
                                                                            ros_type)
             assert schema.data.decode() == TYPESTORE.generate_msgdef(ros_type, ros_version=2)[0]
             assert log.counts[topic] > 10, (topic, log.counts[topic])

@@ -22,11 +22,11 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from runlog.logfile import LogMessage, LogWriter, read_log
-from runlog.synthetic import runtime_messages
 from runlog.verify import verify_log
 from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from swarm.wire.messages import WheelCommand
+from tests.synthetic import runtime_messages
 
 from ..conftest import swarm
 from .conftest import Scenario, short_config, write_log

@@ -18,12 +18,12 @@ from rosbags.rosbag2 import Reader
 from bus.ros2.messages import TYPESTORE
 from runlog.logfile import read_log
 from runlog.rosbag.export import export
-from runlog.synthetic import runtime_messages
 from runlog.verify import verify_log
 from swarm.analysis.metrics import summarize
 from swarm.config.model import parse_config
 from swarm.sim.run import simulate
 from swarm.wire.messages import Message, WheelCommand
+from tests.synthetic import runtime_messages
 
 from .conftest import CONFIGS, Scenario, write_log
 from .schema_rules import foxglove_problems

@@ -8,11 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runlog.synthetic import runtime_messages
 from swarm.config.model import read_config
 from swarm.sim.run import simulate
 from swarm.wire.keys import TOPICS
 from swarm.wire.messages import Event, EventKind, Message
+from tests.synthetic import runtime_messages
 
 from .conftest import ROOT, Scenario, short_config, write_log
 

@@ -1,6 +1,6 @@
 """The wire messages a lockstep run would publish, made from a single-process trajectory.
 
-For tests and demonstrations of the recorder without the runtime: per tick k, the world's
+For the tests of the recorder and the log tools without the runtime: per tick k, the world's
 clock and states, the leader's references, every agent's pose (under its spatial cell) and
 command. Commands are recomputed with :func:`swarm.law.control.control_step` on the tick's poses,
 as :func:`swarm.sim.run.simulate` does, so they are exactly what the agents of a lockstep run of
