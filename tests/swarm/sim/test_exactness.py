@@ -83,7 +83,7 @@ data["realism"] = dict(pose_sigma=5.0, heading_sigma=0.02, pose_rate=30.0, pose_
 real = parse_config(data)
 head_on = load_config(sys.argv[2])  # the safety filter acting
 scenes = [load_config(p) for p in sys.argv[3:]]  # leaders on paths, obstacles (and the filter)
-scenes = [c.model_copy(update={{"run": c.run.model_copy(update={{"duration": 30.0}})}})
+scenes = [c.model_copy(update={"run": c.run.model_copy(update={"duration": 30.0})})
           for c in scenes]
 for cfg in (two, many, real, head_on, *scenes):
     fast, exact = simulate(cfg), simulate(cfg, exact=True)
