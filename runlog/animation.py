@@ -3,11 +3,11 @@
 Each frame is the plane at one time: the leaders' whole paths (dashed) and where they are (★),
 each robot's path so far and the robot as a triangle along its heading R(θ) = [−sin θ, cos θ]
 of eq. (1), its links to the peers within R_s as they switch (green within the residual band
-r_d ± band, orange outside it), and a clock. Frame j shows sim time t₀ + j·speed/fps (the
-nearest sample), so the video lasts (run time)/speed seconds. Frames are drawn on matplotlib's
-Agg canvas of a Figure of its own (no pyplot, no backend change); MP4 is encoded by the ffmpeg
-that the ``imageio-ffmpeg`` wheel ships (nothing downloaded at run time), GIF by Pillow. The
-file is written whole or not at all.
+r_d ± band, orange outside it), the obstacles, and a clock. Frame j shows sim time
+t₀ + j·speed/fps (the nearest sample), so the video lasts (run time)/speed seconds. Frames are
+drawn on matplotlib's Agg canvas of a Figure of its own (no pyplot, no backend change); MP4 is
+encoded by the ffmpeg that the ``imageio-ffmpeg`` wheel ships (nothing downloaded at run time),
+GIF by Pillow. The file is written whole or not at all.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from swarm.config.obstacles import outline
 from swarm.sim.neighbours import pairs_within
 from swarm.sim.trajectory import Trajectory
 
@@ -63,8 +64,9 @@ class _Scene:
             self.ax = self.fig.add_subplot()
         self.canvas = FigureCanvasAgg(self.fig)
         ax, f = self.ax, self.f
+        obstacles = [np.array(outline(ob)) for ob in traj.config.obstacles]
         xy = np.concatenate([traj.poses[:, :, :2].reshape(-1, 2),
-                             traj.leaders[:, :, :2].reshape(-1, 2)]) * f
+                             traj.leaders[:, :, :2].reshape(-1, 2), *obstacles]) * f
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         pad = 0.08 * float(max(hi - lo)) + 1e-9
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -78,6 +80,9 @@ class _Scene:
         for m in range(len(traj.leader_ids)):
             q = f * traj.leaders[:, m, :2]
             ax.plot(q[:, 0], q[:, 1], "--", color="0.55", lw=0.8)
+        for k, ring in enumerate(obstacles):  # still: drawn once, under what moves
+            ax.fill(f * ring[:, 0], f * ring[:, 1], color="0.6", alpha=0.6, lw=0,
+                    label="obstacles" if k == 0 else None)
         self.links = LineCollection([], lw=0.9, zorder=2)
         ax.add_collection(self.links)
         self.trails = [ax.plot([], [], color=c, lw=1.0, zorder=3)[0] for c in colors]
@@ -93,7 +98,7 @@ class _Scene:
         ax.plot([], [], color="tab:green", label=f"link in band r_d ± {band:g}")
         ax.plot([], [], color="tab:orange", label=f"link out of the band (within R_s = {reach:g})")
         ax.plot([], [], "*", color="k", label="virtual leader")
-        ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7)  # off the field
         ax.set_title(f"{len(traj.robot_ids)} robots, r_d = {f * pot.r_d:g} {self.unit}")
         # What moves is drawn over a copy of what does not (blitting): a frame then costs its
         # few moving artists, not the whole figure.

@@ -6,18 +6,22 @@ from __future__ import annotations
 import copy
 import json
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pytest
+from matplotlib.patches import Patch
 
 from runlog import foxglove as fg
+from runlog.animation import _Scene
 from runlog.derive import Deriver
 from runlog.figures import trajectory_figure
 from runlog.rosbag.messages import formation_markers
 from swarm.config.model import Config, parse_config
 from swarm.config.obstacles import gap, outline
 from swarm.sim.run import simulate
+from swarm.sim.trajectory import Trajectory
 from swarm.wire.messages import RobotState
 
 from .schema_rules import validate
@@ -74,11 +78,24 @@ def test_the_bags_markers_carry_each_outline(cfg: Config) -> None:
         assert math.isclose(m.points[3].x, ring[3][0]) and math.isclose(m.points[3].y, ring[3][1])
 
 
-def test_the_plot_fills_them_in_its_unit(cfg: Config) -> None:
-    traj = simulate(cfg.model_copy(update={"run": {**cfg.run.model_dump(), "duration": 0.1}}))
+@pytest.fixture
+def traj(cfg: Config) -> Trajectory:
+    return simulate(cfg.model_copy(update={"run": {**cfg.run.model_dump(), "duration": 0.1}}))
+
+
+def _filled_as(patches: Sequence[Patch], cfg: Config, factor: float) -> None:
+    assert len(patches) == len(cfg.obstacles)
+    for patch, ob in zip(patches, cfg.obstacles, strict=True):
+        assert np.allclose(patch.get_xy()[:-1], factor * np.array(outline(ob))[:-1])
+
+
+def test_the_plot_fills_them_in_its_unit(cfg: Config, traj: Trajectory) -> None:
     for unit, factor in (("cm", 1.0), ("m", 0.01)):
         ax = trajectory_figure(traj, unit=unit).axes[0]
-        drawn = [p for p in ax.patches if str(p.get_gid()).startswith("obstacle ")]
-        assert len(drawn) == len(cfg.obstacles)
-        for patch, ob in zip(drawn, cfg.obstacles, strict=True):
-            assert np.allclose(patch.get_xy()[:-1], factor * np.array(outline(ob))[:-1])
+        _filled_as([p for p in ax.patches if str(p.get_gid()).startswith("obstacle ")], cfg,
+                   factor)
+
+
+def test_the_animation_fills_them_in_its_unit(cfg: Config, traj: Trajectory) -> None:
+    scene = _Scene(traj, "m", 1.0)
+    _filled_as([p for p in scene.ax.patches if p not in scene.robots], cfg, 0.01)
