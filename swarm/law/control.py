@@ -179,5 +179,4 @@ def safe_command(u: float, omega: float, pose: tuple[float, float, float],
     (``PASSED``, ``INTERVENED``, ``STOPPED``); untouched, ``PASSED``, without ``[safety]``."""
     if not law.safety.on:
         return u, omega, PASSED
-    return safety_filter(u, omega, pose, [(p[0], p[1], p[2]) for p in peers], law.safety,
-                         law.body, law.obstacles)
+    return safety_filter(u, omega, pose, peers, law.safety, law.body, law.obstacles)

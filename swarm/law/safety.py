@@ -201,7 +201,7 @@ def filter_rows(u: float, omega: float, a1: MutableSequence[float],
 
 
 def safety_filter(u: float, omega: float, pose: tuple[float, float, float],
-                  peers: Iterable[tuple[float, float, float]], sf: Safety, body: Body,
+                  peers: Iterable[Sequence[float]], sf: Safety, body: Body,
                   obstacles: Obstacles = NO_OBSTACLES) -> tuple[float, float, int]:
     """Robot i's (u, ω) through the filter, from its pose, its neighbours' (x, y, θ) in id
     order and the obstacles: :func:`barrier_row` for each neighbour, :func:`obstacle_row`
